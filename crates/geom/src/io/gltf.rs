@@ -1,0 +1,568 @@
+//! glTF 2.0 (`.gltf` with external or embedded buffers, and `.glb`).
+//!
+//! Reading takes every triangle primitive (lists, strips and fans) of the default scene with
+//! node transforms applied. Morph-target (`weights`) and skinned (joint TRS) animations are
+//! sampled into a [`Sequence`]: at the union of all keyframe times, or at a fixed frame rate.
+//! glTF splits vertices at UV and normal seams; vertices whose positions agree bit for bit in
+//! every frame are welded back together, so the surface is one piece for the Laplacian.
+//!
+//! Writing produces one mesh with positions, area-weighted normals, `COLOR_0` and indices.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use base64::Engine as _;
+use glam::{Mat4, Quat, Vec3, Vec4};
+use gltf::animation::{Interpolation, Property};
+use gltf::animation::util::ReadOutputs;
+
+use crate::error::{GeomError, Result};
+use crate::mesh::{Mesh, Sequence};
+
+/// What a glTF file holds: a still mesh, or an animation sampled into frames.
+pub enum GltfContent {
+    Still(Mesh),
+    Animated(Sequence),
+}
+
+/// When to sample a glTF animation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Sampling {
+    /// At every keyframe time of any channel.
+    #[default]
+    Keyframes,
+    /// At t = 0, 1/fps, 2/fps, … up to the animation's end.
+    FrameRate(f32),
+}
+
+/// The animatable state of one node.
+#[derive(Clone, Debug)]
+struct NodeState {
+    translation: Vec3,
+    rotation: Quat,
+    scale: Vec3,
+    weights: Vec<f32>,
+}
+
+impl NodeState {
+    fn local_matrix(&self) -> Mat4 {
+        Mat4::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
+    }
+}
+
+/// One animation channel's keyframes, decoded.
+struct Channel {
+    node: usize,
+    property: Property,
+    interpolation: Interpolation,
+    times: Vec<f32>,
+    /// Output values, `width` floats per key (×3 for cubic splines: in-tangent, value, out-tangent).
+    values: Vec<f32>,
+    width: usize,
+}
+
+impl Channel {
+    /// The channel's value at time `t`, clamped to its first and last keys.
+    fn sample(&self, t: f32) -> Vec<f32> {
+        let w = self.width;
+        let cubic = self.interpolation == Interpolation::CubicSpline;
+        let stride = if cubic { 3 * w } else { w };
+        let value_at = |k: usize| {
+            let start = k * stride + if cubic { w } else { 0 };
+            self.values[start..start + w].to_vec()
+        };
+        let last = self.times.len() - 1;
+        if t <= self.times[0] {
+            return value_at(0);
+        }
+        if t >= self.times[last] {
+            return value_at(last);
+        }
+        let k = self.times.partition_point(|&x| x <= t) - 1;
+        let (t0, t1) = (self.times[k], self.times[k + 1]);
+        let dt = t1 - t0;
+        let s = if dt > 0.0 { (t - t0) / dt } else { 0.0 };
+        match self.interpolation {
+            Interpolation::Step => value_at(k),
+            Interpolation::Linear => {
+                let (a, b) = (value_at(k), value_at(k + 1));
+                if self.property == Property::Rotation {
+                    let qa = Quat::from_slice(&a);
+                    let qb = Quat::from_slice(&b);
+                    qa.slerp(qb, s).to_array().to_vec()
+                } else {
+                    a.iter().zip(&b).map(|(a, b)| a + (b - a) * s).collect()
+                }
+            }
+            Interpolation::CubicSpline => {
+                // Hermite spline with tangents scaled by the key interval (glTF 2.0 spec, App. C).
+                let v0 = &self.values[k * stride + w..k * stride + 2 * w];
+                let b0 = &self.values[k * stride + 2 * w..k * stride + 3 * w];
+                let a1 = &self.values[(k + 1) * stride..(k + 1) * stride + w];
+                let v1 = &self.values[(k + 1) * stride + w..(k + 1) * stride + 2 * w];
+                let (s2, s3) = (s * s, s * s * s);
+                let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+                let h10 = s3 - 2.0 * s2 + s;
+                let h01 = -2.0 * s3 + 3.0 * s2;
+                let h11 = s3 - s2;
+                let mut out: Vec<f32> = (0..w)
+                    .map(|i| h00 * v0[i] + h10 * dt * b0[i] + h01 * v1[i] + h11 * dt * a1[i])
+                    .collect();
+                if self.property == Property::Rotation {
+                    let q = Quat::from_slice(&out).normalize();
+                    out = q.to_array().to_vec();
+                }
+                out
+            }
+        }
+    }
+}
+
+/// Geometry of one primitive, in its mesh's local space.
+struct Primitive {
+    node: usize,
+    positions: Vec<Vec3>,
+    targets: Vec<Vec<Vec3>>,
+    colors: Option<Vec<Vec3>>,
+    skin: Option<(Vec<[u16; 4]>, Vec<[f32; 4]>)>,
+    triangles: Vec<[u32; 3]>,
+}
+
+/// Reads a `.gltf` or `.glb` file's bytes; `path` names it in errors and locates external
+/// buffers.
+pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
+    // The gltf crate validates the document, but a reader deep inside it may still assert on
+    // inconsistent accessors; turn any such panic into an error naming the file.
+    std::panic::catch_unwind(|| parse_unguarded(bytes, path, sampling)).unwrap_or_else(|_| {
+        Err(GeomError::parse(path, "malformed glTF (inconsistent accessors or buffers)"))
+    })
+}
+
+fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
+    let error = |m: String| GeomError::parse(path, m);
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| error(format!("invalid glTF: {e}")))?;
+    let base = path.parent();
+    let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.clone())
+        .map_err(|e| error(format!("cannot load buffers: {e}")))?;
+    let document = &gltf.document;
+    let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
+
+    let mut base_state: Vec<NodeState> = document
+        .nodes()
+        .map(|node| {
+            let (t, r, s) = node.transform().decomposed();
+            let weights = node
+                .weights()
+                .or_else(|| node.mesh().and_then(|m| m.weights()))
+                .map(<[f32]>::to_vec)
+                .unwrap_or_default();
+            NodeState {
+                translation: Vec3::from(t),
+                rotation: Quat::from_array(r),
+                scale: Vec3::from(s),
+                weights,
+            }
+        })
+        .collect();
+    let mut parent = vec![None; base_state.len()];
+    for node in document.nodes() {
+        for child in node.children() {
+            parent[child.index()] = Some(node.index());
+        }
+    }
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next())
+        .ok_or_else(|| error("the file has no scene".into()))?;
+    let mut in_scene = Vec::new();
+    let mut stack: Vec<gltf::Node> = scene.nodes().collect();
+    while let Some(node) = stack.pop() {
+        in_scene.push(node.index());
+        stack.extend(node.children());
+    }
+    in_scene.sort_unstable();
+
+    let mut primitives = Vec::new();
+    let mut skins: HashMap<usize, (Vec<usize>, Vec<Mat4>)> = HashMap::new();
+    for &node_index in &in_scene {
+        let node = document.nodes().nth(node_index).expect("index from the document");
+        let Some(mesh) = node.mesh() else { continue };
+        if let Some(skin) = node.skin() {
+            let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+            let inverse_bind: Vec<Mat4> = match skin.reader(get).read_inverse_bind_matrices() {
+                Some(m) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
+                None => vec![Mat4::IDENTITY; joints.len()],
+            };
+            if inverse_bind.len() < joints.len() {
+                return Err(error(format!("skin {} has fewer inverse bind matrices than joints", skin.index())));
+            }
+            skins.insert(node_index, (joints, inverse_bind));
+        }
+        for primitive in mesh.primitives() {
+            use gltf::mesh::Mode;
+            let mode = primitive.mode();
+            if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+                continue;
+            }
+            let reader = primitive.reader(get);
+            let positions: Vec<Vec3> = reader
+                .read_positions()
+                .ok_or_else(|| error(format!("mesh {} has a primitive without POSITION", mesh.index())))?
+                .map(Vec3::from)
+                .collect();
+            let indices: Vec<u32> = match reader.read_indices() {
+                Some(i) => i.into_u32().collect(),
+                None => (0..positions.len() as u32).collect(),
+            };
+            if let Some(&bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
+                return Err(GeomError::IndexOutOfRange {
+                    path: path.into(),
+                    triangle: 0,
+                    index: bad.into(),
+                    count: positions.len(),
+                });
+            }
+            let triangles: Vec<[u32; 3]> = match mode {
+                Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+                Mode::TriangleStrip => (2..indices.len())
+                    .map(|k| {
+                        let (a, b, c) = (indices[k - 2], indices[k - 1], indices[k]);
+                        if k % 2 == 0 { [a, b, c] } else { [b, a, c] }
+                    })
+                    .collect(),
+                _ => (2..indices.len()).map(|k| [indices[0], indices[k - 1], indices[k]]).collect(),
+            };
+            let targets = reader
+                .read_morph_targets()
+                .map(|(p, _, _)| match p {
+                    Some(p) => p.map(Vec3::from).collect(),
+                    None => vec![Vec3::ZERO; positions.len()],
+                })
+                .collect::<Vec<Vec<Vec3>>>();
+            let colors = reader
+                .read_colors(0)
+                .map(|c| c.into_rgb_f32().map(Vec3::from).collect::<Vec<_>>());
+            let skin = match (reader.read_joints(0), reader.read_weights(0)) {
+                (Some(j), Some(w)) if node.skin().is_some() => {
+                    Some((j.into_u16().collect(), w.into_f32().collect()))
+                }
+                _ => None,
+            };
+            let lengths_ok = targets.iter().all(|t| t.len() == positions.len())
+                && colors.as_ref().is_none_or(|c| c.len() == positions.len())
+                && skin
+                    .as_ref()
+                    .is_none_or(|(j, w): &(Vec<[u16; 4]>, Vec<[f32; 4]>)| j.len() == positions.len() && w.len() == positions.len());
+            if !lengths_ok {
+                return Err(error(format!("mesh {}: attribute lengths differ from POSITION", mesh.index())));
+            }
+            primitives.push(Primitive {
+                node: node_index,
+                positions,
+                targets,
+                colors,
+                skin,
+                triangles,
+            });
+        }
+    }
+    if primitives.iter().all(|p| p.triangles.is_empty()) {
+        return Err(GeomError::NoTriangles { path: path.into() });
+    }
+
+    let channels = read_channels(document, get, path)?;
+    let animated = !channels.is_empty();
+    let times = sample_times(&channels, sampling);
+    let mut frames = Vec::with_capacity(times.len());
+    for &t in &times {
+        let mut state = base_state.clone();
+        for channel in &channels {
+            let value = channel.sample(t);
+            let node = &mut state[channel.node];
+            match channel.property {
+                Property::Translation => node.translation = Vec3::from_slice(&value),
+                Property::Rotation => node.rotation = Quat::from_slice(&value).normalize(),
+                Property::Scale => node.scale = Vec3::from_slice(&value),
+                Property::MorphTargetWeights => node.weights = value,
+            }
+        }
+        frames.push(pose(&primitives, &state, &parent, &skins, path)?);
+    }
+    base_state.clear();
+    let frames = weld_identical(frames);
+    for frame in &frames {
+        frame.validate(path)?;
+    }
+    if animated {
+        let fps = match sampling {
+            Sampling::FrameRate(fps) => Some(fps),
+            Sampling::Keyframes => None,
+        };
+        Ok(GltfContent::Animated(Sequence { frames, fps }))
+    } else {
+        Ok(GltfContent::Still(frames.into_iter().next().expect("one frame")))
+    }
+}
+
+fn read_channels<'a>(
+    document: &'a gltf::Document,
+    get: impl Clone + Fn(gltf::Buffer<'a>) -> Option<&'a [u8]>,
+    path: &Path,
+) -> Result<Vec<Channel>> {
+    let mut channels = Vec::new();
+    for animation in document.animations() {
+        for channel in animation.channels() {
+            let reader = channel.reader(get.clone());
+            let times: Vec<f32> = match reader.read_inputs() {
+                Some(t) => t.collect(),
+                None => continue,
+            };
+            let interpolation = channel.sampler().interpolation();
+            let per_key = if interpolation == Interpolation::CubicSpline { 3 } else { 1 };
+            let (values, width): (Vec<f32>, usize) = match reader.read_outputs() {
+                Some(ReadOutputs::Translations(v)) => (v.flatten().collect(), 3),
+                Some(ReadOutputs::Scales(v)) => (v.flatten().collect(), 3),
+                Some(ReadOutputs::Rotations(v)) => (v.into_f32().flatten().collect(), 4),
+                Some(ReadOutputs::MorphTargetWeights(v)) => {
+                    let values: Vec<f32> = v.into_f32().collect();
+                    let width = values.len() / (times.len().max(1) * per_key);
+                    (values, width)
+                }
+                None => continue,
+            };
+            if times.is_empty() || width == 0 || values.len() != times.len() * width * per_key {
+                return Err(GeomError::parse(
+                    path,
+                    format!("animation {} channel {}: keyframe counts do not match", animation.index(), channel.index()),
+                ));
+            }
+            if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+                return Err(GeomError::parse(
+                    path,
+                    format!("animation {} channel {}: keyframe times are not increasing", animation.index(), channel.index()),
+                ));
+            }
+            channels.push(Channel {
+                node: channel.target().node().index(),
+                property: channel.target().property(),
+                interpolation,
+                times,
+                values,
+                width,
+            });
+        }
+    }
+    Ok(channels)
+}
+
+/// The times at which to pose the scene: `[0]` for a still scene.
+fn sample_times(channels: &[Channel], sampling: Sampling) -> Vec<f32> {
+    if channels.is_empty() {
+        return vec![0.0];
+    }
+    let start = channels.iter().map(|c| c.times[0]).fold(f32::INFINITY, f32::min);
+    let end = channels.iter().map(|c| *c.times.last().expect("non-empty")).fold(f32::NEG_INFINITY, f32::max);
+    match sampling {
+        Sampling::Keyframes => {
+            let mut times: Vec<f32> = channels.iter().flat_map(|c| c.times.iter().copied()).collect();
+            times.sort_by(f32::total_cmp);
+            times.dedup_by(|a, b| (*a - *b).abs() <= 1e-5 * b.abs().max(1.0));
+            times
+        }
+        Sampling::FrameRate(fps) => {
+            let count = ((end - start) * fps).floor() as usize + 1;
+            (0..count).map(|i| start + i as f32 / fps).collect()
+        }
+    }
+}
+
+/// Poses every primitive for one node state and concatenates them into a mesh.
+fn pose(
+    primitives: &[Primitive],
+    state: &[NodeState],
+    parent: &[Option<usize>],
+    skins: &HashMap<usize, (Vec<usize>, Vec<Mat4>)>,
+    path: &Path,
+) -> Result<Mesh> {
+    let global = |mut node: usize| {
+        let mut m = state[node].local_matrix();
+        let mut guard = 0;
+        while let Some(p) = parent[node] {
+            m = state[p].local_matrix() * m;
+            node = p;
+            guard += 1;
+            if guard > parent.len() {
+                break;
+            }
+        }
+        m
+    };
+    let with_colors = primitives.iter().any(|p| p.colors.is_some());
+    let mut mesh = Mesh::default();
+    let mut colors = Vec::new();
+    for primitive in primitives {
+        let weights = &state[primitive.node].weights;
+        let morphed = primitive.positions.iter().enumerate().map(|(i, &p)| {
+            primitive
+                .targets
+                .iter()
+                .zip(weights)
+                .fold(p, |acc, (target, &w)| acc + w * target[i])
+        });
+        let offset = mesh.positions.len() as u32;
+        let (posed, flip): (Vec<Vec3>, bool) = match (&primitive.skin, skins.get(&primitive.node)) {
+            (Some((joints, weights)), Some((skin_joints, inverse_bind))) => {
+                let matrices: Vec<Mat4> = skin_joints
+                    .iter()
+                    .zip(inverse_bind)
+                    .map(|(&j, ibm)| global(j) * *ibm)
+                    .collect();
+                let posed = morphed
+                    .enumerate()
+                    .map(|(i, p)| {
+                        let mut sum = Vec4::ZERO;
+                        for k in 0..4 {
+                            let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
+                                GeomError::parse(path, format!("vertex {i} uses joint {} outside its skin", joints[i][k]))
+                            })?;
+                            sum += weights[i][k] * (*m * p.extend(1.0));
+                        }
+                        Ok(sum.truncate())
+                    })
+                    .collect::<Result<Vec<Vec3>>>()?;
+                (posed, false)
+            }
+            _ => {
+                let m = global(primitive.node);
+                (morphed.map(|p| m.transform_point3(p)).collect(), m.determinant() < 0.0)
+            }
+        };
+        mesh.positions.extend(posed);
+        mesh.triangles.extend(primitive.triangles.iter().map(|&[a, b, c]| {
+            if flip { [a + offset, c + offset, b + offset] } else { [a + offset, b + offset, c + offset] }
+        }));
+        if with_colors {
+            match &primitive.colors {
+                Some(c) => colors.extend_from_slice(c),
+                None => colors.extend(std::iter::repeat_n(Vec3::ONE, primitive.positions.len())),
+            }
+        }
+    }
+    mesh.colors = with_colors.then_some(colors);
+    Ok(mesh)
+}
+
+/// Merges vertices whose positions (and colours) are bitwise equal in every frame, keeping the
+/// first occurrence; all frames share one vertex numbering.
+fn weld_identical(frames: Vec<Mesh>) -> Vec<Mesh> {
+    let n = frames[0].positions.len();
+    let mut key_to_new: HashMap<Vec<u32>, u32> = HashMap::with_capacity(n);
+    let mut remap = Vec::with_capacity(n);
+    let mut kept = Vec::new();
+    for v in 0..n {
+        let mut key: Vec<u32> = Vec::with_capacity(frames.len() * 3 + 3);
+        for frame in &frames {
+            key.extend(frame.positions[v].to_array().map(f32::to_bits));
+        }
+        if let Some(colors) = &frames[0].colors {
+            key.extend(colors[v].to_array().map(f32::to_bits));
+        }
+        let next = kept.len() as u32;
+        let id = *key_to_new.entry(key).or_insert_with(|| {
+            kept.push(v);
+            next
+        });
+        remap.push(id);
+    }
+    frames
+        .into_iter()
+        .map(|frame| Mesh {
+            positions: kept.iter().map(|&v| frame.positions[v]).collect(),
+            colors: frame.colors.as_ref().map(|c| kept.iter().map(|&v| c[v]).collect()),
+            triangles: frame
+                .triangles
+                .iter()
+                .map(|t| t.map(|v| remap[v as usize]))
+                .collect(),
+            ..Mesh::default()
+        })
+        .collect()
+}
+
+/// Serialises `mesh` as glTF: binary `.glb` when `binary`, else JSON with the buffer embedded
+/// as a base64 data URI (one self-contained file either way).
+pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
+    let n = mesh.positions.len();
+    let normals = crate::normals::vertex_normals(&mesh.positions, &mesh.triangles);
+    let mut bin = Vec::with_capacity(n * 36 + mesh.triangles.len() * 12);
+    let mut views = Vec::new();
+    let mut push_view = |bin: &mut Vec<u8>, data: &[u8], target: u32| {
+        let offset = bin.len();
+        bin.extend_from_slice(data);
+        views.push(serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": data.len(), "target": target}));
+    };
+    let vec3_bytes = |v: &[Vec3]| -> Vec<u8> { v.iter().flat_map(|p| p.to_array()).flat_map(f32::to_le_bytes).collect() };
+    const ARRAY_BUFFER: u32 = 34962;
+    const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+    push_view(&mut bin, &vec3_bytes(&mesh.positions), ARRAY_BUFFER);
+    push_view(&mut bin, &vec3_bytes(&normals), ARRAY_BUFFER);
+    if let Some(colors) = &mesh.colors {
+        push_view(&mut bin, &vec3_bytes(colors), ARRAY_BUFFER);
+    }
+    let index_bytes: Vec<u8> = mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+    push_view(&mut bin, &index_bytes, ELEMENT_ARRAY_BUFFER);
+    let (lo, hi) = crate::measure::bounding_box(&mesh.positions).unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    const FLOAT: u32 = 5126;
+    const UNSIGNED_INT: u32 = 5125;
+    let mut accessors = vec![
+        serde_json::json!({"bufferView": 0, "componentType": FLOAT, "count": n, "type": "VEC3",
+                           "min": lo.to_array(), "max": hi.to_array()}),
+        serde_json::json!({"bufferView": 1, "componentType": FLOAT, "count": n, "type": "VEC3"}),
+    ];
+    let mut attributes = serde_json::json!({"POSITION": 0, "NORMAL": 1});
+    if mesh.colors.is_some() {
+        accessors.push(serde_json::json!({"bufferView": 2, "componentType": FLOAT, "count": n, "type": "VEC3"}));
+        attributes["COLOR_0"] = 2.into();
+    }
+    let index_view = accessors.len();
+    accessors.push(serde_json::json!({"bufferView": index_view, "componentType": UNSIGNED_INT,
+                                      "count": mesh.triangles.len() * 3, "type": "SCALAR"}));
+    let mut buffer = serde_json::json!({"byteLength": bin.len()});
+    if !binary {
+        let encoded = base64::engine::general_purpose::STANDARD.encode(&bin);
+        buffer["uri"] = format!("data:application/octet-stream;base64,{encoded}").into();
+    }
+    let document = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "meshstyle"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "stylized"}],
+        "meshes": [{"primitives": [{"attributes": attributes, "indices": index_view, "mode": 4}]}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [buffer],
+    });
+    let json = serde_json::to_vec(&document).expect("JSON of plain values");
+    if !binary {
+        return json;
+    }
+    let pad = |mut v: Vec<u8>, fill: u8| {
+        while v.len() % 4 != 0 {
+            v.push(fill);
+        }
+        v
+    };
+    let (json, bin) = (pad(json, b' '), pad(bin, 0));
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}

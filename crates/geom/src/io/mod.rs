@@ -1,0 +1,138 @@
+//! Reading and writing meshes and sequences.
+//!
+//! [`read_mesh`] reads one file by extension (OBJ, PLY, glTF/GLB). [`read_input`] also accepts
+//! sequences: a printf-style pattern (`cloth_%04d.obj`), a glob (`liquid_*.ply`), or an
+//! animated glTF. Writers are atomic: the file appears complete or not at all.
+
+pub mod gltf;
+pub mod obj;
+pub mod ply;
+pub mod sequence;
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+pub use self::gltf::Sampling;
+use crate::error::{GeomError, Result};
+use crate::mesh::{Mesh, Sequence};
+
+/// A mesh file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Obj,
+    Ply,
+    /// glTF JSON with an embedded buffer.
+    Gltf,
+    /// Binary glTF.
+    Glb,
+}
+
+impl Format {
+    /// The format a path's extension names.
+    pub fn from_path(path: &Path) -> Result<Self> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "obj" => Ok(Self::Obj),
+            "ply" => Ok(Self::Ply),
+            "gltf" => Ok(Self::Gltf),
+            "glb" => Ok(Self::Glb),
+            _ => Err(GeomError::UnsupportedFormat {
+                path: path.to_path_buf(),
+                ext,
+            }),
+        }
+    }
+
+    /// The usual file extension.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Obj => "obj",
+            Self::Ply => "ply",
+            Self::Gltf => "gltf",
+            Self::Glb => "glb",
+        }
+    }
+}
+
+/// What a mesh argument resolved to.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Input {
+    /// One static mesh.
+    Mesh(Mesh),
+    /// An animated sequence (several files, or an animated glTF).
+    Sequence(Sequence),
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| GeomError::io(path, e))
+}
+
+/// Reads one mesh file; an animated glTF gives its first frame.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    match read_file(path, Sampling::Keyframes)? {
+        Input::Mesh(mesh) => Ok(mesh),
+        Input::Sequence(sequence) => Ok(sequence.frames.into_iter().next().expect("non-empty")),
+    }
+}
+
+/// Reads one file: a mesh, or a sequence where the file is an animated glTF.
+pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
+    let format = Format::from_path(path)?;
+    let bytes = read_bytes(path)?;
+    Ok(match format {
+        Format::Obj => Input::Mesh(obj::parse(&bytes, path)?),
+        Format::Ply => Input::Mesh(ply::parse(&bytes, path)?),
+        Format::Gltf | Format::Glb => match gltf::parse(&bytes, path, sampling)? {
+            gltf::GltfContent::Still(mesh) => Input::Mesh(mesh),
+            gltf::GltfContent::Animated(sequence) => Input::Sequence(sequence),
+        },
+    })
+}
+
+/// Reads a mesh, a sequence pattern or glob, or an animated glTF.
+pub fn read_input(spec: &str, sampling: Sampling) -> Result<Input> {
+    if sequence::is_pattern(spec) {
+        let paths = sequence::resolve(spec)?;
+        let frames = paths.iter().map(|p| read_mesh(p)).collect::<Result<Vec<_>>>()?;
+        return Ok(Input::Sequence(Sequence { frames, fps: None }));
+    }
+    read_file(Path::new(spec), sampling)
+}
+
+/// Writes `mesh` to `path` in `format`, atomically.
+pub fn write_mesh(path: &Path, mesh: &Mesh, format: Format) -> Result<()> {
+    let bytes = match format {
+        Format::Obj => obj::serialize(mesh),
+        Format::Ply => ply::serialize(mesh),
+        Format::Gltf => gltf::serialize(mesh, false),
+        Format::Glb => gltf::serialize(mesh, true),
+    };
+    write_atomically(path, &bytes)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place, so an
+/// interrupted run never leaves a truncated file under the final name.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let directory = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| GeomError::InvalidArgument(format!("{}: not a file path", path.display())))?;
+    let temporary = directory.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut file = std::fs::File::create(&temporary)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&temporary, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        GeomError::io(path, e)
+    })
+}

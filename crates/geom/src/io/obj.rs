@@ -1,0 +1,112 @@
+//! Wavefront OBJ: `v x y z [r g b]` positions with optional vertex colours and `f` polygons.
+//!
+//! Faces are welded by position index (`f 1/4/2 …` uses vertex 1 whatever its texture or normal
+//! index), so seams in texture space never split the surface. Polygons are fan-triangulated;
+//! texture coordinates, normals, groups and materials are ignored. This is a small reader of
+//! our own rather than tobj, because tobj re-indexes vertices per group and material, which
+//! would cut the mesh apart along every material boundary.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::error::{GeomError, Result};
+use crate::mesh::Mesh;
+
+/// Parses OBJ text; `path` names the file in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut positions = Vec::new();
+    let mut colors: Vec<Vec3> = Vec::new();
+    let mut triangles = Vec::new();
+    for (line_index, raw) in text.lines().enumerate() {
+        let line_no = line_index + 1;
+        let line = raw.split('#').next().unwrap_or("");
+        let mut tokens = line.split_ascii_whitespace();
+        let error = |message: String| GeomError::parse(path, format!("line {line_no}: {message}"));
+        match tokens.next() {
+            Some("v") => {
+                let values = tokens
+                    .map(|t| t.parse::<f32>().map_err(|_| error(format!("invalid number {t:?} in vertex"))))
+                    .collect::<Result<Vec<f32>>>()?;
+                let (xyz, rgb) = match values.len() {
+                    3 | 4 => (&values[..3], None),
+                    6 => (&values[..3], Some(&values[3..6])),
+                    7 => (&values[..3], Some(&values[4..7])),
+                    n => return Err(error(format!("a vertex needs 3 coordinates (or 6 with a colour), found {n}"))),
+                };
+                let vertex = positions.len();
+                if let Some(v) = xyz.iter().find(|v| !v.is_finite()) {
+                    return Err(GeomError::NonFinite { path: path.into(), vertex, what: "position", value: *v });
+                }
+                positions.push(Vec3::from_slice(xyz));
+                match rgb {
+                    Some(rgb) if colors.len() == vertex => colors.push(Vec3::from_slice(rgb)),
+                    None if colors.is_empty() => {}
+                    _ => {
+                        return Err(error(
+                            "some vertices have a colour and others do not; give every vertex one or none".into(),
+                        ));
+                    }
+                }
+            }
+            Some("f") => {
+                let count = positions.len();
+                let corners = tokens
+                    .map(|t| {
+                        let index: i64 = t
+                            .split('/')
+                            .next()
+                            .and_then(|i| i.parse().ok())
+                            .ok_or_else(|| error(format!("invalid face corner {t:?}")))?;
+                        let resolved = if index < 0 { count as i64 + index } else { index - 1 };
+                        if resolved < 0 || resolved >= count as i64 {
+                            return Err(GeomError::IndexOutOfRange {
+                                path: path.into(),
+                                triangle: triangles.len(),
+                                index,
+                                count,
+                            });
+                        }
+                        Ok(resolved as u32)
+                    })
+                    .collect::<Result<Vec<u32>>>()?;
+                if corners.len() < 3 {
+                    return Err(error(format!("a face needs at least 3 corners, found {}", corners.len())));
+                }
+                triangles.extend((1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+            }
+            _ => {}
+        }
+    }
+    if !colors.is_empty() && colors.len() != positions.len() {
+        return Err(GeomError::parse(path, "some vertices have a colour and others do not"));
+    }
+    let mesh = Mesh {
+        positions,
+        triangles,
+        colors: (!colors.is_empty()).then_some(colors),
+        ..Mesh::default()
+    };
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// Serialises `mesh` as OBJ text, with `v x y z r g b` lines when it has colours.
+/// Floats are printed in their shortest exact form, so a write–read round trip is lossless.
+pub fn serialize(mesh: &Mesh) -> Vec<u8> {
+    let mut out = String::with_capacity(mesh.positions.len() * 40 + mesh.triangles.len() * 24);
+    out.push_str("# written by meshstyle\n");
+    for (i, p) in mesh.positions.iter().enumerate() {
+        let _ = write!(out, "v {} {} {}", p.x, p.y, p.z);
+        if let Some(c) = &mesh.colors {
+            let _ = write!(out, " {} {} {}", c[i].x, c[i].y, c[i].z);
+        }
+        out.push('\n');
+    }
+    for [a, b, c] in &mesh.triangles {
+        let _ = writeln!(out, "f {} {} {}", a + 1, b + 1, c + 1);
+    }
+    out.into_bytes()
+}

@@ -1,0 +1,371 @@
+//! Stanford PLY, ASCII and binary (either byte order).
+//!
+//! The `vertex` element gives positions (`x y z`), colours (`red green blue`, integers scaled to
+//! [0, 1], floats taken as they are), velocities (`vx vy vz`) and every other scalar property
+//! as a named attribute; the `face` element's `vertex_indices` (or `vertex_index`) list gives
+//! polygons, fan-triangulated. Other elements are read past and ignored.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::error::{GeomError, Result};
+use crate::mesh::Mesh;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Encoding {
+    Ascii,
+    LittleEndian,
+    BigEndian,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "char" | "int8" => Self::I8,
+            "uchar" | "uint8" => Self::U8,
+            "short" | "int16" => Self::I16,
+            "ushort" | "uint16" => Self::U16,
+            "int" | "int32" => Self::I32,
+            "uint" | "uint32" => Self::U32,
+            "float" | "float32" => Self::F32,
+            "double" | "float64" => Self::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Self::I8 | Self::U8 => 1,
+            Self::I16 | Self::U16 => 2,
+            Self::I32 | Self::U32 | Self::F32 => 4,
+            Self::F64 => 8,
+        }
+    }
+
+    /// The value that maps to 1.0 when this type stores a colour channel.
+    fn colour_scale(self) -> f64 {
+        match self {
+            Self::U8 | Self::I8 => 255.0,
+            Self::U16 | Self::I16 => 65535.0,
+            Self::I32 | Self::U32 => 4294967295.0,
+            Self::F32 | Self::F64 => 1.0,
+        }
+    }
+}
+
+#[derive(Debug)]
+enum Property {
+    Scalar { name: String, ty: Scalar },
+    List { name: String, count: Scalar, item: Scalar },
+}
+
+#[derive(Debug)]
+struct Element {
+    name: String,
+    count: usize,
+    properties: Vec<Property>,
+}
+
+struct Header {
+    encoding: Encoding,
+    elements: Vec<Element>,
+    body_start: usize,
+}
+
+fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
+    let error = |m: String| GeomError::parse(path, m);
+    let end_marker = b"end_header";
+    let end = bytes
+        .windows(end_marker.len())
+        .position(|w| w == end_marker)
+        .ok_or_else(|| error("not a PLY file: no end_header line".into()))?;
+    let mut body_start = end + end_marker.len();
+    // The header ends with "end_header" and one line terminator (\n or \r\n).
+    if bytes.get(body_start) == Some(&b'\r') {
+        body_start += 1;
+    }
+    if bytes.get(body_start) == Some(&b'\n') {
+        body_start += 1;
+    }
+    let text = String::from_utf8_lossy(&bytes[..end]);
+    let mut lines = text.lines();
+    if lines.next().map(str::trim) != Some("ply") {
+        return Err(error("not a PLY file: the first line is not \"ply\"".into()));
+    }
+    let mut encoding = None;
+    let mut elements: Vec<Element> = Vec::new();
+    for line in lines {
+        let tokens: Vec<&str> = line.split_ascii_whitespace().collect();
+        match tokens.as_slice() {
+            ["format", format, _version] => {
+                encoding = Some(match *format {
+                    "ascii" => Encoding::Ascii,
+                    "binary_little_endian" => Encoding::LittleEndian,
+                    "binary_big_endian" => Encoding::BigEndian,
+                    other => return Err(error(format!("unknown PLY format {other:?}"))),
+                })
+            }
+            ["element", name, count] => elements.push(Element {
+                name: name.to_string(),
+                count: count
+                    .parse()
+                    .map_err(|_| error(format!("invalid count {count:?} for element {name}")))?,
+                properties: Vec::new(),
+            }),
+            ["property", "list", count, item, name] => {
+                let element = elements
+                    .last_mut()
+                    .ok_or_else(|| error(format!("property {name} before any element")))?;
+                let scalar = |t: &str| Scalar::from_name(t).ok_or_else(|| error(format!("unknown PLY type {t:?}")));
+                element.properties.push(Property::List {
+                    name: name.to_string(),
+                    count: scalar(count)?,
+                    item: scalar(item)?,
+                });
+            }
+            ["property", ty, name] => {
+                let element = elements
+                    .last_mut()
+                    .ok_or_else(|| error(format!("property {name} before any element")))?;
+                element.properties.push(Property::Scalar {
+                    name: name.to_string(),
+                    ty: Scalar::from_name(ty).ok_or_else(|| error(format!("unknown PLY type {ty:?}")))?,
+                });
+            }
+            ["comment", ..] | ["obj_info", ..] | [] => {}
+            _ => return Err(error(format!("unrecognised header line {line:?}"))),
+        }
+    }
+    Ok(Header {
+        encoding: encoding.ok_or_else(|| error("the header has no format line".into()))?,
+        elements,
+        body_start,
+    })
+}
+
+/// Reads scalars from a PLY body in its encoding.
+struct BodyReader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    encoding: Encoding,
+    path: &'a Path,
+}
+
+impl BodyReader<'_> {
+    fn truncated(&self) -> GeomError {
+        GeomError::parse(self.path, "the file ends before all elements in its header were read")
+    }
+
+    fn next_token(&mut self) -> Result<&str> {
+        let rest = &self.bytes[self.pos..];
+        let start = rest
+            .iter()
+            .position(|b| !b.is_ascii_whitespace())
+            .ok_or_else(|| self.truncated())?;
+        let len = rest[start..]
+            .iter()
+            .position(|b| b.is_ascii_whitespace())
+            .unwrap_or(rest.len() - start);
+        self.pos += start + len;
+        std::str::from_utf8(&rest[start..start + len])
+            .map_err(|_| GeomError::parse(self.path, "non-ASCII text in an ASCII PLY body"))
+    }
+
+    fn read(&mut self, ty: Scalar) -> Result<f64> {
+        if self.encoding == Encoding::Ascii {
+            let path = self.path;
+            let token = self.next_token()?;
+            return token
+                .parse::<f64>()
+                .map_err(|_| GeomError::parse(path, format!("invalid number {token:?}")));
+        }
+        let size = ty.size();
+        let raw = self
+            .bytes
+            .get(self.pos..self.pos + size)
+            .ok_or_else(|| self.truncated())?;
+        self.pos += size;
+        let mut buf = [0u8; 8];
+        buf[..size].copy_from_slice(raw);
+        if self.encoding == Encoding::BigEndian {
+            buf[..size].reverse();
+        }
+        Ok(match ty {
+            Scalar::I8 => buf[0] as i8 as f64,
+            Scalar::U8 => buf[0] as f64,
+            Scalar::I16 => i16::from_le_bytes([buf[0], buf[1]]) as f64,
+            Scalar::U16 => u16::from_le_bytes([buf[0], buf[1]]) as f64,
+            Scalar::I32 => i32::from_le_bytes([buf[0], buf[1], buf[2], buf[3]]) as f64,
+            Scalar::U32 => u32::from_le_bytes([buf[0], buf[1], buf[2], buf[3]]) as f64,
+            Scalar::F32 => f32::from_le_bytes([buf[0], buf[1], buf[2], buf[3]]) as f64,
+            Scalar::F64 => f64::from_le_bytes(buf),
+        })
+    }
+
+    /// Reads a list property's length, rejecting negative or fractional counts.
+    fn read_count(&mut self, ty: Scalar) -> Result<usize> {
+        let n = self.read(ty)?;
+        if n < 0.0 || n.fract() != 0.0 || n > self.bytes.len() as f64 {
+            return Err(GeomError::parse(self.path, format!("invalid list length {n}")));
+        }
+        Ok(n as usize)
+    }
+}
+
+/// Parses a PLY file; `path` names the file in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let header = parse_header(bytes, path)?;
+    let mut reader = BodyReader {
+        bytes,
+        pos: header.body_start,
+        encoding: header.encoding,
+        path,
+    };
+    // No element can have more entries than the body has bytes: cap allocations by that.
+    let capacity = |count: usize| count.min(bytes.len());
+    let mut columns: BTreeMap<String, (Scalar, Vec<f32>)> = BTreeMap::new();
+    let mut vertex_count = 0;
+    let mut triangles = Vec::new();
+    for element in &header.elements {
+        let is_vertex = element.name == "vertex";
+        let is_face = element.name == "face";
+        if is_vertex {
+            vertex_count = element.count;
+            for property in &element.properties {
+                if let Property::Scalar { name, ty } = property {
+                    columns.insert(name.clone(), (*ty, Vec::with_capacity(capacity(element.count))));
+                }
+            }
+        }
+        for face_index in 0..element.count {
+            for property in &element.properties {
+                match property {
+                    Property::Scalar { name, ty } => {
+                        let value = reader.read(*ty)?;
+                        if is_vertex {
+                            if let Some((_, column)) = columns.get_mut(name) {
+                                column.push(value as f32);
+                            }
+                        }
+                    }
+                    Property::List { name, count, item } => {
+                        let n = reader.read_count(*count)?;
+                        let wanted = is_face && (name == "vertex_indices" || name == "vertex_index");
+                        let mut corners = Vec::with_capacity(if wanted { n } else { 0 });
+                        for _ in 0..n {
+                            let v = reader.read(*item)?;
+                            if wanted {
+                                if v < 0.0 || v.fract() != 0.0 || v >= vertex_count as f64 {
+                                    return Err(GeomError::IndexOutOfRange {
+                                        path: path.into(),
+                                        triangle: triangles.len(),
+                                        index: v as i64,
+                                        count: vertex_count,
+                                    });
+                                }
+                                corners.push(v as u32);
+                            }
+                        }
+                        if wanted {
+                            if n < 3 {
+                                return Err(GeomError::parse(
+                                    path,
+                                    format!("face {face_index} has {n} corners; a face needs at least 3"),
+                                ));
+                            }
+                            triangles.extend((1..n - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut take_vec3 = |names: [&str; 3], colour: bool| -> Result<Option<Vec<Vec3>>> {
+        if !names.iter().all(|n| columns.contains_key(*n)) {
+            return Ok(None);
+        }
+        let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
+        let scale = |ty: Scalar| if colour { 1.0 / ty.colour_scale() as f32 } else { 1.0 };
+        let (sx, sy, sz) = (scale(x.0), scale(y.0), scale(z.0));
+        Ok(Some(
+            (0..x.1.len())
+                .map(|i| Vec3::new(x.1[i] * sx, y.1[i] * sy, z.1[i] * sz))
+                .collect(),
+        ))
+    };
+    let positions = take_vec3(["x", "y", "z"], false)?
+        .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
+    let colors = take_vec3(["red", "green", "blue"], true)?;
+    let velocities = take_vec3(["vx", "vy", "vz"], false)?;
+    let mesh = Mesh {
+        positions,
+        triangles,
+        colors,
+        velocities,
+        attributes: columns.into_iter().map(|(name, (_, values))| (name, values)).collect(),
+    };
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours, float
+/// velocities and every attribute as a float property, then `uchar int vertex_indices` faces.
+pub fn serialize(mesh: &Mesh) -> Vec<u8> {
+    let mut header = String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
+    header += &format!("element vertex {}\n", mesh.positions.len());
+    header += "property float x\nproperty float y\nproperty float z\n";
+    if mesh.colors.is_some() {
+        header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+    }
+    if mesh.velocities.is_some() {
+        header += "property float vx\nproperty float vy\nproperty float vz\n";
+    }
+    for name in mesh.attributes.keys() {
+        header += &format!("property float {name}\n");
+    }
+    header += &format!(
+        "element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        mesh.triangles.len()
+    );
+    let mut out = header.into_bytes();
+    let push_vec3 = |out: &mut Vec<u8>, v: Vec3| {
+        for c in v.to_array() {
+            out.extend_from_slice(&c.to_le_bytes());
+        }
+    };
+    for i in 0..mesh.positions.len() {
+        push_vec3(&mut out, mesh.positions[i]);
+        if let Some(colors) = &mesh.colors {
+            for c in colors[i].to_array() {
+                out.push((c.clamp(0.0, 1.0) * 255.0).round() as u8);
+            }
+        }
+        if let Some(velocities) = &mesh.velocities {
+            push_vec3(&mut out, velocities[i]);
+        }
+        for values in mesh.attributes.values() {
+            out.extend_from_slice(&values[i].to_le_bytes());
+        }
+    }
+    for tri in &mesh.triangles {
+        out.push(3);
+        for &v in tri {
+            out.extend_from_slice(&(v as i32).to_le_bytes());
+        }
+    }
+    out
+}

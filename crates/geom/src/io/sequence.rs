@@ -1,0 +1,95 @@
+//! Resolving a sequence argument to its frame files, in numeric order.
+//!
+//! Two spellings: a printf-style pattern with one integer conversion (`cloth_%04d.obj`, `%d`),
+//! or a glob (`frames/liquid_*.obj`). Either way frames are ordered by the number in the file
+//! name (the last run of digits), so `f_10` follows `f_9`.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{GeomError, Result};
+
+/// Whether `spec` is a sequence pattern (printf `%d` or glob characters) rather than one file.
+pub fn is_pattern(spec: &str) -> bool {
+    printf_parts(spec).is_some() || spec.contains(['*', '?', '['])
+}
+
+/// The text before and after a `%d` / `%0Nd` conversion, if `spec` has exactly one.
+fn printf_parts(spec: &str) -> Option<(&str, &str)> {
+    let start = spec.find('%')?;
+    let rest = &spec[start + 1..];
+    let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
+    if rest.as_bytes().get(digits) != Some(&b'd') {
+        return None;
+    }
+    let after = &rest[digits + 1..];
+    (!after.contains('%')).then_some((&spec[..start], after))
+}
+
+/// The frame number of a file name: its last run of ASCII digits.
+fn frame_number(name: &str) -> Option<u64> {
+    let end = name.rfind(|c: char| c.is_ascii_digit())? + 1;
+    let start = name[..end]
+        .rfind(|c: char| !c.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    name[start..end].parse().ok()
+}
+
+/// The existing files of a sequence pattern or glob, sorted by frame number.
+pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
+    let error = |message: String| GeomError::Sequence {
+        pattern: spec.to_string(),
+        message,
+    };
+    let mut numbered: Vec<(u64, PathBuf)> = if let Some((prefix, suffix)) = printf_parts(spec) {
+        let prefix_path = Path::new(prefix);
+        let (directory, name_prefix) = if prefix.ends_with('/') {
+            (prefix_path.to_path_buf(), String::new())
+        } else {
+            (
+                prefix_path.parent().map(Path::to_path_buf).unwrap_or_default(),
+                prefix_path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            )
+        };
+        if suffix.contains('/') {
+            return Err(error("the frame number must be in the file name, not a directory".into()));
+        }
+        let listing_dir = if directory.as_os_str().is_empty() { Path::new(".") } else { &directory };
+        let entries = std::fs::read_dir(listing_dir).map_err(|e| GeomError::io(listing_dir, e))?;
+        let mut found = Vec::new();
+        for entry in entries {
+            let entry = entry.map_err(|e| GeomError::io(listing_dir, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some(middle) = name
+                .strip_prefix(name_prefix.as_str())
+                .and_then(|rest| rest.strip_suffix(suffix))
+            else {
+                continue;
+            };
+            if !middle.is_empty() && middle.bytes().all(|b| b.is_ascii_digit()) {
+                found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name)));
+            }
+        }
+        found
+    } else {
+        let paths = glob::glob(spec).map_err(|e| error(format!("invalid glob: {e}")))?;
+        paths
+            .filter_map(std::result::Result::ok)
+            .filter(|p| p.is_file())
+            .map(|p| {
+                let n = p
+                    .file_name()
+                    .and_then(|n| frame_number(&n.to_string_lossy()))
+                    .unwrap_or(u64::MAX);
+                (n, p)
+            })
+            .collect()
+    };
+    if numbered.is_empty() {
+        return Err(error("no files match".into()));
+    }
+    numbered.sort();
+    Ok(numbered.into_iter().map(|(_, p)| p).collect())
+}

@@ -1,0 +1,30 @@
+//! meshstyle-geom: the geometry core of meshstyle.
+//!
+//! Everything the optimisation of Haetinger et al. 2024 (*Controllable Neural Style Transfer for
+//! Dynamic Meshes*) needs from meshes, independent of any renderer:
+//!
+//! - [`Mesh`] and [`Sequence`] with readers and atomic writers for OBJ, PLY and glTF ([`io`]);
+//! - combinatorial and cotangent [`laplacian`]s and the sparse Cholesky of M = I + λL that
+//!   implements the reparametrisation of Eq. 3–4 ([`smoothing`]);
+//! - area-weighted vertex [`normals`] with their vector–Jacobian product, [`measure`]s (area,
+//!   enclosed volume, bounding box) and [`topology`] (edges, components, defects);
+//! - orthographic [`camera`] sampling (Poisson-disk directions), stochastic and user [`mask`]s
+//!   (Sec. 3.5, 4.3), Shepard interpolation ([`shepard`]) and semi-Lagrangian [`transport`]
+//!   (Eq. 6).
+
+pub mod camera;
+pub mod error;
+pub mod io;
+pub mod laplacian;
+pub mod mask;
+pub mod measure;
+pub mod mesh;
+pub mod normals;
+pub mod shepard;
+pub mod smoothing;
+pub mod stats;
+pub mod topology;
+pub mod transport;
+
+pub use error::{GeomError, Result};
+pub use mesh::{Mesh, Sequence};

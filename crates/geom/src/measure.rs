@@ -1,0 +1,46 @@
+//! Integral measures of a triangle mesh: bounding box, surface area, enclosed volume.
+
+use glam::{DVec3, Vec3};
+
+use crate::mesh::Mesh;
+
+/// Axis-aligned bounding box `(min, max)` of `points`, or `None` when there are none.
+pub fn bounding_box(points: &[Vec3]) -> Option<(Vec3, Vec3)> {
+    let first = *points.first()?;
+    Some(
+        points
+            .iter()
+            .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
+    )
+}
+
+/// Area of one triangle, ½‖(b − a) × (c − a)‖, in double precision.
+pub fn triangle_area([a, b, c]: [Vec3; 3]) -> f64 {
+    let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
+    0.5 * (b - a).cross(c - a).length()
+}
+
+/// Total surface area Σ_t area(t).
+pub fn surface_area(mesh: &Mesh) -> f64 {
+    (0..mesh.triangles.len())
+        .map(|t| triangle_area(mesh.corners(t)))
+        .sum()
+}
+
+/// Signed enclosed volume by the divergence theorem: V = Σ_t (a · (b × c)) / 6.
+///
+/// Exact for a closed, consistently outward-oriented surface (positive), independent of the
+/// origin; for an open surface it depends on the origin, so the sum is taken about the bounding
+/// box centre to keep it meaningful (and well conditioned) for nearly closed meshes.
+pub fn enclosed_volume(mesh: &Mesh) -> f64 {
+    let centre = bounding_box(&mesh.positions)
+        .map_or(DVec3::ZERO, |(lo, hi)| (lo.as_dvec3() + hi.as_dvec3()) * 0.5);
+    mesh.triangles
+        .iter()
+        .map(|tri| {
+            let [a, b, c] = tri.map(|i| mesh.positions[i as usize].as_dvec3() - centre);
+            a.dot(b.cross(c))
+        })
+        .sum::<f64>()
+        / 6.0
+}

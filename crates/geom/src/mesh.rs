@@ -1,0 +1,154 @@
+//! Triangle meshes and animated sequences of them.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::error::{GeomError, Result};
+
+/// A triangle mesh with welded vertices and optional per-vertex data.
+///
+/// Vertices are welded (an OBJ's position indices, never its split corners), so that the
+/// Laplacian of Sec. 3.2 sees one connected surface.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Triangles as counter-clockwise (outward-facing) vertex index triples.
+    pub triangles: Vec<[u32; 3]>,
+    /// Optional linear RGB colour in [0, 1] per vertex.
+    pub colors: Option<Vec<Vec3>>,
+    /// Optional velocity per vertex (units per frame), e.g. PLY's `vx vy vz`.
+    pub velocities: Option<Vec<Vec3>>,
+    /// Any other per-vertex scalar property, by name (e.g. a PLY `mask` property).
+    pub attributes: BTreeMap<String, Vec<f32>>,
+}
+
+impl Mesh {
+    /// A mesh of positions and triangles only.
+    pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
+        Self {
+            positions,
+            triangles,
+            ..Self::default()
+        }
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// The three corner positions of triangle `t`.
+    pub fn corners(&self, t: usize) -> [Vec3; 3] {
+        self.triangles[t].map(|i| self.positions[i as usize])
+    }
+
+    /// Checks what every consumer relies on, naming `source` in the error: at least one
+    /// triangle, indices in range, finite coordinates, and per-vertex data of the right length.
+    pub fn validate(&self, source: &Path) -> Result<()> {
+        if self.triangles.is_empty() {
+            return Err(GeomError::NoTriangles {
+                path: source.to_path_buf(),
+            });
+        }
+        let count = self.positions.len();
+        for (triangle, tri) in self.triangles.iter().enumerate() {
+            if let Some(&index) = tri.iter().find(|&&i| i as usize >= count) {
+                return Err(GeomError::IndexOutOfRange {
+                    path: source.to_path_buf(),
+                    triangle,
+                    index: index.into(),
+                    count,
+                });
+            }
+        }
+        check_finite(source, "position", &self.positions)?;
+        for (what, data) in [("colour", &self.colors), ("velocity", &self.velocities)] {
+            if let Some(values) = data {
+                check_length(source, what, count, values.len())?;
+                check_finite(source, what, values)?;
+            }
+        }
+        for (name, values) in &self.attributes {
+            check_length(source, name, count, values.len())?;
+            if let Some(vertex) = values.iter().position(|v| !v.is_finite()) {
+                return Err(GeomError::NonFinite {
+                    path: source.to_path_buf(),
+                    vertex,
+                    what: "attribute value",
+                    value: values[vertex],
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Looks up a named per-vertex scalar: an attribute, or a colour channel
+    /// (`red`/`r`, `green`/`g`, `blue`/`b`).
+    pub fn scalar_field(&self, name: &str) -> Option<Vec<f32>> {
+        if let Some(values) = self.attributes.get(name) {
+            return Some(values.clone());
+        }
+        let channel = match name {
+            "red" | "r" => 0,
+            "green" | "g" => 1,
+            "blue" | "b" => 2,
+            _ => return None,
+        };
+        self.colors
+            .as_ref()
+            .map(|c| c.iter().map(|rgb| rgb[channel]).collect())
+    }
+}
+
+fn check_length(source: &Path, what: &str, expected: usize, actual: usize) -> Result<()> {
+    if expected == actual {
+        Ok(())
+    } else {
+        Err(GeomError::LengthMismatch {
+            what: format!("{}: per-vertex {what}", source.display()),
+            expected,
+            actual,
+        })
+    }
+}
+
+fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(vertex) => {
+            let v = values[vertex];
+            let value = v.to_array().into_iter().find(|c| !c.is_finite()).unwrap_or(v.x);
+            Err(GeomError::NonFinite {
+                path: source.to_path_buf(),
+                vertex,
+                what,
+                value,
+            })
+        }
+    }
+}
+
+/// An animated mesh: one [`Mesh`] per frame, with constant or changing topology.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sequence {
+    /// The frames in playback order.
+    pub frames: Vec<Mesh>,
+    /// Frames per second, where the source says (glTF sampling); `None` for file sequences.
+    pub fps: Option<f32>,
+}
+
+impl Sequence {
+    /// Whether every frame has the same vertex count and triangles as the first (cloth, skinned
+    /// characters) rather than changing topology (liquids).
+    pub fn has_constant_topology(&self) -> bool {
+        match self.frames.split_first() {
+            None => true,
+            Some((first, rest)) => rest.iter().all(|f| {
+                f.positions.len() == first.positions.len() && f.triangles == first.triangles
+            }),
+        }
+    }
+}

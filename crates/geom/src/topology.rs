@@ -1,0 +1,131 @@
+//! Combinatorial structure of a triangle mesh: undirected edges with their opposite vertices,
+//! connected components, and the defects `meshstyle info` reports.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+
+use crate::mesh::Mesh;
+
+/// An undirected edge `(a, b)` with `a < b`, and the third vertex of each incident triangle.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Edge {
+    /// The endpoints, smaller index first.
+    pub vertices: [u32; 2],
+    /// The vertex opposite the edge in each incident triangle, in triangle order.
+    /// One entry on a boundary, two on a manifold interior edge, more on a non-manifold edge.
+    pub opposite: Vec<u32>,
+}
+
+impl Edge {
+    /// Whether exactly one triangle touches this edge.
+    pub fn is_boundary(&self) -> bool {
+        self.opposite.len() == 1
+    }
+
+    /// Whether more than two triangles touch this edge.
+    pub fn is_non_manifold(&self) -> bool {
+        self.opposite.len() > 2
+    }
+}
+
+/// Every undirected edge of `triangles` with its opposite vertices, sorted by endpoints.
+///
+/// This is the edge topology the renderer's analytic antialiasing needs: an edge is a
+/// silhouette candidate when it has one opposite vertex, or when the other one folds behind.
+/// Degenerate triangles with a repeated index contribute no edge between equal vertices.
+pub fn edges(triangles: &[[u32; 3]]) -> Vec<Edge> {
+    let mut map: HashMap<[u32; 2], Vec<u32>> = HashMap::with_capacity(triangles.len() * 3 / 2);
+    for tri in triangles {
+        for k in 0..3 {
+            let (a, b, c) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            if a != b {
+                map.entry([a.min(b), a.max(b)]).or_default().push(c);
+            }
+        }
+    }
+    let mut edges: Vec<Edge> = map
+        .into_iter()
+        .map(|(vertices, opposite)| Edge { vertices, opposite })
+        .collect();
+    edges.sort_unstable_by_key(|e| e.vertices);
+    edges
+}
+
+/// For each vertex, its distinct neighbours along triangle edges, sorted.
+pub fn vertex_neighbours(vertex_count: usize, triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
+    let mut adjacency = vec![Vec::new(); vertex_count];
+    for tri in triangles {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            if a != b {
+                adjacency[a as usize].push(b);
+                adjacency[b as usize].push(a);
+            }
+        }
+    }
+    for list in &mut adjacency {
+        list.sort_unstable();
+        list.dedup();
+    }
+    adjacency
+}
+
+/// Connected-component label of every vertex (through shared triangles), and the number of
+/// components. Vertices no triangle uses get no label (`None`) and count for nothing.
+pub fn connected_components(vertex_count: usize, triangles: &[[u32; 3]]) -> (Vec<Option<u32>>, usize) {
+    let mut parent: Vec<u32> = (0..vertex_count as u32).collect();
+    fn find(parent: &mut [u32], mut v: u32) -> u32 {
+        while parent[v as usize] != v {
+            let grand = parent[parent[v as usize] as usize];
+            parent[v as usize] = grand;
+            v = grand;
+        }
+        v
+    }
+    let mut used = vec![false; vertex_count];
+    for tri in triangles {
+        for &v in tri {
+            used[v as usize] = true;
+        }
+        let root = find(&mut parent, tri[0]);
+        for &v in &tri[1..] {
+            let other = find(&mut parent, v);
+            parent[other as usize] = root;
+        }
+    }
+    let mut label_of_root = HashMap::new();
+    let labels = (0..vertex_count as u32)
+        .map(|v| {
+            used[v as usize].then(|| {
+                let root = find(&mut parent, v);
+                let next = label_of_root.len() as u32;
+                *label_of_root.entry(root).or_insert(next)
+            })
+        })
+        .collect();
+    (labels, label_of_root.len())
+}
+
+/// Indices of triangles that are degenerate: a repeated vertex index, or an area below
+/// `1e-12 · d²` with d the bounding-box diagonal (collinear corners).
+pub fn degenerate_triangles(mesh: &Mesh) -> Vec<usize> {
+    let diagonal = crate::measure::bounding_box(&mesh.positions)
+        .map_or(0.0, |(lo, hi)| (hi - lo).length_squared() as f64);
+    let threshold = 1e-12 * diagonal;
+    (0..mesh.triangles.len())
+        .filter(|&t| {
+            let [a, b, c] = mesh.triangles[t];
+            a == b || b == c || a == c || crate::measure::triangle_area(mesh.corners(t)) <= threshold
+        })
+        .collect()
+}
+
+/// Number of vertices whose position exactly equals that of an earlier vertex.
+pub fn duplicate_vertex_count(positions: &[Vec3]) -> usize {
+    let mut seen = std::collections::HashSet::with_capacity(positions.len());
+    positions
+        .iter()
+        .filter(|p| !seen.insert(p.to_array().map(f32::to_bits)))
+        .count()
+}
