@@ -21,6 +21,7 @@ pub mod measure;
 pub mod mesh;
 pub mod normals;
 pub mod shepard;
+pub mod shapes;
 pub mod smoothing;
 pub mod stats;
 pub mod topology;

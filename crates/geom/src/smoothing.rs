@@ -116,6 +116,11 @@ impl SmoothingOperator {
         self.lambda
     }
 
+    /// M = I + λL itself.
+    pub fn matrix(&self) -> &SparseMatrix {
+        &self.matrix
+    }
+
     /// Number of vertices (rows of M).
     pub fn size(&self) -> usize {
         self.matrix.nrows()

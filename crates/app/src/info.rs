@@ -1,0 +1,103 @@
+//! `meshstyle info`: load a mesh or sequence and summarise it.
+
+use std::fmt::Write as _;
+
+use meshstyle_geom::io::{Input, Sampling, read_input};
+use meshstyle_geom::stats::MeshStats;
+
+/// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
+/// frame count, whether topology is constant and a line per frame.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct InfoReport {
+    /// The file or pattern that was read.
+    pub source: String,
+    #[serde(flatten)]
+    pub stats: MeshStats,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constant_topology: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub per_frame: Option<Vec<FrameSummary>>,
+}
+
+/// One frame of a sequence in brief.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FrameSummary {
+    pub vertices: usize,
+    pub triangles: usize,
+    pub area: f64,
+    pub volume: f64,
+}
+
+impl InfoReport {
+    /// Reads `spec` (a file, a `%04d` pattern, a glob, or an animated glTF sampled with
+    /// `sampling`) and computes its report.
+    pub fn load(spec: &str, sampling: Sampling) -> anyhow::Result<Self> {
+        let input = read_input(spec, sampling)?;
+        Ok(match input {
+            Input::Mesh(mesh) => Self {
+                source: spec.to_string(),
+                stats: MeshStats::of(&mesh),
+                frames: None,
+                constant_topology: None,
+                per_frame: None,
+            },
+            Input::Sequence(sequence) => {
+                let per_frame: Vec<FrameSummary> = sequence
+                    .frames
+                    .iter()
+                    .map(|f| {
+                        let s = MeshStats::of(f);
+                        FrameSummary { vertices: s.vertices, triangles: s.triangles, area: s.area, volume: s.volume }
+                    })
+                    .collect();
+                Self {
+                    source: spec.to_string(),
+                    stats: MeshStats::of(&sequence.frames[0]),
+                    frames: Some(sequence.frames.len()),
+                    constant_topology: Some(sequence.has_constant_topology()),
+                    per_frame: Some(per_frame),
+                }
+            }
+        })
+    }
+
+    /// The report as one JSON object.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plain data serialises")
+    }
+
+    /// The report as aligned human-readable lines.
+    pub fn to_text(&self) -> String {
+        let s = &self.stats;
+        let mut out = String::new();
+        let mut line = |k: &str, v: String| {
+            let _ = writeln!(out, "{k:<22} {v}");
+        };
+        line("source", self.source.clone());
+        if let (Some(frames), Some(constant)) = (self.frames, self.constant_topology) {
+            line("frames", frames.to_string());
+            line("constant topology", if constant { "yes" } else { "no (changes between frames)" }.into());
+            line("(first frame below)", String::new());
+        }
+        line("vertices", s.vertices.to_string());
+        line("triangles", s.triangles.to_string());
+        line("components", s.components.to_string());
+        line("boundary edges", s.boundary_edges.to_string());
+        line("non-manifold edges", s.non_manifold_edges.to_string());
+        line("degenerate triangles", s.degenerate_triangles.to_string());
+        line("duplicate vertices", s.duplicate_vertices.to_string());
+        line("unreferenced vertices", s.unreferenced_vertices.to_string());
+        let v3 = |v: [f32; 3]| format!("({:.6}, {:.6}, {:.6})", v[0], v[1], v[2]);
+        line("bbox min", v3(s.bbox_min));
+        line("bbox max", v3(s.bbox_max));
+        line("area", format!("{:.6}", s.area));
+        line("volume", format!("{:.6}", s.volume));
+        if let Some(frames) = &self.per_frame {
+            let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| (lo.min(f.vertices), hi.max(f.vertices)));
+            line("vertices over frames", format!("{lo} – {hi}"));
+        }
+        out
+    }
+}

@@ -1,0 +1,172 @@
+//! Laplacians, the smoothing solve, normals and measures.
+
+mod common;
+
+use common::{TestRng, asset};
+use faer::Mat;
+use glam::Vec3;
+use meshstyle_geom::laplacian::{self, LaplacianKind, SparseMatrix};
+use meshstyle_geom::measure::{enclosed_volume, surface_area};
+use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
+use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::{Mesh, io, shapes};
+
+fn spot() -> Mesh {
+    io::read_mesh(&asset("meshes/spot.obj")).unwrap()
+}
+
+fn dense_entry(m: &SparseMatrix, i: usize, j: usize) -> f64 {
+    let rows = m.symbolic().row_idx_of_col_raw(j);
+    rows.iter().zip(m.val_of_col(j)).filter(|(r, _)| **r == i).map(|(_, v)| *v).sum()
+}
+
+fn check_laplacian(l: &SparseMatrix, n: usize) {
+    assert_eq!((l.nrows(), l.ncols()), (n, n));
+    for j in 0..n {
+        let rows = l.symbolic().row_idx_of_col_raw(j);
+        let values = l.val_of_col(j);
+        let column_sum: f64 = values.iter().sum();
+        let scale: f64 = values.iter().map(|v| v.abs()).sum::<f64>().max(1.0);
+        assert!(column_sum.abs() < 1e-9 * scale, "column {j} sums to {column_sum}");
+        for (&i, &v) in rows.iter().zip(values) {
+            let transposed = dense_entry(l, j, i);
+            assert!((v - transposed).abs() <= 1e-12 * v.abs().max(1.0), "L[{i},{j}] = {v} but L[{j},{i}] = {transposed}");
+        }
+    }
+}
+
+#[test]
+fn laplacians_are_symmetric_with_zero_row_sums() {
+    let mesh = spot();
+    let n = mesh.vertex_count();
+    let combinatorial = laplacian::combinatorial(n, &mesh.triangles).unwrap();
+    check_laplacian(&combinatorial, n);
+    // L = D − A: the diagonal is the vertex degree, off-diagonals −1 per edge.
+    let neighbours = meshstyle_geom::topology::vertex_neighbours(n, &mesh.triangles);
+    for v in [0, 17, n - 1] {
+        assert_eq!(dense_entry(&combinatorial, v, v), neighbours[v].len() as f64);
+        assert_eq!(dense_entry(&combinatorial, neighbours[v][0] as usize, v), -1.0);
+    }
+    let cotangent = laplacian::build(LaplacianKind::Cotangent, &mesh.positions, &mesh.triangles).unwrap();
+    check_laplacian(&cotangent, n);
+    // xᵀ L x = ½ Σ_ij w_ij ‖x_i − x_j‖² ≥ 0 on the coordinates of a convex-ish mesh; for the
+    // cotangent Laplacian of a closed surface, ½ Σ_k x_kᵀ L x_k equals the area (Dirichlet
+    // energy of the embedding).
+    let dirichlet: f64 = (0..3)
+        .map(|k| {
+            let x = Mat::<f64>::from_fn(n, 1, |i, _| mesh.positions[i][k] as f64);
+            let lx = &cotangent * &x;
+            (0..n).map(|i| x[(i, 0)] * lx[(i, 0)]).sum::<f64>()
+        })
+        .sum();
+    let area = surface_area(&mesh);
+    assert!((0.5 * dirichlet - area).abs() < 1e-6 * area, "½ Σ xᵀLx = {} vs area {area}", 0.5 * dirichlet);
+}
+
+fn residual(op: &SmoothingOperator, b: &Mat<f64>) -> f64 {
+    let mut x = b.clone();
+    op.solve_in_place(x.as_mut());
+    let mx = op.matrix() * &x;
+    (&mx - b).norm_l2() / b.norm_l2()
+}
+
+#[test]
+fn smoothing_solve_residual_is_small_on_spot_and_bunny() {
+    for file in ["meshes/spot.obj", "meshes/bunny.obj"] {
+        let mesh = io::read_mesh(&asset(file)).unwrap();
+        let n = mesh.vertex_count();
+        let l = laplacian::combinatorial(n, &mesh.triangles).unwrap();
+        let op = SmoothingOperator::new(l, 20.0).unwrap();
+        let mut rng = TestRng(3);
+        let b = Mat::<f64>::from_fn(n, 3, |_, _| rng.next_f32() as f64);
+        let r = residual(&op, &b);
+        assert!(r < 1e-5, "{file}: ‖Mx − b‖/‖b‖ = {r}");
+        // A new λ reuses the symbolic analysis and still solves its own system.
+        let op2 = op.with_lambda(0.5).unwrap();
+        let r2 = residual(&op2, &b);
+        assert!(r2 < 1e-5, "{file}, λ = 0.5: residual {r2}");
+    }
+}
+
+#[test]
+fn parametrisation_round_trips_and_smooths() {
+    let mesh = spot();
+    let l = laplacian::combinatorial(mesh.vertex_count(), &mesh.triangles).unwrap();
+    let op = SmoothingOperator::new(l, 10.0).unwrap();
+    let u = op.to_param(&mesh.positions);
+    let x = op.from_param(&u);
+    let worst = x.iter().zip(&mesh.positions).map(|(a, b)| a.distance(*b)).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "M⁻¹ M x deviates by {worst}");
+    // A spike gradient on one vertex spreads to its neighbours (Sec. 3.2) and keeps its sum
+    // (rows of M sum to 1, so columns of M⁻¹ do too).
+    let mut g = vec![Vec3::ZERO; mesh.vertex_count()];
+    g[100] = Vec3::X;
+    let spread = op.gradient_to_param(&g);
+    let total: f32 = spread.iter().map(|v| v.x).sum();
+    assert!((total - 1.0).abs() < 1e-4, "sum {total}");
+    assert!(spread[100].x < 0.5, "the spike is diffused: {}", spread[100].x);
+    let touched = spread.iter().filter(|v| v.x > 1e-4).count();
+    assert!(touched > 20, "only {touched} vertices received gradient");
+    // λ must be valid.
+    assert!(op.with_lambda(-1.0).is_err() && op.with_lambda(f64::NAN).is_err());
+}
+
+#[test]
+fn volume_and_area_of_cube_and_sphere() {
+    let cube = shapes::unit_cube();
+    assert!((enclosed_volume(&cube) - 1.0).abs() < 1e-12);
+    assert!((surface_area(&cube) - 6.0).abs() < 1e-12);
+    // Translating does not change the volume.
+    let mut moved = cube.clone();
+    moved.positions.iter_mut().for_each(|p| *p += Vec3::new(10.0, -3.0, 7.0));
+    assert!((enclosed_volume(&moved) - 1.0).abs() < 1e-6);
+    let sphere = shapes::icosphere(6);
+    let (v, a) = (enclosed_volume(&sphere), surface_area(&sphere));
+    let (v_true, a_true) = (4.0 / 3.0 * std::f64::consts::PI, 4.0 * std::f64::consts::PI);
+    assert!((v - v_true).abs() / v_true < 1e-3, "sphere volume {v}");
+    assert!((a - a_true).abs() / a_true < 1e-3, "sphere area {a}");
+}
+
+#[test]
+fn normals_point_outward_on_a_sphere() {
+    let sphere = shapes::icosphere(3);
+    let normals = vertex_normals(&sphere.positions, &sphere.triangles);
+    for (p, n) in sphere.positions.iter().zip(&normals) {
+        assert!((n.length() - 1.0).abs() < 1e-5);
+        assert!(n.dot(*p) > 0.99, "normal {n} at {p}");
+    }
+}
+
+#[test]
+fn normals_vjp_matches_central_differences() {
+    // An irregular closed mesh, so that no symmetry hides an error.
+    let mut mesh = shapes::icosphere(1);
+    let mut rng = TestRng(11);
+    mesh.positions.iter_mut().for_each(|p| *p += rng.vec3() * 0.15);
+    let weights: Vec<Vec3> = (0..mesh.vertex_count()).map(|_| rng.vec3()).collect();
+    let objective = |positions: &[Vec3]| -> f64 {
+        vertex_normals(positions, &mesh.triangles)
+            .iter()
+            .zip(&weights)
+            .map(|(n, w)| n.as_dvec3().dot(w.as_dvec3()))
+            .sum()
+    };
+    let analytic = vertex_normals_vjp(&mesh.positions, &mesh.triangles, &weights);
+    let h = 1e-3f32;
+    let mut worst = 0.0f64;
+    let mut scale = 0.0f64;
+    for v in 0..mesh.vertex_count() {
+        for k in 0..3 {
+            let mut plus = mesh.positions.clone();
+            let mut minus = mesh.positions.clone();
+            plus[v][k] += h;
+            minus[v][k] -= h;
+            let numeric = (objective(&plus) - objective(&minus)) / (2.0 * h as f64);
+            worst = worst.max((numeric - analytic[v][k] as f64).abs());
+            scale = scale.max(numeric.abs());
+        }
+    }
+    // f32 positions with h = 1e-3: truncation O(h²) and rounding O(ε/h) are both ~1e-4 of the
+    // gradient's scale; 1e-2 relative leaves room and still catches any wrong term (O(1)).
+    assert!(worst < 1e-2 * scale, "max |FD − VJP| = {worst} (gradient scale {scale})");
+}

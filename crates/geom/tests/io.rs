@@ -1,0 +1,306 @@
+//! Readers, writers, sequences and bad-input errors.
+
+mod common;
+
+use std::path::Path;
+
+use common::{TestRng, asset};
+use glam::Vec3;
+use meshstyle_geom::io::{self, Format, Input, Sampling, read_input, read_mesh, write_mesh};
+use meshstyle_geom::stats::MeshStats;
+use meshstyle_geom::{GeomError, Mesh, shapes};
+
+fn sample_mesh() -> Mesh {
+    let mut mesh = shapes::icosphere(1);
+    let mut rng = TestRng(7);
+    let n = mesh.vertex_count();
+    mesh.colors = Some((0..n).map(|_| (rng.vec3() + Vec3::ONE) * 0.5).collect());
+    mesh.velocities = Some((0..n).map(|_| rng.vec3()).collect());
+    mesh.attributes.insert("mask".into(), (0..n).map(|_| rng.next_f32()).collect());
+    mesh
+}
+
+#[test]
+fn obj_round_trip_is_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = sample_mesh();
+    mesh.velocities = None;
+    mesh.attributes.clear();
+    let path = dir.path().join("m.obj");
+    write_mesh(&path, &mesh, Format::Obj).unwrap();
+    assert_eq!(read_mesh(&path).unwrap(), mesh);
+}
+
+#[test]
+fn ply_round_trip_keeps_colours_velocities_and_attributes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = sample_mesh();
+    let path = dir.path().join("m.ply");
+    write_mesh(&path, &mesh, Format::Ply).unwrap();
+    let back = read_mesh(&path).unwrap();
+    assert_eq!(back.positions, mesh.positions);
+    assert_eq!(back.triangles, mesh.triangles);
+    assert_eq!(back.velocities, mesh.velocities);
+    assert_eq!(back.attributes, mesh.attributes);
+    for (a, b) in back.colors.unwrap().iter().zip(mesh.colors.as_ref().unwrap()) {
+        assert!((*a - *b).abs().max_element() <= 0.5 / 255.0 + 1e-6, "{a} vs {b}");
+    }
+}
+
+#[test]
+fn gltf_and_glb_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = sample_mesh();
+    mesh.velocities = None;
+    mesh.attributes.clear();
+    for format in [Format::Gltf, Format::Glb] {
+        let path = dir.path().join(format!("m.{}", format.extension()));
+        write_mesh(&path, &mesh, format).unwrap();
+        let back = read_mesh(&path).unwrap();
+        assert_eq!(back.positions, mesh.positions, "{format:?}");
+        assert_eq!(back.triangles, mesh.triangles, "{format:?}");
+        assert_eq!(back.colors, mesh.colors, "{format:?}");
+    }
+}
+
+#[test]
+fn writes_are_atomic_and_leave_no_temporary_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("out.ply");
+    write_mesh(&path, &shapes::unit_cube(), Format::Ply).unwrap();
+    write_mesh(&path, &shapes::tetrahedron(), Format::Ply).unwrap();
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("out.ply")]);
+    assert_eq!(read_mesh(&path).unwrap().vertex_count(), 4);
+    // A write into a missing directory fails with the path named, and creates nothing.
+    let bad = dir.path().join("missing/out.obj");
+    let error = write_mesh(&bad, &shapes::unit_cube(), Format::Obj).unwrap_err();
+    assert!(error.to_string().contains("missing/out.obj"), "{error}");
+}
+
+#[test]
+fn obj_welds_by_position_index_and_triangulates_polygons() {
+    let text = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvn 0 0 1\n\
+                 g a\nusemtl one\nf 1/1/1 2/2/1 3/1/1 4/2/1\ng b\nusemtl two\nf -4//1 -1//1 -2//1\n";
+    let mesh = io::obj::parse(text, Path::new("quad.obj")).unwrap();
+    assert_eq!(mesh.vertex_count(), 4);
+    assert_eq!(mesh.triangles, vec![[0, 1, 2], [0, 2, 3], [0, 3, 2]]);
+    assert!(mesh.colors.is_none());
+}
+
+#[test]
+fn obj_reads_vertex_colours() {
+    let text = b"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n";
+    let mesh = io::obj::parse(text, Path::new("c.obj")).unwrap();
+    assert_eq!(mesh.colors.unwrap(), vec![Vec3::X, Vec3::Y, Vec3::Z]);
+}
+
+#[test]
+fn ply_ascii_and_big_endian_with_extra_elements() {
+    let ascii = b"ply\nformat ascii 1.0\ncomment test\nelement vertex 3\nproperty float x\nproperty float y\n\
+                  property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty float temperature\n\
+                  element face 1\nproperty list uchar int vertex_indices\nelement edge 1\nproperty int vertex1\nproperty int vertex2\n\
+                  end_header\n0 0 0 255 0 0 1.5\n1 0 0 0 255 0 2.5\n0 1 0 0 0 255 3.5\n3 0 1 2\n0 1\n";
+    let mesh = io::ply::parse(ascii, Path::new("a.ply")).unwrap();
+    assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
+    assert_eq!(mesh.colors.as_ref().unwrap()[1], Vec3::Y);
+    assert_eq!(mesh.attributes["temperature"], vec![1.5, 2.5, 3.5]);
+
+    let mut big = b"ply\r\nformat binary_big_endian 1.0\r\nelement vertex 3\r\nproperty double x\r\nproperty double y\r\n\
+                    property double z\r\nelement face 1\r\nproperty list uchar uint vertex_index\r\nend_header\r\n"
+        .to_vec();
+    for p in [[0.0f64, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]] {
+        for c in p {
+            big.extend_from_slice(&c.to_be_bytes());
+        }
+    }
+    big.push(3);
+    for i in [0u32, 1, 2] {
+        big.extend_from_slice(&i.to_be_bytes());
+    }
+    let mesh = io::ply::parse(&big, Path::new("b.ply")).unwrap();
+    assert_eq!(mesh.positions[2], Vec3::new(0.0, 2.0, 0.0));
+    assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
+}
+
+fn expect_error(bytes: &[u8], name: &str, check: impl Fn(&GeomError) -> bool) {
+    let path = Path::new(name);
+    let result = match Format::from_path(path).unwrap() {
+        Format::Obj => io::obj::parse(bytes, path),
+        Format::Ply => io::ply::parse(bytes, path),
+        Format::Gltf | Format::Glb => io::gltf::parse(bytes, path, Sampling::Keyframes).map(|_| Mesh::default()),
+    };
+    let error = result.expect_err("bad input must be an error");
+    assert!(check(&error), "unexpected error for {name}: {error:?}");
+    assert!(error.to_string().contains(name), "the message must name the file: {error}");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "range.obj", |e| {
+        matches!(e, GeomError::IndexOutOfRange { index: 4, count: 3, .. })
+    });
+    expect_error(b"v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "nan.obj", |e| {
+        matches!(e, GeomError::NonFinite { vertex: 1, .. })
+    });
+    expect_error(b"v 0 0 0\nv 1 inf 0\nv 0 1 0\nf 1 2 3\n", "inf.obj", |e| matches!(e, GeomError::NonFinite { .. }));
+    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "empty.obj", |e| matches!(e, GeomError::NoTriangles { .. }));
+    expect_error(b"v 0 0 zero\n", "word.obj", |e| e.to_string().contains("line 1"));
+    expect_error(
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0",
+        "short.ply",
+        |e| e.to_string().contains("ends before"),
+    );
+    expect_error(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
+          property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+        "range.ply",
+        |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
+    );
+    expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| e.to_string().contains("no scene"));
+    expect_error(b"not json", "junk.glb", |e| matches!(e, GeomError::Parse { .. }));
+
+    let missing = read_mesh(Path::new("/no/such/mesh.obj")).unwrap_err();
+    assert!(matches!(missing, GeomError::Io { .. }) && missing.to_string().contains("/no/such/mesh.obj"));
+    let unsupported = read_mesh(Path::new("mesh.stl")).unwrap_err();
+    assert!(matches!(unsupported, GeomError::UnsupportedFormat { .. }), "{unsupported}");
+}
+
+#[test]
+fn defects_are_reported_not_fatal() {
+    // Two triangles sharing an edge with a third (non-manifold), one collinear triangle,
+    // a duplicate vertex and an unused vertex.
+    let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 2 0 0\nv 0 0 0\nv 5 5 5\n\
+                 f 1 2 3\nf 2 1 4\nf 1 2 5\nf 1 2 6\n";
+    let mesh = io::obj::parse(text, Path::new("defects.obj")).unwrap();
+    let stats = MeshStats::of(&mesh);
+    assert_eq!(stats.non_manifold_edges, 1);
+    assert_eq!(stats.degenerate_triangles, 1);
+    assert_eq!(stats.duplicate_vertices, 1);
+    assert_eq!(stats.unreferenced_vertices, 2);
+    assert_eq!(stats.components, 1);
+}
+
+#[test]
+fn sequences_sort_numerically_for_patterns_and_globs() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, n) in [(1, 3usize), (2, 4), (10, 5), (9, 6)] {
+        let mut mesh = shapes::icosphere(0);
+        mesh.positions.truncate(n);
+        mesh.triangles = (1..n as u32 - 1).map(|k| [0, k, k + 1]).collect();
+        write_mesh(&dir.path().join(format!("f_{i}.obj")), &mesh, Format::Obj).unwrap();
+    }
+    let counts = |spec: String| match read_input(&spec, Sampling::Keyframes).unwrap() {
+        Input::Sequence(s) => s.frames.iter().map(Mesh::vertex_count).collect::<Vec<_>>(),
+        Input::Mesh(_) => panic!("a pattern is a sequence"),
+    };
+    let d = dir.path().display();
+    assert_eq!(counts(format!("{d}/f_%d.obj")), vec![3, 4, 6, 5]);
+    assert_eq!(counts(format!("{d}/f_*.obj")), vec![3, 4, 6, 5]);
+    let none = read_input(&format!("{d}/g_%04d.obj"), Sampling::Keyframes).unwrap_err();
+    assert!(none.to_string().contains("no files match"), "{none}");
+}
+
+fn load_sequence(spec: &str) -> meshstyle_geom::Sequence {
+    match read_input(spec, Sampling::Keyframes).unwrap() {
+        Input::Sequence(s) => s,
+        Input::Mesh(_) => panic!("{spec} should be a sequence"),
+    }
+}
+
+#[test]
+fn real_files_have_the_documented_counts() {
+    for (file, vertices, triangles) in [("meshes/spot.obj", 2930, 5856), ("meshes/bunny.obj", 37706, 75408)] {
+        let stats = MeshStats::of(&read_mesh(&asset(file)).unwrap());
+        assert_eq!((stats.vertices, stats.triangles), (vertices, triangles), "{file}");
+        assert_eq!((stats.components, stats.boundary_edges, stats.non_manifold_edges), (1, 0, 0), "{file}");
+        assert!(stats.volume > 0.0, "{file} is outward oriented");
+    }
+    let cloth = load_sequence(&asset("sequences/cloth_drape/cloth_%04d.obj").display().to_string());
+    assert_eq!(cloth.frames.len(), 60);
+    assert!(cloth.has_constant_topology());
+    let cloth0 = MeshStats::of(&cloth.frames[0]);
+    assert_eq!((cloth0.vertices, cloth0.triangles, cloth0.boundary_edges), (1681, 3200, 160));
+
+    let liquid = load_sequence(&asset("sequences/liquid_splash/liquid_*.obj").display().to_string());
+    let counts: Vec<_> = liquid.frames.iter().map(|f| (f.vertex_count(), f.triangles.len())).collect();
+    assert_eq!(counts, vec![(4334, 8664), (4350, 8696), (4346, 8688), (4320, 8636)]);
+    assert!(!liquid.has_constant_topology());
+}
+
+#[test]
+fn animated_gltf_morph_targets_are_sampled() {
+    let cube = load_sequence(&asset("gltf/AnimatedMorphCube.gltf").display().to_string());
+    assert_eq!(cube.frames.len(), 127, "one frame per keyframe");
+    assert!(cube.has_constant_topology());
+    assert_eq!(cube.frames[0].vertex_count(), 8, "24 split corners weld to 8 vertices");
+    let volumes: Vec<f64> = cube.frames.iter().map(meshstyle_geom::measure::enclosed_volume).collect();
+    let (lo, hi) = volumes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    assert!(hi - lo > 0.1, "the morph animation changes the shape: volumes {lo}..{hi}");
+
+    let at_fps = match read_input(&asset("gltf/AnimatedMorphCube.gltf").display().to_string(), Sampling::FrameRate(10.0)).unwrap() {
+        Input::Sequence(s) => s,
+        Input::Mesh(_) => panic!("animated"),
+    };
+    assert_eq!(at_fps.fps, Some(10.0));
+    assert!(at_fps.frames.len() > 10);
+
+    let cloth = load_sequence(&asset("gltf/cloth_morph_suzanne_rot.glb").display().to_string());
+    assert_eq!(cloth.frames.len(), 11);
+    assert!(cloth.has_constant_topology());
+    let stats = MeshStats::of(&cloth.frames[0]);
+    assert_eq!(stats.components, 2, "the cloth and Suzanne");
+    assert_eq!(stats.vertices, 1681 + 505);
+}
+
+/// A one-triangle mesh skinned to one joint whose translation is animated from 0 to (1, 2, 3).
+fn skinned_gltf() -> Vec<u8> {
+    use base64::Engine as _;
+    let mut bin: Vec<u8> = Vec::new();
+    let floats = |bin: &mut Vec<u8>, v: &[f32]| bin.extend(v.iter().flat_map(|f| f.to_le_bytes()));
+    floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // 0: positions, 36 bytes
+    bin.extend([0u16; 12].iter().flat_map(|j| j.to_le_bytes())); // 36: joints, 24 bytes
+    floats(&mut bin, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]); // 60: weights, 48
+    floats(&mut bin, &glam::Mat4::IDENTITY.to_cols_array()); // 108: inverse bind, 64
+    floats(&mut bin, &[0.0, 1.0]); // 172: times, 8
+    floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 2.0, 3.0]); // 180: translations, 24
+    let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&bin));
+    let view = |offset: usize, length: usize| serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": length});
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1]}],
+        "nodes": [{"mesh": 0, "skin": 0, "translation": [10.0, 0.0, 0.0]}, {"name": "joint"}],
+        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "VEC4"},
+            {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"},
+            {"bufferView": 3, "componentType": 5126, "count": 1, "type": "MAT4"},
+            {"bufferView": 4, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0], "max": [1.0]},
+            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "VEC3"}
+        ],
+        "bufferViews": [view(0, 36), view(36, 24), view(60, 48), view(108, 64), view(172, 8), view(180, 24)],
+        "buffers": [{"byteLength": bin.len(), "uri": uri}],
+        "animations": [{"samplers": [{"input": 4, "output": 5, "interpolation": "LINEAR"}],
+                        "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]}]
+    });
+    serde_json::to_vec(&json).unwrap()
+}
+
+#[test]
+fn skinned_gltf_follows_its_joints() {
+    let path = Path::new("skinned.gltf");
+    let sequence = match io::gltf::parse(&skinned_gltf(), path, Sampling::FrameRate(4.0)).unwrap() {
+        io::gltf::GltfContent::Animated(s) => s,
+        io::gltf::GltfContent::Still(_) => panic!("animated"),
+    };
+    assert_eq!(sequence.frames.len(), 5, "t = 0, 0.25, …, 1");
+    let shift = Vec3::new(1.0, 2.0, 3.0);
+    for (k, frame) in sequence.frames.iter().enumerate() {
+        let t = k as f32 / 4.0;
+        // The skinned mesh ignores its own node transform (glTF 2.0 §3.7.3), so no +10 in x.
+        assert!((frame.positions[1] - (Vec3::X + shift * t)).length() < 1e-6, "frame {k}: {}", frame.positions[1]);
+    }
+}
