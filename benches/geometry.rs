@@ -1,1 +1,71 @@
-fn main(){}
+//! Geometry-core benchmarks at ~12K, ~187K and ~750K vertices (Spot subdivided 1, 3 and 4
+//! times): Laplacian assembly, Cholesky factorisation of I + 20L (symbolic + numeric, and
+//! numeric only), the 3-right-hand-side solve that runs twice per optimisation iteration, and
+//! 50-nearest-neighbour Shepard interpolation at every vertex.
+//!
+//! `cargo bench --bench geometry`; `MESHSTYLE_BENCH_SIZES=12k,187k` limits the sizes.
+
+use std::path::Path;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use glam::Vec3;
+use meshstyle_geom::laplacian;
+use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::{Mesh, io, shapes};
+
+fn meshes() -> Vec<(&'static str, Mesh)> {
+    let wanted = std::env::var("MESHSTYLE_BENCH_SIZES").unwrap_or_else(|_| "12k,187k,750k".into());
+    let mut mesh =
+        io::read_mesh(&Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/spot.obj"))
+            .unwrap();
+    let mut out = Vec::new();
+    for (level, name) in [(1, "12k"), (3, "187k"), (4, "750k")] {
+        while mesh.triangles.len() < 5856 * 4usize.pow(level) {
+            mesh = shapes::subdivide_midpoint(&mesh);
+        }
+        if wanted.split(',').any(|w| w == name) {
+            out.push((name, mesh.clone()));
+        }
+    }
+    out
+}
+
+fn bench_geometry(c: &mut Criterion) {
+    for (name, mesh) in meshes() {
+        let n = mesh.vertex_count();
+        let mut group = c.benchmark_group(format!("geometry/{name}"));
+        group.sample_size(10);
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_function("laplacian_build", |b| {
+            b.iter(|| laplacian::combinatorial(n, &mesh.triangles).unwrap())
+        });
+        let l = laplacian::combinatorial(n, &mesh.triangles).unwrap();
+        group.bench_function("cholesky_symbolic_and_numeric", |b| {
+            b.iter(|| SmoothingOperator::new(l.clone(), 20.0).unwrap())
+        });
+        let op = SmoothingOperator::new(l.clone(), 20.0).unwrap();
+        group.bench_function("cholesky_numeric", |b| {
+            b.iter(|| op.with_lambda(20.0).unwrap())
+        });
+        let rhs: Vec<Vec3> = mesh.positions.clone();
+        group.bench_function("solve_3rhs", |b| b.iter(|| op.solve(&rhs)));
+        let shepard = ShepardInterpolator::new(&mesh.positions).unwrap();
+        let queries: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|p| *p + Vec3::splat(1e-3))
+            .collect();
+        group.bench_function(BenchmarkId::new("shepard_50nn", n), |b| {
+            b.iter(|| shepard.interpolate(&rhs, &queries))
+        });
+        group.finish();
+        eprintln!(
+            "{name}: {n} vertices, factor non-zeros {}",
+            op.factor_nonzeros()
+        );
+    }
+}
+
+criterion_group!(benches, bench_geometry);
+criterion_main!(benches);

@@ -46,7 +46,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => Sampling::Keyframes,
             };
             let report = InfoReport::load(&file, sampling)?;
-            print!("{}", if json { report.to_json() + "\n" } else { report.to_text() });
+            print!(
+                "{}",
+                if json {
+                    report.to_json() + "\n"
+                } else {
+                    report.to_text()
+                }
+            );
             Ok(())
         }
         Command::Stylize => anyhow::bail!("`meshstyle stylize` is not built yet (see issue 5)"),

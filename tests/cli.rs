@@ -4,16 +4,27 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn asset(relative: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets").join(relative).display().to_string()
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(relative)
+        .display()
+        .to_string()
 }
 
 fn meshstyle(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_meshstyle")).args(args).output().expect("the binary runs")
+    Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
 }
 
 fn info_json(spec: &str) -> serde_json::Value {
     let out = meshstyle(&["info", spec, "--json"]);
-    assert!(out.status.success(), "info {spec} failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "info {spec} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
@@ -21,8 +32,16 @@ fn info_json(spec: &str) -> serde_json::Value {
 fn info_json_has_every_key_and_the_right_counts() {
     let spot = info_json(&asset("meshes/spot.obj"));
     for key in [
-        "vertices", "triangles", "components", "boundary_edges", "non_manifold_edges",
-        "degenerate_triangles", "bbox_min", "bbox_max", "area", "volume",
+        "vertices",
+        "triangles",
+        "components",
+        "boundary_edges",
+        "non_manifold_edges",
+        "degenerate_triangles",
+        "bbox_min",
+        "bbox_max",
+        "area",
+        "volume",
     ] {
         assert!(spot.get(key).is_some(), "missing key {key}");
     }
@@ -30,9 +49,15 @@ fn info_json_has_every_key_and_the_right_counts() {
     assert_eq!(spot["triangles"], 5856);
     assert_eq!(spot["components"], 1);
     assert_eq!(spot["boundary_edges"], 0);
-    assert!(spot.get("frames").is_none(), "a single mesh has no frame count");
+    assert!(
+        spot.get("frames").is_none(),
+        "a single mesh has no frame count"
+    );
     let bunny = info_json(&asset("meshes/bunny.obj"));
-    assert_eq!((bunny["vertices"].as_u64(), bunny["triangles"].as_u64()), (Some(37706), Some(75408)));
+    assert_eq!(
+        (bunny["vertices"].as_u64(), bunny["triangles"].as_u64()),
+        (Some(37706), Some(75408))
+    );
 }
 
 #[test]
@@ -47,16 +72,25 @@ fn info_on_sequences_reports_frames_and_topology() {
     assert_eq!(liquid["constant_topology"], false);
     assert_eq!(liquid["vertices"], 4334);
     let cube = info_json(&asset("gltf/AnimatedMorphCube.gltf"));
-    assert_eq!((cube["frames"].as_u64(), cube["vertices"].as_u64()), (Some(127), Some(8)));
+    assert_eq!(
+        (cube["frames"].as_u64(), cube["vertices"].as_u64()),
+        (Some(127), Some(8))
+    );
     let glb = info_json(&asset("gltf/cloth_morph_suzanne_rot.glb"));
-    assert_eq!((glb["frames"].as_u64(), glb["constant_topology"].as_bool()), (Some(11), Some(true)));
+    assert_eq!(
+        (glb["frames"].as_u64(), glb["constant_topology"].as_bool()),
+        (Some(11), Some(true))
+    );
 }
 
 #[test]
 fn info_text_output_is_readable() {
     let out = meshstyle(&["info", &asset("meshes/spot.obj")]);
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("vertices") && text.contains("2930") && text.contains("volume"), "{text}");
+    assert!(
+        text.contains("vertices") && text.contains("2930") && text.contains("volume"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -69,9 +103,14 @@ fn bad_input_fails_with_a_message_naming_the_file() {
         let out = meshstyle(&["info", spec]);
         assert!(!out.status.success(), "{spec} should fail");
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(stderr.starts_with("error: ") && stderr.contains(expected), "{spec}: {stderr}");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains(expected),
+            "{spec}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
     let out = meshstyle(&["stylize"]);
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not built yet"));
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not built yet")
+    );
 }

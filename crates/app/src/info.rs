@@ -49,7 +49,12 @@ impl InfoReport {
                     .iter()
                     .map(|f| {
                         let s = MeshStats::of(f);
-                        FrameSummary { vertices: s.vertices, triangles: s.triangles, area: s.area, volume: s.volume }
+                        FrameSummary {
+                            vertices: s.vertices,
+                            triangles: s.triangles,
+                            area: s.area,
+                            volume: s.volume,
+                        }
                     })
                     .collect();
                 Self {
@@ -78,7 +83,15 @@ impl InfoReport {
         line("source", self.source.clone());
         if let (Some(frames), Some(constant)) = (self.frames, self.constant_topology) {
             line("frames", frames.to_string());
-            line("constant topology", if constant { "yes" } else { "no (changes between frames)" }.into());
+            line(
+                "constant topology",
+                if constant {
+                    "yes"
+                } else {
+                    "no (changes between frames)"
+                }
+                .into(),
+            );
             line("(first frame below)", String::new());
         }
         line("vertices", s.vertices.to_string());
@@ -95,7 +108,9 @@ impl InfoReport {
         line("area", format!("{:.6}", s.area));
         line("volume", format!("{:.6}", s.volume));
         if let Some(frames) = &self.per_frame {
-            let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| (lo.min(f.vertices), hi.max(f.vertices)));
+            let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| {
+                (lo.min(f.vertices), hi.max(f.vertices))
+            });
             line("vertices over frames", format!("{lo} – {hi}"));
         }
         out

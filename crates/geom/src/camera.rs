@@ -32,7 +32,11 @@ impl ViewDirection {
     /// The unit vector d from the target towards the camera.
     pub fn to_vector(self) -> Vec3 {
         let (phi, theta) = (self.azimuth.to_radians(), self.elevation.to_radians());
-        Vec3::new(theta.cos() * phi.sin(), theta.sin(), theta.cos() * phi.cos())
+        Vec3::new(
+            theta.cos() * phi.sin(),
+            theta.sin(),
+            theta.cos() * phi.cos(),
+        )
     }
 
     /// The direction of the unit vector `d` (azimuth in (−180°, 180°]).
@@ -120,7 +124,10 @@ pub fn bounding_sphere(points: &[Vec3]) -> (Vec3, f32) {
         return (Vec3::ZERO, 1.0);
     };
     let centre = (lo + hi) * 0.5;
-    let radius = points.iter().map(|p| p.distance(centre)).fold(0.0, f32::max);
+    let radius = points
+        .iter()
+        .map(|p| p.distance(centre))
+        .fold(0.0, f32::max);
     (centre, radius)
 }
 
@@ -132,16 +139,31 @@ pub fn bounding_sphere(points: &[Vec3]) -> (Vec3, f32) {
 /// packing estimate 0.75·√(band area / count) and shrinks by 10% whenever 30 candidates per
 /// missing sample fail. Every returned pair of directions is at least [`PoissonViews::min_angle`]
 /// apart.
-pub fn poisson_views(count: usize, min_elevation: f32, max_elevation: f32, seed: u64) -> Result<PoissonViews> {
-    if !(-90.0..=90.0).contains(&min_elevation) || !(-90.0..=90.0).contains(&max_elevation) || min_elevation > max_elevation {
+pub fn poisson_views(
+    count: usize,
+    min_elevation: f32,
+    max_elevation: f32,
+    seed: u64,
+) -> Result<PoissonViews> {
+    if !(-90.0..=90.0).contains(&min_elevation)
+        || !(-90.0..=90.0).contains(&max_elevation)
+        || min_elevation > max_elevation
+    {
         return Err(GeomError::InvalidArgument(format!(
             "elevation range [{min_elevation}, {max_elevation}] must lie within [-90, 90] with min ≤ max"
         )));
     }
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
-    let (z_lo, z_hi) = (min_elevation.to_radians().sin(), max_elevation.to_radians().sin());
+    let (z_lo, z_hi) = (
+        min_elevation.to_radians().sin(),
+        max_elevation.to_radians().sin(),
+    );
     let band_area = 2.0 * std::f32::consts::PI * (z_hi - z_lo);
-    let mut min_angle = if count == 0 { 0.0 } else { 0.75 * (band_area / count as f32).sqrt() };
+    let mut min_angle = if count == 0 {
+        0.0
+    } else {
+        0.75 * (band_area / count as f32).sqrt()
+    };
     let mut accepted: Vec<Vec3> = Vec::with_capacity(count);
     let mut tree: Option<kiddo::MutableKdTree<f32, 3>> = None;
     while accepted.len() < count {
@@ -156,7 +178,10 @@ pub fn poisson_views(count: usize, min_elevation: f32, max_elevation: f32, seed:
             let candidate = Vec3::new(r * phi.sin(), y, r * phi.cos());
             let point = candidate.to_array();
             let far_enough = tree.as_ref().is_none_or(|tree| {
-                let nearest = tree.query(&point).nearest_one::<SquaredEuclidean<f32>>().execute();
+                let nearest = tree
+                    .query(&point)
+                    .nearest_one::<SquaredEuclidean<f32>>()
+                    .execute();
                 nearest.distance >= chord * chord
             });
             if far_enough {
@@ -177,7 +202,10 @@ pub fn poisson_views(count: usize, min_elevation: f32, max_elevation: f32, seed:
         }
     }
     Ok(PoissonViews {
-        directions: accepted.into_iter().map(ViewDirection::from_vector).collect(),
+        directions: accepted
+            .into_iter()
+            .map(ViewDirection::from_vector)
+            .collect(),
         min_angle: min_angle.to_degrees(),
     })
 }

@@ -35,7 +35,8 @@ fn from_triplets(n: usize, triplets: &[Triplet<usize, usize, f64>]) -> Result<Sp
 /// L = D − A over the vertex adjacency of `triangles`.
 pub fn combinatorial(vertex_count: usize, triangles: &[[u32; 3]]) -> Result<SparseMatrix> {
     let neighbours = vertex_neighbours(vertex_count, triangles);
-    let mut triplets = Vec::with_capacity(vertex_count + neighbours.iter().map(Vec::len).sum::<usize>());
+    let mut triplets =
+        Vec::with_capacity(vertex_count + neighbours.iter().map(Vec::len).sum::<usize>());
     for (i, list) in neighbours.iter().enumerate() {
         triplets.push(Triplet::new(i, i, list.len() as f64));
         triplets.extend(list.iter().map(|&j| Triplet::new(i, j as usize, -1.0)));
@@ -52,8 +53,15 @@ pub fn cotangent(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<SparseMat
     let mut triplets = Vec::with_capacity(triangles.len() * 12);
     for tri in triangles {
         for k in 0..3 {
-            let (o, i, j) = (tri[k] as usize, tri[(k + 1) % 3] as usize, tri[(k + 2) % 3] as usize);
-            let (u, v) = ((positions[i] - positions[o]).as_dvec3(), (positions[j] - positions[o]).as_dvec3());
+            let (o, i, j) = (
+                tri[k] as usize,
+                tri[(k + 1) % 3] as usize,
+                tri[(k + 2) % 3] as usize,
+            );
+            let (u, v) = (
+                (positions[i] - positions[o]).as_dvec3(),
+                (positions[j] - positions[o]).as_dvec3(),
+            );
             let sine = u.cross(v).length();
             if sine <= f64::EPSILON * u.length() * v.length() || i == j {
                 continue;
@@ -71,7 +79,11 @@ pub fn cotangent(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<SparseMat
 }
 
 /// The Laplacian of the given kind.
-pub fn build(kind: LaplacianKind, positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<SparseMatrix> {
+pub fn build(
+    kind: LaplacianKind,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Result<SparseMatrix> {
     match kind {
         LaplacianKind::Combinatorial => combinatorial(positions.len(), triangles),
         LaplacianKind::Cotangent => cotangent(positions, triangles),

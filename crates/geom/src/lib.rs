@@ -20,10 +20,11 @@ pub mod mask;
 pub mod measure;
 pub mod mesh;
 pub mod normals;
-pub mod shepard;
 pub mod shapes;
+pub mod shepard;
 pub mod smoothing;
 pub mod stats;
+pub mod supernodal;
 pub mod topology;
 pub mod transport;
 

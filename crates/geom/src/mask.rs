@@ -20,7 +20,9 @@ use crate::mesh::Mesh;
 /// Exactly round(ratio · n) distinct vertices chosen uniformly with `seed`, as weights 0 or 1.
 pub fn stochastic(vertex_count: usize, ratio: f32, seed: u64) -> Result<Vec<f32>> {
     if !(0.0..=1.0).contains(&ratio) {
-        return Err(GeomError::InvalidArgument(format!("mask ratio must be in [0, 1], got {ratio}")));
+        return Err(GeomError::InvalidArgument(format!(
+            "mask ratio must be in [0, 1], got {ratio}"
+        )));
     }
     let chosen = (ratio as f64 * vertex_count as f64).round() as usize;
     let mut weights = vec![0.0; vertex_count];
@@ -41,7 +43,11 @@ pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
         }
         GeomError::InvalidArgument(format!(
             "the mesh has no per-vertex field {field:?} for a mask (available: {})",
-            if available.is_empty() { "none".to_string() } else { available.join(", ") }
+            if available.is_empty() {
+                "none".to_string()
+            } else {
+                available.join(", ")
+            }
         ))
     })?;
     Ok(values.into_iter().map(|v| v.clamp(0.0, 1.0)).collect())
@@ -61,7 +67,12 @@ pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
             .parse()
             .ok()
             .filter(|w: &f32| w.is_finite())
-            .ok_or_else(|| GeomError::parse(path, format!("line {}: {value:?} is not a finite number", index + 1)))?;
+            .ok_or_else(|| {
+                GeomError::parse(
+                    path,
+                    format!("line {}: {value:?} is not a finite number", index + 1),
+                )
+            })?;
         weights.push(w.clamp(0.0, 1.0));
     }
     if weights.len() != vertex_count {
@@ -78,7 +89,13 @@ pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
 pub fn union(masks: &[&[f32]]) -> Vec<f32> {
     let n = masks.iter().map(|m| m.len()).max().unwrap_or(0);
     (0..n)
-        .map(|v| masks.iter().filter_map(|m| m.get(v)).copied().fold(0.0, f32::max))
+        .map(|v| {
+            masks
+                .iter()
+                .filter_map(|m| m.get(v))
+                .copied()
+                .fold(0.0, f32::max)
+        })
         .collect()
 }
 

@@ -33,8 +33,9 @@ pub fn surface_area(mesh: &Mesh) -> f64 {
 /// origin; for an open surface it depends on the origin, so the sum is taken about the bounding
 /// box centre to keep it meaningful (and well conditioned) for nearly closed meshes.
 pub fn enclosed_volume(mesh: &Mesh) -> f64 {
-    let centre = bounding_box(&mesh.positions)
-        .map_or(DVec3::ZERO, |(lo, hi)| (lo.as_dvec3() + hi.as_dvec3()) * 0.5);
+    let centre = bounding_box(&mesh.positions).map_or(DVec3::ZERO, |(lo, hi)| {
+        (lo.as_dvec3() + hi.as_dvec3()) * 0.5
+    });
     mesh.triangles
         .iter()
         .map(|tri| {

@@ -120,7 +120,11 @@ fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()
         None => Ok(()),
         Some(vertex) => {
             let v = values[vertex];
-            let value = v.to_array().into_iter().find(|c| !c.is_finite()).unwrap_or(v.x);
+            let value = v
+                .to_array()
+                .into_iter()
+                .find(|c| !c.is_finite())
+                .unwrap_or(v.x);
             Err(GeomError::NonFinite {
                 path: source.to_path_buf(),
                 vertex,

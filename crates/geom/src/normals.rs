@@ -33,7 +33,11 @@ pub fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
 /// Chain rule: ∂f/∂m = (I − n nᵀ) ∂f/∂n / ‖m‖; for a face with cross product
 /// c = (b − a) × (c − a) and upstream g = Σ_{corners} ∂f/∂m, ∂f/∂b = e₂ × g, ∂f/∂c = g × e₁ and
 /// ∂f/∂a = −(∂f/∂b + ∂f/∂c), with e₁ = b − a, e₂ = c − a.
-pub fn vertex_normals_vjp(positions: &[Vec3], triangles: &[[u32; 3]], grad_normals: &[Vec3]) -> Vec<Vec3> {
+pub fn vertex_normals_vjp(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    grad_normals: &[Vec3],
+) -> Vec<Vec3> {
     let sums = summed_face_normals(positions, triangles);
     let grad_sums: Vec<Vec3> = sums
         .iter()

@@ -13,12 +13,18 @@ pub fn unit_cube() -> Mesh {
         .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
         .collect();
     let triangles = vec![
-        [0, 2, 1], [1, 2, 3], // z = 0
-        [4, 5, 6], [5, 7, 6], // z = 1
-        [0, 1, 4], [1, 5, 4], // y = 0
-        [2, 6, 3], [3, 6, 7], // y = 1
-        [0, 4, 2], [2, 4, 6], // x = 0
-        [1, 3, 5], [3, 7, 5], // x = 1
+        [0, 2, 1],
+        [1, 2, 3], // z = 0
+        [4, 5, 6],
+        [5, 7, 6], // z = 1
+        [0, 1, 4],
+        [1, 5, 4], // y = 0
+        [2, 6, 3],
+        [3, 6, 7], // y = 1
+        [0, 4, 2],
+        [2, 4, 6], // x = 0
+        [1, 3, 5],
+        [3, 7, 5], // x = 1
     ];
     Mesh::new(positions, triangles)
 }
@@ -40,17 +46,42 @@ pub fn tetrahedron() -> Mesh {
 pub fn icosphere(subdivisions: u32) -> Mesh {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let positions = [
-        [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
-        [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
-        [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
     ]
     .map(|p| Vec3::from(p).normalize())
     .to_vec();
     let triangles = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     let mut mesh = Mesh::new(positions, triangles);
     for _ in 0..subdivisions {
@@ -68,7 +99,8 @@ pub fn icosphere(subdivisions: u32) -> Mesh {
 pub fn subdivide_midpoint(mesh: &Mesh) -> Mesh {
     let mut positions = mesh.positions.clone();
     let mut parents: Vec<(u32, u32)> = Vec::new();
-    let mut midpoint: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
+    let mut midpoint: HashMap<(u32, u32), u32> =
+        HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
     let mut triangles = Vec::with_capacity(mesh.triangles.len() * 4);
     for &[a, b, c] in &mesh.triangles {
         let mut mid = |i: u32, j: u32| {
@@ -83,7 +115,11 @@ pub fn subdivide_midpoint(mesh: &Mesh) -> Mesh {
     }
     let extend_vec3 = |values: &Vec<Vec3>| {
         let mut out = values.clone();
-        out.extend(parents.iter().map(|&(i, j)| (values[i as usize] + values[j as usize]) * 0.5));
+        out.extend(
+            parents
+                .iter()
+                .map(|&(i, j)| (values[i as usize] + values[j as usize]) * 0.5),
+        );
         out
     };
     Mesh {
@@ -96,7 +132,11 @@ pub fn subdivide_midpoint(mesh: &Mesh) -> Mesh {
             .iter()
             .map(|(name, values)| {
                 let mut out = values.clone();
-                out.extend(parents.iter().map(|&(i, j)| 0.5 * (values[i as usize] + values[j as usize])));
+                out.extend(
+                    parents
+                        .iter()
+                        .map(|&(i, j)| 0.5 * (values[i as usize] + values[j as usize])),
+                );
                 (name.clone(), out)
             })
             .collect(),

@@ -36,13 +36,18 @@ impl ShepardInterpolator {
     /// weights ‖q − p‖^(−`power`).
     pub fn with_parameters(samples: &[Vec3], neighbours: usize, power: f32) -> Result<Self> {
         if samples.is_empty() {
-            return Err(GeomError::InvalidArgument("Shepard interpolation needs at least one sample".into()));
+            return Err(GeomError::InvalidArgument(
+                "Shepard interpolation needs at least one sample".into(),
+            ));
         }
         if !(power.is_finite() && power > 0.0) {
-            return Err(GeomError::InvalidArgument(format!("Shepard power must be positive, got {power}")));
+            return Err(GeomError::InvalidArgument(format!(
+                "Shepard power must be positive, got {power}"
+            )));
         }
-        let neighbours = NonZeroUsize::new(neighbours.min(samples.len()))
-            .ok_or_else(|| GeomError::InvalidArgument("Shepard interpolation needs k ≥ 1".into()))?;
+        let neighbours = NonZeroUsize::new(neighbours.min(samples.len())).ok_or_else(|| {
+            GeomError::InvalidArgument("Shepard interpolation needs k ≥ 1".into())
+        })?;
         let points: Vec<[f32; 3]> = samples.iter().map(|p| p.to_array()).collect();
         let tree = ImmutableKdTree::new_from_slice(&points)
             .map_err(|e| GeomError::InvalidArgument(format!("cannot build the k-d tree: {e:?}")))?;
@@ -70,7 +75,10 @@ impl ShepardInterpolator {
         T: Copy + Send + Sync + Add<Output = T> + Mul<f32, Output = T>,
     {
         assert_eq!(values.len(), self.samples, "one value per Shepard sample");
-        queries.par_iter().map(|q| self.interpolate_one(values, *q)).collect()
+        queries
+            .par_iter()
+            .map(|q| self.interpolate_one(values, *q))
+            .collect()
     }
 
     fn interpolate_one<T>(&self, values: &[T], query: Vec3) -> T

@@ -1,32 +1,55 @@
 //! The Laplacian reparametrisation of Sec. 3.2: M = I + λL, u = M x (Eq. 3), and the
 //! preconditioned gradient M⁻¹ ∂L/∂x (Eq. 4) — both through one sparse Cholesky factor.
 //!
-//! The symbolic analysis (AMD fill-reducing ordering, elimination tree, supernodes) depends only
-//! on connectivity and is shared between levels ([`SmoothingOperator::with_lambda`]); the
-//! numeric factorisation is redone once per λ. Factorisation and solves run single-threaded
-//! (`Par::Seq`): faer's global parallelism made 3-column solves several times slower.
+//! The symbolic analysis (fill-reducing ordering, elimination tree, supernodes) depends only on
+//! connectivity and is shared between levels ([`SmoothingOperator::with_lambda`]); the numeric
+//! factorisation (faer's supernodal LLᵀ, single-threaded) is redone once per λ.
+//!
+//! The solve runs twice per optimisation iteration, so it has its own kernel
+//! ([`crate::supernodal`]): the three coordinates are solved together, interleaved per row, so
+//! each factor entry is read once per triangular sweep and used for three multiply-adds, and the
+//! factor is stored for the solves in the precision [`SolvePrecision`] picks.
 
 use std::sync::Arc;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltParams;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
-};
 use faer::sparse::Triplet;
-use faer::{Conj, Mat, MatMut, Par, Side, Spec};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::{Par, Side, Spec};
 use glam::Vec3;
 
 use crate::error::{GeomError, Result};
 use crate::laplacian::SparseMatrix;
+use crate::supernodal::SupernodalFactor;
 
+/// How the Cholesky factor is stored for the solves (it is always computed in f64).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SolvePrecision {
+    /// f64 factor, f64 arithmetic.
+    Double,
+    /// f32 factor, f64 arithmetic: half the memory traffic of the memory-bound sweeps.
+    #[default]
+    Mixed,
+}
 /// M = I + λL with its Cholesky factor; maps between positions x and parameters u = M x.
 pub struct SmoothingOperator {
     laplacian: Arc<SparseMatrix>,
     matrix: SparseMatrix,
     lambda: f64,
     symbolic: Arc<SymbolicCholesky<usize>>,
-    factor: Vec<f64>,
+    precision: SolvePrecision,
+    factor: Factor,
+}
+
+/// The numeric factor in the precision of the solves.
+enum Factor {
+    Double(SupernodalFactor<f64>),
+    Mixed(SupernodalFactor<f32>),
 }
 
 impl std::fmt::Debug for SmoothingOperator {
@@ -34,7 +57,8 @@ impl std::fmt::Debug for SmoothingOperator {
         f.debug_struct("SmoothingOperator")
             .field("vertices", &self.matrix.nrows())
             .field("lambda", &self.lambda)
-            .field("factor_nonzeros", &self.factor.len())
+            .field("factor_nonzeros", &self.factor_nonzeros())
+            .field("precision", &self.precision)
             .finish()
     }
 }
@@ -47,18 +71,28 @@ fn assemble(laplacian: &SparseMatrix, lambda: f64) -> Result<SparseMatrix> {
     for j in 0..n {
         let rows = laplacian.symbolic().row_idx_of_col_raw(j);
         let values = laplacian.val_of_col(j);
-        triplets.extend(rows.iter().zip(values).map(|(&i, &v)| Triplet::new(i, j, lambda * v)));
+        triplets.extend(
+            rows.iter()
+                .zip(values)
+                .map(|(&i, &v)| Triplet::new(i, j, lambda * v)),
+        );
     }
     SparseMatrix::try_new_from_triplets(n, n, &triplets)
         .map_err(|e| GeomError::Factorization(format!("cannot assemble I + λL: {e:?}")))
 }
 
-fn factorize(symbolic: &SymbolicCholesky<usize>, matrix: &SparseMatrix) -> Result<Vec<f64>> {
+fn factorize(
+    symbolic: &SymbolicCholesky<usize>,
+    matrix: &SparseMatrix,
+    precision: SolvePrecision,
+) -> Result<Factor> {
     let mut factor = vec![0.0; symbolic.len_val()];
     let par = Par::Seq;
     let params: Spec<LltParams, f64> = Default::default();
     let mut buffer = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, params))
-        .map_err(|_| GeomError::Factorization("out of memory for the factorisation workspace".into()))?;
+        .map_err(|_| {
+            GeomError::Factorization("out of memory for the factorisation workspace".into())
+        })?;
     symbolic
         .factorize_numeric_llt(
             &mut factor,
@@ -69,29 +103,57 @@ fn factorize(symbolic: &SymbolicCholesky<usize>, matrix: &SparseMatrix) -> Resul
             MemStack::new(&mut buffer),
             params,
         )
-        .map_err(|e| GeomError::Factorization(format!("I + λL is not positive definite ({e:?})")))?;
-    Ok(factor)
+        .map_err(|e| {
+            GeomError::Factorization(format!("I + λL is not positive definite ({e:?})"))
+        })?;
+    let SymbolicCholeskyRaw::Supernodal(structure) = symbolic.raw() else {
+        unreachable!("the symbolic analysis forces the supernodal variant")
+    };
+    let permutation = symbolic.perm().map(|p| p.arrays().0.to_vec());
+    Ok(match precision {
+        SolvePrecision::Double => {
+            Factor::Double(SupernodalFactor::new(structure, &factor, permutation))
+        }
+        SolvePrecision::Mixed => {
+            let narrow: Vec<f32> = factor.iter().map(|&v| v as f32).collect();
+            drop(factor);
+            Factor::Mixed(SupernodalFactor::new(structure, &narrow, permutation))
+        }
+    })
 }
 
 impl SmoothingOperator {
     /// Analyses and factors M = I + λL. `laplacian` must be symmetric with both triangles
     /// stored (as [`crate::laplacian`] builds it); `lambda` must be finite and ≥ 0.
     pub fn new(laplacian: SparseMatrix, lambda: f64) -> Result<Self> {
+        Self::with_precision(laplacian, lambda, SolvePrecision::default())
+    }
+
+    /// Like [`Self::new`], storing the factor for the solves in `precision`.
+    pub fn with_precision(
+        laplacian: SparseMatrix,
+        lambda: f64,
+        precision: SolvePrecision,
+    ) -> Result<Self> {
         check_lambda(lambda)?;
         let matrix = assemble(&laplacian, lambda)?;
         let symbolic = factorize_symbolic_cholesky(
             matrix.symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| GeomError::Factorization(format!("symbolic analysis failed: {e:?}")))?;
-        let factor = factorize(&symbolic, &matrix)?;
+        let factor = factorize(&symbolic, &matrix, precision)?;
         Ok(Self {
             laplacian: Arc::new(laplacian),
             matrix,
             lambda,
             symbolic: Arc::new(symbolic),
+            precision,
             factor,
         })
     }
@@ -101,12 +163,13 @@ impl SmoothingOperator {
     pub fn with_lambda(&self, lambda: f64) -> Result<Self> {
         check_lambda(lambda)?;
         let matrix = assemble(&self.laplacian, lambda)?;
-        let factor = factorize(&self.symbolic, &matrix)?;
+        let factor = factorize(&self.symbolic, &matrix, self.precision)?;
         Ok(Self {
             laplacian: Arc::clone(&self.laplacian),
             matrix,
             lambda,
             symbolic: Arc::clone(&self.symbolic),
+            precision: self.precision,
             factor,
         })
     }
@@ -126,9 +189,21 @@ impl SmoothingOperator {
         self.matrix.nrows()
     }
 
+    /// The f64 factor, for the solver's own tests.
+    #[cfg(test)]
+    pub(crate) fn double_factor(&self) -> Option<&SupernodalFactor<f64>> {
+        match &self.factor {
+            Factor::Double(f) => Some(f),
+            Factor::Mixed(_) => None,
+        }
+    }
+
     /// Non-zeros of the Cholesky factor (a measure of fill-in).
     pub fn factor_nonzeros(&self) -> usize {
-        self.factor.len()
+        match &self.factor {
+            Factor::Double(f) => f.nonzeros(),
+            Factor::Mixed(f) => f.nonzeros(),
+        }
     }
 
     /// u = M x (Eq. 3), the parameters of positions `x`.
@@ -162,23 +237,19 @@ impl SmoothingOperator {
     /// Solves M X = B for the 3 columns of `b` (one per coordinate).
     pub fn solve(&self, b: &[Vec3]) -> Vec<Vec3> {
         assert_eq!(b.len(), self.size(), "one right-hand side row per vertex");
-        let mut rhs = Mat::<f64>::from_fn(b.len(), 3, |i, k| b[i][k] as f64);
-        self.solve_in_place(rhs.as_mut());
-        (0..b.len())
-            .map(|i| Vec3::new(rhs[(i, 0)] as f32, rhs[(i, 1)] as f32, rhs[(i, 2)] as f32))
+        let rows: Vec<[f64; 3]> = b.iter().map(|v| v.as_dvec3().to_array()).collect();
+        self.solve_rows(&rows)
+            .into_iter()
+            .map(|r| glam::DVec3::from(r).as_vec3())
             .collect()
     }
 
-    /// Solves M X = B in place for any number of columns.
-    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
-        let par = Par::Seq;
-        let mut buffer = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par));
-        LltRef::<'_, usize, f64>::new(&self.symbolic, &self.factor).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            par,
-            MemStack::new(&mut buffer),
-        );
+    /// Solves M X = B in double precision, one `[x, y, z]` row per vertex.
+    pub fn solve_rows(&self, b: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        match &self.factor {
+            Factor::Double(f) => f.solve(b),
+            Factor::Mixed(f) => f.solve(b),
+        }
     }
 }
 
@@ -186,6 +257,8 @@ fn check_lambda(lambda: f64) -> Result<()> {
     if lambda.is_finite() && lambda >= 0.0 {
         Ok(())
     } else {
-        Err(GeomError::InvalidArgument(format!("λ must be finite and non-negative, got {lambda}")))
+        Err(GeomError::InvalidArgument(format!(
+            "λ must be finite and non-negative, got {lambda}"
+        )))
     }
 }

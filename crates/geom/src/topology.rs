@@ -73,7 +73,10 @@ pub fn vertex_neighbours(vertex_count: usize, triangles: &[[u32; 3]]) -> Vec<Vec
 
 /// Connected-component label of every vertex (through shared triangles), and the number of
 /// components. Vertices no triangle uses get no label (`None`) and count for nothing.
-pub fn connected_components(vertex_count: usize, triangles: &[[u32; 3]]) -> (Vec<Option<u32>>, usize) {
+pub fn connected_components(
+    vertex_count: usize,
+    triangles: &[[u32; 3]],
+) -> (Vec<Option<u32>>, usize) {
     let mut parent: Vec<u32> = (0..vertex_count as u32).collect();
     fn find(parent: &mut [u32], mut v: u32) -> u32 {
         while parent[v as usize] != v {
@@ -116,7 +119,10 @@ pub fn degenerate_triangles(mesh: &Mesh) -> Vec<usize> {
     (0..mesh.triangles.len())
         .filter(|&t| {
             let [a, b, c] = mesh.triangles[t];
-            a == b || b == c || a == c || crate::measure::triangle_area(mesh.corners(t)) <= threshold
+            a == b
+                || b == c
+                || a == c
+                || crate::measure::triangle_area(mesh.corners(t)) <= threshold
         })
         .collect()
 }

@@ -32,16 +32,24 @@ pub fn velocities(frame: &Mesh, previous: Option<&Mesh>) -> (Vec<Vec3>, Velocity
         return (v.clone(), VelocitySource::Attribute);
     }
     match previous {
-        Some(prev) if prev.positions.len() == frame.positions.len() && prev.triangles == frame.triangles => (
-            frame
-                .positions
-                .iter()
-                .zip(&prev.positions)
-                .map(|(x, x_prev)| *x - *x_prev)
-                .collect(),
-            VelocitySource::FrameDifference,
+        Some(prev)
+            if prev.positions.len() == frame.positions.len()
+                && prev.triangles == frame.triangles =>
+        {
+            (
+                frame
+                    .positions
+                    .iter()
+                    .zip(&prev.positions)
+                    .map(|(x, x_prev)| *x - *x_prev)
+                    .collect(),
+                VelocitySource::FrameDifference,
+            )
+        }
+        _ => (
+            vec![Vec3::ZERO; frame.positions.len()],
+            VelocitySource::Unavailable,
         ),
-        _ => (vec![Vec3::ZERO; frame.positions.len()], VelocitySource::Unavailable),
     }
 }
 
@@ -71,6 +79,10 @@ where
             actual: previous_values.len(),
         });
     }
-    let departure: Vec<Vec3> = positions.iter().zip(velocities).map(|(x, u)| *x - *u * dt).collect();
+    let departure: Vec<Vec3> = positions
+        .iter()
+        .zip(velocities)
+        .map(|(x, u)| *x - *u * dt)
+        .collect();
     Ok(interpolator.interpolate(previous_values, &departure))
 }

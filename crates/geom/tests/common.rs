@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 /// A file under the project's `assets/`.
 pub fn asset(relative: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(relative)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(relative)
 }
 
 /// Deterministic pseudo-random numbers in [−1, 1) for test inputs (SplitMix64).

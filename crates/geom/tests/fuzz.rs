@@ -20,7 +20,8 @@ fn parse_all(bytes: &[u8]) {
 fn seeds() -> Vec<Vec<u8>> {
     let mut mesh = shapes::icosphere(0);
     mesh.colors = Some(vec![glam::Vec3::splat(0.5); mesh.vertex_count()]);
-    mesh.attributes.insert("w".into(), vec![0.25; mesh.vertex_count()]);
+    mesh.attributes
+        .insert("w".into(), vec![0.25; mesh.vertex_count()]);
     vec![
         io::obj::serialize(&mesh),
         io::ply::serialize(&mesh),

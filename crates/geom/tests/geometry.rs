@@ -8,7 +8,7 @@ use glam::Vec3;
 use meshstyle_geom::laplacian::{self, LaplacianKind, SparseMatrix};
 use meshstyle_geom::measure::{enclosed_volume, surface_area};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
-use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::smoothing::{SmoothingOperator, SolvePrecision};
 use meshstyle_geom::{Mesh, io, shapes};
 
 fn spot() -> Mesh {
@@ -17,7 +17,11 @@ fn spot() -> Mesh {
 
 fn dense_entry(m: &SparseMatrix, i: usize, j: usize) -> f64 {
     let rows = m.symbolic().row_idx_of_col_raw(j);
-    rows.iter().zip(m.val_of_col(j)).filter(|(r, _)| **r == i).map(|(_, v)| *v).sum()
+    rows.iter()
+        .zip(m.val_of_col(j))
+        .filter(|(r, _)| **r == i)
+        .map(|(_, v)| *v)
+        .sum()
 }
 
 fn check_laplacian(l: &SparseMatrix, n: usize) {
@@ -27,10 +31,16 @@ fn check_laplacian(l: &SparseMatrix, n: usize) {
         let values = l.val_of_col(j);
         let column_sum: f64 = values.iter().sum();
         let scale: f64 = values.iter().map(|v| v.abs()).sum::<f64>().max(1.0);
-        assert!(column_sum.abs() < 1e-9 * scale, "column {j} sums to {column_sum}");
+        assert!(
+            column_sum.abs() < 1e-9 * scale,
+            "column {j} sums to {column_sum}"
+        );
         for (&i, &v) in rows.iter().zip(values) {
             let transposed = dense_entry(l, j, i);
-            assert!((v - transposed).abs() <= 1e-12 * v.abs().max(1.0), "L[{i},{j}] = {v} but L[{j},{i}] = {transposed}");
+            assert!(
+                (v - transposed).abs() <= 1e-12 * v.abs().max(1.0),
+                "L[{i},{j}] = {v} but L[{j},{i}] = {transposed}"
+            );
         }
     }
 }
@@ -44,10 +54,17 @@ fn laplacians_are_symmetric_with_zero_row_sums() {
     // L = D − A: the diagonal is the vertex degree, off-diagonals −1 per edge.
     let neighbours = meshstyle_geom::topology::vertex_neighbours(n, &mesh.triangles);
     for v in [0, 17, n - 1] {
-        assert_eq!(dense_entry(&combinatorial, v, v), neighbours[v].len() as f64);
-        assert_eq!(dense_entry(&combinatorial, neighbours[v][0] as usize, v), -1.0);
+        assert_eq!(
+            dense_entry(&combinatorial, v, v),
+            neighbours[v].len() as f64
+        );
+        assert_eq!(
+            dense_entry(&combinatorial, neighbours[v][0] as usize, v),
+            -1.0
+        );
     }
-    let cotangent = laplacian::build(LaplacianKind::Cotangent, &mesh.positions, &mesh.triangles).unwrap();
+    let cotangent =
+        laplacian::build(LaplacianKind::Cotangent, &mesh.positions, &mesh.triangles).unwrap();
     check_laplacian(&cotangent, n);
     // xᵀ L x = ½ Σ_ij w_ij ‖x_i − x_j‖² ≥ 0 on the coordinates of a convex-ish mesh; for the
     // cotangent Laplacian of a closed surface, ½ Σ_k x_kᵀ L x_k equals the area (Dirichlet
@@ -60,14 +77,20 @@ fn laplacians_are_symmetric_with_zero_row_sums() {
         })
         .sum();
     let area = surface_area(&mesh);
-    assert!((0.5 * dirichlet - area).abs() < 1e-6 * area, "½ Σ xᵀLx = {} vs area {area}", 0.5 * dirichlet);
+    assert!(
+        (0.5 * dirichlet - area).abs() < 1e-6 * area,
+        "½ Σ xᵀLx = {} vs area {area}",
+        0.5 * dirichlet
+    );
 }
 
-fn residual(op: &SmoothingOperator, b: &Mat<f64>) -> f64 {
-    let mut x = b.clone();
-    op.solve_in_place(x.as_mut());
+/// ‖M x − b‖ / ‖b‖ for the operator's solve of M x = b, computed in f64.
+fn residual(op: &SmoothingOperator, b: &[[f64; 3]]) -> f64 {
+    let x = op.solve_rows(b);
+    let as_mat = |rows: &[[f64; 3]]| Mat::<f64>::from_fn(rows.len(), 3, |i, k| rows[i][k]);
+    let (x, b) = (as_mat(&x), as_mat(b));
     let mx = op.matrix() * &x;
-    (&mx - b).norm_l2() / b.norm_l2()
+    (&mx - &b).norm_l2() / b.norm_l2()
 }
 
 #[test]
@@ -76,15 +99,23 @@ fn smoothing_solve_residual_is_small_on_spot_and_bunny() {
         let mesh = io::read_mesh(&asset(file)).unwrap();
         let n = mesh.vertex_count();
         let l = laplacian::combinatorial(n, &mesh.triangles).unwrap();
-        let op = SmoothingOperator::new(l, 20.0).unwrap();
         let mut rng = TestRng(3);
-        let b = Mat::<f64>::from_fn(n, 3, |_, _| rng.next_f32() as f64);
-        let r = residual(&op, &b);
-        assert!(r < 1e-5, "{file}: ‖Mx − b‖/‖b‖ = {r}");
-        // A new λ reuses the symbolic analysis and still solves its own system.
-        let op2 = op.with_lambda(0.5).unwrap();
-        let r2 = residual(&op2, &b);
-        assert!(r2 < 1e-5, "{file}, λ = 0.5: residual {r2}");
+        let b: Vec<[f64; 3]> = (0..n).map(|_| rng.vec3().as_dvec3().to_array()).collect();
+        for precision in [SolvePrecision::Double, SolvePrecision::Mixed] {
+            let op = SmoothingOperator::with_precision(l.clone(), 20.0, precision).unwrap();
+            let r = residual(&op, &b);
+            assert!(r < 1e-5, "{file}, {precision:?}: ‖Mx − b‖/‖b‖ = {r}");
+            if precision == SolvePrecision::Double {
+                assert!(
+                    r < 1e-12,
+                    "{file}: an f64 factor solves to f64 accuracy, got {r}"
+                );
+            }
+            // A new λ reuses the symbolic analysis and still solves its own system.
+            let op2 = op.with_lambda(0.5).unwrap();
+            let r2 = residual(&op2, &b);
+            assert!(r2 < 1e-5, "{file}, {precision:?}, λ = 0.5: residual {r2}");
+        }
     }
 }
 
@@ -95,7 +126,11 @@ fn parametrisation_round_trips_and_smooths() {
     let op = SmoothingOperator::new(l, 10.0).unwrap();
     let u = op.to_param(&mesh.positions);
     let x = op.from_param(&u);
-    let worst = x.iter().zip(&mesh.positions).map(|(a, b)| a.distance(*b)).fold(0.0, f32::max);
+    let worst = x
+        .iter()
+        .zip(&mesh.positions)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
     assert!(worst < 1e-5, "M⁻¹ M x deviates by {worst}");
     // A spike gradient on one vertex spreads to its neighbours (Sec. 3.2) and keeps its sum
     // (rows of M sum to 1, so columns of M⁻¹ do too).
@@ -104,7 +139,11 @@ fn parametrisation_round_trips_and_smooths() {
     let spread = op.gradient_to_param(&g);
     let total: f32 = spread.iter().map(|v| v.x).sum();
     assert!((total - 1.0).abs() < 1e-4, "sum {total}");
-    assert!(spread[100].x < 0.5, "the spike is diffused: {}", spread[100].x);
+    assert!(
+        spread[100].x < 0.5,
+        "the spike is diffused: {}",
+        spread[100].x
+    );
     let touched = spread.iter().filter(|v| v.x > 1e-4).count();
     assert!(touched > 20, "only {touched} vertices received gradient");
     // λ must be valid.
@@ -118,7 +157,10 @@ fn volume_and_area_of_cube_and_sphere() {
     assert!((surface_area(&cube) - 6.0).abs() < 1e-12);
     // Translating does not change the volume.
     let mut moved = cube.clone();
-    moved.positions.iter_mut().for_each(|p| *p += Vec3::new(10.0, -3.0, 7.0));
+    moved
+        .positions
+        .iter_mut()
+        .for_each(|p| *p += Vec3::new(10.0, -3.0, 7.0));
     assert!((enclosed_volume(&moved) - 1.0).abs() < 1e-6);
     let sphere = shapes::icosphere(6);
     let (v, a) = (enclosed_volume(&sphere), surface_area(&sphere));
@@ -142,7 +184,9 @@ fn normals_vjp_matches_central_differences() {
     // An irregular closed mesh, so that no symmetry hides an error.
     let mut mesh = shapes::icosphere(1);
     let mut rng = TestRng(11);
-    mesh.positions.iter_mut().for_each(|p| *p += rng.vec3() * 0.15);
+    mesh.positions
+        .iter_mut()
+        .for_each(|p| *p += rng.vec3() * 0.15);
     let weights: Vec<Vec3> = (0..mesh.vertex_count()).map(|_| rng.vec3()).collect();
     let objective = |positions: &[Vec3]| -> f64 {
         vertex_normals(positions, &mesh.triangles)
@@ -168,5 +212,8 @@ fn normals_vjp_matches_central_differences() {
     }
     // f32 positions with h = 1e-3: truncation O(h²) and rounding O(ε/h) are both ~1e-4 of the
     // gradient's scale; 1e-2 relative leaves room and still catches any wrong term (O(1)).
-    assert!(worst < 1e-2 * scale, "max |FD − VJP| = {worst} (gradient scale {scale})");
+    assert!(
+        worst < 1e-2 * scale,
+        "max |FD − VJP| = {worst} (gradient scale {scale})"
+    );
 }

@@ -16,7 +16,8 @@ fn sample_mesh() -> Mesh {
     let n = mesh.vertex_count();
     mesh.colors = Some((0..n).map(|_| (rng.vec3() + Vec3::ONE) * 0.5).collect());
     mesh.velocities = Some((0..n).map(|_| rng.vec3()).collect());
-    mesh.attributes.insert("mask".into(), (0..n).map(|_| rng.next_f32()).collect());
+    mesh.attributes
+        .insert("mask".into(), (0..n).map(|_| rng.next_f32()).collect());
     mesh
 }
 
@@ -42,8 +43,16 @@ fn ply_round_trip_keeps_colours_velocities_and_attributes() {
     assert_eq!(back.triangles, mesh.triangles);
     assert_eq!(back.velocities, mesh.velocities);
     assert_eq!(back.attributes, mesh.attributes);
-    for (a, b) in back.colors.unwrap().iter().zip(mesh.colors.as_ref().unwrap()) {
-        assert!((*a - *b).abs().max_element() <= 0.5 / 255.0 + 1e-6, "{a} vs {b}");
+    for (a, b) in back
+        .colors
+        .unwrap()
+        .iter()
+        .zip(mesh.colors.as_ref().unwrap())
+    {
+        assert!(
+            (*a - *b).abs().max_element() <= 0.5 / 255.0 + 1e-6,
+            "{a} vs {b}"
+        );
     }
 }
 
@@ -69,7 +78,10 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
     let path = dir.path().join("out.ply");
     write_mesh(&path, &shapes::unit_cube(), Format::Ply).unwrap();
     write_mesh(&path, &shapes::tetrahedron(), Format::Ply).unwrap();
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names, vec![std::ffi::OsString::from("out.ply")]);
     assert_eq!(read_mesh(&path).unwrap().vertex_count(), 4);
     // A write into a missing directory fails with the path named, and creates nothing.
@@ -128,24 +140,42 @@ fn expect_error(bytes: &[u8], name: &str, check: impl Fn(&GeomError) -> bool) {
     let result = match Format::from_path(path).unwrap() {
         Format::Obj => io::obj::parse(bytes, path),
         Format::Ply => io::ply::parse(bytes, path),
-        Format::Gltf | Format::Glb => io::gltf::parse(bytes, path, Sampling::Keyframes).map(|_| Mesh::default()),
+        Format::Gltf | Format::Glb => {
+            io::gltf::parse(bytes, path, Sampling::Keyframes).map(|_| Mesh::default())
+        }
     };
     let error = result.expect_err("bad input must be an error");
     assert!(check(&error), "unexpected error for {name}: {error:?}");
-    assert!(error.to_string().contains(name), "the message must name the file: {error}");
+    assert!(
+        error.to_string().contains(name),
+        "the message must name the file: {error}"
+    );
 }
 
 #[test]
 fn bad_input_gives_clear_errors() {
     expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "range.obj", |e| {
-        matches!(e, GeomError::IndexOutOfRange { index: 4, count: 3, .. })
+        matches!(
+            e,
+            GeomError::IndexOutOfRange {
+                index: 4,
+                count: 3,
+                ..
+            }
+        )
     });
     expect_error(b"v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "nan.obj", |e| {
         matches!(e, GeomError::NonFinite { vertex: 1, .. })
     });
-    expect_error(b"v 0 0 0\nv 1 inf 0\nv 0 1 0\nf 1 2 3\n", "inf.obj", |e| matches!(e, GeomError::NonFinite { .. }));
-    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "empty.obj", |e| matches!(e, GeomError::NoTriangles { .. }));
-    expect_error(b"v 0 0 zero\n", "word.obj", |e| e.to_string().contains("line 1"));
+    expect_error(b"v 0 0 0\nv 1 inf 0\nv 0 1 0\nf 1 2 3\n", "inf.obj", |e| {
+        matches!(e, GeomError::NonFinite { .. })
+    });
+    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "empty.obj", |e| {
+        matches!(e, GeomError::NoTriangles { .. })
+    });
+    expect_error(b"v 0 0 zero\n", "word.obj", |e| {
+        e.to_string().contains("line 1")
+    });
     expect_error(
         b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0",
         "short.ply",
@@ -157,13 +187,23 @@ fn bad_input_gives_clear_errors() {
         "range.ply",
         |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
     );
-    expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| e.to_string().contains("no scene"));
-    expect_error(b"not json", "junk.glb", |e| matches!(e, GeomError::Parse { .. }));
+    expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| {
+        e.to_string().contains("no scene")
+    });
+    expect_error(b"not json", "junk.glb", |e| {
+        matches!(e, GeomError::Parse { .. })
+    });
 
     let missing = read_mesh(Path::new("/no/such/mesh.obj")).unwrap_err();
-    assert!(matches!(missing, GeomError::Io { .. }) && missing.to_string().contains("/no/such/mesh.obj"));
+    assert!(
+        matches!(missing, GeomError::Io { .. })
+            && missing.to_string().contains("/no/such/mesh.obj")
+    );
     let unsupported = read_mesh(Path::new("mesh.stl")).unwrap_err();
-    assert!(matches!(unsupported, GeomError::UnsupportedFormat { .. }), "{unsupported}");
+    assert!(
+        matches!(unsupported, GeomError::UnsupportedFormat { .. }),
+        "{unsupported}"
+    );
 }
 
 #[test]
@@ -210,21 +250,54 @@ fn load_sequence(spec: &str) -> meshstyle_geom::Sequence {
 
 #[test]
 fn real_files_have_the_documented_counts() {
-    for (file, vertices, triangles) in [("meshes/spot.obj", 2930, 5856), ("meshes/bunny.obj", 37706, 75408)] {
+    for (file, vertices, triangles) in [
+        ("meshes/spot.obj", 2930, 5856),
+        ("meshes/bunny.obj", 37706, 75408),
+    ] {
         let stats = MeshStats::of(&read_mesh(&asset(file)).unwrap());
-        assert_eq!((stats.vertices, stats.triangles), (vertices, triangles), "{file}");
-        assert_eq!((stats.components, stats.boundary_edges, stats.non_manifold_edges), (1, 0, 0), "{file}");
+        assert_eq!(
+            (stats.vertices, stats.triangles),
+            (vertices, triangles),
+            "{file}"
+        );
+        assert_eq!(
+            (
+                stats.components,
+                stats.boundary_edges,
+                stats.non_manifold_edges
+            ),
+            (1, 0, 0),
+            "{file}"
+        );
         assert!(stats.volume > 0.0, "{file} is outward oriented");
     }
-    let cloth = load_sequence(&asset("sequences/cloth_drape/cloth_%04d.obj").display().to_string());
+    let cloth = load_sequence(
+        &asset("sequences/cloth_drape/cloth_%04d.obj")
+            .display()
+            .to_string(),
+    );
     assert_eq!(cloth.frames.len(), 60);
     assert!(cloth.has_constant_topology());
     let cloth0 = MeshStats::of(&cloth.frames[0]);
-    assert_eq!((cloth0.vertices, cloth0.triangles, cloth0.boundary_edges), (1681, 3200, 160));
+    assert_eq!(
+        (cloth0.vertices, cloth0.triangles, cloth0.boundary_edges),
+        (1681, 3200, 160)
+    );
 
-    let liquid = load_sequence(&asset("sequences/liquid_splash/liquid_*.obj").display().to_string());
-    let counts: Vec<_> = liquid.frames.iter().map(|f| (f.vertex_count(), f.triangles.len())).collect();
-    assert_eq!(counts, vec![(4334, 8664), (4350, 8696), (4346, 8688), (4320, 8636)]);
+    let liquid = load_sequence(
+        &asset("sequences/liquid_splash/liquid_*.obj")
+            .display()
+            .to_string(),
+    );
+    let counts: Vec<_> = liquid
+        .frames
+        .iter()
+        .map(|f| (f.vertex_count(), f.triangles.len()))
+        .collect();
+    assert_eq!(
+        counts,
+        vec![(4334, 8664), (4350, 8696), (4346, 8688), (4320, 8636)]
+    );
     assert!(!liquid.has_constant_topology());
 }
 
@@ -233,19 +306,41 @@ fn animated_gltf_morph_targets_are_sampled() {
     let cube = load_sequence(&asset("gltf/AnimatedMorphCube.gltf").display().to_string());
     assert_eq!(cube.frames.len(), 127, "one frame per keyframe");
     assert!(cube.has_constant_topology());
-    assert_eq!(cube.frames[0].vertex_count(), 8, "24 split corners weld to 8 vertices");
-    let volumes: Vec<f64> = cube.frames.iter().map(meshstyle_geom::measure::enclosed_volume).collect();
-    let (lo, hi) = volumes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    assert!(hi - lo > 0.1, "the morph animation changes the shape: volumes {lo}..{hi}");
+    assert_eq!(
+        cube.frames[0].vertex_count(),
+        8,
+        "24 split corners weld to 8 vertices"
+    );
+    let volumes: Vec<f64> = cube
+        .frames
+        .iter()
+        .map(meshstyle_geom::measure::enclosed_volume)
+        .collect();
+    let (lo, hi) = volumes
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    assert!(
+        hi - lo > 0.1,
+        "the morph animation changes the shape: volumes {lo}..{hi}"
+    );
 
-    let at_fps = match read_input(&asset("gltf/AnimatedMorphCube.gltf").display().to_string(), Sampling::FrameRate(10.0)).unwrap() {
+    let at_fps = match read_input(
+        &asset("gltf/AnimatedMorphCube.gltf").display().to_string(),
+        Sampling::FrameRate(10.0),
+    )
+    .unwrap()
+    {
         Input::Sequence(s) => s,
         Input::Mesh(_) => panic!("animated"),
     };
     assert_eq!(at_fps.fps, Some(10.0));
     assert!(at_fps.frames.len() > 10);
 
-    let cloth = load_sequence(&asset("gltf/cloth_morph_suzanne_rot.glb").display().to_string());
+    let cloth = load_sequence(
+        &asset("gltf/cloth_morph_suzanne_rot.glb")
+            .display()
+            .to_string(),
+    );
     assert_eq!(cloth.frames.len(), 11);
     assert!(cloth.has_constant_topology());
     let stats = MeshStats::of(&cloth.frames[0]);
@@ -260,11 +355,17 @@ fn skinned_gltf() -> Vec<u8> {
     let floats = |bin: &mut Vec<u8>, v: &[f32]| bin.extend(v.iter().flat_map(|f| f.to_le_bytes()));
     floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // 0: positions, 36 bytes
     bin.extend([0u16; 12].iter().flat_map(|j| j.to_le_bytes())); // 36: joints, 24 bytes
-    floats(&mut bin, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]); // 60: weights, 48
+    floats(
+        &mut bin,
+        &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    ); // 60: weights, 48
     floats(&mut bin, &glam::Mat4::IDENTITY.to_cols_array()); // 108: inverse bind, 64
     floats(&mut bin, &[0.0, 1.0]); // 172: times, 8
     floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 2.0, 3.0]); // 180: translations, 24
-    let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&bin));
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    );
     let view = |offset: usize, length: usize| serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": length});
     let json = serde_json::json!({
         "asset": {"version": "2.0"},
@@ -301,6 +402,10 @@ fn skinned_gltf_follows_its_joints() {
     for (k, frame) in sequence.frames.iter().enumerate() {
         let t = k as f32 / 4.0;
         // The skinned mesh ignores its own node transform (glTF 2.0 §3.7.3), so no +10 in x.
-        assert!((frame.positions[1] - (Vec3::X + shift * t)).length() < 1e-6, "frame {k}: {}", frame.positions[1]);
+        assert!(
+            (frame.positions[1] - (Vec3::X + shift * t)).length() < 1e-6,
+            "frame {k}: {}",
+            frame.positions[1]
+        );
     }
 }

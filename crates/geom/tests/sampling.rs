@@ -11,7 +11,11 @@ use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_geom::{Mesh, shapes};
 
 fn angle_degrees(a: ViewDirection, b: ViewDirection) -> f32 {
-    a.to_vector().dot(b.to_vector()).clamp(-1.0, 1.0).acos().to_degrees()
+    a.to_vector()
+        .dot(b.to_vector())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
 }
 
 #[test]
@@ -21,19 +25,36 @@ fn poisson_views_respect_their_minimum_angle_and_range() {
         assert_eq!(views.directions.len(), count);
         assert!(views.min_angle > 0.0);
         for (i, a) in views.directions.iter().enumerate() {
-            assert!(a.elevation >= lo - 1e-3 && a.elevation <= hi + 1e-3, "{a:?} outside [{lo}, {hi}]");
+            assert!(
+                a.elevation >= lo - 1e-3 && a.elevation <= hi + 1e-3,
+                "{a:?} outside [{lo}, {hi}]"
+            );
             for b in &views.directions[..i] {
-                assert!(angle_degrees(*a, *b) >= views.min_angle - 1e-2, "{a:?} and {b:?} closer than {}", views.min_angle);
+                assert!(
+                    angle_degrees(*a, *b) >= views.min_angle - 1e-2,
+                    "{a:?} and {b:?} closer than {}",
+                    views.min_angle
+                );
             }
         }
         // Poisson-disk: far more evenly spread than the minimum angle of uniform samples, which
         // shrinks like 1/N; the packing estimate gives roughly 0.75·√(4π/N) rad.
         let area = 2.0 * std::f32::consts::PI * (hi.to_radians().sin() - lo.to_radians().sin());
         let expected = 0.75 * (area / count as f32).sqrt();
-        assert!(views.min_angle.to_radians() > 0.5 * expected, "min angle {} for {count}", views.min_angle);
+        assert!(
+            views.min_angle.to_radians() > 0.5 * expected,
+            "min angle {} for {count}",
+            views.min_angle
+        );
     }
-    assert_eq!(poisson_views(30, -90.0, 90.0, 9).unwrap(), poisson_views(30, -90.0, 90.0, 9).unwrap());
-    assert_ne!(poisson_views(30, -90.0, 90.0, 9).unwrap(), poisson_views(30, -90.0, 90.0, 10).unwrap());
+    assert_eq!(
+        poisson_views(30, -90.0, 90.0, 9).unwrap(),
+        poisson_views(30, -90.0, 90.0, 9).unwrap()
+    );
+    assert_ne!(
+        poisson_views(30, -90.0, 90.0, 9).unwrap(),
+        poisson_views(30, -90.0, 90.0, 10).unwrap()
+    );
     assert!(poisson_views(10, 30.0, 10.0, 0).is_err());
 }
 
@@ -50,15 +71,28 @@ fn camera_convention_and_framing() {
     let sphere = shapes::icosphere(2);
     let (centre, radius) = bounding_sphere(&sphere.positions);
     assert!(centre.length() < 1e-5 && (radius - 1.0).abs() < 1e-5);
-    for view in [ViewDirection::new(0.0, 0.0), ViewDirection::new(130.0, -40.0), ViewDirection::new(0.0, 90.0)] {
+    for view in [
+        ViewDirection::new(0.0, 0.0),
+        ViewDirection::new(130.0, -40.0),
+        ViewDirection::new(0.0, 90.0),
+    ] {
         let camera = OrthoCamera::framing(view, centre, radius, 0.1);
-        assert!(camera.right.dot(camera.up).abs() < 1e-6 && camera.right.dot(camera.direction).abs() < 1e-6);
+        assert!(
+            camera.right.dot(camera.up).abs() < 1e-6
+                && camera.right.dot(camera.direction).abs() < 1e-6
+        );
         let size = 64;
         for p in &sphere.positions {
             let q = camera.project(*p, size);
             // Inside the image with the 10% margin, and depth inside [0, 1].
             let limit = size as f32 * (0.5 + 0.5 / 1.1) + 1e-3;
-            assert!(q.x >= size as f32 - limit && q.x <= limit && q.y >= size as f32 - limit && q.y <= limit, "{q}");
+            assert!(
+                q.x >= size as f32 - limit
+                    && q.x <= limit
+                    && q.y >= size as f32 - limit
+                    && q.y <= limit,
+                "{q}"
+            );
             assert!(q.z > 0.0 && q.z < 1.0);
         }
         // The point nearest the camera has the smallest depth.
@@ -67,7 +101,9 @@ fn camera_convention_and_framing() {
         assert!(near.z < far.z);
         // Image up is world up projected: a point above the centre appears in an upper row.
         if view.elevation.abs() < 89.0 {
-            assert!(camera.project(centre + Vec3::Y * 0.5, size).y < camera.project(centre, size).y);
+            assert!(
+                camera.project(centre + Vec3::Y * 0.5, size).y < camera.project(centre, size).y
+            );
         }
         // Image right is up × d (a right-handed screen).
         assert!((camera.up.cross(camera.direction) - camera.right).length() < 1e-5);
@@ -88,21 +124,39 @@ fn stochastic_masks_have_the_exact_ratio_and_are_seeded() {
 #[test]
 fn user_masks_from_attributes_colours_and_text_files() {
     let mut mesh = shapes::tetrahedron();
-    mesh.attributes.insert("keep".into(), vec![0.0, 0.5, 2.0, -1.0]);
+    mesh.attributes
+        .insert("keep".into(), vec![0.0, 0.5, 2.0, -1.0]);
     mesh.colors = Some(vec![Vec3::new(0.1, 0.2, 0.3); 4]);
-    assert_eq!(mask::from_mesh(&mesh, "keep").unwrap(), vec![0.0, 0.5, 1.0, 0.0]);
+    assert_eq!(
+        mask::from_mesh(&mesh, "keep").unwrap(),
+        vec![0.0, 0.5, 1.0, 0.0]
+    );
     assert_eq!(mask::from_mesh(&mesh, "green").unwrap(), vec![0.2; 4]);
     let error = mask::from_mesh(&mesh, "face").unwrap_err().to_string();
-    assert!(error.contains("keep") && error.contains("red"), "lists what is available: {error}");
+    assert!(
+        error.contains("keep") && error.contains("red"),
+        "lists what is available: {error}"
+    );
 
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("mask.txt");
     std::fs::write(&path, "# weights\n1\n0.25\n\n0\n0.5\n").unwrap();
-    assert_eq!(mask::from_text_file(&path, 4).unwrap(), vec![1.0, 0.25, 0.0, 0.5]);
+    assert_eq!(
+        mask::from_text_file(&path, 4).unwrap(),
+        vec![1.0, 0.25, 0.0, 0.5]
+    );
     let short = mask::from_text_file(&path, 5).unwrap_err().to_string();
-    assert!(short.contains("mask.txt") && short.contains('5') && short.contains('4'), "{short}");
+    assert!(
+        short.contains("mask.txt") && short.contains('5') && short.contains('4'),
+        "{short}"
+    );
     std::fs::write(&path, "1\nx\n").unwrap();
-    assert!(mask::from_text_file(&path, 2).unwrap_err().to_string().contains("line 2"));
+    assert!(
+        mask::from_text_file(&path, 2)
+            .unwrap_err()
+            .to_string()
+            .contains("line 2")
+    );
 
     let mut u = vec![Vec3::ONE; 3];
     mask::pin(&mut u, &[Vec3::ZERO; 3], &[1.0, 0.5, 0.0]);
@@ -125,12 +179,22 @@ fn shepard_reproduces_constants_and_is_exact_at_samples() {
     let field: Vec<f32> = samples.iter().map(|p| p.x * 3.0 - p.y * p.z).collect();
     assert_eq!(shepard.interpolate(&field, &samples), field);
     // Between samples the value is a convex combination of the neighbours' values.
-    let (lo, hi) = field.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
-    assert!(shepard.interpolate(&field, &random_points(100, 3)).iter().all(|v| *v >= lo && *v <= hi));
+    let (lo, hi) = field
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    assert!(
+        shepard
+            .interpolate(&field, &random_points(100, 3))
+            .iter()
+            .all(|v| *v >= lo && *v <= hi)
+    );
     // Nearer samples dominate: halfway between two samples of a two-point set gives the mean.
     let pair = ShepardInterpolator::with_parameters(&[Vec3::ZERO, Vec3::X], 2, 2.0).unwrap();
     assert!((pair.interpolate(&[0.0f32, 1.0], &[Vec3::X * 0.5])[0] - 0.5).abs() < 1e-6);
-    assert!((pair.interpolate(&[0.0f32, 1.0], &[Vec3::X * 0.25])[0] - 0.1).abs() < 1e-6, "w ∝ 1/d²: 16/(16+144)");
+    assert!(
+        (pair.interpolate(&[0.0f32, 1.0], &[Vec3::X * 0.25])[0] - 0.1).abs() < 1e-6,
+        "w ∝ 1/d²: 16/(16+144)"
+    );
     assert!(ShepardInterpolator::new(&[]).is_err());
 }
 
@@ -151,12 +215,20 @@ fn transport_under_uniform_velocity_is_the_shifted_field() {
     assert!(u.iter().all(|w| (*w - v).length() < 1e-6));
     let shepard = ShepardInterpolator::new(&previous.positions).unwrap();
     let transported = semi_lagrangian(&shepard, &previous_values, &moved, &u, 1.0).unwrap();
-    let worst = transported.iter().zip(&previous_values).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+    let worst = transported
+        .iter()
+        .zip(&previous_values)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f32::max);
     assert!(worst < 1e-5, "rigid shift: {worst}");
 
     // A different sampling of the moved surface (topology changes), with file velocities:
     // the result approximates the shifted field to interpolation accuracy.
-    let resampled: Vec<Vec3> = shapes::icosphere(2).positions.iter().map(|p| *p * 0.999 + v).collect();
+    let resampled: Vec<Vec3> = shapes::icosphere(2)
+        .positions
+        .iter()
+        .map(|p| *p * 0.999 + v)
+        .collect();
     frame = Mesh::new(resampled.clone(), shapes::icosphere(2).triangles);
     frame.velocities = Some(vec![v; resampled.len()]);
     let (u, source) = velocities(&frame, Some(&previous));
@@ -171,6 +243,9 @@ fn transport_under_uniform_velocity_is_the_shifted_field() {
     assert!(mean_error < 0.1, "mean error {mean_error}");
     // Without velocities and with changed topology there is nothing to trace back with.
     frame.velocities = None;
-    assert_eq!(velocities(&frame, Some(&previous)).1, VelocitySource::Unavailable);
+    assert_eq!(
+        velocities(&frame, Some(&previous)).1,
+        VelocitySource::Unavailable
+    );
     assert!(semi_lagrangian(&shepard, &previous_values, &resampled, &u[..3], 1.0).is_err());
 }

@@ -13,8 +13,8 @@ use std::path::Path;
 
 use base64::Engine as _;
 use glam::{Mat4, Quat, Vec3, Vec4};
-use gltf::animation::{Interpolation, Property};
 use gltf::animation::util::ReadOutputs;
+use gltf::animation::{Interpolation, Property};
 
 use crate::error::{GeomError, Result};
 use crate::mesh::{Mesh, Sequence};
@@ -118,13 +118,16 @@ impl Channel {
     }
 }
 
+/// Per-vertex joint indices and weights (`JOINTS_0`, `WEIGHTS_0`).
+type SkinWeights = (Vec<[u16; 4]>, Vec<[f32; 4]>);
+
 /// Geometry of one primitive, in its mesh's local space.
 struct Primitive {
     node: usize,
     positions: Vec<Vec3>,
     targets: Vec<Vec<Vec3>>,
     colors: Option<Vec<Vec3>>,
-    skin: Option<(Vec<[u16; 4]>, Vec<[f32; 4]>)>,
+    skin: Option<SkinWeights>,
     triangles: Vec<[u32; 3]>,
 }
 
@@ -134,7 +137,10 @@ pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfConten
     // The gltf crate validates the document, but a reader deep inside it may still assert on
     // inconsistent accessors; turn any such panic into an error naming the file.
     std::panic::catch_unwind(|| parse_unguarded(bytes, path, sampling)).unwrap_or_else(|_| {
-        Err(GeomError::parse(path, "malformed glTF (inconsistent accessors or buffers)"))
+        Err(GeomError::parse(
+            path,
+            "malformed glTF (inconsistent accessors or buffers)",
+        ))
     })
 }
 
@@ -185,7 +191,10 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     let mut primitives = Vec::new();
     let mut skins: HashMap<usize, (Vec<usize>, Vec<Mat4>)> = HashMap::new();
     for &node_index in &in_scene {
-        let node = document.nodes().nth(node_index).expect("index from the document");
+        let node = document
+            .nodes()
+            .nth(node_index)
+            .expect("index from the document");
         let Some(mesh) = node.mesh() else { continue };
         if let Some(skin) = node.skin() {
             let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
@@ -194,20 +203,31 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 None => vec![Mat4::IDENTITY; joints.len()],
             };
             if inverse_bind.len() < joints.len() {
-                return Err(error(format!("skin {} has fewer inverse bind matrices than joints", skin.index())));
+                return Err(error(format!(
+                    "skin {} has fewer inverse bind matrices than joints",
+                    skin.index()
+                )));
             }
             skins.insert(node_index, (joints, inverse_bind));
         }
         for primitive in mesh.primitives() {
             use gltf::mesh::Mode;
             let mode = primitive.mode();
-            if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
                 continue;
             }
             let reader = primitive.reader(get);
             let positions: Vec<Vec3> = reader
                 .read_positions()
-                .ok_or_else(|| error(format!("mesh {} has a primitive without POSITION", mesh.index())))?
+                .ok_or_else(|| {
+                    error(format!(
+                        "mesh {} has a primitive without POSITION",
+                        mesh.index()
+                    ))
+                })?
                 .map(Vec3::from)
                 .collect();
             let indices: Vec<u32> = match reader.read_indices() {
@@ -223,14 +243,19 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 });
             }
             let triangles: Vec<[u32; 3]> = match mode {
-                Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+                Mode::Triangles => indices
+                    .chunks_exact(3)
+                    .map(|c| [c[0], c[1], c[2]])
+                    .collect(),
                 Mode::TriangleStrip => (2..indices.len())
                     .map(|k| {
                         let (a, b, c) = (indices[k - 2], indices[k - 1], indices[k]);
                         if k % 2 == 0 { [a, b, c] } else { [b, a, c] }
                     })
                     .collect(),
-                _ => (2..indices.len()).map(|k| [indices[0], indices[k - 1], indices[k]]).collect(),
+                _ => (2..indices.len())
+                    .map(|k| [indices[0], indices[k - 1], indices[k]])
+                    .collect(),
             };
             let targets = reader
                 .read_morph_targets()
@@ -252,9 +277,14 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 && colors.as_ref().is_none_or(|c| c.len() == positions.len())
                 && skin
                     .as_ref()
-                    .is_none_or(|(j, w): &(Vec<[u16; 4]>, Vec<[f32; 4]>)| j.len() == positions.len() && w.len() == positions.len());
+                    .is_none_or(|(j, w): &(Vec<[u16; 4]>, Vec<[f32; 4]>)| {
+                        j.len() == positions.len() && w.len() == positions.len()
+                    });
             if !lengths_ok {
-                return Err(error(format!("mesh {}: attribute lengths differ from POSITION", mesh.index())));
+                return Err(error(format!(
+                    "mesh {}: attribute lengths differ from POSITION",
+                    mesh.index()
+                )));
             }
             primitives.push(Primitive {
                 node: node_index,
@@ -300,7 +330,9 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
         };
         Ok(GltfContent::Animated(Sequence { frames, fps }))
     } else {
-        Ok(GltfContent::Still(frames.into_iter().next().expect("one frame")))
+        Ok(GltfContent::Still(
+            frames.into_iter().next().expect("one frame"),
+        ))
     }
 }
 
@@ -318,7 +350,11 @@ fn read_channels<'a>(
                 None => continue,
             };
             let interpolation = channel.sampler().interpolation();
-            let per_key = if interpolation == Interpolation::CubicSpline { 3 } else { 1 };
+            let per_key = if interpolation == Interpolation::CubicSpline {
+                3
+            } else {
+                1
+            };
             let (values, width): (Vec<f32>, usize) = match reader.read_outputs() {
                 Some(ReadOutputs::Translations(v)) => (v.flatten().collect(), 3),
                 Some(ReadOutputs::Scales(v)) => (v.flatten().collect(), 3),
@@ -333,13 +369,21 @@ fn read_channels<'a>(
             if times.is_empty() || width == 0 || values.len() != times.len() * width * per_key {
                 return Err(GeomError::parse(
                     path,
-                    format!("animation {} channel {}: keyframe counts do not match", animation.index(), channel.index()),
+                    format!(
+                        "animation {} channel {}: keyframe counts do not match",
+                        animation.index(),
+                        channel.index()
+                    ),
                 ));
             }
             if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
                 return Err(GeomError::parse(
                     path,
-                    format!("animation {} channel {}: keyframe times are not increasing", animation.index(), channel.index()),
+                    format!(
+                        "animation {} channel {}: keyframe times are not increasing",
+                        animation.index(),
+                        channel.index()
+                    ),
                 ));
             }
             channels.push(Channel {
@@ -360,11 +404,20 @@ fn sample_times(channels: &[Channel], sampling: Sampling) -> Vec<f32> {
     if channels.is_empty() {
         return vec![0.0];
     }
-    let start = channels.iter().map(|c| c.times[0]).fold(f32::INFINITY, f32::min);
-    let end = channels.iter().map(|c| *c.times.last().expect("non-empty")).fold(f32::NEG_INFINITY, f32::max);
+    let start = channels
+        .iter()
+        .map(|c| c.times[0])
+        .fold(f32::INFINITY, f32::min);
+    let end = channels
+        .iter()
+        .map(|c| *c.times.last().expect("non-empty"))
+        .fold(f32::NEG_INFINITY, f32::max);
     match sampling {
         Sampling::Keyframes => {
-            let mut times: Vec<f32> = channels.iter().flat_map(|c| c.times.iter().copied()).collect();
+            let mut times: Vec<f32> = channels
+                .iter()
+                .flat_map(|c| c.times.iter().copied())
+                .collect();
             times.sort_by(f32::total_cmp);
             times.dedup_by(|a, b| (*a - *b).abs() <= 1e-5 * b.abs().max(1.0));
             times
@@ -423,7 +476,13 @@ fn pose(
                         let mut sum = Vec4::ZERO;
                         for k in 0..4 {
                             let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
-                                GeomError::parse(path, format!("vertex {i} uses joint {} outside its skin", joints[i][k]))
+                                GeomError::parse(
+                                    path,
+                                    format!(
+                                        "vertex {i} uses joint {} outside its skin",
+                                        joints[i][k]
+                                    ),
+                                )
                             })?;
                             sum += weights[i][k] * (*m * p.extend(1.0));
                         }
@@ -434,13 +493,21 @@ fn pose(
             }
             _ => {
                 let m = global(primitive.node);
-                (morphed.map(|p| m.transform_point3(p)).collect(), m.determinant() < 0.0)
+                (
+                    morphed.map(|p| m.transform_point3(p)).collect(),
+                    m.determinant() < 0.0,
+                )
             }
         };
         mesh.positions.extend(posed);
-        mesh.triangles.extend(primitive.triangles.iter().map(|&[a, b, c]| {
-            if flip { [a + offset, c + offset, b + offset] } else { [a + offset, b + offset, c + offset] }
-        }));
+        mesh.triangles
+            .extend(primitive.triangles.iter().map(|&[a, b, c]| {
+                if flip {
+                    [a + offset, c + offset, b + offset]
+                } else {
+                    [a + offset, b + offset, c + offset]
+                }
+            }));
         if with_colors {
             match &primitive.colors {
                 Some(c) => colors.extend_from_slice(c),
@@ -478,7 +545,10 @@ fn weld_identical(frames: Vec<Mesh>) -> Vec<Mesh> {
         .into_iter()
         .map(|frame| Mesh {
             positions: kept.iter().map(|&v| frame.positions[v]).collect(),
-            colors: frame.colors.as_ref().map(|c| kept.iter().map(|&v| c[v]).collect()),
+            colors: frame
+                .colors
+                .as_ref()
+                .map(|c| kept.iter().map(|&v| c[v]).collect()),
             triangles: frame
                 .triangles
                 .iter()
@@ -501,7 +571,12 @@ pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
         bin.extend_from_slice(data);
         views.push(serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": data.len(), "target": target}));
     };
-    let vec3_bytes = |v: &[Vec3]| -> Vec<u8> { v.iter().flat_map(|p| p.to_array()).flat_map(f32::to_le_bytes).collect() };
+    let vec3_bytes = |v: &[Vec3]| -> Vec<u8> {
+        v.iter()
+            .flat_map(|p| p.to_array())
+            .flat_map(f32::to_le_bytes)
+            .collect()
+    };
     const ARRAY_BUFFER: u32 = 34962;
     const ELEMENT_ARRAY_BUFFER: u32 = 34963;
     push_view(&mut bin, &vec3_bytes(&mesh.positions), ARRAY_BUFFER);
@@ -509,9 +584,15 @@ pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
     if let Some(colors) = &mesh.colors {
         push_view(&mut bin, &vec3_bytes(colors), ARRAY_BUFFER);
     }
-    let index_bytes: Vec<u8> = mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+    let index_bytes: Vec<u8> = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .flat_map(|i| i.to_le_bytes())
+        .collect();
     push_view(&mut bin, &index_bytes, ELEMENT_ARRAY_BUFFER);
-    let (lo, hi) = crate::measure::bounding_box(&mesh.positions).unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    let (lo, hi) =
+        crate::measure::bounding_box(&mesh.positions).unwrap_or((Vec3::ZERO, Vec3::ZERO));
     const FLOAT: u32 = 5126;
     const UNSIGNED_INT: u32 = 5125;
     let mut accessors = vec![
@@ -525,8 +606,10 @@ pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
         attributes["COLOR_0"] = 2.into();
     }
     let index_view = accessors.len();
-    accessors.push(serde_json::json!({"bufferView": index_view, "componentType": UNSIGNED_INT,
-                                      "count": mesh.triangles.len() * 3, "type": "SCALAR"}));
+    accessors.push(
+        serde_json::json!({"bufferView": index_view, "componentType": UNSIGNED_INT,
+                                      "count": mesh.triangles.len() * 3, "type": "SCALAR"}),
+    );
     let mut buffer = serde_json::json!({"byteLength": bin.len()});
     if !binary {
         let encoded = base64::engine::general_purpose::STANDARD.encode(&bin);
@@ -547,7 +630,7 @@ pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
         return json;
     }
     let pad = |mut v: Vec<u8>, fill: u8| {
-        while v.len() % 4 != 0 {
+        while !v.len().is_multiple_of(4) {
             v.push(fill);
         }
         v

@@ -97,7 +97,10 @@ pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
 pub fn read_input(spec: &str, sampling: Sampling) -> Result<Input> {
     if sequence::is_pattern(spec) {
         let paths = sequence::resolve(spec)?;
-        let frames = paths.iter().map(|p| read_mesh(p)).collect::<Result<Vec<_>>>()?;
+        let frames = paths
+            .iter()
+            .map(|p| read_mesh(p))
+            .collect::<Result<Vec<_>>>()?;
         return Ok(Input::Sequence(Sequence { frames, fps: None }));
     }
     read_file(Path::new(spec), sampling)
@@ -121,10 +124,14 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path
-        .file_name()
-        .ok_or_else(|| GeomError::InvalidArgument(format!("{}: not a file path", path.display())))?;
-    let temporary = directory.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let name = path.file_name().ok_or_else(|| {
+        GeomError::InvalidArgument(format!("{}: not a file path", path.display()))
+    })?;
+    let temporary = directory.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = (|| {
         let mut file = std::fs::File::create(&temporary)?;
         file.write_all(bytes)?;

@@ -28,17 +28,29 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         match tokens.next() {
             Some("v") => {
                 let values = tokens
-                    .map(|t| t.parse::<f32>().map_err(|_| error(format!("invalid number {t:?} in vertex"))))
+                    .map(|t| {
+                        t.parse::<f32>()
+                            .map_err(|_| error(format!("invalid number {t:?} in vertex")))
+                    })
                     .collect::<Result<Vec<f32>>>()?;
                 let (xyz, rgb) = match values.len() {
                     3 | 4 => (&values[..3], None),
                     6 => (&values[..3], Some(&values[3..6])),
                     7 => (&values[..3], Some(&values[4..7])),
-                    n => return Err(error(format!("a vertex needs 3 coordinates (or 6 with a colour), found {n}"))),
+                    n => {
+                        return Err(error(format!(
+                            "a vertex needs 3 coordinates (or 6 with a colour), found {n}"
+                        )));
+                    }
                 };
                 let vertex = positions.len();
                 if let Some(v) = xyz.iter().find(|v| !v.is_finite()) {
-                    return Err(GeomError::NonFinite { path: path.into(), vertex, what: "position", value: *v });
+                    return Err(GeomError::NonFinite {
+                        path: path.into(),
+                        vertex,
+                        what: "position",
+                        value: *v,
+                    });
                 }
                 positions.push(Vec3::from_slice(xyz));
                 match rgb {
@@ -60,7 +72,11 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
                             .next()
                             .and_then(|i| i.parse().ok())
                             .ok_or_else(|| error(format!("invalid face corner {t:?}")))?;
-                        let resolved = if index < 0 { count as i64 + index } else { index - 1 };
+                        let resolved = if index < 0 {
+                            count as i64 + index
+                        } else {
+                            index - 1
+                        };
                         if resolved < 0 || resolved >= count as i64 {
                             return Err(GeomError::IndexOutOfRange {
                                 path: path.into(),
@@ -73,15 +89,23 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
                     })
                     .collect::<Result<Vec<u32>>>()?;
                 if corners.len() < 3 {
-                    return Err(error(format!("a face needs at least 3 corners, found {}", corners.len())));
+                    return Err(error(format!(
+                        "a face needs at least 3 corners, found {}",
+                        corners.len()
+                    )));
                 }
-                triangles.extend((1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+                triangles.extend(
+                    (1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]),
+                );
             }
             _ => {}
         }
     }
     if !colors.is_empty() && colors.len() != positions.len() {
-        return Err(GeomError::parse(path, "some vertices have a colour and others do not"));
+        return Err(GeomError::parse(
+            path,
+            "some vertices have a colour and others do not",
+        ));
     }
     let mesh = Mesh {
         positions,

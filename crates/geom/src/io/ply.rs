@@ -69,8 +69,15 @@ impl Scalar {
 
 #[derive(Debug)]
 enum Property {
-    Scalar { name: String, ty: Scalar },
-    List { name: String, count: Scalar, item: Scalar },
+    Scalar {
+        name: String,
+        ty: Scalar,
+    },
+    List {
+        name: String,
+        count: Scalar,
+        item: Scalar,
+    },
 }
 
 #[derive(Debug)]
@@ -104,7 +111,9 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     let text = String::from_utf8_lossy(&bytes[..end]);
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some("ply") {
-        return Err(error("not a PLY file: the first line is not \"ply\"".into()));
+        return Err(error(
+            "not a PLY file: the first line is not \"ply\"".into(),
+        ));
     }
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
@@ -130,7 +139,9 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
                 let element = elements
                     .last_mut()
                     .ok_or_else(|| error(format!("property {name} before any element")))?;
-                let scalar = |t: &str| Scalar::from_name(t).ok_or_else(|| error(format!("unknown PLY type {t:?}")));
+                let scalar = |t: &str| {
+                    Scalar::from_name(t).ok_or_else(|| error(format!("unknown PLY type {t:?}")))
+                };
                 element.properties.push(Property::List {
                     name: name.to_string(),
                     count: scalar(count)?,
@@ -143,7 +154,8 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
                     .ok_or_else(|| error(format!("property {name} before any element")))?;
                 element.properties.push(Property::Scalar {
                     name: name.to_string(),
-                    ty: Scalar::from_name(ty).ok_or_else(|| error(format!("unknown PLY type {ty:?}")))?,
+                    ty: Scalar::from_name(ty)
+                        .ok_or_else(|| error(format!("unknown PLY type {ty:?}")))?,
                 });
             }
             ["comment", ..] | ["obj_info", ..] | [] => {}
@@ -167,7 +179,10 @@ struct BodyReader<'a> {
 
 impl BodyReader<'_> {
     fn truncated(&self) -> GeomError {
-        GeomError::parse(self.path, "the file ends before all elements in its header were read")
+        GeomError::parse(
+            self.path,
+            "the file ends before all elements in its header were read",
+        )
     }
 
     fn next_token(&mut self) -> Result<&str> {
@@ -220,7 +235,10 @@ impl BodyReader<'_> {
     fn read_count(&mut self, ty: Scalar) -> Result<usize> {
         let n = self.read(ty)?;
         if n < 0.0 || n.fract() != 0.0 || n > self.bytes.len() as f64 {
-            return Err(GeomError::parse(self.path, format!("invalid list length {n}")));
+            return Err(GeomError::parse(
+                self.path,
+                format!("invalid list length {n}"),
+            ));
         }
         Ok(n as usize)
     }
@@ -247,7 +265,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
             vertex_count = element.count;
             for property in &element.properties {
                 if let Property::Scalar { name, ty } = property {
-                    columns.insert(name.clone(), (*ty, Vec::with_capacity(capacity(element.count))));
+                    columns.insert(
+                        name.clone(),
+                        (*ty, Vec::with_capacity(capacity(element.count))),
+                    );
                 }
             }
         }
@@ -256,15 +277,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
                 match property {
                     Property::Scalar { name, ty } => {
                         let value = reader.read(*ty)?;
-                        if is_vertex {
-                            if let Some((_, column)) = columns.get_mut(name) {
-                                column.push(value as f32);
-                            }
+                        if let Some((_, column)) = columns.get_mut(name).filter(|_| is_vertex) {
+                            column.push(value as f32);
                         }
                     }
                     Property::List { name, count, item } => {
                         let n = reader.read_count(*count)?;
-                        let wanted = is_face && (name == "vertex_indices" || name == "vertex_index");
+                        let wanted =
+                            is_face && (name == "vertex_indices" || name == "vertex_index");
                         let mut corners = Vec::with_capacity(if wanted { n } else { 0 });
                         for _ in 0..n {
                             let v = reader.read(*item)?;
@@ -284,10 +304,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
                             if n < 3 {
                                 return Err(GeomError::parse(
                                     path,
-                                    format!("face {face_index} has {n} corners; a face needs at least 3"),
+                                    format!(
+                                        "face {face_index} has {n} corners; a face needs at least 3"
+                                    ),
                                 ));
                             }
-                            triangles.extend((1..n - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+                            triangles.extend(
+                                (1..n - 1).map(|k| [corners[0], corners[k], corners[k + 1]]),
+                            );
                         }
                     }
                 }
@@ -299,7 +323,13 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
             return Ok(None);
         }
         let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
-        let scale = |ty: Scalar| if colour { 1.0 / ty.colour_scale() as f32 } else { 1.0 };
+        let scale = |ty: Scalar| {
+            if colour {
+                1.0 / ty.colour_scale() as f32
+            } else {
+                1.0
+            }
+        };
         let (sx, sy, sz) = (scale(x.0), scale(y.0), scale(z.0));
         Ok(Some(
             (0..x.1.len())
@@ -316,7 +346,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         triangles,
         colors,
         velocities,
-        attributes: columns.into_iter().map(|(name, (_, values))| (name, values)).collect(),
+        attributes: columns
+            .into_iter()
+            .map(|(name, (_, values))| (name, values))
+            .collect(),
     };
     mesh.validate(path)?;
     Ok(mesh)
@@ -325,7 +358,8 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
 /// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours, float
 /// velocities and every attribute as a float property, then `uchar int vertex_indices` faces.
 pub fn serialize(mesh: &Mesh) -> Vec<u8> {
-    let mut header = String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
+    let mut header =
+        String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
     header += &format!("element vertex {}\n", mesh.positions.len());
     header += "property float x\nproperty float y\nproperty float z\n";
     if mesh.colors.is_some() {

@@ -46,7 +46,10 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
             (prefix_path.to_path_buf(), String::new())
         } else {
             (
-                prefix_path.parent().map(Path::to_path_buf).unwrap_or_default(),
+                prefix_path
+                    .parent()
+                    .map(Path::to_path_buf)
+                    .unwrap_or_default(),
                 prefix_path
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
@@ -54,9 +57,15 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
             )
         };
         if suffix.contains('/') {
-            return Err(error("the frame number must be in the file name, not a directory".into()));
+            return Err(error(
+                "the frame number must be in the file name, not a directory".into(),
+            ));
         }
-        let listing_dir = if directory.as_os_str().is_empty() { Path::new(".") } else { &directory };
+        let listing_dir = if directory.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            &directory
+        };
         let entries = std::fs::read_dir(listing_dir).map_err(|e| GeomError::io(listing_dir, e))?;
         let mut found = Vec::new();
         for entry in entries {
