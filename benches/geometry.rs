@@ -3,6 +3,10 @@
 //! numeric only), the 3-right-hand-side solve that runs twice per optimisation iteration, and
 //! 50-nearest-neighbour Shepard interpolation at every vertex.
 //!
+//! The solve is also timed with faer's own supernodal solve (f64, single-threaded) on the same
+//! matrix as the in-run baseline. `MESHSTYLE_BENCH_EXPORT=DIR` writes the meshes as OBJ so that
+//! `benches/cholmod_baseline.py` can time CHOLMOD (PyPI cholespy) on exactly the same systems.
+//!
 //! `cargo bench --bench geometry`; `MESHSTYLE_BENCH_SIZES=12k,187k` limits the sizes.
 
 use std::path::Path;
@@ -11,7 +15,7 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use glam::Vec3;
 use meshstyle_geom::laplacian;
 use meshstyle_geom::shepard::ShepardInterpolator;
-use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::smoothing::{SmoothingOperator, SolvePrecision};
 use meshstyle_geom::{Mesh, io, shapes};
 
 fn meshes() -> Vec<(&'static str, Mesh)> {
@@ -48,8 +52,26 @@ fn bench_geometry(c: &mut Criterion) {
         group.bench_function("cholesky_numeric", |b| {
             b.iter(|| op.with_lambda(20.0).unwrap())
         });
+        let rhs: Vec<[f64; 3]> = mesh.positions.iter().map(|p| p.as_dvec3().to_array()).collect();
+        group.bench_function("solve_3rhs_mixed", |b| b.iter(|| op.solve_rows(&rhs)));
+        let double = SmoothingOperator::with_precision(l.clone(), 20.0, SolvePrecision::Double).unwrap();
+        group.bench_function("solve_3rhs_double", |b| b.iter(|| double.solve_rows(&rhs)));
+        drop(double);
+        {
+            use faer::linalg::solvers::SolveCore;
+            faer::set_global_parallelism(faer::Par::Seq);
+            let symbolic = faer::sparse::linalg::solvers::SymbolicLlt::try_new(op.matrix().symbolic(), faer::Side::Lower).unwrap();
+            let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(symbolic, op.matrix().as_ref(), faer::Side::Lower).unwrap();
+            let b0 = faer::Mat::<f64>::from_fn(n, 3, |i, k| rhs[i][k]);
+            group.bench_function("solve_3rhs_faer_baseline", |b| {
+                b.iter(|| {
+                    let mut x = b0.clone();
+                    llt.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+                    x
+                })
+            });
+        }
         let rhs: Vec<Vec3> = mesh.positions.clone();
-        group.bench_function("solve_3rhs", |b| b.iter(|| op.solve(&rhs)));
         let shepard = ShepardInterpolator::new(&mesh.positions).unwrap();
         let queries: Vec<Vec3> = mesh
             .positions
@@ -60,6 +82,10 @@ fn bench_geometry(c: &mut Criterion) {
             b.iter(|| shepard.interpolate(&rhs, &queries))
         });
         group.finish();
+        if let Some(dir) = std::env::var_os("MESHSTYLE_BENCH_EXPORT") {
+            let path = Path::new(&dir).join(format!("spot_{name}.obj"));
+            io::write_mesh(&path, &mesh, io::Format::Obj).unwrap();
+        }
         eprintln!(
             "{name}: {n} vertices, factor non-zeros {}",
             op.factor_nonzeros()
