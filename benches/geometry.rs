@@ -52,16 +52,30 @@ fn bench_geometry(c: &mut Criterion) {
         group.bench_function("cholesky_numeric", |b| {
             b.iter(|| op.with_lambda(20.0).unwrap())
         });
-        let rhs: Vec<[f64; 3]> = mesh.positions.iter().map(|p| p.as_dvec3().to_array()).collect();
+        let rhs: Vec<[f64; 3]> = mesh
+            .positions
+            .iter()
+            .map(|p| p.as_dvec3().to_array())
+            .collect();
         group.bench_function("solve_3rhs_mixed", |b| b.iter(|| op.solve_rows(&rhs)));
-        let double = SmoothingOperator::with_precision(l.clone(), 20.0, SolvePrecision::Double).unwrap();
+        let double =
+            SmoothingOperator::with_precision(l.clone(), 20.0, SolvePrecision::Double).unwrap();
         group.bench_function("solve_3rhs_double", |b| b.iter(|| double.solve_rows(&rhs)));
         drop(double);
         {
             use faer::linalg::solvers::SolveCore;
             faer::set_global_parallelism(faer::Par::Seq);
-            let symbolic = faer::sparse::linalg::solvers::SymbolicLlt::try_new(op.matrix().symbolic(), faer::Side::Lower).unwrap();
-            let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(symbolic, op.matrix().as_ref(), faer::Side::Lower).unwrap();
+            let symbolic = faer::sparse::linalg::solvers::SymbolicLlt::try_new(
+                op.matrix().symbolic(),
+                faer::Side::Lower,
+            )
+            .unwrap();
+            let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(
+                symbolic,
+                op.matrix().as_ref(),
+                faer::Side::Lower,
+            )
+            .unwrap();
             let b0 = faer::Mat::<f64>::from_fn(n, 3, |i, k| rhs[i][k]);
             group.bench_function("solve_3rhs_faer_baseline", |b| {
                 b.iter(|| {

@@ -217,3 +217,33 @@ fn normals_vjp_matches_central_differences() {
         "max |FD − VJP| = {worst} (gradient scale {scale})"
     );
 }
+
+#[test]
+fn edge_topology_lists_opposite_vertices() {
+    use meshstyle_geom::topology::{connected_components, edges};
+    // A closed tetrahedron: 6 edges, each between two triangles whose third vertices are the
+    // other two vertices.
+    let tetra = shapes::tetrahedron();
+    let list = edges(&tetra.triangles);
+    assert_eq!(list.len(), 6);
+    for edge in &list {
+        let [a, b] = edge.vertices;
+        assert!(a < b && !edge.is_boundary() && !edge.is_non_manifold());
+        let mut opposite = edge.opposite.clone();
+        opposite.sort_unstable();
+        let expected: Vec<u32> = (0..4).filter(|v| *v != a && *v != b).collect();
+        assert_eq!(opposite, expected, "edge {a}-{b}");
+    }
+    // One open triangle: three boundary edges, each opposite the remaining corner.
+    let single = edges(&[[0, 1, 2]]);
+    assert!(single.iter().all(|e| e.is_boundary()));
+    assert_eq!(
+        single.iter().map(|e| e.opposite[0]).collect::<Vec<_>>(),
+        vec![2, 1, 0]
+    );
+    // Two separate triangles are two components; an unused vertex has no label.
+    let (labels, count) = connected_components(7, &[[0, 1, 2], [3, 4, 5]]);
+    assert_eq!(count, 2);
+    assert_eq!(labels[6], None);
+    assert_ne!(labels[0], labels[3]);
+}
