@@ -52,6 +52,36 @@ pub fn edges(triangles: &[[u32; 3]]) -> Vec<Edge> {
     edges
 }
 
+/// For each triangle and each of its edges, the vertex opposite that edge in the neighbouring
+/// triangle: entry `k` is for the edge (v[k+1], v[k+2]) opposite corner k, `None` on a boundary.
+/// On a non-manifold edge the first other incident triangle is taken.
+pub fn opposite_across_edges(triangles: &[[u32; 3]]) -> Vec<[Option<u32>; 3]> {
+    let mut incident: HashMap<[u32; 2], Vec<(u32, u32)>> =
+        HashMap::with_capacity(triangles.len() * 3 / 2);
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            incident
+                .entry([a.min(b), a.max(b)])
+                .or_default()
+                .push((t as u32, tri[k]));
+        }
+    }
+    triangles
+        .iter()
+        .enumerate()
+        .map(|(t, tri)| {
+            std::array::from_fn(|k| {
+                let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+                incident[&[a.min(b), a.max(b)]]
+                    .iter()
+                    .find(|(other, _)| *other != t as u32)
+                    .map(|&(_, opposite)| opposite)
+            })
+        })
+        .collect()
+}
+
 /// For each vertex, its distinct neighbours along triangle edges, sorted.
 pub fn vertex_neighbours(vertex_count: usize, triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
     let mut adjacency = vec![Vec::new(); vertex_count];

@@ -247,3 +247,12 @@ fn edge_topology_lists_opposite_vertices() {
     assert_eq!(labels[6], None);
     assert_ne!(labels[0], labels[3]);
 }
+
+#[test]
+fn opposite_vertices_across_each_triangle_edge() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    // Two triangles sharing edge 1–2; corner k of a triangle is opposite its edge k.
+    let across = opposite_across_edges(&[[0, 1, 2], [2, 1, 3]]);
+    assert_eq!(across[0], [Some(3), None, None]);
+    assert_eq!(across[1], [None, None, Some(0)]);
+}

@@ -1,1 +1,16 @@
+//! meshstyle-gpu: the differentiable operations of meshstyle — the renderer R_θ(x) of Eq. 1
+//! (and, to come, the VGG16 feature net and the style losses) — with a forward and a backward
+//! pass each, on the CPU ([`cpu`]) and, to come, on wgpu.
+//!
+//! The renderer follows the four-stage deferred design of Laine et al. 2020 (*Modular
+//! Primitives for High-Performance Differentiable Rendering*): rasterize (triangle id and depth
+//! per pixel), interpolate (analytic barycentrics at pixel centres), shade (Blinn–Phong, light
+//! at the camera) and antialias (analytic edge coverage between neighbouring pixels, which gives
+//! the silhouette gradients). Each stage has a forward and a backward that compose.
 
+pub mod cpu;
+pub mod image;
+pub mod scene;
+
+pub use image::Image;
+pub use scene::{Material, Scene, SceneGradient, View};

@@ -1,0 +1,213 @@
+//! The CPU backend of the differentiable renderer: the four stages in plain Rust, views in
+//! parallel (rayon). It is the fast path on machines whose only adapter is a software one and
+//! the oracle the GPU backend is tested against.
+
+pub mod antialias;
+pub mod interpolate;
+pub mod rasterize;
+pub mod shade;
+
+use glam::{Vec2, Vec3};
+use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
+use rayon::prelude::*;
+
+use crate::image::Image;
+use crate::scene::{Material, Scene, SceneGradient, View};
+use antialias::Transfer;
+use rasterize::{BACKGROUND, Raster};
+
+/// What the forward pass of one view keeps for its backward pass.
+#[derive(Clone, Debug)]
+pub struct RenderedView {
+    /// The final (antialiased) image.
+    pub image: Image,
+    raster: Raster,
+    screen: Vec<Vec3>,
+    shaded: Vec<Vec3>,
+    transfers: Vec<Transfer>,
+}
+
+impl RenderedView {
+    /// Per-pixel triangle ids ([`rasterize::BACKGROUND`] where none).
+    pub fn triangle_ids(&self) -> &[u32] {
+        &self.raster.triangle
+    }
+
+    /// For every pixel, whether the antialiasing stage writes or reads it.
+    pub fn antialiased_pixels(&self) -> Vec<bool> {
+        let mut touched = vec![false; self.shaded.len()];
+        for transfer in &self.transfers {
+            touched[transfer.target] = true;
+            touched[transfer.source] = true;
+        }
+        touched
+    }
+}
+
+fn pixel_centre(index: usize, size: usize) -> Vec2 {
+    Vec2::new((index % size) as f32 + 0.5, (index / size) as f32 + 0.5)
+}
+
+fn screen_triangle(screen: &[Vec3], tri: [u32; 3]) -> [Vec2; 3] {
+    tri.map(|i| screen[i as usize].truncate())
+}
+
+/// Renders every view of `scene` (forward pass).
+pub fn render(scene: &Scene, views: &[View], material: &Material) -> Vec<RenderedView> {
+    let normals = vertex_normals(scene.positions, scene.triangles);
+    views
+        .par_iter()
+        .map(|view| render_view(scene, &normals, view, material))
+        .collect()
+}
+
+fn albedo_at(scene: &Scene, tri: [u32; 3], b: [f32; 3], material: &Material) -> Vec3 {
+    match scene.colors {
+        Some(colors) => (0..3).map(|k| b[k] * colors[tri[k] as usize]).sum(),
+        None => material.base_color,
+    }
+}
+
+fn render_view(scene: &Scene, normals: &[Vec3], view: &View, material: &Material) -> RenderedView {
+    let size = view.size as usize;
+    let screen = rasterize::screen_vertices(scene.positions, &view.camera, view.size);
+    let raster = rasterize::rasterize(&screen, scene.triangles, view.size);
+    let towards_camera = view.camera.direction;
+    let shaded: Vec<Vec3> = (0..size * size)
+        .map(|p| {
+            let t = raster.triangle[p];
+            if t == BACKGROUND {
+                return material.background;
+            }
+            let tri = scene.triangles[t as usize];
+            let b = interpolate::barycentrics(pixel_centre(p, size), screen_triangle(&screen, tri));
+            let m: Vec3 = (0..3).map(|k| b[k] * normals[tri[k] as usize]).sum();
+            shade::shade(
+                m,
+                albedo_at(scene, tri, b, material),
+                towards_camera,
+                material,
+            )
+        })
+        .collect();
+    let transfers = antialias::transfers(&raster, &screen, scene.triangles, scene.opposite);
+    let pixels = antialias::antialias(&shaded, &transfers);
+    RenderedView {
+        image: Image {
+            width: view.size,
+            height: view.size,
+            pixels,
+        },
+        raster,
+        screen,
+        shaded,
+        transfers,
+    }
+}
+
+/// Backward pass: the gradient of f w.r.t. vertex positions and colours, given ∂f/∂image for
+/// each rendered view.
+pub fn backward(
+    scene: &Scene,
+    views: &[View],
+    material: &Material,
+    rendered: &[RenderedView],
+    grad_images: &[Image],
+) -> SceneGradient {
+    let n = scene.positions.len();
+    let normals = vertex_normals(scene.positions, scene.triangles);
+    let (grad_positions, grad_normals, grad_colors) = views
+        .par_iter()
+        .zip(rendered)
+        .zip(grad_images)
+        .map(|((view, rendered), grad)| {
+            backward_view(scene, &normals, view, material, rendered, grad)
+        })
+        .reduce(
+            || {
+                (
+                    vec![Vec3::ZERO; n],
+                    vec![Vec3::ZERO; n],
+                    vec![Vec3::ZERO; n],
+                )
+            },
+            |mut a, b| {
+                for (x, y) in [(&mut a.0, &b.0), (&mut a.1, &b.1), (&mut a.2, &b.2)] {
+                    x.iter_mut().zip(y).for_each(|(x, y)| *x += *y);
+                }
+                a
+            },
+        );
+    let through_normals = vertex_normals_vjp(scene.positions, scene.triangles, &grad_normals);
+    SceneGradient {
+        positions: grad_positions
+            .iter()
+            .zip(&through_normals)
+            .map(|(a, b)| *a + *b)
+            .collect(),
+        colors: grad_colors,
+    }
+}
+
+/// One view's contribution: (∂f/∂positions through screen space, ∂f/∂normals, ∂f/∂colours).
+fn backward_view(
+    scene: &Scene,
+    normals: &[Vec3],
+    view: &View,
+    material: &Material,
+    rendered: &RenderedView,
+    grad: &Image,
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
+    let n = scene.positions.len();
+    let size = view.size as usize;
+    let mut grad_screen = vec![Vec2::ZERO; n];
+    let mut grad_normals = vec![Vec3::ZERO; n];
+    let mut grad_colors = vec![Vec3::ZERO; n];
+    // Stage 4 backward.
+    let grad_shaded = antialias::antialias_vjp(
+        &rendered.shaded,
+        &rendered.transfers,
+        &grad.pixels,
+        &rendered.screen,
+        &mut grad_screen,
+    );
+    // Stages 3 and 2 backward.
+    let towards_camera = view.camera.direction;
+    for (p, g) in grad_shaded.iter().enumerate() {
+        let t = rendered.raster.triangle[p];
+        if t == BACKGROUND || *g == Vec3::ZERO {
+            continue;
+        }
+        let tri = scene.triangles[t as usize];
+        let corners = screen_triangle(&rendered.screen, tri);
+        let centre = pixel_centre(p, size);
+        let b = interpolate::barycentrics(centre, corners);
+        let m: Vec3 = (0..3).map(|k| b[k] * normals[tri[k] as usize]).sum();
+        let albedo = albedo_at(scene, tri, b, material);
+        let (grad_m, grad_albedo) = shade::shade_vjp(m, albedo, towards_camera, material, *g);
+        let mut grad_b = [0.0f32; 3];
+        for k in 0..3 {
+            let v = tri[k] as usize;
+            grad_b[k] += grad_m.dot(normals[v]);
+            grad_normals[v] += b[k] * grad_m;
+            if let Some(colors) = scene.colors {
+                grad_b[k] += grad_albedo.dot(colors[v]);
+                grad_colors[v] += b[k] * grad_albedo;
+            }
+        }
+        for (k, gs) in interpolate::barycentrics_vjp(centre, corners, grad_b)
+            .into_iter()
+            .enumerate()
+        {
+            grad_screen[tri[k] as usize] += gs;
+        }
+    }
+    // Screen x = (right·(p − t)/h + 1)·size/2, y = (1 − up·(p − t)/h)·size/2.
+    let camera = &view.camera;
+    let scale = 0.5 * view.size as f32 / camera.half_extent;
+    let grad_positions = grad_screen
+        .iter()
+        .map(|g| scale * (g.x * camera.right - g.y * camera.up))
+        .collect();
+    (grad_positions, grad_normals, grad_colors)
+}

@@ -1,0 +1,58 @@
+//! What the renderer draws and what its backward pass returns.
+
+use glam::Vec3;
+use meshstyle_geom::camera::OrthoCamera;
+
+/// A triangle mesh to render, with the per-triangle edge adjacency the antialiasing needs
+/// ([`meshstyle_geom::topology::opposite_across_edges`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Scene<'a> {
+    pub positions: &'a [Vec3],
+    pub triangles: &'a [[u32; 3]],
+    /// Per-vertex albedo; the material's base colour where `None`.
+    pub colors: Option<&'a [Vec3]>,
+    /// For each triangle edge k (opposite corner k), the neighbour's opposite vertex.
+    pub opposite: &'a [[Option<u32>; 3]],
+}
+
+/// One orthographic view: a camera and a square image size in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct View {
+    pub camera: OrthoCamera,
+    pub size: u32,
+}
+
+/// A specular (Blinn–Phong) material lit by a white light at the camera (Sec. 4 of the paper).
+///
+/// c = albedo ⊙ (ambient + diffuse · max(n·d, 0)) + specular · max(n·d, 0)^shininess, with d the
+/// unit vector towards the camera (light, view and half vector all coincide).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Material {
+    pub base_color: Vec3,
+    pub ambient: f32,
+    pub diffuse: f32,
+    pub specular: f32,
+    pub shininess: f32,
+    pub background: Vec3,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            base_color: Vec3::splat(0.8),
+            ambient: 0.15,
+            diffuse: 0.75,
+            specular: 0.25,
+            shininess: 16.0,
+            background: Vec3::ONE,
+        }
+    }
+}
+
+/// Gradients of a scalar objective with respect to the scene's inputs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SceneGradient {
+    pub positions: Vec<Vec3>,
+    /// Gradient per vertex colour (zeros when the scene has none).
+    pub colors: Vec<Vec3>,
+}
