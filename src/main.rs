@@ -2,8 +2,12 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand, ValueEnum};
 use meshstyle_app::info::InfoReport;
+use meshstyle_app::render::{Backend, Framing, render_to_png};
+use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::Sampling;
 
 /// Neural style transfer for static and animated triangle meshes
@@ -19,8 +23,32 @@ struct Cli {
 enum Command {
     /// Stylize a mesh or sequence with a style image (not built yet).
     Stylize,
-    /// Render a mesh from one view or a contact sheet of views (not built yet).
-    Render,
+    /// Render a mesh from one view, or a contact sheet of Poisson-sampled views, to PNG.
+    Render {
+        /// A mesh, sequence pattern or glob (its first frame is rendered).
+        file: String,
+        /// The PNG to write.
+        #[arg(long, value_name = "PNG")]
+        out: PathBuf,
+        /// Image width and height of each view, in pixels.
+        #[arg(long, default_value_t = 512)]
+        size: u32,
+        /// Azimuth of the view in degrees (0 looks from +Z, 90 from +X; Y is up).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        azimuth: f32,
+        /// Elevation of the view in degrees (90 looks from above).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        elevation: f32,
+        /// Render a contact sheet of this many Poisson-disk views instead of one view.
+        #[arg(long, value_name = "N", conflicts_with_all = ["azimuth", "elevation"])]
+        views: Option<usize>,
+        /// Seed of the Poisson views.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Which implementation renders.
+        #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+        backend: BackendArg,
+    },
     /// Open the interactive preview (not built yet).
     View,
     /// Print counts, defects, bounding box, area and volume of a mesh or sequence.
@@ -35,6 +63,25 @@ enum Command {
         #[arg(long, value_name = "FPS")]
         fps: Option<f32>,
     },
+}
+
+/// `--backend` values.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BackendArg {
+    Cpu,
+    Gpu,
+    /// The GPU with a hardware adapter, else the CPU.
+    Auto,
+}
+
+impl From<BackendArg> for Backend {
+    fn from(arg: BackendArg) -> Self {
+        match arg {
+            BackendArg::Cpu => Self::Cpu,
+            BackendArg::Gpu => Self::Gpu,
+            BackendArg::Auto => Self::Auto,
+        }
+    }
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -57,7 +104,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Stylize => anyhow::bail!("`meshstyle stylize` is not built yet (see issue 5)"),
-        Command::Render => anyhow::bail!("`meshstyle render` is not built yet (see issue 3)"),
+        Command::Render {
+            file,
+            out,
+            size,
+            azimuth,
+            elevation,
+            views,
+            seed,
+            backend,
+        } => {
+            let framing = match views {
+                Some(views) => Framing::Sheet { views, seed },
+                None => Framing::Single(ViewDirection::new(azimuth, elevation)),
+            };
+            render_to_png(&file, &out, size, framing, backend.into())?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
         Command::View => anyhow::bail!("`meshstyle view` is not built yet"),
     }
 }

@@ -114,3 +114,79 @@ fn bad_input_fails_with_a_message_naming_the_file() {
         !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not built yet")
     );
 }
+
+#[test]
+fn render_writes_a_view_and_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
+    let single = dir.path().join("spot.png");
+    let out = meshstyle(&[
+        "render",
+        &asset("meshes/spot.obj"),
+        "--out",
+        single.to_str().unwrap(),
+        "--size",
+        "48",
+        "--azimuth",
+        "-30",
+        "--elevation",
+        "15",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let image = image::open(&single).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (48, 48));
+    assert_eq!(
+        image.get_pixel(0, 0).0,
+        [255, 255, 255],
+        "the corner is background"
+    );
+    let centre = image.get_pixel(24, 24).0;
+    assert!(centre != [255, 255, 255], "the mesh covers the centre");
+
+    let sheet = dir.path().join("sheet.png");
+    let out = meshstyle(&[
+        "render",
+        &asset("meshes/spot.obj"),
+        "--out",
+        sheet.to_str().unwrap(),
+        "--size",
+        "32",
+        "--views",
+        "5",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        image::open(&sheet).unwrap().to_rgb8().dimensions(),
+        (96, 64),
+        "3 columns, 2 rows"
+    );
+
+    for (args, expected) in [
+        (vec!["--size", "2"], "--size"),
+        (vec!["--backend", "gpu"], "GPU backend"),
+        (vec!["--views", "0"], "--views"),
+    ] {
+        let spot = asset("meshes/spot.obj");
+        let target = dir.path().join("never.png");
+        let mut all = vec!["render", spot.as_str(), "--out", target.to_str().unwrap()];
+        all.extend(args);
+        let out = meshstyle(&all);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && stderr.contains(expected),
+            "{all:?}: {stderr}"
+        );
+        assert!(!target.exists(), "a failed render writes nothing");
+    }
+    let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
+}

@@ -1,0 +1,127 @@
+//! `meshstyle render`: one view of a mesh, or a contact sheet of Poisson-sampled views, as PNG.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use glam::Vec3;
+use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere, poisson_views};
+use meshstyle_geom::io::{Input, Sampling, read_input, write_atomically};
+use meshstyle_geom::topology::opposite_across_edges;
+use meshstyle_gpu::{Image, Material, Scene, View, cpu};
+
+/// Which implementation of the differentiable operations to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    Cpu,
+    Gpu,
+    /// The GPU where a hardware adapter is present, else the CPU.
+    Auto,
+}
+
+/// Where to look from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Framing {
+    /// One view.
+    Single(ViewDirection),
+    /// A contact sheet of this many Poisson-disk views (seeded).
+    Sheet { views: usize, seed: u64 },
+}
+
+/// Margin around the bounding sphere, as a fraction of its radius.
+const MARGIN: f32 = 0.05;
+
+/// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically.
+pub fn render_to_png(
+    spec: &str,
+    out: &Path,
+    size: u32,
+    framing: Framing,
+    backend: Backend,
+) -> anyhow::Result<()> {
+    if !(8..=8192).contains(&size) {
+        bail!("--size must be between 8 and 8192 pixels, got {size}");
+    }
+    if backend == Backend::Gpu {
+        bail!("the GPU backend of the renderer is not built yet; use --backend cpu");
+    }
+    let mesh = match read_input(spec, Sampling::Keyframes)? {
+        Input::Mesh(mesh) => mesh,
+        Input::Sequence(sequence) => sequence
+            .frames
+            .into_iter()
+            .next()
+            .context("empty sequence")?,
+    };
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene {
+        positions: &mesh.positions,
+        triangles: &mesh.triangles,
+        colors: mesh.colors.as_deref(),
+        opposite: &opposite,
+    };
+    let (centre, radius) = bounding_sphere(&mesh.positions);
+    let directions = match framing {
+        Framing::Single(direction) => vec![direction],
+        Framing::Sheet { views, seed } => {
+            if views == 0 {
+                bail!("--views must be at least 1");
+            }
+            poisson_views(views, -90.0, 90.0, seed)?.directions
+        }
+    };
+    let views: Vec<View> = directions
+        .iter()
+        .map(|&d| View {
+            camera: OrthoCamera::framing(d, centre, radius, MARGIN),
+            size,
+        })
+        .collect();
+    let material = Material::default();
+    let images: Vec<Image> = cpu::render(&scene, &views, &material)
+        .into_iter()
+        .map(|r| r.image)
+        .collect();
+    let sheet = contact_sheet(&images, material.background);
+    write_png(out, &sheet)
+}
+
+/// Lays square images out in a grid of ⌈√n⌉ columns, filling unused cells with `background`.
+pub fn contact_sheet(images: &[Image], background: Vec3) -> Image {
+    let size = images[0].width;
+    let columns = (images.len() as f64).sqrt().ceil() as u32;
+    let rows = (images.len() as u32).div_ceil(columns);
+    let mut sheet = Image::filled(columns * size, rows * size, background);
+    for (k, image) in images.iter().enumerate() {
+        let (cx, cy) = (k as u32 % columns * size, k as u32 / columns * size);
+        for y in 0..size {
+            let row = ((cy + y) * sheet.width + cx) as usize;
+            let source = (y * size) as usize;
+            sheet.pixels[row..row + size as usize]
+                .copy_from_slice(&image.pixels[source..source + size as usize]);
+        }
+    }
+    sheet
+}
+
+/// Encodes an image as 8-bit RGB PNG (values clamped to [0, 1]) and writes it atomically.
+pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
+    let bytes: Vec<u8> = image
+        .pixels
+        .iter()
+        .flat_map(|c| {
+            c.to_array()
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        })
+        .collect();
+    let buffer =
+        image::RgbImage::from_raw(image.width, image.height, bytes).context("image size")?;
+    let mut encoded = Vec::new();
+    buffer
+        .write_to(
+            &mut std::io::Cursor::new(&mut encoded),
+            image::ImageFormat::Png,
+        )
+        .with_context(|| format!("{}: cannot encode PNG", path.display()))?;
+    write_atomically(path, &encoded)?;
+    Ok(())
+}
