@@ -142,3 +142,35 @@ pub fn subdivide_midpoint(mesh: &Mesh) -> Mesh {
             .collect(),
     }
 }
+
+/// A torus around the Y axis with major radius 1 and minor radius `minor`, `around` × `across`
+/// vertices, 2 · around · across outward-facing triangles.
+pub fn torus(around: u32, across: u32, minor: f32) -> Mesh {
+    let mut positions = Vec::with_capacity((around * across) as usize);
+    for i in 0..around {
+        let phi = i as f32 / around as f32 * std::f32::consts::TAU;
+        for j in 0..across {
+            let theta = j as f32 / across as f32 * std::f32::consts::TAU;
+            let ring = 1.0 + minor * theta.cos();
+            positions.push(Vec3::new(
+                ring * phi.cos(),
+                minor * theta.sin(),
+                ring * phi.sin(),
+            ));
+        }
+    }
+    let index = |i: u32, j: u32| (i % around) * across + (j % across);
+    let mut triangles = Vec::with_capacity((2 * around * across) as usize);
+    for i in 0..around {
+        for j in 0..across {
+            let (a, b, c, d) = (
+                index(i, j),
+                index(i + 1, j),
+                index(i + 1, j + 1),
+                index(i, j + 1),
+            );
+            triangles.extend([[a, c, b], [a, d, c]]);
+        }
+    }
+    Mesh::new(positions, triangles)
+}

@@ -256,3 +256,26 @@ fn opposite_vertices_across_each_triangle_edge() {
     assert_eq!(across[0], [Some(3), None, None]);
     assert_eq!(across[1], [None, None, Some(0)]);
 }
+
+#[test]
+fn torus_is_closed_outward_and_has_the_right_volume() {
+    let torus = shapes::torus(120, 60, 0.3);
+    let stats = meshstyle_geom::stats::MeshStats::of(&torus);
+    assert_eq!(
+        (
+            stats.vertices,
+            stats.triangles,
+            stats.boundary_edges,
+            stats.non_manifold_edges
+        ),
+        (7200, 14400, 0, 0)
+    );
+    // V = 2π² R r² for R = 1, r = 0.3.
+    let expected = 2.0 * std::f64::consts::PI.powi(2) * 0.09;
+    // The inscribed polygonal torus falls short by O(1/n²): 0.2% here.
+    assert!(
+        (stats.volume - expected).abs() / expected < 5e-3,
+        "volume {}",
+        stats.volume
+    );
+}
