@@ -8,9 +8,12 @@
 //! at the camera) and antialias (analytic edge coverage between neighbouring pixels, which gives
 //! the silhouette gradients). Each stage has a forward and a backward that compose.
 
+pub mod context;
 pub mod cpu;
 pub mod image;
 pub mod scene;
+pub mod wgpu_backend;
 
+pub use context::{GpuContext, GpuError};
 pub use image::Image;
 pub use scene::{Material, Scene, SceneGradient, View};

@@ -1,0 +1,155 @@
+//! The wgpu backend against the CPU backend on the same inputs. These tests need an adapter;
+//! without one they fail with the message of [`GpuContext::new`] saying how to get one
+//! (Debian: `apt-get install mesa-vulkan-drivers libvulkan1`), so CI always runs them on
+//! lavapipe.
+
+use glam::Vec3;
+use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
+use meshstyle_geom::{Mesh, io, shapes};
+use meshstyle_gpu::GpuContext;
+use meshstyle_gpu::View;
+use meshstyle_gpu::cpu::rasterize::{self, BACKGROUND};
+use meshstyle_gpu::wgpu_backend::rasterize::GpuRasterizer;
+
+fn context() -> GpuContext {
+    GpuContext::new().unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn spot() -> Mesh {
+    io::read_mesh(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/meshes/spot.obj"),
+    )
+    .unwrap()
+}
+
+fn view(mesh: &Mesh, azimuth: f32, elevation: f32, size: u32) -> View {
+    let (centre, radius) = bounding_sphere(&mesh.positions);
+    View {
+        camera: OrthoCamera::framing(ViewDirection::new(azimuth, elevation), centre, radius, 0.05),
+        size,
+    }
+}
+
+/// Compares GPU and CPU rasters; returns the number of pixels whose ids differ.
+fn compare(context: &GpuContext, rasterizer: &GpuRasterizer, mesh: &Mesh, view: &View) -> usize {
+    let gpu = rasterizer
+        .rasterize(context, &mesh.positions, &mesh.triangles, view)
+        .unwrap();
+    let screen = rasterize::screen_vertices(&mesh.positions, &view.camera, view.size);
+    let cpu = rasterize::rasterize(&screen, &mesh.triangles, view.size);
+    let mut differing = 0;
+    let n = view.size as usize;
+    for p in 0..cpu.triangle.len() {
+        if gpu.triangle[p] != cpu.triangle[p] {
+            // A tie: the pixel centre lies on an edge of each triangle involved, to within the
+            // GPU's sub-pixel snapping of vertices (1/256 px in Vulkan; 1/100 px allowed).
+            let centre = glam::Vec2::new((p % n) as f32 + 0.5, (p / n) as f32 + 0.5);
+            for t in [gpu.triangle[p], cpu.triangle[p]]
+                .into_iter()
+                .filter(|&t| t != BACKGROUND)
+            {
+                let c = mesh.triangles[t as usize].map(|v| screen[v as usize].truncate());
+                let distance = (0..3)
+                    .map(|k| {
+                        let (a, b) = (c[k], c[(k + 1) % 3]);
+                        (b - a).perp_dot(centre - a).abs() / (b - a).length()
+                    })
+                    .fold(f32::MAX, f32::min);
+                assert!(
+                    distance < 1e-2,
+                    "pixel {p}: triangle {t}'s nearest edge is {distance} px away"
+                );
+            }
+            differing += 1;
+            continue;
+        }
+        if cpu.triangle[p] != BACKGROUND {
+            assert!(
+                (gpu.depth[p] - cpu.depth[p]).abs() < 1e-5,
+                "pixel {p}: depth {} vs {}",
+                gpu.depth[p],
+                cpu.depth[p]
+            );
+        }
+    }
+    differing
+}
+
+#[test]
+fn gpu_triangle_ids_match_the_cpu_except_at_ties() {
+    let context = context();
+    eprintln!("adapter: {}", context.describe());
+    let rasterizer = GpuRasterizer::new(&context);
+    for (mesh, name) in [(spot(), "spot"), (shapes::icosphere(3), "icosphere")] {
+        for (az, el) in [(0.0, 0.0), (47.0, 23.0), (-120.0, -60.0)] {
+            let view = view(&mesh, az, el, 64);
+            let differing = compare(&context, &rasterizer, &mesh, &view);
+            // Pixel centres lying (to f32 rounding) on a shared edge may go to either
+            // triangle: the GPU's top-left rule and the CPU's inclusive test differ there.
+            // That is a handful of pixels in 4096.
+            assert!(
+                differing <= 8,
+                "{name} ({az}, {el}): {differing} pixels differ"
+            );
+        }
+    }
+}
+
+#[test]
+fn gpu_occlusion_and_empty_views() {
+    let context = context();
+    let rasterizer = GpuRasterizer::new(&context);
+    let mut mesh = shapes::icosphere(2);
+    let mut front = shapes::icosphere(1);
+    front
+        .positions
+        .iter_mut()
+        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, 1.5));
+    let offset = mesh.vertex_count() as u32;
+    let first_front = mesh.triangles.len() as u32;
+    mesh.positions.extend(front.positions);
+    mesh.triangles
+        .extend(front.triangles.iter().map(|t| t.map(|v| v + offset)));
+    let v = view(&mesh, 0.0, 0.0, 32);
+    let raster = rasterizer
+        .rasterize(&context, &mesh.positions, &mesh.triangles, &v)
+        .unwrap();
+    let centre = v.camera.project(Vec3::new(0.0, 0.0, 1.5), 32);
+    assert!(
+        raster.triangle[centre.y as usize * 32 + centre.x as usize] >= first_front,
+        "the front sphere wins"
+    );
+    assert_eq!(raster.triangle[0], BACKGROUND);
+    let away = View {
+        camera: OrthoCamera::framing(ViewDirection::new(0.0, 0.0), Vec3::splat(40.0), 1.0, 0.1),
+        size: 16,
+    };
+    let empty = rasterizer
+        .rasterize(&context, &mesh.positions, &mesh.triangles, &away)
+        .unwrap();
+    assert!(empty.triangle.iter().all(|&t| t == BACKGROUND));
+    let no_triangles = rasterizer
+        .rasterize(&context, &mesh.positions, &[], &v)
+        .unwrap();
+    assert!(no_triangles.triangle.iter().all(|&t| t == BACKGROUND));
+}
+
+#[test]
+fn gpu_rejects_views_larger_than_the_adapter_allows() {
+    let context = context();
+    let rasterizer = GpuRasterizer::new(&context);
+    let mesh = shapes::tetrahedron();
+    let too_big = context.limits.max_texture_dimension_2d + 1;
+    let error = rasterizer
+        .rasterize(
+            &context,
+            &mesh.positions,
+            &mesh.triangles,
+            &view(&mesh, 0.0, 0.0, too_big),
+        )
+        .unwrap_err();
+    assert!(
+        error.to_string().contains("max_texture_dimension_2d"),
+        "{error}"
+    );
+}
