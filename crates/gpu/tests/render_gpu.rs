@@ -153,3 +153,51 @@ fn gpu_rejects_views_larger_than_the_adapter_allows() {
         "{error}"
     );
 }
+
+#[test]
+fn gpu_shading_matches_the_cpu() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::wgpu_backend::render::GpuRenderer;
+    use meshstyle_gpu::{Material, Scene, cpu};
+    let context = context();
+    let renderer = GpuRenderer::new(&context);
+    let mut mesh = spot();
+    let colored: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
+        .collect();
+    for colors in [None, Some(colored)] {
+        mesh.colors = colors;
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            colors: mesh.colors.as_deref(),
+            opposite: &opposite,
+        };
+        let material = Material::default();
+        for (az, el) in [(30.0, 10.0), (-150.0, 45.0)] {
+            let v = view(&mesh, az, el, 64);
+            let (raster, gpu) = renderer
+                .shade_view(&context, &scene, &v, &material)
+                .unwrap();
+            let cpu_view = &cpu::render(&scene, &[v], &material)[0];
+            let mut compared = 0;
+            for p in 0..gpu.len() {
+                if raster.triangle[p] != cpu_view.triangle_ids()[p] {
+                    continue; // a tie pixel (see gpu_triangle_ids_match_the_cpu_except_at_ties)
+                }
+                let difference = (gpu[p] - cpu_view.shaded()[p]).abs().max_element();
+                assert!(
+                    difference < 1e-4,
+                    "pixel {p}: GPU {} vs CPU {}",
+                    gpu[p],
+                    cpu_view.shaded()[p]
+                );
+                compared += 1;
+            }
+            assert!(compared > 4000, "compared {compared} pixels");
+        }
+    }
+}

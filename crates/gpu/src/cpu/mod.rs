@@ -33,6 +33,11 @@ impl RenderedView {
         &self.raster.triangle
     }
 
+    /// The shaded colours before antialiasing (stage 3's output).
+    pub fn shaded(&self) -> &[Vec3] {
+        &self.shaded
+    }
+
     /// For every pixel, whether the antialiasing stage writes or reads it.
     pub fn antialiased_pixels(&self) -> Vec<bool> {
         let mut touched = vec![false; self.shaded.len()];

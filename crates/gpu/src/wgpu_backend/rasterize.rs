@@ -3,8 +3,8 @@
 //! both are read back into a [`Raster`].
 
 use glam::Vec3;
-use wgpu::util::DeviceExt;
 
+use super::buffers::{float_words, read_words, readback, storage, uniform};
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::scene::View;
@@ -126,32 +126,13 @@ impl GpuRasterizer {
         }
         let flat_positions: Vec<f32> = positions.iter().flat_map(|p| p.to_array()).collect();
         let flat_indices: Vec<u32> = triangles.iter().flatten().copied().collect();
-        context.check_storage_size("the vertex positions", (flat_positions.len() * 4) as u64)?;
-        context.check_storage_size("the triangle indices", (flat_indices.len() * 4) as u64)?;
-        let buffer = |label, contents: &[u8], usage| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage,
-            })
-        };
-        let uniforms = buffer(
+        let uniforms = uniform(
+            context,
             "view_projection",
-            bytemuck::cast_slice(&view.camera.view_projection().to_cols_array()),
-            wgpu::BufferUsages::UNIFORM,
+            &float_words(&view.camera.view_projection().to_cols_array()),
         );
-        // Empty bindings are invalid: pad with one element.
-        let pad = |v: Vec<u32>| if v.is_empty() { vec![0u32] } else { v };
-        let positions_buffer = buffer(
-            "positions",
-            bytemuck::cast_slice(&pad(flat_positions.iter().map(|f| f.to_bits()).collect())),
-            wgpu::BufferUsages::STORAGE,
-        );
-        let indices_buffer = buffer(
-            "indices",
-            bytemuck::cast_slice(&pad(flat_indices.clone())),
-            wgpu::BufferUsages::STORAGE,
-        );
+        let positions_buffer = storage(context, "vertex positions", &float_words(&flat_positions))?;
+        let indices_buffer = storage(context, "triangle indices", &flat_indices)?;
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("rasterize"),
             layout: &self.layout,
@@ -248,15 +229,11 @@ impl GpuRasterizer {
         // Rows of a texture copy are padded to 256 bytes.
         let row_bytes = (size * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let readback = |label| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: (row_bytes * size) as u64,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            })
-        };
-        let (ids_buffer, depth_buffer) = (readback("ids readback"), readback("depth readback"));
+        let bytes = (row_bytes * size) as u64;
+        let (ids_buffer, depth_buffer) = (
+            readback(context, "ids readback", bytes),
+            readback(context, "depth readback", bytes),
+        );
         for (texture, target) in [(&ids, &ids_buffer), (&depth_copy, &depth_buffer)] {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
@@ -277,8 +254,9 @@ impl GpuRasterizer {
             );
         }
         context.queue.submit([encoder.finish()]);
-        let triangle = read_rows(context, &ids_buffer, size, row_bytes)?;
-        let depth = read_rows(context, &depth_buffer, size, row_bytes)?
+        let (rows, row_bytes) = (size as usize, row_bytes as usize);
+        let triangle = read_words(context, &ids_buffer, rows, rows, row_bytes)?;
+        let depth = read_words(context, &depth_buffer, rows, rows, row_bytes)?
             .into_iter()
             .map(f32::from_bits)
             .collect();
@@ -288,41 +266,4 @@ impl GpuRasterizer {
             depth,
         })
     }
-}
-
-/// Maps a readback buffer and strips the row padding: `size`×`size` 32-bit words.
-fn read_rows(
-    context: &GpuContext,
-    buffer: &wgpu::Buffer,
-    size: u32,
-    row_bytes: u32,
-) -> Result<Vec<u32>, GpuError> {
-    let slice = buffer.slice(..);
-    let (sender, receiver) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |result| {
-        let _ = sender.send(result);
-    });
-    context
-        .device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    receiver
-        .recv()
-        .map_err(|e| GpuError::Readback(e.to_string()))?
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let data = slice
-        .get_mapped_range()
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let mut out = Vec::with_capacity((size * size) as usize);
-    for row in 0..size as usize {
-        let start = row * row_bytes as usize;
-        let words = data[start..start + size as usize * 4].chunks_exact(4);
-        out.extend(words.map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]])));
-    }
-    drop(data);
-    buffer.unmap();
-    Ok(out)
 }

@@ -1,0 +1,158 @@
+//! Buffer helpers shared by the wgpu kernels: uploads and blocking readbacks.
+
+use wgpu::util::DeviceExt;
+
+use crate::context::{GpuContext, GpuError};
+
+/// A read-only storage buffer holding `words` (f32 bits or u32); an empty slice becomes one
+/// zero word, since empty bindings are invalid.
+pub fn storage(context: &GpuContext, label: &str, words: &[u32]) -> Result<wgpu::Buffer, GpuError> {
+    context.check_storage_size(label, (words.len() * 4) as u64)?;
+    let contents: &[u32] = if words.is_empty() { &[0] } else { words };
+    Ok(context
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::cast_slice(contents),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        }))
+}
+
+/// The bits of `values`, for [`storage`].
+pub fn float_words(values: &[f32]) -> Vec<u32> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+/// A uniform buffer of `words`.
+pub fn uniform(context: &GpuContext, label: &str, words: &[u32]) -> wgpu::Buffer {
+    context
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::cast_slice(words),
+            usage: wgpu::BufferUsages::UNIFORM,
+        })
+}
+
+/// A zeroed read-write storage buffer of `words` 32-bit words.
+pub fn output(context: &GpuContext, label: &str, words: usize) -> Result<wgpu::Buffer, GpuError> {
+    context.check_storage_size(label, (words * 4) as u64)?;
+    Ok(context.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: (words.max(1) * 4) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    }))
+}
+
+/// A buffer the CPU can map to read `bytes`.
+pub fn readback(context: &GpuContext, label: &str, bytes: u64) -> wgpu::Buffer {
+    context.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes.max(4),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    })
+}
+
+/// Waits for the queue, maps `buffer` and returns `rows` rows of `row_words` 32-bit words each,
+/// the rows starting `row_bytes` apart (texture copies pad rows to 256 bytes).
+pub fn read_words(
+    context: &GpuContext,
+    buffer: &wgpu::Buffer,
+    rows: usize,
+    row_words: usize,
+    row_bytes: usize,
+) -> Result<Vec<u32>, GpuError> {
+    let slice = buffer.slice(..);
+    let (sender, receiver) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |result| {
+        let _ = sender.send(result);
+    });
+    context
+        .device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    receiver
+        .recv()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let data = slice
+        .get_mapped_range()
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let mut out = Vec::with_capacity(rows * row_words);
+    for row in 0..rows {
+        let start = row * row_bytes;
+        let words = data[start..start + row_words * 4].chunks_exact(4);
+        out.extend(words.map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]])));
+    }
+    drop(data);
+    buffer.unmap();
+    Ok(out)
+}
+
+/// A compute kernel: WGSL `common.wgsl` + the kernel's own file, with its layout derived from
+/// the shader.
+pub struct Kernel {
+    pipeline: wgpu::ComputePipeline,
+}
+
+const COMMON: &str = include_str!("../../../../shaders/common.wgsl");
+
+impl Kernel {
+    /// Compiles `entry` of `source` (prefixed with common.wgsl).
+    pub fn new(context: &GpuContext, label: &str, source: &str, entry: &str) -> Self {
+        let module = context
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{source}").into()),
+            });
+        let pipeline = context
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(label),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        Self { pipeline }
+    }
+
+    /// Records one dispatch over a `size`×`size` image in 8×8 workgroups, with `(binding,
+    /// buffer)` pairs of group 0 (only the bindings the entry point uses: the layout is derived
+    /// from the shader).
+    pub fn dispatch_image(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        bindings: &[(u32, &wgpu::Buffer)],
+        size: u32,
+    ) {
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let entries: Vec<wgpu::BindGroupEntry> = bindings
+            .iter()
+            .map(|&(binding, buffer)| wgpu::BindGroupEntry {
+                binding,
+                resource: buffer.as_entire_binding(),
+            })
+            .collect();
+        let bind_group = context
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &layout,
+                entries: &entries,
+            });
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &bind_group, &[]);
+        let groups = size.div_ceil(8);
+        pass.dispatch_workgroups(groups, groups, 1);
+    }
+}
