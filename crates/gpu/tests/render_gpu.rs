@@ -155,19 +155,25 @@ fn gpu_rejects_views_larger_than_the_adapter_allows() {
 }
 
 #[test]
-fn gpu_shading_matches_the_cpu() {
+fn gpu_shading_and_antialiasing_match_the_cpu() {
     use meshstyle_geom::topology::opposite_across_edges;
     use meshstyle_gpu::wgpu_backend::render::GpuRenderer;
     use meshstyle_gpu::{Material, Scene, cpu};
     let context = context();
     let renderer = GpuRenderer::new(&context);
-    let mut mesh = spot();
-    let colored: Vec<Vec3> = mesh
-        .positions
-        .iter()
-        .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
-        .collect();
-    for colors in [None, Some(colored)] {
+    let tinted = |mesh: &Mesh| -> Vec<Vec3> {
+        mesh.positions
+            .iter()
+            .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
+            .collect()
+    };
+    let (spot, sphere) = (spot(), shapes::icosphere(2));
+    let cases = [
+        (spot.clone(), None),
+        (spot.clone(), Some(tinted(&spot))),
+        (sphere.clone(), Some(tinted(&sphere))),
+    ];
+    for (mut mesh, colors) in cases {
         mesh.colors = colors;
         let opposite = opposite_across_edges(&mesh.triangles);
         let scene = Scene {
@@ -179,25 +185,60 @@ fn gpu_shading_matches_the_cpu() {
         let material = Material::default();
         for (az, el) in [(30.0, 10.0), (-150.0, 45.0)] {
             let v = view(&mesh, az, el, 64);
-            let (raster, gpu) = renderer
-                .shade_view(&context, &scene, &v, &material)
+            let gpu = renderer
+                .render_view(&context, &scene, &v, &material)
                 .unwrap();
             let cpu_view = &cpu::render(&scene, &[v], &material)[0];
-            let mut compared = 0;
-            for p in 0..gpu.len() {
-                if raster.triangle[p] != cpu_view.triangle_ids()[p] {
+            let n = 64usize;
+            let (mut compared, mut compared_final) = (0, 0);
+            for p in 0..gpu.shaded.len() {
+                if gpu.raster.triangle[p] != cpu_view.triangle_ids()[p] {
                     continue; // a tie pixel (see gpu_triangle_ids_match_the_cpu_except_at_ties)
                 }
-                let difference = (gpu[p] - cpu_view.shaded()[p]).abs().max_element();
+                let difference = (gpu.shaded[p] - cpu_view.shaded()[p]).abs().max_element();
                 assert!(
                     difference < 1e-4,
                     "pixel {p}: GPU {} vs CPU {}",
-                    gpu[p],
+                    gpu.shaded[p],
                     cpu_view.shaded()[p]
                 );
                 compared += 1;
+                // The antialiased image, where the pixel and its four neighbours agree on ids.
+                let (x, y) = (p % n, p / n);
+                let neighbours = [
+                    (x > 0).then(|| p - 1),
+                    (x + 1 < n).then(|| p + 1),
+                    (y > 0).then(|| p - n),
+                    (y + 1 < n).then(|| p + n),
+                ];
+                if neighbours
+                    .iter()
+                    .flatten()
+                    .all(|&q| gpu.raster.triangle[q] == cpu_view.triangle_ids()[q])
+                {
+                    let difference = (gpu.image[p] - cpu_view.image.pixels[p])
+                        .abs()
+                        .max_element();
+                    assert!(
+                        difference < 1e-4,
+                        "antialiased pixel {p}: GPU {} vs CPU {}",
+                        gpu.image[p],
+                        cpu_view.image.pixels[p]
+                    );
+                    compared_final += 1;
+                }
             }
-            assert!(compared > 4000, "compared {compared} pixels");
+            assert!(
+                compared > 4000 && compared_final > 3900,
+                "compared {compared} and {compared_final} pixels"
+            );
+            let touched = cpu_view.antialiased_pixels().iter().filter(|&&t| t).count();
+            // Spot's triangles are about a pixel at 64², so only part of its outline finds its
+            // silhouette edge in the near pixel's own triangle; the sphere's are larger.
+            assert!(
+                touched > 20,
+                "the view has silhouettes: {touched} pixels antialiased"
+            );
         }
     }
 }
