@@ -94,22 +94,20 @@ pub fn read_words(
     Ok(out)
 }
 
-/// A compute kernel: WGSL `common.wgsl` + the kernel's own file, with its layout derived from
-/// the shader.
+/// A compute kernel compiled from WGSL parts joined in order, with its layout derived from the
+/// shader.
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
 }
 
-const COMMON: &str = include_str!("../../../../shaders/common.wgsl");
-
 impl Kernel {
-    /// Compiles `entry` of `source` (prefixed with common.wgsl).
-    pub fn new(context: &GpuContext, label: &str, source: &str, entry: &str) -> Self {
+    /// Compiles `entry` of the concatenated `parts` (common.wgsl first, then the kernel's files).
+    pub fn new(context: &GpuContext, label: &str, parts: &[&str], entry: &str) -> Self {
         let module = context
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
-                source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{source}").into()),
+                source: wgpu::ShaderSource::Wgsl(parts.join("\n").into()),
             });
         let pipeline = context
             .device

@@ -7,3 +7,4 @@
 pub mod buffers;
 pub mod rasterize;
 pub mod render;
+pub mod shaders;

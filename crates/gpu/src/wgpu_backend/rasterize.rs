@@ -9,8 +9,6 @@ use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::scene::View;
 
-const SHADER: &str = include_str!("../../../../shaders/rasterize.wgsl");
-
 /// The compiled rasterization pipeline.
 pub struct GpuRasterizer {
     pipeline: wgpu::RenderPipeline,
@@ -36,7 +34,7 @@ impl GpuRasterizer {
         let device = &context.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("rasterize.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+            source: wgpu::ShaderSource::Wgsl(super::shaders::RASTERIZE.into()),
         });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("rasterize"),

@@ -6,6 +6,7 @@ use meshstyle_geom::normals::vertex_normals;
 
 use super::buffers::{Kernel, float_words, output, read_words, readback, storage, uniform};
 use super::rasterize::GpuRasterizer;
+use super::shaders::{ANTIALIAS, ANTIALIAS_PAIRS, COMMON, INTERPOLATE, SHADE};
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::scene::{Material, Scene, View};
@@ -36,31 +37,22 @@ fn vec3_words(values: &[Vec3]) -> Vec<u32> {
         .collect()
 }
 
-fn kernel(context: &GpuContext, file: &str, source: &str, entry: &str) -> Kernel {
-    Kernel::new(context, file, source, entry)
-}
-
 impl GpuRenderer {
     /// Compiles every kernel on `context`'s device.
     pub fn new(context: &GpuContext) -> Self {
         Self {
             rasterizer: GpuRasterizer::new(context),
-            interpolate: kernel(
+            interpolate: Kernel::new(
                 context,
-                "interpolate.wgsl",
-                include_str!("../../../../shaders/interpolate.wgsl"),
+                "interpolate",
+                &[COMMON, INTERPOLATE],
                 "interpolate_main",
             ),
-            shade: kernel(
+            shade: Kernel::new(context, "shade", &[COMMON, SHADE], "shade_main"),
+            antialias: Kernel::new(
                 context,
-                "shade.wgsl",
-                include_str!("../../../../shaders/shade.wgsl"),
-                "shade_main",
-            ),
-            antialias: kernel(
-                context,
-                "antialias.wgsl",
-                include_str!("../../../../shaders/antialias.wgsl"),
+                "antialias",
+                &[COMMON, ANTIALIAS_PAIRS, ANTIALIAS],
                 "antialias_main",
             ),
         }

@@ -1,0 +1,14 @@
+//! The WGSL sources of the GPU renderer (in `shaders/`), compiled into the binary.
+
+/// Projection, barycentrics and the common bindings 0–3.
+pub const COMMON: &str = include_str!("../../../../shaders/common.wgsl");
+/// Stage 1: the rasterization render pipeline.
+pub const RASTERIZE: &str = include_str!("../../../../shaders/rasterize.wgsl");
+/// Stage 2: attribute interpolation.
+pub const INTERPOLATE: &str = include_str!("../../../../shaders/interpolate.wgsl");
+/// Stage 3: Blinn–Phong shading.
+pub const SHADE: &str = include_str!("../../../../shaders/shade.wgsl");
+/// Stage 4: the antialiasing transfers of a pixel pair, shared by forward and backward.
+pub const ANTIALIAS_PAIRS: &str = include_str!("../../../../shaders/antialias_pairs.wgsl");
+/// Stage 4 forward.
+pub const ANTIALIAS: &str = include_str!("../../../../shaders/antialias.wgsl");
