@@ -1,6 +1,6 @@
 //! What the renderer draws and what its backward pass returns.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use meshstyle_geom::camera::OrthoCamera;
 
 /// A triangle mesh to render, with the per-triangle edge adjacency the antialiasing needs
@@ -20,6 +20,15 @@ pub struct Scene<'a> {
 pub struct View {
     pub camera: OrthoCamera,
     pub size: u32,
+}
+
+impl View {
+    /// Pulls a gradient w.r.t. a vertex's screen position back to its world position: screen
+    /// x = (right·(p − t)/h + 1)·size/2 and y = (1 − up·(p − t)/h)·size/2 are affine in p.
+    pub fn world_gradient(&self, grad_screen: Vec2) -> Vec3 {
+        let scale = 0.5 * self.size as f32 / self.camera.half_extent;
+        scale * (grad_screen.x * self.camera.right - grad_screen.y * self.camera.up)
+    }
 }
 
 /// A specular (Blinn–Phong) material lit by a white light at the camera (Sec. 4 of the paper).

@@ -242,3 +242,84 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
         }
     }
 }
+
+#[test]
+fn gpu_gradients_match_the_cpu() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::wgpu_backend::render::{GpuRendered, GpuRenderer};
+    use meshstyle_gpu::{Image, Material, Scene, cpu};
+    let context = context();
+    let renderer = GpuRenderer::new(&context);
+    let mut sphere = shapes::icosphere(2);
+    sphere.colors = Some(
+        sphere
+            .positions
+            .iter()
+            .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
+            .collect(),
+    );
+    for (mesh, az, el) in [
+        (spot(), 0.0, 0.0),
+        (sphere.clone(), 0.0, 0.0),
+        (sphere, 63.0, 31.0),
+    ] {
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            colors: mesh.colors.as_deref(),
+            opposite: &opposite,
+        };
+        let material = Material::default();
+        let v = view(&mesh, az, el, 64);
+        let mut seed = 17u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        };
+        let grad = Image {
+            width: 64,
+            height: 64,
+            pixels: (0..64 * 64)
+                .map(|_| Vec3::new(next(), next(), next()))
+                .collect(),
+        };
+        // The same inputs for both backward passes: the CPU's forward pass (a tie pixel of the
+        // GPU raster would feed other vertices).
+        let cpu_forward = cpu::render(&scene, &[v], &material);
+        let forward = GpuRendered {
+            raster: cpu_forward[0].raster().clone(),
+            shaded: cpu_forward[0].shaded().to_vec(),
+            image: cpu_forward[0].image.pixels.clone(),
+        };
+        let gpu = renderer
+            .backward_view(&context, &scene, &v, &material, &forward, &grad)
+            .unwrap();
+        let cpu = cpu::backward(
+            &scene,
+            &[v],
+            &material,
+            &cpu_forward,
+            std::slice::from_ref(&grad),
+        );
+        for (name, a, b) in [
+            ("positions", &gpu.positions, &cpu.positions),
+            ("colours", &gpu.colors, &cpu.colors),
+        ] {
+            let scale = b.iter().map(|g| g.abs().max_element()).fold(0.0, f32::max);
+            assert!(
+                scale > 0.0 || name == "colours",
+                "{name}: the gradient is not trivially zero"
+            );
+            for (k, (x, y)) in a.iter().zip(b).enumerate() {
+                // Summation order differs (atomics): 1e-3 of the largest entry.
+                assert!(
+                    (*x - *y).abs().max_element() <= 1e-3 * scale.max(1e-6),
+                    "{name} of vertex {k}: GPU {x} vs CPU {y}"
+                );
+            }
+        }
+    }
+}

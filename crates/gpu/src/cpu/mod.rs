@@ -28,6 +28,11 @@ pub struct RenderedView {
 }
 
 impl RenderedView {
+    /// Stage 1's output: triangle ids and depths.
+    pub fn raster(&self) -> &Raster {
+        &self.raster
+    }
+
     /// Per-pixel triangle ids ([`rasterize::BACKGROUND`] where none).
     pub fn triangle_ids(&self) -> &[u32] {
         &self.raster.triangle
@@ -207,12 +212,9 @@ fn backward_view(
             grad_screen[tri[k] as usize] += gs;
         }
     }
-    // Screen x = (right·(p − t)/h + 1)·size/2, y = (1 − up·(p − t)/h)·size/2.
-    let camera = &view.camera;
-    let scale = 0.5 * view.size as f32 / camera.half_extent;
     let grad_positions = grad_screen
         .iter()
-        .map(|g| scale * (g.x * camera.right - g.y * camera.up))
+        .map(|g| view.world_gradient(*g))
         .collect();
     (grad_positions, grad_normals, grad_colors)
 }

@@ -1,15 +1,17 @@
-//! The renderer's forward pass on the GPU: rasterize, interpolate the vertex normals and albedo,
-//! shade, antialias.
+//! The renderer on the GPU: forward (rasterize, interpolate the vertex normals and albedo,
+//! shade, antialias) and backward (antialias, shade and interpolate VJPs, scatter-added into
+//! per-vertex gradients).
 
-use glam::Vec3;
-use meshstyle_geom::normals::vertex_normals;
+use glam::{Vec2, Vec3};
+use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 
 use super::buffers::{Kernel, float_words, output, read_words, readback, storage, uniform};
 use super::rasterize::GpuRasterizer;
-use super::shaders::{ANTIALIAS, ANTIALIAS_PAIRS, COMMON, INTERPOLATE, SHADE};
+use super::shaders::{ANTIALIAS, ANTIALIAS_PAIRS, COMMON, INTERPOLATE, RENDER_BACKWARD, SHADE};
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
-use crate::scene::{Material, Scene, View};
+use crate::image::Image;
+use crate::scene::{Material, Scene, SceneGradient, View};
 
 /// The compiled kernels of the GPU renderer.
 pub struct GpuRenderer {
@@ -17,6 +19,8 @@ pub struct GpuRenderer {
     interpolate: Kernel,
     shade: Kernel,
     antialias: Kernel,
+    antialias_backward: Kernel,
+    shade_backward: Kernel,
 }
 
 /// The forward pass of one view on the GPU.
@@ -37,9 +41,88 @@ fn vec3_words(values: &[Vec3]) -> Vec<u32> {
         .collect()
 }
 
+fn words_to_vec3(words: &[u32]) -> Vec<Vec3> {
+    words
+        .chunks_exact(3)
+        .map(|c| {
+            Vec3::new(
+                f32::from_bits(c[0]),
+                f32::from_bits(c[1]),
+                f32::from_bits(c[2]),
+            )
+        })
+        .collect()
+}
+
+/// The per-view inputs every kernel reads, uploaded once.
+struct ViewBuffers {
+    camera: wgpu::Buffer,
+    positions: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    ids: wgpu::Buffer,
+    depths: wgpu::Buffer,
+    opposite: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    albedo: wgpu::Buffer,
+}
+
+impl ViewBuffers {
+    fn upload(
+        context: &GpuContext,
+        scene: &Scene,
+        view: &View,
+        material: &Material,
+        raster: &Raster,
+    ) -> Result<Self, GpuError> {
+        let albedo: Vec<Vec3> = match scene.colors {
+            Some(colors) => colors.to_vec(),
+            None => vec![material.base_color; scene.positions.len()],
+        };
+        let mut camera = float_words(&view.camera.view_projection().to_cols_array());
+        camera.extend([view.size, 0, 0, 0]);
+        let opposite: Vec<u32> = scene
+            .opposite
+            .iter()
+            .flatten()
+            .map(|o| o.unwrap_or(BACKGROUND))
+            .collect();
+        let indices: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+        Ok(Self {
+            camera: uniform(context, "camera", &camera),
+            positions: storage(context, "vertex positions", &vec3_words(scene.positions))?,
+            indices: storage(context, "triangle indices", &indices)?,
+            ids: storage(context, "triangle ids", &raster.triangle)?,
+            depths: storage(context, "pixel depths", &float_words(&raster.depth))?,
+            opposite: storage(context, "opposite vertices", &opposite)?,
+            normals: storage(
+                context,
+                "vertex normals",
+                &vec3_words(&vertex_normals(scene.positions, scene.triangles)),
+            )?,
+            albedo: storage(context, "vertex albedo", &vec3_words(&albedo))?,
+        })
+    }
+}
+
+/// Copies `source` to a mappable buffer and reads it back as words (after the queue ran).
+fn fetch(
+    context: &GpuContext,
+    encoder: wgpu::CommandEncoder,
+    source: &wgpu::Buffer,
+    words: usize,
+) -> Result<Vec<u32>, GpuError> {
+    let mut encoder = encoder;
+    let bytes = (words * 4) as u64;
+    let target = readback(context, "readback", bytes);
+    encoder.copy_buffer_to_buffer(source, 0, &target, 0, bytes);
+    context.queue.submit([encoder.finish()]);
+    read_words(context, &target, 1, words, words * 4)
+}
+
 impl GpuRenderer {
     /// Compiles every kernel on `context`'s device.
     pub fn new(context: &GpuContext) -> Self {
+        let backward = [COMMON, ANTIALIAS_PAIRS, RENDER_BACKWARD];
         Self {
             rasterizer: GpuRasterizer::new(context),
             interpolate: Kernel::new(
@@ -54,6 +137,18 @@ impl GpuRenderer {
                 "antialias",
                 &[COMMON, ANTIALIAS_PAIRS, ANTIALIAS],
                 "antialias_main",
+            ),
+            antialias_backward: Kernel::new(
+                context,
+                "antialias backward",
+                &backward,
+                "antialias_backward_main",
+            ),
+            shade_backward: Kernel::new(
+                context,
+                "shade backward",
+                &backward,
+                "shade_backward_main",
             ),
         }
     }
@@ -70,39 +165,7 @@ impl GpuRenderer {
             .rasterizer
             .rasterize(context, scene.positions, scene.triangles, view)?;
         let pixels = (view.size * view.size) as usize;
-        let albedo: Vec<Vec3> = match scene.colors {
-            Some(colors) => colors.to_vec(),
-            None => vec![material.base_color; scene.positions.len()],
-        };
-        let mut camera_words = float_words(&view.camera.view_projection().to_cols_array());
-        camera_words.extend([view.size, 0, 0, 0]);
-        let camera = uniform(context, "camera", &camera_words);
-        let positions = storage(context, "vertex positions", &vec3_words(scene.positions))?;
-        let indices = storage(
-            context,
-            "triangle indices",
-            &scene
-                .triangles
-                .iter()
-                .flatten()
-                .copied()
-                .collect::<Vec<_>>(),
-        )?;
-        let ids = storage(context, "triangle ids", &raster.triangle)?;
-        let depths = storage(context, "pixel depths", &float_words(&raster.depth))?;
-        let opposite_words: Vec<u32> = scene
-            .opposite
-            .iter()
-            .flatten()
-            .map(|o| o.unwrap_or(BACKGROUND))
-            .collect();
-        let opposite = storage(context, "opposite vertices", &opposite_words)?;
-        let normals = storage(
-            context,
-            "vertex normals",
-            &vec3_words(&vertex_normals(scene.positions, scene.triangles)),
-        )?;
-        let albedo = storage(context, "vertex albedo", &vec3_words(&albedo))?;
+        let b = ViewBuffers::upload(context, scene, view, material, &raster)?;
         let pixel_normals = output(context, "pixel normals", 3 * pixels)?;
         let pixel_albedo = output(context, "pixel albedo", 3 * pixels)?;
         let shaded = output(context, "shaded colours", 3 * pixels)?;
@@ -123,14 +186,13 @@ impl GpuRenderer {
             0.0,
         ];
         let shading = uniform(context, "shading", &float_words(&shading_words));
-
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        for (values, target) in [(&normals, &pixel_normals), (&albedo, &pixel_albedo)] {
+        for (values, target) in [(&b.normals, &pixel_normals), (&b.albedo, &pixel_albedo)] {
             let bindings = [
-                (0, &camera),
-                (1, &positions),
-                (2, &indices),
-                (3, &ids),
+                (0, &b.camera),
+                (1, &b.positions),
+                (2, &b.indices),
+                (3, &b.ids),
                 (4, values),
                 (5, target),
             ];
@@ -138,8 +200,8 @@ impl GpuRenderer {
                 .dispatch_image(context, &mut encoder, &bindings, view.size);
         }
         let bindings = [
-            (0, &camera),
-            (3, &ids),
+            (0, &b.camera),
+            (3, &b.ids),
             (4, &shading),
             (5, &pixel_normals),
             (6, &pixel_albedo),
@@ -148,40 +210,105 @@ impl GpuRenderer {
         self.shade
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let bindings = [
-            (0, &camera),
-            (1, &positions),
-            (2, &indices),
-            (3, &ids),
-            (4, &depths),
-            (5, &opposite),
+            (0, &b.camera),
+            (1, &b.positions),
+            (2, &b.indices),
+            (3, &b.ids),
+            (4, &b.depths),
+            (5, &b.opposite),
             (6, &shaded),
             (7, &image),
         ];
         self.antialias
             .dispatch_image(context, &mut encoder, &bindings, view.size);
-        let bytes = (3 * pixels * 4) as u64;
-        let shaded_readback = readback(context, "shaded readback", bytes);
-        let image_readback = readback(context, "image readback", bytes);
-        encoder.copy_buffer_to_buffer(&shaded, 0, &shaded_readback, 0, bytes);
-        encoder.copy_buffer_to_buffer(&image, 0, &image_readback, 0, bytes);
-        context.queue.submit([encoder.finish()]);
-        let read = |buffer| -> Result<Vec<Vec3>, GpuError> {
-            let words = read_words(context, buffer, 1, 3 * pixels, 3 * pixels * 4)?;
-            Ok(words
-                .chunks_exact(3)
-                .map(|c| {
-                    Vec3::new(
-                        f32::from_bits(c[0]),
-                        f32::from_bits(c[1]),
-                        f32::from_bits(c[2]),
-                    )
-                })
-                .collect())
-        };
+        let shaded_words = fetch(context, encoder, &shaded, 3 * pixels)?;
+        let image_words = fetch(
+            context,
+            context.device.create_command_encoder(&Default::default()),
+            &image,
+            3 * pixels,
+        )?;
         Ok(GpuRendered {
-            shaded: read(&shaded_readback)?,
-            image: read(&image_readback)?,
+            shaded: words_to_vec3(&shaded_words),
+            image: words_to_vec3(&image_words),
             raster,
         })
+    }
+
+    /// The backward pass of one view: the gradient of f w.r.t. vertex positions and colours,
+    /// given ∂f/∂image and the view's forward pass.
+    pub fn backward_view(
+        &self,
+        context: &GpuContext,
+        scene: &Scene,
+        view: &View,
+        material: &Material,
+        rendered: &GpuRendered,
+        grad: &Image,
+    ) -> Result<SceneGradient, GpuError> {
+        let n = scene.positions.len();
+        let pixels = (view.size * view.size) as usize;
+        let b = ViewBuffers::upload(context, scene, view, material, &rendered.raster)?;
+        let shaded = storage(context, "shaded colours", &vec3_words(&rendered.shaded))?;
+        let grad_image = storage(context, "image gradient", &vec3_words(&grad.pixels))?;
+        let grad_shaded = output(context, "shaded gradient", 3 * pixels)?;
+        let gradients = output(context, "vertex gradients", 8 * n)?;
+        let d = view.camera.direction;
+        let mut parameters = vec![n as u32, scene.colors.is_some() as u32, 0, 0];
+        parameters.extend(float_words(&[
+            d.x,
+            d.y,
+            d.z,
+            material.ambient,
+            material.diffuse,
+            material.specular,
+            material.shininess,
+            0.0,
+        ]));
+        let parameters = uniform(context, "backward parameters", &parameters);
+        let mut encoder = context.device.create_command_encoder(&Default::default());
+        let common = [
+            (0, &b.camera),
+            (1, &b.positions),
+            (2, &b.indices),
+            (3, &b.ids),
+            (4, &b.depths),
+            (5, &b.opposite),
+            (6, &shaded),
+        ];
+        let mut bindings = common.to_vec();
+        bindings.extend([(7, &grad_image), (8, &grad_shaded), (9, &gradients)]);
+        self.antialias_backward
+            .dispatch_image(context, &mut encoder, &bindings, view.size);
+        let bindings = [
+            (0, &b.camera),
+            (1, &b.positions),
+            (2, &b.indices),
+            (3, &b.ids),
+            (8, &grad_shaded),
+            (9, &gradients),
+            (10, &b.normals),
+            (11, &b.albedo),
+            (12, &parameters),
+        ];
+        self.shade_backward
+            .dispatch_image(context, &mut encoder, &bindings, view.size);
+        let words = fetch(context, encoder, &gradients, 8 * n)?;
+        let value = |i: usize| f32::from_bits(words[i]);
+        let grad_screen: Vec<Vec2> = (0..n)
+            .map(|v| Vec2::new(value(2 * v), value(2 * v + 1)))
+            .collect();
+        let grad_normals = words_to_vec3(&words[2 * n..5 * n]);
+        let colors = match scene.colors {
+            Some(_) => words_to_vec3(&words[5 * n..8 * n]),
+            None => vec![Vec3::ZERO; n],
+        };
+        let through_normals = vertex_normals_vjp(scene.positions, scene.triangles, &grad_normals);
+        let positions = grad_screen
+            .iter()
+            .zip(&through_normals)
+            .map(|(g, through)| view.world_gradient(*g) + *through)
+            .collect();
+        Ok(SceneGradient { positions, colors })
     }
 }

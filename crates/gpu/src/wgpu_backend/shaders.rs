@@ -12,3 +12,5 @@ pub const SHADE: &str = include_str!("../../../../shaders/shade.wgsl");
 pub const ANTIALIAS_PAIRS: &str = include_str!("../../../../shaders/antialias_pairs.wgsl");
 /// Stage 4 forward.
 pub const ANTIALIAS: &str = include_str!("../../../../shaders/antialias.wgsl");
+/// Stages 4 → 2 backward.
+pub const RENDER_BACKWARD: &str = include_str!("../../../../shaders/render_backward.wgsl");
