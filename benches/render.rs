@@ -1,13 +1,37 @@
 //! Renderer benchmarks: forward, and forward + backward, of one 512² view of a 200K-triangle
-//! torus (500 × 200 grid) on the CPU backend, reported as triangles/s and pixels/s.
+//! torus (500 × 200 grid) on the CPU backend and on the wgpu adapter present (its name is
+//! printed), reported as triangles/s and pixels/s. The GPU figures include uploads and
+//! readbacks, as the optimiser pays them today.
 //!
 //! `cargo bench --bench render`.
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
 use meshstyle_geom::shapes;
 use meshstyle_geom::topology::opposite_across_edges;
-use meshstyle_gpu::{Image, Material, Scene, View, cpu};
+use meshstyle_gpu::{
+    CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
+};
+
+fn bench_backend<R: DifferentiableRenderer>(
+    group: &mut BenchmarkGroup<WallTime>,
+    name: &str,
+    renderer: &R,
+    (scene, views, material, grad): (&Scene, &[View], &Material, &[Image]),
+) {
+    group.bench_function(format!("{name}_forward"), |b| {
+        b.iter(|| renderer.render(scene, views, material).unwrap())
+    });
+    group.bench_function(format!("{name}_forward_backward"), |b| {
+        b.iter(|| {
+            let rendered = renderer.render(scene, views, material).unwrap();
+            renderer
+                .backward(scene, views, material, &rendered, grad)
+                .unwrap()
+        })
+    });
+}
 
 fn bench_render(c: &mut Criterion) {
     let mesh = shapes::torus(500, 200, 0.35);
@@ -26,22 +50,28 @@ fn bench_render(c: &mut Criterion) {
     }];
     let material = Material::default();
     let grad = [Image::filled(size, size, glam::Vec3::splat(1e-3))];
+    let gpu = match WgpuRenderer::new() {
+        Ok(gpu) => {
+            eprintln!("GPU backend: {}", gpu.describe());
+            Some(gpu)
+        }
+        Err(e) => {
+            eprintln!("no GPU backend measured: {e}");
+            None
+        }
+    };
+    let inputs = (&scene, &views[..], &material, &grad[..]);
     for (unit, count) in [
         ("triangles", mesh.triangles.len() as u64),
         ("pixels", (size * size) as u64),
     ] {
-        let mut group = c.benchmark_group(format!("render_cpu_200k_512/{unit}"));
+        let mut group = c.benchmark_group(format!("render_200k_512/{unit}"));
         group.sample_size(10);
         group.throughput(Throughput::Elements(count));
-        group.bench_function("forward", |b| {
-            b.iter(|| cpu::render(&scene, &views, &material))
-        });
-        group.bench_function("forward_backward", |b| {
-            b.iter(|| {
-                let rendered = cpu::render(&scene, &views, &material);
-                cpu::backward(&scene, &views, &material, &rendered, &grad)
-            })
-        });
+        bench_backend(&mut group, "cpu", &CpuRenderer, inputs);
+        if let Some(gpu) = &gpu {
+            bench_backend(&mut group, "gpu", gpu, inputs);
+        }
         group.finish();
     }
 }

@@ -172,7 +172,6 @@ fn render_writes_a_view_and_a_contact_sheet() {
 
     for (args, expected) in [
         (vec!["--size", "2"], "--size"),
-        (vec!["--backend", "gpu"], "GPU backend"),
         (vec!["--views", "0"], "--views"),
     ] {
         let spot = asset("meshes/spot.obj");
@@ -187,6 +186,40 @@ fn render_writes_a_view_and_a_contact_sheet() {
         );
         assert!(!target.exists(), "a failed render writes nothing");
     }
+    // The GPU backend (lavapipe in CI) renders the same picture.
+    let gpu = dir.path().join("gpu.png");
+    let out = meshstyle(&[
+        "render",
+        &asset("meshes/spot.obj"),
+        "--out",
+        gpu.to_str().unwrap(),
+        "--size",
+        "48",
+        "--azimuth",
+        "-30",
+        "--elevation",
+        "15",
+        "--backend",
+        "gpu",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (a, b) = (
+        image::open(&single).unwrap().to_rgb8(),
+        image::open(&gpu).unwrap().to_rgb8(),
+    );
+    let differing = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 1))
+        .count();
+    assert!(
+        differing <= 12,
+        "{differing} of 2304 pixels differ between the CPU and GPU renders"
+    );
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
 }

@@ -7,7 +7,9 @@ use glam::Vec3;
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere, poisson_views};
 use meshstyle_geom::io::{Input, Sampling, read_input, write_atomically};
 use meshstyle_geom::topology::opposite_across_edges;
-use meshstyle_gpu::{Image, Material, Scene, View, cpu};
+use meshstyle_gpu::{
+    CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
+};
 
 /// Which implementation of the differentiable operations to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -40,9 +42,6 @@ pub fn render_to_png(
 ) -> anyhow::Result<()> {
     if !(8..=8192).contains(&size) {
         bail!("--size must be between 8 and 8192 pixels, got {size}");
-    }
-    if backend == Backend::Gpu {
-        bail!("the GPU backend of the renderer is not built yet; use --backend cpu");
     }
     let mesh = match read_input(spec, Sampling::Keyframes)? {
         Input::Mesh(mesh) => mesh,
@@ -77,12 +76,41 @@ pub fn render_to_png(
         })
         .collect();
     let material = Material::default();
-    let images: Vec<Image> = cpu::render(&scene, &views, &material)
-        .into_iter()
-        .map(|r| r.image)
-        .collect();
+    let images = match choose_backend(backend)? {
+        Chosen::Cpu(renderer) => render_images(&renderer, &scene, &views, &material)?,
+        Chosen::Gpu(renderer) => render_images(renderer.as_ref(), &scene, &views, &material)?,
+    };
     let sheet = contact_sheet(&images, material.background);
     write_png(out, &sheet)
+}
+
+/// A renderer of either backend.
+pub enum Chosen {
+    Cpu(CpuRenderer),
+    Gpu(Box<WgpuRenderer>),
+}
+
+/// Resolves `--backend`: `gpu` requires an adapter; `auto` takes a hardware GPU where there is
+/// one and the CPU otherwise (software adapters are far slower than the CPU backend).
+pub fn choose_backend(backend: Backend) -> anyhow::Result<Chosen> {
+    Ok(match backend {
+        Backend::Cpu => Chosen::Cpu(CpuRenderer),
+        Backend::Gpu => Chosen::Gpu(Box::new(WgpuRenderer::new()?)),
+        Backend::Auto => match WgpuRenderer::new() {
+            Ok(gpu) if !gpu.context.is_software() => Chosen::Gpu(Box::new(gpu)),
+            _ => Chosen::Cpu(CpuRenderer),
+        },
+    })
+}
+
+fn render_images<R: DifferentiableRenderer>(
+    renderer: &R,
+    scene: &Scene,
+    views: &[View],
+    material: &Material,
+) -> anyhow::Result<Vec<Image>> {
+    let rendered = renderer.render(scene, views, material)?;
+    Ok(rendered.iter().map(|r| renderer.image(r)).collect())
 }
 
 /// Lays square images out in a grid of ⌈√n⌉ columns, filling unused cells with `background`.

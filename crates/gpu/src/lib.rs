@@ -1,6 +1,7 @@
 //! meshstyle-gpu: the differentiable operations of meshstyle — the renderer R_θ(x) of Eq. 1
 //! (and, to come, the VGG16 feature net and the style losses) — with a forward and a backward
-//! pass each, on the CPU ([`cpu`]) and, to come, on wgpu.
+//! pass each, on the CPU ([`cpu`]) and on wgpu ([`wgpu_backend`]), behind one interface
+//! ([`DifferentiableRenderer`]).
 //!
 //! The renderer follows the four-stage deferred design of Laine et al. 2020 (*Modular
 //! Primitives for High-Performance Differentiable Rendering*): rasterize (triangle id and depth
@@ -11,9 +12,11 @@
 pub mod context;
 pub mod cpu;
 pub mod image;
+pub mod renderer;
 pub mod scene;
 pub mod wgpu_backend;
 
 pub use context::{GpuContext, GpuError};
 pub use image::Image;
+pub use renderer::{CpuRenderer, DifferentiableRenderer, WgpuRenderer};
 pub use scene::{Material, Scene, SceneGradient, View};

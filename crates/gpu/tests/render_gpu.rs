@@ -323,3 +323,58 @@ fn gpu_gradients_match_the_cpu() {
         }
     }
 }
+
+#[test]
+fn buffers_beyond_the_binding_limit_are_refused_with_the_limit_named() {
+    let context = context();
+    let limit = context.limits.max_storage_buffer_binding_size;
+    assert!(
+        context
+            .check_storage_size("vertex positions", limit)
+            .is_ok()
+    );
+    let error = context
+        .check_storage_size("vertex positions", limit + 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("max_storage_buffer_binding_size") && error.contains("vertex positions"),
+        "{error}"
+    );
+}
+
+#[test]
+fn the_shared_interface_renders_the_same_on_both_backends() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::{CpuRenderer, DifferentiableRenderer, Material, Scene, WgpuRenderer};
+    let gpu = WgpuRenderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let mesh = shapes::icosphere(2);
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene {
+        positions: &mesh.positions,
+        triangles: &mesh.triangles,
+        colors: None,
+        opposite: &opposite,
+    };
+    let views = [view(&mesh, 0.0, 0.0, 32), view(&mesh, 90.0, 30.0, 32)];
+    let material = Material::default();
+    let (a, b) = (
+        gpu.render(&scene, &views, &material).unwrap(),
+        CpuRenderer.render(&scene, &views, &material).unwrap(),
+    );
+    assert_eq!(a.len(), 2, "one result per view of the batch");
+    for (x, y) in a.iter().zip(&b) {
+        let (x, y) = (gpu.image(x), CpuRenderer.image(y));
+        let close = x
+            .pixels
+            .iter()
+            .zip(&y.pixels)
+            .filter(|(p, q)| (**p - **q).abs().max_element() < 1e-3)
+            .count();
+        assert!(
+            close >= x.pixels.len() - 16,
+            "{close} of {} pixels agree",
+            x.pixels.len()
+        );
+    }
+}

@@ -1,0 +1,149 @@
+//! One interface over both backends of the differentiable renderer, so that the optimiser does
+//! not know which one runs.
+
+use crate::context::{GpuContext, GpuError};
+use crate::cpu;
+use crate::image::Image;
+use crate::scene::{Material, Scene, SceneGradient, View};
+use crate::wgpu_backend::render::{GpuRendered, GpuRenderer};
+
+/// A differentiable renderer: forward images of a batch of views, and the gradient of a scalar
+/// of those images w.r.t. the scene.
+pub trait DifferentiableRenderer {
+    /// What the forward pass of one view keeps for its backward pass.
+    type Rendered;
+
+    /// Renders every view (forward pass).
+    fn render(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+    ) -> Result<Vec<Self::Rendered>, GpuError>;
+
+    /// The final image of a rendered view.
+    fn image(&self, rendered: &Self::Rendered) -> Image;
+
+    /// ∂f/∂positions and ∂f/∂colours from ∂f/∂image of every view, summed over views.
+    fn backward(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+        rendered: &[Self::Rendered],
+        grad_images: &[Image],
+    ) -> Result<SceneGradient, GpuError>;
+
+    /// A short description of where it runs, for reports.
+    fn describe(&self) -> String;
+}
+
+/// The CPU backend (rayon over views).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CpuRenderer;
+
+impl DifferentiableRenderer for CpuRenderer {
+    type Rendered = cpu::RenderedView;
+
+    fn render(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+    ) -> Result<Vec<Self::Rendered>, GpuError> {
+        Ok(cpu::render(scene, views, material))
+    }
+
+    fn image(&self, rendered: &Self::Rendered) -> Image {
+        rendered.image.clone()
+    }
+
+    fn backward(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+        rendered: &[Self::Rendered],
+        grad_images: &[Image],
+    ) -> Result<SceneGradient, GpuError> {
+        Ok(cpu::backward(scene, views, material, rendered, grad_images))
+    }
+
+    fn describe(&self) -> String {
+        format!("CPU ({} threads)", rayon::current_num_threads())
+    }
+}
+
+/// The wgpu backend on one device.
+pub struct WgpuRenderer {
+    pub context: GpuContext,
+    kernels: GpuRenderer,
+}
+
+impl WgpuRenderer {
+    /// Opens the best adapter and compiles the kernels.
+    pub fn new() -> Result<Self, GpuError> {
+        let context = GpuContext::new()?;
+        let kernels = GpuRenderer::new(&context);
+        Ok(Self { context, kernels })
+    }
+}
+
+impl DifferentiableRenderer for WgpuRenderer {
+    type Rendered = GpuRendered;
+
+    fn render(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+    ) -> Result<Vec<Self::Rendered>, GpuError> {
+        views
+            .iter()
+            .map(|view| {
+                self.kernels
+                    .render_view(&self.context, scene, view, material)
+            })
+            .collect()
+    }
+
+    fn image(&self, rendered: &Self::Rendered) -> Image {
+        let size = rendered.raster.size;
+        Image {
+            width: size,
+            height: size,
+            pixels: rendered.image.clone(),
+        }
+    }
+
+    fn backward(
+        &self,
+        scene: &Scene,
+        views: &[View],
+        material: &Material,
+        rendered: &[Self::Rendered],
+        grad_images: &[Image],
+    ) -> Result<SceneGradient, GpuError> {
+        let n = scene.positions.len();
+        let mut total = SceneGradient {
+            positions: vec![glam::Vec3::ZERO; n],
+            colors: vec![glam::Vec3::ZERO; n],
+        };
+        for ((view, rendered), grad) in views.iter().zip(rendered).zip(grad_images) {
+            let one =
+                self.kernels
+                    .backward_view(&self.context, scene, view, material, rendered, grad)?;
+            for (sum, g) in total.positions.iter_mut().zip(&one.positions) {
+                *sum += *g;
+            }
+            for (sum, g) in total.colors.iter_mut().zip(&one.colors) {
+                *sum += *g;
+            }
+        }
+        Ok(total)
+    }
+
+    fn describe(&self) -> String {
+        self.context.describe()
+    }
+}
