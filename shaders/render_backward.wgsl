@@ -1,8 +1,10 @@
 // The renderer's backward pass on the GPU (stages 4 → 2), the same formulas as the CPU
 // backend's (crates/gpu/src/cpu/*: antialias_vjp, shade_vjp, barycentrics_vjp).
-// Per-vertex gradients are scatter-added with a compare-exchange loop on atomic<u32> (works on
-// every adapter); the result depends on scheduling only through float rounding.
-// Prefixed with common.wgsl and antialias_pairs.wgsl.
+// Per-vertex gradients are scatter-added by add_gradient (binding 9) from atomics_native.wgsl
+// (atomic<f32>, where the adapter has SHADER_FLOAT32_ATOMIC) or atomics_exchange.wgsl (a
+// compare-exchange loop on atomic<u32>, everywhere); the result depends on scheduling only
+// through float rounding.
+// Prefixed with common.wgsl, antialias_pairs.wgsl and one of the atomics files.
 
 struct Backward {
     // x: vertex count n, y: 1 when the scene has vertex colours.
@@ -15,25 +17,9 @@ struct Backward {
 
 @group(0) @binding(7) var<storage, read> grad_image: array<f32>;
 @group(0) @binding(8) var<storage, read_write> grad_shaded: array<f32>;
-// [screen x, y per vertex (2n) | normals (3n) | colours (3n)], f32 bits.
-@group(0) @binding(9) var<storage, read_write> gradients: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read> vertex_normals: array<f32>;
 @group(0) @binding(11) var<storage, read> vertex_albedo: array<f32>;
 @group(0) @binding(12) var<uniform> backward: Backward;
-
-fn add_gradient(index: u32, value: f32) {
-    if value == 0.0 {
-        return;
-    }
-    var old = atomicLoad(&gradients[index]);
-    loop {
-        let result = atomicCompareExchangeWeak(&gradients[index], old, bitcast<u32>(bitcast<f32>(old) + value));
-        if result.exchanged {
-            break;
-        }
-        old = result.old_value;
-    }
-}
 
 fn add_screen_gradient(v: u32, g: vec2<f32>) {
     add_gradient(2u * v, g.x);

@@ -94,8 +94,11 @@ impl GpuContext {
         }
         // Ask for everything the adapter offers, so large meshes and images fit where they can.
         let limits = available.clone();
+        // Native f32 atomics make the backward scatter-adds cheaper where the adapter has them.
+        let required_features = adapter.features() & wgpu::Features::SHADER_FLOAT32_ATOMIC;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("meshstyle"),
+            required_features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -117,6 +120,13 @@ impl GpuContext {
             "{} ({:?}, {:?})",
             self.info.name, self.info.backend, self.info.device_type
         )
+    }
+
+    /// Whether the device has native f32 atomic add (`SHADER_FLOAT32_ATOMIC`).
+    pub fn has_float_atomics(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::SHADER_FLOAT32_ATOMIC)
     }
 
     /// Whether the adapter is a software rasterizer (lavapipe, llvmpipe, WARP).

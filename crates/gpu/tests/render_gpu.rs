@@ -245,11 +245,25 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
 
 #[test]
 fn gpu_gradients_match_the_cpu() {
-    use meshstyle_geom::topology::opposite_across_edges;
-    use meshstyle_gpu::wgpu_backend::render::{GpuRendered, GpuRenderer};
-    use meshstyle_gpu::{Image, Material, Scene, cpu};
+    use meshstyle_gpu::wgpu_backend::render::{Atomics, GpuRenderer};
     let context = context();
-    let renderer = GpuRenderer::new(&context);
+    let mut modes = vec![Atomics::CompareExchange];
+    if context.has_float_atomics() {
+        modes.push(Atomics::Native);
+    }
+    for atomics in modes {
+        eprintln!("scatter-add: {atomics:?}");
+        gradients_match_the_cpu(&context, &GpuRenderer::with_atomics(&context, atomics));
+    }
+}
+
+fn gradients_match_the_cpu(
+    context: &GpuContext,
+    renderer: &meshstyle_gpu::wgpu_backend::render::GpuRenderer,
+) {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::wgpu_backend::render::GpuRendered;
+    use meshstyle_gpu::{Image, Material, Scene, cpu};
     let mut sphere = shapes::icosphere(2);
     sphere.colors = Some(
         sphere

@@ -7,7 +7,10 @@ use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 
 use super::buffers::{Kernel, float_words, output, read_words, readback, storage, uniform};
 use super::rasterize::GpuRasterizer;
-use super::shaders::{ANTIALIAS, ANTIALIAS_PAIRS, COMMON, INTERPOLATE, RENDER_BACKWARD, SHADE};
+use super::shaders::{
+    ANTIALIAS, ANTIALIAS_PAIRS, ATOMICS_EXCHANGE, ATOMICS_NATIVE, COMMON, INTERPOLATE,
+    RENDER_BACKWARD, SHADE,
+};
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::image::Image;
@@ -21,6 +24,15 @@ pub struct GpuRenderer {
     antialias: Kernel,
     antialias_backward: Kernel,
     shade_backward: Kernel,
+}
+
+/// How the backward pass scatter-adds per-vertex gradients.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Atomics {
+    /// `atomicAdd` on `atomic<f32>` (SHADER_FLOAT32_ATOMIC).
+    Native,
+    /// A compare-exchange loop on `atomic<u32>`, on every adapter.
+    CompareExchange,
 }
 
 /// The forward pass of one view on the GPU.
@@ -122,7 +134,22 @@ fn fetch(
 impl GpuRenderer {
     /// Compiles every kernel on `context`'s device.
     pub fn new(context: &GpuContext) -> Self {
-        let backward = [COMMON, ANTIALIAS_PAIRS, RENDER_BACKWARD];
+        let atomics = if context.has_float_atomics() {
+            Atomics::Native
+        } else {
+            Atomics::CompareExchange
+        };
+        Self::with_atomics(context, atomics)
+    }
+
+    /// Compiles the kernels with the given scatter-add implementation (`Native` needs
+    /// [`GpuContext::has_float_atomics`]).
+    pub fn with_atomics(context: &GpuContext, atomics: Atomics) -> Self {
+        let scatter = match atomics {
+            Atomics::Native => ATOMICS_NATIVE,
+            Atomics::CompareExchange => ATOMICS_EXCHANGE,
+        };
+        let backward = [COMMON, ANTIALIAS_PAIRS, scatter, RENDER_BACKWARD];
         Self {
             rasterizer: GpuRasterizer::new(context),
             interpolate: Kernel::new(

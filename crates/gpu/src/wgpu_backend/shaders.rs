@@ -14,3 +14,7 @@ pub const ANTIALIAS_PAIRS: &str = include_str!("../../../../shaders/antialias_pa
 pub const ANTIALIAS: &str = include_str!("../../../../shaders/antialias.wgsl");
 /// Stages 4 → 2 backward.
 pub const RENDER_BACKWARD: &str = include_str!("../../../../shaders/render_backward.wgsl");
+/// Float scatter-add with a compare-exchange loop (every adapter).
+pub const ATOMICS_EXCHANGE: &str = include_str!("../../../../shaders/atomics_exchange.wgsl");
+/// Float scatter-add with native f32 atomics.
+pub const ATOMICS_NATIVE: &str = include_str!("../../../../shaders/atomics_native.wgsl");
