@@ -31,6 +31,15 @@ impl View {
     }
 }
 
+impl View {
+    /// A world-space vector projected onto the image axes (x right, y down), in world units:
+    /// (v · right, −v · up). The orientation control of Sec. 3.3 compares such screen-space
+    /// directions with the rotated style images' directions.
+    pub fn screen_direction(&self, v: Vec3) -> Vec2 {
+        Vec2::new(v.dot(self.camera.right), -v.dot(self.camera.up))
+    }
+}
+
 /// A specular (Blinn–Phong) material lit by a white light at the camera (Sec. 4 of the paper).
 ///
 /// c = albedo ⊙ (ambient + diffuse · max(n·d, 0)) + specular · max(n·d, 0)^shininess, with d the

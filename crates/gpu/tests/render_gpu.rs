@@ -392,3 +392,55 @@ fn the_shared_interface_renders_the_same_on_both_backends() {
         );
     }
 }
+
+#[test]
+fn vector_fields_render_flat_in_screen_space_on_both_backends() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::wgpu_backend::render::GpuRenderer;
+    use meshstyle_gpu::{Scene, cpu};
+    let context = context();
+    let renderer = GpuRenderer::new(&context);
+    // A big sphere with the field "world +X" behind a small one with the field "world +Y".
+    let mut mesh = shapes::icosphere(2);
+    let back = mesh.vertex_count();
+    let mut front = shapes::icosphere(1);
+    front
+        .positions
+        .iter_mut()
+        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, 1.5));
+    mesh.triangles
+        .extend(front.triangles.iter().map(|t| t.map(|v| v + back as u32)));
+    mesh.positions.extend(front.positions);
+    let field: Vec<Vec3> = (0..mesh.vertex_count())
+        .map(|v| if v < back { Vec3::X } else { Vec3::Y })
+        .collect();
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene {
+        positions: &mesh.positions,
+        triangles: &mesh.triangles,
+        colors: None,
+        opposite: &opposite,
+    };
+    let v = view(&mesh, 0.0, 0.0, 32);
+    let cpu_field = cpu::render_vector_field(&scene, &field, &v);
+    let gpu_field = renderer
+        .render_vector_field(&context, &scene, &field, &v)
+        .unwrap();
+    // Seen from the front, world +X is image right and world +Y is image up (y down: −1).
+    let at = |p: Vec3| {
+        let s = v.camera.project(p, 32);
+        s.y as usize * 32 + s.x as usize
+    };
+    assert!(
+        (cpu_field[at(Vec3::new(0.0, 0.0, 1.5))] - glam::Vec2::new(0.0, -1.0)).length() < 1e-4,
+        "the front sphere occludes"
+    );
+    assert!((cpu_field[at(Vec3::new(0.7, 0.0, 0.7))] - glam::Vec2::new(1.0, 0.0)).length() < 1e-4);
+    assert_eq!(cpu_field[0], glam::Vec2::ZERO, "background");
+    let agreeing = cpu_field
+        .iter()
+        .zip(&gpu_field)
+        .filter(|(a, b)| (**a - **b).length() < 1e-4)
+        .count();
+    assert!(agreeing >= 32 * 32 - 8, "{agreeing} of 1024 pixels agree");
+}

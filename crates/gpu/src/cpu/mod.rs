@@ -115,6 +115,26 @@ fn render_view(scene: &Scene, normals: &[Vec3], view: &View, material: &Material
     }
 }
 
+/// A flat render of the per-vertex vector `field` (Sec. 3.3): at every pixel centre the visible
+/// triangle's barycentric interpolation of the field, projected to screen space
+/// ([`View::screen_direction`]); zero on background. Occlusion is respected; no lighting.
+pub fn render_vector_field(scene: &Scene, field: &[Vec3], view: &View) -> Vec<Vec2> {
+    let size = view.size as usize;
+    let screen = rasterize::screen_vertices(scene.positions, &view.camera, view.size);
+    let raster = rasterize::rasterize(&screen, scene.triangles, view.size);
+    (0..size * size)
+        .map(|p| match raster.triangle[p] {
+            BACKGROUND => Vec2::ZERO,
+            t => {
+                let tri = scene.triangles[t as usize];
+                let b =
+                    interpolate::barycentrics(pixel_centre(p, size), screen_triangle(&screen, tri));
+                view.screen_direction((0..3).map(|k| b[k] * field[tri[k] as usize]).sum())
+            }
+        })
+        .collect()
+}
+
 /// Backward pass: the gradient of f w.r.t. vertex positions and colours, given ∂f/∂image for
 /// each rendered view.
 pub fn backward(

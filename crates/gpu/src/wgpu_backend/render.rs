@@ -262,6 +262,41 @@ impl GpuRenderer {
         })
     }
 
+    /// A flat render of the per-vertex vector `field` in screen space (see
+    /// [`crate::cpu::render_vector_field`]): rasterized and interpolated on the GPU.
+    pub fn render_vector_field(
+        &self,
+        context: &GpuContext,
+        scene: &Scene,
+        field: &[Vec3],
+        view: &View,
+    ) -> Result<Vec<Vec2>, GpuError> {
+        let raster = self
+            .rasterizer
+            .rasterize(context, scene.positions, scene.triangles, view)?;
+        let pixels = (view.size * view.size) as usize;
+        // The shading inputs of the upload go unused here; they cost one pass over the vertices.
+        let b = ViewBuffers::upload(context, scene, view, &Material::default(), &raster)?;
+        let values = storage(context, "vector field", &vec3_words(field))?;
+        let interpolated = output(context, "pixel vectors", 3 * pixels)?;
+        let mut encoder = context.device.create_command_encoder(&Default::default());
+        let bindings = [
+            (0, &b.camera),
+            (1, &b.positions),
+            (2, &b.indices),
+            (3, &b.ids),
+            (4, &values),
+            (5, &interpolated),
+        ];
+        self.interpolate
+            .dispatch_image(context, &mut encoder, &bindings, view.size);
+        let words = fetch(context, encoder, &interpolated, 3 * pixels)?;
+        Ok(words_to_vec3(&words)
+            .into_iter()
+            .map(|v| view.screen_direction(v))
+            .collect())
+    }
+
     /// The backward pass of one view: the gradient of f w.r.t. vertex positions and colours,
     /// given ∂f/∂image and the view's forward pass.
     pub fn backward_view(
