@@ -444,3 +444,38 @@ fn vector_fields_render_flat_in_screen_space_on_both_backends() {
         .count();
     assert!(agreeing >= 32 * 32 - 8, "{agreeing} of 1024 pixels agree");
 }
+
+#[test]
+fn a_one_and_a_half_million_triangle_mesh_renders_and_differentiates_at_1024() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, WgpuRenderer};
+    let gpu = WgpuRenderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let mesh = shapes::torus(1000, 750, 0.35);
+    assert_eq!(mesh.triangles.len(), 1_500_000);
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene {
+        positions: &mesh.positions,
+        triangles: &mesh.triangles,
+        colors: None,
+        opposite: &opposite,
+    };
+    let views = [view(&mesh, 20.0, 50.0, 1024)];
+    let material = Material::default();
+    let rendered = gpu.render(&scene, &views, &material).unwrap();
+    let image = gpu.image(&rendered[0]);
+    let covered = image
+        .pixels
+        .iter()
+        .filter(|c| **c != material.background)
+        .count();
+    assert!(
+        covered > 1024 * 1024 / 5,
+        "the torus covers {covered} pixels"
+    );
+    let grad = [Image::filled(1024, 1024, Vec3::splat(1e-3))];
+    let gradient = gpu
+        .backward(&scene, &views, &material, &rendered, &grad)
+        .unwrap();
+    assert!(gradient.positions.iter().all(|g| g.is_finite()));
+    assert!(gradient.positions.iter().any(|g| *g != Vec3::ZERO));
+}
