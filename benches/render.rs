@@ -36,12 +36,7 @@ fn bench_backend<R: DifferentiableRenderer>(
 fn bench_render(c: &mut Criterion) {
     let mesh = shapes::torus(500, 200, 0.35);
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let (centre, radius) = bounding_sphere(&mesh.positions);
     let size = 512;
     let views = [View {

@@ -115,29 +115,34 @@ fn bad_input_fails_with_a_message_naming_the_file() {
     );
 }
 
-#[test]
-fn render_writes_a_view_and_a_contact_sheet() {
-    let dir = tempfile::tempdir().unwrap();
-    let single = dir.path().join("spot.png");
-    let out = meshstyle(&[
+/// Renders spot from (−30°, 15°) at 48² with `backend` into `out`, which must succeed.
+fn render_spot_view(out: &std::path::Path, backend: &str) {
+    let spot = asset("meshes/spot.obj");
+    let args = [
         "render",
-        &asset("meshes/spot.obj"),
+        &spot,
         "--out",
-        single.to_str().unwrap(),
+        out.to_str().unwrap(),
         "--size",
         "48",
         "--azimuth",
         "-30",
         "--elevation",
         "15",
-        "--backend",
-        "cpu",
-    ]);
+    ];
+    let result = meshstyle(&[&args[..], &["--backend", backend]].concat());
     assert!(
-        out.status.success(),
+        result.status.success(),
         "{}",
-        String::from_utf8_lossy(&out.stderr)
+        String::from_utf8_lossy(&result.stderr)
     );
+}
+
+#[test]
+fn render_writes_a_view_and_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
+    let single = dir.path().join("spot.png");
+    render_spot_view(&single, "cpu");
     let image = image::open(&single).unwrap().to_rgb8();
     assert_eq!(image.dimensions(), (48, 48));
     assert_eq!(
@@ -188,25 +193,7 @@ fn render_writes_a_view_and_a_contact_sheet() {
     }
     // The GPU backend (lavapipe in CI) renders the same picture.
     let gpu = dir.path().join("gpu.png");
-    let out = meshstyle(&[
-        "render",
-        &asset("meshes/spot.obj"),
-        "--out",
-        gpu.to_str().unwrap(),
-        "--size",
-        "48",
-        "--azimuth",
-        "-30",
-        "--elevation",
-        "15",
-        "--backend",
-        "gpu",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    render_spot_view(&gpu, "gpu");
     let (a, b) = (
         image::open(&single).unwrap().to_rgb8(),
         image::open(&gpu).unwrap().to_rgb8(),

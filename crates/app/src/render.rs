@@ -52,12 +52,7 @@ pub fn render_to_png(
             .context("empty sequence")?,
     };
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: mesh.colors.as_deref(),
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let (centre, radius) = bounding_sphere(&mesh.positions);
     let directions = match framing {
         Framing::Single(direction) => vec![direction],

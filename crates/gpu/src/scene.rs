@@ -1,6 +1,7 @@
 //! What the renderer draws and what its backward pass returns.
 
 use glam::{Vec2, Vec3};
+use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::OrthoCamera;
 
 /// A triangle mesh to render, with the per-triangle edge adjacency the antialiasing needs
@@ -13,6 +14,19 @@ pub struct Scene<'a> {
     pub colors: Option<&'a [Vec3]>,
     /// For each triangle edge k (opposite corner k), the neighbour's opposite vertex.
     pub opposite: &'a [[Option<u32>; 3]],
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of a mesh (its positions, triangles and colours, if any) with its edge
+    /// adjacency.
+    pub fn of_mesh(mesh: &'a Mesh, opposite: &'a [[Option<u32>; 3]]) -> Self {
+        Self {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            colors: mesh.colors.as_deref(),
+            opposite,
+        }
+    }
 }
 
 /// One orthographic view: a camera and a square image size in pixels.

@@ -91,12 +91,7 @@ fn check_chain(
     directions: usize,
 ) -> Accuracy {
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: mesh.colors.as_deref(),
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let rendered = cpu::render(&scene, views, material);
     let gradient = cpu::backward(&scene, views, material, &rendered, w);
     assert!(gradient.positions.iter().all(|g| g.is_finite()));
@@ -212,12 +207,7 @@ fn flat() -> Material {
 /// transfer writes or reads, so only the shading of interior pixels counts.
 fn interior_weights(mesh: &Mesh, views: &[View], material: &Material, seed: u64) -> Vec<Image> {
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     cpu::render(&scene, views, material)
         .iter()
         .enumerate()
@@ -317,12 +307,7 @@ fn occlusion_boundary_gradients_match_finite_differences() {
 fn occlusion_background_and_empty_views() {
     let mesh = two_spheres();
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let material = Material::default();
     let views = views_of(&mesh, 32, &[(0.0, 0.0)]);
     let rendered = &cpu::render(&scene, &views, &material)[0];
@@ -361,12 +346,7 @@ fn degenerate_triangles_produce_no_nan() {
     mesh.positions.push(mesh.positions[2]);
     mesh.triangles.push([2, n, 3]); // zero-area sliver (two coincident corners)
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let views = views_of(&mesh, 32, &[(10.0, 10.0), (200.0, -60.0)]);
     let material = Material::default();
     let rendered = cpu::render(&scene, &views, &material);

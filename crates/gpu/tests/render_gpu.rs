@@ -176,12 +176,7 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
     for (mut mesh, colors) in cases {
         mesh.colors = colors;
         let opposite = opposite_across_edges(&mesh.triangles);
-        let scene = Scene {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            colors: mesh.colors.as_deref(),
-            opposite: &opposite,
-        };
+        let scene = Scene::of_mesh(&mesh, &opposite);
         let material = Material::default();
         for (az, el) in [(30.0, 10.0), (-150.0, 45.0)] {
             let v = view(&mesh, az, el, 64);
@@ -278,12 +273,7 @@ fn gradients_match_the_cpu(
         (sphere, 63.0, 31.0),
     ] {
         let opposite = opposite_across_edges(&mesh.triangles);
-        let scene = Scene {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            colors: mesh.colors.as_deref(),
-            opposite: &opposite,
-        };
+        let scene = Scene::of_mesh(&mesh, &opposite);
         let material = Material::default();
         let v = view(&mesh, az, el, 64);
         let mut seed = 17u64;
@@ -364,12 +354,7 @@ fn the_shared_interface_renders_the_same_on_both_backends() {
     let gpu = WgpuRenderer::new().unwrap_or_else(|e| panic!("{e}"));
     let mesh = shapes::icosphere(2);
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let views = [view(&mesh, 0.0, 0.0, 32), view(&mesh, 90.0, 30.0, 32)];
     let material = Material::default();
     let (a, b) = (
@@ -415,12 +400,7 @@ fn vector_fields_render_flat_in_screen_space_on_both_backends() {
         .map(|v| if v < back { Vec3::X } else { Vec3::Y })
         .collect();
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let v = view(&mesh, 0.0, 0.0, 32);
     let cpu_field = cpu::render_vector_field(&scene, &field, &v);
     let gpu_field = renderer
@@ -453,12 +433,7 @@ fn a_one_and_a_half_million_triangle_mesh_renders_and_differentiates_at_1024() {
     let mesh = shapes::torus(1000, 750, 0.35);
     assert_eq!(mesh.triangles.len(), 1_500_000);
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene {
-        positions: &mesh.positions,
-        triangles: &mesh.triangles,
-        colors: None,
-        opposite: &opposite,
-    };
+    let scene = Scene::of_mesh(&mesh, &opposite);
     let views = [view(&mesh, 20.0, 50.0, 1024)];
     let material = Material::default();
     let rendered = gpu.render(&scene, &views, &material).unwrap();

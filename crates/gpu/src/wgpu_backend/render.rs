@@ -79,6 +79,24 @@ struct ViewBuffers {
 }
 
 impl ViewBuffers {
+    /// Bindings 0–3 of common.wgsl: camera, positions, indices, triangle ids.
+    fn geometry(&self) -> Vec<(u32, &wgpu::Buffer)> {
+        vec![
+            (0, &self.camera),
+            (1, &self.positions),
+            (2, &self.indices),
+            (3, &self.ids),
+        ]
+    }
+
+    /// Bindings 0–5 that antialias_pairs.wgsl reads besides the colours: geometry, depths and
+    /// opposite vertices.
+    fn edges(&self) -> Vec<(u32, &wgpu::Buffer)> {
+        let mut bindings = self.geometry();
+        bindings.extend([(4, &self.depths), (5, &self.opposite)]);
+        bindings
+    }
+
     fn upload(
         context: &GpuContext,
         scene: &Scene,
@@ -215,14 +233,8 @@ impl GpuRenderer {
         let shading = uniform(context, "shading", &float_words(&shading_words));
         let mut encoder = context.device.create_command_encoder(&Default::default());
         for (values, target) in [(&b.normals, &pixel_normals), (&b.albedo, &pixel_albedo)] {
-            let bindings = [
-                (0, &b.camera),
-                (1, &b.positions),
-                (2, &b.indices),
-                (3, &b.ids),
-                (4, values),
-                (5, target),
-            ];
+            let mut bindings = b.geometry();
+            bindings.extend([(4, values), (5, target)]);
             self.interpolate
                 .dispatch_image(context, &mut encoder, &bindings, view.size);
         }
@@ -236,16 +248,8 @@ impl GpuRenderer {
         ];
         self.shade
             .dispatch_image(context, &mut encoder, &bindings, view.size);
-        let bindings = [
-            (0, &b.camera),
-            (1, &b.positions),
-            (2, &b.indices),
-            (3, &b.ids),
-            (4, &b.depths),
-            (5, &b.opposite),
-            (6, &shaded),
-            (7, &image),
-        ];
+        let mut bindings = b.edges();
+        bindings.extend([(6, &shaded), (7, &image)]);
         self.antialias
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let shaded_words = fetch(context, encoder, &shaded, 3 * pixels)?;
@@ -280,14 +284,8 @@ impl GpuRenderer {
         let values = storage(context, "vector field", &vec3_words(field))?;
         let interpolated = output(context, "pixel vectors", 3 * pixels)?;
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        let bindings = [
-            (0, &b.camera),
-            (1, &b.positions),
-            (2, &b.indices),
-            (3, &b.ids),
-            (4, &values),
-            (5, &interpolated),
-        ];
+        let mut bindings = b.geometry();
+        bindings.extend([(4, &values), (5, &interpolated)]);
         self.interpolate
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let words = fetch(context, encoder, &interpolated, 3 * pixels)?;
@@ -329,30 +327,23 @@ impl GpuRenderer {
         ]));
         let parameters = uniform(context, "backward parameters", &parameters);
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        let common = [
-            (0, &b.camera),
-            (1, &b.positions),
-            (2, &b.indices),
-            (3, &b.ids),
-            (4, &b.depths),
-            (5, &b.opposite),
+        let mut bindings = b.edges();
+        bindings.extend([
             (6, &shaded),
-        ];
-        let mut bindings = common.to_vec();
-        bindings.extend([(7, &grad_image), (8, &grad_shaded), (9, &gradients)]);
+            (7, &grad_image),
+            (8, &grad_shaded),
+            (9, &gradients),
+        ]);
         self.antialias_backward
             .dispatch_image(context, &mut encoder, &bindings, view.size);
-        let bindings = [
-            (0, &b.camera),
-            (1, &b.positions),
-            (2, &b.indices),
-            (3, &b.ids),
+        let mut bindings = b.geometry();
+        bindings.extend([
             (8, &grad_shaded),
             (9, &gradients),
             (10, &b.normals),
             (11, &b.albedo),
             (12, &parameters),
-        ];
+        ]);
         self.shade_backward
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let words = fetch(context, encoder, &gradients, 8 * n)?;
