@@ -454,3 +454,32 @@ fn a_one_and_a_half_million_triangle_mesh_renders_and_differentiates_at_1024() {
     assert!(gradient.positions.iter().all(|g| g.is_finite()));
     assert!(gradient.positions.iter().any(|g| *g != Vec3::ZERO));
 }
+
+#[test]
+fn gpu_degenerate_triangles_produce_no_nan() {
+    use meshstyle_geom::topology::opposite_across_edges;
+    use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, WgpuRenderer};
+    let gpu = WgpuRenderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let mut mesh = shapes::icosphere(1);
+    let n = mesh.vertex_count() as u32;
+    mesh.triangles.push([0, 0, 1]);
+    mesh.positions.push(mesh.positions[2]);
+    mesh.triangles.push([2, n, 3]);
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene::of_mesh(&mesh, &opposite);
+    let views = [view(&mesh, 10.0, 10.0, 32), view(&mesh, 200.0, -60.0, 32)];
+    let material = Material::default();
+    let rendered = gpu.render(&scene, &views, &material).unwrap();
+    assert!(
+        rendered
+            .iter()
+            .all(|r| gpu.image(r).pixels.iter().all(|c| c.is_finite()))
+    );
+    let grads: Vec<Image> = (0..2)
+        .map(|_| Image::filled(32, 32, Vec3::splat(0.5)))
+        .collect();
+    let gradient = gpu
+        .backward(&scene, &views, &material, &rendered, &grads)
+        .unwrap();
+    assert!(gradient.positions.iter().all(|g| g.is_finite()));
+}
