@@ -118,8 +118,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(views) => Framing::Sheet { views, seed },
                 None => Framing::Single(ViewDirection::new(azimuth, elevation)),
             };
-            render_to_png(&file, &out, size, framing, backend.into())?;
-            eprintln!("wrote {}", out.display());
+            let device = render_to_png(&file, &out, size, framing, backend.into())?;
+            eprintln!("wrote {} (rendered on {device})", out.display());
             Ok(())
         }
         Command::View => anyhow::bail!("`meshstyle view` is not built yet"),

@@ -32,14 +32,15 @@ pub enum Framing {
 /// Margin around the bounding sphere, as a fraction of its radius.
 const MARGIN: f32 = 0.05;
 
-/// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically.
+/// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically;
+/// returns the device that rendered it.
 pub fn render_to_png(
     spec: &str,
     out: &Path,
     size: u32,
     framing: Framing,
     backend: Backend,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<String> {
     if !(8..=8192).contains(&size) {
         bail!("--size must be between 8 and 8192 pixels, got {size}");
     }
@@ -71,12 +72,19 @@ pub fn render_to_png(
         })
         .collect();
     let material = Material::default();
-    let images = match choose_backend(backend)? {
-        Chosen::Cpu(renderer) => render_images(&renderer, &scene, &views, &material)?,
-        Chosen::Gpu(renderer) => render_images(renderer.as_ref(), &scene, &views, &material)?,
+    let (images, device) = match choose_backend(backend)? {
+        Chosen::Cpu(renderer) => (
+            render_images(&renderer, &scene, &views, &material)?,
+            renderer.describe(),
+        ),
+        Chosen::Gpu(renderer) => (
+            render_images(renderer.as_ref(), &scene, &views, &material)?,
+            renderer.describe(),
+        ),
     };
     let sheet = contact_sheet(&images, material.background);
-    write_png(out, &sheet)
+    write_png(out, &sheet)?;
+    Ok(device)
 }
 
 /// A renderer of either backend.
