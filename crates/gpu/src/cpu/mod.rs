@@ -6,6 +6,7 @@ pub mod antialias;
 pub mod interpolate;
 pub mod rasterize;
 pub mod shade;
+pub mod vgg;
 
 use glam::{Vec2, Vec3};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};

@@ -1,0 +1,128 @@
+//! VGG16 forward on the CPU: preprocessing, 3×3 convolution + ReLU as a GEMM (im2col, faer's
+//! matrix product), and 2×2 max-pooling (floor), up to any requested ReLU output.
+
+use faer::{Accum, MatMut, MatRef, Par};
+
+use crate::vgg::{BGR_MEAN, CONVOLUTIONS, FeatureMap, LAYERS, VggWeights, pool_after};
+
+/// Caffe preprocessing of an RGB [0, 1] image (CHW): BGR order, × 255, minus the ImageNet mean.
+pub fn preprocess(rgb: &FeatureMap) -> FeatureMap {
+    assert_eq!(rgb.channels, 3, "an RGB image");
+    let n = rgb.pixels();
+    let mut out = FeatureMap::zeros(3, rgb.height, rgb.width);
+    for (c, mean) in BGR_MEAN.iter().enumerate() {
+        let source = &rgb.data[(2 - c) * n..(3 - c) * n];
+        for (o, &v) in out.data[c * n..(c + 1) * n].iter_mut().zip(source) {
+            *o = 255.0 * v - mean;
+        }
+    }
+    out
+}
+
+/// The im2col matrix of a zero-padded 3×3 neighbourhood: row (c·9 + 3i + j), column (h·W + w)
+/// holds x[c, h + i − 1, w + j − 1] (0 outside), row-major.
+fn im2col(x: &FeatureMap) -> Vec<f32> {
+    let (h, w) = (x.height, x.width);
+    let n = h * w;
+    let mut columns = vec![0.0f32; x.channels * 9 * n];
+    for c in 0..x.channels {
+        let plane = &x.data[c * n..(c + 1) * n];
+        for i in 0..3 {
+            for j in 0..3 {
+                let row = &mut columns[(c * 9 + 3 * i + j) * n..(c * 9 + 3 * i + j + 1) * n];
+                for y in 0..h {
+                    let sy = y as isize + i as isize - 1;
+                    if sy < 0 || sy >= h as isize {
+                        continue;
+                    }
+                    for xx in 0..w {
+                        let sx = xx as isize + j as isize - 1;
+                        if sx >= 0 && sx < w as isize {
+                            row[y * w + xx] = plane[sy as usize * w + sx as usize];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    columns
+}
+
+/// y = max(W ∗ x + b, 0): 3×3 cross-correlation with zero padding 1, as the product of the
+/// O × 9C weight matrix with the 9C × HW im2col matrix.
+pub fn conv3x3_relu(
+    x: &FeatureMap,
+    weight: &[f32],
+    bias: &[f32],
+    out_channels: usize,
+) -> FeatureMap {
+    let k = x.channels * 9;
+    let n = x.pixels();
+    let columns = im2col(x);
+    let mut out = FeatureMap::zeros(out_channels, x.height, x.width);
+    // Row-major O×K times row-major K×N into row-major O×N, as faer column-major views of the
+    // transposes: outᵀ (N×O) = colsᵀ (N×K) · Wᵀ (K×O).
+    let lhs = MatRef::from_column_major_slice(&columns, n, k);
+    let rhs = MatRef::from_column_major_slice(weight, k, out_channels);
+    let dst = MatMut::from_column_major_slice_mut(&mut out.data, n, out_channels);
+    faer::linalg::matmul::matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::rayon(0));
+    for (o, plane) in out.data.chunks_exact_mut(n).enumerate() {
+        for v in plane {
+            *v = (*v + bias[o]).max(0.0);
+        }
+    }
+    out
+}
+
+/// 2×2 max-pooling with stride 2 (floor: an odd last row or column is dropped).
+pub fn max_pool(x: &FeatureMap) -> FeatureMap {
+    let (h, w) = (x.height / 2, x.width / 2);
+    let mut out = FeatureMap::zeros(x.channels, h, w);
+    for c in 0..x.channels {
+        let plane = &x.data[c * x.pixels()..(c + 1) * x.pixels()];
+        for y in 0..h {
+            for xx in 0..w {
+                let at = |dy: usize, dx: usize| plane[(2 * y + dy) * x.width + 2 * xx + dx];
+                out.data[c * h * w + y * w + xx] =
+                    at(0, 0).max(at(0, 1)).max(at(1, 0)).max(at(1, 1));
+            }
+        }
+    }
+    out
+}
+
+/// Runs the network on an RGB [0, 1] image up to the deepest of `layers` (names from
+/// [`LAYERS`]) and returns those ReLU outputs in the order asked.
+pub fn forward(weights: &VggWeights, rgb: &FeatureMap, layers: &[&str]) -> Vec<FeatureMap> {
+    let deepest = layers
+        .iter()
+        .map(|l| {
+            LAYERS
+                .iter()
+                .position(|n| n == l)
+                .unwrap_or_else(|| panic!("unknown VGG layer {l}"))
+        })
+        .max()
+        .unwrap_or(0);
+    let wanted = |index: usize| layers.contains(&LAYERS[index]);
+    let mut x = preprocess(rgb);
+    let mut outputs: Vec<Option<FeatureMap>> = vec![None; LAYERS.len()];
+    for (index, conv) in weights.convolutions.iter().enumerate().take(deepest + 1) {
+        debug_assert_eq!(conv.in_channels, CONVOLUTIONS[index].1);
+        let y = conv3x3_relu(&x, &conv.weight, &conv.bias, conv.out_channels);
+        x = match (pool_after(index), wanted(index)) {
+            (true, true) => max_pool(outputs[index].insert(y)),
+            (true, false) => max_pool(&y),
+            (false, true) => outputs[index].insert(y).clone(),
+            (false, false) => y,
+        };
+    }
+    layers
+        .iter()
+        .map(|l| {
+            outputs[LAYERS.iter().position(|n| n == l).expect("checked")]
+                .clone()
+                .expect("computed")
+        })
+        .collect()
+}
