@@ -111,3 +111,56 @@ fn misshapen_or_missing_weights_are_clear_errors() {
         .to_string();
     assert!(missing.contains("/no/weights.safetensors"), "{missing}");
 }
+
+#[test]
+fn input_gradients_match_every_vgg_fixture() {
+    let weights = VggWeights::embedded();
+    for path in vgg_fixtures() {
+        let bytes = std::fs::read(&path).unwrap();
+        let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let (shape, data) = tensor(&file, "input");
+        let input = feature_map(&shape, data);
+        let tape = vgg::forward_with_tape(&weights, &input, LAYERS.len() - 1);
+        let grads: Vec<(usize, FeatureMap)> = LAYERS
+            .iter()
+            .enumerate()
+            .map(|(i, layer)| {
+                let (shape, data) = tensor(&file, &format!("R.{layer}"));
+                (i, feature_map(&shape, data))
+            })
+            .collect();
+        // J = Σ_l ⟨relu_l, R_l⟩ (fixture tolerance 1e-4 relative: it has cancellation).
+        let j: f64 = grads
+            .iter()
+            .map(|(i, r)| {
+                tape.output(*i)
+                    .data
+                    .iter()
+                    .zip(&r.data)
+                    .map(|(a, b)| (*a as f64) * (*b as f64))
+                    .sum::<f64>()
+            })
+            .sum();
+        let (_, j_ref) = tensor(&file, "J");
+        assert!(
+            (j - j_ref[0] as f64).abs() <= 1e-4 * (j_ref[0] as f64).abs(),
+            "{}: J {j} vs {}",
+            path.display(),
+            j_ref[0]
+        );
+        let ours = vgg::backward(&weights, &tape, &grads);
+        let (_, reference) = tensor(&file, "grad_input");
+        let scale = reference.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let worst = ours
+            .data
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst <= 1e-3 * scale,
+            "{}: grad_input max error {worst} vs max {scale}",
+            path.display()
+        );
+    }
+}
