@@ -56,6 +56,17 @@ fn vgg_fixtures() -> Vec<PathBuf> {
     files
 }
 
+/// max |a − b| relative to max |b|: the fixtures' error measure.
+fn relative_max_error(ours: &[f32], reference: &[f32]) -> f32 {
+    let scale = reference.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    let worst = ours
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    worst / scale
+}
+
 fn check_activations(weights: &VggWeights, path: &Path) {
     let bytes = std::fs::read(path).unwrap();
     let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
@@ -69,16 +80,10 @@ fn check_activations(weights: &VggWeights, path: &Path) {
             [shape[1], shape[2], shape[3]],
             "{layer} shape"
         );
-        let scale = reference.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-        let worst = ours
-            .data
-            .iter()
-            .zip(&reference)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
+        let error = relative_max_error(&ours.data, &reference);
         assert!(
-            worst <= 1e-4 * scale,
-            "{}: {layer}: max error {worst} vs max {scale}",
+            error <= 1e-4,
+            "{}: {layer}: relative error {error}",
             path.display()
         );
     }
@@ -150,16 +155,10 @@ fn input_gradients_match_every_vgg_fixture() {
         );
         let ours = vgg::backward(&weights, &tape, &grads);
         let (_, reference) = tensor(&file, "grad_input");
-        let scale = reference.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-        let worst = ours
-            .data
-            .iter()
-            .zip(&reference)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
+        let error = relative_max_error(&ours.data, &reference);
         assert!(
-            worst <= 1e-3 * scale,
-            "{}: grad_input max error {worst} vs max {scale}",
+            error <= 1e-3,
+            "{}: grad_input relative error {error}",
             path.display()
         );
     }

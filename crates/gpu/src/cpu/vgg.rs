@@ -19,32 +19,39 @@ pub fn preprocess(rgb: &FeatureMap) -> FeatureMap {
     out
 }
 
-/// The im2col matrix of a zero-padded 3×3 neighbourhood: row (c·9 + 3i + j), column (h·W + w)
-/// holds x[c, h + i − 1, w + j − 1] (0 outside), row-major.
-fn im2col(x: &FeatureMap) -> Vec<f32> {
-    let (h, w) = (x.height, x.width);
+/// Calls `visit(row, column, source)` for every in-bounds tap of the zero-padded 3×3
+/// neighbourhoods of a `channels`×`h`×`w` map: row (c·9 + 3i + j) and column (y·w + x) of the
+/// im2col matrix read pixel `source` = (c, y + i − 1, x + j − 1).
+fn for_each_tap(channels: usize, h: usize, w: usize, mut visit: impl FnMut(usize, usize, usize)) {
     let n = h * w;
-    let mut columns = vec![0.0f32; x.channels * 9 * n];
-    for c in 0..x.channels {
-        let plane = &x.data[c * n..(c + 1) * n];
+    for c in 0..channels {
         for i in 0..3 {
             for j in 0..3 {
-                let row = &mut columns[(c * 9 + 3 * i + j) * n..(c * 9 + 3 * i + j + 1) * n];
+                let row = c * 9 + 3 * i + j;
                 for y in 0..h {
                     let sy = y as isize + i as isize - 1;
                     if sy < 0 || sy >= h as isize {
                         continue;
                     }
-                    for xx in 0..w {
-                        let sx = xx as isize + j as isize - 1;
+                    for x in 0..w {
+                        let sx = x as isize + j as isize - 1;
                         if sx >= 0 && sx < w as isize {
-                            row[y * w + xx] = plane[sy as usize * w + sx as usize];
+                            visit(row, y * w + x, c * n + sy as usize * w + sx as usize);
                         }
                     }
                 }
             }
         }
     }
+}
+
+/// The im2col matrix (row-major, 9C × HW) of a map: see [`for_each_tap`].
+fn im2col(x: &FeatureMap) -> Vec<f32> {
+    let n = x.pixels();
+    let mut columns = vec![0.0f32; x.channels * 9 * n];
+    for_each_tap(x.channels, x.height, x.width, |row, column, source| {
+        columns[row * n + column] = x.data[source]
+    });
     columns
 }
 
@@ -162,30 +169,13 @@ pub fn forward_with_tape(weights: &VggWeights, rgb: &FeatureMap, deepest: usize)
     tape
 }
 
-/// Adds the 3×3 neighbourhood columns back into their pixels (the adjoint of im2col).
+/// Adds the 3×3 neighbourhood columns back into their pixels (the adjoint of [`im2col`]).
 fn col2im(columns: &[f32], channels: usize, h: usize, w: usize) -> FeatureMap {
     let n = h * w;
     let mut out = FeatureMap::zeros(channels, h, w);
-    for c in 0..channels {
-        let plane = &mut out.data[c * n..(c + 1) * n];
-        for i in 0..3 {
-            for j in 0..3 {
-                let row = &columns[(c * 9 + 3 * i + j) * n..(c * 9 + 3 * i + j + 1) * n];
-                for y in 0..h {
-                    let sy = y as isize + i as isize - 1;
-                    if sy < 0 || sy >= h as isize {
-                        continue;
-                    }
-                    for xx in 0..w {
-                        let sx = xx as isize + j as isize - 1;
-                        if sx >= 0 && sx < w as isize {
-                            plane[sy as usize * w + sx as usize] += row[y * w + xx];
-                        }
-                    }
-                }
-            }
-        }
-    }
+    for_each_tap(channels, h, w, |row, column, target| {
+        out.data[target] += columns[row * n + column]
+    });
     out
 }
 
