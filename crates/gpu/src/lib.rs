@@ -14,6 +14,7 @@ pub mod cpu;
 pub mod image;
 pub mod renderer;
 pub mod scene;
+pub mod style;
 pub mod vgg;
 pub mod wgpu_backend;
 

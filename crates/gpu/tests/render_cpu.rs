@@ -91,7 +91,7 @@ fn check_chain(
     directions: usize,
 ) -> Accuracy {
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene::of_mesh(&mesh, &opposite);
+    let scene = Scene::of_mesh(mesh, &opposite);
     let rendered = cpu::render(&scene, views, material);
     let gradient = cpu::backward(&scene, views, material, &rendered, w);
     assert!(gradient.positions.iter().all(|g| g.is_finite()));
@@ -207,7 +207,7 @@ fn flat() -> Material {
 /// transfer writes or reads, so only the shading of interior pixels counts.
 fn interior_weights(mesh: &Mesh, views: &[View], material: &Material, seed: u64) -> Vec<Image> {
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene::of_mesh(&mesh, &opposite);
+    let scene = Scene::of_mesh(mesh, &opposite);
     cpu::render(&scene, views, material)
         .iter()
         .enumerate()

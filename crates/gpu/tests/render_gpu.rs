@@ -299,7 +299,7 @@ fn gradients_match_the_cpu(
             image: cpu_forward[0].image.pixels.clone(),
         };
         let gpu = renderer
-            .backward_view(&context, &scene, &v, &material, &forward, &grad)
+            .backward_view(context, &scene, &v, &material, &forward, &grad)
             .unwrap();
         let cpu = cpu::backward(
             &scene,

@@ -1,101 +1,37 @@
 //! VGG16 on the CPU against the float64 reference fixtures (tests/fixtures, and the directory
-//! named by MESHSTYLE_FIXTURES_DIR when set), within the fixtures' recommended f32 tolerance:
-//! max |a − ref| ≤ 1e-4 · max |ref| per layer.
+//! named by MESHSTYLE_FIXTURES_DIR when set), within the fixtures' recommended f32 tolerances:
+//! max |a − ref| ≤ 1e-4 · max |ref| per layer, 1e-3 for the input gradient.
 
-use std::path::{Path, PathBuf};
+mod common;
 
+use std::path::Path;
+
+use common::{Fixture, fixture_dirs, fixtures, relative_max_error};
 use meshstyle_gpu::cpu::vgg;
 use meshstyle_gpu::vgg::{FeatureMap, LAYERS, VggWeights};
-
-fn fixture_dirs() -> Vec<PathBuf> {
-    let mut dirs = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures")];
-    if let Some(extra) = std::env::var_os("MESHSTYLE_FIXTURES_DIR") {
-        let extra = PathBuf::from(extra);
-        assert!(
-            extra.is_dir(),
-            "MESHSTYLE_FIXTURES_DIR={} is not a directory",
-            extra.display()
-        );
-        dirs.push(extra);
-    }
-    dirs
-}
-
-fn tensor(file: &safetensors::SafeTensors, name: &str) -> (Vec<usize>, Vec<f32>) {
-    let view = file
-        .tensor(name)
-        .unwrap_or_else(|_| panic!("fixture tensor {name}"));
-    let data = view
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    (view.shape().to_vec(), data)
-}
-
-fn feature_map(shape: &[usize], data: Vec<f32>) -> FeatureMap {
-    assert_eq!((shape.len(), shape[0]), (4, 1), "NCHW with batch 1");
-    FeatureMap {
-        channels: shape[1],
-        height: shape[2],
-        width: shape[3],
-        data,
-    }
-}
-
-fn vgg_fixtures() -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = fixture_dirs()
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()))
-        .filter(|p| {
-            let name = p.file_name().unwrap().to_string_lossy();
-            name.starts_with("vgg_") && name.ends_with(".safetensors")
-        })
-        .collect();
-    files.sort();
-    files
-}
-
-/// max |a − b| relative to max |b|: the fixtures' error measure.
-fn relative_max_error(ours: &[f32], reference: &[f32]) -> f32 {
-    let scale = reference.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    let worst = ours
-        .iter()
-        .zip(reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max);
-    worst / scale
-}
-
-fn check_activations(weights: &VggWeights, path: &Path) {
-    let bytes = std::fs::read(path).unwrap();
-    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let (shape, data) = tensor(&file, "input");
-    let input = feature_map(&shape, data);
-    let outputs = vgg::forward(weights, &input, &LAYERS);
-    for (layer, ours) in LAYERS.iter().zip(&outputs) {
-        let (shape, reference) = tensor(&file, layer);
-        assert_eq!(
-            [ours.channels, ours.height, ours.width],
-            [shape[1], shape[2], shape[3]],
-            "{layer} shape"
-        );
-        let error = relative_max_error(&ours.data, &reference);
-        assert!(
-            error <= 1e-4,
-            "{}: {layer}: relative error {error}",
-            path.display()
-        );
-    }
-}
 
 #[test]
 fn activations_match_every_vgg_fixture() {
     let weights = VggWeights::embedded();
-    let files = vgg_fixtures();
+    let files = fixtures("vgg_", &[]);
     assert!(files.len() >= 2, "the project's fixtures are present");
     for path in &files {
-        check_activations(&weights, path);
+        let fixture = Fixture::open(path);
+        let outputs = vgg::forward(&weights, &fixture.map("input"), &LAYERS);
+        for (layer, ours) in LAYERS.iter().zip(&outputs) {
+            let reference = fixture.map(layer);
+            assert_eq!(
+                [ours.channels, ours.height, ours.width],
+                [reference.channels, reference.height, reference.width],
+                "{layer} shape"
+            );
+            let error = relative_max_error(&ours.data, &reference.data);
+            assert!(
+                error <= 1e-4,
+                "{}: {layer}: relative error {error}",
+                path.display()
+            );
+        }
     }
 }
 
@@ -120,19 +56,13 @@ fn misshapen_or_missing_weights_are_clear_errors() {
 #[test]
 fn input_gradients_match_every_vgg_fixture() {
     let weights = VggWeights::embedded();
-    for path in vgg_fixtures() {
-        let bytes = std::fs::read(&path).unwrap();
-        let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-        let (shape, data) = tensor(&file, "input");
-        let input = feature_map(&shape, data);
-        let tape = vgg::forward_with_tape(&weights, &input, LAYERS.len() - 1);
+    for path in fixtures("vgg_", &[]) {
+        let fixture = Fixture::open(&path);
+        let tape = vgg::forward_with_tape(&weights, &fixture.map("input"), LAYERS.len() - 1);
         let grads: Vec<(usize, FeatureMap)> = LAYERS
             .iter()
             .enumerate()
-            .map(|(i, layer)| {
-                let (shape, data) = tensor(&file, &format!("R.{layer}"));
-                (i, feature_map(&shape, data))
-            })
+            .map(|(i, layer)| (i, fixture.map(&format!("R.{layer}"))))
             .collect();
         // J = Σ_l ⟨relu_l, R_l⟩ (fixture tolerance 1e-4 relative: it has cancellation).
         let j: f64 = grads
@@ -146,16 +76,14 @@ fn input_gradients_match_every_vgg_fixture() {
                     .sum::<f64>()
             })
             .sum();
-        let (_, j_ref) = tensor(&file, "J");
+        let j_ref = fixture.tensor("J").1[0] as f64;
         assert!(
-            (j - j_ref[0] as f64).abs() <= 1e-4 * (j_ref[0] as f64).abs(),
-            "{}: J {j} vs {}",
-            path.display(),
-            j_ref[0]
+            (j - j_ref).abs() <= 1e-4 * j_ref.abs(),
+            "{}: J {j} vs {j_ref}",
+            path.display()
         );
         let ours = vgg::backward(&weights, &tape, &grads);
-        let (_, reference) = tensor(&file, "grad_input");
-        let error = relative_max_error(&ours.data, &reference);
+        let error = relative_max_error(&ours.data, &fixture.map("grad_input").data);
         assert!(
             error <= 1e-3,
             "{}: grad_input relative error {error}",

@@ -6,6 +6,7 @@ pub mod antialias;
 pub mod interpolate;
 pub mod rasterize;
 pub mod shade;
+pub mod style;
 pub mod vgg;
 
 use glam::{Vec2, Vec3};

@@ -1,0 +1,302 @@
+//! The style losses on the CPU: the cosine nearest-neighbour search as blocked GEMMs (faer) with
+//! a column-wise argmax, the neural-neighbour and Gram losses per layer with their gradients,
+//! and the whole L_s(I) → ∂L_s/∂I through VGG16.
+
+use std::ops::Range;
+
+use faer::{Accum, MatMut, MatRef, Par};
+use rayon::prelude::*;
+
+use crate::GpuError;
+use crate::cpu::vgg;
+use crate::style::{
+    COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
+    Subsample, subsample_indices,
+};
+use crate::vgg::{FeatureMap, VggWeights};
+
+/// Render columns per block of the search: bounds the block's score matrix to 256 · M floats.
+const SEARCH_BLOCK: usize = 256;
+
+/// For each column i of `queries` (`channels × n`, row-major), the index j in `range` of the
+/// column of `normalised` (`channels × columns`, row-major) with the largest dot product, and that
+/// dot product; the first index wins a tie. Blocks of render columns run in parallel, each one
+/// GEMM: scores (|range| × block) = Ŝ_rangeᵀ · Q_block.
+pub fn nearest_neighbours(
+    queries: &[f32],
+    n: usize,
+    normalised: &[f32],
+    columns: usize,
+    range: Range<usize>,
+) -> (Vec<u32>, Vec<f32>) {
+    let channels = queries.len() / n.max(1);
+    let style = MatRef::from_column_major_slice(normalised, columns, channels)
+        .subrows(range.start, range.len());
+    let queries = MatRef::from_column_major_slice(queries, n, channels);
+    let blocks: Vec<(Vec<u32>, Vec<f32>)> = (0..n.div_ceil(SEARCH_BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let start = b * SEARCH_BLOCK;
+            let len = SEARCH_BLOCK.min(n - start);
+            let mut scores = vec![0.0f32; range.len() * len];
+            let dst = MatMut::from_column_major_slice_mut(&mut scores, range.len(), len);
+            let rhs = queries.subrows(start, len).transpose();
+            faer::linalg::matmul::matmul(dst, Accum::Replace, style, rhs, 1.0, Par::Seq);
+            scores
+                .chunks_exact(range.len().max(1))
+                .map(|column| {
+                    let (best, value) = column
+                        .iter()
+                        .enumerate()
+                        .fold((0, f32::NEG_INFINITY), |(bj, bv), (j, &v)| {
+                            if v > bv { (j, v) } else { (bj, bv) }
+                        });
+                    ((range.start + best) as u32, value)
+                })
+                .unzip()
+        })
+        .collect();
+    let mut indices = Vec::with_capacity(n);
+    let mut dots = Vec::with_capacity(n);
+    for (i, d) in blocks {
+        indices.extend(i);
+        dots.extend(d);
+    }
+    (indices, dots)
+}
+
+/// The render columns a layer's loss is evaluated on (all, or a seeded subset).
+pub fn render_columns(n: usize, subsample: Subsample, layer: usize, seed: u64) -> Vec<usize> {
+    let seed = subsample.seed ^ seed.rotate_left(17) ^ layer as u64;
+    subsample_indices(n, subsample.max_render_columns, seed)
+}
+
+/// One layer's loss and its gradient w.r.t. the layer's features.
+#[derive(Clone, Debug)]
+pub struct LayerLoss {
+    pub loss: f64,
+    pub gradient: FeatureMap,
+    pub indices: Vec<Vec<u32>>,
+    pub cosines: Vec<Vec<f32>>,
+}
+
+/// The neural-neighbour loss of one layer (Eq. 2, DESIGN.md): over the render columns `rows`,
+/// loss = (1/R) Σ_i Σ_k w_ik (1 − cos(F̃_i, S̃_{k, j*_k(i)})) with F̃ = F − μ and, per rotation
+/// group k, j*_k the cosine nearest neighbour; w_ik = 1 with a single group. The gradient holds
+/// j* fixed: ∂cos/∂F̃_i = (ŝ − cos · F̃_i/|F̃_i|) / |F̃_i| (ŝ/ε where |F̃_i| ≤ ε).
+pub fn neural_neighbour_layer(
+    target: &LayerTarget,
+    features: &FeatureMap,
+    weights: Option<&PixelWeights>,
+    rows: &[usize],
+) -> LayerLoss {
+    let (c, n) = (features.channels, features.pixels());
+    assert_eq!(
+        c, target.channels,
+        "channels of the render and the style differ"
+    );
+    let r = rows.len();
+    let mut centred = vec![0.0f32; c * r];
+    for ch in 0..c {
+        for (q, &i) in rows.iter().enumerate() {
+            centred[ch * r + q] = features.data[ch * n + i] - target.mean[ch];
+        }
+    }
+    let norms: Vec<f32> = (0..r)
+        .map(|q| {
+            (0..c)
+                .map(|ch| centred[ch * r + q].powi(2))
+                .sum::<f32>()
+                .sqrt()
+        })
+        .collect();
+    let mut gradient = FeatureMap::zeros(c, features.height, features.width);
+    let mut loss = 0.0f64;
+    let mut all_indices = Vec::new();
+    let mut all_cosines = Vec::new();
+    for (group, range) in target.groups.iter().enumerate() {
+        let (indices, dots) = nearest_neighbours(
+            &centred,
+            r,
+            &target.normalised,
+            target.columns,
+            range.clone(),
+        );
+        let cosines: Vec<f32> = dots
+            .iter()
+            .zip(&norms)
+            .map(|(d, norm)| d / norm.max(COSINE_EPS))
+            .collect();
+        for (q, &i) in rows.iter().enumerate() {
+            let w = weights.map_or(1.0, |w| w.data[group * n + i]);
+            loss += (w * (1.0 - cosines[q])) as f64;
+            let scale = -w / r as f32 / norms[q].max(COSINE_EPS);
+            let along = if norms[q] > COSINE_EPS {
+                cosines[q] / norms[q]
+            } else {
+                0.0
+            };
+            let j = indices[q] as usize;
+            for ch in 0..c {
+                let s = target.normalised[ch * target.columns + j];
+                gradient.data[ch * n + i] += scale * (s - along * centred[ch * r + q]);
+            }
+        }
+        all_indices.push(indices);
+        all_cosines.push(cosines);
+    }
+    LayerLoss {
+        loss: loss / r.max(1) as f64,
+        gradient,
+        indices: all_indices,
+        cosines: all_cosines,
+    }
+}
+
+/// The Gram loss of one layer: Σ (G(F) − G(S))² / C² with G(F) = F Fᵀ / N, and its gradient
+/// 4 (G(F) − G(S)) F / (C² N).
+pub fn gram_layer(target: &LayerTarget, features: &FeatureMap) -> LayerLoss {
+    let (c, n) = (features.channels, features.pixels());
+    assert_eq!(
+        c, target.channels,
+        "channels of the render and the style differ"
+    );
+    // Row-major C×N is column-major N×C: G = Fᵀᵀ F … as (N×C)ᵀ (N×C).
+    let f = MatRef::from_column_major_slice(&features.data, n, c);
+    let mut gram = vec![0.0f32; c * c];
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut gram, c, c),
+        Accum::Replace,
+        f.transpose(),
+        f,
+        1.0 / n as f32,
+        Par::rayon(0),
+    );
+    let difference: Vec<f32> = gram.iter().zip(&target.gram).map(|(g, s)| g - s).collect();
+    let loss = difference.iter().map(|d| (*d as f64).powi(2)).sum::<f64>() / (c * c) as f64;
+    let mut gradient = FeatureMap::zeros(c, features.height, features.width);
+    // ∂/∂F (row-major C×N) = k D F: as column-major N×C, Fᵀ-view · Dᵀ (D is symmetric).
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(&mut gradient.data, n, c),
+        Accum::Replace,
+        f,
+        MatRef::from_column_major_slice(&difference, c, c),
+        4.0 / (c * c * n) as f32,
+        Par::rayon(0),
+    );
+    LayerLoss {
+        loss,
+        gradient,
+        indices: Vec::new(),
+        cosines: Vec::new(),
+    }
+}
+
+/// One layer's loss of either kind, on the columns chosen by the target's subsampling.
+pub fn layer_loss(
+    target: &StyleTarget,
+    position: usize,
+    features: &FeatureMap,
+    weights: Option<&PixelWeights>,
+    seed: u64,
+) -> LayerLoss {
+    let layer = &target.layers[position];
+    match target.kind {
+        LossKind::Gram => gram_layer(layer, features),
+        LossKind::NeuralNeighbour => {
+            let rows = render_columns(features.pixels(), target.subsample, layer.layer, seed);
+            let weights = weights.map(|w| w.normalised().at_layer(layer.layer));
+            neural_neighbour_layer(layer, features, weights.as_ref(), &rows)
+        }
+    }
+}
+
+/// The style target of `kind` at `layers` from RGB [0, 1] style images (CHW), each in its
+/// rotation group: VGG16 runs once per image.
+pub fn style_target(
+    weights: &VggWeights,
+    kind: LossKind,
+    layers: &[usize],
+    images: &[FeatureMap],
+    groups: &[usize],
+    subsample: Subsample,
+) -> StyleTarget {
+    let names: Vec<&str> = layers.iter().map(|&l| crate::vgg::LAYERS[l]).collect();
+    let features: Vec<Vec<FeatureMap>> = images
+        .iter()
+        .map(|image| vgg::forward(weights, image, &names))
+        .collect();
+    StyleTarget::new(kind, layers, &features, groups, subsample)
+}
+
+/// L_s(I) = mean over Λ of the layers' losses, and ∂L_s/∂I w.r.t. the RGB [0, 1] render I
+/// (CHW), through VGG16. `seed` varies the render subsampling between calls.
+pub fn style_loss(
+    weights: &VggWeights,
+    target: &StyleTarget,
+    rgb: &FeatureMap,
+    pixel_weights: Option<&PixelWeights>,
+    seed: u64,
+) -> (LossValue, FeatureMap) {
+    let tape = vgg::forward_with_tape(weights, rgb, target.deepest());
+    let layers = target.layers.len() as f32;
+    let mut value = LossValue::default();
+    let mut grads = Vec::with_capacity(target.layers.len());
+    for (position, layer) in target.layers.iter().enumerate() {
+        let mut loss = layer_loss(
+            target,
+            position,
+            tape.output(layer.layer),
+            pixel_weights,
+            seed,
+        );
+        loss.gradient.data.iter_mut().for_each(|g| *g /= layers);
+        value.per_layer.push(loss.loss);
+        value.indices.push(loss.indices);
+        value.cosines.push(loss.cosines);
+        grads.push((layer.layer, loss.gradient));
+    }
+    value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
+    (value, vgg::backward(weights, &tape, &grads))
+}
+
+/// The style losses on the CPU.
+pub struct CpuStyle {
+    pub weights: VggWeights,
+}
+
+impl StyleBackend for CpuStyle {
+    type Target = StyleTarget;
+
+    fn target(
+        &self,
+        kind: LossKind,
+        layers: &[usize],
+        images: &[FeatureMap],
+        groups: &[usize],
+        subsample: Subsample,
+    ) -> Result<StyleTarget, GpuError> {
+        Ok(style_target(
+            &self.weights,
+            kind,
+            layers,
+            images,
+            groups,
+            subsample,
+        ))
+    }
+
+    fn loss(
+        &self,
+        target: &StyleTarget,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<(LossValue, FeatureMap), GpuError> {
+        Ok(style_loss(&self.weights, target, rgb, pixel_weights, seed))
+    }
+
+    fn describe(&self) -> String {
+        format!("CPU ({} threads)", rayon::current_num_threads())
+    }
+}

@@ -1,0 +1,367 @@
+//! The style losses L_s of Eq. 2 (Sec. 3.1; DESIGN.md "Neural-neighbour style loss"): the
+//! neural-neighbour loss after Kolkin et al. 2022 (default) and the Gram loss of Gatys et al.
+//! (for Fig. 4's comparison and to emulate Paparazzi), over VGG16 ReLU outputs.
+//!
+//! This module holds the backend-neutral part: the style side computed once per level
+//! ([`StyleTarget`]: the style mean μ, the centred and normalised style columns, the style Gram),
+//! rotations of the style image (Sec. 3.3), per-pixel weights over rotation groups and the
+//! subsampling options. The searches, losses and gradients are in [`crate::cpu::style`] and
+//! [`crate::wgpu_backend::style`].
+
+use std::ops::Range;
+
+use rand::SeedableRng;
+use rand::seq::index::sample;
+use rand_pcg::Pcg64;
+
+use crate::vgg::{FeatureMap, LAYERS};
+
+/// The ε of the cosine: cos(a, b) = a·b / (max(|a|, ε) · max(|b|, ε)).
+pub const COSINE_EPS: f32 = 1e-8;
+
+/// Which style loss.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossKind {
+    /// mean_i (1 − cos(F̃_i, S̃_{j*(i)})) with j* the cosine nearest neighbour (Eq. 2).
+    NeuralNeighbour,
+    /// Σ (G(F) − G(S))² / C² with G(F) = F Fᵀ / N.
+    Gram,
+}
+
+/// Seeded subsampling of feature columns, for large images.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Subsample {
+    /// Keep at most this many style columns per layer (the union over all style images).
+    pub max_style_columns: Option<usize>,
+    /// Evaluate the loss on at most this many render columns per layer.
+    pub max_render_columns: Option<usize>,
+    pub seed: u64,
+}
+
+/// `count` sorted distinct indices below `n` (all of them when `count ≥ n`), seeded.
+pub fn subsample_indices(n: usize, count: Option<usize>, seed: u64) -> Vec<usize> {
+    match count {
+        Some(count) if count < n => {
+            let mut picked = sample(&mut Pcg64::seed_from_u64(seed), n, count).into_vec();
+            picked.sort_unstable();
+            picked
+        }
+        _ => (0..n).collect(),
+    }
+}
+
+/// Rotates a CHW map by k · 90° counter-clockwise as displayed (row 0 at the top): numpy's
+/// `rot90(x, k, axes=(H, W))`. For k = 1, `out[i][j] = x[j][W − 1 − i]` and the map becomes W × H.
+pub fn rotate90(map: &FeatureMap, k: usize) -> FeatureMap {
+    let (h, w) = (map.height, map.width);
+    let (oh, ow) = if k % 2 == 1 { (w, h) } else { (h, w) };
+    let mut out = FeatureMap::zeros(map.channels, oh, ow);
+    for c in 0..map.channels {
+        let plane = &map.data[c * h * w..(c + 1) * h * w];
+        let target = &mut out.data[c * oh * ow..(c + 1) * oh * ow];
+        for i in 0..oh {
+            for j in 0..ow {
+                let (y, x) = match k % 4 {
+                    0 => (i, j),
+                    1 => (j, w - 1 - i),
+                    2 => (h - 1 - i, w - 1 - j),
+                    _ => (h - 1 - j, i),
+                };
+                target[i * ow + j] = plane[y * w + x];
+            }
+        }
+    }
+    out
+}
+
+/// Per-pixel weights over K rotation groups (the orientation stage of Sec. 3.3 supplies them):
+/// the loss of render pixel i is Σ_k w_ik · (1 − cos(F̃_i, S̃_{k, j*_k(i)})), each group searched
+/// on its own. Weights are normalised over k per pixel; a pixel whose weights are all zero
+/// weighs the groups equally.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PixelWeights {
+    pub groups: usize,
+    pub height: usize,
+    pub width: usize,
+    /// `groups × height × width`, group-major.
+    pub data: Vec<f32>,
+}
+
+impl PixelWeights {
+    /// The weights normalised over the groups per pixel.
+    pub fn normalised(&self) -> Self {
+        let n = self.height * self.width;
+        let mut out = self.clone();
+        for i in 0..n {
+            let total: f32 = (0..self.groups)
+                .map(|k| self.data[k * n + i].max(0.0))
+                .sum();
+            for k in 0..self.groups {
+                out.data[k * n + i] = if total > 0.0 {
+                    self.data[k * n + i].max(0.0) / total
+                } else {
+                    1.0 / self.groups as f32
+                };
+            }
+        }
+        out
+    }
+
+    /// The weights on a layer's grid: halved (2×2 box mean, floor, as VGG's max-pool) for each
+    /// pool before `layer`.
+    pub fn at_layer(&self, layer: usize) -> Self {
+        let pools = (0..layer).filter(|&i| crate::vgg::pool_after(i)).count();
+        let mut weights = self.clone();
+        for _ in 0..pools {
+            let (h, w) = (weights.height / 2, weights.width / 2);
+            let n = weights.height * weights.width;
+            let mut data = Vec::with_capacity(weights.groups * h * w);
+            for k in 0..weights.groups {
+                let plane = &weights.data[k * n..(k + 1) * n];
+                for y in 0..h {
+                    for x in 0..w {
+                        let at =
+                            |dy: usize, dx: usize| plane[(2 * y + dy) * weights.width + 2 * x + dx];
+                        data.push(0.25 * (at(0, 0) + at(0, 1) + at(1, 0) + at(1, 1)));
+                    }
+                }
+            }
+            weights = Self {
+                groups: weights.groups,
+                height: h,
+                width: w,
+                data,
+            };
+        }
+        weights
+    }
+}
+
+/// The style side of one layer, computed once per level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerTarget {
+    /// Position in [`LAYERS`].
+    pub layer: usize,
+    pub channels: usize,
+    /// μ: the mean of the style columns (of the union of all style images, before subsampling).
+    pub mean: Vec<f32>,
+    /// (S_j − μ) / max(|S_j − μ|, ε) for the kept columns: `channels × columns`, row-major
+    /// (neural neighbour only).
+    pub normalised: Vec<f32>,
+    pub columns: usize,
+    /// The column range of each rotation group in `normalised`.
+    pub groups: Vec<Range<usize>>,
+    /// G(S) = S Sᵀ / M over all style columns: `channels × channels` (Gram only).
+    pub gram: Vec<f32>,
+}
+
+/// Everything the loss needs of the style images, per layer of Λ.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StyleTarget {
+    pub kind: LossKind,
+    pub layers: Vec<LayerTarget>,
+    pub subsample: Subsample,
+}
+
+/// The value of a style loss, with what the neural-neighbour search found.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LossValue {
+    /// L = mean over Λ of `per_layer`.
+    pub total: f64,
+    pub per_layer: Vec<f64>,
+    /// Per layer and group: j*(i) for each evaluated render column (NN only).
+    pub indices: Vec<Vec<Vec<u32>>>,
+    /// Per layer and group: cos(F̃_i, S̃_{j*(i)}) (NN only).
+    pub cosines: Vec<Vec<Vec<f32>>>,
+}
+
+/// The position of a layer name in [`LAYERS`], or an error naming it.
+pub fn layer_index(name: &str) -> Result<usize, String> {
+    LAYERS.iter().position(|l| *l == name).ok_or_else(|| {
+        format!(
+            "unknown VGG layer {name:?} (expected one of {})",
+            LAYERS.join(", ")
+        )
+    })
+}
+
+impl StyleTarget {
+    /// The target of `kind` at `layers` (positions in [`LAYERS`]) from the style images' ReLU
+    /// outputs: `features[image][n]` is image `image`'s output at `layers[n]`, and `groups[image]`
+    /// its rotation group (all 0 for a plain union: Sec. 3.3 "without a field, rotations simply
+    /// enlarge S"). Columns are taken image by image, each row-major (column = h·W + w).
+    pub fn new(
+        kind: LossKind,
+        layers: &[usize],
+        features: &[Vec<FeatureMap>],
+        groups: &[usize],
+        subsample: Subsample,
+    ) -> Self {
+        assert_eq!(features.len(), groups.len(), "one group per style image");
+        let group_count = groups.iter().max().map_or(0, |g| g + 1);
+        let layers = layers
+            .iter()
+            .enumerate()
+            .map(|(n, &layer)| {
+                let maps: Vec<&FeatureMap> = features.iter().map(|f| &f[n]).collect();
+                layer_target(kind, layer, &maps, groups, group_count, subsample, n as u64)
+            })
+            .collect();
+        Self {
+            kind,
+            layers,
+            subsample,
+        }
+    }
+
+    /// The number of rotation groups.
+    pub fn groups(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.groups.len())
+    }
+
+    /// The deepest layer of Λ.
+    pub fn deepest(&self) -> usize {
+        self.layers.iter().map(|l| l.layer).max().unwrap_or(0)
+    }
+}
+
+fn layer_target(
+    kind: LossKind,
+    layer: usize,
+    maps: &[&FeatureMap],
+    groups: &[usize],
+    group_count: usize,
+    subsample: Subsample,
+    stream: u64,
+) -> LayerTarget {
+    let channels = maps[0].channels;
+    assert!(maps.iter().all(|m| m.channels == channels));
+    // The union's columns in group order, images in their given order within a group.
+    let mut order: Vec<usize> = (0..maps.len()).collect();
+    order.sort_by_key(|&i| groups[i]);
+    let total: usize = maps.iter().map(|m| m.pixels()).sum();
+    let mut mean = vec![0.0f64; channels];
+    for map in maps {
+        let n = map.pixels();
+        for (c, sum) in mean.iter_mut().enumerate() {
+            *sum += map.data[c * n..(c + 1) * n]
+                .iter()
+                .map(|&v| v as f64)
+                .sum::<f64>();
+        }
+    }
+    let mean: Vec<f32> = mean.iter().map(|m| (m / total as f64) as f32).collect();
+    if kind == LossKind::Gram {
+        return LayerTarget {
+            layer,
+            channels,
+            mean,
+            normalised: Vec::new(),
+            columns: 0,
+            groups: vec![0..0; group_count],
+            gram: union_gram(maps, channels),
+        };
+    }
+    // Columns kept per group, subsampled in proportion to the group's size.
+    let fraction = subsample
+        .max_style_columns
+        .map_or(1.0, |m| (m as f64 / total as f64).min(1.0));
+    let mut normalised_columns: Vec<Vec<f32>> = Vec::new();
+    let mut ranges = Vec::with_capacity(group_count);
+    for group in 0..group_count {
+        let start = normalised_columns.len();
+        let columns: Vec<(usize, usize)> = order
+            .iter()
+            .filter(|&&i| groups[i] == group)
+            .flat_map(|&i| (0..maps[i].pixels()).map(move |j| (i, j)))
+            .collect();
+        let keep = ((columns.len() as f64 * fraction).round() as usize).max(1);
+        let seed = subsample.seed ^ (stream << 32) ^ group as u64;
+        for index in subsample_indices(columns.len(), Some(keep), seed) {
+            let (image, j) = columns[index];
+            let map = maps[image];
+            let n = map.pixels();
+            let mut column: Vec<f32> = (0..channels)
+                .map(|c| map.data[c * n + j] - mean[c])
+                .collect();
+            let norm = column.iter().map(|v| v * v).sum::<f32>().sqrt();
+            let scale = 1.0 / norm.max(COSINE_EPS);
+            column.iter_mut().for_each(|v| *v *= scale);
+            normalised_columns.push(column);
+        }
+        ranges.push(start..normalised_columns.len());
+    }
+    let columns = normalised_columns.len();
+    let mut normalised = vec![0.0f32; channels * columns];
+    for (j, column) in normalised_columns.iter().enumerate() {
+        for (c, v) in column.iter().enumerate() {
+            normalised[c * columns + j] = *v;
+        }
+    }
+    LayerTarget {
+        layer,
+        channels,
+        mean,
+        normalised,
+        columns,
+        groups: ranges,
+        gram: Vec::new(),
+    }
+}
+
+/// G(S) = S Sᵀ / M of the union of the maps' columns, accumulated in f64.
+fn union_gram(maps: &[&FeatureMap], channels: usize) -> Vec<f32> {
+    let total: usize = maps.iter().map(|m| m.pixels()).sum();
+    let mut gram = vec![0.0f64; channels * channels];
+    for map in maps {
+        let n = map.pixels();
+        for c in 0..channels {
+            let row = &map.data[c * n..(c + 1) * n];
+            for d in 0..=c {
+                let other = &map.data[d * n..(d + 1) * n];
+                gram[c * channels + d] += row
+                    .iter()
+                    .zip(other)
+                    .map(|(a, b)| (a * b) as f64)
+                    .sum::<f64>();
+            }
+        }
+    }
+    for c in 0..channels {
+        for d in 0..c {
+            gram[d * channels + c] = gram[c * channels + d];
+        }
+    }
+    gram.iter().map(|g| (g / total as f64) as f32).collect()
+}
+
+/// A backend that computes style losses: VGG16 and the losses on the CPU
+/// ([`crate::cpu::style::CpuStyle`]) or on wgpu ([`crate::wgpu_backend::style::GpuStyle`]).
+pub trait StyleBackend {
+    /// The style side, computed once per level and kept where the backend needs it.
+    type Target;
+
+    /// The target of `kind` at `layers` (positions in [`LAYERS`]) from RGB [0, 1] style images
+    /// (CHW), each in its rotation group (`groups[image]`).
+    fn target(
+        &self,
+        kind: LossKind,
+        layers: &[usize],
+        images: &[FeatureMap],
+        groups: &[usize],
+        subsample: Subsample,
+    ) -> Result<Self::Target, crate::GpuError>;
+
+    /// L_s(I) and ∂L_s/∂I for an RGB [0, 1] render I (CHW); `seed` varies the render
+    /// subsampling between calls.
+    fn loss(
+        &self,
+        target: &Self::Target,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<(LossValue, FeatureMap), crate::GpuError>;
+
+    /// The device, for reports.
+    fn describe(&self) -> String;
+}
