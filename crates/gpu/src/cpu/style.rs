@@ -11,7 +11,7 @@ use crate::GpuError;
 use crate::cpu::vgg;
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
-    Subsample, subsample_indices,
+    Subsample, neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -45,12 +45,12 @@ pub fn nearest_neighbours(
             scores
                 .chunks_exact(range.len().max(1))
                 .map(|column| {
-                    let (best, value) = column
-                        .iter()
-                        .enumerate()
-                        .fold((0, f32::NEG_INFINITY), |(bj, bv), (j, &v)| {
+                    let (best, value) = column.iter().enumerate().fold(
+                        (0, f32::NEG_INFINITY),
+                        |(bj, bv), (j, &v)| {
                             if v > bv { (j, v) } else { (bj, bv) }
-                        });
+                        },
+                    );
                     ((range.start + best) as u32, value)
                 })
                 .unzip()
@@ -63,12 +63,6 @@ pub fn nearest_neighbours(
         dots.extend(d);
     }
     (indices, dots)
-}
-
-/// The render columns a layer's loss is evaluated on (all, or a seeded subset).
-pub fn render_columns(n: usize, subsample: Subsample, layer: usize, seed: u64) -> Vec<usize> {
-    let seed = subsample.seed ^ seed.rotate_left(17) ^ layer as u64;
-    subsample_indices(n, subsample.max_render_columns, seed)
 }
 
 /// One layer's loss and its gradient w.r.t. the layer's features.
@@ -110,27 +104,26 @@ pub fn neural_neighbour_layer(
                 .sqrt()
         })
         .collect();
+    let searches: Vec<(Vec<u32>, Vec<f32>)> = target
+        .groups
+        .iter()
+        .map(|range| {
+            nearest_neighbours(
+                &centred,
+                r,
+                &target.normalised,
+                target.columns,
+                range.clone(),
+            )
+        })
+        .collect();
+    let (indices, dots): (Vec<Vec<u32>>, Vec<Vec<f32>>) = searches.into_iter().unzip();
+    let weight = |k: usize, q: usize| weights.map_or(1.0, |w| w.data[k * n + rows[q]]);
+    let (loss, cosines) = neighbour_loss(&dots, &norms, weight);
     let mut gradient = FeatureMap::zeros(c, features.height, features.width);
-    let mut loss = 0.0f64;
-    let mut all_indices = Vec::new();
-    let mut all_cosines = Vec::new();
-    for (group, range) in target.groups.iter().enumerate() {
-        let (indices, dots) = nearest_neighbours(
-            &centred,
-            r,
-            &target.normalised,
-            target.columns,
-            range.clone(),
-        );
-        let cosines: Vec<f32> = dots
-            .iter()
-            .zip(&norms)
-            .map(|(d, norm)| d / norm.max(COSINE_EPS))
-            .collect();
+    for (k, (indices, cosines)) in indices.iter().zip(&cosines).enumerate() {
         for (q, &i) in rows.iter().enumerate() {
-            let w = weights.map_or(1.0, |w| w.data[group * n + i]);
-            loss += (w * (1.0 - cosines[q])) as f64;
-            let scale = -w / r as f32 / norms[q].max(COSINE_EPS);
+            let scale = -weight(k, q) / r as f32 / norms[q].max(COSINE_EPS);
             let along = if norms[q] > COSINE_EPS {
                 cosines[q] / norms[q]
             } else {
@@ -142,14 +135,12 @@ pub fn neural_neighbour_layer(
                 gradient.data[ch * n + i] += scale * (s - along * centred[ch * r + q]);
             }
         }
-        all_indices.push(indices);
-        all_cosines.push(cosines);
     }
     LayerLoss {
-        loss: loss / r.max(1) as f64,
+        loss,
         gradient,
-        indices: all_indices,
-        cosines: all_cosines,
+        indices,
+        cosines,
     }
 }
 

@@ -50,6 +50,39 @@ pub fn subsample_indices(n: usize, count: Option<usize>, seed: u64) -> Vec<usize
     }
 }
 
+/// The render columns a layer's loss is evaluated on (all, or a seeded subset).
+pub fn render_columns(n: usize, subsample: Subsample, layer: usize, seed: u64) -> Vec<usize> {
+    let seed = subsample.seed ^ seed.rotate_left(17) ^ layer as u64;
+    subsample_indices(n, subsample.max_render_columns, seed)
+}
+
+/// The neural-neighbour loss of one layer from its search results (Eq. 2): cos_qk = dot_qk /
+/// max(|F̃_q|, ε) and (1/R) Σ_q Σ_k w_qk (1 − cos_qk), with `dots[k][q]` = F̃_q · ŝ_{j*_k(q)} and
+/// `weight(k, q)` = w_qk. Returns the loss and the cosines.
+pub fn neighbour_loss(
+    dots: &[Vec<f32>],
+    norms: &[f32],
+    weight: impl Fn(usize, usize) -> f32,
+) -> (f64, Vec<Vec<f32>>) {
+    let mut loss = 0.0f64;
+    let cosines: Vec<Vec<f32>> = dots
+        .iter()
+        .enumerate()
+        .map(|(k, dots)| {
+            dots.iter()
+                .zip(norms)
+                .enumerate()
+                .map(|(q, (dot, norm))| {
+                    let cos = dot / norm.max(COSINE_EPS);
+                    loss += (weight(k, q) * (1.0 - cos)) as f64;
+                    cos
+                })
+                .collect()
+        })
+        .collect();
+    (loss / norms.len().max(1) as f64, cosines)
+}
+
 /// Rotates a CHW map by k · 90° counter-clockwise as displayed (row 0 at the top): numpy's
 /// `rot90(x, k, axes=(H, W))`. For k = 1, `out[i][j] = x[j][W − 1 − i]` and the map becomes W × H.
 pub fn rotate90(map: &FeatureMap, k: usize) -> FeatureMap {

@@ -94,6 +94,42 @@ pub fn read_words(
     Ok(out)
 }
 
+/// Copies `source` to a mappable buffer, submits `encoder` and reads the words back.
+pub fn fetch(
+    context: &GpuContext,
+    encoder: wgpu::CommandEncoder,
+    source: &wgpu::Buffer,
+    words: usize,
+) -> Result<Vec<u32>, GpuError> {
+    let mut encoder = encoder;
+    let bytes = (words * 4) as u64;
+    let target = readback(context, "readback", bytes);
+    encoder.copy_buffer_to_buffer(source, 0, &target, 0, bytes);
+    context.queue.submit([encoder.finish()]);
+    read_words(context, &target, 1, words, words * 4)
+}
+
+/// [`fetch`] as floats.
+pub fn fetch_floats(
+    context: &GpuContext,
+    encoder: wgpu::CommandEncoder,
+    source: &wgpu::Buffer,
+    count: usize,
+) -> Result<Vec<f32>, GpuError> {
+    Ok(fetch(context, encoder, source, count)?
+        .into_iter()
+        .map(f32::from_bits)
+        .collect())
+}
+
+/// Workgroups for `count` elements in groups of 256, as a 2-D grid (x at most 65535) and the x
+/// extent the kernel needs to rebuild the linear index.
+pub fn linear_groups(count: usize) -> ([u32; 3], u32) {
+    let groups = count.div_ceil(256).max(1) as u32;
+    let x = groups.min(65_535);
+    ([x, groups.div_ceil(x), 1], x)
+}
+
 /// A compute kernel compiled from WGSL parts joined in order, with its layout derived from the
 /// shader.
 pub struct Kernel {
@@ -132,6 +168,18 @@ impl Kernel {
         bindings: &[(u32, &wgpu::Buffer)],
         size: u32,
     ) {
+        let groups = size.div_ceil(8);
+        self.dispatch(context, encoder, bindings, [groups, groups, 1]);
+    }
+
+    /// Records one dispatch of `groups` workgroups with `(binding, buffer)` pairs of group 0.
+    pub fn dispatch(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        bindings: &[(u32, &wgpu::Buffer)],
+        groups: [u32; 3],
+    ) {
         let layout = self.pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = bindings
             .iter()
@@ -150,7 +198,6 @@ impl Kernel {
         let mut pass = encoder.begin_compute_pass(&Default::default());
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &bind_group, &[]);
-        let groups = size.div_ceil(8);
-        pass.dispatch_workgroups(groups, groups, 1);
+        pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 }

@@ -5,7 +5,7 @@
 use glam::{Vec2, Vec3};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 
-use super::buffers::{Kernel, float_words, output, read_words, readback, storage, uniform};
+use super::buffers::{Kernel, fetch, float_words, output, storage, uniform};
 use super::rasterize::GpuRasterizer;
 use super::shaders::{
     ANTIALIAS, ANTIALIAS_PAIRS, ATOMICS_EXCHANGE, ATOMICS_NATIVE, COMMON, INTERPOLATE,
@@ -132,21 +132,6 @@ impl ViewBuffers {
             albedo: storage(context, "vertex albedo", &vec3_words(&albedo))?,
         })
     }
-}
-
-/// Copies `source` to a mappable buffer and reads it back as words (after the queue ran).
-fn fetch(
-    context: &GpuContext,
-    encoder: wgpu::CommandEncoder,
-    source: &wgpu::Buffer,
-    words: usize,
-) -> Result<Vec<u32>, GpuError> {
-    let mut encoder = encoder;
-    let bytes = (words * 4) as u64;
-    let target = readback(context, "readback", bytes);
-    encoder.copy_buffer_to_buffer(source, 0, &target, 0, bytes);
-    context.queue.submit([encoder.finish()]);
-    read_words(context, &target, 1, words, words * 4)
 }
 
 impl GpuRenderer {

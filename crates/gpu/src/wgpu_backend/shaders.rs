@@ -18,3 +18,9 @@ pub const RENDER_BACKWARD: &str = include_str!("../../../../shaders/render_backw
 pub const ATOMICS_EXCHANGE: &str = include_str!("../../../../shaders/atomics_exchange.wgsl");
 /// Float scatter-add with native f32 atomics.
 pub const ATOMICS_NATIVE: &str = include_str!("../../../../shaders/atomics_native.wgsl");
+/// VGG16: the tiled convolution, max-pool, ReLU mask and preprocessing kernels.
+pub const VGG: &str = include_str!("../../../../shaders/vgg.wgsl");
+/// Tiled matrix products and the nearest-neighbour row argmax.
+pub const MATMUL: &str = include_str!("../../../../shaders/matmul.wgsl");
+/// The neural-neighbour loss's element-wise kernels.
+pub const STYLE: &str = include_str!("../../../../shaders/style.wgsl");

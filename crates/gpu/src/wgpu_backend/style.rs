@@ -1,0 +1,384 @@
+//! The style losses on the GPU: VGG16 ([`GpuVgg`]), the nearest-neighbour search as a tiled
+//! product with a row argmax and the Gram matrices as tiled products (`shaders/matmul.wgsl`),
+//! and the neural-neighbour gradient (`shaders/style.wgsl`). Only per-row search results and
+//! C × C Gram matrices come back to the CPU, where the loss values are summed in f64.
+
+use std::sync::Arc;
+
+use super::buffers::{
+    Kernel, fetch, fetch_floats, float_words, linear_groups, output, storage, uniform,
+};
+use super::shaders::{MATMUL, STYLE};
+use super::vgg::{GpuMap, GpuVgg};
+use crate::context::{GpuContext, GpuError};
+use crate::style::{
+    LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, neighbour_loss,
+    render_columns,
+};
+use crate::vgg::{FeatureMap, VggWeights};
+
+/// The style target with each layer's normalised style columns and mean on the device.
+pub struct GpuTarget {
+    pub target: StyleTarget,
+    normalised: Vec<wgpu::Buffer>,
+    means: Vec<wgpu::Buffer>,
+}
+
+/// The style losses on one wgpu device.
+pub struct GpuStyle {
+    pub context: Arc<GpuContext>,
+    vgg: GpuVgg,
+    matmul: Kernel,
+    row_argmax: Kernel,
+    centre: Kernel,
+    norms: Kernel,
+    nn_gradient: Kernel,
+}
+
+/// One layer's neural-neighbour loss, its matches and its gradient buffer (C × N).
+struct GpuLayerLoss {
+    loss: f64,
+    indices: Vec<Vec<u32>>,
+    cosines: Vec<Vec<f32>>,
+    gradient: wgpu::Buffer,
+}
+
+/// out = α A B with A (m × k) and B (k × n) read through strides (see `matmul.wgsl`).
+struct Product<'a> {
+    m: usize,
+    n: usize,
+    k: usize,
+    a: (&'a wgpu::Buffer, usize, usize),
+    b: (&'a wgpu::Buffer, usize, usize),
+    alpha: f32,
+}
+
+impl GpuStyle {
+    /// Compiles the kernels on `context`'s device and uploads `weights`.
+    pub fn new(context: Arc<GpuContext>, weights: &VggWeights) -> Result<Self, GpuError> {
+        let vgg = GpuVgg::new(&context, weights)?;
+        let kernel = |source: &str, entry: &str| Kernel::new(&context, entry, &[source], entry);
+        Ok(Self {
+            matmul: kernel(MATMUL, "matmul"),
+            row_argmax: kernel(MATMUL, "row_argmax"),
+            centre: kernel(STYLE, "centre"),
+            norms: kernel(STYLE, "norms"),
+            nn_gradient: kernel(STYLE, "nn_gradient"),
+            vgg,
+            context,
+        })
+    }
+
+    /// The uniform of `matmul.wgsl`.
+    fn product_uniform(
+        &self,
+        p: &Product,
+        columns: (usize, usize),
+        out_row: usize,
+    ) -> wgpu::Buffer {
+        let words = [
+            p.m as u32,
+            p.n as u32,
+            p.k as u32,
+            p.a.1 as u32,
+            p.a.2 as u32,
+            p.b.1 as u32,
+            p.b.2 as u32,
+            p.alpha.to_bits(),
+            columns.0 as u32,
+            columns.1 as u32,
+            out_row as u32,
+            0,
+        ];
+        uniform(&self.context, "product", &words)
+    }
+
+    /// Records out (m × n, row-major) = α A B.
+    fn record_matmul(&self, encoder: &mut wgpu::CommandEncoder, p: &Product, out: &wgpu::Buffer) {
+        let uniform = self.product_uniform(p, (0, 0), p.n);
+        let groups = [p.n.div_ceil(64) as u32, p.m.div_ceil(64) as u32, 1];
+        self.matmul.dispatch(
+            &self.context,
+            encoder,
+            &[(0, &uniform), (1, p.a.0), (2, p.b.0), (3, out)],
+            groups,
+        );
+    }
+
+    /// Records, per row of A B, the largest entry among `columns` and its column.
+    fn record_argmax(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        p: &Product,
+        columns: (usize, usize),
+        best: &wgpu::Buffer,
+        best_index: &wgpu::Buffer,
+    ) {
+        let uniform = self.product_uniform(p, columns, 1);
+        let groups = [p.m.div_ceil(64) as u32, 1, 1];
+        self.row_argmax.dispatch(
+            &self.context,
+            encoder,
+            &[
+                (0, &uniform),
+                (1, p.a.0),
+                (2, p.b.0),
+                (3, best),
+                (4, best_index),
+            ],
+            groups,
+        );
+    }
+
+    /// The uniform of `style.wgsl`: C, R, N, M, K, groups_x, scale.
+    fn style_uniform(&self, words: [usize; 6], scale: f32) -> wgpu::Buffer {
+        let mut all: Vec<u32> = words.iter().map(|&w| w as u32).collect();
+        all.extend([scale.to_bits(), 0]);
+        uniform(&self.context, "style params", &all)
+    }
+
+    fn encoder(&self) -> wgpu::CommandEncoder {
+        self.context
+            .device
+            .create_command_encoder(&Default::default())
+    }
+
+    /// One layer's neural-neighbour loss.
+    fn neural_neighbour_layer(
+        &self,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        weights: Option<&PixelWeights>,
+        seed: u64,
+        layers: usize,
+    ) -> Result<GpuLayerLoss, GpuError> {
+        let context = &*self.context;
+        let layer = &target.target.layers[position];
+        let (c, n, m) = (features.channels, features.pixels(), layer.columns);
+        let rows = render_columns(n, target.target.subsample, layer.layer, seed);
+        let r = rows.len();
+        let row_words: Vec<u32> = rows.iter().map(|&i| i as u32).collect();
+        let rows_buffer = storage(context, "nn rows", &row_words)?;
+        let centred = output(context, "nn centred", c * r)?;
+        let norms = output(context, "nn norms", r)?;
+        let mut encoder = self.encoder();
+        let (groups, groups_x) = linear_groups(c * r);
+        let uniform = self.style_uniform([c, r, n, m, layer.groups.len(), groups_x as usize], 0.0);
+        self.centre.dispatch(
+            context,
+            &mut encoder,
+            &[
+                (0, &uniform),
+                (1, &features.buffer),
+                (2, &target.means[position]),
+                (3, &rows_buffer),
+                (4, &centred),
+            ],
+            groups,
+        );
+        let (norm_groups, norm_groups_x) = linear_groups(r);
+        let norm_uniform = self.style_uniform([c, r, n, m, 0, norm_groups_x as usize], 0.0);
+        self.norms.dispatch(
+            context,
+            &mut encoder,
+            &[(0, &norm_uniform), (1, &centred), (4, &norms)],
+            norm_groups,
+        );
+        // Scores (R × M) = F̃ᵀ Ŝ: A[q, c] = F̃[c · R + q], B[c, j] = Ŝ[c · M + j].
+        let product = Product {
+            m: r,
+            n: m,
+            k: c,
+            a: (&centred, 1, r),
+            b: (&target.normalised[position], m, 1),
+            alpha: 1.0,
+        };
+        let mut results = Vec::new();
+        for range in &layer.groups {
+            let best = output(context, "nn best", r)?;
+            let best_index = output(context, "nn index", r)?;
+            self.record_argmax(
+                &mut encoder,
+                &product,
+                (range.start, range.end),
+                &best,
+                &best_index,
+            );
+            results.push((best, best_index));
+        }
+        context.queue.submit([encoder.finish()]);
+        let norms_host = fetch_floats(context, self.encoder(), &norms, r)?;
+        let mut indices = Vec::new();
+        let mut dots = Vec::new();
+        for (best, best_index) in &results {
+            dots.push(fetch_floats(context, self.encoder(), best, r)?);
+            indices.push(fetch(context, self.encoder(), best_index, r)?);
+        }
+        let weights = weights.map(|w| w.normalised().at_layer(layer.layer));
+        let weight = |k: usize, q: usize| weights.as_ref().map_or(1.0, |w| w.data[k * n + rows[q]]);
+        let (loss, cosines) = neighbour_loss(&dots, &norms_host, weight);
+        // The gradient kernel's per-row words: rows, (j*, dot, w) per group, norms.
+        let mut words = row_words;
+        for k in 0..layer.groups.len() {
+            for q in 0..r {
+                words.extend([indices[k][q], dots[k][q].to_bits(), weight(k, q).to_bits()]);
+            }
+        }
+        words.extend(norms_host.iter().map(|v| v.to_bits()));
+        let per_row = storage(context, "nn rows data", &words)?;
+        let gradient = output(context, "nn gradient", c * n)?;
+        let scale = 1.0 / (r as f32 * layers as f32);
+        let uniform =
+            self.style_uniform([c, r, n, m, layer.groups.len(), groups_x as usize], scale);
+        let mut encoder = self.encoder();
+        self.nn_gradient.dispatch(
+            context,
+            &mut encoder,
+            &[
+                (0, &uniform),
+                (1, &centred),
+                (2, &target.normalised[position]),
+                (3, &per_row),
+                (4, &gradient),
+            ],
+            groups,
+        );
+        context.queue.submit([encoder.finish()]);
+        Ok(GpuLayerLoss {
+            loss,
+            indices,
+            cosines,
+            gradient,
+        })
+    }
+
+    /// One layer's Gram loss and its gradient buffer (C × N): G = F Fᵀ / N on the device, the
+    /// loss and D = G − G(S) on the CPU, then ∂L/∂F = 4 D F / (C² N) on the device.
+    fn gram_layer(
+        &self,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        layers: usize,
+    ) -> Result<(f64, wgpu::Buffer), GpuError> {
+        let context = &*self.context;
+        let layer = &target.target.layers[position];
+        let (c, n) = (features.channels, features.pixels());
+        let gram = output(context, "gram", c * c)?;
+        let mut encoder = self.encoder();
+        self.record_matmul(
+            &mut encoder,
+            &Product {
+                m: c,
+                n: c,
+                k: n,
+                a: (&features.buffer, n, 1),
+                b: (&features.buffer, 1, n),
+                alpha: 1.0 / n as f32,
+            },
+            &gram,
+        );
+        let gram = fetch_floats(context, encoder, &gram, c * c)?;
+        let difference: Vec<f32> = gram.iter().zip(&layer.gram).map(|(g, s)| g - s).collect();
+        let loss = difference.iter().map(|d| (*d as f64).powi(2)).sum::<f64>() / (c * c) as f64;
+        let difference = storage(context, "gram difference", &float_words(&difference))?;
+        let gradient = output(context, "gram gradient", c * n)?;
+        let mut encoder = self.encoder();
+        self.record_matmul(
+            &mut encoder,
+            &Product {
+                m: c,
+                n,
+                k: c,
+                a: (&difference, c, 1),
+                b: (&features.buffer, n, 1),
+                alpha: 4.0 / ((c * c * n) as f32 * layers as f32),
+            },
+            &gradient,
+        );
+        context.queue.submit([encoder.finish()]);
+        Ok((loss, gradient))
+    }
+}
+
+impl StyleBackend for GpuStyle {
+    type Target = GpuTarget;
+
+    fn target(
+        &self,
+        kind: LossKind,
+        layers: &[usize],
+        images: &[FeatureMap],
+        groups: &[usize],
+        subsample: Subsample,
+    ) -> Result<GpuTarget, GpuError> {
+        let features = images
+            .iter()
+            .map(|image| self.vgg.features(&self.context, image, layers))
+            .collect::<Result<Vec<_>, GpuError>>()?;
+        let target = StyleTarget::new(kind, layers, &features, groups, subsample);
+        let upload =
+            |values: &[f32], label: &str| storage(&self.context, label, &float_words(values));
+        Ok(GpuTarget {
+            normalised: target
+                .layers
+                .iter()
+                .map(|l| upload(&l.normalised, "style normalised"))
+                .collect::<Result<_, _>>()?,
+            means: target
+                .layers
+                .iter()
+                .map(|l| upload(&l.mean, "style mean"))
+                .collect::<Result<_, _>>()?,
+            target,
+        })
+    }
+
+    fn loss(
+        &self,
+        target: &GpuTarget,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<(LossValue, FeatureMap), GpuError> {
+        let tape = self
+            .vgg
+            .forward(&self.context, rgb, target.target.deepest())?;
+        let layers = target.target.layers.len();
+        let mut value = LossValue::default();
+        let mut grads = Vec::with_capacity(layers);
+        for (position, layer) in target.target.layers.iter().enumerate() {
+            let features = tape.output(layer.layer);
+            let (loss, gradient) = match target.target.kind {
+                LossKind::NeuralNeighbour => {
+                    let layer_loss = self.neural_neighbour_layer(
+                        target,
+                        position,
+                        features,
+                        pixel_weights,
+                        seed,
+                        layers,
+                    )?;
+                    value.indices.push(layer_loss.indices);
+                    value.cosines.push(layer_loss.cosines);
+                    (layer_loss.loss, layer_loss.gradient)
+                }
+                LossKind::Gram => {
+                    value.indices.push(Vec::new());
+                    value.cosines.push(Vec::new());
+                    self.gram_layer(target, position, features, layers)?
+                }
+            };
+            value.per_layer.push(loss);
+            grads.push((layer.layer, gradient));
+        }
+        value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
+        let grads: Vec<(usize, &wgpu::Buffer)> = grads.iter().map(|(l, b)| (*l, b)).collect();
+        Ok((value, self.vgg.backward(&self.context, &tape, &grads)?))
+    }
+
+    fn describe(&self) -> String {
+        self.context.describe()
+    }
+}

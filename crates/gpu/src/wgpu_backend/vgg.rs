@@ -1,0 +1,394 @@
+//! VGG16 on the GPU (`shaders/vgg.wgsl`): the forward keeps every convolution's input and ReLU
+//! output on the device; the backward runs ReLU masks, transposed convolutions (the forward's
+//! tiled kernel with flipped, transposed weights) and max-pool routing back to the RGB input.
+
+use super::buffers::{Kernel, fetch_floats, float_words, linear_groups, output, storage, uniform};
+use super::shaders::VGG;
+use crate::context::{GpuContext, GpuError};
+use crate::vgg::{FeatureMap, VggWeights, pool_after};
+
+/// A CHW map in a device buffer (clones share the buffer).
+#[derive(Clone)]
+pub struct GpuMap {
+    pub buffer: wgpu::Buffer,
+    pub channels: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl GpuMap {
+    fn zeros(context: &GpuContext, label: &str, [c, h, w]: [usize; 3]) -> Result<Self, GpuError> {
+        Ok(Self {
+            buffer: output(context, label, c * h * w)?,
+            channels: c,
+            height: h,
+            width: w,
+        })
+    }
+
+    /// Pixels per channel.
+    pub fn pixels(&self) -> usize {
+        self.height * self.width
+    }
+
+    fn len(&self) -> usize {
+        self.channels * self.pixels()
+    }
+
+    /// Reads the map back.
+    pub fn download(&self, context: &GpuContext) -> Result<FeatureMap, GpuError> {
+        let encoder = context.device.create_command_encoder(&Default::default());
+        Ok(FeatureMap {
+            channels: self.channels,
+            height: self.height,
+            width: self.width,
+            data: fetch_floats(context, encoder, &self.buffer, self.len())?,
+        })
+    }
+}
+
+/// One convolution's weights on the device.
+struct GpuConvolution {
+    in_channels: usize,
+    out_channels: usize,
+    weight: wgpu::Buffer,
+    /// w'[c, o, i, j] = w[o, c, 2 − i, 2 − j]: the input-gradient convolution's weights.
+    flipped: wgpu::Buffer,
+    bias: wgpu::Buffer,
+}
+
+/// What the forward pass keeps on the device for the backward pass: every ReLU output (its
+/// mask, and the max-pool routing of the layer after it).
+pub struct GpuTape {
+    outputs: Vec<GpuMap>,
+}
+
+impl GpuTape {
+    /// The ReLU output of layer `index` (position in [`crate::vgg::LAYERS`]).
+    pub fn output(&self, index: usize) -> &GpuMap {
+        &self.outputs[index]
+    }
+
+    /// The deepest layer computed.
+    pub fn deepest(&self) -> usize {
+        self.outputs.len() - 1
+    }
+}
+
+/// The compiled VGG kernels and the weights, uploaded once.
+pub struct GpuVgg {
+    conv: Kernel,
+    max_pool: Kernel,
+    max_pool_backward: Kernel,
+    relu_mask: Kernel,
+    accumulate: Kernel,
+    preprocess: Kernel,
+    preprocess_backward: Kernel,
+    convolutions: Vec<GpuConvolution>,
+}
+
+/// The kernels' uniform words: channels, out channels, height, width, relu, count, groups_x.
+fn params(context: &GpuContext, words: [usize; 7]) -> wgpu::Buffer {
+    let mut all = [0u32; 8];
+    for (a, w) in all.iter_mut().zip(words) {
+        *a = w as u32;
+    }
+    uniform(context, "vgg params", &all)
+}
+
+fn flip(weight: &[f32], out_channels: usize, in_channels: usize) -> Vec<f32> {
+    let mut flipped = vec![0.0; weight.len()];
+    for o in 0..out_channels {
+        for c in 0..in_channels {
+            for t in 0..9 {
+                flipped[(c * out_channels + o) * 9 + 8 - t] = weight[(o * in_channels + c) * 9 + t];
+            }
+        }
+    }
+    flipped
+}
+
+impl GpuVgg {
+    /// Compiles the kernels and uploads `weights`.
+    pub fn new(context: &GpuContext, weights: &VggWeights) -> Result<Self, GpuError> {
+        let kernel = |entry: &str| Kernel::new(context, entry, &[VGG], entry);
+        let convolutions = weights
+            .convolutions
+            .iter()
+            .map(|conv| {
+                Ok(GpuConvolution {
+                    in_channels: conv.in_channels,
+                    out_channels: conv.out_channels,
+                    weight: storage(context, "vgg weight", &float_words(&conv.weight))?,
+                    flipped: storage(
+                        context,
+                        "vgg flipped weight",
+                        &float_words(&flip(&conv.weight, conv.out_channels, conv.in_channels)),
+                    )?,
+                    bias: storage(context, "vgg bias", &float_words(&conv.bias))?,
+                })
+            })
+            .collect::<Result<Vec<_>, GpuError>>()?;
+        Ok(Self {
+            conv: kernel("conv3x3"),
+            max_pool: kernel("max_pool"),
+            max_pool_backward: kernel("max_pool_backward"),
+            relu_mask: kernel("relu_mask"),
+            accumulate: kernel("accumulate"),
+            preprocess: kernel("preprocess"),
+            preprocess_backward: kernel("preprocess_backward"),
+            convolutions,
+        })
+    }
+
+    /// Records y = conv(x) with `weight` (`relu`: plus bias, then ReLU).
+    #[allow(clippy::too_many_arguments)]
+    fn record_conv(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        x: &GpuMap,
+        weight: &wgpu::Buffer,
+        bias: &wgpu::Buffer,
+        y: &GpuMap,
+        relu: bool,
+    ) {
+        let uniform = params(
+            context,
+            [
+                x.channels,
+                y.channels,
+                x.height,
+                x.width,
+                relu as usize,
+                0,
+                0,
+            ],
+        );
+        let groups = [
+            x.width.div_ceil(16) as u32,
+            x.height.div_ceil(16) as u32,
+            y.channels.div_ceil(16) as u32,
+        ];
+        self.conv.dispatch(
+            context,
+            encoder,
+            &[
+                (0, &uniform),
+                (1, &x.buffer),
+                (2, weight),
+                (3, bias),
+                (4, &y.buffer),
+            ],
+            groups,
+        );
+    }
+
+    /// Records an element-wise kernel over `count` elements.
+    fn record_linear(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        kernel: &Kernel,
+        count: usize,
+        first: &wgpu::Buffer,
+        result: &wgpu::Buffer,
+    ) {
+        let (groups, groups_x) = linear_groups(count);
+        let uniform = params(context, [0, 0, 0, 0, 0, count, groups_x as usize]);
+        kernel.dispatch(
+            context,
+            encoder,
+            &[(0, &uniform), (1, first), (4, result)],
+            groups,
+        );
+    }
+
+    /// Records a max-pool kernel (forward or backward) over `x`'s pooled grid.
+    #[allow(clippy::too_many_arguments)]
+    fn record_pool(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        kernel: &Kernel,
+        x: &GpuMap,
+        second: Option<&wgpu::Buffer>,
+        result: &wgpu::Buffer,
+    ) {
+        let uniform = params(context, [x.channels, 0, x.height, x.width, 0, 0, 0]);
+        let groups = [
+            (x.width / 2).div_ceil(8).max(1) as u32,
+            (x.height / 2).div_ceil(8).max(1) as u32,
+            x.channels as u32,
+        ];
+        let mut bindings = vec![(0, &uniform), (1, &x.buffer), (4, result)];
+        if let Some(second) = second {
+            bindings.push((2, second));
+        }
+        kernel.dispatch(context, encoder, &bindings, groups);
+    }
+
+    /// The forward pass of an RGB [0, 1] image (CHW) up to layer `deepest`, kept on the device.
+    pub fn forward(
+        &self,
+        context: &GpuContext,
+        rgb: &FeatureMap,
+        deepest: usize,
+    ) -> Result<GpuTape, GpuError> {
+        assert_eq!(rgb.channels, 3, "an RGB image");
+        let (h, w) = (rgb.height, rgb.width);
+        let input = storage(context, "vgg rgb", &float_words(&rgb.data))?;
+        let mut encoder = context.device.create_command_encoder(&Default::default());
+        let mut x = GpuMap::zeros(context, "vgg input", [3, h, w])?;
+        self.record_linear(
+            context,
+            &mut encoder,
+            &self.preprocess,
+            h * w,
+            &input,
+            &x.buffer,
+        );
+        let mut tape = GpuTape {
+            outputs: Vec::new(),
+        };
+        for (index, conv) in self.convolutions.iter().enumerate().take(deepest + 1) {
+            let y = GpuMap::zeros(context, "vgg relu", [conv.out_channels, x.height, x.width])?;
+            self.record_conv(
+                context,
+                &mut encoder,
+                &x,
+                &conv.weight,
+                &conv.bias,
+                &y,
+                true,
+            );
+            x = if pool_after(index) {
+                let pooled = GpuMap::zeros(
+                    context,
+                    "vgg pooled",
+                    [y.channels, y.height / 2, y.width / 2],
+                )?;
+                self.record_pool(
+                    context,
+                    &mut encoder,
+                    &self.max_pool,
+                    &y,
+                    None,
+                    &pooled.buffer,
+                );
+                pooled
+            } else {
+                y.clone()
+            };
+            tape.outputs.push(y);
+        }
+        context.queue.submit([encoder.finish()]);
+        Ok(tape)
+    }
+
+    /// ∂f/∂I for the RGB input, given ∂f/∂relu for some layers (`(position in LAYERS, gradient
+    /// buffer)`, each the size of that layer's output).
+    pub fn backward(
+        &self,
+        context: &GpuContext,
+        tape: &GpuTape,
+        grads: &[(usize, &wgpu::Buffer)],
+    ) -> Result<FeatureMap, GpuError> {
+        let mut encoder = context.device.create_command_encoder(&Default::default());
+        let mut upstream: Option<GpuMap> = None;
+        let mut grad_x: Option<GpuMap> = None;
+        for index in (0..=tape.deepest()).rev() {
+            let y = &tape.outputs[index];
+            let g = match upstream.take() {
+                Some(g) => g,
+                None => GpuMap::zeros(context, "vgg grad", [y.channels, y.height, y.width])?,
+            };
+            for (_, direct) in grads.iter().filter(|(l, _)| *l == index) {
+                self.record_linear(
+                    context,
+                    &mut encoder,
+                    &self.accumulate,
+                    y.len(),
+                    direct,
+                    &g.buffer,
+                );
+            }
+            self.record_linear(
+                context,
+                &mut encoder,
+                &self.relu_mask,
+                y.len(),
+                &y.buffer,
+                &g.buffer,
+            );
+            let conv = &self.convolutions[index];
+            let dx = GpuMap::zeros(
+                context,
+                "vgg grad input",
+                [conv.in_channels, y.height, y.width],
+            )?;
+            self.record_conv(
+                context,
+                &mut encoder,
+                &g,
+                &conv.flipped,
+                &conv.bias,
+                &dx,
+                false,
+            );
+            if index > 0 && pool_after(index - 1) {
+                let before = &tape.outputs[index - 1];
+                let routed = GpuMap::zeros(
+                    context,
+                    "vgg grad pooled",
+                    [before.channels, before.height, before.width],
+                )?;
+                self.record_pool(
+                    context,
+                    &mut encoder,
+                    &self.max_pool_backward,
+                    before,
+                    Some(&dx.buffer),
+                    &routed.buffer,
+                );
+                upstream = Some(routed);
+            } else if index > 0 {
+                upstream = Some(dx);
+            } else {
+                grad_x = Some(dx);
+            }
+        }
+        let grad_x = grad_x.expect("layer 0 was reached");
+        let n = grad_x.pixels();
+        let rgb = GpuMap::zeros(context, "vgg grad rgb", [3, grad_x.height, grad_x.width])?;
+        self.record_linear(
+            context,
+            &mut encoder,
+            &self.preprocess_backward,
+            n,
+            &grad_x.buffer,
+            &rgb.buffer,
+        );
+        Ok(FeatureMap {
+            channels: 3,
+            height: rgb.height,
+            width: rgb.width,
+            data: fetch_floats(context, encoder, &rgb.buffer, 3 * n)?,
+        })
+    }
+
+    /// The requested ReLU outputs of an RGB image, read back (layers as positions in LAYERS).
+    pub fn features(
+        &self,
+        context: &GpuContext,
+        rgb: &FeatureMap,
+        layers: &[usize],
+    ) -> Result<Vec<FeatureMap>, GpuError> {
+        let deepest = layers.iter().copied().max().unwrap_or(0);
+        let tape = self.forward(context, rgb, deepest)?;
+        layers
+            .iter()
+            .map(|&l| tape.output(l).download(context))
+            .collect()
+    }
+}

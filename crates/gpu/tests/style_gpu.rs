@@ -1,0 +1,153 @@
+//! VGG16 and the style losses on the GPU: against the fixtures (tolerances of
+//! tests/fixtures/README.md §6, 1e-4 for GPU losses) and against the CPU backend on the same
+//! inputs (odd sizes, rotation groups with per-pixel weights, subsampling). They need a wgpu
+//! adapter; without one they fail with the message of `GpuContext::new` saying how to get one
+//! (Debian: `apt-get install mesa-vulkan-drivers libvulkan1`), so CI always runs them on lavapipe.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::style_checks::check_loss_fixtures;
+use common::{Fixture, fixtures, relative_max_error};
+use meshstyle_gpu::GpuContext;
+use meshstyle_gpu::cpu::style::CpuStyle;
+use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, Subsample, rotate90};
+use meshstyle_gpu::vgg::{FeatureMap, LAYERS, VggWeights};
+use meshstyle_gpu::wgpu_backend::style::GpuStyle;
+use meshstyle_gpu::wgpu_backend::vgg::GpuVgg;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+fn context() -> Arc<GpuContext> {
+    Arc::new(GpuContext::new().unwrap_or_else(|e| panic!("{e}")))
+}
+
+fn noise_image(height: usize, width: usize, seed: u64) -> FeatureMap {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    FeatureMap {
+        channels: 3,
+        height,
+        width,
+        data: (0..3 * height * width)
+            .map(|_| rng.random_range(0.1..0.9))
+            .collect(),
+    }
+}
+
+#[test]
+fn gpu_activations_and_input_gradients_match_the_vgg_fixtures() {
+    let context = context();
+    let vgg = GpuVgg::new(&context, &VggWeights::embedded()).unwrap();
+    for path in fixtures("vgg_", &[]) {
+        let fixture = Fixture::open(&path);
+        let tape = vgg
+            .forward(&context, &fixture.map("input"), LAYERS.len() - 1)
+            .unwrap();
+        for (index, layer) in LAYERS.iter().enumerate() {
+            let ours = tape.output(index).download(&context).unwrap();
+            let reference = fixture.map(layer);
+            assert_eq!(
+                [ours.channels, ours.height, ours.width],
+                [reference.channels, reference.height, reference.width]
+            );
+            let error = relative_max_error(&ours.data, &reference.data);
+            assert!(
+                error <= 1e-4,
+                "{}: {layer}: relative error {error}",
+                path.display()
+            );
+        }
+        let r: Vec<(usize, FeatureMap)> = LAYERS
+            .iter()
+            .enumerate()
+            .map(|(i, layer)| (i, fixture.map(&format!("R.{layer}"))))
+            .collect();
+        let buffers: Vec<wgpu::Buffer> = r
+            .iter()
+            .map(|(_, map)| {
+                meshstyle_gpu::wgpu_backend::buffers::storage(
+                    &context,
+                    "R",
+                    &meshstyle_gpu::wgpu_backend::buffers::float_words(&map.data),
+                )
+                .unwrap()
+            })
+            .collect();
+        let grads: Vec<(usize, &wgpu::Buffer)> = buffers.iter().enumerate().collect();
+        let ours = vgg.backward(&context, &tape, &grads).unwrap();
+        let error = relative_max_error(&ours.data, &fixture.map("grad_input").data);
+        assert!(
+            error <= 1e-3,
+            "{}: grad_input relative error {error}",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn gpu_neural_neighbour_loss_matches_the_fixtures() {
+    let backend = GpuStyle::new(context(), &VggWeights::embedded()).unwrap();
+    check_loss_fixtures(&backend, LossKind::NeuralNeighbour, 1e-4);
+}
+
+#[test]
+fn gpu_gram_loss_matches_the_fixtures() {
+    let backend = GpuStyle::new(context(), &VggWeights::embedded()).unwrap();
+    check_loss_fixtures(&backend, LossKind::Gram, 1e-4);
+}
+
+/// The same weighted, rotated, subsampled loss at an odd size on both backends: the same
+/// matches, losses to 1e-4, gradients to 1e-3 of their largest entry.
+#[test]
+fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
+    let weights = VggWeights::embedded();
+    let gpu = GpuStyle::new(context(), &weights).unwrap();
+    let cpu = CpuStyle { weights };
+    let style = noise_image(22, 30, 1);
+    let rotations: Vec<FeatureMap> = (0..4).map(|k| rotate90(&style, k)).collect();
+    let image = noise_image(37, 29, 2);
+    let mut rng = Pcg64::seed_from_u64(3);
+    let pixel_weights = PixelWeights {
+        groups: 4,
+        height: 37,
+        width: 29,
+        data: (0..4 * 37 * 29)
+            .map(|_| rng.random_range(0.0..1.0))
+            .collect(),
+    };
+    let subsample = Subsample {
+        max_style_columns: Some(700),
+        max_render_columns: Some(500),
+        seed: 4,
+    };
+    for kind in [LossKind::NeuralNeighbour, LossKind::Gram] {
+        let layers = [0, 2, 4, 7];
+        let groups = [0, 1, 2, 3];
+        let gpu_target = gpu
+            .target(kind, &layers, &rotations, &groups, subsample)
+            .unwrap();
+        let cpu_target = cpu
+            .target(kind, &layers, &rotations, &groups, subsample)
+            .unwrap();
+        assert_eq!(gpu_target.target.layers.len(), cpu_target.layers.len());
+        let weights = (kind == LossKind::NeuralNeighbour).then_some(&pixel_weights);
+        let (gpu_value, gpu_gradient) = gpu.loss(&gpu_target, &image, weights, 9).unwrap();
+        let (cpu_value, cpu_gradient) = cpu.loss(&cpu_target, &image, weights, 9).unwrap();
+        for (layer, (g, c)) in gpu_value
+            .per_layer
+            .iter()
+            .zip(&cpu_value.per_layer)
+            .enumerate()
+        {
+            assert!(
+                (g - c).abs() <= 1e-4 * c.abs(),
+                "{kind:?} layer {layer}: {g} vs {c}"
+            );
+        }
+        // Noise inputs have no near ties, so the matches agree exactly.
+        assert_eq!(gpu_value.indices, cpu_value.indices, "{kind:?} matches");
+        let error = relative_max_error(&gpu_gradient.data, &cpu_gradient.data);
+        assert!(error <= 1e-3, "{kind:?}: gradient relative error {error}");
+    }
+}
