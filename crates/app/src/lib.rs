@@ -1,7 +1,9 @@
 //! meshstyle-app: orchestration of meshstyle's commands on top of the geometry core and the
 //! differentiable operations.
 //!
-//! So far: [`info`] (what `meshstyle info` reports) and [`render`] (`meshstyle render`).
+//! So far: [`info`] (what `meshstyle info` reports), [`render`] (`meshstyle render`) and
+//! [`style_image`] (style images per level).
 
 pub mod info;
 pub mod render;
+pub mod style_image;

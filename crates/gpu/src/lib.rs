@@ -22,3 +22,5 @@ pub use context::{GpuContext, GpuError};
 pub use image::Image;
 pub use renderer::{CpuRenderer, DifferentiableRenderer, WgpuRenderer};
 pub use scene::{Material, Scene, SceneGradient, View};
+/// The wgpu version the kernels are built on, for callers that pass buffers.
+pub use wgpu;

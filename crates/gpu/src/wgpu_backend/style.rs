@@ -130,6 +130,37 @@ impl GpuStyle {
         );
     }
 
+    /// The cosine nearest-neighbour search alone (for benchmarks and tests): for each column of
+    /// `queries` (`channels × n`, row-major), the column of `normalised` (`channels × m`) with the
+    /// largest dot product, and that product.
+    pub fn nearest_neighbours(
+        &self,
+        queries: &[f32],
+        n: usize,
+        normalised: &[f32],
+        m: usize,
+    ) -> Result<(Vec<u32>, Vec<f32>), GpuError> {
+        let context = &*self.context;
+        let channels = queries.len() / n.max(1);
+        let a = storage(context, "queries", &float_words(queries))?;
+        let b = storage(context, "normalised", &float_words(normalised))?;
+        let best = output(context, "best", n)?;
+        let best_index = output(context, "best index", n)?;
+        let product = Product {
+            m: n,
+            n: m,
+            k: channels,
+            a: (&a, 1, n),
+            b: (&b, m, 1),
+            alpha: 1.0,
+        };
+        let mut encoder = self.encoder();
+        self.record_argmax(&mut encoder, &product, (0, m), &best, &best_index);
+        context.queue.submit([encoder.finish()]);
+        let dots = fetch_floats(context, self.encoder(), &best, n)?;
+        Ok((fetch(context, self.encoder(), &best_index, n)?, dots))
+    }
+
     /// The uniform of `style.wgsl`: C, R, N, M, K, groups_x, scale.
     fn style_uniform(&self, words: [usize; 6], scale: f32) -> wgpu::Buffer {
         let mut all: Vec<u32> = words.iter().map(|&w| w as u32).collect();
