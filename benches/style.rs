@@ -5,7 +5,8 @@
 //! input-gradient convolutions only, as the weights are frozen).
 //!
 //! A software adapter (lavapipe) takes tens of seconds per 256² pass, so each case runs a
-//! warm-up and then repeats until 3 runs or 5 s, reporting the median: a plain harness rather
+//! warm-up and then repeats until 3 runs or 5 s (once, when the warm-up took over 5 s),
+//! reporting the median: a plain harness rather
 //! than criterion's 10+ samples. GPU figures include the upload of the image and the readback
 //! of the gradient. `cargo bench --bench style` (`-- cpu` or `-- gpu` for one backend).
 
@@ -21,12 +22,19 @@ use meshstyle_gpu::wgpu_backend::vgg::GpuVgg;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// Median wall time of `run` after one warm-up, over at least 3 runs or 5 s.
+/// Median wall time of `run` after one warm-up, over at least 3 runs or 5 s; a single run when
+/// the warm-up alone took over 5 s (software adapters).
 fn time(mut run: impl FnMut()) -> Duration {
+    let warm_up = Instant::now();
     run();
+    let minimum = if warm_up.elapsed() > Duration::from_secs(5) {
+        1
+    } else {
+        3
+    };
     let mut times = Vec::new();
     let start = Instant::now();
-    while times.len() < 3 || (start.elapsed() < Duration::from_secs(5) && times.len() < 50) {
+    while times.len() < minimum || (start.elapsed() < Duration::from_secs(5) && times.len() < 50) {
         let t = Instant::now();
         run();
         times.push(t.elapsed());

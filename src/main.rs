@@ -7,13 +7,17 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand, ValueEnum};
 use meshstyle_app::info::InfoReport;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
+use meshstyle_app::stylize::config::{LossChoice, Stage};
+use meshstyle_app::stylize::progress::Mode;
+use meshstyle_app::stylize::{self, MaskSource, Options};
 use meshstyle_geom::camera::ViewDirection;
+use meshstyle_geom::io::Format;
 use meshstyle_geom::io::Sampling;
 
 /// Neural style transfer for static and animated triangle meshes
 /// (Haetinger et al., SIGGRAPH 2024).
 #[derive(Parser, Debug)]
-#[command(name = "meshstyle", version, about, long_about = None)]
+#[command(name = "meshstyle", version, about, long_about = None, args_override_self = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -21,8 +25,9 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Stylize a mesh or sequence with a style image (not built yet).
-    Stylize,
+    /// Stylize a mesh with a style image, coarse to fine (Algorithm 1). With no arguments it
+    /// stylizes the embedded Spot with the Great Wave on the `draft` preset.
+    Stylize(StylizeArgs),
     /// Render a mesh from one view, or a contact sheet of Poisson-sampled views, to PNG.
     Render {
         /// A mesh, sequence pattern or glob (its first frame is rendered).
@@ -65,6 +70,117 @@ enum Command {
     },
 }
 
+/// `meshstyle stylize` arguments.
+#[derive(clap::Args, Debug)]
+struct StylizeArgs {
+    /// The mesh (.obj, .ply, .gltf, .glb); the embedded Spot when omitted.
+    #[arg(long, value_name = "FILE")]
+    mesh: Option<PathBuf>,
+    /// The style image (PNG, JPEG, …); the embedded Great Wave when omitted.
+    #[arg(long, value_name = "IMAGE")]
+    style: Option<PathBuf>,
+    /// The output directory: the stylized mesh, report.json, preview.png and loss.png.
+    #[arg(long, value_name = "DIR", default_value = "meshstyle-out")]
+    out: PathBuf,
+    /// Parameter preset: draft, tiny, or a row of the paper's Table 1 (manticore,
+    /// manticore-fig1, panda, cloth, liquids, viscous-sheet, spot, lost-soul).
+    #[arg(long, value_name = "NAME", default_value = "draft")]
+    preset: String,
+    /// A TOML file overriding any field of the preset (unknown keys are errors).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Seed of the views, masks and subsampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Which implementation runs.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    backend: BackendArg,
+    /// A user mask: a text file with one weight in [0, 1] per vertex (1 keeps the input).
+    #[arg(long, value_name = "FILE", conflicts_with = "mask_field")]
+    mask: Option<PathBuf>,
+    /// A user mask from the mesh itself: a vertex property (PLY) or a colour channel
+    /// (red, green, blue).
+    #[arg(long, value_name = "NAME")]
+    mask_field: Option<String>,
+    /// The stages in order, e.g. `displacement,color` or `color` (default: the preset's).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    stages: Option<Vec<StageArg>>,
+    /// The style loss (default: the preset's, neural neighbour).
+    #[arg(long, value_enum)]
+    loss: Option<LossArg>,
+    /// The output mesh format (default: the input's).
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
+    /// Other VGG16 weights: a safetensors file of the embedded file's layout.
+    #[arg(long, value_name = "FILE")]
+    weights: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum StageArg {
+    Displacement,
+    Color,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum LossArg {
+    /// Neural neighbour (Eq. 2).
+    Nn,
+    /// Gram matrices (Gatys; as Paparazzi).
+    Gram,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum FormatArg {
+    Obj,
+    Ply,
+    Gltf,
+    Glb,
+}
+
+impl StylizeArgs {
+    fn into_options(self) -> Options {
+        Options {
+            mesh: self.mesh,
+            style: self.style,
+            out: self.out,
+            preset: self.preset,
+            config: self.config,
+            seed: self.seed,
+            backend: self.backend.into(),
+            mask: match (self.mask, self.mask_field) {
+                (Some(path), _) => Some(MaskSource::File(path)),
+                (None, Some(name)) => Some(MaskSource::Field(name)),
+                (None, None) => None,
+            },
+            stages: self.stages.map(|stages| {
+                stages
+                    .into_iter()
+                    .map(|s| match s {
+                        StageArg::Displacement => Stage::Displacement,
+                        StageArg::Color => Stage::Color,
+                    })
+                    .collect()
+            }),
+            loss: self.loss.map(|l| match l {
+                LossArg::Nn => LossChoice::Nn,
+                LossArg::Gram => LossChoice::Gram,
+            }),
+            format: self.format.map(|f| match f {
+                FormatArg::Obj => Format::Obj,
+                FormatArg::Ply => Format::Ply,
+                FormatArg::Gltf => Format::Gltf,
+                FormatArg::Glb => Format::Glb,
+            }),
+            weights: self.weights,
+            progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
+        }
+    }
+}
+
 /// `--backend` values.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum BackendArg {
@@ -103,7 +219,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Stylize => anyhow::bail!("`meshstyle stylize` is not built yet (see issue 5)"),
+        Command::Stylize(args) => {
+            let options = args.into_options();
+            let summary = stylize::run(&options)?;
+            let losses: Vec<String> = summary
+                .level_losses
+                .iter()
+                .map(|(a, b)| format!("{a:.4} → {b:.4}"))
+                .collect();
+            eprintln!(
+                "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; loss per \
+                 level {}; volume {:.4} → {:.4}",
+                summary.mesh_path.display(),
+                options.out.display(),
+                summary.wall_seconds,
+                summary.backend,
+                losses.join(", "),
+                summary.volume_before,
+                summary.volume_after
+            );
+            Ok(())
+        }
         Command::Render {
             file,
             out,

@@ -109,10 +109,6 @@ fn bad_input_fails_with_a_message_naming_the_file() {
         );
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
-    let out = meshstyle(&["stylize"]);
-    assert!(
-        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not built yet")
-    );
 }
 
 /// Renders spot from (−30°, 15°) at 48² with `backend` into `out`, which must succeed.
@@ -209,4 +205,108 @@ fn render_writes_a_view_and_a_contact_sheet() {
     );
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
+}
+
+/// The embedded default (Spot and the Great Wave) end to end through the binary, on the tiny
+/// preset and the CPU backend: all four outputs, in the requested format.
+#[test]
+fn stylize_the_embedded_default_writes_all_four_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let result = meshstyle(&[
+        "stylize",
+        "--preset",
+        "tiny",
+        "--backend",
+        "cpu",
+        "--format",
+        "ply",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "{stderr}");
+    assert!(stderr.contains("loss per level"), "{stderr}");
+    for name in [
+        "spot_stylized.ply",
+        "report.json",
+        "preview.png",
+        "loss.png",
+    ] {
+        assert!(out.join(name).is_file(), "{name} missing: {stderr}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["vertices"], 2930);
+    assert_eq!(report["levels"].as_array().unwrap().len(), 2);
+    assert_eq!(report["levels"][0]["losses"].as_array().unwrap().len(), 8);
+    let preview = image::open(out.join("preview.png")).unwrap();
+    assert_eq!((preview.width(), preview.height()), (768, 512));
+    let mesh = meshstyle_geom_free_vertex_count(&out.join("spot_stylized.ply"));
+    assert_eq!(mesh, 2930);
+}
+
+/// The vertex count in a PLY header.
+fn meshstyle_geom_free_vertex_count(path: &std::path::Path) -> usize {
+    let bytes = std::fs::read(path).unwrap();
+    let header = String::from_utf8_lossy(&bytes[..bytes.len().min(2000)]);
+    header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let tiny_style = dir.path().join("tiny.png");
+    image::RgbImage::new(20, 20).save(&tiny_style).unwrap();
+    let config = dir.path().join("bad.toml");
+    std::fs::write(&config, "resolution = 64\nlearning_rat = 3\n").unwrap();
+    let mask = dir.path().join("mask.txt");
+    std::fs::write(&mask, "1\n0\n0.5\n").unwrap();
+    let spot = asset("meshes/spot.obj");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
+        (vec!["--style", "/no/style.png"], "/no/style.png"),
+        (
+            vec!["--style", tiny_style.to_str().unwrap()],
+            "tiny.png: too small for level 1",
+        ),
+        (vec!["--preset", "huge"], "unknown preset \"huge\""),
+        (
+            vec!["--config", config.to_str().unwrap()],
+            "unknown field `learning_rat`",
+        ),
+        (
+            vec!["--mesh", &spot, "--mask", mask.to_str().unwrap()],
+            "length 3 does not match the mesh's 2930 vertices",
+        ),
+        (vec!["--mask-field", "roughness"], "roughness"),
+        (
+            vec!["--weights", "/no/weights.safetensors"],
+            "/no/weights.safetensors",
+        ),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec!["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
+        args.push(out.to_str().unwrap());
+        args.extend(extra.iter().copied());
+        let result = meshstyle(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{extra:?} should fail");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains(expected),
+            "{extra:?}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(
+            !out.join("report.json").exists(),
+            "{extra:?} did work before failing"
+        );
+    }
 }

@@ -1,9 +1,10 @@
 //! meshstyle-app: orchestration of meshstyle's commands on top of the geometry core and the
 //! differentiable operations.
 //!
-//! So far: [`info`] (what `meshstyle info` reports), [`render`] (`meshstyle render`) and
-//! [`style_image`] (style images per level).
+//! [`info`] (what `meshstyle info` reports), [`render`] (`meshstyle render`), [`style_image`]
+//! (style images per level) and [`stylize`] (`meshstyle stylize`: Algorithm 1 end to end).
 
 pub mod info;
 pub mod render;
 pub mod style_image;
+pub mod stylize;

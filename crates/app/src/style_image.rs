@@ -50,6 +50,10 @@ pub fn resized(image: &RgbImage, long_side: u32) -> RgbImage {
 /// (three 2 × 2 pools).
 pub const MIN_STYLE_SIDE: u32 = 32;
 
+/// The largest upscaling of a style image: beyond it, the style's features would be those of
+/// interpolation blur.
+pub const MAX_UPSCALE: u32 = 2;
+
 /// The style set of one level: the image resized to `long_side` and its `rotations` rotated
 /// copies (1, 2 or 4: multiples of 90°, exactly as `np.rot90`), with each copy's rotation
 /// group: all 0 for a plain union (Sec. 3.3 without a field), k for rotation k when the
@@ -62,6 +66,15 @@ pub fn style_set(
 ) -> Result<(Vec<FeatureMap>, Vec<usize>)> {
     if ![1, 2, 4].contains(&rotations) {
         bail!("style rotations must be 1, 2 or 4 (multiples of 90°), not {rotations}");
+    }
+    let source_long = image.width().max(image.height());
+    if long_side > MAX_UPSCALE * source_long {
+        bail!(
+            "the style image is {}×{}: a long side of {long_side} px would upscale it more than \
+             {MAX_UPSCALE}×; use a larger style image or a smaller resolution",
+            image.width(),
+            image.height()
+        );
     }
     let scaled = resized(image, long_side);
     let short = scaled.width().min(scaled.height());

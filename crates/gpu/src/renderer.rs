@@ -3,6 +3,7 @@
 
 use crate::context::{GpuContext, GpuError};
 use crate::cpu;
+use crate::cpu::rasterize::BACKGROUND;
 use crate::image::Image;
 use crate::scene::{Material, Scene, SceneGradient, View};
 use crate::wgpu_backend::render::{GpuRendered, GpuRenderer};
@@ -23,6 +24,9 @@ pub trait DifferentiableRenderer {
 
     /// The final image of a rendered view.
     fn image(&self, rendered: &Self::Rendered) -> Image;
+
+    /// Per pixel (row-major), whether a triangle covers its centre.
+    fn coverage(&self, rendered: &Self::Rendered) -> Vec<bool>;
 
     /// ∂f/∂positions and ∂f/∂colours from ∂f/∂image of every view, summed over views.
     fn backward(
@@ -56,6 +60,14 @@ impl DifferentiableRenderer for CpuRenderer {
 
     fn image(&self, rendered: &Self::Rendered) -> Image {
         rendered.image.clone()
+    }
+
+    fn coverage(&self, rendered: &Self::Rendered) -> Vec<bool> {
+        rendered
+            .triangle_ids()
+            .iter()
+            .map(|&t| t != BACKGROUND)
+            .collect()
     }
 
     fn backward(
@@ -104,6 +116,15 @@ impl DifferentiableRenderer for WgpuRenderer {
                 self.kernels
                     .render_view(&self.context, scene, view, material)
             })
+            .collect()
+    }
+
+    fn coverage(&self, rendered: &Self::Rendered) -> Vec<bool> {
+        rendered
+            .raster
+            .triangle
+            .iter()
+            .map(|&t| t != BACKGROUND)
             .collect()
     }
 

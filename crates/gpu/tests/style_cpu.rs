@@ -226,8 +226,8 @@ fn weighted_rotation_groups_at_an_odd_size_match_central_differences() {
     check_pixel_derivatives(&weights, &target, &image, Some(&pixel_weights), 3e-3);
 }
 
-/// With one group and weights of 1, the weighted loss is the plain loss; normalisation makes
-/// the scale of the weights irrelevant.
+/// With one group, weights of 1 give the plain loss and weights of 3 three times it; normalising
+/// over groups gives 1 everywhere.
 #[test]
 fn uniform_pixel_weights_give_the_plain_loss() {
     let weights = VggWeights::embedded();
@@ -240,16 +240,20 @@ fn uniform_pixel_weights_give_the_plain_loss() {
         Subsample::default(),
     );
     let image = noise_image(16, 16, 11);
-    let ones = PixelWeights {
+    let threes = PixelWeights {
         groups: 1,
         height: 16,
         width: 16,
         data: vec![3.0; 256],
     };
+    let ones = threes.normalised();
+    assert!(ones.data.iter().all(|&w| w == 1.0));
     let plain = style_loss(&weights, &target, &image, None, 0);
     let weighted = style_loss(&weights, &target, &image, Some(&ones), 0);
     assert!((plain.0.total - weighted.0.total).abs() < 1e-6 * plain.0.total);
     assert!(common::relative_max_error(&weighted.1.data, &plain.1.data) < 1e-5);
+    let tripled = style_loss(&weights, &target, &image, Some(&threes), 0);
+    assert!((tripled.0.total - 3.0 * plain.0.total).abs() < 1e-5 * plain.0.total);
 }
 
 #[test]

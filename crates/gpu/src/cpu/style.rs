@@ -196,7 +196,7 @@ pub fn layer_loss(
         LossKind::Gram => gram_layer(layer, features),
         LossKind::NeuralNeighbour => {
             let rows = render_columns(features.pixels(), target.subsample, layer.layer, seed);
-            let weights = weights.map(|w| w.normalised().at_layer(layer.layer));
+            let weights = weights.map(|w| w.at_layer(layer.layer));
             neural_neighbour_layer(layer, features, weights.as_ref(), &rows)
         }
     }

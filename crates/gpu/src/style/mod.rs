@@ -107,10 +107,11 @@ pub fn rotate90(map: &FeatureMap, k: usize) -> FeatureMap {
     out
 }
 
-/// Per-pixel weights over K rotation groups (the orientation stage of Sec. 3.3 supplies them):
-/// the loss of render pixel i is Σ_k w_ik · (1 − cos(F̃_i, S̃_{k, j*_k(i)})), each group searched
-/// on its own. Weights are normalised over k per pixel; a pixel whose weights are all zero
-/// weighs the groups equally.
+/// Per-pixel weights over K rotation groups: the loss of render pixel i is
+/// Σ_k w_ik · (1 − cos(F̃_i, S̃_{k, j*_k(i)})), each group searched on its own, and the layer's
+/// loss their mean over the pixels. The orientation stage of Sec. 3.3 supplies weights
+/// normalised over k ([`PixelWeights::normalised`]); with one group they weigh pixels, e.g. a
+/// coverage mask that leaves the background out of the loss.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PixelWeights {
     pub groups: usize,
@@ -121,7 +122,8 @@ pub struct PixelWeights {
 }
 
 impl PixelWeights {
-    /// The weights normalised over the groups per pixel.
+    /// The weights normalised over the groups per pixel; a pixel whose weights are all zero
+    /// weighs the groups equally.
     pub fn normalised(&self) -> Self {
         let n = self.height * self.width;
         let mut out = self.clone();

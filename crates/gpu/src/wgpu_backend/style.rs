@@ -246,7 +246,7 @@ impl GpuStyle {
             dots.push(fetch_floats(context, self.encoder(), best, r)?);
             indices.push(fetch(context, self.encoder(), best_index, r)?);
         }
-        let weights = weights.map(|w| w.normalised().at_layer(layer.layer));
+        let weights = weights.map(|w| w.at_layer(layer.layer));
         let weight = |k: usize, q: usize| weights.as_ref().map_or(1.0, |w| w.data[k * n + rows[q]]);
         let (loss, cosines) = neighbour_loss(&dots, &norms_host, weight);
         // The gradient kernel's per-row words: rows, (j*, dot, w) per group, norms.

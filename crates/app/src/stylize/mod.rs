@@ -1,0 +1,351 @@
+//! `meshstyle stylize`: a static mesh and a style image in, the stylized mesh, `report.json`,
+//! `preview.png` and `loss.png` out (Algorithm 1 for one frame; Sec. 3.1–3.5, 4.1–4.3).
+//!
+//! Every input is checked before any work starts: the mesh, the style image against the first
+//! level's size, the mask's length, the config, and the mesh and images against the adapter's
+//! limits.
+
+pub mod config;
+pub mod optimize;
+pub mod palette;
+pub mod plot;
+pub mod progress;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
+use image::RgbImage;
+use meshstyle_geom::Mesh;
+use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
+use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
+use meshstyle_geom::mask::{from_mesh, from_text_file};
+use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::topology::opposite_across_edges;
+use meshstyle_gpu::cpu::style::CpuStyle;
+use meshstyle_gpu::style::StyleBackend;
+use meshstyle_gpu::vgg::VggWeights;
+use meshstyle_gpu::wgpu_backend::style::GpuStyle;
+use meshstyle_gpu::{
+    CpuRenderer, DifferentiableRenderer, GpuContext, Image, Material, Scene, View, WgpuRenderer,
+};
+use serde::Serialize;
+
+use crate::render::{Backend, contact_sheet, write_png};
+use crate::style_image::{default_style, load_style, style_set};
+use config::{Config, LossChoice, Stage, apply_file, preset};
+use optimize::{Job, LevelRecord, MARGIN, Optimised, Progress, optimise};
+
+/// The embedded default mesh: Keenan Crane's Spot (assets/meshes, CC0).
+pub const DEFAULT_MESH: &[u8] = include_bytes!("../../../../assets/meshes/spot.obj");
+
+/// Where a user mask comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MaskSource {
+    /// A text file with one weight per vertex.
+    File(PathBuf),
+    /// A vertex property of the mesh or a colour channel (`red`, `green`, `blue`).
+    Field(String),
+}
+
+/// Everything `meshstyle stylize` was asked.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The mesh; the embedded Spot when `None`.
+    pub mesh: Option<PathBuf>,
+    /// The style image; the embedded Great Wave when `None`.
+    pub style: Option<PathBuf>,
+    pub out: PathBuf,
+    pub preset: String,
+    pub config: Option<PathBuf>,
+    pub seed: u64,
+    pub backend: Backend,
+    pub mask: Option<MaskSource>,
+    pub stages: Option<Vec<Stage>>,
+    pub loss: Option<LossChoice>,
+    /// The output format; the input's when `None` (OBJ for the embedded mesh).
+    pub format: Option<Format>,
+    /// Other VGG16 weights (safetensors, the same layout).
+    pub weights: Option<PathBuf>,
+    pub progress: progress::Mode,
+}
+
+/// `report.json`.
+#[derive(Serialize)]
+struct Report<'a> {
+    mesh: String,
+    style: String,
+    output: String,
+    preset: &'a str,
+    seed: u64,
+    backend: String,
+    config: &'a Config,
+    vertices: usize,
+    triangles: usize,
+    volume_before: f64,
+    volume_after: f64,
+    levels: &'a [LevelRecord],
+    wall_seconds: f64,
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub mesh_path: PathBuf,
+    pub backend: String,
+    pub volume_before: f64,
+    pub volume_after: f64,
+    /// The loss on the fixed evaluation views at the start and end of each level.
+    pub level_losses: Vec<(f64, f64)>,
+    pub wall_seconds: f64,
+}
+
+/// The config of a run: the preset, the config file's overrides, then the flags'.
+pub fn resolve_config(options: &Options) -> Result<Config> {
+    let mut config = preset(&options.preset)?;
+    if let Some(path) = &options.config {
+        config = apply_file(&config, path)?;
+    }
+    if let Some(stages) = &options.stages {
+        config.stages = stages.clone();
+    }
+    if let Some(loss) = options.loss {
+        config.loss = loss;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
+    let Some(path) = path else {
+        let mesh = meshstyle_geom::io::obj::parse(DEFAULT_MESH, Path::new("spot.obj"))?;
+        return Ok((mesh, "embedded spot.obj".into(), Format::Obj));
+    };
+    let spec = path.to_string_lossy();
+    let mesh = match read_input(&spec, Sampling::Keyframes)? {
+        Input::Mesh(mesh) => mesh,
+        Input::Sequence(sequence) => bail!(
+            "{spec} is an animated sequence of {} frames; stylize takes one static mesh (pass one \
+             frame's file)",
+            sequence.frames.len()
+        ),
+    };
+    if mesh.positions.len() < 4 {
+        bail!(
+            "{spec}: {} vertices are too few to stylize",
+            mesh.positions.len()
+        );
+    }
+    Ok((mesh, spec.into_owned(), Format::from_path(path)?))
+}
+
+fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
+    Ok(match source {
+        MaskSource::File(path) => from_text_file(path, mesh.positions.len())?,
+        MaskSource::Field(name) => from_mesh(mesh, name)?,
+    })
+}
+
+/// Refuses work the adapter cannot hold, before it starts.
+fn check_adapter(context: &GpuContext, mesh: &Mesh, config: &Config) -> Result<()> {
+    let largest = (0..config.levels.len())
+        .map(|l| config.render_size(l))
+        .max()
+        .unwrap_or(0);
+    let limit = context.limits.max_texture_dimension_2d;
+    if largest > limit {
+        bail!(
+            "renders of {largest}² px exceed the adapter's max_texture_dimension_2d of {limit}; \
+             lower resolution or the level scales, or use --backend cpu"
+        );
+    }
+    context.check_storage_size("the mesh's triangles", (mesh.triangles.len() * 36) as u64)?;
+    // The largest VGG activation: 64 channels at the largest render size.
+    context.check_storage_size(
+        "VGG16's relu1 activations",
+        64 * 4 * (largest as u64).pow(2),
+    )?;
+    Ok(())
+}
+
+/// The renderer and style backend of a run.
+enum Backends {
+    Cpu(CpuRenderer, CpuStyle),
+    Gpu(Box<WgpuRenderer>, Box<GpuStyle>),
+}
+
+fn open_backends(
+    backend: Backend,
+    weights: VggWeights,
+    mesh: &Mesh,
+    config: &Config,
+) -> Result<Backends> {
+    let gpu = |renderer: WgpuRenderer| -> Result<Backends> {
+        check_adapter(&renderer.context, mesh, config)?;
+        let context = Arc::new(GpuContext::new()?);
+        let style = GpuStyle::new(context, &weights)?;
+        Ok(Backends::Gpu(Box::new(renderer), Box::new(style)))
+    };
+    match backend {
+        Backend::Cpu => Ok(Backends::Cpu(CpuRenderer, CpuStyle { weights })),
+        Backend::Gpu => gpu(WgpuRenderer::new()?),
+        Backend::Auto => match WgpuRenderer::new() {
+            Ok(renderer) if !renderer.context.is_software() => gpu(renderer),
+            _ => Ok(Backends::Cpu(CpuRenderer, CpuStyle { weights })),
+        },
+    }
+}
+
+/// The fixed views of `preview.png`.
+const PREVIEW_VIEWS: [(f32, f32); 3] = [(30.0, 20.0), (150.0, 20.0), (270.0, 20.0)];
+const PREVIEW_SIZE: u32 = 256;
+
+/// The input (top row) and the result (bottom row) from the same fixed views.
+fn preview<R: DifferentiableRenderer>(renderer: &R, before: &Mesh, after: &Mesh) -> Result<Image> {
+    let (centre, radius) = bounding_sphere(&before.positions);
+    let views: Vec<View> = PREVIEW_VIEWS
+        .iter()
+        .map(|&(az, el)| View {
+            camera: OrthoCamera::framing(ViewDirection::new(az, el), centre, radius, MARGIN),
+            size: PREVIEW_SIZE,
+        })
+        .collect();
+    let material = Material::default();
+    let opposite = opposite_across_edges(&before.triangles);
+    let mut images = Vec::new();
+    for mesh in [before, after] {
+        let scene = Scene::of_mesh(mesh, &opposite);
+        let rendered = renderer.render(&scene, &views, &material)?;
+        images.extend(rendered.iter().map(|r| renderer.image(r)));
+    }
+    Ok(contact_sheet(&images, material.background))
+}
+
+/// Up to 65,536 of the style image's pixels, evenly strided: the palette to match.
+fn palette_of(style: &RgbImage) -> Vec<Vec3> {
+    let pixels: Vec<Vec3> = style
+        .pixels()
+        .map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) / 255.0)
+        .collect();
+    let stride = pixels.len().div_ceil(65_536).max(1);
+    pixels.into_iter().step_by(stride).collect()
+}
+
+fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
+    renderer: &R,
+    style_backend: &S,
+    job: &Job,
+    progress: &dyn Progress,
+) -> Result<(Optimised, Image)> {
+    let mut result = optimise(renderer, style_backend, job, progress)?;
+    if job.config.palette_matching && job.config.stages.contains(&Stage::Color) {
+        let colors = result
+            .colors
+            .as_ref()
+            .expect("the colour stage sets colours");
+        result.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
+    }
+    let mut after = job.mesh.clone();
+    after.positions = result.positions.clone();
+    after.colors = result.colors.clone();
+    let sheet = preview(renderer, job.mesh, &after)?;
+    Ok((result, sheet))
+}
+
+/// Runs `meshstyle stylize`.
+pub fn run(options: &Options) -> Result<Summary> {
+    let started = Instant::now();
+    let config = resolve_config(options)?;
+    let (mesh, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
+    let (style, style_name) = match &options.style {
+        Some(path) => (load_style(path)?, path.display().to_string()),
+        None => (default_style(), "embedded great_wave.png".to_string()),
+    };
+    for l in 0..config.levels.len() {
+        style_set(&style, config.render_size(l), config.style_rotations, false)
+            .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
+    }
+    let user_mask = options
+        .mask
+        .as_ref()
+        .map(|m| load_mask(m, &mesh))
+        .transpose()?;
+    let weights = match &options.weights {
+        Some(path) => VggWeights::load(path)?,
+        None => VggWeights::embedded(),
+    };
+    let backends = open_backends(options.backend, weights, &mesh, &config)?;
+    std::fs::create_dir_all(&options.out).with_context(|| {
+        format!(
+            "cannot create the output directory {}",
+            options.out.display()
+        )
+    })?;
+    let job = Job {
+        mesh: &mesh,
+        style: &style,
+        config: &config,
+        user_mask: user_mask.as_deref(),
+        seed: options.seed,
+    };
+    let progress = progress::Reporter::new(options.progress);
+    let (result, sheet, backend) = match &backends {
+        Backends::Cpu(renderer, style_backend) => {
+            let (r, s) = run_with(renderer, style_backend, &job, &progress)?;
+            (r, s, style_backend.describe())
+        }
+        Backends::Gpu(renderer, style_backend) => {
+            let (r, s) = run_with(renderer.as_ref(), style_backend.as_ref(), &job, &progress)?;
+            (r, s, style_backend.describe())
+        }
+    };
+    let mut stylized = mesh.clone();
+    stylized.positions = result.positions.clone();
+    stylized.colors = result.colors.clone();
+    let format = options.format.unwrap_or(input_format);
+    let stem = options
+        .mesh
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or("spot".into(), |s| s.to_string_lossy().into_owned());
+    let mesh_path = options
+        .out
+        .join(format!("{stem}_stylized.{}", format.extension()));
+    write_mesh(&mesh_path, &stylized, format)?;
+    write_png(&options.out.join("preview.png"), &sheet)?;
+    let curves: Vec<Vec<f64>> = result.records.iter().map(|r| r.losses.clone()).collect();
+    write_png(&options.out.join("loss.png"), &plot::loss_plot(&curves))?;
+    let (volume_before, volume_after) = (enclosed_volume(&mesh), enclosed_volume(&stylized));
+    let wall_seconds = started.elapsed().as_secs_f64();
+    let report = Report {
+        mesh: mesh_name,
+        style: style_name,
+        output: mesh_path.display().to_string(),
+        preset: &options.preset,
+        seed: options.seed,
+        backend: backend.clone(),
+        config: &config,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        volume_before,
+        volume_after,
+        levels: &result.records,
+        wall_seconds,
+    };
+    let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
+    write_atomically(&options.out.join("report.json"), &json)?;
+    Ok(Summary {
+        mesh_path,
+        backend,
+        volume_before,
+        volume_after,
+        level_losses: result
+            .records
+            .iter()
+            .map(|r| (r.evaluation_before, r.evaluation_after))
+            .collect(),
+        wall_seconds,
+    })
+}

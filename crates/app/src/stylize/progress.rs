@@ -1,0 +1,105 @@
+//! Progress of the optimisation: an indicatif bar per level (iteration, loss, ETA) on a
+//! terminal, a plain line every tenth of a level otherwise, or nothing with `--quiet`.
+
+use std::cell::{Cell, RefCell};
+use std::io::IsTerminal;
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::optimize::Progress;
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// A bar on a terminal, plain lines otherwise.
+    Auto,
+    /// Plain lines on stderr.
+    Lines,
+    Quiet,
+}
+
+/// The [`Progress`] of the command line.
+pub struct Reporter {
+    mode: Mode,
+    bar: RefCell<Option<ProgressBar>>,
+    label: RefCell<String>,
+    total: Cell<usize>,
+    done: Cell<usize>,
+    first: Cell<f64>,
+}
+
+impl Reporter {
+    /// `Auto` becomes `Lines` when stderr is not a terminal.
+    pub fn new(mode: Mode) -> Self {
+        let mode = match mode {
+            Mode::Auto if !std::io::stderr().is_terminal() => Mode::Lines,
+            other => other,
+        };
+        Self {
+            mode,
+            bar: RefCell::new(None),
+            label: RefCell::new(String::new()),
+            total: Cell::new(0),
+            done: Cell::new(0),
+            first: Cell::new(f64::NAN),
+        }
+    }
+}
+
+impl Progress for Reporter {
+    fn start(&self, label: &str, iterations: usize) {
+        *self.label.borrow_mut() = label.to_string();
+        self.total.set(iterations);
+        self.done.set(0);
+        if self.mode == Mode::Auto {
+            let bar = ProgressBar::new(iterations as u64);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{prefix:>28} [{bar:30}] {pos}/{len} loss {msg} ({elapsed}, ETA {eta})",
+                )
+                .expect("a valid template")
+                .progress_chars("=> "),
+            );
+            bar.set_prefix(label.to_string());
+            *self.bar.borrow_mut() = Some(bar);
+        }
+    }
+
+    fn iteration(&self, loss: f64) {
+        let done = self.done.get() + 1;
+        self.done.set(done);
+        if done == 1 {
+            self.first.set(loss);
+        }
+        match self.mode {
+            Mode::Auto => {
+                if let Some(bar) = self.bar.borrow().as_ref() {
+                    bar.set_message(format!("{loss:.4}"));
+                    bar.inc(1);
+                }
+            }
+            Mode::Lines => {
+                let total = self.total.get();
+                if done == total || done.is_multiple_of(total.div_ceil(10).max(1)) {
+                    eprintln!("{}: {done}/{total} loss {loss:.4}", self.label.borrow());
+                }
+            }
+            Mode::Quiet => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = self.bar.borrow_mut().take() {
+            bar.finish_with_message(format!(
+                "{:.4} (from {:.4})",
+                bar_last(&bar),
+                self.first.get()
+            ));
+        }
+    }
+}
+
+/// The message the bar last showed, as a number.
+fn bar_last(bar: &ProgressBar) -> f64 {
+    bar.message().parse().unwrap_or(f64::NAN)
+}

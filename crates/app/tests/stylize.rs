@@ -1,0 +1,212 @@
+//! `meshstyle stylize` end to end on the `tiny` preset: the loss falls in every level, on the
+//! CPU and on the GPU backend (lavapipe in CI: without an adapter the GPU test fails with the
+//! message saying how to get one); vertex counts, finiteness, reproducibility, masks, the
+//! colour stage with palette matching, and the config rules.
+
+use std::path::Path;
+
+use meshstyle_app::render::Backend;
+use meshstyle_app::style_image::default_style;
+use meshstyle_app::stylize::config::{Config, PRESETS, Stage, apply_toml, preset};
+use meshstyle_app::stylize::palette::oklab;
+use meshstyle_app::stylize::progress::Mode;
+use meshstyle_app::stylize::{MaskSource, Options, Summary, run};
+use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::{Mesh, shapes};
+
+fn options(out: &Path) -> Options {
+    Options {
+        mesh: None,
+        style: None,
+        out: out.to_path_buf(),
+        preset: "tiny".into(),
+        config: None,
+        seed: 0,
+        backend: Backend::Cpu,
+        mask: None,
+        stages: None,
+        loss: None,
+        format: None,
+        weights: None,
+        progress: Mode::Quiet,
+    }
+}
+
+fn check_levels_descend(summary: &Summary) {
+    for (level, (before, after)) in summary.level_losses.iter().enumerate() {
+        assert!(
+            after < before,
+            "level {}: loss {before} → {after}",
+            level + 1
+        );
+    }
+}
+
+fn output_mesh(summary: &Summary) -> Mesh {
+    let mesh = read_mesh(&summary.mesh_path).unwrap();
+    assert!(mesh.positions.iter().all(|p| p.is_finite()), "no NaN");
+    mesh
+}
+
+#[test]
+fn tiny_on_the_cpu_descends_and_is_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = run(&options(&dir.path().join("a"))).unwrap();
+    check_levels_descend(&first);
+    let a = output_mesh(&first);
+    assert_eq!(a.positions.len(), 2930);
+    let second = run(&options(&dir.path().join("b"))).unwrap();
+    assert_eq!(
+        a,
+        output_mesh(&second),
+        "the same seed gives the same output"
+    );
+    let mut other = options(&dir.path().join("c"));
+    other.seed = 1;
+    assert_ne!(
+        a,
+        output_mesh(&run(&other).unwrap()),
+        "another seed, another output"
+    );
+}
+
+#[test]
+fn tiny_on_the_gpu_descends() {
+    let dir = tempfile::tempdir().unwrap();
+    // Up to relu3_1 only, to keep lavapipe's share short.
+    let config = dir.path().join("gpu.toml");
+    std::fs::write(&config, "layers = [\"relu2_1\", \"relu3_1\"]\n").unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.backend = Backend::Gpu;
+    options.config = Some(config);
+    let summary = run(&options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(!summary.backend.starts_with("CPU"), "{}", summary.backend);
+    check_levels_descend(&summary);
+    assert_eq!(output_mesh(&summary).positions.len(), 2930);
+}
+
+#[test]
+fn fully_masked_vertices_do_not_move() {
+    let dir = tempfile::tempdir().unwrap();
+    let input =
+        meshstyle_geom::io::obj::parse(meshstyle_app::stylize::DEFAULT_MESH, Path::new("spot.obj"))
+            .unwrap();
+    // The front half (z > 0) keeps the input; a smooth ramp around z = 0.
+    let weights: Vec<f32> = input
+        .positions
+        .iter()
+        .map(|p| (p.z * 10.0 + 0.5).clamp(0.0, 1.0))
+        .collect();
+    let mask = dir.path().join("mask.txt");
+    let text: String = weights.iter().map(|w| format!("{w}\n")).collect();
+    std::fs::write(&mask, text).unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.mask = Some(MaskSource::File(mask));
+    let output = output_mesh(&run(&options).unwrap());
+    let mut moved_free = 0;
+    for ((p, q), w) in input.positions.iter().zip(&output.positions).zip(&weights) {
+        if *w == 1.0 {
+            assert!(
+                (*p - *q).length() < 1e-6,
+                "a pinned vertex moved from {p} to {q}"
+            );
+        } else if *w == 0.0 && (*p - *q).length() > 1e-4 {
+            moved_free += 1;
+        }
+    }
+    assert!(
+        moved_free > 100,
+        "only {moved_free} unmasked vertices moved"
+    );
+}
+
+/// A thin torus (tube radius 0.08 of the ring's): stochastic masks of 60% keep its volume
+/// closer to the input's than no masks.
+#[test]
+fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let torus = shapes::torus(96, 24, 0.08);
+    let path = dir.path().join("torus.obj");
+    write_mesh(&path, &torus, Format::Obj).unwrap();
+    let volume = enclosed_volume(&torus);
+    let change = |ratio: f32, name: &str| {
+        let config = dir.path().join(format!("{name}.toml"));
+        let levels: String = preset("tiny")
+            .unwrap()
+            .levels
+            .iter()
+            .map(|l| {
+                format!(
+                    "{{ scale = {}, lambda = {}, learning_rate = 0.02, iterations = 8, mask_ratio = {ratio}, color_iterations = 0 }},",
+                    l.scale, l.lambda
+                )
+            })
+            .collect();
+        std::fs::write(&config, format!("levels = [{levels}]\n")).unwrap();
+        let mut options = options(&dir.path().join(name));
+        options.mesh = Some(path.clone());
+        options.config = Some(config);
+        let summary = run(&options).unwrap();
+        (summary.volume_after - volume).abs() / volume
+    };
+    let (masked, free) = (change(0.6, "masked"), change(0.0, "free"));
+    assert!(
+        masked < free,
+        "volume change with masks {masked}, without {free}"
+    );
+}
+
+#[test]
+fn the_colour_stage_matches_the_style_palette() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.stages = Some(vec![Stage::Color]);
+    let output = output_mesh(&run(&options).unwrap());
+    let colors = output.colors.expect("the colour stage writes colours");
+    let mean = |cs: &mut dyn Iterator<Item = glam::Vec3>| {
+        let (sum, n) = cs.fold((glam::Vec3::ZERO, 0), |(s, n), c| (s + oklab(c), n + 1));
+        sum / n as f32
+    };
+    let style = default_style();
+    let style_mean = mean(
+        &mut style
+            .pixels()
+            .map(|p| glam::Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) / 255.0),
+    );
+    let mesh_mean = mean(&mut colors.iter().copied());
+    assert!(
+        (style_mean - mesh_mean).abs().max_element() < 0.03,
+        "{mesh_mean} vs {style_mean}"
+    );
+}
+
+#[test]
+fn every_preset_is_valid_and_configs_override_fields() {
+    for name in PRESETS {
+        preset(name).unwrap().validate().unwrap();
+    }
+    let spot = preset("spot").unwrap();
+    assert_eq!(spot.resolution, 1000);
+    assert_eq!(
+        spot.levels.iter().map(|l| l.scale).collect::<Vec<_>>(),
+        [0.4, 0.8, 1.5]
+    );
+    assert_eq!(
+        spot.levels.iter().map(|l| l.lambda).collect::<Vec<_>>(),
+        [20.0, 5.0, 1.0]
+    );
+    let overridden: Config =
+        apply_toml(&spot, "resolution = 500\nloss = \"gram\"\n", "x.toml").unwrap();
+    assert_eq!(overridden.resolution, 500);
+    assert_eq!(overridden.levels, spot.levels);
+    let unknown = apply_toml(&spot, "resolutoin = 5\n", "x.toml").unwrap_err();
+    assert!(
+        format!("{unknown:#}").contains("x.toml") && format!("{unknown:#}").contains("resolutoin")
+    );
+    let range = apply_toml(&spot, "style_rotations = 3\n", "y.toml").unwrap_err();
+    assert!(
+        format!("{range:#}").contains("style_rotations"),
+        "{range:#}"
+    );
+}
