@@ -111,6 +111,10 @@ struct StylizeArgs {
     /// The output mesh format (default: the input's).
     #[arg(long, value_enum)]
     format: Option<FormatArg>,
+    /// Keep the colour stage's colours as optimised, without matching them to the style's
+    /// palette.
+    #[arg(long)]
+    no_palette_matching: bool,
     /// Other VGG16 weights: a safetensors file of the embedded file's layout.
     #[arg(long, value_name = "FILE")]
     weights: Option<PathBuf>,
@@ -176,6 +180,7 @@ impl StylizeArgs {
                 FormatArg::Glb => Format::Glb,
             }),
             weights: self.weights,
+            palette_matching: !self.no_palette_matching,
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
         }
     }

@@ -10,7 +10,7 @@ use meshstyle_app::style_image::default_style;
 use meshstyle_app::stylize::config::{Config, PRESETS, Stage, apply_toml, preset};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
-use meshstyle_app::stylize::{MaskSource, Options, Summary, run};
+use meshstyle_app::stylize::{MaskSource, Options, Summary, check_limits, run};
 use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::{Mesh, shapes};
@@ -29,6 +29,7 @@ fn options(out: &Path) -> Options {
         loss: None,
         format: None,
         weights: None,
+        palette_matching: true,
         progress: Mode::Quiet,
     }
 }
@@ -209,4 +210,41 @@ fn every_preset_is_valid_and_configs_override_fields() {
         format!("{range:#}").contains("style_rotations"),
         "{range:#}"
     );
+}
+
+/// The TOML example in README.md is a valid config.
+#[test]
+fn the_readme_config_example_is_valid() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    let block = readme
+        .split("```toml\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("README has a TOML example");
+    let config = apply_toml(&preset("draft").unwrap(), block, "README.md").unwrap();
+    assert_eq!(config.resolution, 256);
+    assert_eq!(config.levels.len(), 2);
+}
+
+/// A mesh or render too large for the adapter is refused with the limit's name.
+#[test]
+fn work_beyond_the_adapters_limits_is_refused() {
+    let mut limits = meshstyle_gpu::wgpu::Limits::downlevel_defaults();
+    let mesh = shapes::icosphere(3);
+    let config = preset("tiny").unwrap();
+    check_limits(&limits, &mesh, &config).unwrap();
+    limits.max_storage_buffer_binding_size = 1000;
+    let error = check_limits(&limits, &mesh, &config)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("max_storage_buffer_binding_size of 1000"),
+        "{error}"
+    );
+    limits.max_texture_dimension_2d = 32;
+    let error = check_limits(&limits, &mesh, &config)
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("max_texture_dimension_2d of 32"), "{error}");
 }

@@ -4,6 +4,7 @@
 
 mod common;
 
+use common::noise_image;
 use common::style_checks::check_loss_fixtures;
 use meshstyle_gpu::cpu::style::{
     CpuStyle, gram_layer, neural_neighbour_layer, style_loss, style_target,
@@ -27,20 +28,6 @@ fn neural_neighbour_loss_matches_the_fixtures() {
 #[test]
 fn gram_loss_matches_the_fixtures() {
     check_loss_fixtures(&backend(), LossKind::Gram, 1e-5);
-}
-
-/// An RGB image of uniform noise in [0.1, 0.9). Noise, not a smooth image: smooth images give
-/// near-tied max-pool windows everywhere, so every direction would cross routing switches.
-fn noise_image(height: usize, width: usize, seed: u64) -> FeatureMap {
-    let mut rng = Pcg64::seed_from_u64(seed);
-    FeatureMap {
-        channels: 3,
-        height,
-        width,
-        data: (0..3 * height * width)
-            .map(|_| rng.random_range(0.1..0.9))
-            .collect(),
-    }
 }
 
 /// Central differences of L_s w.r.t. single input pixels, against ∂L/∂I, at the 12 elements of

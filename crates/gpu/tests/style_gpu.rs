@@ -8,6 +8,7 @@ mod common;
 
 use std::sync::Arc;
 
+use common::noise_image;
 use common::style_checks::check_loss_fixtures;
 use common::{Fixture, fixtures, relative_max_error};
 use meshstyle_gpu::GpuContext;
@@ -21,18 +22,6 @@ use rand_pcg::Pcg64;
 
 fn context() -> Arc<GpuContext> {
     Arc::new(GpuContext::new().unwrap_or_else(|e| panic!("{e}")))
-}
-
-fn noise_image(height: usize, width: usize, seed: u64) -> FeatureMap {
-    let mut rng = Pcg64::seed_from_u64(seed);
-    FeatureMap {
-        channels: 3,
-        height,
-        width,
-        data: (0..3 * height * width)
-            .map(|_| rng.random_range(0.1..0.9))
-            .collect(),
-    }
 }
 
 #[test]

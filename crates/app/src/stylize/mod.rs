@@ -69,6 +69,8 @@ pub struct Options {
     pub format: Option<Format>,
     /// Other VGG16 weights (safetensors, the same layout).
     pub weights: Option<PathBuf>,
+    /// `false` turns the palette matching of the colour stage off whatever the config says.
+    pub palette_matching: bool,
     pub progress: progress::Mode,
 }
 
@@ -114,6 +116,7 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     if let Some(loss) = options.loss {
         config.loss = loss;
     }
+    config.palette_matching &= options.palette_matching;
     config.validate()?;
     Ok(config)
 }
@@ -148,25 +151,42 @@ fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
     })
 }
 
-/// Refuses work the adapter cannot hold, before it starts.
-fn check_adapter(context: &GpuContext, mesh: &Mesh, config: &Config) -> Result<()> {
+/// Refuses work an adapter with `limits` cannot hold, before it starts: renders larger than
+/// its largest texture, or a mesh or VGG16 activation larger than one storage binding.
+pub fn check_limits(
+    limits: &meshstyle_gpu::wgpu::Limits,
+    mesh: &Mesh,
+    config: &Config,
+) -> Result<()> {
     let largest = (0..config.levels.len())
         .map(|l| config.render_size(l))
         .max()
         .unwrap_or(0);
-    let limit = context.limits.max_texture_dimension_2d;
-    if largest > limit {
+    let texture = limits.max_texture_dimension_2d;
+    if largest > texture {
         bail!(
-            "renders of {largest}² px exceed the adapter's max_texture_dimension_2d of {limit}; \
+            "renders of {largest}² px exceed the adapter's max_texture_dimension_2d of {texture}; \
              lower resolution or the level scales, or use --backend cpu"
         );
     }
-    context.check_storage_size("the mesh's triangles", (mesh.triangles.len() * 36) as u64)?;
-    // The largest VGG activation: 64 channels at the largest render size.
-    context.check_storage_size(
-        "VGG16's relu1 activations",
-        64 * 4 * (largest as u64).pow(2),
-    )?;
+    let binding = limits.max_storage_buffer_binding_size;
+    for (what, bytes) in [
+        (
+            "the mesh's triangle vertices",
+            mesh.triangles.len() as u64 * 36,
+        ),
+        (
+            "VGG16's relu1 activations",
+            64 * 4 * (largest as u64).pow(2),
+        ),
+    ] {
+        if bytes > binding {
+            bail!(
+                "{what} need {bytes} bytes, more than the adapter's \
+                 max_storage_buffer_binding_size of {binding} bytes; use --backend cpu"
+            );
+        }
+    }
     Ok(())
 }
 
@@ -183,7 +203,7 @@ fn open_backends(
     config: &Config,
 ) -> Result<Backends> {
     let gpu = |renderer: WgpuRenderer| -> Result<Backends> {
-        check_adapter(&renderer.context, mesh, config)?;
+        check_limits(&renderer.context.limits, mesh, config)?;
         let context = Arc::new(GpuContext::new()?);
         let style = GpuStyle::new(context, &weights)?;
         Ok(Backends::Gpu(Box::new(renderer), Box::new(style)))

@@ -1,5 +1,7 @@
-//! `loss.png`: the loss of every iteration, one colour per level, with the level boundaries,
-//! the loss range and the iteration count printed in a small bitmap font.
+//! `loss.png`: the loss of every iteration, one colour per level (each iteration sees its own
+//! random view, so the raw curve is noisy; a darker line is its moving average over 9
+//! iterations), with the level boundaries, the loss range and the iteration count printed in a
+//! small bitmap font.
 
 use glam::Vec3;
 use meshstyle_gpu::Image;
@@ -82,6 +84,17 @@ fn line(image: &mut Image, (x0, y0): (f32, f32), (x1, y1): (f32, f32), colour: V
     }
 }
 
+/// The centred moving average over `window` values (shorter at the ends).
+fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    let half = window / 2;
+    (0..values.len())
+        .map(|i| {
+            let part = &values[i.saturating_sub(half)..(i + half + 1).min(values.len())];
+            part.iter().sum::<f64>() / part.len() as f64
+        })
+        .collect()
+}
+
 /// Plots the per-level loss curves (`levels[l]` = that level's losses, in order).
 pub fn loss_plot(levels: &[Vec<f64>]) -> Image {
     let mut image = Image::filled(WIDTH, HEIGHT, Vec3::ONE);
@@ -139,6 +152,15 @@ pub fn loss_plot(levels: &[Vec<f64>]) -> Image {
                 (x_of(start + k), y_of(pair[0])),
                 (x_of(start + k + 1), y_of(pair[1])),
                 colour,
+            );
+        }
+        let smoothed = moving_average(losses, 9);
+        for (k, pair) in smoothed.windows(2).enumerate() {
+            line(
+                &mut image,
+                (x_of(start + k), y_of(pair[0])),
+                (x_of(start + k + 1), y_of(pair[1])),
+                colour * 0.5,
             );
         }
         start += losses.len();

@@ -1,5 +1,5 @@
 //! Progress of the optimisation: an indicatif bar per level (iteration, loss, ETA) on a
-//! terminal, a plain line every tenth of a level otherwise, or nothing with `--quiet`.
+//! terminal, a plain line on stderr every tenth of a level otherwise, or nothing with `--quiet`.
 
 use std::cell::{Cell, RefCell};
 use std::io::IsTerminal;
@@ -29,10 +29,11 @@ pub struct Reporter {
 }
 
 impl Reporter {
-    /// `Auto` becomes `Lines` when stderr is not a terminal.
+    /// `Auto` becomes `Lines` when stdout or stderr (where the bar draws) is not a terminal.
     pub fn new(mode: Mode) -> Self {
+        let terminal = std::io::stdout().is_terminal() && std::io::stderr().is_terminal();
         let mode = match mode {
-            Mode::Auto if !std::io::stderr().is_terminal() => Mode::Lines,
+            Mode::Auto if !terminal => Mode::Lines,
             other => other,
         };
         Self {

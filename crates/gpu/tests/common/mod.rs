@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use meshstyle_gpu::vgg::FeatureMap;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
 
 /// The project's fixture directory, plus MESHSTYLE_FIXTURES_DIR when set (an error, not a skip,
 /// when it names no directory).
@@ -122,3 +124,17 @@ pub fn relative_max_error(ours: &[f32], reference: &[f32]) -> f32 {
     worst / scale
 }
 pub mod style_checks;
+
+/// An RGB image of uniform noise in [0.1, 0.9). Noise, not a smooth image: smooth images give
+/// near-tied max-pool windows everywhere, so finite differences would cross routing switches.
+pub fn noise_image(height: usize, width: usize, seed: u64) -> FeatureMap {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    FeatureMap {
+        channels: 3,
+        height,
+        width,
+        data: (0..3 * height * width)
+            .map(|_| rng.random_range(0.1..0.9))
+            .collect(),
+    }
+}
