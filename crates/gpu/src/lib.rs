@@ -1,7 +1,7 @@
-//! meshstyle-gpu: the differentiable operations of meshstyle — the renderer R_θ(x) of Eq. 1
-//! (and, to come, the VGG16 feature net and the style losses) — with a forward and a backward
-//! pass each, on the CPU ([`cpu`]) and on wgpu ([`wgpu_backend`]), behind one interface
-//! ([`DifferentiableRenderer`]).
+//! meshstyle-gpu: the differentiable operations of meshstyle — the renderer R_θ(x) of Eq. 1,
+//! the VGG16 feature net ([`vgg`]) and the style losses of Eq. 2 ([`style`]) — with a forward
+//! and a backward pass each, on the CPU ([`cpu`]) and on wgpu ([`wgpu_backend`]), behind two
+//! interfaces ([`DifferentiableRenderer`], [`style::StyleBackend`]).
 //!
 //! The renderer follows the four-stage deferred design of Laine et al. 2020 (*Modular
 //! Primitives for High-Performance Differentiable Rendering*): rasterize (triangle id and depth

@@ -1,5 +1,6 @@
-//! VGG16 forward on the CPU: preprocessing, 3×3 convolution + ReLU as a GEMM (im2col, faer's
-//! matrix product), and 2×2 max-pooling (floor), up to any requested ReLU output.
+//! VGG16 on the CPU: preprocessing, 3×3 convolution + ReLU as nine shifted GEMMs over a padded
+//! map (faer's matrix product, no im2col copy), 2×2 max-pooling (floor), up to any requested
+//! ReLU output, and the input gradient.
 
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -19,63 +20,119 @@ pub fn preprocess(rgb: &FeatureMap) -> FeatureMap {
     out
 }
 
-/// Calls `visit(row, column, source)` for every in-bounds tap of the zero-padded 3×3
-/// neighbourhoods of a `channels`×`h`×`w` map: row (c·9 + 3i + j) and column (y·w + x) of the
-/// im2col matrix read pixel `source` = (c, y + i − 1, x + j − 1).
-fn for_each_tap(channels: usize, h: usize, w: usize, mut visit: impl FnMut(usize, usize, usize)) {
-    let n = h * w;
-    for c in 0..channels {
-        for i in 0..3 {
-            for j in 0..3 {
-                let row = c * 9 + 3 * i + j;
-                for y in 0..h {
-                    let sy = y as isize + i as isize - 1;
-                    if sy < 0 || sy >= h as isize {
-                        continue;
-                    }
-                    for x in 0..w {
-                        let sx = x as isize + j as isize - 1;
-                        if sx >= 0 && sx < w as isize {
-                            visit(row, y * w + x, c * n + sy as usize * w + sx as usize);
-                        }
-                    }
-                }
+/// A CHW map zero-padded by one pixel on every side, plus two spare zeros at the end, so that
+/// each 3×3 tap is a strided view of it: tap t = 3i + j is the C × P matrix
+/// X_t[c, p] = xpad[c, p + i(W + 2) + j] over the "wide" grid p = y(W + 2) + x (x < W + 2; the
+/// two extra columns per row are discarded). A convolution is then 9 GEMMs with no im2col copy.
+struct Padded {
+    data: Vec<f32>,
+    channels: usize,
+    height: usize,
+    width: usize,
+}
+
+impl Padded {
+    fn zeros(channels: usize, height: usize, width: usize) -> Self {
+        Self {
+            data: vec![0.0; channels * (height + 2) * (width + 2) + 2],
+            channels,
+            height,
+            width,
+        }
+    }
+
+    fn of(x: &FeatureMap) -> Self {
+        let mut padded = Self::zeros(x.channels, x.height, x.width);
+        let (w, plane) = (x.width, padded.plane());
+        for c in 0..x.channels {
+            for y in 0..x.height {
+                let source = &x.data[(c * x.height + y) * w..][..w];
+                padded.data[c * plane + (y + 1) * (w + 2) + 1..][..w].copy_from_slice(source);
             }
         }
+        padded
+    }
+
+    fn plane(&self) -> usize {
+        (self.height + 2) * (self.width + 2)
+    }
+
+    /// Positions of the wide grid: H (W + 2).
+    fn wide(&self) -> usize {
+        self.height * (self.width + 2)
+    }
+
+    /// Where tap t's view starts.
+    fn offset(&self, tap: usize) -> usize {
+        tap / 3 * (self.width + 2) + tap % 3
+    }
+
+    /// Tap t as a column-major P × C matrix (X_tᵀ).
+    fn tap(&self, tap: usize) -> MatRef<'_, f32> {
+        MatRef::from_column_major_slice_with_stride(
+            &self.data[self.offset(tap)..],
+            self.wide(),
+            self.channels,
+            self.plane(),
+        )
+    }
+
+    /// The interior, as a map.
+    fn interior(&self) -> FeatureMap {
+        let (h, w, plane) = (self.height, self.width, self.plane());
+        let mut out = FeatureMap::zeros(self.channels, h, w);
+        for c in 0..self.channels {
+            for y in 0..h {
+                out.data[(c * h + y) * w..][..w]
+                    .copy_from_slice(&self.data[c * plane + (y + 1) * (w + 2) + 1..][..w]);
+            }
+        }
+        out
     }
 }
 
-/// The im2col matrix (row-major, 9C × HW) of a map: see [`for_each_tap`].
-fn im2col(x: &FeatureMap) -> Vec<f32> {
-    let n = x.pixels();
-    let mut columns = vec![0.0f32; x.channels * 9 * n];
-    for_each_tap(x.channels, x.height, x.width, |row, column, source| {
-        columns[row * n + column] = x.data[source]
-    });
-    columns
+/// The weights (OIHW) regrouped per tap: `taps[t]` is the column-major C × O matrix
+/// W_t[c, o] = w[o, c, t].
+fn tap_weights(weight: &[f32], in_channels: usize, out_channels: usize) -> Vec<Vec<f32>> {
+    (0..9)
+        .map(|t| {
+            let mut tap = vec![0.0; in_channels * out_channels];
+            for o in 0..out_channels {
+                for c in 0..in_channels {
+                    tap[o * in_channels + c] = weight[(o * in_channels + c) * 9 + t];
+                }
+            }
+            tap
+        })
+        .collect()
 }
 
-/// y = max(W ∗ x + b, 0): 3×3 cross-correlation with zero padding 1, as the product of the
-/// O × 9C weight matrix with the 9C × HW im2col matrix.
+/// y = max(W ∗ x + b, 0): 3×3 cross-correlation with zero padding 1, as the sum over the nine
+/// taps of X_tᵀ W_t (P × O, faer GEMMs accumulating in place) on the padded map's wide grid.
 pub fn conv3x3_relu(
     x: &FeatureMap,
     weight: &[f32],
     bias: &[f32],
     out_channels: usize,
 ) -> FeatureMap {
-    let k = x.channels * 9;
-    let n = x.pixels();
-    let columns = im2col(x);
-    let mut out = FeatureMap::zeros(out_channels, x.height, x.width);
-    // Row-major O×K times row-major K×N into row-major O×N, as faer column-major views of the
-    // transposes: outᵀ (N×O) = colsᵀ (N×K) · Wᵀ (K×O).
-    let lhs = MatRef::from_column_major_slice(&columns, n, k);
-    let rhs = MatRef::from_column_major_slice(weight, k, out_channels);
-    let dst = MatMut::from_column_major_slice_mut(&mut out.data, n, out_channels);
-    faer::linalg::matmul::matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::rayon(0));
-    for (o, plane) in out.data.chunks_exact_mut(n).enumerate() {
-        for v in plane {
-            *v = (*v + bias[o]).max(0.0);
+    let padded = Padded::of(x);
+    let taps = tap_weights(weight, x.channels, out_channels);
+    let p = padded.wide();
+    let mut wide = vec![0.0f32; p * out_channels];
+    let mut dst = MatMut::from_column_major_slice_mut(&mut wide, p, out_channels);
+    for (t, tap) in taps.iter().enumerate() {
+        let w_t = MatRef::from_column_major_slice(tap, x.channels, out_channels);
+        let accum = if t == 0 { Accum::Replace } else { Accum::Add };
+        faer::linalg::matmul::matmul(dst.as_mut(), accum, padded.tap(t), w_t, 1.0, Par::rayon(0));
+    }
+    let (h, w) = (x.height, x.width);
+    let mut out = FeatureMap::zeros(out_channels, h, w);
+    for o in 0..out_channels {
+        for y in 0..h {
+            let row = &wide[o * p + y * (w + 2)..][..w];
+            for (v, &z) in out.data[(o * h + y) * w..][..w].iter_mut().zip(row) {
+                *v = (z + bias[o]).max(0.0);
+            }
         }
     }
     out
@@ -169,38 +226,45 @@ pub fn forward_with_tape(weights: &VggWeights, rgb: &FeatureMap, deepest: usize)
     tape
 }
 
-/// Adds the 3×3 neighbourhood columns back into their pixels (the adjoint of [`im2col`]).
-fn col2im(columns: &[f32], channels: usize, h: usize, w: usize) -> FeatureMap {
-    let n = h * w;
-    let mut out = FeatureMap::zeros(channels, h, w);
-    for_each_tap(channels, h, w, |row, column, target| {
-        out.data[target] += columns[row * n + column]
-    });
-    out
-}
-
-/// Backward of [`conv3x3_relu`] w.r.t. its input: ∂f/∂x = col2im(Wᵀ (∂f/∂y ⊙ [y > 0])).
+/// Backward of [`conv3x3_relu`] w.r.t. its input: with G the masked gradient ∂f/∂y ⊙ [y > 0]
+/// on the wide grid, ∂f/∂xpad[:, p + offset_t] += W_t G[:, p] for each tap (the adjoint of the
+/// forward's shifted views), then the interior.
 pub fn conv3x3_relu_input_vjp(
     y: &FeatureMap,
     grad_y: &FeatureMap,
     weight: &[f32],
     in_channels: usize,
 ) -> FeatureMap {
-    let n = y.pixels();
-    let k = in_channels * 9;
-    let masked: Vec<f32> = grad_y
-        .data
-        .iter()
-        .zip(&y.data)
-        .map(|(g, v)| if *v > 0.0 { *g } else { 0.0 })
-        .collect();
-    let mut columns = vec![0.0f32; k * n];
-    // Row-major K×N = (g_zᵀ (N×O) · W (O×K)) in column-major views.
-    let lhs = MatRef::from_column_major_slice(&masked, n, y.channels);
-    let rhs = MatRef::from_column_major_slice(weight, k, y.channels).transpose();
-    let dst = MatMut::from_column_major_slice_mut(&mut columns, n, k);
-    faer::linalg::matmul::matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::rayon(0));
-    col2im(&columns, in_channels, y.height, y.width)
+    let (h, w, o) = (y.height, y.width, y.channels);
+    let mut padded = Padded::zeros(in_channels, h, w);
+    let p = padded.wide();
+    let mut masked = vec![0.0f32; p * o];
+    for ch in 0..o {
+        for row in 0..h {
+            let at = (ch * h + row) * w;
+            for (m, (g, v)) in masked[ch * p + row * (w + 2)..][..w]
+                .iter_mut()
+                .zip(grad_y.data[at..at + w].iter().zip(&y.data[at..at + w]))
+            {
+                *m = if *v > 0.0 { *g } else { 0.0 };
+            }
+        }
+    }
+    let g = MatRef::from_column_major_slice(&masked, p, o);
+    let taps = tap_weights(weight, in_channels, o);
+    let plane = padded.plane();
+    for (t, tap) in taps.iter().enumerate() {
+        let offset = padded.offset(t);
+        let w_t = MatRef::from_column_major_slice(tap, in_channels, o);
+        let dst = MatMut::from_column_major_slice_with_stride_mut(
+            &mut padded.data[offset..],
+            p,
+            in_channels,
+            plane,
+        );
+        faer::linalg::matmul::matmul(dst, Accum::Add, g, w_t.transpose(), 1.0, Par::rayon(0));
+    }
+    padded.interior()
 }
 
 /// Backward of [`max_pool`]: each window's gradient goes to its maximum (the first of equal
