@@ -263,7 +263,11 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
         colors: mesh.colors.clone(),
         records: Vec::new(),
     };
-    let mut operator: Option<SmoothingOperator> = None;
+    // Per level, shared by the stages: M = I + λ_ℓ L (the symbolic analysis shared across λ)
+    // and the style target.
+    let mut operators: Vec<Option<SmoothingOperator>> =
+        config.levels.iter().map(|_| None).collect();
+    let mut targets: Vec<Option<S::Target>> = config.levels.iter().map(|_| None).collect();
     let mut iteration_seed = job.seed;
     for &stage in &config.stages {
         if stage == Stage::Color && state.colors.is_none() {
@@ -279,13 +283,20 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
             }
             let started = Instant::now();
             let size = config.render_size(l);
-            let op = match &operator {
-                Some(op) => op.with_lambda(level.lambda)?,
-                None => SmoothingOperator::new(laplacian.clone(), level.lambda)?,
-            };
-            let (images, groups) = style_set(job.style, size, config.style_rotations, false)
-                .with_context(|| format!("level {}", l + 1))?;
-            let target = style.target(kind, &layers, &images, &groups, subsample)?;
+            if operators[l].is_none() {
+                let factored = operators.iter().flatten().next();
+                operators[l] = Some(match factored {
+                    Some(op) => op.with_lambda(level.lambda)?,
+                    None => SmoothingOperator::new(laplacian.clone(), level.lambda)?,
+                });
+            }
+            let op = operators[l].as_ref().expect("factored above");
+            if targets[l].is_none() {
+                let (images, groups) = style_set(job.style, size, config.style_rotations, false)
+                    .with_context(|| format!("level {}", l + 1))?;
+                targets[l] = Some(style.target(kind, &layers, &images, &groups, subsample)?);
+            }
+            let target = targets[l].as_ref().expect("built above");
             let mask = match stage {
                 Stage::Displacement => {
                     let random = stochastic(n, level.mask_ratio, job.seed ^ (l as u64 + 1))?;
@@ -353,7 +364,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                 evaluate(
                     renderer,
                     style,
-                    &target,
+                    target,
                     &scene,
                     &evaluation_views,
                     config.background_in_loss,
@@ -398,7 +409,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                     let image = image_to_map(&renderer.image(r));
                     let weights = pixel_weights(renderer, r, size, config.background_in_loss);
                     let (value, gradient) =
-                        style.loss(&target, &image, weights.as_ref(), iteration_seed)?;
+                        style.loss(target, &image, weights.as_ref(), iteration_seed)?;
                     loss += value.total / views.len() as f64;
                     let mut gradient = map_to_image(&gradient);
                     gradient
@@ -454,7 +465,6 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                 setup_seconds,
                 seconds: started.elapsed().as_secs_f64(),
             });
-            operator = Some(op);
         }
     }
     Ok(state)
