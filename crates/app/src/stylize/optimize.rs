@@ -179,24 +179,45 @@ fn pixel_weights<R: DifferentiableRenderer>(
     })
 }
 
-/// The mean style loss of the scene over `views` (fixed subsampling seed).
-fn evaluate<R: DifferentiableRenderer, S: StyleBackend>(
+/// Renders `views` of the scene and takes the style loss of each: the mean loss, the per-view
+/// image gradients (of that mean) and what the renderer's backward pass needs. `seed` advances
+/// once per view (it varies the render subsampling).
+#[allow(clippy::too_many_arguments)]
+fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
     renderer: &R,
     style: &S,
     target: &S::Target,
     scene: &Scene,
     views: &[View],
     background_in_loss: bool,
-) -> Result<f64> {
-    let material = Material::default();
-    let rendered = renderer.render(scene, views, &material)?;
-    let mut total = 0.0;
+    seed: &mut u64,
+) -> Result<(f64, Vec<Image>, Vec<R::Rendered>)> {
+    let rendered = renderer.render(scene, views, &Material::default())?;
+    let share = 1.0 / views.len() as f32;
+    let mut loss = 0.0;
+    let mut grad_images = Vec::with_capacity(views.len());
     for (r, view) in rendered.iter().zip(views) {
+        *seed = seed.wrapping_add(1);
         let weights = pixel_weights(renderer, r, view.size, background_in_loss);
         let image = image_to_map(&renderer.image(r));
-        total += style.loss(target, &image, weights.as_ref(), 0)?.0.total;
+        let (value, gradient) = style.loss(target, &image, weights.as_ref(), *seed)?;
+        loss += value.total * share as f64;
+        let mut gradient = map_to_image(&gradient);
+        gradient.pixels.iter_mut().for_each(|g| *g *= share);
+        grad_images.push(gradient);
     }
-    Ok(total / views.len() as f64)
+    Ok((loss, grad_images, rendered))
+}
+
+/// The scene's positions and colours while `stage` optimises `x` (colours clamped to [0, 1]).
+fn stage_scene(stage: Stage, x: &[Vec3], state: &Optimised) -> (Vec<Vec3>, Option<Vec<Vec3>>) {
+    match stage {
+        Stage::Displacement => (x.to_vec(), state.colors.clone()),
+        Stage::Color => (
+            state.positions.clone(),
+            Some(x.iter().map(|c| c.clamp(Vec3::ZERO, Vec3::ONE)).collect()),
+        ),
+    }
 }
 
 /// The state the levels hand on: the current positions and colours.
@@ -351,36 +372,29 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                 })
                 .collect();
             let evaluate_at = |x: &[Vec3]| {
-                let (positions, colors) = match stage {
-                    Stage::Displacement => (x.to_vec(), state.colors.clone()),
-                    Stage::Color => (state.positions.clone(), Some(x.to_vec())),
-                };
+                let (positions, colors) = stage_scene(stage, x, &state);
                 let scene = Scene {
                     positions: &positions,
                     triangles: &mesh.triangles,
                     colors: colors.as_deref(),
                     opposite: &opposite,
                 };
-                evaluate(
+                // A fixed seed: the same subsampling before and after the level.
+                let (loss, ..) = view_losses(
                     renderer,
                     style,
                     target,
                     &scene,
                     &evaluation_views,
                     config.background_in_loss,
-                )
+                    &mut 0,
+                )?;
+                Ok::<f64, anyhow::Error>(loss)
             };
             let evaluation_before = evaluate_at(&solve(&u))?;
             let mut losses = Vec::with_capacity(iterations);
             for m in 0..iterations {
-                let x = solve(&u);
-                let (positions, colors) = match stage {
-                    Stage::Displacement => (x, state.colors.clone()),
-                    Stage::Color => (
-                        state.positions.clone(),
-                        Some(x.iter().map(|c| c.clamp(Vec3::ZERO, Vec3::ONE)).collect()),
-                    ),
-                };
+                let (positions, colors) = stage_scene(stage, &solve(&u), &state);
                 let scene = Scene {
                     positions: &positions,
                     triangles: &mesh.triangles,
@@ -388,12 +402,9 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                     opposite: &opposite,
                 };
                 let views: Vec<View> = (0..config.views_per_iteration)
-                    .map(|_| View {
+                    .map(|k| View {
                         camera: OrthoCamera::framing(
-                            {
-                                view_index += 1;
-                                directions[(view_index - 1) % directions.len()]
-                            },
+                            directions[(view_index + k) % directions.len()],
                             centre,
                             radius,
                             MARGIN,
@@ -401,23 +412,16 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                         size,
                     })
                     .collect();
-                let rendered = renderer.render(&scene, &views, &material)?;
-                let mut loss = 0.0;
-                let mut grad_images = Vec::with_capacity(views.len());
-                for r in &rendered {
-                    iteration_seed = iteration_seed.wrapping_add(1);
-                    let image = image_to_map(&renderer.image(r));
-                    let weights = pixel_weights(renderer, r, size, config.background_in_loss);
-                    let (value, gradient) =
-                        style.loss(target, &image, weights.as_ref(), iteration_seed)?;
-                    loss += value.total / views.len() as f64;
-                    let mut gradient = map_to_image(&gradient);
-                    gradient
-                        .pixels
-                        .iter_mut()
-                        .for_each(|g| *g /= views.len() as f32);
-                    grad_images.push(gradient);
-                }
+                view_index += views.len();
+                let (loss, grad_images, rendered) = view_losses(
+                    renderer,
+                    style,
+                    target,
+                    &scene,
+                    &views,
+                    config.background_in_loss,
+                    &mut iteration_seed,
+                )?;
                 let gradient =
                     renderer.backward(&scene, &views, &material, &rendered, &grad_images)?;
                 let gradient = match stage {
