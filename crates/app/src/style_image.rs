@@ -38,12 +38,17 @@ pub fn to_feature_map(image: &RgbImage) -> FeatureMap {
     map
 }
 
-/// The image resized (Lanczos-3, aspect kept) so that its longer side is `long_side` pixels.
-pub fn resized(image: &RgbImage, long_side: u32) -> RgbImage {
-    let (w, h) = image.dimensions();
+/// The size of a `w` × `h` image scaled (aspect kept) to a longer side of `long_side` pixels.
+fn scaled_size((w, h): (u32, u32), long_side: u32) -> (u32, u32) {
     let scale = long_side as f64 / w.max(h) as f64;
     let size = |v: u32| ((v as f64 * scale).round() as u32).max(1);
-    resize(image, size(w), size(h), FilterType::Lanczos3)
+    (size(w), size(h))
+}
+
+/// The image resized (Lanczos-3, aspect kept) so that its longer side is `long_side` pixels.
+pub fn resized(image: &RgbImage, long_side: u32) -> RgbImage {
+    let (w, h) = scaled_size(image.dimensions(), long_side);
+    resize(image, w, h, FilterType::Lanczos3)
 }
 
 /// The smallest side a style image may have at a level: relu4_x needs a 4 × 4 grid at least
@@ -53,6 +58,31 @@ pub const MIN_STYLE_SIDE: u32 = 32;
 /// The largest upscaling of a style image: beyond it, the style's features would be those of
 /// interpolation blur.
 pub const MAX_UPSCALE: u32 = 2;
+
+/// Checks, without resizing, that `image` can make a style set at `long_side` with `rotations`
+/// copies: 1, 2 or 4 rotations, at most [`MAX_UPSCALE`]× upscaling and a short side of at least
+/// [`MIN_STYLE_SIDE`] after resizing.
+pub fn check_style_size(image: &RgbImage, long_side: u32, rotations: usize) -> Result<()> {
+    if ![1, 2, 4].contains(&rotations) {
+        bail!("style rotations must be 1, 2 or 4 (multiples of 90°), not {rotations}");
+    }
+    let (w, h) = image.dimensions();
+    if long_side > MAX_UPSCALE * w.max(h) {
+        bail!(
+            "the style image is {w}×{h}: a long side of {long_side} px would upscale it more than \
+             {MAX_UPSCALE}×; use a larger style image or a smaller resolution"
+        );
+    }
+    let (sw, sh) = scaled_size((w, h), long_side);
+    if sw.min(sh) < MIN_STYLE_SIDE {
+        bail!(
+            "the style image resized to a long side of {long_side} px is {sw}×{sh}, under the \
+             {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; use a larger style image or a \
+             larger first-level scale"
+        );
+    }
+    Ok(())
+}
 
 /// The style set of one level: the image resized to `long_side` and its `rotations` rotated
 /// copies (1, 2 or 4: multiples of 90°, exactly as `np.rot90`), with each copy's rotation
@@ -64,29 +94,8 @@ pub fn style_set(
     rotations: usize,
     per_rotation_groups: bool,
 ) -> Result<(Vec<FeatureMap>, Vec<usize>)> {
-    if ![1, 2, 4].contains(&rotations) {
-        bail!("style rotations must be 1, 2 or 4 (multiples of 90°), not {rotations}");
-    }
-    let source_long = image.width().max(image.height());
-    if long_side > MAX_UPSCALE * source_long {
-        bail!(
-            "the style image is {}×{}: a long side of {long_side} px would upscale it more than \
-             {MAX_UPSCALE}×; use a larger style image or a smaller resolution",
-            image.width(),
-            image.height()
-        );
-    }
+    check_style_size(image, long_side, rotations)?;
     let scaled = resized(image, long_side);
-    let short = scaled.width().min(scaled.height());
-    if short < MIN_STYLE_SIDE {
-        bail!(
-            "the style image resized to a long side of {long_side} px is {}×{}, under the \
-             {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; use a larger style image or a \
-             larger first-level scale",
-            scaled.width(),
-            scaled.height()
-        );
-    }
     let base = to_feature_map(&scaled);
     let step = 4 / rotations;
     let images: Vec<FeatureMap> = (0..rotations).map(|k| rotate90(&base, k * step)).collect();

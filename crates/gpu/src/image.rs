@@ -2,6 +2,8 @@
 
 use glam::Vec3;
 
+use crate::vgg::FeatureMap;
+
 /// A square or rectangular linear-RGB image (one `Vec3` per pixel, row 0 at the top).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {
@@ -32,5 +34,30 @@ impl Image {
             .zip(&weights.pixels)
             .map(|(c, w)| c.as_dvec3().dot(w.as_dvec3()))
             .sum()
+    }
+
+    /// The image as a 3-channel CHW map (the layout VGG16 takes).
+    pub fn to_feature_map(&self) -> FeatureMap {
+        let n = self.pixels.len();
+        let mut map = FeatureMap::zeros(3, self.height as usize, self.width as usize);
+        for (i, p) in self.pixels.iter().enumerate() {
+            for c in 0..3 {
+                map.data[c * n + i] = p[c];
+            }
+        }
+        map
+    }
+
+    /// A 3-channel CHW map (e.g. a gradient w.r.t. the image) as an image.
+    pub fn from_feature_map(map: &FeatureMap) -> Self {
+        assert_eq!(map.channels, 3, "an RGB map");
+        let n = map.pixels();
+        Self {
+            width: map.width as u32,
+            height: map.height as u32,
+            pixels: (0..n)
+                .map(|i| Vec3::new(map.data[i], map.data[n + i], map.data[2 * n + i]))
+                .collect(),
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! One interface over both backends of the differentiable renderer, so that the optimiser does
 //! not know which one runs.
 
+use std::sync::Arc;
+
 use crate::context::{GpuContext, GpuError};
 use crate::cpu;
 use crate::cpu::rasterize::BACKGROUND;
@@ -86,16 +88,16 @@ impl DifferentiableRenderer for CpuRenderer {
     }
 }
 
-/// The wgpu backend on one device.
+/// The wgpu backend on one device, which the style losses may share ([`Self::context`]).
 pub struct WgpuRenderer {
-    pub context: GpuContext,
+    pub context: Arc<GpuContext>,
     kernels: GpuRenderer,
 }
 
 impl WgpuRenderer {
     /// Opens the best adapter and compiles the kernels.
     pub fn new() -> Result<Self, GpuError> {
-        let context = GpuContext::new()?;
+        let context = Arc::new(GpuContext::new()?);
         let kernels = GpuRenderer::new(&context);
         Ok(Self { context, kernels })
     }

@@ -4,8 +4,8 @@
 
 mod common;
 
-use common::noise_image;
 use common::style_checks::check_loss_fixtures;
+use common::{noise_image, random_pixel_weights};
 use meshstyle_gpu::cpu::style::{
     CpuStyle, gram_layer, neural_neighbour_layer, style_loss, style_target,
 };
@@ -190,15 +190,7 @@ fn weighted_rotation_groups_at_an_odd_size_match_central_differences() {
     );
     assert_eq!(target.groups(), 4);
     let image = noise_image(37, 29, 6);
-    let mut rng = Pcg64::seed_from_u64(9);
-    let pixel_weights = PixelWeights {
-        groups: 4,
-        height: 37,
-        width: 29,
-        data: (0..4 * 37 * 29)
-            .map(|_| rng.random_range(0.0..1.0))
-            .collect(),
-    };
+    let pixel_weights = random_pixel_weights(4, 37, 29, 9);
     let at_relu4 = pixel_weights.at_layer(7);
     assert_eq!((at_relu4.height, at_relu4.width), (4, 3));
     let (value, _) = style_loss(&weights, &target, &image, Some(&pixel_weights), 0);

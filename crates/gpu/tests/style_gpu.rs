@@ -8,12 +8,12 @@ mod common;
 
 use std::sync::Arc;
 
-use common::noise_image;
 use common::style_checks::check_loss_fixtures;
 use common::{Fixture, fixtures, relative_max_error};
+use common::{noise_image, random_pixel_weights};
 use meshstyle_gpu::GpuContext;
 use meshstyle_gpu::cpu::style::CpuStyle;
-use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, Subsample, rotate90};
+use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample, rotate90};
 use meshstyle_gpu::vgg::{FeatureMap, LAYERS, VggWeights};
 use meshstyle_gpu::wgpu_backend::style::GpuStyle;
 use meshstyle_gpu::wgpu_backend::vgg::GpuVgg;
@@ -96,15 +96,7 @@ fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
     let style = noise_image(22, 30, 1);
     let rotations: Vec<FeatureMap> = (0..4).map(|k| rotate90(&style, k)).collect();
     let image = noise_image(37, 29, 2);
-    let mut rng = Pcg64::seed_from_u64(3);
-    let pixel_weights = PixelWeights {
-        groups: 4,
-        height: 37,
-        width: 29,
-        data: (0..4 * 37 * 29)
-            .map(|_| rng.random_range(0.0..1.0))
-            .collect(),
-    };
+    let pixel_weights = random_pixel_weights(4, 37, 29, 3);
     let subsample = Subsample {
         max_style_columns: Some(700),
         max_render_columns: Some(500),
@@ -138,5 +130,27 @@ fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
         assert_eq!(gpu_value.indices, cpu_value.indices, "{kind:?} matches");
         let error = relative_max_error(&gpu_gradient.data, &cpu_gradient.data);
         assert!(error <= 1e-3, "{kind:?}: gradient relative error {error}");
+    }
+}
+
+/// The search kernel alone against the CPU's blocked GEMMs, at sizes that are not multiples of
+/// its 64 × 64 tiles or its 16-deep slices: the same matches and best dot products.
+#[test]
+fn gpu_nearest_neighbours_match_the_cpu_search() {
+    let gpu = GpuStyle::new(context(), &VggWeights::embedded()).unwrap();
+    let (n, m, c) = (301, 517, 37);
+    let columns = |count: usize, seed: u64| {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        (0..c * count)
+            .map(|_| rng.random_range(-1.0f32..1.0))
+            .collect::<Vec<f32>>()
+    };
+    let (queries, style) = (columns(n, 1), columns(m, 2));
+    let (gpu_indices, gpu_dots) = gpu.nearest_neighbours(&queries, n, &style, m).unwrap();
+    let (cpu_indices, cpu_dots) =
+        meshstyle_gpu::cpu::style::nearest_neighbours(&queries, n, &style, m, 0..m);
+    assert_eq!(gpu_indices, cpu_indices);
+    for (g, c) in gpu_dots.iter().zip(&cpu_dots) {
+        assert!((g - c).abs() <= 1e-4 * c.abs().max(1.0), "{g} vs {c}");
     }
 }

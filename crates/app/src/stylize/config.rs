@@ -16,8 +16,9 @@ pub struct Level {
     pub scale: f32,
     /// λ of M = I + λL (Eq. 3).
     pub lambda: f64,
-    /// AdamW step size, in units of the mesh's bounding-sphere radius
-    /// ([`super::optimize::LEARNING_RATE_UNIT`]).
+    /// AdamW step size, in units of the mesh's bounding-sphere radius: with the uniform
+    /// normalisation it is the largest step any vertex takes per iteration, and Table 1's rates
+    /// (10⁻³ to 10⁻²; the paper does not state its scenes' units) are sensible fractions of it.
     pub learning_rate: f32,
     /// Displacement iterations.
     pub iterations: usize,

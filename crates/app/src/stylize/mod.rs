@@ -29,12 +29,12 @@ use meshstyle_gpu::style::StyleBackend;
 use meshstyle_gpu::vgg::VggWeights;
 use meshstyle_gpu::wgpu_backend::style::GpuStyle;
 use meshstyle_gpu::{
-    CpuRenderer, DifferentiableRenderer, GpuContext, Image, Material, Scene, View, WgpuRenderer,
+    CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
 };
 use serde::Serialize;
 
 use crate::render::{Backend, contact_sheet, write_png};
-use crate::style_image::{default_style, load_style, style_set};
+use crate::style_image::{check_style_size, default_style, load_style};
 use config::{Config, LossChoice, Stage, apply_file, preset};
 use optimize::{Job, LevelRecord, MARGIN, Optimised, Progress, optimise};
 
@@ -204,8 +204,7 @@ fn open_backends(
 ) -> Result<Backends> {
     let gpu = |renderer: WgpuRenderer| -> Result<Backends> {
         check_limits(&renderer.context.limits, mesh, config)?;
-        let context = Arc::new(GpuContext::new()?);
-        let style = GpuStyle::new(context, &weights)?;
+        let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;
         Ok(Backends::Gpu(Box::new(renderer), Box::new(style)))
     };
     match backend {
@@ -284,7 +283,7 @@ pub fn run(options: &Options) -> Result<Summary> {
         None => (default_style(), "embedded great_wave.png".to_string()),
     };
     for l in 0..config.levels.len() {
-        style_set(&style, config.render_size(l), config.style_rotations, false)
+        check_style_size(&style, config.render_size(l), config.style_rotations)
             .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
     }
     let user_mask = options

@@ -20,18 +20,11 @@ use meshstyle_geom::mask::{pin, stochastic, union};
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, Subsample, layer_index};
-use meshstyle_gpu::vgg::FeatureMap;
 use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, View};
 use serde::Serialize;
 
 use super::config::{Config, LossChoice, Stage};
 use crate::style_image::style_set;
-
-/// Displacement learning rates are in units of the mesh's bounding-sphere radius: with the
-/// uniform AdamW normalisation, a rate is the largest step any vertex takes per iteration, and
-/// Table 1's rates (10⁻³ to 10⁻²; the paper does not state its scenes' units) are sensible
-/// fractions of the radius.
-pub const LEARNING_RATE_UNIT: f32 = 1.0;
 
 /// Margin around the bounding sphere in every view, as a fraction of its radius.
 pub const MARGIN: f32 = 0.05;
@@ -76,30 +69,6 @@ pub struct Job<'a> {
     /// Per-vertex user weights in [0, 1] (1 keeps the input; Sec. 4.3).
     pub user_mask: Option<&'a [f32]>,
     pub seed: u64,
-}
-
-/// The image as an RGB [0, 1] map (CHW), as VGG takes it.
-fn image_to_map(image: &Image) -> FeatureMap {
-    let (w, h) = (image.width as usize, image.height as usize);
-    let mut map = FeatureMap::zeros(3, h, w);
-    for (i, p) in image.pixels.iter().enumerate() {
-        for c in 0..3 {
-            map.data[c * w * h + i] = p[c];
-        }
-    }
-    map
-}
-
-/// A CHW gradient as an image of per-pixel RGB gradients.
-fn map_to_image(map: &FeatureMap) -> Image {
-    let n = map.pixels();
-    Image {
-        width: map.width as u32,
-        height: map.height as u32,
-        pixels: (0..n)
-            .map(|i| Vec3::new(map.data[i], map.data[n + i], map.data[2 * n + i]))
-            .collect(),
-    }
 }
 
 /// AdamW (Loshchilov & Hutter; β1 = 0.9, β2 = 0.999, ε = 1e-8), its decoupled weight decay
@@ -199,10 +168,10 @@ fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
     for (r, view) in rendered.iter().zip(views) {
         *seed = seed.wrapping_add(1);
         let weights = pixel_weights(renderer, r, view.size, background_in_loss);
-        let image = image_to_map(&renderer.image(r));
+        let image = renderer.image(r).to_feature_map();
         let (value, gradient) = style.loss(target, &image, weights.as_ref(), *seed)?;
         loss += value.total * share as f64;
-        let mut gradient = map_to_image(&gradient);
+        let mut gradient = Image::from_feature_map(&gradient);
         gradient.pixels.iter_mut().for_each(|g| *g *= share);
         grad_images.push(gradient);
     }
@@ -347,10 +316,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
             let mut u = origin.clone();
             let mut adam = AdamW::new(n, config.uniform_adam);
             let (rate, decay) = match stage {
-                Stage::Displacement => (
-                    level.learning_rate * LEARNING_RATE_UNIT * radius,
-                    config.weight_decay,
-                ),
+                Stage::Displacement => (level.learning_rate * radius, config.weight_decay),
                 Stage::Color => (config.color_learning_rate, 0.0),
             };
             let original = match stage {

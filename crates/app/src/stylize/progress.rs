@@ -26,6 +26,7 @@ pub struct Reporter {
     total: Cell<usize>,
     done: Cell<usize>,
     first: Cell<f64>,
+    last: Cell<f64>,
 }
 
 impl Reporter {
@@ -43,6 +44,7 @@ impl Reporter {
             total: Cell::new(0),
             done: Cell::new(0),
             first: Cell::new(f64::NAN),
+            last: Cell::new(f64::NAN),
         }
     }
 }
@@ -72,6 +74,7 @@ impl Progress for Reporter {
         if done == 1 {
             self.first.set(loss);
         }
+        self.last.set(loss);
         match self.mode {
             Mode::Auto => {
                 if let Some(bar) = self.bar.borrow().as_ref() {
@@ -93,14 +96,9 @@ impl Progress for Reporter {
         if let Some(bar) = self.bar.borrow_mut().take() {
             bar.finish_with_message(format!(
                 "{:.4} (from {:.4})",
-                bar_last(&bar),
+                self.last.get(),
                 self.first.get()
             ));
         }
     }
-}
-
-/// The message the bar last showed, as a number.
-fn bar_last(bar: &ProgressBar) -> f64 {
-    bar.message().parse().unwrap_or(f64::NAN)
 }

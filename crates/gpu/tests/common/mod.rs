@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use meshstyle_gpu::style::PixelWeights;
 use meshstyle_gpu::vgg::FeatureMap;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -135,6 +136,19 @@ pub fn noise_image(height: usize, width: usize, seed: u64) -> FeatureMap {
         width,
         data: (0..3 * height * width)
             .map(|_| rng.random_range(0.1..0.9))
+            .collect(),
+    }
+}
+
+/// Per-pixel weights uniform in [0, 1), `groups` × `height` × `width`.
+pub fn random_pixel_weights(groups: usize, height: usize, width: usize, seed: u64) -> PixelWeights {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    PixelWeights {
+        groups,
+        height,
+        width,
+        data: (0..groups * height * width)
+            .map(|_| rng.random_range(0.0..1.0))
             .collect(),
     }
 }
