@@ -33,7 +33,7 @@ use meshstyle_gpu::{
 };
 use serde::Serialize;
 
-use crate::render::{Backend, contact_sheet, write_png};
+use crate::render::{Backend, Chosen, choose_backend, contact_sheet, write_png};
 use crate::style_image::{check_style_size, default_style, load_style};
 use config::{Config, LossChoice, Stage, apply_file, preset};
 use optimize::{Job, LevelRecord, MARGIN, Optimised, Progress, optimise};
@@ -202,19 +202,14 @@ fn open_backends(
     mesh: &Mesh,
     config: &Config,
 ) -> Result<Backends> {
-    let gpu = |renderer: WgpuRenderer| -> Result<Backends> {
-        check_limits(&renderer.context.limits, mesh, config)?;
-        let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;
-        Ok(Backends::Gpu(Box::new(renderer), Box::new(style)))
-    };
-    match backend {
-        Backend::Cpu => Ok(Backends::Cpu(CpuRenderer, CpuStyle { weights })),
-        Backend::Gpu => gpu(WgpuRenderer::new()?),
-        Backend::Auto => match WgpuRenderer::new() {
-            Ok(renderer) if !renderer.context.is_software() => gpu(renderer),
-            _ => Ok(Backends::Cpu(CpuRenderer, CpuStyle { weights })),
-        },
-    }
+    Ok(match choose_backend(backend)? {
+        Chosen::Cpu(renderer) => Backends::Cpu(renderer, CpuStyle { weights }),
+        Chosen::Gpu(renderer) => {
+            check_limits(&renderer.context.limits, mesh, config)?;
+            let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;
+            Backends::Gpu(renderer, Box::new(style))
+        }
+    })
 }
 
 /// The fixed views of `preview.png`.
