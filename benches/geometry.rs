@@ -16,7 +16,7 @@ use glam::Vec3;
 use meshstyle_geom::laplacian;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, SolvePrecision};
-use meshstyle_geom::{Mesh, io, shapes};
+use meshstyle_geom::{Mesh, io};
 
 fn meshes() -> Vec<(&'static str, Mesh)> {
     let wanted = std::env::var("MESHSTYLE_BENCH_SIZES").unwrap_or_else(|_| "12k,187k,750k".into());
@@ -26,7 +26,7 @@ fn meshes() -> Vec<(&'static str, Mesh)> {
     let mut out = Vec::new();
     for (level, name) in [(1, "12k"), (3, "187k"), (4, "750k")] {
         while mesh.triangles.len() < 5856 * 4usize.pow(level) {
-            mesh = shapes::subdivide_midpoint(&mesh);
+            mesh = meshstyle_geom::subdivision::midpoint(&mesh);
         }
         if wanted.split(',').any(|w| w == name) {
             out.push((name, mesh.clone()));

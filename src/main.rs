@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand, ValueEnum};
 use meshstyle_app::info::InfoReport;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
-use meshstyle_app::stylize::config::{LossChoice, Stage};
+use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::{self, MaskSource, Options};
 use meshstyle_geom::camera::ViewDirection;
@@ -118,6 +118,10 @@ struct StylizeArgs {
     /// Other VGG16 weights: a safetensors file of the embedded file's layout.
     #[arg(long, value_name = "FILE")]
     weights: Option<PathBuf>,
+    /// Refine the mesh first: Loop subdivision N times, or `auto` until the mean edge is at
+    /// most a pixel at the finest level (default: the preset's).
+    #[arg(long, value_name = "N|auto")]
+    subdivide: Option<Subdivide>,
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
@@ -180,6 +184,7 @@ impl StylizeArgs {
                 FormatArg::Glb => Format::Glb,
             }),
             weights: self.weights,
+            subdivide: self.subdivide,
             palette_matching: !self.no_palette_matching,
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
         }
@@ -232,16 +237,25 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 .iter()
                 .map(|(a, b)| format!("{a:.4} → {b:.4}"))
                 .collect();
+            let held_out = summary.held_out;
             eprintln!(
-                "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; loss per \
-                 level {}; volume {:.4} → {:.4}",
+                "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
+                 vertices; loss per level {}; volume {:.4} → {:.4} ({:+.1}%)",
                 summary.mesh_path.display(),
                 options.out.display(),
                 summary.wall_seconds,
                 summary.backend,
+                summary.vertices_input,
+                summary.vertices,
                 losses.join(", "),
                 summary.volume_before,
-                summary.volume_after
+                summary.volume_after,
+                100.0 * (summary.volume_after / summary.volume_before - 1.0)
+            );
+            eprintln!(
+                "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
+                 lower = closer to the style)",
+                held_out.views, held_out.input, held_out.output, held_out.ratio
             );
             Ok(())
         }

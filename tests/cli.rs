@@ -227,6 +227,10 @@ fn stylize_the_embedded_default_writes_all_four_outputs() {
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert!(result.status.success(), "{stderr}");
     assert!(stderr.contains("loss per level"), "{stderr}");
+    assert!(
+        stderr.contains("style distance on 8 held-out views"),
+        "{stderr}"
+    );
     for name in [
         "spot_stylized.ply",
         "report.json",
@@ -241,7 +245,9 @@ fn stylize_the_embedded_default_writes_all_four_outputs() {
     assert_eq!(report["levels"].as_array().unwrap().len(), 2);
     assert_eq!(report["levels"][0]["losses"].as_array().unwrap().len(), 8);
     let preview = image::open(out.join("preview.png")).unwrap();
-    assert_eq!((preview.width(), preview.height()), (768, 512));
+    // Three views of 384² px, the input above the result.
+    assert_eq!((preview.width(), preview.height()), (1152, 768));
+    assert!(report["held_out"]["ratio"].as_f64().unwrap() > 0.0);
     let mesh = meshstyle_geom_free_vertex_count(&out.join("spot_stylized.ply"));
     assert_eq!(mesh, 2930);
 }
@@ -264,7 +270,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let tiny_style = dir.path().join("tiny.png");
-    image::RgbImage::new(20, 20).save(&tiny_style).unwrap();
+    image::RgbImage::new(12, 12).save(&tiny_style).unwrap();
     let config = dir.path().join("bad.toml");
     std::fs::write(&config, "resolution = 64\nlearning_rat = 3\n").unwrap();
     let mask = dir.path().join("mask.txt");

@@ -5,6 +5,7 @@
 //! (style images per level) and [`stylize`] (`meshstyle stylize`: Algorithm 1 end to end).
 
 pub mod info;
+pub mod refine;
 pub mod render;
 pub mod style_image;
 pub mod stylize;

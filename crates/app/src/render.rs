@@ -118,8 +118,15 @@ fn render_images<R: DifferentiableRenderer>(
 
 /// Lays square images out in a grid of ⌈√n⌉ columns, filling unused cells with `background`.
 pub fn contact_sheet(images: &[Image], background: Vec3) -> Image {
+    let columns = (images.len() as f64).sqrt().ceil() as usize;
+    grid(images, columns, background)
+}
+
+/// Lays square images out row by row, `columns` to a row, filling unused cells with
+/// `background`.
+pub fn grid(images: &[Image], columns: usize, background: Vec3) -> Image {
     let size = images[0].width;
-    let columns = (images.len() as f64).sqrt().ceil() as u32;
+    let columns = columns.max(1) as u32;
     let rows = (images.len() as u32).div_ceil(columns);
     let mut sheet = Image::filled(columns * size, rows * size, background);
     for (k, image) in images.iter().enumerate() {

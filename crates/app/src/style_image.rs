@@ -56,24 +56,26 @@ pub fn resized(image: &RgbImage, long_side: u32) -> RgbImage {
 pub const MIN_STYLE_SIDE: u32 = 32;
 
 /// The largest upscaling of a style image: beyond it, the style's features would be those of
-/// interpolation blur.
+/// interpolation blur, so a level whose renders are larger uses the style at this size.
 pub const MAX_UPSCALE: u32 = 2;
 
-/// Checks, without resizing, that `image` can make a style set at `long_side` with `rotations`
-/// copies: 1, 2 or 4 rotations, at most [`MAX_UPSCALE`]× upscaling and a short side of at least
-/// [`MIN_STYLE_SIDE`] after resizing.
-pub fn check_style_size(image: &RgbImage, long_side: u32, rotations: usize) -> Result<()> {
+/// The long side a style image takes at a level whose renders are `render_size` px: the render
+/// size, capped at [`MAX_UPSCALE`]× the image's own long side (Table 1's 1500 px renders of
+/// Spot with the 665 px Great Wave use it at 1330 px).
+pub fn style_long_side(image: &RgbImage, render_size: u32) -> u32 {
+    let (w, h) = image.dimensions();
+    render_size.min(MAX_UPSCALE * w.max(h))
+}
+
+/// Checks, without resizing, that `image` can make a style set for renders of `render_size`
+/// px with `rotations` copies: 1, 2 or 4 rotations, and a short side of at least
+/// [`MIN_STYLE_SIDE`] at [`style_long_side`].
+pub fn check_style_size(image: &RgbImage, render_size: u32, rotations: usize) -> Result<()> {
     if ![1, 2, 4].contains(&rotations) {
         bail!("style rotations must be 1, 2 or 4 (multiples of 90°), not {rotations}");
     }
-    let (w, h) = image.dimensions();
-    if long_side > MAX_UPSCALE * w.max(h) {
-        bail!(
-            "the style image is {w}×{h}: a long side of {long_side} px would upscale it more than \
-             {MAX_UPSCALE}×; use a larger style image or a smaller resolution"
-        );
-    }
-    let (sw, sh) = scaled_size((w, h), long_side);
+    let long_side = style_long_side(image, render_size);
+    let (sw, sh) = scaled_size(image.dimensions(), long_side);
     if sw.min(sh) < MIN_STYLE_SIDE {
         bail!(
             "the style image resized to a long side of {long_side} px is {sw}×{sh}, under the \
@@ -84,18 +86,18 @@ pub fn check_style_size(image: &RgbImage, long_side: u32, rotations: usize) -> R
     Ok(())
 }
 
-/// The style set of one level: the image resized to `long_side` and its `rotations` rotated
+/// The style set of one level: the image resized to [`style_long_side`] and its `rotations` rotated
 /// copies (1, 2 or 4: multiples of 90°, exactly as `np.rot90`), with each copy's rotation
 /// group: all 0 for a plain union (Sec. 3.3 without a field), k for rotation k when the
 /// orientation stage weights them per pixel.
 pub fn style_set(
     image: &RgbImage,
-    long_side: u32,
+    render_size: u32,
     rotations: usize,
     per_rotation_groups: bool,
 ) -> Result<(Vec<FeatureMap>, Vec<usize>)> {
-    check_style_size(image, long_side, rotations)?;
-    let scaled = resized(image, long_side);
+    check_style_size(image, render_size, rotations)?;
+    let scaled = resized(image, style_long_side(image, render_size));
     let base = to_feature_map(&scaled);
     let step = 4 / rotations;
     let images: Vec<FeatureMap> = (0..rotations).map(|k| rotate90(&base, k * step)).collect();

@@ -47,6 +47,9 @@ fn bad_style_inputs_are_clear_errors() {
         .unwrap_err()
         .to_string();
     assert!(too_small.contains("40×27"), "{too_small}");
+    // Renders larger than twice the image use it at twice its size, not blurrier.
+    let (large, _) = style_set(&default_style(), 1500, 1, false).unwrap();
+    assert_eq!((large[0].width, large[0].height), (1330, 900));
     let rotations = style_set(&default_style(), 64, 3, false)
         .unwrap_err()
         .to_string();

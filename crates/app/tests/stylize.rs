@@ -7,7 +7,7 @@ use std::path::Path;
 
 use meshstyle_app::render::Backend;
 use meshstyle_app::style_image::default_style;
-use meshstyle_app::stylize::config::{Config, PRESETS, Stage, apply_toml, preset};
+use meshstyle_app::stylize::config::{Config, PRESETS, Stage, Subdivide, apply_toml, preset};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::{MaskSource, Options, Summary, check_limits, run};
@@ -29,6 +29,7 @@ fn options(out: &Path) -> Options {
         loss: None,
         format: None,
         weights: None,
+        subdivide: None,
         palette_matching: true,
         progress: Mode::Quiet,
     }
@@ -75,9 +76,14 @@ fn tiny_on_the_cpu_descends_and_is_reproducible() {
 #[test]
 fn tiny_on_the_gpu_descends() {
     let dir = tempfile::tempdir().unwrap();
-    // Up to relu3_1 only, to keep lavapipe's share short.
+    // Up to relu3_1, two held-out views and the evaluations at the levels' ends only, to keep
+    // lavapipe's share short.
     let config = dir.path().join("gpu.toml");
-    std::fs::write(&config, "layers = [\"relu2_1\", \"relu3_1\"]\n").unwrap();
+    std::fs::write(
+        &config,
+        "layers = [\"relu2_1\", \"relu3_1\"]\nheld_out_views = 2\nevaluation_points = 1\n",
+    )
+    .unwrap();
     let mut options = options(&dir.path().join("out"));
     options.backend = Backend::Gpu;
     options.config = Some(config);
@@ -144,7 +150,12 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
                 )
             })
             .collect();
-        std::fs::write(&config, format!("levels = [{levels}]\n")).unwrap();
+        // The masks alone: without the volume constraint.
+        std::fs::write(
+            &config,
+            format!("keep_volume = false\nlevels = [{levels}]\n"),
+        )
+        .unwrap();
         let mut options = options(&dir.path().join(name));
         options.mesh = Some(path.clone());
         options.config = Some(config);
@@ -247,4 +258,58 @@ fn work_beyond_the_adapters_limits_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(error.contains("max_texture_dimension_2d of 32"), "{error}");
+}
+
+fn write_config(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The regression test of the optimiser: on Spot and the Great Wave at 64 px, the neural-
+/// neighbour distance on the 8 held-out views falls clearly and the volume holds.
+#[test]
+fn stylize_brings_held_out_views_closer_to_the_style_and_keeps_the_volume() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.config = Some(write_config(
+        dir.path(),
+        "regression.toml",
+        "levels = [{ scale = 1.0, lambda = 0.5, learning_rate = 0.004, iterations = 80, \
+         mask_ratio = 0.0, color_iterations = 0 }]\n",
+    ));
+    let summary = run(&options).unwrap();
+    let held_out = summary.held_out;
+    assert_eq!(held_out.views, 8);
+    assert!(
+        held_out.ratio < 0.97,
+        "held-out distance {} → {} (ratio {})",
+        held_out.input,
+        held_out.output,
+        held_out.ratio
+    );
+    let change = (summary.volume_after / summary.volume_before - 1.0).abs();
+    assert!(change < 0.02, "volume changed by {change}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert!((report["held_out"]["ratio"].as_f64().unwrap() - held_out.ratio).abs() < 1e-12);
+    let evaluations = report["levels"][0]["evaluations"].as_array().unwrap();
+    assert!(evaluations.len() > 2, "loss.png has an evaluation curve");
+}
+
+#[test]
+fn subdivide_refines_the_mesh_and_the_report_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.subdivide = Some(Subdivide::Times(1));
+    let summary = run(&options).unwrap();
+    assert_eq!((summary.vertices_input, summary.vertices), (2930, 11714));
+    assert_eq!(output_mesh(&summary).positions.len(), 11714);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["vertices_input"], 2930);
+    assert_eq!(report["subdivisions"], 1);
+    assert_eq!(report["vertices"], 11714);
 }

@@ -24,6 +24,7 @@ pub mod shapes;
 pub mod shepard;
 pub mod smoothing;
 pub mod stats;
+pub mod subdivision;
 pub mod supernodal;
 pub mod topology;
 pub mod transport;

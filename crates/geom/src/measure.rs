@@ -33,15 +33,38 @@ pub fn surface_area(mesh: &Mesh) -> f64 {
 /// origin; for an open surface it depends on the origin, so the sum is taken about the bounding
 /// box centre to keep it meaningful (and well conditioned) for nearly closed meshes.
 pub fn enclosed_volume(mesh: &Mesh) -> f64 {
-    let centre = bounding_box(&mesh.positions).map_or(DVec3::ZERO, |(lo, hi)| {
-        (lo.as_dvec3() + hi.as_dvec3()) * 0.5
-    });
-    mesh.triangles
+    signed_volume(&mesh.positions, &mesh.triangles)
+}
+
+/// [`enclosed_volume`] of `positions` with `triangles`.
+pub fn signed_volume(positions: &[Vec3], triangles: &[[u32; 3]]) -> f64 {
+    let centre = volume_origin(positions);
+    triangles
         .iter()
         .map(|tri| {
-            let [a, b, c] = tri.map(|i| mesh.positions[i as usize].as_dvec3() - centre);
+            let [a, b, c] = tri.map(|i| positions[i as usize].as_dvec3() - centre);
             a.dot(b.cross(c))
         })
         .sum::<f64>()
         / 6.0
+}
+
+fn volume_origin(positions: &[Vec3]) -> DVec3 {
+    bounding_box(positions).map_or(DVec3::ZERO, |(lo, hi)| {
+        (lo.as_dvec3() + hi.as_dvec3()) * 0.5
+    })
+}
+
+/// ∂V/∂xᵢ of [`signed_volume`] (the origin held fixed): Σ over the triangles (i, j, k) at i of
+/// (xⱼ × xₖ) / 6, which on a closed surface is a third of the area-weighted normals at i.
+pub fn volume_gradient(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let centre = volume_origin(positions);
+    let mut gradient = vec![DVec3::ZERO; positions.len()];
+    for tri in triangles {
+        let p = tri.map(|i| positions[i as usize].as_dvec3() - centre);
+        for k in 0..3 {
+            gradient[tri[k] as usize] += p[(k + 1) % 3].cross(p[(k + 2) % 3]) / 6.0;
+        }
+    }
+    gradient.iter().map(|g| g.as_vec3()).collect()
 }

@@ -1,7 +1,5 @@
-//! Procedural meshes for tests and benchmarks: a cube, a tetrahedron, icospheres, and midpoint
-//! subdivision to make any mesh larger.
-
-use std::collections::HashMap;
+//! Procedural meshes for tests and benchmarks: a cube, a tetrahedron, icospheres and a torus
+//! (see [`crate::subdivision`] to make any mesh larger).
 
 use glam::Vec3;
 
@@ -85,62 +83,12 @@ pub fn icosphere(subdivisions: u32) -> Mesh {
     ];
     let mut mesh = Mesh::new(positions, triangles);
     for _ in 0..subdivisions {
-        mesh = subdivide_midpoint(&mesh);
+        mesh = crate::subdivision::midpoint(&mesh);
         for p in &mut mesh.positions {
             *p = p.normalize();
         }
     }
     mesh
-}
-
-/// Splits every triangle into four at its edge midpoints (shared midpoints are shared vertices),
-/// keeping the surface and its orientation; colours, velocities and attributes are averaged onto
-/// the new vertices.
-pub fn subdivide_midpoint(mesh: &Mesh) -> Mesh {
-    let mut positions = mesh.positions.clone();
-    let mut parents: Vec<(u32, u32)> = Vec::new();
-    let mut midpoint: HashMap<(u32, u32), u32> =
-        HashMap::with_capacity(mesh.triangles.len() * 3 / 2);
-    let mut triangles = Vec::with_capacity(mesh.triangles.len() * 4);
-    for &[a, b, c] in &mesh.triangles {
-        let mut mid = |i: u32, j: u32| {
-            *midpoint.entry((i.min(j), i.max(j))).or_insert_with(|| {
-                positions.push((positions[i as usize] + positions[j as usize]) * 0.5);
-                parents.push((i, j));
-                (positions.len() - 1) as u32
-            })
-        };
-        let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
-        triangles.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-    }
-    let extend_vec3 = |values: &Vec<Vec3>| {
-        let mut out = values.clone();
-        out.extend(
-            parents
-                .iter()
-                .map(|&(i, j)| (values[i as usize] + values[j as usize]) * 0.5),
-        );
-        out
-    };
-    Mesh {
-        positions,
-        triangles,
-        colors: mesh.colors.as_ref().map(extend_vec3),
-        velocities: mesh.velocities.as_ref().map(extend_vec3),
-        attributes: mesh
-            .attributes
-            .iter()
-            .map(|(name, values)| {
-                let mut out = values.clone();
-                out.extend(
-                    parents
-                        .iter()
-                        .map(|&(i, j)| 0.5 * (values[i as usize] + values[j as usize])),
-                );
-                (name.clone(), out)
-            })
-            .collect(),
-    }
 }
 
 /// A torus around the Y axis with major radius 1 and minor radius `minor`, `around` × `across`

@@ -16,9 +16,10 @@ pub struct Level {
     pub scale: f32,
     /// λ of M = I + λL (Eq. 3).
     pub lambda: f64,
-    /// AdamW step size, in units of the mesh's bounding-sphere radius: with the uniform
-    /// normalisation it is the largest step any vertex takes per iteration, and Table 1's rates
-    /// (10⁻³ to 10⁻²; the paper does not state its scenes' units) are sensible fractions of it.
+    /// AdamW step size, in units of the mesh's bounding-sphere radius: with per-coordinate
+    /// AdamW a coordinate whose gradient keeps its sign moves about this much per iteration.
+    /// Table 1's rates (10⁻³ to 10⁻²; the paper does not state its scenes' units) are
+    /// sensible fractions of it.
     pub learning_rate: f32,
     /// Displacement iterations.
     pub iterations: usize,
@@ -26,6 +27,52 @@ pub struct Level {
     pub mask_ratio: f32,
     /// Colour-stage iterations at this level (0 skips the level in that stage).
     pub color_iterations: usize,
+}
+
+/// How often to refine the mesh before stylizing (see [`crate::refine`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Subdivide {
+    /// Loop subdivision this many times.
+    Times(u32),
+    /// Until the mean edge is at most a pixel at the finest level.
+    Auto,
+}
+
+impl std::str::FromStr for Subdivide {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "auto" => Ok(Subdivide::Auto),
+            _ => text.parse().map(Subdivide::Times).map_err(|_| {
+                format!("subdivide: expected a number of times or \"auto\", got {text:?}")
+            }),
+        }
+    }
+}
+
+impl Serialize for Subdivide {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Subdivide::Times(n) => serializer.serialize_u32(*n),
+            Subdivide::Auto => serializer.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Subdivide {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Times(u32),
+            Text(String),
+        }
+        match Raw::deserialize(deserializer)? {
+            Raw::Times(n) => Ok(Subdivide::Times(n)),
+            Raw::Text(text) => text.parse().map_err(serde::de::Error::custom),
+        }
+    }
 }
 
 /// Which style loss (Sec. 3.1; Fig. 4).
@@ -84,6 +131,28 @@ pub struct Config {
     /// Match the stylized colours to the style image's palette (mean and covariance in
     /// Oklab) after the colour stage.
     pub palette_matching: bool,
+    /// Keep only the normal component of the position gradient: relief is displacement along
+    /// the normal, and the tangential part (5–20% of the gradient, measured) only slides the
+    /// surface over itself and tangles it at the silhouettes.
+    pub along_normals: bool,
+    /// Keep the enclosed volume at the input's after every displacement step
+    /// ([`super::constraints`]).
+    pub keep_volume: bool,
+    /// Bound every vertex's displacement from its input position to this many pixels of the
+    /// level's render size (0: unbounded).
+    pub relief_depth: f32,
+    /// Keep only the displacement finer than the smoothing (I + λ_s L)⁻¹ with this λ_s: after
+    /// every step x ← x − (I + λ_s L)⁻¹(x − x₀), so the shape at larger scales stays the
+    /// input's (0: off).
+    pub detail_lambda: f64,
+    /// Refine the mesh before stylizing: Loop subdivision N times, or `"auto"` until the mean
+    /// edge is at most one pixel of the finest level's render size.
+    pub subdivide: Subdivide,
+    /// How many times each level measures its loss on its fixed evaluation views (besides its
+    /// start), for `loss.png`.
+    pub evaluation_points: usize,
+    /// Fixed views, never used by the optimisation, of the held-out measure in `report.json`.
+    pub held_out_views: usize,
 }
 
 /// The names of the presets, in the order `--help` lists them.
@@ -119,18 +188,28 @@ fn table_levels(scales: [f32; 3], lambdas: [f64; 3], rates: [f32; 3]) -> Vec<Lev
 }
 
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
-/// the full scale at λ = 0.5, both at 1% of the radius per step. On a 2-core CPU, coarser
-/// levels at λ = 20 mostly swell the mesh within draft budgets, so draft starts at λ = 5.
+/// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
+/// Coarser levels at λ = 20 mostly flatten the mesh into large facets within draft budgets
+/// (README, "What the optimiser does"), so draft starts at λ = 5.
 fn draft_levels(coarse: usize, fine: usize) -> Vec<Level> {
     let level = |scale, lambda, iterations, mask_ratio| Level {
         scale,
         lambda,
-        learning_rate: 0.01,
+        learning_rate: 0.002,
         iterations,
         mask_ratio,
         color_iterations: iterations / 2,
     };
     vec![level(0.75, 5.0, coarse, 0.2), level(1.0, 0.5, fine, 0.0)]
+}
+
+/// A row of Table 1: its resolution and levels, on a mesh refined until its edges are about a
+/// pixel at the finest level (the paper's meshes have 160K–760K vertices for such renders).
+fn table(resolution: u32, scales: [f32; 3], lambdas: [f64; 3], rates: [f32; 3]) -> Config {
+    Config {
+        subdivide: Subdivide::Auto,
+        ..base(resolution, table_levels(scales, lambdas, rates))
+    }
 }
 
 fn base(resolution: u32, levels: Vec<Level>) -> Config {
@@ -144,35 +223,42 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         style_rotations: 1,
         max_style_columns: 16_384,
         max_render_columns: 16_384,
-        uniform_adam: true,
+        uniform_adam: false,
         weight_decay: 0.0,
         stages: vec![Stage::Displacement],
         color_learning_rate: 0.02,
         background_in_loss: false,
         palette_matching: true,
+        along_normals: true,
+        keep_volume: true,
+        relief_depth: 0.0,
+        detail_lambda: 0.0,
+        subdivide: Subdivide::Times(0),
+        evaluation_points: 8,
+        held_out_views: 8,
     }
 }
 
 /// A preset by name: Table 1's rows, `draft` (a clearly stylized result on a 2-core CPU in
 /// about two minutes) and `tiny` (seconds; for tests and CI).
 pub fn preset(name: &str) -> Result<Config> {
-    let t = table_levels;
+    let t = table;
     Ok(match name {
-        "manticore" => base(800, t([0.5, 0.5, 1.25], [20.0, 5.0, 1.0], [8.0, 1.0, 5.0])),
-        "manticore-fig1" => base(700, t([0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [9.0, 4.0, 1.0])),
-        "panda" => base(800, t([0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [10.0, 5.0, 0.5])),
-        "cloth" => base(400, t([0.5, 1.0, 1.5], [20.0, 5.0, 2.0], [10.0, 5.0, 1.5])),
+        "manticore" => t(800, [0.5, 0.5, 1.25], [20.0, 5.0, 1.0], [8.0, 1.0, 5.0]),
+        "manticore-fig1" => t(700, [0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [9.0, 4.0, 1.0]),
+        "panda" => t(800, [0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [10.0, 5.0, 0.5]),
+        "cloth" => t(400, [0.5, 1.0, 1.5], [20.0, 5.0, 2.0], [10.0, 5.0, 1.5]),
         "liquids" => Config {
             stages: vec![Stage::Displacement, Stage::Color],
-            ..base(400, t([0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [3.5, 0.8, 0.4]))
+            ..t(400, [0.5, 1.0, 1.5], [20.0, 5.0, 0.5], [3.5, 0.8, 0.4])
         },
-        "viscous-sheet" => base(700, t([0.5, 0.8, 1.0], [20.0, 5.0, 3.0], [5.0, 1.0, 0.25])),
-        "spot" => base(1000, t([0.4, 0.8, 1.5], [20.0, 5.0, 1.0], [8.0, 2.0, 0.5])),
+        "viscous-sheet" => t(700, [0.5, 0.8, 1.0], [20.0, 5.0, 3.0], [5.0, 1.0, 0.25]),
+        "spot" => t(1000, [0.4, 0.8, 1.5], [20.0, 5.0, 1.0], [8.0, 2.0, 0.5]),
         "lost-soul" => Config {
             stages: vec![Stage::Displacement, Stage::Color],
-            ..base(800, t([0.25, 0.5, 1.0], [20.0, 5.0, 1.0], [4.0, 3.0, 1.0]))
+            ..t(800, [0.25, 0.5, 1.0], [20.0, 5.0, 1.0], [4.0, 3.0, 1.0])
         },
-        "draft" => base(128, draft_levels(60, 100)),
+        "draft" => base(128, draft_levels(100, 200)),
         "tiny" => base(64, draft_levels(8, 8)),
         _ => bail!(
             "unknown preset {name:?}; the presets are {}",
@@ -238,15 +324,22 @@ impl Config {
                 );
             }
         }
+        if !(self.relief_depth >= 0.0 && self.relief_depth.is_finite()) {
+            bail!("relief_depth must be ≥ 0 pixels, got {}", self.relief_depth);
+        }
+        if !(self.detail_lambda >= 0.0 && self.detail_lambda.is_finite()) {
+            bail!("detail_lambda must be ≥ 0, got {}", self.detail_lambda);
+        }
+        if self.held_out_views == 0 {
+            bail!("held_out_views must be at least 1");
+        }
         if self.views_per_iteration == 0 {
             bail!("views_per_iteration must be at least 1");
         }
         if self.layers.is_empty() {
             bail!("layers: at least one VGG16 layer is needed");
         }
-        for layer in &self.layers {
-            meshstyle_gpu::style::layer_index(layer).map_err(anyhow::Error::msg)?;
-        }
+        self.layer_indices()?;
         if ![1, 2, 4].contains(&self.style_rotations) {
             bail!(
                 "style_rotations must be 1, 2 or 4, got {}",
@@ -257,6 +350,23 @@ impl Config {
             bail!("stages: at least one stage is needed");
         }
         Ok(())
+    }
+
+    /// The positions of `layers` in VGG16's ReLU outputs.
+    pub fn layer_indices(&self) -> Result<Vec<usize>> {
+        self.layers
+            .iter()
+            .map(|l| meshstyle_gpu::style::layer_index(l).map_err(anyhow::Error::msg))
+            .collect()
+    }
+
+    /// The column subsampling of the loss (0 in the config: all columns), seeded.
+    pub fn subsample(&self, seed: u64) -> meshstyle_gpu::style::Subsample {
+        meshstyle_gpu::style::Subsample {
+            max_style_columns: (self.max_style_columns > 0).then_some(self.max_style_columns),
+            max_render_columns: (self.max_render_columns > 0).then_some(self.max_render_columns),
+            seed,
+        }
     }
 
     /// The render size of level `l`, in pixels.

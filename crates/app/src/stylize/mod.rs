@@ -5,11 +5,16 @@
 //! level's size, the mask's length, the config, and the mesh and images against the adapter's
 //! limits.
 
+pub mod adam;
 pub mod config;
+pub mod constraints;
+pub mod evaluate;
 pub mod optimize;
 pub mod palette;
 pub mod plot;
 pub mod progress;
+pub mod stage;
+pub mod views;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -19,24 +24,24 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
-use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
+use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
-use meshstyle_gpu::style::StyleBackend;
+use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
 use meshstyle_gpu::vgg::VggWeights;
 use meshstyle_gpu::wgpu_backend::style::GpuStyle;
-use meshstyle_gpu::{
-    CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
-};
+use meshstyle_gpu::{CpuRenderer, DifferentiableRenderer, Image, Material, Scene, WgpuRenderer};
 use serde::Serialize;
 
-use crate::render::{Backend, Chosen, choose_backend, contact_sheet, write_png};
-use crate::style_image::{check_style_size, default_style, load_style};
+use crate::refine;
+use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
+use crate::style_image::{check_style_size, default_style, load_style, style_set};
 use config::{Config, LossChoice, Stage, apply_file, preset};
-use optimize::{Job, LevelRecord, MARGIN, Optimised, Progress, optimise};
+use optimize::{Job, LevelRecord, Progress, optimise};
+use views::{Framing, fixed_directions};
 
 /// The embedded default mesh: Keenan Crane's Spot (assets/meshes, CC0).
 pub const DEFAULT_MESH: &[u8] = include_bytes!("../../../../assets/meshes/spot.obj");
@@ -69,6 +74,8 @@ pub struct Options {
     pub format: Option<Format>,
     /// Other VGG16 weights (safetensors, the same layout).
     pub weights: Option<PathBuf>,
+    /// Overrides the config's `subdivide`.
+    pub subdivide: Option<config::Subdivide>,
     /// `false` turns the palette matching of the colour stage off whatever the config says.
     pub palette_matching: bool,
     pub progress: progress::Mode,
@@ -84,10 +91,15 @@ struct Report<'a> {
     seed: u64,
     backend: String,
     config: &'a Config,
+    /// The input's vertices, and how often it was subdivided into `vertices`.
+    vertices_input: usize,
+    subdivisions: u32,
     vertices: usize,
     triangles: usize,
+    /// Enclosed volumes of the input and the stylized mesh.
     volume_before: f64,
     volume_after: f64,
+    held_out: HeldOut,
     levels: &'a [LevelRecord],
     wall_seconds: f64,
 }
@@ -97,10 +109,14 @@ struct Report<'a> {
 pub struct Summary {
     pub mesh_path: PathBuf,
     pub backend: String,
+    /// The input's vertices and the optimised (refined) mesh's.
+    pub vertices_input: usize,
+    pub vertices: usize,
     pub volume_before: f64,
     pub volume_after: f64,
     /// The loss on the fixed evaluation views at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
+    pub held_out: HeldOut,
     pub wall_seconds: f64,
 }
 
@@ -115,6 +131,9 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     }
     if let Some(loss) = options.loss {
         config.loss = loss;
+    }
+    if let Some(subdivide) = options.subdivide {
+        config.subdivide = subdivide;
     }
     config.palette_matching &= options.palette_matching;
     config.validate()?;
@@ -212,29 +231,28 @@ fn open_backends(
     })
 }
 
-/// The fixed views of `preview.png`.
+/// The fixed views of `preview.png`: azimuth and elevation in degrees.
 const PREVIEW_VIEWS: [(f32, f32); 3] = [(30.0, 20.0), (150.0, 20.0), (270.0, 20.0)];
-const PREVIEW_SIZE: u32 = 256;
+const PREVIEW_SIZE: u32 = 384;
 
-/// The input (top row) and the result (bottom row) from the same fixed views.
+/// The input (top row) and the result (bottom row) from the same fixed views, framed on the
+/// input.
 fn preview<R: DifferentiableRenderer>(renderer: &R, before: &Mesh, after: &Mesh) -> Result<Image> {
-    let (centre, radius) = bounding_sphere(&before.positions);
-    let views: Vec<View> = PREVIEW_VIEWS
+    let framing = Framing::of(&before.positions);
+    let directions: Vec<ViewDirection> = PREVIEW_VIEWS
         .iter()
-        .map(|&(az, el)| View {
-            camera: OrthoCamera::framing(ViewDirection::new(az, el), centre, radius, MARGIN),
-            size: PREVIEW_SIZE,
-        })
+        .map(|&(azimuth, elevation)| ViewDirection::new(azimuth, elevation))
         .collect();
+    let views = framing.views(&directions, PREVIEW_SIZE);
     let material = Material::default();
-    let opposite = opposite_across_edges(&before.triangles);
     let mut images = Vec::new();
     for mesh in [before, after] {
+        let opposite = opposite_across_edges(&mesh.triangles);
         let scene = Scene::of_mesh(mesh, &opposite);
         let rendered = renderer.render(&scene, &views, &material)?;
         images.extend(rendered.iter().map(|r| renderer.image(r)));
     }
-    Ok(contact_sheet(&images, material.background))
+    Ok(grid(&images, PREVIEW_VIEWS.len(), material.background))
 }
 
 /// Up to 65,536 of the style image's pixels, evenly strided: the palette to match.
@@ -247,32 +265,124 @@ fn palette_of(style: &RgbImage) -> Vec<Vec3> {
     pixels.into_iter().step_by(stride).collect()
 }
 
+/// The largest render size of the held-out measure.
+const HELD_OUT_MAX_SIZE: u32 = 256;
+
+/// The held-out measure of a result (see [`evaluate::held_out_distance`]).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct HeldOut {
+    pub views: usize,
+    pub size: u32,
+    /// The neural-neighbour distance of the input over its own pixels.
+    pub input: f64,
+    /// The same of the stylized mesh.
+    pub output: f64,
+    /// output / input: 1 is no change, lower is closer to the style.
+    pub ratio: f64,
+}
+
+fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
+    renderer: &R,
+    style_backend: &S,
+    job: &Job,
+    before: &Mesh,
+    after: &Mesh,
+) -> Result<HeldOut> {
+    let config = job.config;
+    let finest = (0..config.levels.len())
+        .map(|l| config.render_size(l))
+        .max();
+    let size = finest.unwrap_or(HELD_OUT_MAX_SIZE).min(HELD_OUT_MAX_SIZE);
+    let layers = config.layer_indices()?;
+    let (images, groups) = style_set(job.style, size, 1, false)?;
+    // Every render column, so that the distance is over all of the mesh's pixels.
+    let subsample = Subsample {
+        max_render_columns: None,
+        ..config.subsample(job.seed)
+    };
+    let target = style_backend.target(
+        LossKind::NeuralNeighbour,
+        &layers,
+        &images,
+        &groups,
+        subsample,
+    )?;
+    let framing = Framing::of(&before.positions);
+    let views = framing.views(&fixed_directions(config.held_out_views), size);
+    let distance = |mesh: &Mesh| {
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene::of_mesh(mesh, &opposite);
+        evaluate::held_out_distance(renderer, style_backend, &target, &layers, &scene, &views)
+    };
+    let (input, output) = (distance(before)?, distance(after)?);
+    Ok(HeldOut {
+        views: config.held_out_views,
+        size,
+        input,
+        output,
+        ratio: output / input,
+    })
+}
+
+/// What [`run_with`] gives: the stylized mesh, its preview and its held-out measure.
+struct Outcome {
+    stylized: Mesh,
+    records: Vec<LevelRecord>,
+    sheet: Image,
+    held_out: HeldOut,
+}
+
 fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     renderer: &R,
     style_backend: &S,
     job: &Job,
+    input: &Mesh,
     progress: &dyn Progress,
-) -> Result<(Optimised, Image)> {
-    let mut result = optimise(renderer, style_backend, job, progress)?;
+) -> Result<Outcome> {
+    let result = optimise(renderer, style_backend, job, progress)?;
+    let mut stylized = job.mesh.clone();
+    stylized.positions = result.state.positions;
+    stylized.colors = result.state.colors;
     if job.config.palette_matching && job.config.stages.contains(&Stage::Color) {
-        let colors = result
+        let colors = stylized
             .colors
             .as_ref()
             .expect("the colour stage sets colours");
-        result.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
+        stylized.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
     }
-    let mut after = job.mesh.clone();
-    after.positions = result.positions.clone();
-    after.colors = result.colors.clone();
-    let sheet = preview(renderer, job.mesh, &after)?;
-    Ok((result, sheet))
+    let sheet = preview(renderer, input, &stylized)?;
+    let held_out = held_out(renderer, style_backend, job, input, &stylized)?;
+    Ok(Outcome {
+        stylized,
+        records: result.records,
+        sheet,
+        held_out,
+    })
+}
+
+/// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
+/// onto the new vertices.
+fn refine_input(
+    input: &Mesh,
+    config: &Config,
+    user_mask: Option<Vec<f32>>,
+) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
+    let finest = (0..config.levels.len())
+        .map(|l| config.render_size(l))
+        .max()
+        .unwrap_or(1);
+    let (_, radius) = meshstyle_geom::camera::bounding_sphere(&input.positions);
+    let pixel = 2.0 * radius * (1.0 + views::MARGIN) / finest as f32;
+    let times = refine::subdivisions(input, config.subdivide, pixel)?;
+    let (mesh, mask) = refine::refined_with_mask(input, times, user_mask);
+    Ok((mesh, mask, times))
 }
 
 /// Runs `meshstyle stylize`.
 pub fn run(options: &Options) -> Result<Summary> {
     let started = Instant::now();
     let config = resolve_config(options)?;
-    let (mesh, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
+    let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let (style, style_name) = match &options.style {
         Some(path) => (load_style(path)?, path.display().to_string()),
         None => (default_style(), "embedded great_wave.png".to_string()),
@@ -284,8 +394,9 @@ pub fn run(options: &Options) -> Result<Summary> {
     let user_mask = options
         .mask
         .as_ref()
-        .map(|m| load_mask(m, &mesh))
+        .map(|m| load_mask(m, &input))
         .transpose()?;
+    let (mesh, user_mask, subdivisions) = refine_input(&input, &config, user_mask)?;
     let weights = match &options.weights {
         Some(path) => VggWeights::load(path)?,
         None => VggWeights::embedded(),
@@ -305,19 +416,22 @@ pub fn run(options: &Options) -> Result<Summary> {
         seed: options.seed,
     };
     let progress = progress::Reporter::new(options.progress);
-    let (result, sheet, backend) = match &backends {
-        Backends::Cpu(renderer, style_backend) => {
-            let (r, s) = run_with(renderer, style_backend, &job, &progress)?;
-            (r, s, style_backend.describe())
-        }
-        Backends::Gpu(renderer, style_backend) => {
-            let (r, s) = run_with(renderer.as_ref(), style_backend.as_ref(), &job, &progress)?;
-            (r, s, style_backend.describe())
-        }
+    let (outcome, backend) = match &backends {
+        Backends::Cpu(renderer, style_backend) => (
+            run_with(renderer, style_backend, &job, &input, &progress)?,
+            style_backend.describe(),
+        ),
+        Backends::Gpu(renderer, style_backend) => (
+            run_with(
+                renderer.as_ref(),
+                style_backend.as_ref(),
+                &job,
+                &input,
+                &progress,
+            )?,
+            style_backend.describe(),
+        ),
     };
-    let mut stylized = mesh.clone();
-    stylized.positions = result.positions.clone();
-    stylized.colors = result.colors.clone();
     let format = options.format.unwrap_or(input_format);
     let stem = options
         .mesh
@@ -327,11 +441,14 @@ pub fn run(options: &Options) -> Result<Summary> {
     let mesh_path = options
         .out
         .join(format!("{stem}_stylized.{}", format.extension()));
-    write_mesh(&mesh_path, &stylized, format)?;
-    write_png(&options.out.join("preview.png"), &sheet)?;
-    let curves: Vec<Vec<f64>> = result.records.iter().map(|r| r.losses.clone()).collect();
-    write_png(&options.out.join("loss.png"), &plot::loss_plot(&curves))?;
-    let (volume_before, volume_after) = (enclosed_volume(&mesh), enclosed_volume(&stylized));
+    write_mesh(&mesh_path, &outcome.stylized, format)?;
+    write_png(&options.out.join("preview.png"), &outcome.sheet)?;
+    write_png(
+        &options.out.join("loss.png"),
+        &plot::loss_plot(&outcome.records),
+    )?;
+    let (volume_before, volume_after) =
+        (enclosed_volume(&input), enclosed_volume(&outcome.stylized));
     let wall_seconds = started.elapsed().as_secs_f64();
     let report = Report {
         mesh: mesh_name,
@@ -341,11 +458,14 @@ pub fn run(options: &Options) -> Result<Summary> {
         seed: options.seed,
         backend: backend.clone(),
         config: &config,
+        vertices_input: input.positions.len(),
+        subdivisions,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,
         volume_after,
-        levels: &result.records,
+        held_out: outcome.held_out,
+        levels: &outcome.records,
         wall_seconds,
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
@@ -353,13 +473,16 @@ pub fn run(options: &Options) -> Result<Summary> {
     Ok(Summary {
         mesh_path,
         backend,
+        vertices_input: input.positions.len(),
+        vertices: mesh.positions.len(),
         volume_before,
         volume_after,
-        level_losses: result
+        level_losses: outcome
             .records
             .iter()
-            .map(|r| (r.evaluation_before, r.evaluation_after))
+            .map(LevelRecord::evaluation_change)
             .collect(),
+        held_out: outcome.held_out,
         wall_seconds,
     })
 }

@@ -3,6 +3,10 @@
 //! M⁻¹ ∂L/∂x, masked vertices pinned in u-space; each level's output starts the next. The
 //! colour stage (Sec. 4.1) runs the same loop on per-vertex colours.
 //!
+//! [`optimise`] runs every stage and level; [`run_level`] is one level of one stage; what differs
+//! between stages lives in [`super::stage`], the cameras in [`super::views`], the loss of a set
+//! of views in [`super::evaluate`].
+//!
 //! Masks: the stochastic mask pins u only, as the paper does, so its scattered vertices still
 //! follow their neighbours smoothly. The user mask (Sec. 4.3) pins u and also blends the solved
 //! x towards the input with the same weights, x ← w x₀ + (1 − w) x: a vertex of weight 1 keeps
@@ -14,20 +18,22 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
-use meshstyle_geom::camera::{OrthoCamera, bounding_sphere, poisson_views};
-use meshstyle_geom::laplacian::combinatorial;
-use meshstyle_geom::mask::{pin, stochastic, union};
+use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
+use meshstyle_geom::mask::pin;
+use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::topology::opposite_across_edges;
-use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, Subsample, layer_index};
-use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, View};
+use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
+use meshstyle_gpu::{DifferentiableRenderer, Material, Scene, View};
 use serde::Serialize;
 
-use super::config::{Config, LossChoice, Stage};
+use super::adam::AdamW;
+use super::config::{Config, Level, LossChoice, Stage};
+use super::constraints::ShapeConstraints;
+use super::evaluate::view_losses;
+use super::stage::MeshState;
+use super::views::{Framing, MARGIN, ViewSchedule};
 use crate::style_image::style_set;
-
-/// Margin around the bounding sphere in every view, as a fraction of its radius.
-pub const MARGIN: f32 = 0.05;
 
 /// Reports the optimisation's progress (a progress bar, plain lines, or nothing).
 pub trait Progress {
@@ -50,15 +56,23 @@ pub struct LevelRecord {
     pub mask_ratio: f32,
     /// The mean style loss of each iteration's views.
     pub losses: Vec<f64>,
-    /// The mean loss over the level's first four views, at its start and its end (each
-    /// iteration's loss is that of its own random view, so the curve is noisy; these two are
-    /// comparable).
-    pub evaluation_before: f64,
-    pub evaluation_after: f64,
+    /// (iteration, loss) on the level's fixed evaluation views, at its start, every
+    /// `evaluation_points`-th of the way and at its end: each iteration sees its own random
+    /// view, so `losses` is noisy; these are comparable with each other.
+    pub evaluations: Vec<(usize, f64)>,
     /// Seconds spent factoring M and building the style target.
     pub setup_seconds: f64,
     /// Seconds of the whole level.
     pub seconds: f64,
+}
+
+impl LevelRecord {
+    /// The evaluation loss at the level's start and end.
+    pub fn evaluation_change(&self) -> (f64, f64) {
+        let first = self.evaluations.first().map_or(f64::NAN, |e| e.1);
+        let last = self.evaluations.last().map_or(f64::NAN, |e| e.1);
+        (first, last)
+    }
 }
 
 /// The optimisation's inputs besides the backends.
@@ -71,129 +85,160 @@ pub struct Job<'a> {
     pub seed: u64,
 }
 
-/// AdamW (Loshchilov & Hutter; β1 = 0.9, β2 = 0.999, ε = 1e-8), its decoupled weight decay
-/// acting on the displacement from `origin`. With `uniform`, the second moment normalises by
-/// its largest entry instead of per coordinate (Nicolet et al. 2021, "Large Steps"): per-entry
-/// normalisation would blow the smooth tail of M⁻¹ ∂L/∂x, far from the visible part of the
-/// mesh, up to full-size steps, and the mesh would drift (inflate) as a whole.
-struct AdamW {
-    m: Vec<Vec3>,
-    v: Vec<Vec3>,
-    step: i32,
-    uniform: bool,
-}
-
-impl AdamW {
-    const BETA1: f32 = 0.9;
-    const BETA2: f32 = 0.999;
-    const EPS: f32 = 1e-8;
-
-    fn new(n: usize, uniform: bool) -> Self {
-        Self {
-            m: vec![Vec3::ZERO; n],
-            v: vec![Vec3::ZERO; n],
-            step: 0,
-            uniform,
-        }
-    }
-
-    fn update(
-        &mut self,
-        u: &mut [Vec3],
-        gradient: &[Vec3],
-        origin: &[Vec3],
-        rate: f32,
-        decay: f32,
-    ) {
-        self.step += 1;
-        let c1 = 1.0 - Self::BETA1.powi(self.step);
-        let c2 = 1.0 - Self::BETA2.powi(self.step);
-        for ((m, v), &g) in self.m.iter_mut().zip(&mut self.v).zip(gradient) {
-            *m = Self::BETA1 * *m + (1.0 - Self::BETA1) * g;
-            *v = Self::BETA2 * *v + (1.0 - Self::BETA2) * g * g;
-        }
-        let largest = self.v.iter().fold(0.0f32, |a, v| a.max(v.max_element()));
-        for i in 0..u.len() {
-            let second = if self.uniform {
-                Vec3::splat(largest)
-            } else {
-                self.v[i]
-            };
-            let denominator = (second / c2).map(f32::sqrt) + Vec3::splat(Self::EPS);
-            u[i] -= rate * (self.m[i] / c1 / denominator + decay * (u[i] - origin[i]));
-        }
-    }
-}
-
-/// How many of a level's first views measure its loss before and after it.
+/// How many views measure a level's loss over its course.
 const EVALUATION_VIEWS: usize = 4;
 
-/// The pixels the loss sees: everything, or (by default) only those the mesh covers, so that
-/// the background's mismatch with the style does not reward growing the silhouette.
-fn pixel_weights<R: DifferentiableRenderer>(
-    renderer: &R,
-    rendered: &R::Rendered,
-    size: u32,
-    background_in_loss: bool,
-) -> Option<PixelWeights> {
-    (!background_in_loss).then(|| PixelWeights {
-        groups: 1,
-        height: size as usize,
-        width: size as usize,
-        data: renderer
-            .coverage(rendered)
-            .iter()
-            .map(|&c| if c { 1.0 } else { 0.0 })
-            .collect(),
-    })
-}
-
-/// Renders `views` of the scene and takes the style loss of each: the mean loss, the per-view
-/// image gradients (of that mean) and what the renderer's backward pass needs. `seed` advances
-/// once per view (it varies the render subsampling).
-#[allow(clippy::too_many_arguments)]
-fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
-    renderer: &R,
-    style: &S,
-    target: &S::Target,
-    scene: &Scene,
-    views: &[View],
-    background_in_loss: bool,
-    seed: &mut u64,
-) -> Result<(f64, Vec<Image>, Vec<R::Rendered>)> {
-    let rendered = renderer.render(scene, views, &Material::default())?;
-    let share = 1.0 / views.len() as f32;
-    let mut loss = 0.0;
-    let mut grad_images = Vec::with_capacity(views.len());
-    for (r, view) in rendered.iter().zip(views) {
-        *seed = seed.wrapping_add(1);
-        let weights = pixel_weights(renderer, r, view.size, background_in_loss);
-        let image = renderer.image(r).to_feature_map();
-        let (value, gradient) = style.loss(target, &image, weights.as_ref(), *seed)?;
-        loss += value.total * share as f64;
-        let mut gradient = Image::from_feature_map(&gradient);
-        gradient.pixels.iter_mut().for_each(|g| *g *= share);
-        grad_images.push(gradient);
-    }
-    Ok((loss, grad_images, rendered))
-}
-
-/// The scene's positions and colours while `stage` optimises `x` (colours clamped to [0, 1]).
-fn stage_scene(stage: Stage, x: &[Vec3], state: &Optimised) -> (Vec<Vec3>, Option<Vec<Vec3>>) {
-    match stage {
-        Stage::Displacement => (x.to_vec(), state.colors.clone()),
-        Stage::Color => (
-            state.positions.clone(),
-            Some(x.iter().map(|c| c.clamp(Vec3::ZERO, Vec3::ONE)).collect()),
-        ),
-    }
-}
-
-/// The state the levels hand on: the current positions and colours.
+/// The result: the final positions and colours and what every level did.
 pub struct Optimised {
-    pub positions: Vec<Vec3>,
-    pub colors: Option<Vec<Vec3>>,
+    pub state: MeshState,
     pub records: Vec<LevelRecord>,
+}
+
+/// What a run holds fixed: the backends, the job, the loss settings, the framing and the
+/// mesh's topology.
+struct Plan<'a, R, S> {
+    renderer: &'a R,
+    style: &'a S,
+    job: &'a Job<'a>,
+    progress: &'a dyn Progress,
+    layers: Vec<usize>,
+    kind: LossKind,
+    subsample: Subsample,
+    framing: Framing,
+    opposite: Vec<[Option<u32>; 3]>,
+    laplacian: SparseMatrix,
+    material: Material,
+    /// The input's enclosed volume.
+    volume: f64,
+    /// The smoothing whose part of the displacement is removed (`detail_lambda`).
+    detail: Option<SmoothingOperator>,
+}
+
+/// What each level builds once and the stages share: M = I + λ_ℓ L (one symbolic analysis for
+/// every λ) and the style target.
+struct LevelCache<T> {
+    operators: Vec<Option<SmoothingOperator>>,
+    targets: Vec<Option<T>>,
+}
+
+impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
+    fn new(
+        renderer: &'a R,
+        style: &'a S,
+        job: &'a Job<'a>,
+        progress: &'a dyn Progress,
+    ) -> Result<Self> {
+        let config = job.config;
+        let layers = config.layer_indices()?;
+        let kind = match config.loss {
+            LossChoice::Nn => LossKind::NeuralNeighbour,
+            LossChoice::Gram => LossKind::Gram,
+        };
+        let subsample = config.subsample(job.seed);
+        let mesh = job.mesh;
+        let laplacian = combinatorial(mesh.positions.len(), &mesh.triangles)?;
+        let detail = (config.detail_lambda > 0.0)
+            .then(|| SmoothingOperator::new(laplacian.clone(), config.detail_lambda))
+            .transpose()?;
+        Ok(Self {
+            renderer,
+            style,
+            job,
+            progress,
+            layers,
+            kind,
+            subsample,
+            framing: Framing::of(&mesh.positions),
+            opposite: opposite_across_edges(&mesh.triangles),
+            laplacian,
+            material: Material::default(),
+            volume: enclosed_volume(mesh),
+            detail,
+        })
+    }
+
+    /// The displacement stage's shape constraints at a render size of `size` pixels.
+    fn constraints(&self, size: u32) -> ShapeConstraints<'_> {
+        let config = self.job.config;
+        let pixel = 2.0 * self.framing.radius * (1.0 + MARGIN) / size as f32;
+        ShapeConstraints {
+            triangles: &self.job.mesh.triangles,
+            input: &self.job.mesh.positions,
+            volume: config.keep_volume.then_some(self.volume),
+            depth: (config.relief_depth > 0.0).then_some(config.relief_depth * pixel),
+            detail: self.detail.as_ref(),
+        }
+    }
+
+    fn scene<'s>(&'s self, state: &'s MeshState) -> Scene<'s> {
+        Scene {
+            positions: &state.positions,
+            triangles: &self.job.mesh.triangles,
+            colors: state.colors.as_deref(),
+            opposite: &self.opposite,
+        }
+    }
+
+    /// The mean loss of `views` of `state`, without its gradient.
+    fn loss_of(&self, target: &S::Target, state: &MeshState, views: &[View]) -> Result<f64> {
+        // A fixed seed: the same subsampling every time.
+        let scene = self.scene(state);
+        let losses = view_losses(
+            self.renderer,
+            self.style,
+            target,
+            &scene,
+            views,
+            self.job.config.background_in_loss,
+            &mut 0,
+        )?;
+        Ok(losses.loss)
+    }
+}
+
+impl<T> LevelCache<T> {
+    fn new(levels: usize) -> Self {
+        Self {
+            operators: (0..levels).map(|_| None).collect(),
+            targets: (0..levels).map(|_| None).collect(),
+        }
+    }
+
+    fn prepare<R: DifferentiableRenderer, S: StyleBackend<Target = T>>(
+        &mut self,
+        plan: &Plan<R, S>,
+        l: usize,
+    ) -> Result<()> {
+        let config = plan.job.config;
+        let level = &config.levels[l];
+        if self.operators[l].is_none() {
+            let factored = self.operators.iter().flatten().next();
+            self.operators[l] = Some(match factored {
+                Some(op) => op.with_lambda(level.lambda)?,
+                None => SmoothingOperator::new(plan.laplacian.clone(), level.lambda)?,
+            });
+        }
+        if self.targets[l].is_none() {
+            let size = config.render_size(l);
+            let (images, groups) = style_set(plan.job.style, size, config.style_rotations, false)
+                .with_context(|| format!("level {}", l + 1))?;
+            let target =
+                plan.style
+                    .target(plan.kind, &plan.layers, &images, &groups, plan.subsample)?;
+            self.targets[l] = Some(target);
+        }
+        Ok(())
+    }
+}
+
+/// The views needed by every stage and level.
+fn views_needed(config: &Config) -> usize {
+    let iterations: usize = config
+        .stages
+        .iter()
+        .flat_map(|stage| config.levels.iter().map(|l| stage.iterations(l)))
+        .sum();
+    iterations * config.views_per_iteration
 }
 
 /// Runs every stage of `job.config` with `renderer` and `style`, reporting to `progress`.
@@ -204,238 +249,204 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
     progress: &dyn Progress,
 ) -> Result<Optimised> {
     let config = job.config;
-    let mesh = job.mesh;
-    let n = mesh.positions.len();
-    let layers: Vec<usize> = config
-        .layers
-        .iter()
-        .map(|l| layer_index(l).map_err(anyhow::Error::msg))
-        .collect::<Result<_>>()?;
-    let kind = match config.loss {
-        LossChoice::Nn => LossKind::NeuralNeighbour,
-        LossChoice::Gram => LossKind::Gram,
+    let plan = Plan::new(renderer, style, job, progress)?;
+    let mut schedule = ViewSchedule::new(views_needed(config), config.elevation, job.seed)?;
+    let mut cache = LevelCache::new(config.levels.len());
+    let mut state = MeshState {
+        positions: job.mesh.positions.clone(),
+        colors: job.mesh.colors.clone(),
     };
-    let subsample = Subsample {
-        max_style_columns: (config.max_style_columns > 0).then_some(config.max_style_columns),
-        max_render_columns: (config.max_render_columns > 0).then_some(config.max_render_columns),
-        seed: job.seed,
-    };
-    // The framing is the input's, so the cameras do not follow the stylized mesh.
-    let (centre, radius) = bounding_sphere(&mesh.positions);
-    let views_needed: usize = config
-        .stages
-        .iter()
-        .map(|stage| {
-            config
-                .levels
-                .iter()
-                .map(|l| match stage {
-                    Stage::Displacement => l.iterations,
-                    Stage::Color => l.color_iterations,
-                })
-                .sum::<usize>()
-        })
-        .sum::<usize>()
-        * config.views_per_iteration;
-    let directions = poisson_views(
-        views_needed.max(1),
-        config.elevation[0],
-        config.elevation[1],
-        job.seed,
-    )?
-    .directions;
-    let mut view_index = 0;
-    let laplacian = combinatorial(n, &mesh.triangles)?;
-    let opposite = opposite_across_edges(&mesh.triangles);
-    let material = Material::default();
-    let mut state = Optimised {
-        positions: mesh.positions.clone(),
-        colors: mesh.colors.clone(),
-        records: Vec::new(),
-    };
-    // Per level, shared by the stages: M = I + λ_ℓ L (the symbolic analysis shared across λ)
-    // and the style target.
-    let mut operators: Vec<Option<SmoothingOperator>> =
-        config.levels.iter().map(|_| None).collect();
-    let mut targets: Vec<Option<S::Target>> = config.levels.iter().map(|_| None).collect();
-    let mut iteration_seed = job.seed;
+    let mut records = Vec::new();
     for &stage in &config.stages {
-        if stage == Stage::Color && state.colors.is_none() {
-            state.colors = Some(vec![material.base_color; n]);
-        }
         for (l, level) in config.levels.iter().enumerate() {
-            let iterations = match stage {
-                Stage::Displacement => level.iterations,
-                Stage::Color => level.color_iterations,
-            };
-            if iterations == 0 {
+            if stage.iterations(level) == 0 {
                 continue;
             }
             let started = Instant::now();
-            let size = config.render_size(l);
-            if operators[l].is_none() {
-                let factored = operators.iter().flatten().next();
-                operators[l] = Some(match factored {
-                    Some(op) => op.with_lambda(level.lambda)?,
-                    None => SmoothingOperator::new(laplacian.clone(), level.lambda)?,
-                });
-            }
-            let op = operators[l].as_ref().expect("factored above");
-            if targets[l].is_none() {
-                let (images, groups) = style_set(job.style, size, config.style_rotations, false)
-                    .with_context(|| format!("level {}", l + 1))?;
-                targets[l] = Some(style.target(kind, &layers, &images, &groups, subsample)?);
-            }
-            let target = targets[l].as_ref().expect("built above");
-            let mask = match stage {
-                Stage::Displacement => {
-                    let random = stochastic(n, level.mask_ratio, job.seed ^ (l as u64 + 1))?;
-                    match job.user_mask {
-                        Some(user) => union(&[&random, user]),
-                        None => random,
-                    }
-                }
-                Stage::Color => job.user_mask.map_or(vec![0.0; n], <[f32]>::to_vec),
-            };
-            let setup_seconds = started.elapsed().as_secs_f64();
-            let label = format!(
-                "{} level {}/{} ({size}²)",
-                match stage {
-                    Stage::Displacement => "displacement",
-                    Stage::Color => "colour",
-                },
-                l + 1,
-                config.levels.len()
-            );
-            progress.start(&label, iterations);
-            let initial = match stage {
-                Stage::Displacement => state.positions.clone(),
-                Stage::Color => state.colors.clone().expect("set above"),
-            };
-            let origin = op.to_param(&initial);
-            let mut u = origin.clone();
-            let mut adam = AdamW::new(n, config.uniform_adam);
-            let (rate, decay) = match stage {
-                Stage::Displacement => (level.learning_rate * radius, config.weight_decay),
-                Stage::Color => (config.color_learning_rate, 0.0),
-            };
-            let original = match stage {
-                Stage::Displacement => mesh.positions.clone(),
-                Stage::Color => mesh.colors.clone().unwrap_or(initial.clone()),
-            };
-            let solve = |u: &[Vec3]| {
-                let mut x = op.from_param(u);
-                if let Some(user) = job.user_mask {
-                    pin(&mut x, &original, user);
-                }
-                x
-            };
-            let evaluation_views: Vec<View> = (0..EVALUATION_VIEWS)
-                .map(|k| directions[(view_index + k) % directions.len()])
-                .map(|d| View {
-                    camera: OrthoCamera::framing(d, centre, radius, MARGIN),
-                    size,
-                })
-                .collect();
-            let evaluate_at = |x: &[Vec3]| {
-                let (positions, colors) = stage_scene(stage, x, &state);
-                let scene = Scene {
-                    positions: &positions,
-                    triangles: &mesh.triangles,
-                    colors: colors.as_deref(),
-                    opposite: &opposite,
-                };
-                // A fixed seed: the same subsampling before and after the level.
-                let (loss, ..) = view_losses(
-                    renderer,
-                    style,
-                    target,
-                    &scene,
-                    &evaluation_views,
-                    config.background_in_loss,
-                    &mut 0,
-                )?;
-                Ok::<f64, anyhow::Error>(loss)
-            };
-            let evaluation_before = evaluate_at(&solve(&u))?;
-            let mut losses = Vec::with_capacity(iterations);
-            for m in 0..iterations {
-                let (positions, colors) = stage_scene(stage, &solve(&u), &state);
-                let scene = Scene {
-                    positions: &positions,
-                    triangles: &mesh.triangles,
-                    colors: colors.as_deref(),
-                    opposite: &opposite,
-                };
-                let views: Vec<View> = (0..config.views_per_iteration)
-                    .map(|k| View {
-                        camera: OrthoCamera::framing(
-                            directions[(view_index + k) % directions.len()],
-                            centre,
-                            radius,
-                            MARGIN,
-                        ),
-                        size,
-                    })
-                    .collect();
-                view_index += views.len();
-                let (loss, grad_images, rendered) = view_losses(
-                    renderer,
-                    style,
-                    target,
-                    &scene,
-                    &views,
-                    config.background_in_loss,
-                    &mut iteration_seed,
-                )?;
-                let gradient =
-                    renderer.backward(&scene, &views, &material, &rendered, &grad_images)?;
-                let gradient = match stage {
-                    Stage::Displacement => gradient.positions,
-                    Stage::Color => gradient.colors,
-                };
-                if !loss.is_finite() || gradient.iter().any(|g| !g.is_finite()) {
-                    bail!(
-                        "{label}: the optimisation diverged at iteration {} (non-finite loss or \
-                         gradient); lower the learning rate",
-                        m + 1
-                    );
-                }
-                let gradient_u = op.gradient_to_param(&gradient);
-                adam.update(&mut u, &gradient_u, &origin, rate, decay);
-                pin(&mut u, &origin, &mask);
-                losses.push(loss);
-                progress.iteration(loss);
-            }
-            let mut result = solve(&u);
-            if stage == Stage::Color {
-                result
-                    .iter_mut()
-                    .for_each(|c| *c = c.clamp(Vec3::ZERO, Vec3::ONE));
-            }
-            let evaluation_after = evaluate_at(&result)?;
-            match stage {
-                Stage::Displacement => state.positions = result,
-                Stage::Color => state.colors = Some(result),
-            }
-            progress.finish();
-            state.records.push(LevelRecord {
+            cache.prepare(&plan, l)?;
+            let setup = Setup {
                 stage,
-                level: l + 1,
-                render_size: size,
-                lambda: level.lambda,
-                learning_rate: level.learning_rate,
-                mask_ratio: match stage {
-                    Stage::Displacement => level.mask_ratio,
-                    Stage::Color => 0.0,
-                },
-                losses,
-                evaluation_before,
-                evaluation_after,
-                setup_seconds,
-                seconds: started.elapsed().as_secs_f64(),
-            });
+                l,
+                level,
+                operator: cache.operators[l].as_ref().expect("prepared"),
+                target: cache.targets[l].as_ref().expect("prepared"),
+                started,
+            };
+            let (next, record) = run_level(&plan, &setup, &mut schedule, &state)?;
+            state = next;
+            records.push(record);
         }
     }
-    Ok(state)
+    Ok(Optimised { state, records })
+}
+
+/// One level of one stage, ready to run.
+struct Setup<'a, T> {
+    stage: Stage,
+    l: usize,
+    level: &'a Level,
+    operator: &'a SmoothingOperator,
+    target: &'a T,
+    started: Instant,
+}
+
+/// The optimisation variable of a level: u = M x with x = M⁻¹ u kept solved, its AdamW state,
+/// what it is pinned to and the shape constraints it keeps.
+struct Parameter<'a> {
+    operator: &'a SmoothingOperator,
+    u: Vec<Vec3>,
+    x: Vec<Vec3>,
+    origin: Vec<Vec3>,
+    /// The input's values, which the user mask pins x to.
+    original: Vec<Vec3>,
+    mask: Vec<f32>,
+    user_mask: Option<&'a [f32]>,
+    constraints: Option<ShapeConstraints<'a>>,
+    adam: AdamW,
+    rate: f32,
+    decay: f32,
+}
+
+impl Parameter<'_> {
+    /// x = M⁻¹ u (Eq. 3), with the user mask's vertices blended back towards the input.
+    fn solve(&mut self) {
+        self.x = self.operator.from_param(&self.u);
+        self.pin_user();
+    }
+
+    fn pin_user(&mut self) {
+        if let Some(user) = self.user_mask {
+            pin(&mut self.x, &self.original, user);
+        }
+    }
+
+    /// One AdamW step on u with M⁻¹ g (Eq. 4); the mask pins u (Algorithm 1, line 13); x is
+    /// solved and the shape constraints projected.
+    fn step(&mut self, gradient: &[Vec3]) {
+        let gradient_u = self.operator.gradient_to_param(gradient);
+        self.adam.update(
+            &mut self.u,
+            &gradient_u,
+            &self.origin,
+            self.rate,
+            self.decay,
+        );
+        pin(&mut self.u, &self.origin, &self.mask);
+        self.solve();
+        if let Some(constraints) = &self.constraints {
+            constraints.project(self.operator, &self.mask, &mut self.u, &mut self.x);
+            self.pin_user();
+        }
+    }
+}
+
+/// Runs one level of one stage from `state`; returns the new state and the level's record.
+fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
+    plan: &Plan<R, S>,
+    setup: &Setup<S::Target>,
+    schedule: &mut ViewSchedule,
+    state: &MeshState,
+) -> Result<(MeshState, LevelRecord)> {
+    let (job, config) = (plan.job, plan.job.config);
+    let (stage, level) = (setup.stage, setup.level);
+    let n = job.mesh.positions.len();
+    let size = config.render_size(setup.l);
+    let initial = stage.parameter(state, plan.material.base_color);
+    let origin = setup.operator.to_param(&initial);
+    let (rate, decay) = stage.step(level, config, plan.framing.radius);
+    let mut parameter = Parameter {
+        operator: setup.operator,
+        u: origin.clone(),
+        x: Vec::new(),
+        origin,
+        original: stage.original(job.mesh, plan.material.base_color),
+        mask: stage.mask(level, setup.l, job.user_mask, n, job.seed)?,
+        user_mask: job.user_mask,
+        constraints: (stage == Stage::Displacement).then(|| plan.constraints(size)),
+        adam: AdamW::new(n, config.uniform_adam),
+        rate,
+        decay,
+    };
+    parameter.solve();
+    let setup_seconds = setup.started.elapsed().as_secs_f64();
+    let label = format!(
+        "{} level {}/{} ({size}²)",
+        stage.label(),
+        setup.l + 1,
+        config.levels.len()
+    );
+    let iterations = stage.iterations(level);
+    let evaluation_views = plan.framing.views(&schedule.peek(EVALUATION_VIEWS), size);
+    let evaluate = |x: &[Vec3]| {
+        plan.loss_of(
+            setup.target,
+            &stage.with_parameter(state, x),
+            &evaluation_views,
+        )
+    };
+    let every = iterations.div_ceil(config.evaluation_points.max(1)).max(1);
+    let mut evaluations = vec![(0, evaluate(&parameter.x)?)];
+    let mut losses = Vec::with_capacity(iterations);
+    let mut seed = job.seed.wrapping_add(schedule.position() as u64);
+    plan.progress.start(&label, iterations);
+    for m in 0..iterations {
+        let current = stage.with_parameter(state, &parameter.x);
+        let views = plan
+            .framing
+            .views(&schedule.take(config.views_per_iteration), size);
+        let scene = plan.scene(&current);
+        let result = view_losses(
+            plan.renderer,
+            plan.style,
+            setup.target,
+            &scene,
+            &views,
+            config.background_in_loss,
+            &mut seed,
+        )?;
+        let gradient = plan.renderer.backward(
+            &scene,
+            &views,
+            &plan.material,
+            &result.rendered,
+            &result.grad_images,
+        )?;
+        let gradient = stage.gradient(
+            gradient,
+            &current,
+            &job.mesh.triangles,
+            config.along_normals,
+        );
+        if !result.loss.is_finite() || gradient.iter().any(|g| !g.is_finite()) {
+            bail!(
+                "{label}: the optimisation diverged at iteration {} (non-finite loss or \
+                 gradient); lower the learning rate",
+                m + 1
+            );
+        }
+        parameter.step(&gradient);
+        losses.push(result.loss);
+        plan.progress.iteration(result.loss);
+        if (m + 1) % every == 0 || m + 1 == iterations {
+            evaluations.push((m + 1, evaluate(&parameter.x)?));
+        }
+    }
+    plan.progress.finish();
+    let next = stage.with_parameter(state, &parameter.x);
+    let record = LevelRecord {
+        stage,
+        level: setup.l + 1,
+        render_size: size,
+        lambda: level.lambda,
+        learning_rate: level.learning_rate,
+        mask_ratio: match stage {
+            Stage::Displacement => level.mask_ratio,
+            Stage::Color => 0.0,
+        },
+        losses,
+        evaluations,
+        setup_seconds,
+        seconds: setup.started.elapsed().as_secs_f64(),
+    };
+    Ok((next, record))
 }

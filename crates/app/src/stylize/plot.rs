@@ -1,10 +1,12 @@
-//! `loss.png`: the loss of every iteration, one colour per level (each iteration sees its own
-//! random view, so the raw curve is noisy; a darker line is its moving average over 9
-//! iterations), with the level boundaries, the loss range and the iteration count printed in a
-//! small bitmap font.
+//! `loss.png`: the loss of every iteration, one light colour per level (each iteration sees its
+//! own random view, so this curve is noisy), and the loss on the level's fixed evaluation views
+//! as a thick line with square markers (comparable along a level: the descent), with the level
+//! boundaries, the loss range and the iteration count printed in a small bitmap font.
 
 use glam::Vec3;
 use meshstyle_gpu::Image;
+
+use super::optimize::LevelRecord;
 
 const WIDTH: u32 = 720;
 const HEIGHT: u32 = 360;
@@ -71,6 +73,15 @@ fn text(image: &mut Image, x: i64, y: i64, text: &str) {
     }
 }
 
+/// A filled 5 × 5 square centred at (x, y).
+fn square(image: &mut Image, x: f32, y: f32, colour: Vec3) {
+    for dy in -2..=2 {
+        for dx in -2..=2 {
+            put(image, x.round() as i64 + dx, y.round() as i64 + dy, colour);
+        }
+    }
+}
+
 fn line(image: &mut Image, (x0, y0): (f32, f32), (x1, y1): (f32, f32), colour: Vec3) {
     let steps = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as usize;
     for s in 0..=steps {
@@ -84,27 +95,17 @@ fn line(image: &mut Image, (x0, y0): (f32, f32), (x1, y1): (f32, f32), colour: V
     }
 }
 
-/// The centred moving average over `window` values (shorter at the ends).
-fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
-    let half = window / 2;
-    (0..values.len())
-        .map(|i| {
-            let part = &values[i.saturating_sub(half)..(i + half + 1).min(values.len())];
-            part.iter().sum::<f64>() / part.len() as f64
-        })
-        .collect()
-}
-
-/// Plots the per-level loss curves (`levels[l]` = that level's losses, in order).
-pub fn loss_plot(levels: &[Vec<f64>]) -> Image {
+/// Plots every level's iteration losses and evaluation losses.
+pub fn loss_plot(records: &[LevelRecord]) -> Image {
     let mut image = Image::filled(WIDTH, HEIGHT, Vec3::ONE);
-    let all: Vec<f64> = levels
+    let all: Vec<f64> = records
         .iter()
-        .flatten()
+        .flat_map(|r| r.losses.iter().chain(r.evaluations.iter().map(|e| &e.1)))
         .copied()
         .filter(|v| v.is_finite())
         .collect();
-    let total = all.len().max(2);
+    let iterations: usize = records.iter().map(|r| r.losses.len()).sum();
+    let total = iterations.max(2);
     let (low, high) = all
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
@@ -136,7 +137,7 @@ pub fn loss_plot(levels: &[Vec<f64>]) -> Image {
         Vec3::ZERO,
     );
     let mut start = 0;
-    for (l, losses) in levels.iter().enumerate() {
+    for (l, record) in records.iter().enumerate() {
         if start > 0 {
             line(
                 &mut image,
@@ -146,29 +147,40 @@ pub fn loss_plot(levels: &[Vec<f64>]) -> Image {
             );
         }
         let colour = COLOURS[l % COLOURS.len()];
-        for (k, pair) in losses.windows(2).enumerate() {
+        let light = colour * 0.35 + Vec3::splat(0.65);
+        for (k, pair) in record.losses.windows(2).enumerate() {
             line(
                 &mut image,
                 (x_of(start + k), y_of(pair[0])),
                 (x_of(start + k + 1), y_of(pair[1])),
-                colour,
+                light,
             );
         }
-        let smoothed = moving_average(losses, 9);
-        for (k, pair) in smoothed.windows(2).enumerate() {
-            line(
-                &mut image,
-                (x_of(start + k), y_of(pair[0])),
-                (x_of(start + k + 1), y_of(pair[1])),
-                colour * 0.5,
-            );
+        let points: Vec<(f32, f32)> = record
+            .evaluations
+            .iter()
+            .map(|&(m, v)| {
+                (
+                    x_of(start + m.min(record.losses.len().saturating_sub(1))),
+                    y_of(v),
+                )
+            })
+            .collect();
+        for pair in points.windows(2) {
+            for offset in [-1.0, 0.0, 1.0] {
+                let shifted = |(x, y): (f32, f32)| (x, y + offset);
+                line(&mut image, shifted(pair[0]), shifted(pair[1]), colour * 0.7);
+            }
         }
-        start += losses.len();
+        for &(x, y) in &points {
+            square(&mut image, x, y, colour * 0.7);
+        }
+        start += record.losses.len();
     }
     text(&mut image, 4, TOP as i64, &format!("{high:.3e}"));
     text(&mut image, 4, bottom as i64 - 10, &format!("{low:.3e}"));
     text(&mut image, LEFT as i64, bottom as i64 + 12, "0");
-    let last = format!("{}", all.len());
+    let last = format!("{iterations}");
     text(
         &mut image,
         (WIDTH - RIGHT) as i64 - 8 * last.len() as i64,

@@ -1,0 +1,58 @@
+//! Mesh refinement before stylizing: relief needs vertices at about pixel scale, and users'
+//! meshes often have far fewer (Spot has 2,930 for renders of 128² and more). Loop subdivision
+//! ([`meshstyle_geom::subdivision::loop_subdivide`]) carries colours, velocities and scalar
+//! attributes (user masks among them) onto the new vertices.
+
+use anyhow::{Result, bail};
+use meshstyle_geom::Mesh;
+use meshstyle_geom::subdivision::{loop_subdivide, mean_edge_length};
+
+use crate::stylize::config::Subdivide;
+
+/// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
+pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
+/// The most subdivisions `--subdivide N` may ask for.
+pub const MAX_TIMES: u32 = 6;
+
+/// How many times to subdivide `mesh` by `rule`: N, or (auto) the fewest steps that bring the
+/// mean edge to at most `pixel` (halving it each time) within [`AUTO_VERTEX_LIMIT`] vertices.
+pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
+    match rule {
+        Subdivide::Times(n) if n > MAX_TIMES => {
+            bail!(
+                "subdivide: {n} times is more than {MAX_TIMES} (each multiplies the vertices by four)"
+            )
+        }
+        Subdivide::Times(n) => Ok(n),
+        Subdivide::Auto => {
+            let mut edge = mean_edge_length(mesh);
+            let mut vertices = mesh.positions.len();
+            let mut times = 0;
+            while edge > pixel && vertices * 4 <= AUTO_VERTEX_LIMIT {
+                edge *= 0.5;
+                vertices *= 4;
+                times += 1;
+            }
+            Ok(times)
+        }
+    }
+}
+
+/// The attribute name a user mask travels under through the subdivision.
+const MASK_ATTRIBUTE: &str = "meshstyle:user-mask";
+
+/// `mesh` Loop-subdivided `times` times, and the per-vertex `mask` interpolated onto the new
+/// vertices as the mesh's own attributes are.
+pub fn refined_with_mask(
+    mesh: &Mesh,
+    times: u32,
+    mask: Option<Vec<f32>>,
+) -> (Mesh, Option<Vec<f32>>) {
+    let mut carrying = mesh.clone();
+    if let Some(mask) = mask {
+        carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
+    }
+    let mut refined = (0..times).fold(carrying, |m, _| loop_subdivide(&m));
+    let mask = refined.attributes.remove(MASK_ATTRIBUTE);
+    (refined, mask)
+}

@@ -1,0 +1,104 @@
+//! The style loss of rendered views (Eq. 2 over the mesh's pixels), for the iterations'
+//! gradients, for the fixed evaluation views of every level, and for the held-out measure of a
+//! result: the neural-neighbour distance over the mesh's own pixels on fixed views the
+//! optimisation never uses.
+
+use anyhow::Result;
+use meshstyle_gpu::style::{PixelWeights, StyleBackend};
+use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, View};
+
+/// The pixels the loss sees: everything, or (by default) only those the mesh covers, so that
+/// the background's mismatch with the style does not reward growing the silhouette.
+pub fn pixel_weights<R: DifferentiableRenderer>(
+    renderer: &R,
+    rendered: &R::Rendered,
+    size: u32,
+    background_in_loss: bool,
+) -> Option<PixelWeights> {
+    (!background_in_loss).then(|| coverage_weights(renderer, rendered, size))
+}
+
+/// One group of weights: 1 where a triangle covers the pixel centre, 0 elsewhere.
+fn coverage_weights<R: DifferentiableRenderer>(
+    renderer: &R,
+    rendered: &R::Rendered,
+    size: u32,
+) -> PixelWeights {
+    PixelWeights {
+        groups: 1,
+        height: size as usize,
+        width: size as usize,
+        data: renderer
+            .coverage(rendered)
+            .iter()
+            .map(|&c| if c { 1.0 } else { 0.0 })
+            .collect(),
+    }
+}
+
+/// The mean loss of some views, the image gradient of each (of that mean) and what the
+/// renderer's backward pass needs.
+pub struct ViewLosses<R: DifferentiableRenderer> {
+    pub loss: f64,
+    pub grad_images: Vec<Image>,
+    pub rendered: Vec<R::Rendered>,
+}
+
+/// Renders `views` of the scene and takes the style loss of each. `seed` advances once per view
+/// (it varies the render subsampling).
+pub fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
+    renderer: &R,
+    style: &S,
+    target: &S::Target,
+    scene: &Scene,
+    views: &[View],
+    background_in_loss: bool,
+    seed: &mut u64,
+) -> Result<ViewLosses<R>> {
+    let rendered = renderer.render(scene, views, &Material::default())?;
+    let share = 1.0 / views.len() as f32;
+    let mut loss = 0.0;
+    let mut grad_images = Vec::with_capacity(views.len());
+    for (r, view) in rendered.iter().zip(views) {
+        *seed = seed.wrapping_add(1);
+        let weights = pixel_weights(renderer, r, view.size, background_in_loss);
+        let image = renderer.image(r).to_feature_map();
+        let (value, gradient) = style.loss(target, &image, weights.as_ref(), *seed)?;
+        loss += value.total * share as f64;
+        let mut gradient = Image::from_feature_map(&gradient);
+        gradient.pixels.iter_mut().for_each(|g| *g *= share);
+        grad_images.push(gradient);
+    }
+    Ok(ViewLosses {
+        loss,
+        grad_images,
+        rendered,
+    })
+}
+
+/// The neural-neighbour distance over the mesh's own pixels, averaged over `views` and the
+/// target's layers: per layer, the mean of 1 − cos(F̃_i, S̃_{j*(i)}) over the columns the mesh
+/// covers (coverage pooled to the layer's grid as the loss pools its weights). `target` must
+/// not subsample render columns.
+pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
+    renderer: &R,
+    style: &S,
+    target: &S::Target,
+    layers: &[usize],
+    scene: &Scene,
+    views: &[View],
+) -> Result<f64> {
+    let rendered = renderer.render(scene, views, &Material::default())?;
+    let mut total = 0.0;
+    for (r, view) in rendered.iter().zip(views) {
+        let weights = coverage_weights(renderer, r, view.size);
+        let image = renderer.image(r).to_feature_map();
+        let (value, _) = style.loss(target, &image, Some(&weights), 0)?;
+        for (&layer, loss) in layers.iter().zip(&value.per_layer) {
+            let pooled = weights.at_layer(layer);
+            let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();
+            total += loss * pooled.data.len() as f64 / covered.max(1e-9);
+        }
+    }
+    Ok(total / (views.len() * layers.len()).max(1) as f64)
+}

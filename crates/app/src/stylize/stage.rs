@@ -1,0 +1,127 @@
+//! What each optimisation stage (Sec. 4.1) optimises: its parameter, its step size, its mask,
+//! the scene it renders and the gradient it follows. The level runner knows none of this.
+
+use glam::Vec3;
+use meshstyle_geom::Mesh;
+use meshstyle_geom::mask::{stochastic, union};
+use meshstyle_geom::normals::vertex_normals;
+use meshstyle_gpu::SceneGradient;
+
+use super::config::{Config, Level, Stage};
+
+/// The positions and colours the levels hand on.
+#[derive(Clone, Debug)]
+pub struct MeshState {
+    pub positions: Vec<Vec3>,
+    pub colors: Option<Vec<Vec3>>,
+}
+
+impl Stage {
+    /// The stage's name in progress lines.
+    pub fn label(self) -> &'static str {
+        match self {
+            Stage::Displacement => "displacement",
+            Stage::Color => "colour",
+        }
+    }
+
+    /// Its iterations at `level`.
+    pub fn iterations(self, level: &Level) -> usize {
+        match self {
+            Stage::Displacement => level.iterations,
+            Stage::Color => level.color_iterations,
+        }
+    }
+
+    /// The current value of its parameter x (positions, or colours: the material's base colour
+    /// where the mesh has none).
+    pub fn parameter(self, state: &MeshState, base_color: Vec3) -> Vec<Vec3> {
+        match self {
+            Stage::Displacement => state.positions.clone(),
+            Stage::Color => state
+                .colors
+                .clone()
+                .unwrap_or_else(|| vec![base_color; state.positions.len()]),
+        }
+    }
+
+    /// The input's value of its parameter, which the user mask pins to.
+    pub fn original(self, mesh: &Mesh, base_color: Vec3) -> Vec<Vec3> {
+        match self {
+            Stage::Displacement => mesh.positions.clone(),
+            Stage::Color => mesh
+                .colors
+                .clone()
+                .unwrap_or_else(|| vec![base_color; mesh.positions.len()]),
+        }
+    }
+
+    /// The state with x as its parameter (colours clamped to [0, 1]).
+    pub fn with_parameter(self, state: &MeshState, x: &[Vec3]) -> MeshState {
+        match self {
+            Stage::Displacement => MeshState {
+                positions: x.to_vec(),
+                colors: state.colors.clone(),
+            },
+            Stage::Color => MeshState {
+                positions: state.positions.clone(),
+                colors: Some(x.iter().map(|c| c.clamp(Vec3::ZERO, Vec3::ONE)).collect()),
+            },
+        }
+    }
+
+    /// AdamW's step size and weight decay: displacements in units of the bounding radius.
+    pub fn step(self, level: &Level, config: &Config, radius: f32) -> (f32, f32) {
+        match self {
+            Stage::Displacement => (level.learning_rate * radius, config.weight_decay),
+            Stage::Color => (config.color_learning_rate, 0.0),
+        }
+    }
+
+    /// The parameters pinned at level `l` (Algorithm 1, line 5): the stochastic mask of ratio
+    /// r_ℓ united with the user mask for displacements; the user mask alone for colours.
+    pub fn mask(
+        self,
+        level: &Level,
+        l: usize,
+        user: Option<&[f32]>,
+        n: usize,
+        seed: u64,
+    ) -> anyhow::Result<Vec<f32>> {
+        Ok(match self {
+            Stage::Displacement => {
+                let random = stochastic(n, level.mask_ratio, seed ^ (l as u64 + 1))?;
+                match user {
+                    Some(user) => union(&[&random, user]),
+                    None => random,
+                }
+            }
+            Stage::Color => user.map_or(vec![0.0; n], <[f32]>::to_vec),
+        })
+    }
+
+    /// ∂L/∂x of its parameter. With `along_normals`, a position gradient keeps only its
+    /// component along the vertex normals of `state`: relief is displacement along the normal,
+    /// and the tangential part only slides the surface over itself.
+    pub fn gradient(
+        self,
+        gradient: SceneGradient,
+        state: &MeshState,
+        triangles: &[[u32; 3]],
+        along_normals: bool,
+    ) -> Vec<Vec3> {
+        match self {
+            Stage::Displacement if along_normals => {
+                let normals = vertex_normals(&state.positions, triangles);
+                gradient
+                    .positions
+                    .iter()
+                    .zip(&normals)
+                    .map(|(g, n)| g.dot(*n) * *n)
+                    .collect()
+            }
+            Stage::Displacement => gradient.positions,
+            Stage::Color => gradient.colors,
+        }
+    }
+}

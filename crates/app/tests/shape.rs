@@ -1,0 +1,189 @@
+//! Mesh refinement before stylizing and the shape constraints of the displacement stage.
+
+use glam::Vec3;
+use meshstyle_app::refine::{MAX_TIMES, refined_with_mask, subdivisions};
+use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
+use meshstyle_app::stylize::constraints::ShapeConstraints;
+use meshstyle_geom::laplacian::combinatorial;
+use meshstyle_geom::measure::signed_volume;
+use meshstyle_geom::shapes;
+use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::subdivision::mean_edge_length;
+
+#[test]
+fn auto_subdivision_stops_at_a_pixel() {
+    let mesh = shapes::icosphere(1);
+    let edge = mean_edge_length(&mesh);
+    assert_eq!(
+        subdivisions(&mesh, Subdivide::Auto, edge * 1.01).unwrap(),
+        0
+    );
+    assert_eq!(subdivisions(&mesh, Subdivide::Auto, edge * 0.6).unwrap(), 1);
+    assert_eq!(subdivisions(&mesh, Subdivide::Auto, edge * 0.2).unwrap(), 3);
+    assert_eq!(subdivisions(&mesh, Subdivide::Times(2), 1.0).unwrap(), 2);
+    let error = subdivisions(&mesh, Subdivide::Times(MAX_TIMES + 1), 1.0).unwrap_err();
+    assert!(error.to_string().contains("subdivide"), "{error}");
+}
+
+#[test]
+fn the_user_mask_follows_the_subdivision() {
+    let mesh = shapes::icosphere(0);
+    let mask: Vec<f32> = mesh
+        .positions
+        .iter()
+        .map(|p| (p.y > 0.0) as u8 as f32)
+        .collect();
+    let (refined, carried) = refined_with_mask(&mesh, 2, Some(mask.clone()));
+    let carried = carried.expect("the mask comes back");
+    assert_eq!(carried.len(), refined.vertex_count());
+    assert_eq!(carried[..mask.len()], mask[..]);
+    assert!(
+        refined.attributes.is_empty(),
+        "no helper attribute is left behind"
+    );
+    // Vertices well inside either half keep that half's weight.
+    for (p, w) in refined.positions.iter().zip(&carried) {
+        if p.y > 0.6 {
+            assert_eq!(*w, 1.0);
+        } else if p.y < -0.6 {
+            assert_eq!(*w, 0.0);
+        }
+    }
+}
+
+#[test]
+fn subdivide_reads_from_toml_as_a_number_or_auto() {
+    let draft = preset("draft").unwrap();
+    let auto = apply_toml(&draft, "subdivide = \"auto\"\n", "a.toml").unwrap();
+    assert_eq!(auto.subdivide, Subdivide::Auto);
+    let two = apply_toml(&draft, "subdivide = 2\n", "b.toml").unwrap();
+    assert_eq!(two.subdivide, Subdivide::Times(2));
+    let bad = apply_toml(&draft, "subdivide = \"often\"\n", "c.toml").unwrap_err();
+    assert!(format!("{bad:#}").contains("c.toml"), "{bad:#}");
+}
+
+fn bumpy_sphere() -> (meshstyle_geom::Mesh, Vec<Vec3>) {
+    let sphere = shapes::icosphere(3);
+    let moved: Vec<Vec3> = sphere
+        .positions
+        .iter()
+        .map(|p| *p * (1.15 + 0.05 * (7.0 * p.x).sin()))
+        .collect();
+    (sphere, moved)
+}
+
+#[test]
+fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
+    let (sphere, moved) = bumpy_sphere();
+    let target = signed_volume(&sphere.positions, &sphere.triangles);
+    let n = sphere.vertex_count();
+    let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 2.0).unwrap();
+    let mut u = op.to_param(&moved);
+    let mut x = op.from_param(&u);
+    let mask: Vec<f32> = (0..n).map(|i| (i % 5 == 0) as u8 as f32).collect();
+    let pinned: Vec<Vec3> = u.clone();
+    let constraints = ShapeConstraints {
+        triangles: &sphere.triangles,
+        input: &sphere.positions,
+        volume: Some(target),
+        depth: None,
+        detail: None,
+    };
+    let before = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
+    for _ in 0..3 {
+        constraints.project(&op, &mask, &mut u, &mut x);
+    }
+    let after = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
+    assert!(
+        before > 0.3 && after < 1e-4,
+        "volume error {before} → {after}"
+    );
+    for i in (0..n).filter(|i| mask[*i] == 1.0) {
+        assert_eq!(u[i], pinned[i], "pinned parameter {i} moved");
+    }
+    // x stays the solve of u.
+    let solved = op.from_param(&u);
+    let gap = x
+        .iter()
+        .zip(&solved)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    assert!(gap < 1e-4, "x and M⁻¹u differ by {gap}");
+}
+
+#[test]
+fn the_depth_bound_clamps_every_vertex_to_its_ball() {
+    let (sphere, moved) = bumpy_sphere();
+    let n = sphere.vertex_count();
+    let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 0.5).unwrap();
+    let mut u = op.to_param(&moved);
+    let mut x = moved.clone();
+    let constraints = ShapeConstraints {
+        triangles: &sphere.triangles,
+        input: &sphere.positions,
+        volume: None,
+        depth: Some(0.05),
+        detail: None,
+    };
+    constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
+    for (p, q) in x.iter().zip(&sphere.positions) {
+        assert!(p.distance(*q) <= 0.05 + 1e-5);
+    }
+    let solved = op.from_param(&u);
+    let gap = x
+        .iter()
+        .zip(&solved)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    assert!(gap < 1e-4, "u = M x after the clamp (gap {gap})");
+}
+
+#[test]
+fn the_detail_constraint_removes_smooth_displacement_and_keeps_fine_relief() {
+    let sphere = shapes::icosphere(4);
+    let n = sphere.vertex_count();
+    let laplacian = combinatorial(n, &sphere.triangles).unwrap();
+    let op = SmoothingOperator::new(laplacian.clone(), 0.5).unwrap();
+    let smoothing = SmoothingOperator::new(laplacian, 2.0).unwrap();
+    let constraints = ShapeConstraints {
+        triangles: &sphere.triangles,
+        input: &sphere.positions,
+        volume: None,
+        depth: None,
+        detail: Some(&smoothing),
+    };
+    let displaced = |amplitude: &dyn Fn(Vec3) -> f32| -> Vec<Vec3> {
+        sphere
+            .positions
+            .iter()
+            .map(|p| *p * (1.0 + amplitude(*p)))
+            .collect()
+    };
+    let rms = |x: &[Vec3]| {
+        let sum: f32 = x
+            .iter()
+            .zip(&sphere.positions)
+            .map(|(a, b)| a.distance_squared(*b))
+            .sum();
+        (sum / n as f32).sqrt()
+    };
+    // A smooth bulge is removed almost entirely, fine ripples mostly survive.
+    for (amplitude, kept_at_least, kept_at_most) in [
+        (&(|p: Vec3| 0.1 * p.y) as &dyn Fn(Vec3) -> f32, 0.0, 0.15),
+        (
+            &|p: Vec3| 0.01 * (40.0 * p.x).sin() * (40.0 * p.y).sin(),
+            0.6,
+            1.01,
+        ),
+    ] {
+        let mut x = displaced(amplitude);
+        let before = rms(&x);
+        let mut u = op.to_param(&x);
+        constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
+        let kept = rms(&x) / before;
+        assert!(
+            (kept_at_least..=kept_at_most).contains(&kept),
+            "kept {kept} of the displacement"
+        );
+    }
+}

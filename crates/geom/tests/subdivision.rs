@@ -1,0 +1,150 @@
+//! Loop and midpoint subdivision: counts, surfaces, attributes; the volume gradient.
+
+mod common;
+
+use common::TestRng;
+use glam::Vec3;
+use meshstyle_geom::measure::{enclosed_volume, signed_volume, volume_gradient};
+use meshstyle_geom::subdivision::{loop_subdivide, mean_edge_length, midpoint};
+use meshstyle_geom::topology::edges;
+use meshstyle_geom::{Mesh, shapes};
+
+fn with_mask(mut mesh: Mesh) -> Mesh {
+    let n = mesh.vertex_count();
+    mesh.attributes
+        .insert("mask".into(), (0..n).map(|i| (i % 2) as f32).collect());
+    mesh.colors = Some((0..n).map(|i| Vec3::splat(i as f32 / n as f32)).collect());
+    mesh
+}
+
+#[test]
+fn loop_adds_one_vertex_per_edge_and_four_triangles_per_triangle() {
+    let mesh = shapes::icosphere(1);
+    let refined = loop_subdivide(&mesh);
+    assert_eq!(
+        refined.vertex_count(),
+        mesh.vertex_count() + edges(&mesh.triangles).len()
+    );
+    assert_eq!(refined.triangles.len(), 4 * mesh.triangles.len());
+    assert!(
+        edges(&refined.triangles)
+            .iter()
+            .all(|e| e.opposite.len() == 2),
+        "a closed mesh stays closed"
+    );
+}
+
+#[test]
+fn loop_converges_towards_the_sphere_and_keeps_orientation() {
+    // Loop's limit surface of an icosphere lies inside the unit sphere and close to it; the
+    // midpoint split keeps the flat faces (points inside) and so shrinks less only at vertices.
+    let mesh = shapes::icosphere(2);
+    let refined = loop_subdivide(&loop_subdivide(&mesh));
+    let radii: Vec<f32> = refined.positions.iter().map(|p| p.length()).collect();
+    let (lo, hi) = radii
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &r| (a.min(r), b.max(r)));
+    assert!(lo > 0.97 && hi <= 1.0 + 1e-5, "radii in [{lo}, {hi}]");
+    assert!(enclosed_volume(&refined) > 0.0, "outward orientation kept");
+    let sphere = 4.0 / 3.0 * std::f64::consts::PI;
+    let ratio = enclosed_volume(&refined) / sphere;
+    assert!(ratio > 0.9 && ratio < 1.0, "volume / sphere's = {ratio}");
+}
+
+#[test]
+fn loop_keeps_a_plane_flat_and_its_boundary_on_the_boundary() {
+    // A triangulated 5 × 5 grid in z = 0: every point stays in the plane, boundary vertices
+    // (crease rule) stay on the square's boundary lines, and its corners stay put.
+    let n = 5;
+    let positions: Vec<Vec3> = (0..n * n)
+        .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+        .collect();
+    let mut triangles = Vec::new();
+    for y in 0..n - 1 {
+        for x in 0..n - 1 {
+            let v = (y * n + x) as u32;
+            let m = n as u32;
+            triangles.push([v, v + 1, v + m + 1]);
+            triangles.push([v, v + m + 1, v + m]);
+        }
+    }
+    let refined = loop_subdivide(&Mesh::new(positions.clone(), triangles));
+    assert!(refined.positions.iter().all(|p| p.z.abs() < 1e-6));
+    for corner in [0, n - 1, n * (n - 1), n * n - 1] {
+        assert_eq!(refined.positions[corner], positions[corner]);
+    }
+    let edge = (n - 1) as f32;
+    for e in edges(&refined.triangles).iter().filter(|e| e.is_boundary()) {
+        for &v in &e.vertices {
+            let p = refined.positions[v as usize];
+            let on_boundary = [p.x, p.y]
+                .iter()
+                .any(|c| c.abs() < 1e-5 || (c - edge).abs() < 1e-5);
+            assert!(on_boundary, "boundary vertex {p} left the boundary");
+        }
+    }
+}
+
+#[test]
+fn subdivision_interpolates_attributes_linearly() {
+    for refine in [loop_subdivide, midpoint] {
+        let mesh = with_mask(shapes::icosphere(0));
+        let refined = refine(&mesh);
+        let n = mesh.vertex_count();
+        let mask = &refined.attributes["mask"];
+        let colors = refined.colors.as_ref().unwrap();
+        assert_eq!(mask[..n], mesh.attributes["mask"][..]);
+        for e in edges(&mesh.triangles) {
+            let [a, b] = e.vertices.map(|v| v as usize);
+            // The new vertex of edge ab is the one whose position is nearest the edge's
+            // midpoint among the new vertices (exact for the midpoint split).
+            let target = (mesh.positions[a] + mesh.positions[b]) * 0.5;
+            let new = (n..refined.vertex_count())
+                .min_by(|&i, &j| {
+                    refined.positions[i]
+                        .distance(target)
+                        .total_cmp(&refined.positions[j].distance(target))
+                })
+                .unwrap();
+            let expected = 0.5 * (mesh.attributes["mask"][a] + mesh.attributes["mask"][b]);
+            assert!((mask[new] - expected).abs() < 1e-6);
+            let colour =
+                (mesh.colors.as_ref().unwrap()[a] + mesh.colors.as_ref().unwrap()[b]) * 0.5;
+            assert!(colors[new].distance(colour) < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn mean_edge_length_halves_with_each_split() {
+    let mesh = shapes::icosphere(1);
+    let ratio = mean_edge_length(&midpoint(&mesh)) / mean_edge_length(&mesh);
+    assert!((ratio - 0.5).abs() < 1e-4, "ratio {ratio}");
+}
+
+#[test]
+fn volume_gradient_matches_central_differences() {
+    let mut mesh = shapes::icosphere(1);
+    let mut rng = TestRng(5);
+    mesh.positions
+        .iter_mut()
+        .for_each(|p| *p += rng.vec3() * 0.1);
+    let analytic = volume_gradient(&mesh.positions, &mesh.triangles);
+    let h = 1e-3f32;
+    let mut worst = 0.0f64;
+    for v in 0..mesh.vertex_count() {
+        for k in 0..3 {
+            let mut plus = mesh.positions.clone();
+            let mut minus = mesh.positions.clone();
+            plus[v][k] += h;
+            minus[v][k] -= h;
+            // The origin (the bounding-box centre) must not move with the vertex for a
+            // closed mesh's volume to be origin-independent: it is, so FD sees no origin term.
+            let numeric = (signed_volume(&plus, &mesh.triangles)
+                - signed_volume(&minus, &mesh.triangles))
+                / (2.0 * h as f64);
+            worst = worst.max((numeric - analytic[v][k] as f64).abs());
+        }
+    }
+    assert!(worst < 1e-4, "max |FD − analytic| = {worst}");
+}
