@@ -87,7 +87,9 @@ fn tiny_on_the_gpu_descends() {
     let mut options = options(&dir.path().join("out"));
     options.backend = Backend::Gpu;
     options.config = Some(config);
-    let summary = run(&options).unwrap_or_else(|e| panic!("{e:#}"));
+    let summary = run(&options).unwrap_or_else(|e| {
+        panic!("{e:#}\nRun the tests with scripts/test: it installs a software adapter")
+    });
     assert!(!summary.backend.starts_with("CPU"), "{}", summary.backend);
     check_levels_descend(&summary);
     assert_eq!(output_mesh(&summary).positions.len(), 2930);

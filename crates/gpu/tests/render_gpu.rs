@@ -1,7 +1,9 @@
 //! The wgpu backend against the CPU backend on the same inputs. These tests need an adapter;
-//! without one they fail with the message of [`GpuContext::new`] saying how to get one
-//! (Debian: `apt-get install mesa-vulkan-drivers libvulkan1`), so CI always runs them on
+//! without one they fail with the message of [`GpuContext::new`] and a pointer to scripts/test,
+//! which installs one (Debian: mesa-vulkan-drivers libvulkan1), so CI always runs them on
 //! lavapipe.
+
+mod common;
 
 use glam::Vec3;
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
@@ -12,7 +14,7 @@ use meshstyle_gpu::cpu::rasterize::{self, BACKGROUND};
 use meshstyle_gpu::wgpu_backend::rasterize::GpuRasterizer;
 
 fn context() -> GpuContext {
-    GpuContext::new().unwrap_or_else(|e| panic!("{e}"))
+    common::gpu_context()
 }
 
 fn spot() -> Mesh {

@@ -1,8 +1,9 @@
 //! VGG16 and the style losses on the GPU: against the fixtures (tolerances of
 //! tests/fixtures/README.md §6, 1e-4 for GPU losses) and against the CPU backend on the same
 //! inputs (odd sizes, rotation groups with per-pixel weights, subsampling). They need a wgpu
-//! adapter; without one they fail with the message of `GpuContext::new` saying how to get one
-//! (Debian: `apt-get install mesa-vulkan-drivers libvulkan1`), so CI always runs them on lavapipe.
+//! adapter; without one they fail with the message of `GpuContext::new` and a pointer to
+//! scripts/test, which installs one (Debian: mesa-vulkan-drivers libvulkan1), so CI always runs
+//! them on lavapipe.
 
 mod common;
 
@@ -21,7 +22,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
 fn context() -> Arc<GpuContext> {
-    Arc::new(GpuContext::new().unwrap_or_else(|e| panic!("{e}")))
+    Arc::new(common::gpu_context())
 }
 
 #[test]

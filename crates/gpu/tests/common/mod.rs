@@ -1,6 +1,15 @@
 //! Reading the float64 reference fixtures (tests/fixtures, and the directory named by
-//! MESHSTYLE_FIXTURES_DIR when set; see tests/fixtures/README.md) for the VGG and style tests.
+//! MESHSTYLE_FIXTURES_DIR when set; see tests/fixtures/README.md) for the VGG and style tests,
+//! and the wgpu context of the GPU tests.
 #![allow(dead_code)] // each test binary uses a subset
+
+/// The wgpu context of a GPU test; without an adapter the test fails, naming the entry point
+/// that installs one.
+pub fn gpu_context() -> meshstyle_gpu::GpuContext {
+    meshstyle_gpu::GpuContext::new().unwrap_or_else(|e| {
+        panic!("{e}\nRun the tests with scripts/test: it installs a software adapter and sets XDG_RUNTIME_DIR")
+    })
+}
 
 use std::path::{Path, PathBuf};
 
