@@ -187,6 +187,11 @@ fn table_levels(scales: [f32; 3], lambdas: [f64; 3], rates: [f32; 3]) -> Vec<Lev
         .collect()
 }
 
+/// The relief bound of `draft` and `tiny`, in pixels: unbounded, the loss flattens thin meshes
+/// (camel, elephant) into slabs at these render sizes; within 2 px their shapes stay (README,
+/// "What the optimiser does").
+const DRAFT_RELIEF_DEPTH: f32 = 2.0;
+
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
 /// Coarser levels at λ = 20 mostly flatten the mesh into large facets within draft budgets
@@ -258,8 +263,14 @@ pub fn preset(name: &str) -> Result<Config> {
             stages: vec![Stage::Displacement, Stage::Color],
             ..t(800, [0.25, 0.5, 1.0], [20.0, 5.0, 1.0], [4.0, 3.0, 1.0])
         },
-        "draft" => base(128, draft_levels(100, 200)),
-        "tiny" => base(64, draft_levels(8, 8)),
+        "draft" => Config {
+            relief_depth: DRAFT_RELIEF_DEPTH,
+            ..base(128, draft_levels(100, 200))
+        },
+        "tiny" => Config {
+            relief_depth: DRAFT_RELIEF_DEPTH,
+            ..base(64, draft_levels(8, 8))
+        },
         _ => bail!(
             "unknown preset {name:?}; the presets are {}",
             PRESETS.join(", ")

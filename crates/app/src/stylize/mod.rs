@@ -414,6 +414,7 @@ pub fn run(options: &Options) -> Result<Summary> {
         config: &config,
         user_mask: user_mask.as_deref(),
         seed: options.seed,
+        input_volume: enclosed_volume(&input),
     };
     let progress = progress::Reporter::new(options.progress);
     let (outcome, backend) = match &backends {

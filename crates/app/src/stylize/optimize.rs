@@ -20,7 +20,6 @@ use image::RgbImage;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
 use meshstyle_geom::mask::pin;
-use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -83,6 +82,9 @@ pub struct Job<'a> {
     /// Per-vertex user weights in [0, 1] (1 keeps the input; Sec. 4.3).
     pub user_mask: Option<&'a [f32]>,
     pub seed: u64,
+    /// The enclosed volume `keep_volume` keeps: the input's before any refinement (Loop
+    /// subdivision shrinks a coarse mesh).
+    pub input_volume: f64,
 }
 
 /// How many views measure a level's loss over its course.
@@ -152,7 +154,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             opposite: opposite_across_edges(&mesh.triangles),
             laplacian,
             material: Material::default(),
-            volume: enclosed_volume(mesh),
+            volume: job.input_volume,
             detail,
         })
     }
@@ -362,7 +364,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         original: stage.original(job.mesh, plan.material.base_color),
         mask: stage.mask(level, setup.l, job.user_mask, n, job.seed)?,
         user_mask: job.user_mask,
-        constraints: (stage == Stage::Displacement).then(|| plan.constraints(size)),
+        constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         adam: AdamW::new(n, config.uniform_adam),
         rate,
         decay,
@@ -439,10 +441,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         render_size: size,
         lambda: level.lambda,
         learning_rate: level.learning_rate,
-        mask_ratio: match stage {
-            Stage::Displacement => level.mask_ratio,
-            Stage::Color => 0.0,
-        },
+        mask_ratio: stage.mask_ratio(level),
         losses,
         evaluations,
         setup_seconds,

@@ -78,6 +78,19 @@ impl Stage {
         }
     }
 
+    /// Whether it moves vertices (and so keeps the shape constraints).
+    pub fn moves_vertices(self) -> bool {
+        self == Stage::Displacement
+    }
+
+    /// The stochastic mask ratio it uses at `level` (colours have none).
+    pub fn mask_ratio(self, level: &Level) -> f32 {
+        match self {
+            Stage::Displacement => level.mask_ratio,
+            Stage::Color => 0.0,
+        }
+    }
+
     /// The parameters pinned at level `l` (Algorithm 1, line 5): the stochastic mask of ratio
     /// r_ℓ united with the user mask for displacements; the user mask alone for colours.
     pub fn mask(
