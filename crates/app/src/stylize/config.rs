@@ -380,6 +380,14 @@ impl Config {
         }
     }
 
+    /// The largest render size of the levels, in pixels.
+    pub fn finest_render_size(&self) -> u32 {
+        (0..self.levels.len())
+            .map(|l| self.render_size(l))
+            .max()
+            .unwrap_or(0)
+    }
+
     /// The render size of level `l`, in pixels.
     pub fn render_size(&self, l: usize) -> u32 {
         (self.resolution as f32 * self.levels[l].scale).round() as u32

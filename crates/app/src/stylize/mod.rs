@@ -177,10 +177,7 @@ pub fn check_limits(
     mesh: &Mesh,
     config: &Config,
 ) -> Result<()> {
-    let largest = (0..config.levels.len())
-        .map(|l| config.render_size(l))
-        .max()
-        .unwrap_or(0);
+    let largest = config.finest_render_size();
     let texture = limits.max_texture_dimension_2d;
     if largest > texture {
         bail!(
@@ -289,10 +286,7 @@ fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
     after: &Mesh,
 ) -> Result<HeldOut> {
     let config = job.config;
-    let finest = (0..config.levels.len())
-        .map(|l| config.render_size(l))
-        .max();
-    let size = finest.unwrap_or(HELD_OUT_MAX_SIZE).min(HELD_OUT_MAX_SIZE);
+    let size = config.finest_render_size().min(HELD_OUT_MAX_SIZE);
     let layers = config.layer_indices()?;
     let (images, groups) = style_set(job.style, size, 1, false)?;
     // Every render column, so that the distance is over all of the mesh's pixels.
@@ -367,12 +361,7 @@ fn refine_input(
     config: &Config,
     user_mask: Option<Vec<f32>>,
 ) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
-    let finest = (0..config.levels.len())
-        .map(|l| config.render_size(l))
-        .max()
-        .unwrap_or(1);
-    let (_, radius) = meshstyle_geom::camera::bounding_sphere(&input.positions);
-    let pixel = 2.0 * radius * (1.0 + views::MARGIN) / finest as f32;
+    let pixel = Framing::of(&input.positions).pixel(config.finest_render_size().max(1));
     let times = refine::subdivisions(input, config.subdivide, pixel)?;
     let (mesh, mask) = refine::refined_with_mask(input, times, user_mask);
     Ok((mesh, mask, times))

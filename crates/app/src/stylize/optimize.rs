@@ -31,7 +31,7 @@ use super::config::{Config, Level, LossChoice, Stage};
 use super::constraints::ShapeConstraints;
 use super::evaluate::view_losses;
 use super::stage::MeshState;
-use super::views::{Framing, MARGIN, ViewSchedule};
+use super::views::{Framing, ViewSchedule};
 use crate::style_image::style_set;
 
 /// Reports the optimisation's progress (a progress bar, plain lines, or nothing).
@@ -162,7 +162,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
     /// The displacement stage's shape constraints at a render size of `size` pixels.
     fn constraints(&self, size: u32) -> ShapeConstraints<'_> {
         let config = self.job.config;
-        let pixel = 2.0 * self.framing.radius * (1.0 + MARGIN) / size as f32;
+        let pixel = self.framing.pixel(size);
         ShapeConstraints {
             triangles: &self.job.mesh.triangles,
             input: &self.job.mesh.positions,

@@ -24,6 +24,11 @@ impl Framing {
         Self { centre, radius }
     }
 
+    /// The side of one pixel, in world units, in views of `size` pixels.
+    pub fn pixel(&self, size: u32) -> f32 {
+        2.0 * self.radius * (1.0 + MARGIN) / size as f32
+    }
+
     /// The view from `direction` at `size` pixels.
     pub fn view(&self, direction: ViewDirection, size: u32) -> View {
         View {
