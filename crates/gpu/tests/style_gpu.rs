@@ -131,6 +131,11 @@ fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
         assert_eq!(gpu_value.indices, cpu_value.indices, "{kind:?} matches");
         let error = relative_max_error(&gpu_gradient.data, &cpu_gradient.data);
         assert!(error <= 1e-3, "{kind:?}: gradient relative error {error}");
+        // The value-only op gives the same value as the op with the gradient, on each backend.
+        let gpu_alone = gpu.loss_value(&gpu_target, &image, weights, 9).unwrap();
+        let cpu_alone = cpu.loss_value(&cpu_target, &image, weights, 9).unwrap();
+        assert_eq!(gpu_alone, gpu_value, "{kind:?}: GPU loss_value");
+        assert_eq!(cpu_alone, cpu_value, "{kind:?}: CPU loss_value");
     }
 }
 

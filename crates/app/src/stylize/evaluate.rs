@@ -76,6 +76,26 @@ pub fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
     })
 }
 
+/// The mean loss of `views` of the scene, without gradients (a fixed seed: the same
+/// subsampling on every call).
+pub fn mean_loss<R: DifferentiableRenderer, S: StyleBackend>(
+    renderer: &R,
+    style: &S,
+    target: &S::Target,
+    scene: &Scene,
+    views: &[View],
+    background_in_loss: bool,
+) -> Result<f64> {
+    let rendered = renderer.render(scene, views, &Material::default())?;
+    let mut total = 0.0;
+    for (r, view) in rendered.iter().zip(views) {
+        let weights = pixel_weights(renderer, r, view.size, background_in_loss);
+        let image = renderer.image(r).to_feature_map();
+        total += style.loss_value(target, &image, weights.as_ref(), 0)?.total;
+    }
+    Ok(total / views.len().max(1) as f64)
+}
+
 /// The neural-neighbour distance over the mesh's own pixels, averaged over `views` and the
 /// target's layers: per layer, the mean of 1 − cos(F̃_i, S̃_{j*(i)}) over the columns the mesh
 /// covers (coverage pooled to the layer's grid as the loss pools its weights). `target` must
@@ -93,7 +113,7 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
     for (r, view) in rendered.iter().zip(views) {
         let weights = coverage_weights(renderer, r, view.size);
         let image = renderer.image(r).to_feature_map();
-        let (value, _) = style.loss(target, &image, Some(&weights), 0)?;
+        let value = style.loss_value(target, &image, Some(&weights), 0)?;
         for (&layer, loss) in layers.iter().zip(&value.per_layer) {
             let pooled = weights.at_layer(layer);
             let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();

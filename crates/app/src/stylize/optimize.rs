@@ -29,7 +29,7 @@ use serde::Serialize;
 use super::adam::AdamW;
 use super::config::{Config, Level, LossChoice, Stage};
 use super::constraints::ShapeConstraints;
-use super::evaluate::view_losses;
+use super::evaluate::{mean_loss, view_losses};
 use super::stage::MeshState;
 use super::views::{Framing, ViewSchedule};
 use crate::style_image::style_set;
@@ -183,18 +183,15 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
 
     /// The mean loss of `views` of `state`, without its gradient.
     fn loss_of(&self, target: &S::Target, state: &MeshState, views: &[View]) -> Result<f64> {
-        // A fixed seed: the same subsampling every time.
         let scene = self.scene(state);
-        let losses = view_losses(
+        mean_loss(
             self.renderer,
             self.style,
             target,
             &scene,
             views,
             self.job.config.background_in_loss,
-            &mut 0,
-        )?;
-        Ok(losses.loss)
+        )
     }
 }
 

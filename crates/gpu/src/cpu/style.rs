@@ -230,6 +230,30 @@ pub fn style_loss(
     seed: u64,
 ) -> (LossValue, FeatureMap) {
     let tape = vgg::forward_with_tape(weights, rgb, target.deepest());
+    let (value, grads) = layer_losses(target, &tape, pixel_weights, seed);
+    (value, vgg::backward(weights, &tape, &grads))
+}
+
+/// L_s(I) alone: [`style_loss`] without VGG16's backward pass.
+pub fn style_value(
+    weights: &VggWeights,
+    target: &StyleTarget,
+    rgb: &FeatureMap,
+    pixel_weights: Option<&PixelWeights>,
+    seed: u64,
+) -> LossValue {
+    let tape = vgg::forward_with_tape(weights, rgb, target.deepest());
+    layer_losses(target, &tape, pixel_weights, seed).0
+}
+
+/// Every layer's loss from VGG16's forward `tape`, and its gradient w.r.t. that layer's
+/// features (of the mean over Λ).
+fn layer_losses(
+    target: &StyleTarget,
+    tape: &vgg::Tape,
+    pixel_weights: Option<&PixelWeights>,
+    seed: u64,
+) -> (LossValue, Vec<(usize, FeatureMap)>) {
     let layers = target.layers.len() as f32;
     let mut value = LossValue::default();
     let mut grads = Vec::with_capacity(target.layers.len());
@@ -248,7 +272,7 @@ pub fn style_loss(
         grads.push((layer.layer, loss.gradient));
     }
     value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
-    (value, vgg::backward(weights, &tape, &grads))
+    (value, grads)
 }
 
 /// The style losses on the CPU.
@@ -285,6 +309,16 @@ impl StyleBackend for CpuStyle {
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
         Ok(style_loss(&self.weights, target, rgb, pixel_weights, seed))
+    }
+
+    fn loss_value(
+        &self,
+        target: &StyleTarget,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<LossValue, GpuError> {
+        Ok(style_value(&self.weights, target, rgb, pixel_weights, seed))
     }
 
     fn describe(&self) -> String {

@@ -397,6 +397,15 @@ pub trait StyleBackend {
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), crate::GpuError>;
 
+    /// L_s(I) alone: [`Self::loss`] without VGG16's backward pass (for measuring).
+    fn loss_value(
+        &self,
+        target: &Self::Target,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<LossValue, crate::GpuError>;
+
     /// The device, for reports.
     fn describe(&self) -> String;
 }

@@ -9,7 +9,7 @@ use super::buffers::{
     Kernel, fetch, fetch_floats, float_words, linear_groups, output, storage, uniform,
 };
 use super::shaders::{MATMUL, STYLE};
-use super::vgg::{GpuMap, GpuVgg};
+use super::vgg::{GpuMap, GpuTape, GpuVgg};
 use crate::context::{GpuContext, GpuError};
 use crate::style::{
     LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, neighbour_loss,
@@ -54,6 +54,47 @@ struct Product<'a> {
 }
 
 impl GpuStyle {
+    /// Every layer's loss from VGG16's forward `tape`, and its gradient w.r.t. that layer's
+    /// features (of the mean over Λ), on the device.
+    fn layer_losses(
+        &self,
+        target: &GpuTarget,
+        tape: &GpuTape,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<(LossValue, Vec<(usize, wgpu::Buffer)>), GpuError> {
+        let layers = target.target.layers.len();
+        let mut value = LossValue::default();
+        let mut grads = Vec::with_capacity(layers);
+        for (position, layer) in target.target.layers.iter().enumerate() {
+            let features = tape.output(layer.layer);
+            let (loss, gradient) = match target.target.kind {
+                LossKind::NeuralNeighbour => {
+                    let layer_loss = self.neural_neighbour_layer(
+                        target,
+                        position,
+                        features,
+                        pixel_weights,
+                        seed,
+                        layers,
+                    )?;
+                    value.indices.push(layer_loss.indices);
+                    value.cosines.push(layer_loss.cosines);
+                    (layer_loss.loss, layer_loss.gradient)
+                }
+                LossKind::Gram => {
+                    value.indices.push(Vec::new());
+                    value.cosines.push(Vec::new());
+                    self.gram_layer(target, position, features, layers)?
+                }
+            };
+            value.per_layer.push(loss);
+            grads.push((layer.layer, gradient));
+        }
+        value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
+        Ok((value, grads))
+    }
+
     /// Compiles the kernels on `context`'s device and uploads `weights`.
     pub fn new(context: Arc<GpuContext>, weights: &VggWeights) -> Result<Self, GpuError> {
         let vgg = GpuVgg::new(&context, weights)?;
@@ -376,37 +417,22 @@ impl StyleBackend for GpuStyle {
         let tape = self
             .vgg
             .forward(&self.context, rgb, target.target.deepest())?;
-        let layers = target.target.layers.len();
-        let mut value = LossValue::default();
-        let mut grads = Vec::with_capacity(layers);
-        for (position, layer) in target.target.layers.iter().enumerate() {
-            let features = tape.output(layer.layer);
-            let (loss, gradient) = match target.target.kind {
-                LossKind::NeuralNeighbour => {
-                    let layer_loss = self.neural_neighbour_layer(
-                        target,
-                        position,
-                        features,
-                        pixel_weights,
-                        seed,
-                        layers,
-                    )?;
-                    value.indices.push(layer_loss.indices);
-                    value.cosines.push(layer_loss.cosines);
-                    (layer_loss.loss, layer_loss.gradient)
-                }
-                LossKind::Gram => {
-                    value.indices.push(Vec::new());
-                    value.cosines.push(Vec::new());
-                    self.gram_layer(target, position, features, layers)?
-                }
-            };
-            value.per_layer.push(loss);
-            grads.push((layer.layer, gradient));
-        }
-        value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
+        let (value, grads) = self.layer_losses(target, &tape, pixel_weights, seed)?;
         let grads: Vec<(usize, &wgpu::Buffer)> = grads.iter().map(|(l, b)| (*l, b)).collect();
         Ok((value, self.vgg.backward(&self.context, &tape, &grads)?))
+    }
+
+    fn loss_value(
+        &self,
+        target: &GpuTarget,
+        rgb: &FeatureMap,
+        pixel_weights: Option<&PixelWeights>,
+        seed: u64,
+    ) -> Result<LossValue, GpuError> {
+        let tape = self
+            .vgg
+            .forward(&self.context, rgb, target.target.deepest())?;
+        Ok(self.layer_losses(target, &tape, pixel_weights, seed)?.0)
     }
 
     fn describe(&self) -> String {
