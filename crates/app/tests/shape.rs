@@ -62,6 +62,15 @@ fn subdivide_reads_from_toml_as_a_number_or_auto() {
     assert!(format!("{bad:#}").contains("c.toml"), "{bad:#}");
 }
 
+/// How far x is from M⁻¹u: the constraints keep the pair consistent.
+fn solve_gap(op: &SmoothingOperator, u: &[Vec3], x: &[Vec3]) -> f32 {
+    let solved = op.from_param(u);
+    x.iter()
+        .zip(&solved)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max)
+}
+
 fn bumpy_sphere() -> (meshstyle_geom::Mesh, Vec<Vec3>) {
     let sphere = shapes::icosphere(3);
     let moved: Vec<Vec3> = sphere
@@ -101,13 +110,7 @@ fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     for i in (0..n).filter(|i| mask[*i] == 1.0) {
         assert_eq!(u[i], pinned[i], "pinned parameter {i} moved");
     }
-    // x stays the solve of u.
-    let solved = op.from_param(&u);
-    let gap = x
-        .iter()
-        .zip(&solved)
-        .map(|(a, b)| a.distance(*b))
-        .fold(0.0, f32::max);
+    let gap = solve_gap(&op, &u, &x);
     assert!(gap < 1e-4, "x and M⁻¹u differ by {gap}");
 }
 
@@ -129,12 +132,7 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     for (p, q) in x.iter().zip(&sphere.positions) {
         assert!(p.distance(*q) <= 0.05 + 1e-5);
     }
-    let solved = op.from_param(&u);
-    let gap = x
-        .iter()
-        .zip(&solved)
-        .map(|(a, b)| a.distance(*b))
-        .fold(0.0, f32::max);
+    let gap = solve_gap(&op, &u, &x);
     assert!(gap < 1e-4, "u = M x after the clamp (gap {gap})");
 }
 

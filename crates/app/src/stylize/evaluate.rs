@@ -5,6 +5,7 @@
 
 use anyhow::Result;
 use meshstyle_gpu::style::{PixelWeights, StyleBackend};
+use meshstyle_gpu::vgg::FeatureMap;
 use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, View};
 
 /// The pixels the loss sees: everything, or (by default) only those the mesh covers, so that
@@ -36,6 +37,31 @@ fn coverage_weights<R: DifferentiableRenderer>(
     }
 }
 
+/// What the loss of one rendered view takes: its pixel weights and its image (CHW).
+struct LossInput {
+    weights: Option<PixelWeights>,
+    image: FeatureMap,
+}
+
+/// Renders `views` of the scene; returns the renders and, for each, the loss's input.
+fn render_for_loss<R: DifferentiableRenderer>(
+    renderer: &R,
+    scene: &Scene,
+    views: &[View],
+    background_in_loss: bool,
+) -> Result<(Vec<R::Rendered>, Vec<LossInput>)> {
+    let rendered = renderer.render(scene, views, &Material::default())?;
+    let inputs = rendered
+        .iter()
+        .zip(views)
+        .map(|(r, view)| LossInput {
+            weights: pixel_weights(renderer, r, view.size, background_in_loss),
+            image: renderer.image(r).to_feature_map(),
+        })
+        .collect();
+    Ok((rendered, inputs))
+}
+
 /// The mean loss of some views, the image gradient of each (of that mean) and what the
 /// renderer's backward pass needs.
 pub struct ViewLosses<R: DifferentiableRenderer> {
@@ -55,15 +81,13 @@ pub fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
     background_in_loss: bool,
     seed: &mut u64,
 ) -> Result<ViewLosses<R>> {
-    let rendered = renderer.render(scene, views, &Material::default())?;
+    let (rendered, inputs) = render_for_loss(renderer, scene, views, background_in_loss)?;
     let share = 1.0 / views.len() as f32;
     let mut loss = 0.0;
     let mut grad_images = Vec::with_capacity(views.len());
-    for (r, view) in rendered.iter().zip(views) {
+    for input in &inputs {
         *seed = seed.wrapping_add(1);
-        let weights = pixel_weights(renderer, r, view.size, background_in_loss);
-        let image = renderer.image(r).to_feature_map();
-        let (value, gradient) = style.loss(target, &image, weights.as_ref(), *seed)?;
+        let (value, gradient) = style.loss(target, &input.image, input.weights.as_ref(), *seed)?;
         loss += value.total * share as f64;
         let mut gradient = Image::from_feature_map(&gradient);
         gradient.pixels.iter_mut().for_each(|g| *g *= share);
@@ -86,12 +110,12 @@ pub fn mean_loss<R: DifferentiableRenderer, S: StyleBackend>(
     views: &[View],
     background_in_loss: bool,
 ) -> Result<f64> {
-    let rendered = renderer.render(scene, views, &Material::default())?;
+    let (_, inputs) = render_for_loss(renderer, scene, views, background_in_loss)?;
     let mut total = 0.0;
-    for (r, view) in rendered.iter().zip(views) {
-        let weights = pixel_weights(renderer, r, view.size, background_in_loss);
-        let image = renderer.image(r).to_feature_map();
-        total += style.loss_value(target, &image, weights.as_ref(), 0)?.total;
+    for input in &inputs {
+        total += style
+            .loss_value(target, &input.image, input.weights.as_ref(), 0)?
+            .total;
     }
     Ok(total / views.len().max(1) as f64)
 }
@@ -108,12 +132,14 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
     scene: &Scene,
     views: &[View],
 ) -> Result<f64> {
-    let rendered = renderer.render(scene, views, &Material::default())?;
+    let (_, inputs) = render_for_loss(renderer, scene, views, false)?;
     let mut total = 0.0;
-    for (r, view) in rendered.iter().zip(views) {
-        let weights = coverage_weights(renderer, r, view.size);
-        let image = renderer.image(r).to_feature_map();
-        let value = style.loss_value(target, &image, Some(&weights), 0)?;
+    for input in &inputs {
+        let weights = input
+            .weights
+            .as_ref()
+            .expect("coverage weights without the background");
+        let value = style.loss_value(target, &input.image, Some(weights), 0)?;
         for (&layer, loss) in layers.iter().zip(&value.per_layer) {
             let pooled = weights.at_layer(layer);
             let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();
