@@ -8,17 +8,32 @@
 //! warm-up and then repeats until 3 runs or 5 s (once, when the warm-up took over 5 s),
 //! reporting the median: a plain harness rather
 //! than criterion's 10+ samples. GPU figures include the upload of the image and the readback
-//! of the gradient. `cargo bench --bench style` (`-- cpu` or `-- gpu` for one backend).
+//! of the gradient.
+//!
+//! The `iteration` rows time one whole draft iteration on the CPU backends (Spot, the Great
+//! Wave, the draft preset's finest level at 128² and 256²): render, the style loss with its
+//! gradient through VGG16, the renderer's backward, the two solves with M and the shape
+//! constraints. It is the difference between runs of 12 and 2 iterations over 10, so the
+//! level's setup (factorisation, style target, evaluations) cancels.
+//!
+//! `cargo bench --bench style` (`-- cpu`, `-- gpu` or `-- iteration` for one part).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use meshstyle_gpu::GpuContext;
+use meshstyle_app::style_image::default_style;
+use meshstyle_app::stylize::DEFAULT_MESH;
+use meshstyle_app::stylize::config::{Level, preset};
+use meshstyle_app::stylize::optimize::{Job, optimise};
+use meshstyle_app::stylize::progress::{Mode, Reporter};
+use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::style::nearest_neighbours;
 use meshstyle_gpu::cpu::vgg;
 use meshstyle_gpu::vgg::{CONVOLUTIONS, FeatureMap, LAYERS, VggWeights, pool_after};
 use meshstyle_gpu::wgpu_backend::style::GpuStyle;
 use meshstyle_gpu::wgpu_backend::vgg::GpuVgg;
+use meshstyle_gpu::{CpuRenderer, GpuContext};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -108,19 +123,20 @@ const SEARCH: (usize, usize, usize) = (4096, 4096, 256);
 
 fn bench_cpu(weights: &VggWeights) {
     println!("CPU ({} threads)", rayon::current_num_threads());
+    let net = vgg::CpuVgg::new(weights);
     for size in [128, 256] {
         let input = image(size);
         let flops = vgg_flops(size);
         report(
             &format!("cpu vgg16 forward {size}²"),
-            time(|| drop(vgg::forward_with_tape(weights, &input, 9))),
+            time(|| drop(net.forward_with_tape(&input, 9))),
             flops,
         );
         report(
             &format!("cpu vgg16 forward+backward {size}²"),
             time(|| {
-                let tape = vgg::forward_with_tape(weights, &input, 9);
-                drop(vgg::backward(weights, &tape, &unit_grads(&tape)));
+                let tape = net.forward_with_tape(&input, 9);
+                drop(net.backward(&tape, &unit_grads(&tape)));
             }),
             2.0 * flops,
         );
@@ -189,6 +205,49 @@ fn bench_gpu(weights: &VggWeights) {
     );
 }
 
+/// One draft iteration at `size`², from the difference of a 12- and a 2-iteration level.
+fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
+    let mesh = meshstyle_geom::io::obj::parse(DEFAULT_MESH, std::path::Path::new("spot.obj"))
+        .expect("the embedded mesh");
+    let image = default_style();
+    let finest = preset("draft").expect("a preset").levels[1].clone();
+    let run = |iterations: usize| {
+        let config = meshstyle_app::stylize::config::Config {
+            resolution: size,
+            levels: vec![Level {
+                iterations,
+                scale: 1.0,
+                ..finest.clone()
+            }],
+            evaluation_points: 1,
+            ..preset("draft").expect("a preset")
+        };
+        let job = Job {
+            mesh: &mesh,
+            style: &image,
+            config: &config,
+            user_mask: None,
+            seed: 7,
+            input_volume: enclosed_volume(&mesh),
+        };
+        optimise(&CpuRenderer, style, &job, &Reporter::new(Mode::Quiet)).expect("optimises");
+    };
+    let (short, long) = (time(|| run(2)), time(|| run(12)));
+    long.saturating_sub(short) / 10
+}
+
+fn bench_iteration(weights: &VggWeights) {
+    let style = CpuStyle::new(weights);
+    for size in [128, 256] {
+        let elapsed = draft_iteration(&style, size);
+        println!(
+            "{:<44} {:>10.1} ms",
+            format!("cpu draft iteration {size}²"),
+            elapsed.as_secs_f64() * 1e3
+        );
+    }
+}
+
 fn main() {
     let only: Vec<String> = std::env::args()
         .skip(1)
@@ -198,6 +257,9 @@ fn main() {
     let weights = VggWeights::embedded();
     if wanted("cpu") {
         bench_cpu(&weights);
+    }
+    if wanted("cpu") || wanted("iteration") {
+        bench_iteration(&weights);
     }
     if wanted("gpu") {
         bench_gpu(&weights);

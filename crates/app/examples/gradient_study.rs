@@ -118,9 +118,7 @@ fn main() -> Result<()> {
         .iter()
         .map(|l| layer_index(l).map_err(anyhow::Error::msg))
         .collect::<Result<_>>()?;
-    let style = CpuStyle {
-        weights: VggWeights::embedded(),
-    };
+    let style = CpuStyle::new(&VggWeights::embedded());
     let (images, groups) = style_set(&style_image, size, 1, false)?;
     let subsample = Subsample::default();
     let target = style.target(

@@ -9,15 +9,14 @@ use common::{noise_image, random_pixel_weights};
 use meshstyle_gpu::cpu::style::{
     CpuStyle, gram_layer, neural_neighbour_layer, style_loss, style_target,
 };
+use meshstyle_gpu::cpu::vgg::CpuVgg;
 use meshstyle_gpu::style::{LossKind, PixelWeights, StyleTarget, Subsample, rotate90};
 use meshstyle_gpu::vgg::{FeatureMap, VggWeights};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
 fn backend() -> CpuStyle {
-    CpuStyle {
-        weights: VggWeights::embedded(),
-    }
+    CpuStyle::new(&VggWeights::embedded())
 }
 
 #[test]
@@ -39,7 +38,7 @@ fn gram_loss_matches_the_fixtures() {
 /// sum of thousands of cancelling terms, and a single ReLU switch within ±h moves it by
 /// percents.)
 fn check_pixel_derivatives(
-    weights: &VggWeights,
+    weights: &CpuVgg,
     target: &StyleTarget,
     image: &FeatureMap,
     pixel_weights: Option<&PixelWeights>,
@@ -146,7 +145,7 @@ fn layer_losses_match_central_differences_in_feature_space() {
 
 #[test]
 fn neural_neighbour_gradient_matches_central_differences() {
-    let weights = VggWeights::embedded();
+    let weights = CpuVgg::new(&VggWeights::embedded());
     let style = noise_image(24, 24, 1);
     let target = style_target(
         &weights,
@@ -161,7 +160,7 @@ fn neural_neighbour_gradient_matches_central_differences() {
 
 #[test]
 fn gram_gradient_matches_central_differences() {
-    let weights = VggWeights::embedded();
+    let weights = CpuVgg::new(&VggWeights::embedded());
     let target = style_target(
         &weights,
         LossKind::Gram,
@@ -177,7 +176,7 @@ fn gram_gradient_matches_central_differences() {
 /// column get no gradient through the pools but do through the layers before them.
 #[test]
 fn weighted_rotation_groups_at_an_odd_size_match_central_differences() {
-    let weights = VggWeights::embedded();
+    let weights = CpuVgg::new(&VggWeights::embedded());
     let style = noise_image(20, 28, 5);
     let rotations: Vec<FeatureMap> = (0..4).map(|k| rotate90(&style, k)).collect();
     let target = style_target(
@@ -209,7 +208,7 @@ fn weighted_rotation_groups_at_an_odd_size_match_central_differences() {
 /// over groups gives 1 everywhere.
 #[test]
 fn uniform_pixel_weights_give_the_plain_loss() {
-    let weights = VggWeights::embedded();
+    let weights = CpuVgg::new(&VggWeights::embedded());
     let target = style_target(
         &weights,
         LossKind::NeuralNeighbour,
@@ -237,7 +236,7 @@ fn uniform_pixel_weights_give_the_plain_loss() {
 
 #[test]
 fn subsampling_is_seeded_and_bounded() {
-    let weights = VggWeights::embedded();
+    let weights = CpuVgg::new(&VggWeights::embedded());
     let styles = [noise_image(32, 32, 12), noise_image(24, 40, 13)];
     let build = |seed: u64| {
         let subsample = Subsample {

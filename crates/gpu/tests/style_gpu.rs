@@ -93,7 +93,7 @@ fn gpu_gram_loss_matches_the_fixtures() {
 fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
     let weights = VggWeights::embedded();
     let gpu = GpuStyle::new(context(), &weights).unwrap();
-    let cpu = CpuStyle { weights };
+    let cpu = CpuStyle::new(&weights);
     let style = noise_image(22, 30, 1);
     let rotations: Vec<FeatureMap> = (0..4).map(|k| rotate90(&style, k)).collect();
     let image = noise_image(37, 29, 2);

@@ -7,17 +7,17 @@ mod common;
 use std::path::Path;
 
 use common::{Fixture, fixture_dirs, fixtures, relative_max_error};
-use meshstyle_gpu::cpu::vgg;
+use meshstyle_gpu::cpu::vgg::{CpuVgg, Tape};
 use meshstyle_gpu::vgg::{FeatureMap, LAYERS, VggWeights};
 
 #[test]
 fn activations_match_every_vgg_fixture() {
-    let weights = VggWeights::embedded();
+    let net = CpuVgg::new(&VggWeights::embedded());
     let files = fixtures("vgg_", &[]);
     assert!(files.len() >= 2, "the project's fixtures are present");
     for path in &files {
         let fixture = Fixture::open(path);
-        let outputs = vgg::forward(&weights, &fixture.map("input"), &LAYERS);
+        let outputs = net.forward(&fixture.map("input"), &LAYERS);
         for (layer, ours) in LAYERS.iter().zip(&outputs) {
             let reference = fixture.map(layer);
             assert_eq!(
@@ -55,10 +55,10 @@ fn misshapen_or_missing_weights_are_clear_errors() {
 
 #[test]
 fn input_gradients_match_every_vgg_fixture() {
-    let weights = VggWeights::embedded();
+    let net = CpuVgg::new(&VggWeights::embedded());
     for path in fixtures("vgg_", &[]) {
         let fixture = Fixture::open(&path);
-        let tape = vgg::forward_with_tape(&weights, &fixture.map("input"), LAYERS.len() - 1);
+        let tape = net.forward_with_tape(&fixture.map("input"), LAYERS.len() - 1);
         let grads: Vec<(usize, FeatureMap)> = LAYERS
             .iter()
             .enumerate()
@@ -82,7 +82,11 @@ fn input_gradients_match_every_vgg_fixture() {
             "{}: J {j} vs {j_ref}",
             path.display()
         );
-        let ours = vgg::backward(&weights, &tape, &grads);
+        // The backward pass alone, through the reference's ReLU masks and pool routing: our
+        // own forward can differ at a pre-activation within rounding of 0 (the 48×40 fixture
+        // has one at relu1_2, 2e-4 against a range of 1e3), which moves that pixel's gradient.
+        let reference_tape = Tape::from_outputs(LAYERS.iter().map(|l| fixture.map(l)).collect());
+        let ours = net.backward(&reference_tape, &grads);
         let error = relative_max_error(&ours.data, &fixture.map("grad_input").data);
         assert!(
             error <= 1e-3,

@@ -219,7 +219,7 @@ fn open_backends(
     config: &Config,
 ) -> Result<Backends> {
     Ok(match choose_backend(backend)? {
-        Chosen::Cpu(renderer) => Backends::Cpu(renderer, CpuStyle { weights }),
+        Chosen::Cpu(renderer) => Backends::Cpu(renderer, CpuStyle::new(&weights)),
         Chosen::Gpu(renderer) => {
             check_limits(&renderer.context.limits, mesh, config)?;
             let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;

@@ -8,6 +8,7 @@ pub mod rasterize;
 pub mod shade;
 pub mod style;
 pub mod vgg;
+pub mod winograd;
 
 use glam::{Vec2, Vec3};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};

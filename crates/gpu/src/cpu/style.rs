@@ -8,7 +8,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
 use crate::GpuError;
-use crate::cpu::vgg;
+use crate::cpu::vgg::{self, CpuVgg};
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
     Subsample, neighbour_loss, render_columns,
@@ -205,7 +205,7 @@ pub fn layer_loss(
 /// The style target of `kind` at `layers` from RGB [0, 1] style images (CHW), each in its
 /// rotation group: VGG16 runs once per image.
 pub fn style_target(
-    weights: &VggWeights,
+    net: &CpuVgg,
     kind: LossKind,
     layers: &[usize],
     images: &[FeatureMap],
@@ -215,7 +215,7 @@ pub fn style_target(
     let names: Vec<&str> = layers.iter().map(|&l| crate::vgg::LAYERS[l]).collect();
     let features: Vec<Vec<FeatureMap>> = images
         .iter()
-        .map(|image| vgg::forward(weights, image, &names))
+        .map(|image| net.forward(image, &names))
         .collect();
     StyleTarget::new(kind, layers, &features, groups, subsample)
 }
@@ -223,26 +223,26 @@ pub fn style_target(
 /// L_s(I) = mean over Λ of the layers' losses, and ∂L_s/∂I w.r.t. the RGB [0, 1] render I
 /// (CHW), through VGG16. `seed` varies the render subsampling between calls.
 pub fn style_loss(
-    weights: &VggWeights,
+    net: &CpuVgg,
     target: &StyleTarget,
     rgb: &FeatureMap,
     pixel_weights: Option<&PixelWeights>,
     seed: u64,
 ) -> (LossValue, FeatureMap) {
-    let tape = vgg::forward_with_tape(weights, rgb, target.deepest());
+    let tape = net.forward_with_tape(rgb, target.deepest());
     let (value, grads) = layer_losses(target, &tape, pixel_weights, seed);
-    (value, vgg::backward(weights, &tape, &grads))
+    (value, net.backward(&tape, &grads))
 }
 
 /// L_s(I) alone: [`style_loss`] without VGG16's backward pass.
 pub fn style_value(
-    weights: &VggWeights,
+    net: &CpuVgg,
     target: &StyleTarget,
     rgb: &FeatureMap,
     pixel_weights: Option<&PixelWeights>,
     seed: u64,
 ) -> LossValue {
-    let tape = vgg::forward_with_tape(weights, rgb, target.deepest());
+    let tape = net.forward_with_tape(rgb, target.deepest());
     layer_losses(target, &tape, pixel_weights, seed).0
 }
 
@@ -277,7 +277,15 @@ fn layer_losses(
 
 /// The style losses on the CPU.
 pub struct CpuStyle {
-    pub weights: VggWeights,
+    net: CpuVgg,
+}
+
+impl CpuStyle {
+    pub fn new(weights: &VggWeights) -> Self {
+        Self {
+            net: CpuVgg::new(weights),
+        }
+    }
 }
 
 impl StyleBackend for CpuStyle {
@@ -292,12 +300,7 @@ impl StyleBackend for CpuStyle {
         subsample: Subsample,
     ) -> Result<StyleTarget, GpuError> {
         Ok(style_target(
-            &self.weights,
-            kind,
-            layers,
-            images,
-            groups,
-            subsample,
+            &self.net, kind, layers, images, groups, subsample,
         ))
     }
 
@@ -308,7 +311,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
-        Ok(style_loss(&self.weights, target, rgb, pixel_weights, seed))
+        Ok(style_loss(&self.net, target, rgb, pixel_weights, seed))
     }
 
     fn loss_value(
@@ -318,7 +321,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<LossValue, GpuError> {
-        Ok(style_value(&self.weights, target, rgb, pixel_weights, seed))
+        Ok(style_value(&self.net, target, rgb, pixel_weights, seed))
     }
 
     fn describe(&self) -> String {
