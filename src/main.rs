@@ -54,8 +54,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
         backend: BackendArg,
     },
-    /// Open the interactive preview (not built yet).
-    View,
+    /// Open the interactive viewer on a mesh or a sequence: orbit (left drag), pan (right or
+    /// shift drag), zoom (wheel), wireframe, the style beside it, a timeline for sequences.
+    View(ViewArgs),
     /// Print counts, defects, bounding box, area and volume of a mesh or sequence.
     Info {
         /// A mesh (.obj, .ply, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob
@@ -68,6 +69,33 @@ enum Command {
         #[arg(long, value_name = "FPS")]
         fps: Option<f32>,
     },
+}
+
+/// Options of the viewer window, shared by `view` and `stylize --view`.
+#[derive(clap::Args, Debug, Clone)]
+struct WindowArgs {
+    /// Save the window's image to this PNG after `--after` frames (for a live stylization,
+    /// after the run) and close.
+    #[arg(long, value_name = "PNG")]
+    screenshot: Option<PathBuf>,
+    /// Frames to draw before the screenshot.
+    #[arg(long, value_name = "N", default_value_t = 3, requires = "screenshot")]
+    after: u32,
+}
+
+/// `meshstyle view` arguments.
+#[derive(clap::Args, Debug)]
+struct ViewArgs {
+    /// A mesh (.obj, .ply, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob.
+    mesh: String,
+    /// A style image to show beside the mesh.
+    #[arg(long, value_name = "IMAGE")]
+    style: Option<PathBuf>,
+    /// Another mesh or sequence to compare with, side by side or toggled.
+    #[arg(long, value_name = "OTHER")]
+    compare: Option<String>,
+    #[command(flatten)]
+    window: WindowArgs,
 }
 
 /// `meshstyle stylize` arguments.
@@ -125,6 +153,12 @@ struct StylizeArgs {
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
+    /// Follow the run in the viewer: the mesh as it changes, the loss curve, pause, resume,
+    /// stop and save.
+    #[arg(long)]
+    view: bool,
+    #[command(flatten)]
+    window: WindowArgs,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -230,8 +264,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Stylize(args) => {
+            let live = args.view.then(|| args.window.clone());
+            if live.is_none() && args.window.screenshot.is_some() {
+                anyhow::bail!("--screenshot needs --view");
+            }
             let options = args.into_options();
-            let summary = stylize::run(&options)?;
+            let summary = match live {
+                Some(window) => viewer::stylize(&options, &window.into())?,
+                None => stylize::run(&options)?,
+            };
             let losses: Vec<String> = summary
                 .level_losses
                 .iter()
@@ -277,7 +318,52 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             eprintln!("wrote {} (rendered on {device})", out.display());
             Ok(())
         }
-        Command::View => anyhow::bail!("`meshstyle view` is not built yet"),
+        Command::View(args) => viewer::view(
+            &args.mesh,
+            args.style.as_deref(),
+            args.compare.as_deref(),
+            &args.window.into(),
+        ),
+    }
+}
+
+/// The viewer, or errors saying how to get it where the binary was built without it.
+#[cfg(feature = "viewer")]
+mod viewer {
+    pub use meshstyle_viewer::{stylize, view};
+
+    impl From<super::WindowArgs> for meshstyle_viewer::Window {
+        fn from(args: super::WindowArgs) -> Self {
+            Self {
+                screenshot: args.screenshot,
+                after: args.after,
+            }
+        }
+    }
+}
+
+#[cfg(not(feature = "viewer"))]
+mod viewer {
+    use std::path::Path;
+
+    use meshstyle_app::stylize::{Options, Summary};
+
+    const MISSING: &str = "this meshstyle was built without the viewer (cargo feature                            `viewer`, on by default): rebuild without --no-default-features";
+
+    pub struct Window;
+
+    impl From<super::WindowArgs> for Window {
+        fn from(_: super::WindowArgs) -> Self {
+            Self
+        }
+    }
+
+    pub fn view(_: &str, _: Option<&Path>, _: Option<&str>, _: &Window) -> anyhow::Result<()> {
+        anyhow::bail!(MISSING)
+    }
+
+    pub fn stylize(_: &Options, _: &Window) -> anyhow::Result<Summary> {
+        anyhow::bail!(MISSING)
     }
 }
 

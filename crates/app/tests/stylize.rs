@@ -8,9 +8,11 @@ use std::path::Path;
 use meshstyle_app::render::Backend;
 use meshstyle_app::style_image::default_style;
 use meshstyle_app::stylize::config::{Config, PRESETS, Stage, Subdivide, apply_toml, preset};
+use meshstyle_app::stylize::optimize::{Flow, Progress};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
-use meshstyle_app::stylize::{MaskSource, Options, Summary, check_limits, run};
+use meshstyle_app::stylize::stage::MeshState;
+use meshstyle_app::stylize::{MaskSource, Options, Summary, check_limits, run, run_observed};
 use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::{Mesh, shapes};
@@ -314,4 +316,62 @@ fn subdivide_refines_the_mesh_and_the_report_says_so() {
     assert_eq!(report["vertices_input"], 2930);
     assert_eq!(report["subdivisions"], 1);
     assert_eq!(report["vertices"], 11714);
+}
+
+/// A [`Progress`] that stops the run after `stop_after` iterations and counts what it saw.
+struct StopAfter {
+    stop_after: usize,
+    seen: std::cell::Cell<usize>,
+    inputs: std::cell::Cell<usize>,
+}
+
+impl Progress for StopAfter {
+    fn input(&self, mesh: &Mesh) {
+        assert_eq!(mesh.positions.len(), 2930);
+        self.inputs.set(self.inputs.get() + 1);
+    }
+
+    fn start(&self, _: &str, _: usize) {}
+
+    fn iteration(&self, loss: f64, current: &dyn Fn() -> MeshState) -> Flow {
+        assert!(loss.is_finite());
+        assert_eq!(current().positions.len(), 2930);
+        self.seen.set(self.seen.get() + 1);
+        if self.seen.get() == self.stop_after {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+
+    fn finish(&self) {}
+}
+
+/// Stop and save (the viewer's button, and closing its window): the run ends after the
+/// iteration that asked, skips the remaining levels and writes every output of the state so
+/// far, marked in report.json.
+#[test]
+fn a_progress_that_stops_the_run_gets_the_outputs_so_far() {
+    let dir = tempfile::tempdir().unwrap();
+    let options = options(&dir.path().join("out"));
+    let progress = StopAfter {
+        stop_after: 3,
+        seen: Default::default(),
+        inputs: Default::default(),
+    };
+    let summary = run_observed(&options, &progress).unwrap();
+    assert!(summary.stopped_early);
+    assert_eq!((progress.seen.get(), progress.inputs.get()), (3, 1));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["stopped_early"], true);
+    let levels = report["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 1, "the second level is skipped");
+    assert_eq!(levels[0]["losses"].as_array().unwrap().len(), 3);
+    for file in ["spot_stylized.obj", "preview.png", "loss.png"] {
+        assert!(dir.path().join("out").join(file).is_file(), "{file}");
+    }
+    let plain = run(&options).unwrap();
+    assert!(!plain.stopped_early);
 }

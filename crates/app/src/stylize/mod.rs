@@ -101,6 +101,8 @@ struct Report<'a> {
     volume_after: f64,
     held_out: HeldOut,
     levels: &'a [LevelRecord],
+    /// Whether the run was stopped before its last iteration (the viewer's stop and save).
+    stopped_early: bool,
     wall_seconds: f64,
 }
 
@@ -117,6 +119,8 @@ pub struct Summary {
     /// The loss on the fixed evaluation views at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
     pub held_out: HeldOut,
+    /// Whether the run was stopped before its last iteration.
+    pub stopped_early: bool,
     pub wall_seconds: f64,
 }
 
@@ -140,7 +144,8 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     Ok(config)
 }
 
-fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
+/// The mesh of a run (the embedded Spot when `None`), its name for reports and its format.
+pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
     let Some(path) = path else {
         let mesh = meshstyle_geom::io::obj::parse(DEFAULT_MESH, Path::new("spot.obj"))?;
         return Ok((mesh, "embedded spot.obj".into(), Format::Obj));
@@ -322,6 +327,7 @@ fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
 struct Outcome {
     stylized: Mesh,
     records: Vec<LevelRecord>,
+    stopped: bool,
     sheet: Image,
     held_out: HeldOut,
 }
@@ -349,6 +355,7 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     Ok(Outcome {
         stylized,
         records: result.records,
+        stopped: result.stopped,
         sheet,
         held_out,
     })
@@ -367,8 +374,14 @@ fn refine_input(
     Ok((mesh, mask, times))
 }
 
-/// Runs `meshstyle stylize`.
+/// Runs `meshstyle stylize`, reporting progress as `options.progress` asks.
 pub fn run(options: &Options) -> Result<Summary> {
+    run_observed(options, &progress::Reporter::new(options.progress))
+}
+
+/// Runs `meshstyle stylize` followed by `progress` (the live viewer's, for one), which can
+/// stop the run early: the outputs are then those of the state so far.
+pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let started = Instant::now();
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
@@ -405,10 +418,9 @@ pub fn run(options: &Options) -> Result<Summary> {
         seed: options.seed,
         input_volume: enclosed_volume(&input),
     };
-    let progress = progress::Reporter::new(options.progress);
     let (outcome, backend) = match &backends {
         Backends::Cpu(renderer, style_backend) => (
-            run_with(renderer, style_backend, &job, &input, &progress)?,
+            run_with(renderer, style_backend, &job, &input, progress)?,
             style_backend.describe(),
         ),
         Backends::Gpu(renderer, style_backend) => (
@@ -417,7 +429,7 @@ pub fn run(options: &Options) -> Result<Summary> {
                 style_backend.as_ref(),
                 &job,
                 &input,
-                &progress,
+                progress,
             )?,
             style_backend.describe(),
         ),
@@ -456,6 +468,7 @@ pub fn run(options: &Options) -> Result<Summary> {
         volume_after,
         held_out: outcome.held_out,
         levels: &outcome.records,
+        stopped_early: outcome.stopped,
         wall_seconds,
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
@@ -473,6 +486,7 @@ pub fn run(options: &Options) -> Result<Summary> {
             .map(LevelRecord::evaluation_change)
             .collect(),
         held_out: outcome.held_out,
+        stopped_early: outcome.stopped,
         wall_seconds,
     })
 }

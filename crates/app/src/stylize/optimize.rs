@@ -34,14 +34,26 @@ use super::stage::MeshState;
 use super::views::{Framing, ViewSchedule};
 use crate::style_image::style_set;
 
-/// Reports the optimisation's progress (a progress bar, plain lines, or nothing).
+/// Follows the optimisation: a progress bar, plain lines, nothing, or the live viewer, which
+/// also shows the mesh as it changes and can pause or stop the run.
 pub trait Progress {
+    /// The optimisation starts on `mesh` (the input after refinement).
+    fn input(&self, _mesh: &Mesh) {}
     /// A level of a stage starts.
     fn start(&self, label: &str, iterations: usize);
-    /// One iteration finished with this loss.
-    fn iteration(&self, loss: f64);
+    /// One iteration finished with this loss; `current` gives the mesh's state after it. The
+    /// answer says whether to go on (blocking in here pauses the run).
+    fn iteration(&self, loss: f64, current: &dyn Fn() -> MeshState) -> Flow;
     /// The level finished.
     fn finish(&self);
+}
+
+/// Whether the optimisation goes on after an iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    /// Stop here: the state so far is the result, and the remaining levels are skipped.
+    Stop,
 }
 
 /// What one level did.
@@ -94,6 +106,8 @@ const EVALUATION_VIEWS: usize = 4;
 pub struct Optimised {
     pub state: MeshState,
     pub records: Vec<LevelRecord>,
+    /// Whether [`Progress::iteration`] stopped the run before its last iteration.
+    pub stopped: bool,
 }
 
 /// What a run holds fixed: the backends, the job, the loss settings, the framing and the
@@ -256,6 +270,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
         colors: job.mesh.colors.clone(),
     };
     let mut records = Vec::new();
+    progress.input(job.mesh);
     for &stage in &config.stages {
         for (l, level) in config.levels.iter().enumerate() {
             if stage.iterations(level) == 0 {
@@ -271,12 +286,23 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
                 target: cache.targets[l].as_ref().expect("prepared"),
                 started,
             };
-            let (next, record) = run_level(&plan, &setup, &mut schedule, &state)?;
+            let (next, record, flow) = run_level(&plan, &setup, &mut schedule, &state)?;
             state = next;
             records.push(record);
+            if flow == Flow::Stop {
+                return Ok(Optimised {
+                    state,
+                    records,
+                    stopped: true,
+                });
+            }
         }
     }
-    Ok(Optimised { state, records })
+    Ok(Optimised {
+        state,
+        records,
+        stopped: false,
+    })
 }
 
 /// One level of one stage, ready to run.
@@ -339,13 +365,14 @@ impl Parameter<'_> {
     }
 }
 
-/// Runs one level of one stage from `state`; returns the new state and the level's record.
+/// Runs one level of one stage from `state`; returns the new state, the level's record and
+/// whether the progress stopped the run.
 fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     plan: &Plan<R, S>,
     setup: &Setup<S::Target>,
     schedule: &mut ViewSchedule,
     state: &MeshState,
-) -> Result<(MeshState, LevelRecord)> {
+) -> Result<(MeshState, LevelRecord, Flow)> {
     let (job, config) = (plan.job, plan.job.config);
     let (stage, level) = (setup.stage, setup.level);
     let n = job.mesh.positions.len();
@@ -388,6 +415,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     let mut losses = Vec::with_capacity(iterations);
     let mut seed = job.seed.wrapping_add(schedule.position() as u64);
     plan.progress.start(&label, iterations);
+    let mut flow = Flow::Continue;
     for m in 0..iterations {
         let current = stage.with_parameter(state, &parameter.x);
         let views = plan
@@ -425,9 +453,14 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         }
         parameter.step(&gradient);
         losses.push(result.loss);
-        plan.progress.iteration(result.loss);
-        if (m + 1) % every == 0 || m + 1 == iterations {
+        flow = plan
+            .progress
+            .iteration(result.loss, &|| stage.with_parameter(state, &parameter.x));
+        if (m + 1) % every == 0 || m + 1 == iterations || flow == Flow::Stop {
             evaluations.push((m + 1, evaluate(&parameter.x)?));
+        }
+        if flow == Flow::Stop {
+            break;
         }
     }
     plan.progress.finish();
@@ -444,5 +477,5 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         setup_seconds,
         seconds: setup.started.elapsed().as_secs_f64(),
     };
-    Ok((next, record))
+    Ok((next, record, flow))
 }

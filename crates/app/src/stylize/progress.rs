@@ -6,7 +6,8 @@ use std::io::IsTerminal;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::optimize::Progress;
+use super::optimize::{Flow, Progress};
+use super::stage::MeshState;
 
 /// How progress is shown.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,7 +69,7 @@ impl Progress for Reporter {
         }
     }
 
-    fn iteration(&self, loss: f64) {
+    fn iteration(&self, loss: f64, _current: &dyn Fn() -> MeshState) -> Flow {
         let done = self.done.get() + 1;
         self.done.set(done);
         if done == 1 {
@@ -90,6 +91,7 @@ impl Progress for Reporter {
             }
             Mode::Quiet => {}
         }
+        Flow::Continue
     }
 
     fn finish(&self) {

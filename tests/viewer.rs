@@ -1,0 +1,129 @@
+//! The viewer window under a display (scripts/test starts Xvfb and sets DISPLAY): `view`'s
+//! screenshot shows the mesh, `stylize --view` shows the result after the run and writes the
+//! outputs, and without a display both fail with a clear error.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn asset(relative: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(relative)
+        .display()
+        .to_string()
+}
+
+/// Runs the binary; with `display` false, DISPLAY and WAYLAND_DISPLAY are removed.
+fn meshstyle(args: &[&str], display: bool) -> Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_meshstyle"));
+    command.args(args);
+    if display {
+        assert!(
+            std::env::var_os("DISPLAY").is_some(),
+            "the viewer tests need an X display: run them through scripts/test, which starts \
+             Xvfb (apt-get install xvfb), or set DISPLAY"
+        );
+    } else {
+        command.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
+    }
+    command.output().expect("the binary runs")
+}
+
+fn check_success(output: &Output, what: &str) {
+    assert!(
+        output.status.success(),
+        "{what} failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+/// The share of the screenshot's pixels that are neither the window's background nor the
+/// pane's white: the mesh's shading (grey, darker than the white pane).
+fn mesh_share(path: &Path) -> f64 {
+    let image = image::open(path).expect("a PNG").to_rgb8();
+    let shaded = image
+        .pixels()
+        .filter(|p| {
+            let [r, g, b] = p.0.map(i32::from);
+            let grey = (r - g).abs() < 24 && (g - b).abs() < 24;
+            grey && (60..235).contains(&r)
+        })
+        .count();
+    shaded as f64 / (image.width() * image.height()) as f64
+}
+
+#[test]
+fn view_screenshot_shows_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("view.png");
+    let output = meshstyle(
+        &[
+            "view",
+            &asset("meshes/spot.obj"),
+            "--style",
+            &asset("styles/great_wave.png"),
+            "--screenshot",
+            shot.to_str().unwrap(),
+        ],
+        true,
+    );
+    check_success(&output, "view --screenshot");
+    let share = mesh_share(&shot);
+    assert!(
+        (0.05..0.6).contains(&share),
+        "the mesh covers {:.1}% of the window",
+        100.0 * share
+    );
+}
+
+#[test]
+fn stylize_view_shows_the_result_and_writes_the_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, shot) = (dir.path().join("out"), dir.path().join("live.png"));
+    let output = meshstyle(
+        &[
+            "stylize",
+            "--preset",
+            "tiny",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--view",
+            "--screenshot",
+            shot.to_str().unwrap(),
+        ],
+        true,
+    );
+    check_success(&output, "stylize --view --screenshot");
+    for file in [
+        "spot_stylized.obj",
+        "report.json",
+        "preview.png",
+        "loss.png",
+    ] {
+        assert!(out.join(file).is_file(), "{file} written");
+    }
+    // Two panes (stylized and input) show a mesh each.
+    let share = mesh_share(&shot);
+    assert!(share > 0.1, "the meshes cover {:.1}%", 100.0 * share);
+}
+
+#[test]
+fn no_display_is_a_clear_error() {
+    let output = meshstyle(&["view", &asset("meshes/spot.obj")], false);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("no display") && stderr.contains("Xvfb"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let output = meshstyle(&["stylize", "--preset", "tiny", "--view"], false);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("no display"),
+        "{stderr}"
+    );
+}
