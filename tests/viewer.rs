@@ -76,6 +76,28 @@ fn view_screenshot_shows_the_mesh() {
     );
 }
 
+/// A sequence (a glob) gets its timeline, compared with itself side by side.
+#[test]
+fn view_shows_a_sequence_beside_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("sequence.png");
+    let frames = asset("sequences/cloth_drape/*.obj");
+    let output = meshstyle(
+        &[
+            "view",
+            &frames,
+            "--compare",
+            &frames,
+            "--screenshot",
+            shot.to_str().unwrap(),
+        ],
+        true,
+    );
+    check_success(&output, "view PATTERN --compare PATTERN --screenshot");
+    let share = mesh_share(&shot);
+    assert!(share > 0.1, "the two cloths cover {:.1}%", 100.0 * share);
+}
+
 #[test]
 fn stylize_view_shows_the_result_and_writes_the_outputs() {
     let dir = tempfile::tempdir().unwrap();

@@ -160,11 +160,15 @@ pub struct Viewer {
 }
 
 impl Viewer {
-    /// A viewer of `panes` framed on `framing_of`'s bounding sphere.
-    pub fn new(panes: Vec<Pane>, framing_of: &Mesh, style: Option<egui::ColorImage>) -> Self {
+    /// A viewer of `panes` framed on the bounding sphere of `framing_of`'s positions.
+    pub fn new(
+        panes: Vec<Pane>,
+        framing_of: &[glam::Vec3],
+        style: Option<egui::ColorImage>,
+    ) -> Self {
         Self {
             panes,
-            framing: Framing::of(&framing_of.positions),
+            framing: Framing::of(framing_of),
             orbit: Orbit::default(),
             wireframe: false,
             layout: Layout::SideBySide,
@@ -312,7 +316,8 @@ impl Viewer {
 
     fn mesh_panes(&mut self, ui: &mut egui::Ui) {
         let visible = self.visible_panes();
-        let width = ui.available_width() / visible.len() as f32;
+        let gaps = ui.spacing().item_spacing.x * (visible.len() - 1) as f32;
+        let width = (ui.available_width() - gaps) / visible.len() as f32;
         let side = width.min(ui.available_height() - 24.0).max(64.0);
         let size = (side * ui.ctx().pixels_per_point())
             .round()

@@ -45,7 +45,11 @@ pub fn view(
     let compare_spec = compare;
     let mut compare = compare.map(Frames::open).transpose()?;
     let first = frames.frame(0)?.clone();
-    let mut panes = vec![Pane::new(mesh, Some(first.clone()))];
+    // Framed on the first and the last frame together, so that the camera holds still and
+    // the motion stays in view without reading every frame first.
+    let mut framed = first.positions.clone();
+    framed.extend_from_slice(&frames.frame(frames.len() - 1)?.positions);
+    let mut panes = vec![Pane::new(mesh, Some(first))];
     if let (Some(spec), Some(frames)) = (compare_spec, &mut compare) {
         panes.push(Pane::new(spec, Some(frames.frame(0)?.clone())));
     }
@@ -53,7 +57,7 @@ pub fn view(
         .map(load_style)
         .transpose()?
         .map(|s| to_color_image(&s));
-    let viewer = Viewer::new(panes, &first, style)
+    let viewer = Viewer::new(panes, &framed, style)
         .with_frames(frames, compare)
         .with_screenshot(screenshot(window));
     run_window(viewer, |_| {})
@@ -75,7 +79,7 @@ pub fn stylize(options: &Options, window: &Window) -> Result<Summary> {
     let worker: Arc<Mutex<Option<JoinHandle<Result<Summary>>>>> = Arc::default();
     let (updates, received) = channel();
     let control = Arc::new(Control::default());
-    let viewer = Viewer::new(panes, &input, Some(to_color_image(&style)))
+    let viewer = Viewer::new(panes, &input.positions, Some(to_color_image(&style)))
         .with_live(Live::new(received, Arc::clone(&control)))
         .with_screenshot(screenshot(window));
     let (options, slot) = (options.clone(), Arc::clone(&worker));
