@@ -143,18 +143,15 @@ pub fn grid(images: &[Image], columns: usize, background: Vec3) -> Image {
 
 /// Encodes an image as 8-bit RGB PNG (values clamped to [0, 1]) and writes it atomically.
 pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
-    let bytes: Vec<u8> = image
-        .pixels
-        .iter()
-        .flat_map(|c| {
-            c.to_array()
-                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-        })
-        .collect();
-    let buffer =
-        image::RgbImage::from_raw(image.width, image.height, bytes).context("image size")?;
+    let buffer = image::RgbImage::from_raw(image.width, image.height, image.to_rgb8())
+        .context("image size")?;
+    write_encoded_png(path, &buffer.into())
+}
+
+/// Encodes any 8-bit image as PNG and writes it atomically.
+pub fn write_encoded_png(path: &Path, image: &image::DynamicImage) -> anyhow::Result<()> {
     let mut encoded = Vec::new();
-    buffer
+    image
         .write_to(
             &mut std::io::Cursor::new(&mut encoded),
             image::ImageFormat::Png,

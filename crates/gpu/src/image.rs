@@ -22,6 +22,17 @@ impl Image {
         }
     }
 
+    /// 8-bit RGB, row-major, each value clamped to [0, 1] and rounded (as PNGs are written).
+    pub fn to_rgb8(&self) -> Vec<u8> {
+        self.pixels
+            .iter()
+            .flat_map(|c| {
+                c.to_array()
+                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+            })
+            .collect()
+    }
+
     /// The pixel at column `x`, row `y`.
     pub fn get(&self, x: u32, y: u32) -> Vec3 {
         self.pixels[(y * self.width + x) as usize]

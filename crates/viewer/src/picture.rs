@@ -74,13 +74,8 @@ fn unique_edges(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
 
 /// An image of the renderer (values in [0, 1], written to PNG as they are) for egui.
 pub fn to_color_image(image: &Image) -> egui::ColorImage {
-    let bytes: Vec<u8> = image
-        .pixels
-        .iter()
-        .flat_map(|c| {
-            c.to_array()
-                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-        })
-        .collect();
-    egui::ColorImage::from_rgb([image.width as usize, image.height as usize], &bytes)
+    egui::ColorImage::from_rgb(
+        [image.width as usize, image.height as usize],
+        &image.to_rgb8(),
+    )
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
-use meshstyle_geom::io::write_atomically;
+use meshstyle_app::render::write_encoded_png;
 
 /// A pending screenshot.
 pub struct Screenshot {
@@ -64,13 +64,5 @@ fn write_png(path: &std::path::Path, image: &egui::ColorImage) -> anyhow::Result
     let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
     let buffer = image::RgbaImage::from_raw(width as u32, height as u32, bytes)
         .context("screenshot size")?;
-    let mut encoded = Vec::new();
-    buffer
-        .write_to(
-            &mut std::io::Cursor::new(&mut encoded),
-            image::ImageFormat::Png,
-        )
-        .with_context(|| format!("{}: cannot encode PNG", path.display()))?;
-    write_atomically(path, &encoded)?;
-    Ok(())
+    write_encoded_png(path, &buffer.into())
 }
