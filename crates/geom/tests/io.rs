@@ -409,3 +409,54 @@ fn skinned_gltf_follows_its_joints() {
         );
     }
 }
+
+/// A node graph that is not a forest: each other's children (a cycle, which used to hang the
+/// reader), a node with two parents, and a cycle the scene does not reach.
+#[test]
+fn cyclic_or_shared_gltf_nodes_are_errors_naming_the_file() {
+    let cases = [
+        (
+            serde_json::json!([{"children": [1]}, {"children": [0]}]),
+            "cycle",
+        ),
+        (
+            serde_json::json!([{"children": [2]}, {"children": [2]}, {}]),
+            "more than one parent",
+        ),
+        (
+            serde_json::json!([{}, {"children": [2]}, {"children": [1]}]),
+            "cycle",
+        ),
+    ];
+    for (nodes, expected) in cases {
+        let json = serde_json::json!({
+            "asset": {"version": "2.0"},
+            "scene": 0,
+            "scenes": [{"nodes": [0]}],
+            "nodes": nodes,
+        });
+        let bytes = serde_json::to_vec(&json).unwrap();
+        let error = match io::gltf::parse(&bytes, Path::new("loop.gltf"), Sampling::Keyframes) {
+            Ok(_) => panic!("{nodes}: accepted"),
+            Err(error) => error.to_string(),
+        };
+        assert!(
+            error.contains("loop.gltf") && error.contains(expected),
+            "{error}"
+        );
+    }
+}
+
+/// Sampling a timeline into more frames than any sequence needs is an error, not hours of work.
+#[test]
+fn an_endless_gltf_timeline_is_an_error() {
+    let path = Path::new("long.gltf");
+    let error = match io::gltf::parse(&skinned_gltf(), path, Sampling::FrameRate(1e9)) {
+        Ok(_) => panic!("a billion frames accepted"),
+        Err(error) => error.to_string(),
+    };
+    assert!(
+        error.contains("long.gltf") && error.contains("at most 100000"),
+        "{error}"
+    );
+}

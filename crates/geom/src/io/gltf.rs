@@ -131,6 +131,33 @@ struct Primitive {
     triangles: Vec<[u32; 3]>,
 }
 
+/// Each node's parent. glTF's node hierarchy is a set of disjoint trees: a node with two
+/// parents, or a cycle (which would make every walk of the scene endless), is an error.
+fn node_parents(document: &gltf::Document) -> std::result::Result<Vec<Option<usize>>, String> {
+    let count = document.nodes().len();
+    let mut parent = vec![None; count];
+    for node in document.nodes() {
+        for child in node.children() {
+            if parent[child.index()].replace(node.index()).is_some() {
+                return Err(format!("node {} has more than one parent", child.index()));
+            }
+        }
+    }
+    for start in 0..count {
+        let (mut at, mut steps) = (start, 0);
+        while let Some(p) = parent[at] {
+            steps += 1;
+            if steps > count {
+                return Err(format!(
+                    "the node hierarchy has a cycle through node {start}"
+                ));
+            }
+            at = p;
+        }
+    }
+    Ok(parent)
+}
+
 /// Reads a `.gltf` or `.glb` file's bytes; `path` names it in errors and locates external
 /// buffers.
 pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
@@ -170,12 +197,7 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
             }
         })
         .collect();
-    let mut parent = vec![None; base_state.len()];
-    for node in document.nodes() {
-        for child in node.children() {
-            parent[child.index()] = Some(node.index());
-        }
-    }
+    let parent = node_parents(document).map_err(error)?;
     let scene = document
         .default_scene()
         .or_else(|| document.scenes().next())
@@ -187,6 +209,7 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
         stack.extend(node.children());
     }
     in_scene.sort_unstable();
+    in_scene.dedup();
 
     let mut primitives = Vec::new();
     let mut skins: HashMap<usize, (Vec<usize>, Vec<Mat4>)> = HashMap::new();
@@ -302,7 +325,7 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
 
     let channels = read_channels(document, get, path)?;
     let animated = !channels.is_empty();
-    let times = sample_times(&channels, sampling);
+    let times = sample_times(&channels, sampling).map_err(error)?;
     let mut frames = Vec::with_capacity(times.len());
     for &t in &times {
         let mut state = base_state.clone();
@@ -399,10 +422,14 @@ fn read_channels<'a>(
     Ok(channels)
 }
 
+/// The most frames an animation may be sampled into: a bad file's hour-long (or endless)
+/// timeline must be an error, not hours of posing.
+const MAX_FRAMES: usize = 100_000;
+
 /// The times at which to pose the scene: `[0]` for a still scene.
-fn sample_times(channels: &[Channel], sampling: Sampling) -> Vec<f32> {
+fn sample_times(channels: &[Channel], sampling: Sampling) -> std::result::Result<Vec<f32>, String> {
     if channels.is_empty() {
-        return vec![0.0];
+        return Ok(vec![0.0]);
     }
     let start = channels
         .iter()
@@ -420,11 +447,19 @@ fn sample_times(channels: &[Channel], sampling: Sampling) -> Vec<f32> {
                 .collect();
             times.sort_by(f32::total_cmp);
             times.dedup_by(|a, b| (*a - *b).abs() <= 1e-5 * b.abs().max(1.0));
-            times
+            Ok(times)
         }
         Sampling::FrameRate(fps) => {
-            let count = ((end - start) * fps).floor() as usize + 1;
-            (0..count).map(|i| start + i as f32 / fps).collect()
+            let frames = ((end - start) as f64 * fps as f64).floor() + 1.0;
+            if !(1.0..=MAX_FRAMES as f64).contains(&frames) {
+                return Err(format!(
+                    "the animation runs from {start} s to {end} s: at {fps} fps that is {frames} \
+                     frames (at most {MAX_FRAMES})"
+                ));
+            }
+            Ok((0..frames as usize)
+                .map(|i| start + i as f32 / fps)
+                .collect())
         }
     }
 }
@@ -439,14 +474,10 @@ fn pose(
 ) -> Result<Mesh> {
     let global = |mut node: usize| {
         let mut m = state[node].local_matrix();
-        let mut guard = 0;
+        // Finite: `node_parents` rejected cycles.
         while let Some(p) = parent[node] {
             m = state[p].local_matrix() * m;
             node = p;
-            guard += 1;
-            if guard > parent.len() {
-                break;
-            }
         }
         m
     };
