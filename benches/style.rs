@@ -229,6 +229,8 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
             user_mask: None,
             seed: 7,
             input_volume: enclosed_volume(&mesh),
+            framing: None,
+            coherency: None,
         };
         optimise(&CpuRenderer, style, &job, &Reporter::new(Mode::Quiet)).expect("optimises");
     };

@@ -262,3 +262,21 @@ fn check_lambda(lambda: f64) -> Result<()> {
         )))
     }
 }
+
+/// M v = v + λ L v for a Laplacian L (CSC, symmetric) without factoring M: the parameters
+/// u = M x of Eq. 3 on a mesh that is not being optimised (the previous frame of a sequence).
+pub fn smoothing_product(laplacian: &SparseMatrix, lambda: f64, v: &[Vec3]) -> Vec<Vec3> {
+    assert_eq!(v.len(), laplacian.ncols(), "one value per vertex");
+    (0..v.len())
+        .map(|j| {
+            // L is symmetric, so column j holds row j.
+            let rows = laplacian.symbolic().row_idx_of_col_raw(j);
+            let values = laplacian.val_of_col(j);
+            let lv = rows
+                .iter()
+                .zip(values)
+                .fold(glam::DVec3::ZERO, |acc, (&i, &l)| acc + l * v[i].as_dvec3());
+            (v[j].as_dvec3() + lambda * lv).as_vec3()
+        })
+        .collect()
+}

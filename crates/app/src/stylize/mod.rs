@@ -417,6 +417,8 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         user_mask: user_mask.as_deref(),
         seed: options.seed,
         input_volume: enclosed_volume(&input),
+        framing: None,
+        coherency: None,
     };
     let (outcome, backend) = match &backends {
         Backends::Cpu(renderer, style_backend) => (

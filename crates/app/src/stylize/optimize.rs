@@ -20,8 +20,10 @@ use image::RgbImage;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
 use meshstyle_geom::mask::pin;
-use meshstyle_geom::smoothing::SmoothingOperator;
+use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::smoothing::{SmoothingOperator, smoothing_product};
 use meshstyle_geom::topology::opposite_across_edges;
+use meshstyle_geom::transport::semi_lagrangian;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
 use meshstyle_gpu::{DifferentiableRenderer, Material, Scene, View};
 use serde::Serialize;
@@ -97,6 +99,61 @@ pub struct Job<'a> {
     /// The enclosed volume `keep_volume` keeps: the input's before any refinement (Loop
     /// subdivision shrinks a coarse mesh).
     pub input_volume: f64,
+    /// The cameras' sphere: the whole sequence's for a frame of one, so that views do not
+    /// jump between frames; the mesh's own where `None`.
+    pub framing: Option<Framing>,
+    /// The previous frame, for temporal coherency (Sec. 3.4); `None` for a still mesh or the
+    /// first frame.
+    pub coherency: Option<Coherency<'a>>,
+}
+
+/// What temporal coherency (Sec. 3.4, Eq. 5) needs of frame t − 1: its input and stylized
+/// positions, on its own topology, and this frame's vertex velocities (units per frame).
+pub struct Coherency<'a> {
+    pub previous: &'a Mesh,
+    pub previous_stylized: &'a [Vec3],
+    pub velocities: &'a [Vec3],
+    /// α of γ_μ(α) = max(α(1 − m/μ), 0).
+    pub alpha: f32,
+    /// μ, in iterations.
+    pub period: usize,
+}
+
+impl Coherency<'_> {
+    /// T(d_{t−1}) at this frame's vertices `positions` for smoothing weight λ: the previous
+    /// frame's displacement in the parametrised space, d_{t−1} = M_{t−1}(x̂_{t−1} − x_{t−1})
+    /// with M = I + λL (so a resumed run needs only the previous output), transported
+    /// semi-Lagrangianly (Eq. 6) by Shepard interpolation from its k nearest vertices.
+    fn transported(&self, lambda: f64, positions: &[Vec3]) -> Result<Vec<Vec3>> {
+        let previous = self.previous;
+        let displacement: Vec<Vec3> = self
+            .previous_stylized
+            .iter()
+            .zip(&previous.positions)
+            .map(|(a, b)| *a - *b)
+            .collect();
+        let laplacian = combinatorial(previous.positions.len(), &previous.triangles)?;
+        let parametrised = smoothing_product(&laplacian, lambda, &displacement);
+        let interpolator = ShepardInterpolator::new(&previous.positions)?;
+        Ok(semi_lagrangian(
+            &interpolator,
+            &parametrised,
+            positions,
+            self.velocities,
+            1.0,
+        )?)
+    }
+
+    /// γ_μ(α) at iteration m.
+    fn weight(&self, m: usize) -> f32 {
+        (self.alpha * (1.0 - m as f32 / self.period.max(1) as f32)).max(0.0)
+    }
+}
+
+/// A level's coherency: the transported displacement and the blending schedule.
+struct Blend<'a> {
+    towards: Vec<Vec3>,
+    coherency: &'a Coherency<'a>,
 }
 
 /// How many views measure a level's loss over its course.
@@ -164,7 +221,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             layers,
             kind,
             subsample,
-            framing: Framing::of(&mesh.positions),
+            framing: job.framing.unwrap_or_else(|| Framing::of(&mesh.positions)),
             opposite: opposite_across_edges(&mesh.triangles),
             laplacian,
             material: Material::default(),
@@ -327,6 +384,7 @@ struct Parameter<'a> {
     mask: Vec<f32>,
     user_mask: Option<&'a [f32]>,
     constraints: Option<ShapeConstraints<'a>>,
+    blend: Option<Blend<'a>>,
     adam: AdamW,
     rate: f32,
     decay: f32,
@@ -345,9 +403,10 @@ impl Parameter<'_> {
         }
     }
 
-    /// One AdamW step on u with M⁻¹ g (Eq. 4); the mask pins u (Algorithm 1, line 13); x is
-    /// solved and the shape constraints projected.
-    fn step(&mut self, gradient: &[Vec3]) {
+    /// Iteration m's AdamW step on u with M⁻¹ g (Eq. 4); temporal coherency blends the
+    /// displacement d = u − u₀ towards the previous frame's (Eq. 5); the mask pins u
+    /// (Algorithm 1, line 13); x is solved and the shape constraints projected.
+    fn step(&mut self, gradient: &[Vec3], m: usize) {
         let gradient_u = self.operator.gradient_to_param(gradient);
         self.adam.update(
             &mut self.u,
@@ -356,6 +415,12 @@ impl Parameter<'_> {
             self.rate,
             self.decay,
         );
+        if let Some(blend) = &self.blend {
+            let gamma = blend.coherency.weight(m);
+            for ((u, origin), towards) in self.u.iter_mut().zip(&self.origin).zip(&blend.towards) {
+                *u = *origin + (1.0 - gamma) * (*u - *origin) + gamma * *towards;
+            }
+        }
         pin(&mut self.u, &self.origin, &self.mask);
         self.solve();
         if let Some(constraints) = &self.constraints {
@@ -389,6 +454,13 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         mask: stage.mask(level, setup.l, job.user_mask, n, job.seed)?,
         user_mask: job.user_mask,
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
+        blend: match (&job.coherency, stage.moves_vertices()) {
+            (Some(coherency), true) => Some(Blend {
+                towards: coherency.transported(level.lambda, &job.mesh.positions)?,
+                coherency,
+            }),
+            _ => None,
+        },
         adam: AdamW::new(n, config.uniform_adam),
         rate,
         decay,
@@ -451,7 +523,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
                 m + 1
             );
         }
-        parameter.step(&gradient);
+        parameter.step(&gradient, m);
         losses.push(result.loss);
         flow = plan
             .progress

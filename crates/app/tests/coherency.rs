@@ -1,0 +1,95 @@
+//! Temporal coherency (Sec. 3.4, Eq. 5–6) in the optimiser: a frame identical to the previous
+//! one, blended fully towards the previous frame's displacement, reproduces the previous
+//! frame's result (the transport, the M_{t−1} product and the blend compose to the identity);
+//! with α = 0 the frame is optimised as if alone.
+
+use glam::Vec3;
+use meshstyle_app::style_image::default_style;
+use meshstyle_app::stylize::config::{Config, Level, preset};
+use meshstyle_app::stylize::optimize::{Coherency, Job, optimise};
+use meshstyle_app::stylize::progress::{Mode, Reporter};
+use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::{Mesh, shapes};
+use meshstyle_gpu::CpuRenderer;
+use meshstyle_gpu::cpu::style::CpuStyle;
+use meshstyle_gpu::vgg::VggWeights;
+
+fn config() -> Config {
+    Config {
+        resolution: 48,
+        levels: vec![Level {
+            scale: 1.0,
+            lambda: 0.5,
+            learning_rate: 0.004,
+            iterations: 12,
+            mask_ratio: 0.0,
+            color_iterations: 0,
+        }],
+        keep_volume: false,
+        relief_depth: 0.0,
+        evaluation_points: 1,
+        ..preset("tiny").unwrap()
+    }
+}
+
+/// The stylized positions of `mesh` with views and masks of `seed`, after `previous` (input,
+/// stylized) when given.
+fn stylize(mesh: &Mesh, seed: u64, previous: Option<(&Mesh, &[Vec3])>, alpha: f32) -> Vec<Vec3> {
+    let (config, style) = (config(), default_style());
+    let velocities = vec![Vec3::ZERO; mesh.positions.len()];
+    let job = Job {
+        mesh,
+        style: &style,
+        config: &config,
+        user_mask: None,
+        seed,
+        input_volume: enclosed_volume(mesh),
+        framing: None,
+        coherency: previous.map(|(previous, previous_stylized)| Coherency {
+            previous,
+            previous_stylized,
+            velocities: &velocities,
+            alpha,
+            period: 1_000_000,
+        }),
+    };
+    let backend = CpuStyle::new(&VggWeights::embedded());
+    optimise(&CpuRenderer, &backend, &job, &Reporter::new(Mode::Quiet))
+        .unwrap()
+        .state
+        .positions
+}
+
+fn max_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn full_coherency_on_a_still_frame_reproduces_the_previous_result() {
+    let mesh = shapes::icosphere(3);
+    let first = stylize(&mesh, 3, None, 0.0);
+    let moved = max_distance(&first, &mesh.positions);
+    assert!(moved > 1e-3, "the first frame moved by {moved}");
+    // Other views: on its own the second frame comes out differently.
+    let uncoupled = stylize(&mesh, 4, None, 0.0);
+    let apart = max_distance(&uncoupled, &first);
+    assert!(
+        apart > 0.2 * moved,
+        "other views give another result ({apart})"
+    );
+    let followed = stylize(&mesh, 4, Some((&mesh, &first)), 1.0);
+    let error = max_distance(&followed, &first);
+    assert!(
+        error < 0.02 * moved,
+        "γ ≈ 1: {error} from the previous result (moved {moved}, uncoupled {apart})"
+    );
+    let alone = stylize(&mesh, 4, Some((&mesh, &first)), 0.0);
+    let error = max_distance(&alone, &uncoupled);
+    assert!(
+        error < 1e-4,
+        "α = 0 is the frame alone: {error} from the uncoupled run"
+    );
+}
