@@ -2,6 +2,7 @@
 
 use std::process::ExitCode;
 
+use std::ops::RangeInclusive;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -9,7 +10,7 @@ use meshstyle_app::info::InfoReport;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
-use meshstyle_app::stylize::{self, MaskSource, Options};
+use meshstyle_app::stylize::{self, MaskSource, Options, sequence};
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::Format;
 use meshstyle_geom::io::Sampling;
@@ -153,6 +154,13 @@ struct StylizeArgs {
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
+    /// For a sequence: the frames to stylize, inclusive 0-based indices into the sorted
+    /// sequence (`A..B`; default all).
+    #[arg(long, value_name = "A..B", value_parser = parse_frames)]
+    frames: Option<RangeInclusive<usize>>,
+    /// For a sequence: keep frames whose output already exists and reads back whole.
+    #[arg(long)]
+    resume: bool,
     /// Follow the run in the viewer: the mesh as it changes, the loss curve, pause, resume,
     /// stop and save.
     #[arg(long)]
@@ -263,7 +271,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Stylize(args) if args.mesh.as_deref().is_some_and(sequence::is_sequence) => {
+            if args.view {
+                anyhow::bail!(
+                    "--view follows one mesh; view a sequence's outputs with `meshstyle view`"
+                );
+            }
+            let (frames, resume) = (args.frames.clone(), args.resume);
+            let options = args.into_options();
+            let summary = sequence::run_sequence(&options, frames, resume, &progress_of(&options))?;
+            print_sequence_summary(&options, &summary);
+            Ok(())
+        }
         Command::Stylize(args) => {
+            if args.frames.is_some() || args.resume {
+                anyhow::bail!(
+                    "--frames and --resume are for sequences (a pattern, glob or animated glTF)"
+                );
+            }
             let live = args.view.then(|| args.window.clone());
             if live.is_none() && args.window.screenshot.is_some() {
                 anyhow::bail!("--screenshot needs --view");
@@ -325,6 +350,57 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             &args.window.into(),
         ),
     }
+}
+
+/// `A..B` (inclusive frame indices).
+fn parse_frames(text: &str) -> Result<RangeInclusive<usize>, String> {
+    let (a, b) = text
+        .split_once("..")
+        .ok_or_else(|| format!("expected A..B (inclusive frame indices), got {text:?}"))?;
+    let index = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("{s:?} is not a frame index in {text:?}"))
+    };
+    let (a, b) = (index(a)?, index(b)?);
+    if a > b {
+        return Err(format!("{text}: the first frame is after the last"));
+    }
+    Ok(a..=b)
+}
+
+fn progress_of(options: &Options) -> meshstyle_app::stylize::progress::Reporter {
+    meshstyle_app::stylize::progress::Reporter::new(options.progress)
+}
+
+fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary) {
+    for record in &summary.frames {
+        let held_out = record
+            .held_out
+            .map_or("kept from an earlier run".to_string(), |h| {
+                format!("held-out ratio {:.3}", h.ratio)
+            });
+        let volume = if record.volume_before.abs() > 1e-12 {
+            format!(
+                "volume {:+.1}%",
+                100.0 * (record.volume_after / record.volume_before - 1.0)
+            )
+        } else {
+            "no enclosed volume".to_string()
+        };
+        eprintln!(
+            "frame {}: {} ({:.1} s, {held_out}, {volume})",
+            record.frame, record.output, record.seconds
+        );
+    }
+    eprintln!(
+        "wrote {} of {} frames and report.json to {} in {:.1} s on {}",
+        summary.frames.len(),
+        summary.total_frames,
+        options.out.display(),
+        summary.wall_seconds,
+        summary.backend
+    );
 }
 
 /// The viewer, or errors saying how to get it where the binary was built without it.

@@ -316,3 +316,84 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         );
     }
 }
+
+/// A sequence stylized as frames 0..9 in one go equals the same run as 0..4 followed by 5..9
+/// resumed (frame 5's coherency is recomputed from frame 4's output): byte for byte.
+#[test]
+fn a_resumed_sequence_equals_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("quick.toml");
+    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "stylize",
+            "--mesh",
+            &frames,
+            "--preset",
+            "tiny",
+            "--config",
+            config.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let output = meshstyle(&args);
+        assert!(
+            output.status.success(),
+            "stylize {extra:?} failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    run(&whole, &["--frames", "0..9"]);
+    run(&parts, &["--frames", "0..4"]);
+    let resumed = run(&parts, &["--frames", "0..9", "--resume"]);
+    assert!(resumed.contains("kept from an earlier run"), "{resumed}");
+    for t in 1..=10 {
+        let name = format!("cloth_{t:04}.obj");
+        let (a, b) = (
+            std::fs::read(whole.join(&name)).unwrap(),
+            std::fs::read(parts.join(&name)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{name} differs between the whole and the resumed run"
+        );
+    }
+    assert!(!whole.join("cloth_0011.obj").exists(), "only frames 0..9");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(parts.join("report.json")).unwrap()).unwrap();
+    let records = report["frames"].as_array().unwrap();
+    assert_eq!(records.len(), 10);
+    assert_eq!(records[4]["resumed"], true);
+    assert_eq!(records[5]["resumed"], false);
+    assert_eq!(records[5]["velocities"], "first-order differences");
+}
+
+#[test]
+fn sequence_flags_are_checked() {
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "5..70", "--quiet"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("frames 0..59"),
+        "{stderr}"
+    );
+    let out = meshstyle(&["stylize", "--frames", "0..2"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("for sequences"),
+        "{stderr}"
+    );
+    let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "3..1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("after the last"),
+        "{stderr}"
+    );
+}

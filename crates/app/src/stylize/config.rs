@@ -153,6 +153,11 @@ pub struct Config {
     pub evaluation_points: usize,
     /// Fixed views, never used by the optimisation, of the held-out measure in `report.json`.
     pub held_out_views: usize,
+    /// α of temporal coherency's weight γ = max(α(1 − m/μ), 0) (Sec. 3.4, Eq. 5); 0 turns it
+    /// off. Sequences only.
+    pub temporal_alpha: f32,
+    /// μ of that weight, in iterations: the blend fades out over a level's first μ iterations.
+    pub temporal_period: usize,
 }
 
 /// The names of the presets, in the order `--help` lists them.
@@ -241,8 +246,16 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         subdivide: Subdivide::Times(0),
         evaluation_points: 8,
         held_out_views: 8,
+        temporal_alpha: TEMPORAL_ALPHA,
+        temporal_period: TEMPORAL_PERIOD,
     }
 }
+
+/// Provisional defaults of temporal coherency (not yet chosen by experiment on our sequences):
+/// half of the previous frame's displacement at a level's start, fading out over 50
+/// iterations, so that a frame starts from its predecessor's pattern and then sharpens it.
+const TEMPORAL_ALPHA: f32 = 0.5;
+const TEMPORAL_PERIOD: usize = 50;
 
 /// A preset by name: Table 1's rows, `draft` (a clearly stylized result on a 2-core CPU in
 /// about two minutes) and `tiny` (seconds; for tests and CI).
@@ -306,6 +319,14 @@ impl Config {
     pub fn validate(&self) -> Result<()> {
         if self.levels.is_empty() {
             bail!("levels: at least one level is needed");
+        }
+        if !(0.0..=1.0).contains(&self.temporal_alpha) || self.temporal_period == 0 {
+            bail!(
+                "temporal_alpha must be in [0, 1] and temporal_period at least 1 (iterations), \
+                 got {} and {}",
+                self.temporal_alpha,
+                self.temporal_period
+            );
         }
         if !(16..=8192).contains(&self.resolution) {
             bail!(

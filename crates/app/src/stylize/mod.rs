@@ -13,6 +13,7 @@ pub mod optimize;
 pub mod palette;
 pub mod plot;
 pub mod progress;
+pub mod sequence;
 pub mod stage;
 pub mod views;
 
@@ -374,6 +375,67 @@ fn refine_input(
     Ok((mesh, mask, times))
 }
 
+/// The style image of a run and its name for reports, checked large enough for every level.
+fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, String)> {
+    let (style, style_name) = match &options.style {
+        Some(path) => (load_style(path)?, path.display().to_string()),
+        None => (default_style(), "embedded great_wave.png".to_string()),
+    };
+    for l in 0..config.levels.len() {
+        check_style_size(&style, config.render_size(l), config.style_rotations)
+            .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
+    }
+    Ok((style, style_name))
+}
+
+/// What every mesh of a run shares: the config, the style and the backends (opened for
+/// `mesh`'s size), with the output directory created.
+struct Session {
+    config: Config,
+    style: RgbImage,
+    backends: Backends,
+}
+
+impl Session {
+    fn open(options: &Options, config: Config, style: RgbImage, mesh: &Mesh) -> Result<Self> {
+        let weights = match &options.weights {
+            Some(path) => VggWeights::load(path)?,
+            None => VggWeights::embedded(),
+        };
+        let backends = open_backends(options.backend, weights, mesh, &config)?;
+        std::fs::create_dir_all(&options.out).with_context(|| {
+            format!(
+                "cannot create the output directory {}",
+                options.out.display()
+            )
+        })?;
+        Ok(Self {
+            config,
+            style,
+            backends,
+        })
+    }
+
+    /// [`run_with`] on whichever backends the session has; also says where it ran.
+    fn stylize(
+        &self,
+        job: &Job,
+        input: &Mesh,
+        progress: &dyn Progress,
+    ) -> Result<(Outcome, String)> {
+        Ok(match &self.backends {
+            Backends::Cpu(renderer, style) => (
+                run_with(renderer, style, job, input, progress)?,
+                style.describe(),
+            ),
+            Backends::Gpu(renderer, style) => (
+                run_with(renderer.as_ref(), style.as_ref(), job, input, progress)?,
+                style.describe(),
+            ),
+        })
+    }
+}
+
 /// Runs `meshstyle stylize`, reporting progress as `options.progress` asks.
 pub fn run(options: &Options) -> Result<Summary> {
     run_observed(options, &progress::Reporter::new(options.progress))
@@ -385,57 +447,26 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let started = Instant::now();
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
-    let (style, style_name) = match &options.style {
-        Some(path) => (load_style(path)?, path.display().to_string()),
-        None => (default_style(), "embedded great_wave.png".to_string()),
-    };
-    for l in 0..config.levels.len() {
-        check_style_size(&style, config.render_size(l), config.style_rotations)
-            .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
-    }
+    let (style, style_name) = load_checked_style(options, &config)?;
     let user_mask = options
         .mask
         .as_ref()
         .map(|m| load_mask(m, &input))
         .transpose()?;
     let (mesh, user_mask, subdivisions) = refine_input(&input, &config, user_mask)?;
-    let weights = match &options.weights {
-        Some(path) => VggWeights::load(path)?,
-        None => VggWeights::embedded(),
-    };
-    let backends = open_backends(options.backend, weights, &mesh, &config)?;
-    std::fs::create_dir_all(&options.out).with_context(|| {
-        format!(
-            "cannot create the output directory {}",
-            options.out.display()
-        )
-    })?;
+    let session = Session::open(options, config, style, &mesh)?;
+    let config = &session.config;
     let job = Job {
         mesh: &mesh,
-        style: &style,
-        config: &config,
+        style: &session.style,
+        config,
         user_mask: user_mask.as_deref(),
         seed: options.seed,
         input_volume: enclosed_volume(&input),
         framing: None,
         coherency: None,
     };
-    let (outcome, backend) = match &backends {
-        Backends::Cpu(renderer, style_backend) => (
-            run_with(renderer, style_backend, &job, &input, progress)?,
-            style_backend.describe(),
-        ),
-        Backends::Gpu(renderer, style_backend) => (
-            run_with(
-                renderer.as_ref(),
-                style_backend.as_ref(),
-                &job,
-                &input,
-                progress,
-            )?,
-            style_backend.describe(),
-        ),
-    };
+    let (outcome, backend) = session.stylize(&job, &input, progress)?;
     let format = options.format.unwrap_or(input_format);
     let stem = options
         .mesh
@@ -461,7 +492,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         preset: &options.preset,
         seed: options.seed,
         backend: backend.clone(),
-        config: &config,
+        config,
         vertices_input: input.positions.len(),
         subdivisions,
         vertices: mesh.positions.len(),
