@@ -392,6 +392,13 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
             "frame {}: {} ({:.1} s, {held_out}, {volume})",
             record.frame, record.output, record.seconds
         );
+        if let Some(velocities) = record
+            .velocities
+            .as_deref()
+            .filter(|v| v.starts_with("none"))
+        {
+            eprintln!("warning: frame {}: velocities {velocities}", record.frame);
+        }
     }
     eprintln!(
         "wrote {} of {} frames and report.json to {} in {:.1} s on {}",

@@ -366,6 +366,16 @@ fn a_resumed_sequence_equals_one_run() {
         );
     }
     assert!(!whole.join("cloth_0011.obj").exists(), "only frames 0..9");
+    for dir in [&whole, &parts] {
+        let sheet = image::open(dir.join("preview.png")).unwrap();
+        assert_eq!(
+            (sheet.width(), sheet.height()),
+            (8 * 256, 2 * 256),
+            "8 frames, 2 rows"
+        );
+        let gif = std::fs::read(dir.join("preview.gif")).unwrap();
+        assert!(gif.starts_with(b"GIF89a"), "an animated GIF");
+    }
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(parts.join("report.json")).unwrap()).unwrap();
     let records = report["frames"].as_array().unwrap();

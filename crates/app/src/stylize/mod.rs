@@ -416,6 +416,21 @@ impl Session {
         })
     }
 
+    /// `mesh` from `view`, on the session's renderer.
+    fn render(&self, mesh: &Mesh, view: meshstyle_gpu::View) -> Result<Image> {
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene::of_mesh(mesh, &opposite);
+        let material = Material::default();
+        Ok(match &self.backends {
+            Backends::Cpu(renderer, _) => {
+                renderer.image(&renderer.render(&scene, &[view], &material)?[0])
+            }
+            Backends::Gpu(renderer, _) => {
+                renderer.image(&renderer.render(&scene, &[view], &material)?[0])
+            }
+        })
+    }
+
     /// [`run_with`] on whichever backends the session has; also says where it ran.
     fn stylize(
         &self,

@@ -39,6 +39,8 @@ use crate::style_image::style_set;
 /// Follows the optimisation: a progress bar, plain lines, nothing, or the live viewer, which
 /// also shows the mesh as it changes and can pause or stop the run.
 pub trait Progress {
+    /// Frame `frame` of a sequence starts: the `done`-th of `count` frames of the run.
+    fn frame(&self, _frame: usize, _done: usize, _count: usize) {}
     /// The optimisation starts on `mesh` (the input after refinement).
     fn input(&self, _mesh: &Mesh) {}
     /// A level of a stage starts.

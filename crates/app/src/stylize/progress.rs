@@ -51,6 +51,12 @@ impl Reporter {
 }
 
 impl Progress for Reporter {
+    fn frame(&self, frame: usize, done: usize, count: usize) {
+        if self.mode != Mode::Quiet {
+            eprintln!("frame {frame} ({}/{count})", done + 1);
+        }
+    }
+
     fn start(&self, label: &str, iterations: usize) {
         *self.label.borrow_mut() = label.to_string();
         self.total.set(iterations);

@@ -11,14 +11,19 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use meshstyle_geom::Mesh;
-use meshstyle_geom::io::{Format, Input, Sampling, read_input, read_mesh, sequence, write_mesh};
+use meshstyle_geom::camera::ViewDirection;
+use meshstyle_geom::io::{
+    Format, Input, Sampling, read_input, read_mesh, sequence, write_atomically, write_mesh,
+};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::transport::{VelocitySource, velocities};
+use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{HeldOut, Options, Session, load_checked_style, refine_input, resolve_config};
+use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
 struct Frame {
@@ -37,7 +42,7 @@ pub fn is_sequence(spec: &Path) -> bool {
 }
 
 /// The frames of `spec`, named after their files (an animated glTF's as `stem_0000.ext`).
-fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format)> {
+fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<f32>)> {
     let text = spec.to_string_lossy();
     if sequence::is_pattern(&text) {
         let paths = sequence::resolve(&text)?;
@@ -51,7 +56,7 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format)> {
                 })
             })
             .collect::<Result<_>>()?;
-        return Ok((frames, format));
+        return Ok((frames, format, None));
     }
     let Input::Sequence(sequence) = read_input(&text, Sampling::Keyframes)? else {
         bail!("{text}: one static mesh, not a sequence");
@@ -60,6 +65,7 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format)> {
     let stem = spec
         .file_stem()
         .map_or("frame".into(), |s| s.to_string_lossy());
+    let fps = sequence.fps;
     let frames = sequence
         .frames
         .into_iter()
@@ -69,7 +75,7 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format)> {
             mesh,
         })
         .collect();
-    Ok((frames, format))
+    Ok((frames, format, fps))
 }
 
 fn file_name(path: &Path) -> String {
@@ -130,7 +136,7 @@ pub fn run_sequence(
         bail!("--mask on a sequence: user masks per frame are not supported yet");
     }
     let config = resolve_config(options)?;
-    let (frames, input_format) = frames_of(spec)?;
+    let (frames, input_format, fps) = frames_of(spec)?;
     let range = range.unwrap_or(0..=frames.len() - 1);
     if *range.end() >= frames.len() || range.start() > range.end() {
         bail!(
@@ -155,10 +161,14 @@ pub fn run_sequence(
     let output = |t: usize| output_path(&options.out, &frames[t].name, format);
     let mut records = Vec::new();
     let mut backend = String::new();
+    let mut pictures = Pictures::new(framing, range.clone());
+    let (first, count) = (*range.start(), range.end() - range.start() + 1);
     for t in range {
+        progress.frame(t, t - first, count);
         let frame_started = Instant::now();
         let path = output(t);
         if resume && let Some(record) = resumed(&path, t, &refined[t], &frames[t].mesh) {
+            pictures.add(&session, t, &frames[t].mesh, &read_mesh(&path)?)?;
             records.push(record);
             continue;
         }
@@ -187,6 +197,7 @@ pub fn run_sequence(
         let (outcome, described) = session.stylize(&job, &frames[t].mesh, progress)?;
         backend = described;
         write_mesh(&path, &outcome.stylized, format)?;
+        pictures.add(&session, t, &frames[t].mesh, &outcome.stylized)?;
         records.push(FrameRecord {
             frame: t,
             output: path.display().to_string(),
@@ -214,7 +225,88 @@ pub fn run_sequence(
         wall_seconds: started.elapsed().as_secs_f64(),
     };
     write_report(options, &session, &style_name, &summary)?;
+    pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
     Ok(summary)
+}
+
+/// The GIF's frame rate where the source does not give one (file sequences).
+const DEFAULT_FPS: f32 = 24.0;
+/// Frames on the contact sheet.
+const SHEET_FRAMES: usize = 8;
+/// Side of each picture, in pixels.
+const PICTURE_SIZE: u32 = 256;
+
+/// preview.png, a contact sheet of about 8 frames (input row above output row), and
+/// preview.gif, the stylized animation, all from one fixed camera on the sequence's sphere.
+struct Pictures {
+    view: meshstyle_gpu::View,
+    sheet_frames: Vec<usize>,
+    inputs: Vec<Image>,
+    outputs: Vec<Image>,
+    animation: Vec<Image>,
+}
+
+impl Pictures {
+    fn new(framing: Framing, range: RangeInclusive<usize>) -> Self {
+        let (first, count) = (*range.start(), range.end() - range.start() + 1);
+        let shown = count.min(SHEET_FRAMES);
+        let sheet_frames = (0..shown)
+            .map(|k| first + k * (count - 1) / (shown - 1).max(1))
+            .collect();
+        Self {
+            view: framing.view(ViewDirection::new(30.0, 20.0), PICTURE_SIZE),
+            sheet_frames,
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            animation: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, session: &Session, t: usize, input: &Mesh, output: &Mesh) -> Result<()> {
+        let rendered = session.render(output, self.view)?;
+        if self.sheet_frames.contains(&t) {
+            self.inputs.push(session.render(input, self.view)?);
+            self.outputs.push(rendered.clone());
+        }
+        self.animation.push(rendered);
+        Ok(())
+    }
+
+    fn write(&self, out: &Path, fps: f32) -> Result<()> {
+        if self.animation.is_empty() {
+            return Ok(());
+        }
+        let mut sheet = self.inputs.clone();
+        sheet.extend(self.outputs.iter().cloned());
+        let background = Material::default().background;
+        write_png(
+            &out.join("preview.png"),
+            &grid(&sheet, self.inputs.len(), background),
+        )?;
+        write_gif(&out.join("preview.gif"), &self.animation, fps)
+    }
+}
+
+/// An endlessly looping GIF of `images` at `fps`, written atomically.
+fn write_gif(path: &Path, images: &[Image], fps: f32) -> Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
+    let mut encoded = Vec::new();
+    {
+        let mut encoder = GifEncoder::new_with_speed(&mut encoded, 10);
+        encoder.set_repeat(Repeat::Infinite)?;
+        for image in images {
+            let rgb = image::RgbImage::from_raw(image.width, image.height, image.to_rgb8())
+                .context("picture size")?;
+            let frame =
+                image::Frame::from_parts(image::DynamicImage::from(rgb).to_rgba8(), 0, 0, delay);
+            encoder
+                .encode_frame(frame)
+                .with_context(|| format!("{}: cannot encode GIF", path.display()))?;
+        }
+    }
+    write_atomically(path, &encoded)?;
+    Ok(())
 }
 
 fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
@@ -272,6 +364,6 @@ fn write_report(
         wall_seconds: summary.wall_seconds,
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
-    meshstyle_geom::io::write_atomically(&options.out.join("report.json"), &json)?;
+    write_atomically(&options.out.join("report.json"), &json)?;
     Ok(())
 }
