@@ -407,3 +407,69 @@ fn sequence_flags_are_checked() {
         "{stderr}"
     );
 }
+
+/// A user mask on a sequence is a vertex property read from each frame: 1 everywhere keeps
+/// every frame's input; a mask file (one mesh's vertices) is refused.
+#[test]
+fn a_sequence_takes_its_user_mask_from_each_frame() {
+    use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let (frames, out) = (dir.path().join("frames"), dir.path().join("out"));
+    std::fs::create_dir_all(&frames).unwrap();
+    for t in 0..3 {
+        let mut mesh = meshstyle_geom::shapes::icosphere(2);
+        let shift = glam::Vec3::new(0.1 * t as f32, 0.0, 0.0);
+        mesh.positions.iter_mut().for_each(|p| *p += shift);
+        mesh.attributes
+            .insert("keep".into(), vec![1.0; mesh.positions.len()]);
+        write_mesh(&frames.join(format!("ball_{t:02}.ply")), &mesh, Format::Ply).unwrap();
+    }
+    let pattern = frames.join("ball_%02d.ply");
+    let args = |mask: &[&str]| {
+        let mut args = vec![
+            "stylize",
+            "--mesh",
+            pattern.to_str().unwrap(),
+            "--preset",
+            "tiny",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(mask);
+        meshstyle(&args)
+    };
+    let output = args(&["--mask-field", "keep"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for t in 0..3 {
+        let name = format!("ball_{t:02}.ply");
+        let (input, result) = (
+            read_mesh(&frames.join(&name)).unwrap(),
+            read_mesh(&out.join(&name)).unwrap(),
+        );
+        let moved = input
+            .positions
+            .iter()
+            .zip(&result.positions)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0f32, f32::max);
+        assert!(
+            moved < 1e-5,
+            "{name}: a mask of 1 kept it, yet it moved {moved}"
+        );
+    }
+    let mask_file = dir.path().join("mask.txt");
+    std::fs::write(&mask_file, "1\n").unwrap();
+    let output = args(&["--mask", mask_file.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("--mask-field"),
+        "{stderr}"
+    );
+}

@@ -22,7 +22,10 @@ use serde::Serialize;
 
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
-use super::{HeldOut, Options, Session, load_checked_style, refine_input, resolve_config};
+use super::{
+    HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, refine_input,
+    resolve_config,
+};
 use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
@@ -122,6 +125,62 @@ struct SequenceReport<'a> {
     wall_seconds: f64,
 }
 
+/// A sequence ready to stylize: its frames, each refined (with its user mask), the frames
+/// asked for and the cameras' sphere over all of them.
+struct Loaded {
+    frames: Vec<Frame>,
+    refined: Vec<Mesh>,
+    masks: Vec<Option<Vec<f32>>>,
+    range: RangeInclusive<usize>,
+    format: Format,
+    fps: Option<f32>,
+    framing: Framing,
+}
+
+impl Loaded {
+    fn open(
+        options: &Options,
+        config: &super::config::Config,
+        range: Option<RangeInclusive<usize>>,
+    ) -> Result<Self> {
+        let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
+        let (frames, input_format, fps) = frames_of(spec)?;
+        let range = range.unwrap_or(0..=frames.len() - 1);
+        if *range.end() >= frames.len() || range.start() > range.end() {
+            bail!(
+                "--frames {}..{}: the sequence has frames 0..{}",
+                range.start(),
+                range.end(),
+                frames.len() - 1
+            );
+        }
+        let (refined, masks): (Vec<Mesh>, Vec<Option<Vec<f32>>>) = frames
+            .iter()
+            .map(|frame| {
+                let mask = frame_mask(options, frame)?;
+                let (mesh, mask, _) = refine_input(&frame.mesh, config, mask)?;
+                Ok((mesh, mask))
+            })
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .unzip();
+        let all: Vec<glam::Vec3> = refined.iter().flat_map(|m| m.positions.clone()).collect();
+        Ok(Self {
+            framing: Framing::of(&all),
+            format: options.format.unwrap_or(input_format),
+            frames,
+            refined,
+            masks,
+            range,
+            fps,
+        })
+    }
+
+    fn output(&self, out: &Path, t: usize) -> PathBuf {
+        output_path(out, &self.frames[t].name, self.format)
+    }
+}
+
 /// Runs `meshstyle stylize` on the sequence `options.mesh`, frames `range` (inclusive indices
 /// into the sorted sequence; all when `None`).
 pub fn run_sequence(
@@ -131,102 +190,101 @@ pub fn run_sequence(
     progress: &dyn Progress,
 ) -> Result<SequenceSummary> {
     let started = Instant::now();
-    let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
-    if options.mask.is_some() {
-        bail!("--mask on a sequence: user masks per frame are not supported yet");
-    }
     let config = resolve_config(options)?;
-    let (frames, input_format, fps) = frames_of(spec)?;
-    let range = range.unwrap_or(0..=frames.len() - 1);
-    if *range.end() >= frames.len() || range.start() > range.end() {
-        bail!(
-            "--frames {}..{}: the sequence has frames 0..{}",
-            range.start(),
-            range.end(),
-            frames.len() - 1
-        );
-    }
+    let loaded = Loaded::open(options, &config, range)?;
     let (style, style_name) = load_checked_style(options, &config)?;
-    let refined: Vec<Mesh> = frames
-        .iter()
-        .map(|f| Ok(refine_input(&f.mesh, &config, None)?.0))
-        .collect::<Result<_>>()?;
-    let all: Vec<glam::Vec3> = refined
-        .iter()
-        .flat_map(|m| m.positions.iter().copied())
-        .collect();
-    let framing = Framing::of(&all);
-    let session = Session::open(options, config, style, &refined[*range.start()])?;
-    let format = options.format.unwrap_or(input_format);
-    let output = |t: usize| output_path(&options.out, &frames[t].name, format);
+    let range = loaded.range.clone();
+    let session = Session::open(options, config, style, &loaded.refined[*range.start()])?;
     let mut records = Vec::new();
     let mut backend = String::new();
-    let mut pictures = Pictures::new(framing, range.clone());
+    let mut pictures = Pictures::new(loaded.framing, range.clone());
     let (first, count) = (*range.start(), range.end() - range.start() + 1);
     for t in range {
         progress.frame(t, t - first, count);
-        let frame_started = Instant::now();
-        let path = output(t);
-        if resume && let Some(record) = resumed(&path, t, &refined[t], &frames[t].mesh) {
-            pictures.add(&session, t, &frames[t].mesh, &read_mesh(&path)?)?;
+        let path = loaded.output(&options.out, t);
+        let input = &loaded.frames[t].mesh;
+        if resume && let Some(record) = resumed(&path, t, &loaded.refined[t], input) {
+            pictures.add(&session, t, input, &read_mesh(&path)?)?;
             records.push(record);
             continue;
         }
-        let previous = match t.checked_sub(1) {
-            Some(p) if output(p).is_file() => Some((&refined[p], read_mesh(&output(p))?)),
-            _ => None,
-        };
-        let (velocity, source) = velocities(&refined[t], previous.as_ref().map(|(m, _)| *m));
-        let coherency = previous.as_ref().map(|(mesh, stylized)| Coherency {
-            previous: mesh,
-            previous_stylized: &stylized.positions,
-            velocities: &velocity,
-            alpha: session.config.temporal_alpha,
-            period: session.config.temporal_period,
-        });
-        let job = Job {
-            mesh: &refined[t],
-            style: &session.style,
-            config: &session.config,
-            user_mask: None,
-            seed: options.seed.wrapping_add(t as u64),
-            input_volume: enclosed_volume(&frames[t].mesh),
-            framing: Some(framing),
-            coherency: coherency.filter(|c| c.alpha > 0.0),
-        };
-        let (outcome, described) = session.stylize(&job, &frames[t].mesh, progress)?;
+        let (record, stylized, stopped, described) =
+            stylize_frame(options, &session, &loaded, t, progress)?;
         backend = described;
-        write_mesh(&path, &outcome.stylized, format)?;
-        pictures.add(&session, t, &frames[t].mesh, &outcome.stylized)?;
-        records.push(FrameRecord {
-            frame: t,
-            output: path.display().to_string(),
-            resumed: false,
-            seconds: frame_started.elapsed().as_secs_f64(),
-            vertices: refined[t].positions.len(),
-            level_losses: outcome
-                .records
-                .iter()
-                .map(|r| r.evaluation_change())
-                .collect(),
-            held_out: Some(outcome.held_out),
-            volume_before: enclosed_volume(&frames[t].mesh),
-            volume_after: enclosed_volume(&outcome.stylized),
-            velocities: previous.map(|_| describe(source)),
-        });
-        if outcome.stopped {
+        pictures.add(&session, t, input, &stylized)?;
+        records.push(record);
+        if stopped {
             break;
         }
     }
     let summary = SequenceSummary {
         frames: records,
-        total_frames: frames.len(),
+        total_frames: loaded.frames.len(),
         backend,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
     write_report(options, &session, &style_name, &summary)?;
-    pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
+    pictures.write(&options.out, loaded.fps.unwrap_or(DEFAULT_FPS))?;
     Ok(summary)
+}
+
+/// Frame t, coupled to frame t − 1's output as written (when there is one), written to its
+/// output file: its record, the stylized mesh, whether the progress stopped the run, and where
+/// it ran.
+fn stylize_frame(
+    options: &Options,
+    session: &Session,
+    loaded: &Loaded,
+    t: usize,
+    progress: &dyn Progress,
+) -> Result<(FrameRecord, Mesh, bool, String)> {
+    let started = Instant::now();
+    let (refined, input) = (&loaded.refined[t], &loaded.frames[t].mesh);
+    let previous = match t
+        .checked_sub(1)
+        .map(|p| (p, loaded.output(&options.out, p)))
+    {
+        Some((p, path)) if path.is_file() => Some((&loaded.refined[p], read_mesh(&path)?)),
+        _ => None,
+    };
+    let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
+    let coherency = previous.as_ref().map(|(mesh, stylized)| Coherency {
+        previous: mesh,
+        previous_stylized: &stylized.positions,
+        velocities: &velocity,
+        alpha: session.config.temporal_alpha,
+        period: session.config.temporal_period,
+    });
+    let job = Job {
+        mesh: refined,
+        style: &session.style,
+        config: &session.config,
+        user_mask: loaded.masks[t].as_deref(),
+        seed: options.seed.wrapping_add(t as u64),
+        input_volume: enclosed_volume(input),
+        framing: Some(loaded.framing),
+        coherency: coherency.filter(|c| c.alpha > 0.0),
+    };
+    let (outcome, backend) = session.stylize(&job, input, progress)?;
+    let path = loaded.output(&options.out, t);
+    write_mesh(&path, &outcome.stylized, loaded.format)?;
+    let record = FrameRecord {
+        frame: t,
+        output: path.display().to_string(),
+        resumed: false,
+        seconds: started.elapsed().as_secs_f64(),
+        vertices: refined.positions.len(),
+        level_losses: outcome
+            .records
+            .iter()
+            .map(|r| r.evaluation_change())
+            .collect(),
+        held_out: Some(outcome.held_out),
+        volume_before: enclosed_volume(input),
+        volume_after: enclosed_volume(&outcome.stylized),
+        velocities: previous.map(|_| describe(source)),
+    };
+    Ok((record, outcome.stylized, outcome.stopped, backend))
 }
 
 /// The GIF's frame rate where the source does not give one (file sequences).
@@ -307,6 +365,23 @@ fn write_gif(path: &Path, images: &[Image], fps: f32) -> Result<()> {
     }
     write_atomically(path, &encoded)?;
     Ok(())
+}
+
+/// A frame's user mask: a vertex property (or colour channel) read from that frame, as its
+/// vertices may change from frame to frame; a mask file, one weight per vertex of one mesh,
+/// does not apply to a sequence.
+fn frame_mask(options: &Options, frame: &Frame) -> Result<Option<Vec<f32>>> {
+    match &options.mask {
+        None => Ok(None),
+        Some(source @ MaskSource::Field(_)) => Ok(Some(
+            load_mask(source, &frame.mesh).with_context(|| frame.name.clone())?,
+        )),
+        Some(MaskSource::File(path)) => bail!(
+            "{}: a mask file holds one weight per vertex of one mesh; on a sequence give the \
+             mask as a vertex property of each frame (--mask-field NAME)",
+            path.display()
+        ),
+    }
 }
 
 fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
