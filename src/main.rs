@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::ops::RangeInclusive;
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use meshstyle_app::info::InfoReport;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
@@ -29,6 +30,9 @@ enum Command {
     /// Stylize a mesh with a style image, coarse to fine (Algorithm 1). With no arguments it
     /// stylizes the embedded Spot with the Great Wave on the `draft` preset.
     Stylize(StylizeArgs),
+    /// Write a render-farm script that stylizes a sequence in chunks of frames.
+    #[command(subcommand)]
+    Farm(FarmCommand),
     /// Render a mesh from one view, or a contact sheet of Poisson-sampled views, to PNG.
     Render {
         /// A mesh, sequence pattern or glob (its first frame is rendered).
@@ -70,6 +74,35 @@ enum Command {
         #[arg(long, value_name = "FPS")]
         fps: Option<f32>,
     },
+}
+
+#[derive(Subcommand, Debug)]
+enum FarmCommand {
+    /// A Slurm batch script: a job array, one task per chunk of frames, one task at a time
+    /// (each chunk starts from the previous chunk's last frame), each `stylize … --resume`.
+    /// Submit it with `sbatch SCRIPT`.
+    Slurm(SlurmArgs),
+}
+
+/// `meshstyle farm slurm` arguments.
+#[derive(clap::Args, Debug)]
+struct SlurmArgs {
+    /// Frames per array task.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    chunk: usize,
+    /// The frames to stylize (`A..B`, inclusive; default all).
+    #[arg(long, value_name = "A..B", value_parser = parse_frames)]
+    frames: Option<RangeInclusive<usize>>,
+    /// Where to write the script (default: standard output).
+    #[arg(long, value_name = "FILE")]
+    script: Option<PathBuf>,
+    /// The Slurm job name.
+    #[arg(long, default_value = "meshstyle")]
+    job_name: String,
+    /// `stylize`'s options for every chunk (after `--`); `--mesh` names the sequence and
+    /// `--out` the shared output directory, where the logs go too.
+    #[arg(last = true, required = true, value_name = "STYLIZE OPTIONS")]
+    stylize: Vec<String>,
 }
 
 /// Options of the viewer window, shared by `view` and `stylize --view`.
@@ -343,6 +376,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             eprintln!("wrote {} (rendered on {device})", out.display());
             Ok(())
         }
+        Command::Farm(FarmCommand::Slurm(args)) => write_slurm_script(args),
         Command::View(args) => viewer::view(
             &args.mesh,
             args.style.as_deref(),
@@ -350,6 +384,68 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             &args.window.into(),
         ),
     }
+}
+
+/// `meshstyle farm slurm`: checks the stylize options as `stylize` would, then writes the script.
+fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
+    let parsed = Cli::try_parse_from(
+        ["meshstyle", "stylize"]
+            .into_iter()
+            .map(String::from)
+            .chain(args.stylize.iter().cloned()),
+    )
+    .map_err(|e| anyhow::anyhow!("the stylize options after --: {e}"))?;
+    let Command::Stylize(stylize) = parsed.command else {
+        unreachable!("parsed as stylize")
+    };
+    if stylize.frames.is_some() || stylize.resume || stylize.view {
+        anyhow::bail!(
+            "give the frames with farm's own --frames; each chunk adds --frames and --resume"
+        );
+    }
+    let mesh = stylize
+        .mesh
+        .as_deref()
+        .filter(|m| sequence::is_sequence(m))
+        .ok_or_else(|| {
+            anyhow::anyhow!("farm runs a sequence: give --mesh PATTERN, a glob or an animated glTF")
+        })?;
+    let count = sequence::frame_count(mesh)?;
+    let frames = args.frames.unwrap_or(0..=count - 1);
+    if *frames.end() >= count {
+        anyhow::bail!(
+            "--frames {}..{}: the sequence has frames 0..{}",
+            frames.start(),
+            frames.end(),
+            count - 1
+        );
+    }
+    let binary = std::env::current_exe().context("the meshstyle binary's path")?;
+    let out = std::path::absolute(&stylize.out).context("the output directory")?;
+    // Slurm opens each task's log there before the task runs.
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let workdir = std::env::current_dir().context("the working directory")?;
+    let script = meshstyle_app::farm::slurm_script(
+        &binary,
+        &args.stylize,
+        frames,
+        args.chunk,
+        &args.job_name,
+        &workdir,
+        &out,
+    );
+    match &args.script {
+        Some(path) => {
+            meshstyle_geom::io::write_atomically(path, script.as_bytes())?;
+            eprintln!(
+                "wrote {}: submit it with `sbatch {}`",
+                path.display(),
+                path.display()
+            );
+        }
+        None => print!("{script}"),
+    }
+    Ok(())
 }
 
 /// `A..B` (inclusive frame indices).

@@ -473,3 +473,88 @@ fn a_sequence_takes_its_user_mask_from_each_frame() {
         "{stderr}"
     );
 }
+
+/// `farm slurm` writes a job array of chunks, one task at a time, each `stylize --frames
+/// FIRST..LAST --resume`; running its tasks in order here (as Slurm would, one after the
+/// other) gives the same frames as one whole run.
+#[test]
+fn farm_slurm_chunks_equal_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("quick.toml");
+    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let (farm_out, whole) = (dir.path().join("farm"), dir.path().join("whole"));
+    let stylize = |out: &std::path::Path| {
+        vec![
+            "--mesh".to_string(),
+            frames.clone(),
+            "--preset".into(),
+            "tiny".into(),
+            "--config".into(),
+            config.display().to_string(),
+            "--backend".into(),
+            "cpu".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let script = dir.path().join("shot.sbatch");
+    let mut args: Vec<String> = [
+        "farm", "slurm", "--chunk", "2", "--frames", "0..5", "--script",
+    ]
+    .map(String::from)
+    .to_vec();
+    args.push(script.display().to_string());
+    args.push("--".into());
+    args.extend(stylize(&farm_out));
+    let output = meshstyle(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = std::fs::read_to_string(&script).unwrap();
+    for line in [
+        "#SBATCH --array=0-2%1",
+        "--frames \"$first..$last\" --resume",
+        "#SBATCH --output=",
+    ] {
+        assert!(text.contains(line), "{line} in\n{text}");
+    }
+    for task in 0..3 {
+        let run = Command::new("bash")
+            .arg(&script)
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "task {task}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    let mut whole_args = vec!["stylize".to_string()];
+    whole_args.extend(stylize(&whole));
+    whole_args.extend(["--frames".into(), "0..5".into()]);
+    let output = meshstyle(&whole_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for t in 1..=6 {
+        let name = format!("cloth_{t:04}.obj");
+        let (a, b) = (
+            std::fs::read(whole.join(&name)).unwrap(),
+            std::fs::read(farm_out.join(&name)).unwrap(),
+        );
+        assert!(a == b, "{name}: the chunked run differs from the whole one");
+    }
+    let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && stderr.contains("farm runs a sequence"),
+        "{stderr}"
+    );
+}

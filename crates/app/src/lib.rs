@@ -4,6 +4,7 @@
 //! [`info`] (what `meshstyle info` reports), [`render`] (`meshstyle render`), [`style_image`]
 //! (style images per level) and [`stylize`] (`meshstyle stylize`: Algorithm 1 end to end).
 
+pub mod farm;
 pub mod info;
 pub mod refine;
 pub mod render;

@@ -44,6 +44,18 @@ pub fn is_sequence(spec: &Path) -> bool {
         )
 }
 
+/// How many frames the sequence `spec` has.
+pub fn frame_count(spec: &Path) -> Result<usize> {
+    let text = spec.to_string_lossy();
+    if sequence::is_pattern(&text) {
+        return Ok(sequence::resolve(&text)?.len());
+    }
+    match read_input(&text, Sampling::Keyframes)? {
+        Input::Sequence(sequence) => Ok(sequence.frames.len()),
+        Input::Mesh(_) => bail!("{text}: one static mesh, not a sequence"),
+    }
+}
+
 /// The frames of `spec`, named after their files (an animated glTF's as `stem_0000.ext`).
 fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<f32>)> {
     let text = spec.to_string_lossy();

@@ -1,0 +1,61 @@
+//! Render-farm scripts: a sequence's frames are sequential (each frame's coherency reads the
+//! previous frame's output), so the farm's unit is a chunk of frames run one after the other,
+//! and independent shots run side by side as separate jobs.
+
+use std::ops::RangeInclusive;
+use std::path::Path;
+
+/// A Slurm batch script stylizing `frames` of a sequence in chunks of `chunk` frames: a job
+/// array with one task per chunk, throttled to one task at a time (`%1`), each task running
+/// `binary stylize STYLIZE_ARGS --frames FIRST..LAST --resume` in `workdir` (where relative
+/// paths in the arguments start), so that a failed or cancelled chunk can simply be submitted
+/// again. Slurm writes each task's log into `log_dir`.
+pub fn slurm_script(
+    binary: &Path,
+    stylize_args: &[String],
+    frames: RangeInclusive<usize>,
+    chunk: usize,
+    job_name: &str,
+    workdir: &Path,
+    log_dir: &Path,
+) -> String {
+    let chunk = chunk.max(1);
+    let (first, last) = (*frames.start(), *frames.end());
+    let tasks = (last - first) / chunk + 1;
+    let command: Vec<String> = std::iter::once(binary.display().to_string())
+        .chain(std::iter::once("stylize".to_string()))
+        .chain(stylize_args.iter().cloned())
+        .map(|arg| shell_quote(&arg))
+        .collect();
+    format!(
+        "#!/usr/bin/env bash\n\
+         # meshstyle: frames {first}..{last} in {tasks} chunks of {chunk}, one at a time.\n\
+         #SBATCH --job-name={name}\n\
+         #SBATCH --array=0-{max}%1\n\
+         #SBATCH --output={logs}/{name}-%A_%a.log\n\
+         set -euo pipefail\n\
+         cd {workdir}\n\
+         task=${{SLURM_ARRAY_TASK_ID:?run this script with sbatch (or set SLURM_ARRAY_TASK_ID)}}\n\
+         first=$(( {first} + task * {chunk} ))\n\
+         last=$(( first + {chunk} - 1 ))\n\
+         if (( last > {last} )); then last={last}; fi\n\
+         exec {command} --frames \"$first..$last\" --resume\n",
+        name = shell_quote(job_name),
+        max = tasks - 1,
+        logs = shell_quote(&log_dir.display().to_string()),
+        workdir = shell_quote(&workdir.display().to_string()),
+        command = command.join(" "),
+    )
+}
+
+/// `text` as one shell word: single-quoted, with each `'` closed, escaped and reopened.
+fn shell_quote(text: &str) -> String {
+    if !text.is_empty()
+        && text
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:%".contains(c))
+    {
+        return text.to_string();
+    }
+    format!("'{}'", text.replace('\'', r"'\''"))
+}
