@@ -18,6 +18,15 @@ fn meshstyle(args: &[&str]) -> std::process::Output {
         .expect("the binary runs")
 }
 
+/// The command failed and its stderr says `text`.
+fn assert_fails_with(output: &std::process::Output, text: &str) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains(text),
+        "{stderr}"
+    );
+}
+
 fn info_json(spec: &str) -> serde_json::Value {
     let out = meshstyle(&["info", spec, "--json"]);
     assert!(
@@ -389,23 +398,11 @@ fn a_resumed_sequence_equals_one_run() {
 fn sequence_flags_are_checked() {
     let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
     let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "5..70", "--quiet"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && stderr.contains("frames 0..59"),
-        "{stderr}"
-    );
+    assert_fails_with(&out, "frames 0..59");
     let out = meshstyle(&["stylize", "--frames", "0..2"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && stderr.contains("for sequences"),
-        "{stderr}"
-    );
+    assert_fails_with(&out, "for sequences");
     let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "3..1"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && stderr.contains("after the last"),
-        "{stderr}"
-    );
+    assert_fails_with(&out, "after the last");
 }
 
 /// A user mask on a sequence is a vertex property read from each frame: 1 everywhere keeps
@@ -467,11 +464,7 @@ fn a_sequence_takes_its_user_mask_from_each_frame() {
     let mask_file = dir.path().join("mask.txt");
     std::fs::write(&mask_file, "1\n").unwrap();
     let output = args(&["--mask", mask_file.to_str().unwrap()]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(
-        !output.status.success() && stderr.contains("--mask-field"),
-        "{stderr}"
-    );
+    assert_fails_with(&output, "--mask-field");
 }
 
 /// `farm slurm` writes a job array of chunks, one task at a time, each `stylize --frames
@@ -552,9 +545,5 @@ fn farm_slurm_chunks_equal_one_run() {
         assert!(a == b, "{name}: the chunked run differs from the whole one");
     }
     let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
-    let stderr = String::from_utf8_lossy(&bad.stderr);
-    assert!(
-        !bad.status.success() && stderr.contains("farm runs a sequence"),
-        "{stderr}"
-    );
+    assert_fails_with(&bad, "farm runs a sequence");
 }
