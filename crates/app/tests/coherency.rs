@@ -45,12 +45,16 @@ fn stylize(mesh: &Mesh, seed: u64, previous: Option<(&Mesh, &[Vec3])>, alpha: f3
         seed,
         input_volume: enclosed_volume(mesh),
         framing: None,
-        coherency: previous.map(|(previous, previous_stylized)| Coherency {
-            previous,
-            previous_stylized,
-            velocities: &velocities,
-            alpha,
-            period: 1_000_000,
+        coherency: previous.map(|(previous, previous_stylized)| {
+            Coherency::new(
+                previous,
+                previous_stylized,
+                &mesh.positions,
+                &velocities,
+                alpha,
+                1_000_000,
+            )
+            .unwrap()
         }),
     };
     let backend = CpuStyle::new(&VggWeights::embedded());

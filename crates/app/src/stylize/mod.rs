@@ -34,7 +34,9 @@ use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
 use meshstyle_gpu::vgg::VggWeights;
 use meshstyle_gpu::wgpu_backend::style::GpuStyle;
-use meshstyle_gpu::{CpuRenderer, DifferentiableRenderer, Image, Material, Scene, WgpuRenderer};
+use meshstyle_gpu::{
+    CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
+};
 use serde::Serialize;
 
 use crate::refine;
@@ -247,15 +249,25 @@ fn preview<R: DifferentiableRenderer>(renderer: &R, before: &Mesh, after: &Mesh)
         .map(|&(azimuth, elevation)| ViewDirection::new(azimuth, elevation))
         .collect();
     let views = framing.views(&directions, PREVIEW_SIZE);
-    let material = Material::default();
-    let mut images = Vec::new();
-    for mesh in [before, after] {
-        let opposite = opposite_across_edges(&mesh.triangles);
-        let scene = Scene::of_mesh(mesh, &opposite);
-        let rendered = renderer.render(&scene, &views, &material)?;
-        images.extend(rendered.iter().map(|r| renderer.image(r)));
-    }
-    Ok(grid(&images, PREVIEW_VIEWS.len(), material.background))
+    let mut images = render_mesh(renderer, before, &views)?;
+    images.extend(render_mesh(renderer, after, &views)?);
+    Ok(grid(
+        &images,
+        PREVIEW_VIEWS.len(),
+        Material::default().background,
+    ))
+}
+
+/// `mesh` from each of `views` with the default material: the forward pass alone.
+fn render_mesh<R: DifferentiableRenderer>(
+    renderer: &R,
+    mesh: &Mesh,
+    views: &[View],
+) -> Result<Vec<Image>> {
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene::of_mesh(mesh, &opposite);
+    let rendered = renderer.render(&scene, views, &Material::default())?;
+    Ok(rendered.iter().map(|r| renderer.image(r)).collect())
 }
 
 /// Up to 65,536 of the style image's pixels, evenly strided: the palette to match.
@@ -417,18 +429,12 @@ impl Session {
     }
 
     /// `mesh` from `view`, on the session's renderer.
-    fn render(&self, mesh: &Mesh, view: meshstyle_gpu::View) -> Result<Image> {
-        let opposite = opposite_across_edges(&mesh.triangles);
-        let scene = Scene::of_mesh(mesh, &opposite);
-        let material = Material::default();
-        Ok(match &self.backends {
-            Backends::Cpu(renderer, _) => {
-                renderer.image(&renderer.render(&scene, &[view], &material)?[0])
-            }
-            Backends::Gpu(renderer, _) => {
-                renderer.image(&renderer.render(&scene, &[view], &material)?[0])
-            }
-        })
+    fn render(&self, mesh: &Mesh, view: View) -> Result<Image> {
+        let mut images = match &self.backends {
+            Backends::Cpu(renderer, _) => render_mesh(renderer, mesh, &[view])?,
+            Backends::Gpu(renderer, _) => render_mesh(renderer.as_ref(), mesh, &[view])?,
+        };
+        Ok(images.remove(0))
     }
 
     /// [`run_with`] on whichever backends the session has; also says where it ran.

@@ -106,44 +106,66 @@ pub struct Job<'a> {
     pub framing: Option<Framing>,
     /// The previous frame, for temporal coherency (Sec. 3.4); `None` for a still mesh or the
     /// first frame.
-    pub coherency: Option<Coherency<'a>>,
+    pub coherency: Option<Coherency>,
 }
 
-/// What temporal coherency (Sec. 3.4, Eq. 5) needs of frame t − 1: its input and stylized
-/// positions, on its own topology, and this frame's vertex velocities (units per frame).
-pub struct Coherency<'a> {
-    pub previous: &'a Mesh,
-    pub previous_stylized: &'a [Vec3],
-    pub velocities: &'a [Vec3],
+/// Temporal coherency (Sec. 3.4, Eq. 5–6) from frame t − 1: its displacement in the
+/// parametrised space, d_{t−1} = M_{t−1}(x̂_{t−1} − x_{t−1}) = Δ + λ L_{t−1} Δ with
+/// Δ = x̂_{t−1} − x_{t−1} (so a resumed run needs only the previous output), transported to
+/// this frame's vertices semi-Lagrangianly by Shepard interpolation from the k nearest
+/// vertices of frame t − 1. The transport is linear, so T(Δ) and T(LΔ) are computed once and
+/// combined per level's λ.
+pub struct Coherency {
+    displacement: Vec<Vec3>,
+    laplacian_of_displacement: Vec<Vec3>,
     /// α of γ_μ(α) = max(α(1 − m/μ), 0).
     pub alpha: f32,
     /// μ, in iterations.
     pub period: usize,
 }
 
-impl Coherency<'_> {
-    /// T(d_{t−1}) at this frame's vertices `positions` for smoothing weight λ: the previous
-    /// frame's displacement in the parametrised space, d_{t−1} = M_{t−1}(x̂_{t−1} − x_{t−1})
-    /// with M = I + λL (so a resumed run needs only the previous output), transported
-    /// semi-Lagrangianly (Eq. 6) by Shepard interpolation from its k nearest vertices.
-    fn transported(&self, lambda: f64, positions: &[Vec3]) -> Result<Vec<Vec3>> {
-        let previous = self.previous;
-        let displacement: Vec<Vec3> = self
-            .previous_stylized
+impl Coherency {
+    /// From frame t − 1 (`previous` input and `previous_stylized` positions, its own topology)
+    /// to this frame's vertices `positions`, moving with `velocities` (units per frame).
+    pub fn new(
+        previous: &Mesh,
+        previous_stylized: &[Vec3],
+        positions: &[Vec3],
+        velocities: &[Vec3],
+        alpha: f32,
+        period: usize,
+    ) -> Result<Self> {
+        let displacement: Vec<Vec3> = previous_stylized
             .iter()
             .zip(&previous.positions)
             .map(|(a, b)| *a - *b)
             .collect();
         let laplacian = combinatorial(previous.positions.len(), &previous.triangles)?;
-        let parametrised = smoothing_product(&laplacian, lambda, &displacement);
+        let smoothed = smoothing_product(&laplacian, 1.0, &displacement);
+        let laplacian_part: Vec<Vec3> = smoothed
+            .iter()
+            .zip(&displacement)
+            .map(|(s, d)| *s - *d)
+            .collect();
         let interpolator = ShepardInterpolator::new(&previous.positions)?;
-        Ok(semi_lagrangian(
-            &interpolator,
-            &parametrised,
-            positions,
-            self.velocities,
-            1.0,
-        )?)
+        let transport =
+            |values: &[Vec3]| semi_lagrangian(&interpolator, values, positions, velocities, 1.0);
+        Ok(Self {
+            displacement: transport(&displacement)?,
+            laplacian_of_displacement: transport(&laplacian_part)?,
+            alpha,
+            period,
+        })
+    }
+
+    /// T(d_{t−1}) at this frame's vertices for smoothing weight λ.
+    fn transported(&self, lambda: f64) -> Vec<Vec3> {
+        let lambda = lambda as f32;
+        self.displacement
+            .iter()
+            .zip(&self.laplacian_of_displacement)
+            .map(|(d, l)| *d + lambda * *l)
+            .collect()
     }
 
     /// γ_μ(α) at iteration m.
@@ -155,7 +177,7 @@ impl Coherency<'_> {
 /// A level's coherency: the transported displacement and the blending schedule.
 struct Blend<'a> {
     towards: Vec<Vec3>,
-    coherency: &'a Coherency<'a>,
+    coherency: &'a Coherency,
 }
 
 /// How many views measure a level's loss over its course.
@@ -458,7 +480,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         blend: match (&job.coherency, stage.moves_vertices()) {
             (Some(coherency), true) => Some(Blend {
-                towards: coherency.transported(level.lambda, &job.mesh.positions)?,
+                towards: coherency.transported(level.lambda),
                 coherency,
             }),
             _ => None,

@@ -37,11 +37,13 @@ struct Frame {
 /// Whether `spec` names a sequence: a pattern or glob, or an animated glTF.
 pub fn is_sequence(spec: &Path) -> bool {
     let text = spec.to_string_lossy();
+    // Only glTF files can hold an animation: an OBJ or PLY is not read twice to find out.
     sequence::is_pattern(&text)
-        || matches!(
-            read_input(&text, Sampling::Keyframes),
-            Ok(Input::Sequence(_))
-        )
+        || (matches!(Format::from_path(spec), Ok(Format::Gltf | Format::Glb))
+            && matches!(
+                read_input(&text, Sampling::Keyframes),
+                Ok(Input::Sequence(_))
+            ))
 }
 
 /// How many frames the sequence `spec` has.
@@ -215,8 +217,8 @@ pub fn run_sequence(
         progress.frame(t, t - first, count);
         let path = loaded.output(&options.out, t);
         let input = &loaded.frames[t].mesh;
-        if resume && let Some(record) = resumed(&path, t, &loaded.refined[t], input) {
-            pictures.add(&session, t, input, &read_mesh(&path)?)?;
+        if resume && let Some((record, written)) = resumed(&path, t, &loaded.refined[t], input) {
+            pictures.add(&session, t, input, &written)?;
             records.push(record);
             continue;
         }
@@ -260,13 +262,17 @@ fn stylize_frame(
         _ => None,
     };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
-    let coherency = previous.as_ref().map(|(mesh, stylized)| Coherency {
-        previous: mesh,
-        previous_stylized: &stylized.positions,
-        velocities: &velocity,
-        alpha: session.config.temporal_alpha,
-        period: session.config.temporal_period,
-    });
+    let coherency = match &previous {
+        Some((mesh, stylized)) if session.config.temporal_alpha > 0.0 => Some(Coherency::new(
+            mesh,
+            &stylized.positions,
+            &refined.positions,
+            &velocity,
+            session.config.temporal_alpha,
+            session.config.temporal_period,
+        )?),
+        _ => None,
+    };
     let job = Job {
         mesh: refined,
         style: &session.style,
@@ -275,7 +281,7 @@ fn stylize_frame(
         seed: options.seed.wrapping_add(t as u64),
         input_volume: enclosed_volume(input),
         framing: Some(loaded.framing),
-        coherency: coherency.filter(|c| c.alpha > 0.0),
+        coherency,
     };
     let (outcome, backend) = session.stylize(&job, input, progress)?;
     let path = loaded.output(&options.out, t);
@@ -400,11 +406,11 @@ fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
     out.join(Path::new(name).with_extension(format.extension()))
 }
 
-/// Frame t's record when its output exists and reads back whole with the refined frame's
-/// vertex count; `None` (stylize it again) otherwise.
-fn resumed(path: &Path, t: usize, refined: &Mesh, input: &Mesh) -> Option<FrameRecord> {
+/// Frame t's record and output when its output exists and reads back whole with the refined
+/// frame's vertex count; `None` (stylize it again) otherwise.
+fn resumed(path: &Path, t: usize, refined: &Mesh, input: &Mesh) -> Option<(FrameRecord, Mesh)> {
     let written = read_mesh(path).ok()?;
-    (written.positions.len() == refined.positions.len()).then(|| FrameRecord {
+    let record = (written.positions.len() == refined.positions.len()).then(|| FrameRecord {
         frame: t,
         output: path.display().to_string(),
         resumed: true,
@@ -415,7 +421,8 @@ fn resumed(path: &Path, t: usize, refined: &Mesh, input: &Mesh) -> Option<FrameR
         volume_before: enclosed_volume(input),
         volume_after: enclosed_volume(&written),
         velocities: None,
-    })
+    })?;
+    Some((record, written))
 }
 
 fn describe(source: VelocitySource) -> String {
