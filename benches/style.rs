@@ -228,6 +228,7 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
             config: &config,
             user_mask: None,
             seed: 7,
+            mask_seed: 7,
             input_volume: enclosed_volume(&mesh),
             framing: None,
             coherency: None,

@@ -496,6 +496,12 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
             eprintln!("warning: frame {}: velocities {velocities}", record.frame);
         }
     }
+    if let Some(animation) = &summary.animation {
+        eprintln!("the stylized animation: {animation}");
+    }
+    for warning in &summary.warnings {
+        eprintln!("warning: {warning}");
+    }
     eprintln!(
         "wrote {} of {} frames and report.json to {} in {:.1} s on {}",
         summary.frames.len(),

@@ -467,6 +467,141 @@ fn a_sequence_takes_its_user_mask_from_each_frame() {
     assert_fails_with(&output, "--mask-field");
 }
 
+/// With `fixed_mask` the stochastic mask is sampled once and pins the same vertices in every
+/// frame; without it each frame pins its own. At λ = 0 (u = x) the pinned vertices are
+/// exactly the unmoved ones.
+#[test]
+fn fixed_mask_pins_the_same_vertices_in_every_frame() {
+    use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let mut inputs = Vec::new();
+    for t in 0..3 {
+        let mut mesh = meshstyle_geom::shapes::icosphere(2);
+        let shift = glam::Vec3::new(0.05 * t as f32, 0.0, 0.0);
+        mesh.positions.iter_mut().for_each(|p| *p += shift);
+        write_mesh(&frames.join(format!("ball_{t}.ply")), &mesh, Format::Ply).unwrap();
+        inputs.push(mesh);
+    }
+    let pinned_sets = |fixed: bool| -> Vec<Vec<usize>> {
+        let out = dir.path().join(format!("out_{fixed}"));
+        let config = dir.path().join(format!("mask_{fixed}.toml"));
+        std::fs::write(
+            &config,
+            format!(
+                "fixed_mask = {fixed}\ntemporal_alpha = 0.0\nkeep_volume = false\n\
+                 held_out_views = 1\nevaluation_points = 1\n\
+                 [[levels]]\nscale = 1.0\nlambda = 0.0\nlearning_rate = 0.01\n\
+                 iterations = 6\nmask_ratio = 0.5\ncolor_iterations = 0\n"
+            ),
+        )
+        .unwrap();
+        let pattern = frames.join("ball_%d.ply");
+        let output = meshstyle(&[
+            "stylize",
+            "--mesh",
+            pattern.to_str().unwrap(),
+            "--preset",
+            "tiny",
+            "--config",
+            config.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        (0..3)
+            .map(|t| {
+                let result = read_mesh(&out.join(format!("ball_{t}.ply"))).unwrap();
+                let unmoved: Vec<usize> = (0..result.positions.len())
+                    .filter(|&v| result.positions[v] == inputs[t].positions[v])
+                    .collect();
+                let n = result.positions.len();
+                assert!(
+                    unmoved.len() >= n / 2 && unmoved.len() < n,
+                    "frame {t}: {} of {n} vertices unmoved, yet half are pinned",
+                    unmoved.len()
+                );
+                unmoved
+            })
+            .collect()
+    };
+    let fixed = pinned_sets(true);
+    assert!(
+        fixed[1] == fixed[0] && fixed[2] == fixed[0],
+        "one mask for all frames"
+    );
+    let free = pinned_sets(false);
+    assert!(free[1] != free[0], "each frame samples its own mask");
+}
+
+/// An animated glTF gives, besides a file per frame, one animated GLB with the input's
+/// keyframe times whose frames are the per-frame outputs; only once every frame exists.
+#[test]
+fn an_animated_gltf_gives_an_animated_glb() {
+    use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh};
+    let sequence = |path: &str| match read_input(path, Sampling::Keyframes).unwrap() {
+        Input::Sequence(sequence) => sequence,
+        Input::Mesh(_) => panic!("{path}: not animated"),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("quick.toml");
+    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    let input = asset("gltf/cloth_morph_suzanne_rot.glb");
+    let out = dir.path().join("out");
+    let run = |frames: &[&str]| {
+        let mut args = vec![
+            "stylize",
+            "--mesh",
+            &input,
+            "--preset",
+            "tiny",
+            "--config",
+            config.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(frames);
+        let output = meshstyle(&args);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    };
+    let animation = out.join("cloth_morph_suzanne_rot.glb");
+    run(&["--frames", "0..4"]);
+    assert!(!animation.exists(), "frames 5..10 are still missing");
+    run(&["--resume"]);
+    let (source, result) = (sequence(&input), sequence(animation.to_str().unwrap()));
+    assert_eq!(result.times, source.times, "the input's timing");
+    assert_eq!(result.frames.len(), 11);
+    for (t, frame) in result.frames.iter().enumerate() {
+        let written = read_mesh(&out.join(format!("cloth_morph_suzanne_rot_{t:04}.glb"))).unwrap();
+        assert_eq!(frame.triangles, written.triangles, "frame {t}");
+        let worst = frame
+            .positions
+            .iter()
+            .zip(&written.positions)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "frame {t} differs by {worst}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["animation"], animation.display().to_string());
+}
+
 /// `farm slurm` writes a job array of chunks, one task at a time, each `stylize --frames
 /// FIRST..LAST --resume`; running its tasks in order here (as Slurm would, one after the
 /// other) gives the same frames as one whole run.

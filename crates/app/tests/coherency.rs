@@ -43,6 +43,7 @@ fn stylize(mesh: &Mesh, seed: u64, previous: Option<(&Mesh, &[Vec3])>, alpha: f3
         config: &config,
         user_mask: None,
         seed,
+        mask_seed: seed,
         input_volume: enclosed_volume(mesh),
         framing: None,
         coherency: previous.map(|(previous, previous_stylized)| {

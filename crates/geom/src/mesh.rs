@@ -142,6 +142,9 @@ pub struct Sequence {
     pub frames: Vec<Mesh>,
     /// Frames per second, where the source says (glTF sampling); `None` for file sequences.
     pub fps: Option<f32>,
+    /// Each frame's time in seconds, where the source has a timeline (glTF); `None` for file
+    /// sequences.
+    pub times: Option<Vec<f32>>,
 }
 
 impl Sequence {

@@ -25,8 +25,8 @@ fn seeds() -> Vec<Vec<u8>> {
     vec![
         io::obj::serialize(&mesh),
         io::ply::serialize(&mesh),
-        io::gltf::serialize(&mesh, true),
-        io::gltf::serialize(&mesh, false),
+        io::gltf_write::serialize(&mesh, true),
+        io::gltf_write::serialize(&mesh, false),
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
           element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
             .to_vec(),

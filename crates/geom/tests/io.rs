@@ -460,3 +460,44 @@ fn an_endless_gltf_timeline_is_an_error() {
         "{error}"
     );
 }
+
+#[test]
+fn animated_glb_round_trips_frames_and_times() {
+    let base = sample_mesh();
+    let times = [0.25f32, 0.5, 1.0, 1.75];
+    let frames: Vec<Mesh> = (0..times.len())
+        .map(|k| {
+            let mut rng = TestRng(11 + k as u64);
+            let mut frame = base.clone();
+            for p in &mut frame.positions {
+                *p += rng.vec3() * 0.1;
+            }
+            frame
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("walk.glb");
+    io::write_animation(&path, &frames, &times).unwrap();
+    let back = load_sequence(&path.display().to_string());
+    assert_eq!(back.times.as_deref(), Some(&times[..]));
+    assert_eq!(back.frames.len(), frames.len());
+    for (k, (read, written)) in back.frames.iter().zip(&frames).enumerate() {
+        assert_eq!(read.triangles, written.triangles, "frame {k}");
+        let worst = read
+            .positions
+            .iter()
+            .zip(&written.positions)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "frame {k}: positions differ by {worst}");
+    }
+    let mut other = frames.clone();
+    other[2].triangles.pop();
+    let error = io::write_animation(&path, &other, &times).unwrap_err();
+    assert!(
+        error.to_string().contains("walk.glb") && error.to_string().contains("frame 2"),
+        "{error}"
+    );
+    let error = io::write_animation(&path, &frames, &[0.0, 1.0, 1.0, 2.0]).unwrap_err();
+    assert!(error.to_string().contains("increasing"), "{error}");
+}

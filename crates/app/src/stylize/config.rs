@@ -158,6 +158,11 @@ pub struct Config {
     pub temporal_alpha: f32,
     /// μ of that weight, in iterations: the blend fades out over a level's first μ iterations.
     pub temporal_period: usize,
+    /// Sample each level's stochastic mask once, at the sequence's first frame, and pin the
+    /// same vertices in every frame (as the paper did for the cloth, Sec. 3.5), instead of a
+    /// new mask per frame. Needs constant topology; a sequence whose vertices change from
+    /// frame to frame samples a mask per frame, with a warning. Sequences only.
+    pub fixed_mask: bool,
 }
 
 /// The names of the presets, in the order `--help` lists them.
@@ -248,6 +253,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         held_out_views: 8,
         temporal_alpha: TEMPORAL_ALPHA,
         temporal_period: TEMPORAL_PERIOD,
+        fixed_mask: true,
     }
 }
 

@@ -483,6 +483,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         config,
         user_mask: user_mask.as_deref(),
         seed: options.seed,
+        mask_seed: options.seed,
         input_volume: enclosed_volume(&input),
         framing: None,
         coherency: None,

@@ -41,6 +41,8 @@ use crate::style_image::style_set;
 pub trait Progress {
     /// Frame `frame` of a sequence starts: the `done`-th of `count` frames of the run.
     fn frame(&self, _frame: usize, _done: usize, _count: usize) {}
+    /// The frame announced last is done (stylized, or kept by `--resume`).
+    fn frame_finished(&self) {}
     /// The optimisation starts on `mesh` (the input after refinement).
     fn input(&self, _mesh: &Mesh) {}
     /// A level of a stage starts.
@@ -98,6 +100,9 @@ pub struct Job<'a> {
     /// Per-vertex user weights in [0, 1] (1 keeps the input; Sec. 4.3).
     pub user_mask: Option<&'a [f32]>,
     pub seed: u64,
+    /// The seed of the stochastic masks: `seed`, or a sequence's first frame's with
+    /// `fixed_mask`.
+    pub mask_seed: u64,
     /// The enclosed volume `keep_volume` keeps: the input's before any refinement (Loop
     /// subdivision shrinks a coarse mesh).
     pub input_volume: f64,
@@ -475,7 +480,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         x: Vec::new(),
         origin,
         original: stage.original(job.mesh, plan.material.base_color),
-        mask: stage.mask(level, setup.l, job.user_mask, n, job.seed)?,
+        mask: stage.mask(level, setup.l, job.user_mask, n, job.mask_seed)?,
         user_mask: job.user_mask,
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         blend: match (&job.coherency, stage.moves_vertices()) {

@@ -1,10 +1,11 @@
 //! Progress of the optimisation: an indicatif bar per level (iteration, loss, ETA) on a
-//! terminal, a plain line on stderr every tenth of a level otherwise, or nothing with `--quiet`.
+//! terminal, below a bar over the frames for a sequence; a plain line on stderr every tenth of
+//! a level (and one per frame) otherwise; nothing with `--quiet`.
 
 use std::cell::{Cell, RefCell};
 use std::io::IsTerminal;
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use super::optimize::{Flow, Progress};
 use super::stage::MeshState;
@@ -22,6 +23,10 @@ pub enum Mode {
 /// The [`Progress`] of the command line.
 pub struct Reporter {
     mode: Mode,
+    bars: MultiProgress,
+    /// The bar over a sequence's frames.
+    frames: RefCell<Option<ProgressBar>>,
+    /// The current level's bar.
     bar: RefCell<Option<ProgressBar>>,
     label: RefCell<String>,
     total: Cell<usize>,
@@ -40,6 +45,8 @@ impl Reporter {
         };
         Self {
             mode,
+            bars: MultiProgress::new(),
+            frames: RefCell::new(None),
             bar: RefCell::new(None),
             label: RefCell::new(String::new()),
             total: Cell::new(0),
@@ -50,10 +57,42 @@ impl Reporter {
     }
 }
 
+impl Reporter {
+    /// The bar over a sequence's `count` frames, above the level bars.
+    fn frame_bar(&self, count: usize) -> ProgressBar {
+        let bar = ProgressBar::new(count as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>28} [{bar:30}] {pos}/{len} frames, {msg} ({elapsed}, ETA {eta})",
+            )
+            .expect("a valid template")
+            .progress_chars("#> "),
+        );
+        bar.set_prefix("sequence");
+        self.bars.add(bar)
+    }
+}
+
 impl Progress for Reporter {
     fn frame(&self, frame: usize, done: usize, count: usize) {
-        if self.mode != Mode::Quiet {
-            eprintln!("frame {frame} ({}/{count})", done + 1);
+        match self.mode {
+            Mode::Auto => {
+                let mut frames = self.frames.borrow_mut();
+                let bar = frames.get_or_insert_with(|| self.frame_bar(count));
+                bar.set_position(done as u64);
+                bar.set_message(format!("frame {frame}"));
+            }
+            Mode::Lines => eprintln!("frame {frame} ({}/{count})", done + 1),
+            Mode::Quiet => {}
+        }
+    }
+
+    fn frame_finished(&self) {
+        if let Some(bar) = self.frames.borrow().as_ref() {
+            bar.inc(1);
+            if bar.position() >= bar.length().unwrap_or(0) {
+                bar.finish_with_message("done");
+            }
         }
     }
 
@@ -71,7 +110,7 @@ impl Progress for Reporter {
                 .progress_chars("=> "),
             );
             bar.set_prefix(label.to_string());
-            *self.bar.borrow_mut() = Some(bar);
+            *self.bar.borrow_mut() = Some(self.bars.add(bar));
         }
     }
 
@@ -102,6 +141,11 @@ impl Progress for Reporter {
 
     fn finish(&self) {
         if let Some(bar) = self.bar.borrow_mut().take() {
+            // A sequence's frame bar stays; its levels' bars give way to the next frame's.
+            if self.frames.borrow().is_some() {
+                bar.finish_and_clear();
+                return;
+            }
             bar.finish_with_message(format!(
                 "{:.4} (from {:.4})",
                 self.last.get(),

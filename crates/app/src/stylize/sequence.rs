@@ -13,13 +13,15 @@ use anyhow::{Context, Result, bail};
 use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{
-    Format, Input, Sampling, read_input, read_mesh, sequence, write_atomically, write_mesh,
+    Format, Input, Sampling, read_input, read_mesh, sequence, write_animation, write_atomically,
+    write_mesh,
 };
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::transport::{VelocitySource, velocities};
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
+use super::config::Config;
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
@@ -58,8 +60,26 @@ pub fn frame_count(spec: &Path) -> Result<usize> {
     }
 }
 
-/// The frames of `spec`, named after their files (an animated glTF's as `stem_0000.ext`).
-fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<f32>)> {
+/// An animated glTF's timeline: the stylized frames go out as one animated GLB too.
+struct Timeline {
+    /// `DIR/stem.glb` for an input `stem.gltf` or `stem.glb`.
+    name: String,
+    /// Each frame's time in seconds.
+    times: Vec<f32>,
+}
+
+impl Timeline {
+    /// Frames per second of the preview animation: the mean over the timeline.
+    fn fps(&self) -> Option<f32> {
+        let (first, last) = (self.times.first()?, self.times.last()?);
+        (self.times.len() > 1 && last > first)
+            .then(|| (self.times.len() - 1) as f32 / (last - first))
+    }
+}
+
+/// The frames of `spec`, named after their files (an animated glTF's as `stem_0000.ext`),
+/// their format and, for an animated glTF, its timeline.
+fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<Timeline>)> {
     let text = spec.to_string_lossy();
     if sequence::is_pattern(&text) {
         let paths = sequence::resolve(&text)?;
@@ -82,7 +102,10 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<f32>)> {
     let stem = spec
         .file_stem()
         .map_or("frame".into(), |s| s.to_string_lossy());
-    let fps = sequence.fps;
+    let timeline = sequence.times.map(|times| Timeline {
+        name: format!("{stem}.glb"),
+        times,
+    });
     let frames = sequence
         .frames
         .into_iter()
@@ -92,7 +115,7 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<f32>)> {
             mesh,
         })
         .collect();
-    Ok((frames, format, fps))
+    Ok((frames, format, timeline))
 }
 
 fn file_name(path: &Path) -> String {
@@ -121,6 +144,10 @@ pub struct FrameRecord {
 /// What a sequence run produced.
 pub struct SequenceSummary {
     pub frames: Vec<FrameRecord>,
+    /// The animated GLB of an animated glTF's stylized frames, once all of them exist.
+    pub animation: Option<String>,
+    /// What the user should know about how the sequence was run.
+    pub warnings: Vec<String>,
     pub total_frames: usize,
     pub backend: String,
     pub wall_seconds: f64,
@@ -136,6 +163,8 @@ struct SequenceReport<'a> {
     config: &'a super::config::Config,
     total_frames: usize,
     frames: &'a [FrameRecord],
+    animation: Option<&'a str>,
+    warnings: &'a [String],
     wall_seconds: f64,
 }
 
@@ -147,18 +176,20 @@ struct Loaded {
     masks: Vec<Option<Vec<f32>>>,
     range: RangeInclusive<usize>,
     format: Format,
-    fps: Option<f32>,
+    timeline: Option<Timeline>,
     framing: Framing,
+    /// All refined frames share one vertex numbering and triangle list.
+    constant_topology: bool,
 }
 
 impl Loaded {
     fn open(
         options: &Options,
-        config: &super::config::Config,
+        config: &Config,
         range: Option<RangeInclusive<usize>>,
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
-        let (frames, input_format, fps) = frames_of(spec)?;
+        let (frames, input_format, timeline) = frames_of(spec)?;
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
             bail!(
@@ -179,19 +210,72 @@ impl Loaded {
             .into_iter()
             .unzip();
         let all: Vec<glam::Vec3> = refined.iter().flat_map(|m| m.positions.clone()).collect();
+        let constant_topology = refined.windows(2).all(|pair| {
+            pair[0].positions.len() == pair[1].positions.len()
+                && pair[0].triangles == pair[1].triangles
+        });
         Ok(Self {
+            constant_topology,
             framing: Framing::of(&all),
             format: options.format.unwrap_or(input_format),
             frames,
             refined,
             masks,
             range,
-            fps,
+            timeline,
         })
     }
 
     fn output(&self, out: &Path, t: usize) -> PathBuf {
         output_path(out, &self.frames[t].name, self.format)
+    }
+
+    /// The seed of frame t's stochastic masks: the sequence's first frame's with `fixed_mask`
+    /// and constant topology (the same vertices pinned in every frame), frame t's own
+    /// otherwise.
+    fn mask_seed(&self, config: &Config, seed: u64, t: usize) -> u64 {
+        if config.fixed_mask && self.constant_topology {
+            seed
+        } else {
+            seed.wrapping_add(t as u64)
+        }
+    }
+
+    /// For an animated glTF, once every frame's output exists (the last chunk of a farm run
+    /// completes it), the stylized animation as one GLB with the input's timing.
+    fn write_animation(&self, out: &Path) -> Result<Option<PathBuf>> {
+        let Some(timeline) = &self.timeline else {
+            return Ok(None);
+        };
+        let paths: Vec<PathBuf> = (0..self.frames.len())
+            .map(|t| self.output(out, t))
+            .collect();
+        if !paths.iter().all(|p| p.is_file()) {
+            return Ok(None);
+        }
+        let frames = paths
+            .iter()
+            .map(|p| read_mesh(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        let path = out.join(&timeline.name);
+        write_animation(&path, &frames, &timeline.times)?;
+        Ok(Some(path))
+    }
+
+    /// What the user should know about how this sequence is run.
+    fn warnings(&self, config: &Config) -> Vec<String> {
+        let mut warnings = Vec::new();
+        if config.fixed_mask
+            && !self.constant_topology
+            && config.levels.iter().any(|l| l.mask_ratio > 0.0)
+        {
+            warnings.push(
+                "fixed_mask: the frames' vertices change from frame to frame, so each frame \
+                 samples its own stochastic mask"
+                    .to_string(),
+            );
+        }
+        warnings
     }
 }
 
@@ -220,6 +304,7 @@ pub fn run_sequence(
         if resume && let Some((record, written)) = resumed(&path, t, &loaded.refined[t], input) {
             pictures.add(&session, t, input, &written)?;
             records.push(record);
+            progress.frame_finished();
             continue;
         }
         let (record, stylized, stopped, described) =
@@ -227,18 +312,24 @@ pub fn run_sequence(
         backend = described;
         pictures.add(&session, t, input, &stylized)?;
         records.push(record);
+        progress.frame_finished();
         if stopped {
             break;
         }
     }
+    let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
+    pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
     let summary = SequenceSummary {
         frames: records,
+        animation: loaded
+            .write_animation(&options.out)?
+            .map(|p| p.display().to_string()),
+        warnings: loaded.warnings(&session.config),
         total_frames: loaded.frames.len(),
         backend,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
     write_report(options, &session, &style_name, &summary)?;
-    pictures.write(&options.out, loaded.fps.unwrap_or(DEFAULT_FPS))?;
     Ok(summary)
 }
 
@@ -279,6 +370,7 @@ fn stylize_frame(
         config: &session.config,
         user_mask: loaded.masks[t].as_deref(),
         seed: options.seed.wrapping_add(t as u64),
+        mask_seed: loaded.mask_seed(&session.config, options.seed, t),
         input_volume: enclosed_volume(input),
         framing: Some(loaded.framing),
         coherency,
@@ -455,6 +547,8 @@ fn write_report(
         config: &session.config,
         total_frames: summary.total_frames,
         frames: &summary.frames,
+        animation: summary.animation.as_deref(),
+        warnings: &summary.warnings,
         wall_seconds: summary.wall_seconds,
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;

@@ -6,12 +6,11 @@
 //! glTF splits vertices at UV and normal seams; vertices whose positions agree bit for bit in
 //! every frame are welded back together, so the surface is one piece for the Laplacian.
 //!
-//! Writing produces one mesh with positions, area-weighted normals, `COLOR_0` and indices.
+//! Writing is in [`super::gltf_write`].
 
 use std::collections::HashMap;
 use std::path::Path;
 
-use base64::Engine as _;
 use glam::{Mat4, Quat, Vec3, Vec4};
 use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
@@ -351,7 +350,11 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
             Sampling::FrameRate(fps) => Some(fps),
             Sampling::Keyframes => None,
         };
-        Ok(GltfContent::Animated(Sequence { frames, fps }))
+        Ok(GltfContent::Animated(Sequence {
+            frames,
+            fps,
+            times: Some(times),
+        }))
     } else {
         Ok(GltfContent::Still(
             frames.into_iter().next().expect("one frame"),
@@ -588,95 +591,4 @@ fn weld_identical(frames: Vec<Mesh>) -> Vec<Mesh> {
             ..Mesh::default()
         })
         .collect()
-}
-
-/// Serialises `mesh` as glTF: binary `.glb` when `binary`, else JSON with the buffer embedded
-/// as a base64 data URI (one self-contained file either way).
-pub fn serialize(mesh: &Mesh, binary: bool) -> Vec<u8> {
-    let n = mesh.positions.len();
-    let normals = crate::normals::vertex_normals(&mesh.positions, &mesh.triangles);
-    let mut bin = Vec::with_capacity(n * 36 + mesh.triangles.len() * 12);
-    let mut views = Vec::new();
-    let mut push_view = |bin: &mut Vec<u8>, data: &[u8], target: u32| {
-        let offset = bin.len();
-        bin.extend_from_slice(data);
-        views.push(serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": data.len(), "target": target}));
-    };
-    let vec3_bytes = |v: &[Vec3]| -> Vec<u8> {
-        v.iter()
-            .flat_map(|p| p.to_array())
-            .flat_map(f32::to_le_bytes)
-            .collect()
-    };
-    const ARRAY_BUFFER: u32 = 34962;
-    const ELEMENT_ARRAY_BUFFER: u32 = 34963;
-    push_view(&mut bin, &vec3_bytes(&mesh.positions), ARRAY_BUFFER);
-    push_view(&mut bin, &vec3_bytes(&normals), ARRAY_BUFFER);
-    if let Some(colors) = &mesh.colors {
-        push_view(&mut bin, &vec3_bytes(colors), ARRAY_BUFFER);
-    }
-    let index_bytes: Vec<u8> = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .flat_map(|i| i.to_le_bytes())
-        .collect();
-    push_view(&mut bin, &index_bytes, ELEMENT_ARRAY_BUFFER);
-    let (lo, hi) =
-        crate::measure::bounding_box(&mesh.positions).unwrap_or((Vec3::ZERO, Vec3::ZERO));
-    const FLOAT: u32 = 5126;
-    const UNSIGNED_INT: u32 = 5125;
-    let mut accessors = vec![
-        serde_json::json!({"bufferView": 0, "componentType": FLOAT, "count": n, "type": "VEC3",
-                           "min": lo.to_array(), "max": hi.to_array()}),
-        serde_json::json!({"bufferView": 1, "componentType": FLOAT, "count": n, "type": "VEC3"}),
-    ];
-    let mut attributes = serde_json::json!({"POSITION": 0, "NORMAL": 1});
-    if mesh.colors.is_some() {
-        accessors.push(serde_json::json!({"bufferView": 2, "componentType": FLOAT, "count": n, "type": "VEC3"}));
-        attributes["COLOR_0"] = 2.into();
-    }
-    let index_view = accessors.len();
-    accessors.push(
-        serde_json::json!({"bufferView": index_view, "componentType": UNSIGNED_INT,
-                                      "count": mesh.triangles.len() * 3, "type": "SCALAR"}),
-    );
-    let mut buffer = serde_json::json!({"byteLength": bin.len()});
-    if !binary {
-        let encoded = base64::engine::general_purpose::STANDARD.encode(&bin);
-        buffer["uri"] = format!("data:application/octet-stream;base64,{encoded}").into();
-    }
-    let document = serde_json::json!({
-        "asset": {"version": "2.0", "generator": "meshstyle"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": "stylized"}],
-        "meshes": [{"primitives": [{"attributes": attributes, "indices": index_view, "mode": 4}]}],
-        "accessors": accessors,
-        "bufferViews": views,
-        "buffers": [buffer],
-    });
-    let json = serde_json::to_vec(&document).expect("JSON of plain values");
-    if !binary {
-        return json;
-    }
-    let pad = |mut v: Vec<u8>, fill: u8| {
-        while !v.len().is_multiple_of(4) {
-            v.push(fill);
-        }
-        v
-    };
-    let (json, bin) = (pad(json, b' '), pad(bin, 0));
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    out
 }

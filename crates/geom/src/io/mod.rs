@@ -5,6 +5,7 @@
 //! animated glTF. Writers are atomic: the file appears complete or not at all.
 
 pub mod gltf;
+pub mod gltf_write;
 pub mod obj;
 pub mod ply;
 pub mod sequence;
@@ -101,7 +102,11 @@ pub fn read_input(spec: &str, sampling: Sampling) -> Result<Input> {
             .iter()
             .map(|p| read_mesh(p))
             .collect::<Result<Vec<_>>>()?;
-        return Ok(Input::Sequence(Sequence { frames, fps: None }));
+        return Ok(Input::Sequence(Sequence {
+            frames,
+            fps: None,
+            times: None,
+        }));
     }
     read_file(Path::new(spec), sampling)
 }
@@ -111,9 +116,17 @@ pub fn write_mesh(path: &Path, mesh: &Mesh, format: Format) -> Result<()> {
     let bytes = match format {
         Format::Obj => obj::serialize(mesh),
         Format::Ply => ply::serialize(mesh),
-        Format::Gltf => gltf::serialize(mesh, false),
-        Format::Glb => gltf::serialize(mesh, true),
+        Format::Gltf => gltf_write::serialize(mesh, false),
+        Format::Glb => gltf_write::serialize(mesh, true),
     };
+    write_atomically(path, &bytes)
+}
+
+/// Writes frames of one topology shown at `times` (seconds) to `path` as an animated `.glb`
+/// (morph targets; see [`gltf_write`]), atomically.
+pub fn write_animation(path: &Path, frames: &[Mesh], times: &[f32]) -> Result<()> {
+    let bytes = gltf_write::serialize_animation(frames, times)
+        .map_err(|e| GeomError::InvalidArgument(format!("{}: {e}", path.display())))?;
     write_atomically(path, &bytes)
 }
 

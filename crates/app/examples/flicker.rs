@@ -1,0 +1,82 @@
+//! Flicker of a stylized sequence: the mean over frames t of
+//! mean_v |d_t − T(d_{t−1})| / mean_v |d_t|, with d_t the per-vertex displacement of frame t's
+//! output from its input and T the transport of Eq. 6 (the identity with constant topology;
+//! Shepard interpolation from the previous frame's vertices, traced back by the velocities,
+//! when the vertices change).
+//!
+//! ```sh
+//! cargo run --release -p meshstyle-app --example flicker -- 'frames/cloth_%04d.obj' OUT_DIR
+//! ```
+//!
+//! Each output is `OUT_DIR/<input file name>`; frames without an output are skipped.
+
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
+use meshstyle_geom::Mesh;
+use meshstyle_geom::io::{read_mesh, sequence};
+use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::transport::{semi_lagrangian, velocities};
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [pattern, out] = args.as_slice() else {
+        bail!("usage: flicker INPUT_PATTERN OUTPUT_DIR");
+    };
+    let mut previous: Option<(Mesh, Vec<Vec3>)> = None;
+    let mut ratios = Vec::new();
+    for path in sequence::resolve(pattern)? {
+        let name = path.file_name().context("a file name")?;
+        let output = std::path::Path::new(out).join(name);
+        if !output.is_file() {
+            previous = None;
+            continue;
+        }
+        let (input, stylized) = (read_mesh(&path)?, read_mesh(&output)?);
+        if stylized.positions.len() != input.positions.len() {
+            bail!("{}: other vertices than its input", output.display());
+        }
+        let displacement = difference(&stylized.positions, &input.positions);
+        if let Some((before, before_displacement)) = &previous {
+            let carried = transported(before, before_displacement, &input)?;
+            let change = mean_length(&difference(&displacement, &carried));
+            let ratio = change / mean_length(&displacement);
+            println!("{}: change {:.1}%", name.to_string_lossy(), 100.0 * ratio);
+            ratios.push(ratio);
+        }
+        previous = Some((input, displacement));
+    }
+    if ratios.is_empty() {
+        bail!("no two consecutive frames have outputs in {out}");
+    }
+    let flicker = ratios.iter().sum::<f32>() / ratios.len() as f32;
+    println!(
+        "flicker {:.1}% over {} frame pairs",
+        100.0 * flicker,
+        ratios.len()
+    );
+    Ok(())
+}
+
+/// T(d_{t−1}) on `frame`'s vertices.
+fn transported(previous: &Mesh, displacement: &[Vec3], frame: &Mesh) -> Result<Vec<Vec3>> {
+    let (velocity, _) = velocities(frame, Some(previous));
+    if frame.positions.len() == previous.positions.len() && frame.triangles == previous.triangles {
+        return Ok(displacement.to_vec());
+    }
+    let interpolator = ShepardInterpolator::new(&previous.positions)?;
+    Ok(semi_lagrangian(
+        &interpolator,
+        displacement,
+        &frame.positions,
+        &velocity,
+        1.0,
+    )?)
+}
+
+fn difference(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {
+    a.iter().zip(b).map(|(a, b)| *a - *b).collect()
+}
+
+fn mean_length(v: &[Vec3]) -> f32 {
+    v.iter().map(|d| d.length()).sum::<f32>() / v.len().max(1) as f32
+}
