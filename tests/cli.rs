@@ -602,47 +602,85 @@ fn an_animated_gltf_gives_an_animated_glb() {
     assert_eq!(report["animation"], animation.display().to_string());
 }
 
+/// A 6-frame shot's farm script (chunks of 2) writing to `farm`, and the same frames stylized
+/// in one run into `whole`.
+struct FarmShot {
+    _dir: tempfile::TempDir,
+    script: std::path::PathBuf,
+    farm: std::path::PathBuf,
+    whole: std::path::PathBuf,
+}
+
+impl FarmShot {
+    fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("quick.toml");
+        std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+        let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+        let (farm, whole) = (dir.path().join("farm"), dir.path().join("whole"));
+        let stylize = |out: &std::path::Path| {
+            vec![
+                "--mesh".to_string(),
+                frames.clone(),
+                "--preset".into(),
+                "tiny".into(),
+                "--config".into(),
+                config.display().to_string(),
+                "--backend".into(),
+                "cpu".into(),
+                "--quiet".into(),
+                "--out".into(),
+                out.display().to_string(),
+            ]
+        };
+        let script = dir.path().join("shot.sbatch");
+        let mut args: Vec<String> = [
+            "farm", "slurm", "--chunk", "2", "--frames", "0..5", "--script",
+        ]
+        .map(String::from)
+        .to_vec();
+        args.push(script.display().to_string());
+        args.push("--".into());
+        args.extend(stylize(&farm));
+        let mut whole_args = vec!["stylize".to_string()];
+        whole_args.extend(stylize(&whole));
+        whole_args.extend(["--frames".into(), "0..5".into()]);
+        for args in [args, whole_args] {
+            let output = meshstyle(&args.iter().map(String::as_str).collect::<Vec<_>>());
+            assert!(
+                output.status.success(),
+                "{args:?}: {}",
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+        Self {
+            _dir: dir,
+            script,
+            farm,
+            whole,
+        }
+    }
+
+    /// The farm's frames are the whole run's, byte for byte.
+    fn assert_farm_equals_whole(&self) {
+        for t in 1..=6 {
+            let name = format!("cloth_{t:04}.obj");
+            let (a, b) = (
+                std::fs::read(self.whole.join(&name)).unwrap(),
+                std::fs::read(self.farm.join(&name)).unwrap(),
+            );
+            assert!(a == b, "{name}: the chunked run differs from the whole one");
+        }
+    }
+}
+
 /// `farm slurm` writes a job array of chunks, one task at a time, each `stylize --frames
-/// FIRST..LAST --resume`; running its tasks in order here (as Slurm would, one after the
+/// FIRST..LAST --resume`; running its tasks in order (as Slurm does with `%1`, one after the
 /// other) gives the same frames as one whole run.
 #[test]
 fn farm_slurm_chunks_equal_one_run() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("quick.toml");
-    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
-    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
-    let (farm_out, whole) = (dir.path().join("farm"), dir.path().join("whole"));
-    let stylize = |out: &std::path::Path| {
-        vec![
-            "--mesh".to_string(),
-            frames.clone(),
-            "--preset".into(),
-            "tiny".into(),
-            "--config".into(),
-            config.display().to_string(),
-            "--backend".into(),
-            "cpu".into(),
-            "--quiet".into(),
-            "--out".into(),
-            out.display().to_string(),
-        ]
-    };
-    let script = dir.path().join("shot.sbatch");
-    let mut args: Vec<String> = [
-        "farm", "slurm", "--chunk", "2", "--frames", "0..5", "--script",
-    ]
-    .map(String::from)
-    .to_vec();
-    args.push(script.display().to_string());
-    args.push("--".into());
-    args.extend(stylize(&farm_out));
-    let output = meshstyle(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let text = std::fs::read_to_string(&script).unwrap();
+    let shot = FarmShot::new();
+    let text = std::fs::read_to_string(&shot.script).unwrap();
     for line in [
         "#SBATCH --array=0-2%1",
         "--frames \"$first..$last\" --resume",
@@ -652,7 +690,7 @@ fn farm_slurm_chunks_equal_one_run() {
     }
     for task in 0..3 {
         let run = Command::new("bash")
-            .arg(&script)
+            .arg(&shot.script)
             .env("SLURM_ARRAY_TASK_ID", task.to_string())
             .output()
             .unwrap();
@@ -662,23 +700,36 @@ fn farm_slurm_chunks_equal_one_run() {
             String::from_utf8_lossy(&run.stderr)
         );
     }
-    let mut whole_args = vec!["stylize".to_string()];
-    whole_args.extend(stylize(&whole));
-    whole_args.extend(["--frames".into(), "0..5".into()]);
-    let output = meshstyle(&whole_args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    for t in 1..=6 {
-        let name = format!("cloth_{t:04}.obj");
-        let (a, b) = (
-            std::fs::read(whole.join(&name)).unwrap(),
-            std::fs::read(farm_out.join(&name)).unwrap(),
-        );
-        assert!(a == b, "{name}: the chunked run differs from the whole one");
-    }
+    shot.assert_farm_equals_whole();
     let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
     assert_fails_with(&bad, "farm runs a sequence");
+}
+
+/// The farm script submitted to a real (one-node) Slurm, `sbatch --wait`, gives the same
+/// frames as one whole run.
+#[test]
+fn farm_script_runs_under_slurm() {
+    let answers = Command::new("sinfo")
+        .arg("-h")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        answers,
+        "this test submits to Slurm, and no Slurm answers (sinfo): scripts/test starts a \
+         one-node one with scripts/slurm-local (Debian: slurm-wlm and munge), or export \
+         SLURM_CONF for yours"
+    );
+    let shot = FarmShot::new();
+    let run = Command::new("timeout")
+        .args(["600", "sbatch", "--wait"])
+        .arg(&shot.script)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "sbatch --wait: {}{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    shot.assert_farm_equals_whole();
 }

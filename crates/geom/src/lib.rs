@@ -10,7 +10,7 @@
 //!   enclosed volume, bounding box) and [`topology`] (edges, components, defects);
 //! - orthographic [`camera`] sampling (Poisson-disk directions), stochastic and user [`mask`]s
 //!   (Sec. 3.5, 4.3), Shepard interpolation ([`shepard`]) and semi-Lagrangian [`transport`]
-//!   (Eq. 6).
+//!   (Eq. 6), and orientation fields ([`orientation`], Sec. 3.3).
 
 pub mod camera;
 pub mod error;
@@ -20,6 +20,7 @@ pub mod mask;
 pub mod measure;
 pub mod mesh;
 pub mod normals;
+pub mod orientation;
 pub mod shapes;
 pub mod shepard;
 pub mod smoothing;

@@ -1,0 +1,129 @@
+//! Orientation fields: tangent, unit or zero, and each kind doing what its name says.
+
+use glam::Vec3;
+use meshstyle_geom::normals::vertex_normals;
+use meshstyle_geom::orientation::{CurlNoise, OrientationSpec, orientation_field};
+use meshstyle_geom::shapes;
+
+fn spec(text: &str) -> OrientationSpec {
+    text.parse().unwrap()
+}
+
+/// Every vector is a unit tangent or zero.
+fn assert_unit_tangents(field: &[Vec3], normals: &[Vec3]) {
+    for (v, (f, n)) in field.iter().zip(normals).enumerate() {
+        let length = f.length();
+        assert!(
+            length == 0.0 || (length - 1.0).abs() < 1e-4,
+            "vertex {v}: |f| = {length}"
+        );
+        assert!(f.dot(*n).abs() < 1e-4, "vertex {v}: not tangent");
+    }
+}
+
+#[test]
+fn constant_field_is_the_tangent_part_and_vanishes_at_the_poles() {
+    let sphere = shapes::icosphere(3);
+    let normals = vertex_normals(&sphere.positions, &sphere.triangles);
+    let field = orientation_field(&sphere, &spec("constant:0,2,0")).unwrap();
+    assert_unit_tangents(&field, &normals);
+    for ((f, n), p) in field.iter().zip(&normals).zip(&sphere.positions) {
+        if n.y.abs() > 0.9999 {
+            assert_eq!(
+                *f,
+                Vec3::ZERO,
+                "at a pole {p} the field is along the normal"
+            );
+        } else {
+            let expected = (Vec3::Y - n.y * *n).normalize();
+            assert!(
+                f.distance(expected) < 1e-4,
+                "at {p}: {f} against {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn around_field_circles_the_axis() {
+    let sphere = shapes::icosphere(3);
+    let normals = vertex_normals(&sphere.positions, &sphere.triangles);
+    let field = orientation_field(&sphere, &spec("around:0,1,0")).unwrap();
+    assert_unit_tangents(&field, &normals);
+    for (f, p) in field.iter().zip(&sphere.positions) {
+        if Vec3::new(p.x, 0.0, p.z).length() > 0.1 {
+            let expected = Vec3::Y.cross(*p).normalize();
+            assert!(
+                f.distance(expected) < 0.03,
+                "at {p}: {f} is not along the circle"
+            );
+        }
+    }
+}
+
+#[test]
+fn curl_noise_is_divergence_free_and_seeded() {
+    let noise = CurlNoise::new(3, 0.5);
+    let h = 1e-3;
+    let mut largest = 0.0f32;
+    for k in 0..50 {
+        let p = Vec3::new(
+            0.13 * k as f32,
+            (0.7 * k as f32).sin(),
+            (0.3 * k as f32).cos(),
+        );
+        let div = (noise.at(p + h * Vec3::X).x - noise.at(p - h * Vec3::X).x
+            + noise.at(p + h * Vec3::Y).y
+            - noise.at(p - h * Vec3::Y).y
+            + noise.at(p + h * Vec3::Z).z
+            - noise.at(p - h * Vec3::Z).z)
+            / (2.0 * h);
+        let magnitude = noise.at(p).length() * 2.0; // the field's scale per unit length
+        assert!(div.abs() < 0.05 * magnitude.max(1.0), "div {div} at {p}");
+        largest = largest.max(noise.at(p).length());
+    }
+    assert!(largest > 0.1, "the noise is not flat");
+    let sphere = shapes::icosphere(3);
+    let normals = vertex_normals(&sphere.positions, &sphere.triangles);
+    let a = orientation_field(&sphere, &spec("curl:0.5,3")).unwrap();
+    let b = orientation_field(&sphere, &spec("curl:0.5,3")).unwrap();
+    let c = orientation_field(&sphere, &spec("curl:0.5,4")).unwrap();
+    assert_unit_tangents(&a, &normals);
+    assert_eq!(a, b, "one seed, one field");
+    assert_ne!(a, c, "another seed, another field");
+}
+
+#[test]
+fn attribute_field_reads_name_xyz_or_says_what_is_there() {
+    let mut sphere = shapes::icosphere(2);
+    let n = sphere.positions.len();
+    for (axis, value) in [("x", 1.0), ("y", 0.0), ("z", 0.0)] {
+        sphere
+            .attributes
+            .insert(format!("flow_{axis}"), vec![value; n]);
+    }
+    let from_attribute = orientation_field(&sphere, &spec("attribute:flow")).unwrap();
+    let constant = orientation_field(&sphere, &spec("constant:1,0,0")).unwrap();
+    assert_eq!(from_attribute, constant);
+    let error = orientation_field(&sphere, &spec("attribute:wind")).unwrap_err();
+    assert!(
+        error.to_string().contains("wind_x") && error.to_string().contains("flow_x"),
+        "{error}"
+    );
+}
+
+#[test]
+fn bad_specs_are_errors_that_say_what_is_expected() {
+    for (text, expected) in [
+        ("sideways", "expected constant"),
+        ("constant:1,0", "three numbers"),
+        ("constant:0,0,0", "zero"),
+        ("around:a,b,c", "not a finite number"),
+        ("curl:-1", "SCALE > 0"),
+        ("curl:1,2.5", "whole SEED"),
+        ("attribute:", "expected constant"),
+    ] {
+        let error = text.parse::<OrientationSpec>().unwrap_err();
+        assert!(error.contains(expected), "{text}: {error}");
+    }
+}
