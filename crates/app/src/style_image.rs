@@ -67,29 +67,124 @@ pub fn style_long_side(image: &RgbImage, render_size: u32) -> u32 {
     render_size.min(MAX_UPSCALE * w.max(h))
 }
 
+/// The most rotated copies a style set may have.
+pub const MAX_ROTATIONS: usize = 36;
+
+/// The scale a ≤ 1 of the largest centred rectangle of the image's own aspect, a·w × a·h, that
+/// lies inside the w × h image rotated by `angle`: its corners, turned back, must stay inside,
+/// a (w|cos θ| + h|sin θ|) ≤ w and a (w|sin θ| + h|cos θ|) ≤ h.
+fn valid_scale(w: f64, h: f64, angle: f64) -> f64 {
+    let (c, s) = (angle.cos().abs(), angle.sin().abs());
+    (w / (w * c + h * s)).min(h / (w * s + h * c)).min(1.0)
+}
+
+/// A side of `side` pixels scaled by `a`, whole pixels (rounding error forgiven), at least 1.
+fn valid_side(side: usize, a: f64) -> usize {
+    ((side as f64 * a + 1e-3).floor() as usize).max(1)
+}
+
+/// Whether `angle` (radians) is a whole number of quarter turns, and which.
+fn quarter_turns(angle: f64) -> Option<usize> {
+    let quarters = angle / std::f64::consts::FRAC_PI_2;
+    ((quarters - quarters.round()).abs() < 1e-9).then(|| quarters.round() as usize % 4)
+}
+
+/// The size of rotation k of K of a `w` × `h` image: swapped for odd quarter turns, the valid
+/// rectangle ([`valid_scale`]) otherwise.
+fn rotated_size((w, h): (u32, u32), k: usize, rotations: usize) -> (u32, u32) {
+    let angle = std::f64::consts::TAU * k as f64 / rotations as f64;
+    match quarter_turns(angle) {
+        Some(q) if q % 2 == 1 => (h, w),
+        Some(_) => (w, h),
+        None => {
+            let a = valid_scale(w as f64, h as f64, angle);
+            (
+                valid_side(w as usize, a) as u32,
+                valid_side(h as usize, a) as u32,
+            )
+        }
+    }
+}
+
+/// `map` rotated counter-clockwise as displayed by `angle` radians, keeping only the valid
+/// region: quarter turns exactly ([`rotate90`]); other angles by bilinear resampling onto the
+/// largest centred rectangle of the map's aspect that lies inside the rotated map, so no pixel
+/// comes from outside the image.
+pub fn rotate_valid(map: &FeatureMap, angle: f64) -> FeatureMap {
+    if let Some(q) = quarter_turns(angle) {
+        return rotate90(map, q);
+    }
+    let (w, h) = (map.width, map.height);
+    let a = valid_scale(w as f64, h as f64, angle);
+    let (ow, oh) = (valid_side(w, a), valid_side(h, a));
+    let mut out = FeatureMap::zeros(map.channels, oh, ow);
+    let (cos, sin) = (angle.cos(), angle.sin());
+    let (cx, cy, ocx, ocy) = (
+        w as f64 / 2.0,
+        h as f64 / 2.0,
+        ow as f64 / 2.0,
+        oh as f64 / 2.0,
+    );
+    for i in 0..oh {
+        for j in 0..ow {
+            // Output pixel centre, y up, turned back by −θ into the source (y down again).
+            let (x, y) = (j as f64 + 0.5 - ocx, ocy - (i as f64 + 0.5));
+            let (sx, sy) = (cos * x + sin * y, -sin * x + cos * y);
+            let (px, py) = (cx + sx - 0.5, cy - sy - 0.5);
+            for c in 0..map.channels {
+                out.data[(c * oh + i) * ow + j] = bilinear(map, c, px, py);
+            }
+        }
+    }
+    out
+}
+
+/// Channel `c` of `map` at (x, y) in pixel-centre coordinates, clamped at the border.
+fn bilinear(map: &FeatureMap, c: usize, x: f64, y: f64) -> f32 {
+    let (w, h) = (map.width, map.height);
+    let x = x.clamp(0.0, (w - 1) as f64);
+    let y = y.clamp(0.0, (h - 1) as f64);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+    let at = |x: usize, y: usize| map.data[(c * h + y) * w + x];
+    let top = at(x0, y0) + (at(x1, y0) - at(x0, y0)) * fx;
+    let bottom = at(x0, y1) + (at(x1, y1) - at(x0, y1)) * fx;
+    top + (bottom - top) * fy
+}
+
 /// Checks, without resizing, that `image` can make a style set for renders of `render_size`
-/// px with `rotations` copies: 1, 2 or 4 rotations, and a short side of at least
-/// [`MIN_STYLE_SIDE`] at [`style_long_side`].
+/// px with `rotations` copies: 1 to [`MAX_ROTATIONS`] rotations, and each copy with a short
+/// side of at least [`MIN_STYLE_SIDE`] at [`style_long_side`].
 pub fn check_style_size(image: &RgbImage, render_size: u32, rotations: usize) -> Result<()> {
-    if ![1, 2, 4].contains(&rotations) {
-        bail!("style rotations must be 1, 2 or 4 (multiples of 90°), not {rotations}");
+    if !(1..=MAX_ROTATIONS).contains(&rotations) {
+        bail!("style rotations must be between 1 and {MAX_ROTATIONS}, not {rotations}");
     }
     let long_side = style_long_side(image, render_size);
-    let (sw, sh) = scaled_size(image.dimensions(), long_side);
+    let scaled = scaled_size(image.dimensions(), long_side);
+    let (sw, sh) = (0..rotations)
+        .map(|k| rotated_size(scaled, k, rotations))
+        .min_by_key(|(w, h)| *w.min(h))
+        .expect("at least one rotation");
     if sw.min(sh) < MIN_STYLE_SIDE {
         bail!(
-            "the style image resized to a long side of {long_side} px is {sw}×{sh}, under the \
+            "the style image resized to a long side of {long_side} px is {sw}×{sh}{}, under the \
              {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; use a larger style image or a \
-             larger first-level scale"
+             larger first-level scale",
+            if (sw, sh) == scaled {
+                ""
+            } else {
+                " where rotated"
+            }
         );
     }
     Ok(())
 }
 
-/// The style set of one level: the image resized to [`style_long_side`] and its `rotations` rotated
-/// copies (1, 2 or 4: multiples of 90°, exactly as `np.rot90`), with each copy's rotation
-/// group: all 0 for a plain union (Sec. 3.3 without a field), k for rotation k when the
-/// orientation stage weights them per pixel.
+/// The style set of one level: the image resized to [`style_long_side`] and its `rotations`
+/// copies rotated by 2πk/K ([`rotate_valid`]; multiples of 90° exactly as `np.rot90`), with
+/// each copy's rotation group: all 0 for a plain union (Sec. 3.3 without a field), k for
+/// rotation k when an orientation field weights them per pixel.
 pub fn style_set(
     image: &RgbImage,
     render_size: u32,
@@ -99,8 +194,9 @@ pub fn style_set(
     check_style_size(image, render_size, rotations)?;
     let scaled = resized(image, style_long_side(image, render_size));
     let base = to_feature_map(&scaled);
-    let step = 4 / rotations;
-    let images: Vec<FeatureMap> = (0..rotations).map(|k| rotate90(&base, k * step)).collect();
+    let images: Vec<FeatureMap> = (0..rotations)
+        .map(|k| rotate_valid(&base, std::f64::consts::TAU * k as f64 / rotations as f64))
+        .collect();
     let groups = (0..rotations)
         .map(|k| if per_rotation_groups { k } else { 0 })
         .collect();

@@ -2,8 +2,11 @@
 
 use std::path::Path;
 
-use meshstyle_app::style_image::{default_style, load_style, resized, style_set, to_feature_map};
+use meshstyle_app::style_image::{
+    default_style, load_style, resized, rotate_valid, style_set, to_feature_map,
+};
 use meshstyle_gpu::style::rotate90;
+use meshstyle_gpu::vgg::FeatureMap;
 
 #[test]
 fn the_default_style_resizes_keeping_its_aspect() {
@@ -50,8 +53,65 @@ fn bad_style_inputs_are_clear_errors() {
     // Renders larger than twice the image use it at twice its size, not blurrier.
     let (large, _) = style_set(&default_style(), 1500, 1, false).unwrap();
     assert_eq!((large[0].width, large[0].height), (1330, 900));
-    let rotations = style_set(&default_style(), 64, 3, false)
+    let rotations = style_set(&default_style(), 64, 0, false)
         .unwrap_err()
         .to_string();
-    assert!(rotations.contains("1, 2 or 4"), "{rotations}");
+    assert!(rotations.contains("between 1 and"), "{rotations}");
+    // A 45° copy of a 64-px-long style keeps only 64/(1 + 43/64)·… px: too small for relu4.
+    let rotated = style_set(&default_style(), 64, 8, false)
+        .unwrap_err()
+        .to_string();
+    assert!(rotated.contains("where rotated"), "{rotated}");
+}
+
+fn pattern(channels: usize, height: usize, width: usize) -> FeatureMap {
+    let mut map = FeatureMap::zeros(channels, height, width);
+    for (i, v) in map.data.iter_mut().enumerate() {
+        *v = ((i * 7919) % 101) as f32 / 100.0;
+    }
+    map
+}
+
+#[test]
+fn any_rotation_keeps_only_the_valid_region_and_turns_counter_clockwise() {
+    // Just off a quarter turn, the resampling path agrees with the exact rot90 of a square.
+    let square = pattern(2, 40, 40);
+    let near = rotate_valid(&square, std::f64::consts::FRAC_PI_2 + 1e-7);
+    let exact = rotate90(&square, 1);
+    assert_eq!((near.width, near.height), (40, 40));
+    let worst = near
+        .data
+        .iter()
+        .zip(&exact.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3, "differs from rot90 by {worst}");
+    // A constant image stays constant: no pixel comes from outside it.
+    let mut flat = FeatureMap::zeros(3, 45, 66);
+    flat.data.iter_mut().for_each(|v| *v = 0.7);
+    for degrees in [10.0f64, 30.0, 45.0, 100.0, 200.0, 315.0] {
+        let turned = rotate_valid(&flat, degrees.to_radians());
+        assert!(
+            turned.data.iter().all(|v| (v - 0.7).abs() < 1e-5),
+            "{degrees}°: a pixel from outside the image"
+        );
+        // The valid rectangle keeps the aspect and is the largest inside: a 45° square of
+        // side s holds a square of side s/√2.
+        assert!((turned.width as f64 / turned.height as f64 - 66.0 / 45.0).abs() < 0.05);
+    }
+    let square45 = rotate_valid(&pattern(1, 64, 64), 45f64.to_radians());
+    assert_eq!((square45.width, square45.height), (45, 45));
+}
+
+#[test]
+fn eight_rotations_make_eight_groups() {
+    let wave = default_style();
+    let (images, groups) = style_set(&wave, 128, 8, true).unwrap();
+    assert_eq!(groups, (0..8).collect::<Vec<_>>());
+    assert_eq!(images[2], rotate90(&images[0], 1), "90° exactly");
+    assert_eq!(images[4], rotate90(&images[0], 2), "180° exactly");
+    assert!(
+        images[1].width < images[0].width,
+        "45°: the valid region is smaller"
+    );
 }
