@@ -232,6 +232,7 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
             input_volume: enclosed_volume(&mesh),
             framing: None,
             coherency: None,
+            orientation: None,
         };
         optimise(&CpuRenderer, style, &job, &Reporter::new(Mode::Quiet)).expect("optimises");
     };

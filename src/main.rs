@@ -15,6 +15,7 @@ use meshstyle_app::stylize::{self, MaskSource, Options, sequence};
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::Format;
 use meshstyle_geom::io::Sampling;
+use meshstyle_geom::orientation::OrientationSpec;
 
 /// Neural style transfer for static and animated triangle meshes
 /// (Haetinger et al., SIGGRAPH 2024).
@@ -184,6 +185,13 @@ struct StylizeArgs {
     /// most a pixel at the finest level (default: the preset's).
     #[arg(long, value_name = "N|auto")]
     subdivide: Option<Subdivide>,
+    /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):
+    /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the
+    /// mesh's centre), curl:SCALE[,SEED] (curl noise, features SCALE × the mesh's radius) or
+    /// attribute:NAME (a per-vertex vector: PLY NAME_x NAME_y NAME_z, glTF _NAME). The style's
+    /// horizontal axis follows the field; config orientation_rotations sets K (default 8).
+    #[arg(long, value_name = "SPEC")]
+    orientation: Option<OrientationSpec>,
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
@@ -261,6 +269,7 @@ impl StylizeArgs {
             weights: self.weights,
             subdivide: self.subdivide,
             palette_matching: !self.no_palette_matching,
+            orientation: self.orientation,
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
         }
     }

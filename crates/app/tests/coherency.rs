@@ -46,6 +46,7 @@ fn stylize(mesh: &Mesh, seed: u64, previous: Option<(&Mesh, &[Vec3])>, alpha: f3
         mask_seed: seed,
         input_volume: enclosed_volume(mesh),
         framing: None,
+        orientation: None,
         coherency: previous.map(|(previous, previous_stylized)| {
             Coherency::new(
                 previous,

@@ -33,6 +33,7 @@ fn options(out: &Path) -> Options {
         weights: None,
         subdivide: None,
         palette_matching: true,
+        orientation: None,
         progress: Mode::Quiet,
     }
 }
@@ -220,9 +221,9 @@ fn every_preset_is_valid_and_configs_override_fields() {
     assert!(
         format!("{unknown:#}").contains("x.toml") && format!("{unknown:#}").contains("resolutoin")
     );
-    let range = apply_toml(&spot, "style_rotations = 3\n", "y.toml").unwrap_err();
+    let range = apply_toml(&spot, "orientation_rotations = 40\n", "y.toml").unwrap_err();
     assert!(
-        format!("{range:#}").contains("style_rotations"),
+        format!("{range:#}").contains("orientation_rotations"),
         "{range:#}"
     );
 }

@@ -40,6 +40,16 @@ pub trait DifferentiableRenderer {
         grad_images: &[Image],
     ) -> Result<SceneGradient, GpuError>;
 
+    /// A flat render of the per-vertex vector `field` seen from `view` (Sec. 3.3): per pixel
+    /// (row-major) the visible triangle's interpolated field projected onto the image axes
+    /// ([`View::screen_direction`]), zero on background; occlusion respected, no lighting.
+    fn vector_field(
+        &self,
+        scene: &Scene,
+        field: &[glam::Vec3],
+        view: &View,
+    ) -> Result<Vec<glam::Vec2>, GpuError>;
+
     /// A short description of where it runs, for reports.
     fn describe(&self) -> String;
 }
@@ -81,6 +91,15 @@ impl DifferentiableRenderer for CpuRenderer {
         grad_images: &[Image],
     ) -> Result<SceneGradient, GpuError> {
         Ok(cpu::backward(scene, views, material, rendered, grad_images))
+    }
+
+    fn vector_field(
+        &self,
+        scene: &Scene,
+        field: &[glam::Vec3],
+        view: &View,
+    ) -> Result<Vec<glam::Vec2>, GpuError> {
+        Ok(cpu::render_vector_field(scene, field, view))
     }
 
     fn describe(&self) -> String {
@@ -164,6 +183,16 @@ impl DifferentiableRenderer for WgpuRenderer {
             }
         }
         Ok(total)
+    }
+
+    fn vector_field(
+        &self,
+        scene: &Scene,
+        field: &[glam::Vec3],
+        view: &View,
+    ) -> Result<Vec<glam::Vec2>, GpuError> {
+        self.kernels
+            .render_vector_field(&self.context, scene, field, view)
     }
 
     fn describe(&self) -> String {

@@ -7,6 +7,8 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
+use crate::style_image::MAX_ROTATIONS;
+
 /// One level of the coarse-to-fine optimisation (Algorithm 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -109,8 +111,11 @@ pub struct Config {
     /// The VGG16 layers Λ of the loss.
     pub layers: Vec<String>,
     pub loss: LossChoice,
-    /// Rotated copies of the style image in the style set (1, 2 or 4; Sec. 3.3).
-    pub style_rotations: usize,
+    /// K, the rotated copies of the style image in the style set, turned by 2πk/K (Sec. 3.3;
+    /// 1 to 36). Unset: 8 with an orientation field (as in Fig. 6), 1 without. With a field,
+    /// each pixel weighs the copies by how well their direction matches the field; without
+    /// one, K > 1 just enlarges the style set.
+    pub orientation_rotations: Option<usize>,
     /// Keep at most this many style feature columns per layer (0: all).
     pub max_style_columns: usize,
     /// Evaluate the loss on at most this many render columns per layer (0: all).
@@ -164,6 +169,9 @@ pub struct Config {
     /// frame to frame samples a mask per frame, with a warning. Sequences only.
     pub fixed_mask: bool,
 }
+
+/// K with an orientation field where `orientation_rotations` is unset (Fig. 6 uses 8).
+const GUIDED_ROTATIONS: usize = 8;
 
 /// The names of the presets, in the order `--help` lists them.
 pub const PRESETS: [&str; 10] = [
@@ -235,7 +243,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         elevation: [-30.0, 60.0],
         layers: ["relu2_1", "relu3_1", "relu4_1"].map(String::from).to_vec(),
         loss: LossChoice::Nn,
-        style_rotations: 1,
+        orientation_rotations: None,
         max_style_columns: 16_384,
         max_render_columns: 16_384,
         uniform_adam: false,
@@ -380,16 +388,22 @@ impl Config {
             bail!("layers: at least one VGG16 layer is needed");
         }
         self.layer_indices()?;
-        if ![1, 2, 4].contains(&self.style_rotations) {
-            bail!(
-                "style_rotations must be 1, 2 or 4, got {}",
-                self.style_rotations
-            );
+        if let Some(k) = self.orientation_rotations
+            && !(1..=MAX_ROTATIONS).contains(&k)
+        {
+            bail!("orientation_rotations must be between 1 and {MAX_ROTATIONS}, got {k}");
         }
         if self.stages.is_empty() {
             bail!("stages: at least one stage is needed");
         }
         Ok(())
+    }
+
+    /// K, the style set's rotated copies, for a run with (`guided`) or without an orientation
+    /// field.
+    pub fn rotations(&self, guided: bool) -> usize {
+        self.orientation_rotations
+            .unwrap_or(if guided { GUIDED_ROTATIONS } else { 1 })
     }
 
     /// The positions of `layers` in VGG16's ReLU outputs.

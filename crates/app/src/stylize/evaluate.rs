@@ -8,33 +8,41 @@ use meshstyle_gpu::style::{PixelWeights, StyleBackend};
 use meshstyle_gpu::vgg::FeatureMap;
 use meshstyle_gpu::{DifferentiableRenderer, Image, Material, Scene, View};
 
-/// The pixels the loss sees: everything, or (by default) only those the mesh covers, so that
-/// the background's mismatch with the style does not reward growing the silhouette.
-pub fn pixel_weights<R: DifferentiableRenderer>(
-    renderer: &R,
-    rendered: &R::Rendered,
-    size: u32,
-    background_in_loss: bool,
-) -> Option<PixelWeights> {
-    (!background_in_loss).then(|| coverage_weights(renderer, rendered, size))
+use super::orientation::OrientationGuide;
+
+/// How the loss weighs a render's pixels.
+#[derive(Clone, Copy, Default)]
+pub struct Weighting<'a> {
+    /// Whether the background enters the loss; by default only the pixels the mesh covers do,
+    /// so that the background's mismatch with the style does not reward growing the
+    /// silhouette.
+    pub background: bool,
+    /// The orientation field that weighs the style's rotation groups per pixel (Sec. 3.3).
+    pub orientation: Option<&'a OrientationGuide>,
 }
 
-/// One group of weights: 1 where a triangle covers the pixel centre, 0 elsewhere.
-fn coverage_weights<R: DifferentiableRenderer>(
+/// The pixel weights of one rendered view: none (every pixel, one group), the coverage (one
+/// group), or the orientation guide's K groups (times the coverage).
+fn pixel_weights<R: DifferentiableRenderer>(
     renderer: &R,
     rendered: &R::Rendered,
-    size: u32,
-) -> PixelWeights {
-    PixelWeights {
-        groups: 1,
-        height: size as usize,
-        width: size as usize,
-        data: renderer
-            .coverage(rendered)
-            .iter()
-            .map(|&c| if c { 1.0 } else { 0.0 })
-            .collect(),
-    }
+    scene: &Scene,
+    view: &View,
+    weighting: Weighting,
+) -> Result<Option<PixelWeights>> {
+    let coverage = (!weighting.background).then(|| renderer.coverage(rendered));
+    Ok(match weighting.orientation {
+        Some(guide) => {
+            let screen = renderer.vector_field(scene, &guide.field, view)?;
+            Some(guide.weights(&screen, coverage.as_deref(), view.size))
+        }
+        None => coverage.map(|covered| PixelWeights {
+            groups: 1,
+            height: view.size as usize,
+            width: view.size as usize,
+            data: covered.iter().map(|&c| if c { 1.0 } else { 0.0 }).collect(),
+        }),
+    })
 }
 
 /// What the loss of one rendered view takes: its pixel weights and its image (CHW).
@@ -48,17 +56,19 @@ fn render_for_loss<R: DifferentiableRenderer>(
     renderer: &R,
     scene: &Scene,
     views: &[View],
-    background_in_loss: bool,
+    weighting: Weighting,
 ) -> Result<(Vec<R::Rendered>, Vec<LossInput>)> {
     let rendered = renderer.render(scene, views, &Material::default())?;
     let inputs = rendered
         .iter()
         .zip(views)
-        .map(|(r, view)| LossInput {
-            weights: pixel_weights(renderer, r, view.size, background_in_loss),
-            image: renderer.image(r).to_feature_map(),
+        .map(|(r, view)| {
+            Ok(LossInput {
+                weights: pixel_weights(renderer, r, scene, view, weighting)?,
+                image: renderer.image(r).to_feature_map(),
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     Ok((rendered, inputs))
 }
 
@@ -78,10 +88,10 @@ pub fn view_losses<R: DifferentiableRenderer, S: StyleBackend>(
     target: &S::Target,
     scene: &Scene,
     views: &[View],
-    background_in_loss: bool,
+    weighting: Weighting,
     seed: &mut u64,
 ) -> Result<ViewLosses<R>> {
-    let (rendered, inputs) = render_for_loss(renderer, scene, views, background_in_loss)?;
+    let (rendered, inputs) = render_for_loss(renderer, scene, views, weighting)?;
     let share = 1.0 / views.len() as f32;
     let mut loss = 0.0;
     let mut grad_images = Vec::with_capacity(views.len());
@@ -108,9 +118,9 @@ pub fn mean_loss<R: DifferentiableRenderer, S: StyleBackend>(
     target: &S::Target,
     scene: &Scene,
     views: &[View],
-    background_in_loss: bool,
+    weighting: Weighting,
 ) -> Result<f64> {
-    let (_, inputs) = render_for_loss(renderer, scene, views, background_in_loss)?;
+    let (_, inputs) = render_for_loss(renderer, scene, views, weighting)?;
     let mut total = 0.0;
     for input in &inputs {
         total += style
@@ -132,7 +142,7 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
     scene: &Scene,
     views: &[View],
 ) -> Result<f64> {
-    let (_, inputs) = render_for_loss(renderer, scene, views, false)?;
+    let (_, inputs) = render_for_loss(renderer, scene, views, Weighting::default())?;
     let mut total = 0.0;
     for input in &inputs {
         let weights = input

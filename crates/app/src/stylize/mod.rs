@@ -10,6 +10,7 @@ pub mod config;
 pub mod constraints;
 pub mod evaluate;
 pub mod optimize;
+pub mod orientation;
 pub mod palette;
 pub mod plot;
 pub mod progress;
@@ -29,6 +30,7 @@ use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::orientation::{OrientationSpec, orientation_field};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -81,6 +83,8 @@ pub struct Options {
     pub subdivide: Option<config::Subdivide>,
     /// `false` turns the palette matching of the colour stage off whatever the config says.
     pub palette_matching: bool,
+    /// The orientation field that steers the style's direction (Sec. 3.3).
+    pub orientation: Option<OrientationSpec>,
     pub progress: progress::Mode,
 }
 
@@ -387,6 +391,16 @@ fn refine_input(
     Ok((mesh, mask, times))
 }
 
+/// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were
+/// interpolated onto its vertices), if any.
+fn orientation_of(options: &Options, mesh: &Mesh) -> Result<Option<Vec<Vec3>>> {
+    options
+        .orientation
+        .as_ref()
+        .map(|spec| orientation_field(mesh, spec).context("--orientation"))
+        .transpose()
+}
+
 /// The style image of a run and its name for reports, checked large enough for every level.
 fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, String)> {
     let (style, style_name) = match &options.style {
@@ -394,7 +408,8 @@ fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, S
         None => (default_style(), "embedded great_wave.png".to_string()),
     };
     for l in 0..config.levels.len() {
-        check_style_size(&style, config.render_size(l), config.style_rotations)
+        let rotations = config.rotations(options.orientation.is_some());
+        check_style_size(&style, config.render_size(l), rotations)
             .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
     }
     Ok((style, style_name))
@@ -475,6 +490,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .map(|m| load_mask(m, &input))
         .transpose()?;
     let (mesh, user_mask, subdivisions) = refine_input(&input, &config, user_mask)?;
+    let orientation = orientation_of(options, &mesh).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
     let job = Job {
@@ -487,6 +503,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         input_volume: enclosed_volume(&input),
         framing: None,
         coherency: None,
+        orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, &input, progress)?;
     let format = options.format.unwrap_or(input_format);

@@ -31,7 +31,8 @@ use serde::Serialize;
 use super::adam::AdamW;
 use super::config::{Config, Level, LossChoice, Stage};
 use super::constraints::ShapeConstraints;
-use super::evaluate::{mean_loss, view_losses};
+use super::evaluate::{Weighting, mean_loss, view_losses};
+use super::orientation::OrientationGuide;
 use super::stage::MeshState;
 use super::views::{Framing, ViewSchedule};
 use crate::style_image::style_set;
@@ -112,6 +113,9 @@ pub struct Job<'a> {
     /// The previous frame, for temporal coherency (Sec. 3.4); `None` for a still mesh or the
     /// first frame.
     pub coherency: Option<Coherency>,
+    /// The orientation field (Sec. 3.3): a unit tangent vector per vertex of `mesh`, zero
+    /// where there is no preference.
+    pub orientation: Option<&'a [Vec3]>,
 }
 
 /// Temporal coherency (Sec. 3.4, Eq. 5–6) from frame t − 1: its displacement in the
@@ -214,6 +218,8 @@ struct Plan<'a, R, S> {
     volume: f64,
     /// The smoothing whose part of the displacement is removed (`detail_lambda`).
     detail: Option<SmoothingOperator>,
+    /// The orientation field with the style set's rotations, where there is a field.
+    orientation: Option<OrientationGuide>,
 }
 
 /// What each level builds once and the stages share: M = I + λ_ℓ L (one symbolic analysis for
@@ -256,7 +262,18 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             material: Material::default(),
             volume: job.input_volume,
             detail,
+            orientation: job
+                .orientation
+                .map(|field| OrientationGuide::new(field.to_vec(), config.rotations(true))),
         })
+    }
+
+    /// How the loss weighs the pixels of a render.
+    fn weighting(&self) -> Weighting<'_> {
+        Weighting {
+            background: self.job.config.background_in_loss,
+            orientation: self.orientation.as_ref(),
+        }
     }
 
     /// The displacement stage's shape constraints at a render size of `size` pixels.
@@ -290,7 +307,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             target,
             &scene,
             views,
-            self.job.config.background_in_loss,
+            self.weighting(),
         )
     }
 }
@@ -319,8 +336,10 @@ impl<T> LevelCache<T> {
         }
         if self.targets[l].is_none() {
             let size = config.render_size(l);
-            let (images, groups) = style_set(plan.job.style, size, config.style_rotations, false)
-                .with_context(|| format!("level {}", l + 1))?;
+            let guided = plan.orientation.is_some();
+            let (images, groups) =
+                style_set(plan.job.style, size, config.rotations(guided), guided)
+                    .with_context(|| format!("level {}", l + 1))?;
             let target =
                 plan.style
                     .target(plan.kind, &plan.layers, &images, &groups, plan.subsample)?;
@@ -529,7 +548,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
             setup.target,
             &scene,
             &views,
-            config.background_in_loss,
+            plan.weighting(),
             &mut seed,
         )?;
         let gradient = plan.renderer.backward(

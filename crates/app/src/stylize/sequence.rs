@@ -25,8 +25,8 @@ use super::config::Config;
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
-    HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, refine_input,
-    resolve_config,
+    HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
+    refine_input, resolve_config,
 };
 use crate::render::{grid, write_png};
 
@@ -353,6 +353,9 @@ fn stylize_frame(
         _ => None,
     };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
+    // The field is evaluated on each frame: its own attribute, or generated on its surface.
+    let orientation =
+        orientation_of(options, refined).with_context(|| loaded.frames[t].name.clone())?;
     let coherency = match &previous {
         Some((mesh, stylized)) if session.config.temporal_alpha > 0.0 => Some(Coherency::new(
             mesh,
@@ -374,6 +377,7 @@ fn stylize_frame(
         input_volume: enclosed_volume(input),
         framing: Some(loaded.framing),
         coherency,
+        orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, input, progress)?;
     let path = loaded.output(&options.out, t);

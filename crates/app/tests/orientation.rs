@@ -1,0 +1,217 @@
+//! Orientation control end to end (Sec. 3.3): a stripe style on a sphere, steered by a field.
+//! The relief's direction is read off the structure tensor of the difference between the
+//! output's and the input's renders from a fixed view.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Vec2, Vec3};
+use meshstyle_app::render::Backend;
+use meshstyle_app::stylize::progress::Mode;
+use meshstyle_app::stylize::views::Framing;
+use meshstyle_app::stylize::{Options, run};
+use meshstyle_geom::camera::ViewDirection;
+use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+use meshstyle_geom::orientation::OrientationSpec;
+use meshstyle_geom::{Mesh, shapes};
+use meshstyle_gpu::{Material, Scene, cpu};
+
+/// Render size of the runs and of the measuring views.
+const SIZE: u32 = 96;
+
+/// Horizontal stripes of period 8 px, a pattern with one clear direction.
+fn write_stripes(path: &Path) {
+    let image = image::RgbImage::from_fn(128, 128, |_, y| {
+        let v = 0.5 + 0.5 * (std::f32::consts::TAU * y as f32 / 8.0).sin();
+        image::Rgb([(255.0 * v) as u8; 3])
+    });
+    image.save(path).unwrap();
+}
+
+/// A sphere stylized with the stripes under `orientation` at 96 px: one level of 60
+/// iterations, K = 4, relief within 2 px.
+fn stylize_sphere(dir: &Path, orientation: &str) -> (Mesh, Mesh) {
+    let (mesh_path, style, config) = (
+        dir.join("sphere.ply"),
+        dir.join("stripes.png"),
+        dir.join("small.toml"),
+    );
+    let sphere = shapes::icosphere(4);
+    if !mesh_path.exists() {
+        write_mesh(&mesh_path, &sphere, Format::Ply).unwrap();
+        write_stripes(&style);
+        std::fs::write(
+            &config,
+            format!(
+                "resolution = {SIZE}\norientation_rotations = 4\nheld_out_views = 1\n\
+                 evaluation_points = 1\nrelief_depth = 2.0\nlevels = [{{ scale = 1.0, \
+                 lambda = 1.0, learning_rate = 0.003, iterations = 60, mask_ratio = 0.0, \
+                 color_iterations = 0 }}]\n"
+            ),
+        )
+        .unwrap();
+    }
+    let out: PathBuf = dir.join(orientation.replace([':', ','], "_"));
+    let options = Options {
+        mesh: Some(mesh_path),
+        style: Some(style),
+        out,
+        preset: "draft".into(),
+        config: Some(config),
+        seed: 1,
+        backend: Backend::Cpu,
+        mask: None,
+        stages: None,
+        loss: None,
+        format: None,
+        weights: None,
+        subdivide: None,
+        palette_matching: true,
+        orientation: Some(orientation.parse::<OrientationSpec>().unwrap()),
+        progress: Mode::Quiet,
+    };
+    let summary = run(&options).unwrap();
+    (sphere, read_mesh(&summary.mesh_path).unwrap())
+}
+
+/// The gradient of the grey-level difference of the output's and the input's renders from
+/// `direction`, at every pixel well inside both silhouettes.
+fn difference_gradients(input: &Mesh, output: &Mesh, direction: ViewDirection) -> Vec<Vec2> {
+    let view = Framing::of(&input.positions).view(direction, SIZE);
+    let render = |mesh: &Mesh| {
+        let opposite = meshstyle_geom::topology::opposite_across_edges(&mesh.triangles);
+        let scene = Scene::of_mesh(mesh, &opposite);
+        let rendered = cpu::render(&scene, &[view], &Material::default()).remove(0);
+        let background = Material::default().background;
+        let inside: Vec<bool> = rendered
+            .image
+            .pixels
+            .iter()
+            .map(|p| *p != background)
+            .collect();
+        let grey: Vec<f32> = rendered
+            .image
+            .pixels
+            .iter()
+            .map(|p| p.dot(Vec3::ONE) / 3.0)
+            .collect();
+        (grey, inside)
+    };
+    let ((a, inside_a), (b, inside_b)) = (render(input), render(output));
+    let n = SIZE as usize;
+    let well_inside = |x: usize, y: usize| {
+        (y.saturating_sub(3)..=(y + 3).min(n - 1)).all(|yy| {
+            (x.saturating_sub(3)..=(x + 3).min(n - 1))
+                .all(|xx| inside_a[yy * n + xx] && inside_b[yy * n + xx])
+        })
+    };
+    let d = |x: usize, y: usize| b[y * n + x] - a[y * n + x];
+    let mut out = Vec::new();
+    for y in 1..n - 1 {
+        for x in 1..n - 1 {
+            if well_inside(x, y) {
+                out.push(Vec2::new(d(x + 1, y) - d(x - 1, y), d(x, y + 1) - d(x, y - 1)) * 0.5);
+            }
+        }
+    }
+    assert!(out.len() > 1000, "only {} pixels inside", out.len());
+    out
+}
+
+/// The direction (degrees in [0, 180), image axes with y up) along which the relief's
+/// stripes run: perpendicular to the structure tensor's dominant gradient direction; and the
+/// tensor's coherence (λ₁ − λ₂)/(λ₁ + λ₂).
+fn stripe_direction(gradients: &[Vec2]) -> (f32, f32) {
+    let (mut xx, mut xy, mut yy) = (0.0f64, 0.0f64, 0.0f64);
+    for g in gradients {
+        let (gx, gy) = (g.x as f64, -g.y as f64);
+        xx += gx * gx;
+        xy += gx * gy;
+        yy += gy * gy;
+    }
+    let gradient_angle = 0.5 * (2.0 * xy).atan2(xx - yy);
+    let coherence = ((xx - yy).powi(2) + 4.0 * xy * xy).sqrt() / (xx + yy);
+    let stripes = (gradient_angle.to_degrees() + 90.0).rem_euclid(180.0);
+    (stripes as f32, coherence as f32)
+}
+
+/// The share of the relief's gradient along `field` on the surface: with h the output's
+/// displacement along the input's normals, the area-weighted mean of (∇h · f̂)² over |∇h|² on
+/// the triangles the training views see well (|y| < 0.7 of the unit sphere). Stripes running
+/// along the field have their gradient across it: near 0; no preferred direction: 1/2.
+fn share_along(input: &Mesh, output: &Mesh, field: impl Fn(Vec3) -> Vec3) -> f32 {
+    let normals = meshstyle_geom::normals::vertex_normals(&input.positions, &input.triangles);
+    let height: Vec<f32> = (0..input.positions.len())
+        .map(|v| (output.positions[v] - input.positions[v]).dot(normals[v]))
+        .collect();
+    let (mut along, mut total) = (0.0f64, 0.0f64);
+    for t in &input.triangles {
+        let p = t.map(|v| input.positions[v as usize]);
+        let h = t.map(|v| height[v as usize]);
+        let normal = (p[1] - p[0]).cross(p[2] - p[0]);
+        let area2 = normal.length();
+        let centre = (p[0] + p[1] + p[2]) / 3.0;
+        if area2 <= 0.0 || centre.y.abs() > 0.7 {
+            continue;
+        }
+        let n = normal / area2;
+        // ∇h = Σ_i h_i (n × e_i) / (2A), e_i the edge opposite corner i, counter-clockwise.
+        let gradient = (0..3)
+            .map(|i| h[i] * n.cross(p[(i + 2) % 3] - p[(i + 1) % 3]))
+            .sum::<Vec3>()
+            / area2;
+        let f = field(centre);
+        let f = (f - f.dot(n) * n).normalize_or_zero();
+        along += (area2 * gradient.dot(f).powi(2)) as f64;
+        total += (area2 * gradient.length_squared()) as f64;
+    }
+    (along / total) as f32
+}
+
+#[test]
+fn a_constant_field_turns_the_relief_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let front = ViewDirection::new(0.0, 0.0);
+    let mut directions = Vec::new();
+    for field in ["constant:1,0,0", "constant:0,1,0"] {
+        let (input, output) = stylize_sphere(dir.path(), field);
+        let (angle, coherence) = stripe_direction(&difference_gradients(&input, &output, front));
+        eprintln!("{field}: stripes at {angle:.1}°, coherence {coherence:.2}");
+        assert!(
+            coherence > 0.15,
+            "{field}: no clear direction (coherence {coherence:.2})"
+        );
+        directions.push(angle);
+    }
+    let turn = (directions[1] - directions[0]).rem_euclid(180.0);
+    assert!(
+        (70.0..=110.0).contains(&turn),
+        "x field: stripes at {:.1}°, y field: {:.1}°: a turn of {turn:.1}°, not 90° ± 20°",
+        directions[0],
+        directions[1]
+    );
+    assert!(
+        directions[0] < 20.0 || directions[0] > 160.0,
+        "the x field's stripes run along x: {:.1}°",
+        directions[0]
+    );
+}
+
+#[test]
+fn an_around_field_gives_rings_about_its_axis() {
+    let dir = tempfile::tempdir().unwrap();
+    let circles = |p: Vec3| Vec3::Y.cross(p);
+    let (input, around) = stylize_sphere(dir.path(), "around:0,1,0");
+    let rings = share_along(&input, &around, circles);
+    // Meridians, the stripes of a field along Y, cross those circles everywhere.
+    let (_, meridians) = stylize_sphere(dir.path(), "constant:0,1,0");
+    let across = share_along(&input, &meridians, circles);
+    eprintln!(
+        "share of the relief's gradient along circles about Y: around {rings:.2}, \
+         constant:0,1,0 {across:.2}"
+    );
+    assert!(
+        rings < 0.3 && across > 0.6,
+        "around:0,1,0: {rings:.2} of the relief's gradient runs along the circles about Y \
+         (rings have it across them: near 0), constant:0,1,0 {across:.2} (meridians: near 1)"
+    );
+}
