@@ -30,7 +30,7 @@ struct Cli {
 enum Command {
     /// Stylize a mesh with a style image, coarse to fine (Algorithm 1). With no arguments it
     /// stylizes the embedded Spot with the Great Wave on the `draft` preset.
-    Stylize(StylizeArgs),
+    Stylize(Box<StylizeArgs>),
     /// Write a render-farm script that stylizes a sequence in chunks of frames.
     #[command(subcommand)]
     Farm(FarmCommand),

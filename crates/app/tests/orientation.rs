@@ -215,3 +215,163 @@ fn an_around_field_gives_rings_about_its_axis() {
          (rings have it across them: near 0), constant:0,1,0 {across:.2} (meridians: near 1)"
     );
 }
+
+#[test]
+fn pixel_weights_prefer_the_rotation_along_the_field() {
+    use meshstyle_app::stylize::orientation::OrientationGuide;
+    let guide = OrientationGuide::new(Vec::new(), 8);
+    // Pixels (y down): along +x, along 45° (up and right), nothing, vertical but on background.
+    let screen = [
+        Vec2::new(1.0, 0.0),
+        Vec2::new(0.7, -0.7),
+        Vec2::ZERO,
+        Vec2::new(0.0, 1.0),
+    ];
+    let coverage = [true, true, true, false];
+    let weights = guide.weights(&screen, Some(&coverage), 2);
+    let at = |k: usize, i: usize| weights.data[k * 4 + i];
+    for i in 0..3 {
+        let total: f32 = (0..8).map(|k| at(k, i)).sum();
+        assert!(
+            (total - 1.0).abs() < 1e-5,
+            "pixel {i}: weights sum to {total}"
+        );
+    }
+    assert!(at(0, 0) > 0.8, "+x: rotation 0 ({})", at(0, 0));
+    assert!(
+        (at(1, 0) - 0.1 * at(0, 0)).abs() < 1e-3,
+        "a neighbour weighs a tenth"
+    );
+    assert!(at(4, 0) == 0.0, "the opposite direction weighs nothing");
+    assert!(
+        at(1, 1) > 0.8,
+        "45° counter-clockwise: rotation 1 ({})",
+        at(1, 1)
+    );
+    assert!(
+        (0..8).all(|k| (at(k, 2) - 0.125).abs() < 1e-6),
+        "no field: uniform"
+    );
+    assert!((0..8).all(|k| at(k, 3) == 0.0), "background: nothing");
+    // A short projection (the field nearly along the view) fades towards uniform.
+    let faded = guide.weights(&[Vec2::new(0.1, 0.0)], None, 1);
+    assert!(faded.data[0] < at(0, 0) && faded.data[0] > 0.125);
+}
+
+/// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) is
+/// the same on wgpu as on the CPU, and differs from the unguided union of the same rotations.
+#[test]
+fn the_guided_loss_agrees_between_the_backends() {
+    use meshstyle_app::style_image::style_set;
+    use meshstyle_app::stylize::evaluate::{Weighting, mean_loss};
+    use meshstyle_app::stylize::orientation::OrientationGuide;
+    use meshstyle_geom::orientation::orientation_field;
+    use meshstyle_gpu::cpu::style::CpuStyle;
+    use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
+    use meshstyle_gpu::vgg::VggWeights;
+    use meshstyle_gpu::wgpu_backend::style::GpuStyle;
+    use meshstyle_gpu::{CpuRenderer, WgpuRenderer};
+
+    let dir = tempfile::tempdir().unwrap();
+    let stripes = dir.path().join("stripes.png");
+    write_stripes(&stripes);
+    let style = image::open(&stripes).unwrap().to_rgb8();
+    let mut sphere = shapes::icosphere(3);
+    for p in &mut sphere.positions {
+        *p *= Vec3::new(1.0, 0.8, 0.9) * (1.0 + 0.1 * (5.0 * p.x).sin());
+    }
+    let field = orientation_field(&sphere, &"around:0,1,0".parse().unwrap()).unwrap();
+    let guide = OrientationGuide::new(field, 4);
+    let size = 48;
+    let views = Framing::of(&sphere.positions).views(&[ViewDirection::new(30.0, 20.0)], size);
+    let opposite = meshstyle_geom::topology::opposite_across_edges(&sphere.triangles);
+    let scene = Scene::of_mesh(&sphere, &opposite);
+    let (images, groups) = style_set(&style, size, 4, true).unwrap();
+    let layers = [2, 4]; // relu2_1, relu3_1
+    let weights = VggWeights::embedded();
+    let guided = Weighting {
+        background: false,
+        orientation: Some(&guide),
+    };
+    let cpu_style = CpuStyle::new(&weights);
+    let cpu_target = cpu_style
+        .target(
+            LossKind::NeuralNeighbour,
+            &layers,
+            &images,
+            &groups,
+            Subsample::default(),
+        )
+        .unwrap();
+    let cpu = mean_loss(
+        &CpuRenderer,
+        &cpu_style,
+        &cpu_target,
+        &scene,
+        &views,
+        guided,
+    )
+    .unwrap();
+    let mismatched = mean_loss(
+        &CpuRenderer,
+        &cpu_style,
+        &cpu_target,
+        &scene,
+        &views,
+        Weighting::default(),
+    );
+    assert!(
+        mismatched.is_err_and(|e| e.to_string().contains("1 groups")),
+        "one plane of weights against four groups is an error"
+    );
+    let union_groups = vec![0; groups.len()];
+    let union_target = cpu_style
+        .target(
+            LossKind::NeuralNeighbour,
+            &layers,
+            &images,
+            &union_groups,
+            Subsample::default(),
+        )
+        .unwrap();
+    let union = mean_loss(
+        &CpuRenderer,
+        &cpu_style,
+        &union_target,
+        &scene,
+        &views,
+        Weighting::default(),
+    )
+    .unwrap();
+    let gpu_renderer = WgpuRenderer::new().unwrap_or_else(|e| {
+        panic!("{e}\nRun the tests with scripts/test: it installs a software adapter")
+    });
+    let gpu_style = GpuStyle::new(std::sync::Arc::clone(&gpu_renderer.context), &weights).unwrap();
+    let gpu_target = gpu_style
+        .target(
+            LossKind::NeuralNeighbour,
+            &layers,
+            &images,
+            &groups,
+            Subsample::default(),
+        )
+        .unwrap();
+    let gpu = mean_loss(
+        &gpu_renderer,
+        &gpu_style,
+        &gpu_target,
+        &scene,
+        &views,
+        guided,
+    )
+    .unwrap();
+    eprintln!("guided loss: CPU {cpu:.6}, GPU {gpu:.6}; the union of the rotations {union:.6}");
+    assert!(
+        (cpu - gpu).abs() <= 1e-3 * cpu.abs(),
+        "CPU {cpu} against GPU {gpu}"
+    );
+    assert!(
+        (cpu - union).abs() > 1e-3,
+        "the field changes the loss: {cpu} vs {union}"
+    );
+}

@@ -32,6 +32,9 @@ pub enum GpuError {
     },
     #[error("GPU readback failed: {0}")]
     Readback(String),
+    /// Inputs that do not fit together (a caller's mistake, reported instead of a panic).
+    #[error("mismatched inputs: {0}")]
+    Mismatch(String),
 }
 
 /// A device and queue on the best available adapter.

@@ -311,6 +311,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
+        target.check_weights(rgb, pixel_weights)?;
         Ok(style_loss(&self.net, target, rgb, pixel_weights, seed))
     }
 
@@ -321,6 +322,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<LossValue, GpuError> {
+        target.check_weights(rgb, pixel_weights)?;
         Ok(style_value(&self.net, target, rgb, pixel_weights, seed))
     }
 

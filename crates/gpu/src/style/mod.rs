@@ -254,6 +254,29 @@ impl StyleTarget {
         self.layers.first().map_or(0, |l| l.groups.len())
     }
 
+    /// Checks that `weights` fit a render `rgb` against this target: one plane per rotation
+    /// group (or one for all), of the render's size.
+    pub fn check_weights(
+        &self,
+        rgb: &FeatureMap,
+        weights: Option<&PixelWeights>,
+    ) -> Result<(), crate::GpuError> {
+        let Some(w) = weights else { return Ok(()) };
+        if w.groups != self.groups() || (w.height, w.width) != (rgb.height, rgb.width) {
+            return Err(crate::GpuError::Mismatch(format!(
+                "pixel weights of {} groups at {}×{} against a target of {} groups and a \
+                 {}×{} render",
+                w.groups,
+                w.width,
+                w.height,
+                self.groups(),
+                rgb.width,
+                rgb.height
+            )));
+        }
+        Ok(())
+    }
+
     /// The deepest layer of Λ.
     pub fn deepest(&self) -> usize {
         self.layers.iter().map(|l| l.layer).max().unwrap_or(0)

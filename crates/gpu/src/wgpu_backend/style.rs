@@ -414,6 +414,7 @@ impl StyleBackend for GpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
+        target.target.check_weights(rgb, pixel_weights)?;
         let tape = self
             .vgg
             .forward(&self.context, rgb, target.target.deepest())?;
@@ -429,6 +430,7 @@ impl StyleBackend for GpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<LossValue, GpuError> {
+        target.target.check_weights(rgb, pixel_weights)?;
         let tape = self
             .vgg
             .forward(&self.context, rgb, target.target.deepest())?;
