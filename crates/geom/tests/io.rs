@@ -501,3 +501,55 @@ fn animated_glb_round_trips_frames_and_times() {
     let error = io::write_animation(&path, &frames, &[0.0, 1.0, 1.0, 2.0]).unwrap_err();
     assert!(error.to_string().contains("increasing"), "{error}");
 }
+
+/// glTF custom attributes `_NAME`: a VEC3 becomes `NAME_x/_y/_z`, turned with its node; a
+/// SCALAR keeps its name.
+#[test]
+fn gltf_custom_attributes_are_read_and_turned_with_their_node() {
+    use base64::Engine as _;
+    let mut bin: Vec<u8> = Vec::new();
+    let floats = |bin: &mut Vec<u8>, v: &[f32]| bin.extend(v.iter().flat_map(|f| f.to_le_bytes()));
+    floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // positions
+    floats(&mut bin, &[1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 2.0]); // _FLOW
+    floats(&mut bin, &[0.25, 0.5, 0.75]); // _heat
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    );
+    let view = |offset: usize, length: usize| serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": length});
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "rotation": [0.0, 0.0, half, half]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "_FLOW": 1, "_heat": 2}}]}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5126, "count": 3, "type": "SCALAR"}
+        ],
+        "bufferViews": [view(0, 36), view(36, 36), view(72, 12)],
+        "buffers": [{"byteLength": bin.len(), "uri": uri}]
+    });
+    let bytes = serde_json::to_vec(&json).unwrap();
+    let mesh = match io::gltf::parse(&bytes, Path::new("flow.gltf"), Sampling::Keyframes).unwrap() {
+        io::gltf::GltfContent::Still(mesh) => mesh,
+        io::gltf::GltfContent::Animated(_) => panic!("still"),
+    };
+    assert_eq!(mesh.attributes["heat"], vec![0.25, 0.5, 0.75]);
+    // A quarter turn about Z takes +X to +Y.
+    let flow = |v: usize| {
+        Vec3::new(
+            mesh.attributes["FLOW_x"][v],
+            mesh.attributes["FLOW_y"][v],
+            mesh.attributes["FLOW_z"][v],
+        )
+    };
+    assert!(flow(0).distance(Vec3::Y) < 1e-6, "{}", flow(0));
+    assert!(
+        flow(2).distance(Vec3::new(0.0, 0.0, 2.0)) < 1e-6,
+        "{}",
+        flow(2)
+    );
+}

@@ -8,7 +8,7 @@
 //!
 //! Writing is in [`super::gltf_write`].
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use glam::{Mat4, Quat, Vec3, Vec4};
@@ -128,6 +128,45 @@ struct Primitive {
     colors: Option<Vec<Vec3>>,
     skin: Option<SkinWeights>,
     triangles: Vec<[u32; 3]>,
+    /// Custom float attributes (`_NAME`): scalars, and 3-vectors (directions, turned by
+    /// the node's transform).
+    scalars: BTreeMap<String, Vec<f32>>,
+    vectors: BTreeMap<String, Vec<Vec3>>,
+}
+
+/// A primitive's custom float attributes `_NAME` (glTF 2.0 §3.7.2.1), by their names without
+/// the underscore: SCALAR ones as scalars, VEC3 ones as vectors; other types are skipped.
+fn custom_attributes<'a, 's, F>(
+    primitive: &gltf::Primitive<'a>,
+    get: F,
+) -> (BTreeMap<String, Vec<f32>>, BTreeMap<String, Vec<Vec3>>)
+where
+    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+{
+    use gltf::accessor::{DataType, Dimensions, Iter};
+    let (mut scalars, mut vectors) = (BTreeMap::new(), BTreeMap::new());
+    for (semantic, accessor) in primitive.attributes() {
+        let gltf::Semantic::Extras(name) = semantic else {
+            continue;
+        };
+        if accessor.data_type() != DataType::F32 || accessor.normalized() {
+            continue;
+        }
+        match accessor.dimensions() {
+            Dimensions::Scalar => {
+                if let Some(values) = Iter::<f32>::new(accessor, get.clone()) {
+                    scalars.insert(name, values.collect());
+                }
+            }
+            Dimensions::Vec3 => {
+                if let Some(values) = Iter::<[f32; 3]>::new(accessor, get.clone()) {
+                    vectors.insert(name, values.map(Vec3::from).collect());
+                }
+            }
+            _ => {}
+        }
+    }
+    (scalars, vectors)
 }
 
 /// Each node's parent. glTF's node hierarchy is a set of disjoint trees: a node with two
@@ -295,7 +334,10 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 }
                 _ => None,
             };
+            let (scalars, vectors) = custom_attributes(&primitive, get);
             let lengths_ok = targets.iter().all(|t| t.len() == positions.len())
+                && scalars.values().all(|v| v.len() == positions.len())
+                && vectors.values().all(|v| v.len() == positions.len())
                 && colors.as_ref().is_none_or(|c| c.len() == positions.len())
                 && skin
                     .as_ref()
@@ -315,6 +357,8 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 colors,
                 skin,
                 triangles,
+                scalars,
+                vectors,
             });
         }
     }
@@ -487,6 +531,7 @@ fn pose(
     let with_colors = primitives.iter().any(|p| p.colors.is_some());
     let mut mesh = Mesh::default();
     let mut colors = Vec::new();
+    let mut attributes = CustomAttributes::of(primitives);
     for primitive in primitives {
         let weights = &state[primitive.node].weights;
         let morphed = primitive.positions.iter().enumerate().map(|(i, &p)| {
@@ -497,42 +542,45 @@ fn pose(
                 .fold(p, |acc, (target, &w)| acc + w * target[i])
         });
         let offset = mesh.positions.len() as u32;
-        let (posed, flip): (Vec<Vec3>, bool) = match (&primitive.skin, skins.get(&primitive.node)) {
-            (Some((joints, weights)), Some((skin_joints, inverse_bind))) => {
-                let matrices: Vec<Mat4> = skin_joints
-                    .iter()
-                    .zip(inverse_bind)
-                    .map(|(&j, ibm)| global(j) * *ibm)
-                    .collect();
-                let posed = morphed
-                    .enumerate()
-                    .map(|(i, p)| {
-                        let mut sum = Vec4::ZERO;
-                        for k in 0..4 {
-                            let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
-                                GeomError::parse(
-                                    path,
-                                    format!(
-                                        "vertex {i} uses joint {} outside its skin",
-                                        joints[i][k]
-                                    ),
-                                )
-                            })?;
-                            sum += weights[i][k] * (*m * p.extend(1.0));
-                        }
-                        Ok(sum.truncate())
-                    })
-                    .collect::<Result<Vec<Vec3>>>()?;
-                (posed, false)
-            }
-            _ => {
-                let m = global(primitive.node);
-                (
-                    morphed.map(|p| m.transform_point3(p)).collect(),
-                    m.determinant() < 0.0,
-                )
-            }
-        };
+        let (posed, flip, turn): (Vec<Vec3>, bool, Mat4) =
+            match (&primitive.skin, skins.get(&primitive.node)) {
+                (Some((joints, weights)), Some((skin_joints, inverse_bind))) => {
+                    let matrices: Vec<Mat4> = skin_joints
+                        .iter()
+                        .zip(inverse_bind)
+                        .map(|(&j, ibm)| global(j) * *ibm)
+                        .collect();
+                    let posed = morphed
+                        .enumerate()
+                        .map(|(i, p)| {
+                            let mut sum = Vec4::ZERO;
+                            for k in 0..4 {
+                                let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
+                                    GeomError::parse(
+                                        path,
+                                        format!(
+                                            "vertex {i} uses joint {} outside its skin",
+                                            joints[i][k]
+                                        ),
+                                    )
+                                })?;
+                                sum += weights[i][k] * (*m * p.extend(1.0));
+                            }
+                            Ok(sum.truncate())
+                        })
+                        .collect::<Result<Vec<Vec3>>>()?;
+                    (posed, false, Mat4::IDENTITY)
+                }
+                _ => {
+                    let m = global(primitive.node);
+                    (
+                        morphed.map(|p| m.transform_point3(p)).collect(),
+                        m.determinant() < 0.0,
+                        m,
+                    )
+                }
+            };
+        attributes.extend(primitive, turn);
         mesh.positions.extend(posed);
         mesh.triangles
             .extend(primitive.triangles.iter().map(|&[a, b, c]| {
@@ -550,7 +598,67 @@ fn pose(
         }
     }
     mesh.colors = with_colors.then_some(colors);
+    mesh.attributes = attributes.into_mesh_attributes();
     Ok(mesh)
+}
+
+/// The custom attributes of a posed mesh, gathered over its primitives (zero where a primitive
+/// lacks one).
+struct CustomAttributes {
+    scalars: BTreeMap<String, Vec<f32>>,
+    vectors: BTreeMap<String, Vec<Vec3>>,
+}
+
+impl CustomAttributes {
+    fn of(primitives: &[Primitive]) -> Self {
+        let names = |f: fn(&Primitive) -> Vec<String>| -> Vec<String> {
+            let mut all: Vec<String> = primitives.iter().flat_map(f).collect();
+            all.sort();
+            all.dedup();
+            all
+        };
+        Self {
+            scalars: names(|p| p.scalars.keys().cloned().collect())
+                .into_iter()
+                .map(|n| (n, Vec::new()))
+                .collect(),
+            vectors: names(|p| p.vectors.keys().cloned().collect())
+                .into_iter()
+                .map(|n| (n, Vec::new()))
+                .collect(),
+        }
+    }
+
+    /// Appends `primitive`'s values, its vectors turned by `transform`'s linear part.
+    fn extend(&mut self, primitive: &Primitive, transform: Mat4) {
+        let n = primitive.positions.len();
+        for (name, values) in &mut self.scalars {
+            match primitive.scalars.get(name) {
+                Some(v) => values.extend_from_slice(v),
+                None => values.extend(std::iter::repeat_n(0.0, n)),
+            }
+        }
+        for (name, values) in &mut self.vectors {
+            match primitive.vectors.get(name) {
+                Some(v) => values.extend(v.iter().map(|d| transform.transform_vector3(*d))),
+                None => values.extend(std::iter::repeat_n(Vec3::ZERO, n)),
+            }
+        }
+    }
+
+    /// As [`Mesh::attributes`]: scalars by name, vectors as `NAME_x`, `NAME_y`, `NAME_z`.
+    fn into_mesh_attributes(self) -> BTreeMap<String, Vec<f32>> {
+        let mut out = self.scalars;
+        for (name, values) in self.vectors {
+            for (axis, component) in ["x", "y", "z"].into_iter().zip(0..3) {
+                out.insert(
+                    format!("{name}_{axis}"),
+                    values.iter().map(|v| v[component]).collect(),
+                );
+            }
+        }
+        out
+    }
 }
 
 /// Merges vertices whose positions (and colours) are bitwise equal in every frame, keeping the
@@ -587,6 +695,11 @@ fn weld_identical(frames: Vec<Mesh>) -> Vec<Mesh> {
                 .triangles
                 .iter()
                 .map(|t| t.map(|v| remap[v as usize]))
+                .collect(),
+            attributes: frame
+                .attributes
+                .iter()
+                .map(|(name, values)| (name.clone(), kept.iter().map(|&v| values[v]).collect()))
                 .collect(),
             ..Mesh::default()
         })
