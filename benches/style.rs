@@ -14,7 +14,9 @@
 //! Wave, the draft preset's finest level at 128² and 256²): render, the style loss with its
 //! gradient through VGG16, the renderer's backward, the two solves with M and the shape
 //! constraints. It is the difference between runs of 12 and 2 iterations over 10, so the
-//! level's setup (factorisation, style target, evaluations) cancels.
+//! level's setup (factorisation, style target, evaluations) cancels. The `guided` rows are the
+//! same at 128² with an `around:0,1,0` orientation field over K = 1 and K = 8 rotations of the
+//! style (Sec. 3.3): the field's flat render, the per-pixel weights and K searches per layer.
 //!
 //! `cargo bench --bench style` (`-- cpu`, `-- gpu` or `-- iteration` for one part).
 
@@ -27,6 +29,7 @@ use meshstyle_app::stylize::config::{Level, preset};
 use meshstyle_app::stylize::optimize::{Job, optimise};
 use meshstyle_app::stylize::progress::{Mode, Reporter};
 use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::orientation::{OrientationSpec, orientation_field};
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::style::nearest_neighbours;
 use meshstyle_gpu::cpu::vgg;
@@ -205,12 +208,17 @@ fn bench_gpu(weights: &VggWeights) {
     );
 }
 
-/// One draft iteration at `size`², from the difference of a 12- and a 2-iteration level.
-fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
+/// One draft iteration at `size`², from the difference of a 12- and a 2-iteration level;
+/// guided by an `around:0,1,0` orientation field over K = `rotations` copies of the style
+/// where `rotations` is given.
+fn draft_iteration(style: &CpuStyle, size: u32, rotations: Option<usize>) -> Duration {
     let mesh = meshstyle_geom::io::obj::parse(DEFAULT_MESH, std::path::Path::new("spot.obj"))
         .expect("the embedded mesh");
     let image = default_style();
     let finest = preset("draft").expect("a preset").levels[1].clone();
+    let field = rotations.map(|_| {
+        orientation_field(&mesh, &OrientationSpec::Around(glam::Vec3::Y)).expect("a field")
+    });
     let run = |iterations: usize| {
         let config = meshstyle_app::stylize::config::Config {
             resolution: size,
@@ -220,6 +228,7 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
                 ..finest.clone()
             }],
             evaluation_points: 1,
+            orientation_rotations: rotations,
             ..preset("draft").expect("a preset")
         };
         let job = Job {
@@ -232,7 +241,7 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
             input_volume: enclosed_volume(&mesh),
             framing: None,
             coherency: None,
-            orientation: None,
+            orientation: field.as_deref(),
         };
         optimise(&CpuRenderer, style, &job, &Reporter::new(Mode::Quiet)).expect("optimises");
     };
@@ -242,12 +251,20 @@ fn draft_iteration(style: &CpuStyle, size: u32) -> Duration {
 
 fn bench_iteration(weights: &VggWeights) {
     let style = CpuStyle::new(weights);
+    let row = |name: String, elapsed: Duration| {
+        println!("{name:<44} {:>10.1} ms", elapsed.as_secs_f64() * 1e3);
+    };
     for size in [128, 256] {
-        let elapsed = draft_iteration(&style, size);
-        println!(
-            "{:<44} {:>10.1} ms",
+        row(
             format!("cpu draft iteration {size}²"),
-            elapsed.as_secs_f64() * 1e3
+            draft_iteration(&style, size, None),
+        );
+    }
+    // Orientation control's cost (Sec. 3.3): K searches per layer and the flat field render.
+    for rotations in [1, 8] {
+        row(
+            format!("cpu draft iteration 128² guided K={rotations}"),
+            draft_iteration(&style, 128, Some(rotations)),
         );
     }
 }
