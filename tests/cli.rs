@@ -27,6 +27,45 @@ fn assert_fails_with(output: &std::process::Output, text: &str) {
     );
 }
 
+/// A config that keeps a `tiny` run quick: three held-out views, evaluations at the end only.
+fn quick_config(dir: &std::path::Path) -> std::path::PathBuf {
+    let config = dir.join("quick.toml");
+    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    config
+}
+
+/// `stylize --mesh MESH --preset tiny --config CONFIG --backend cpu --quiet --out OUT EXTRA…`,
+/// which must succeed; its stderr.
+fn stylize_tiny(
+    mesh: &str,
+    config: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> String {
+    let mut args = vec![
+        "stylize",
+        "--mesh",
+        mesh,
+        "--preset",
+        "tiny",
+        "--config",
+        config.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let output = meshstyle(&args);
+    assert!(
+        output.status.success(),
+        "stylize {mesh} {extra:?} failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
 fn info_json(spec: &str) -> serde_json::Value {
     let out = meshstyle(&["info", spec, "--json"]);
     assert!(
@@ -331,33 +370,9 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
 #[test]
 fn a_resumed_sequence_equals_one_run() {
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("quick.toml");
-    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    let config = quick_config(dir.path());
     let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
-    let run = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "stylize",
-            "--mesh",
-            &frames,
-            "--preset",
-            "tiny",
-            "--config",
-            config.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let output = meshstyle(&args);
-        assert!(
-            output.status.success(),
-            "stylize {extra:?} failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        String::from_utf8_lossy(&output.stderr).into_owned()
-    };
+    let run = |out: &std::path::Path, extra: &[&str]| stylize_tiny(&frames, &config, out, extra);
     let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
     run(&whole, &["--frames", "0..9"]);
     run(&parts, &["--frames", "0..4"]);
@@ -498,25 +513,7 @@ fn fixed_mask_pins_the_same_vertices_in_every_frame() {
         )
         .unwrap();
         let pattern = frames.join("ball_%d.ply");
-        let output = meshstyle(&[
-            "stylize",
-            "--mesh",
-            pattern.to_str().unwrap(),
-            "--preset",
-            "tiny",
-            "--config",
-            config.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
+        stylize_tiny(pattern.to_str().unwrap(), &config, &out, &[]);
         (0..3)
             .map(|t| {
                 let result = read_mesh(&out.join(format!("ball_{t}.ply"))).unwrap();
@@ -552,33 +549,10 @@ fn an_animated_gltf_gives_an_animated_glb() {
         Input::Mesh(_) => panic!("{path}: not animated"),
     };
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("quick.toml");
-    std::fs::write(&config, "held_out_views = 3\nevaluation_points = 1\n").unwrap();
+    let config = quick_config(dir.path());
     let input = asset("gltf/cloth_morph_suzanne_rot.glb");
     let out = dir.path().join("out");
-    let run = |frames: &[&str]| {
-        let mut args = vec![
-            "stylize",
-            "--mesh",
-            &input,
-            "--preset",
-            "tiny",
-            "--config",
-            config.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(frames);
-        let output = meshstyle(&args);
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-    };
+    let run = |frames: &[&str]| stylize_tiny(&input, &config, &out, frames);
     let animation = out.join("cloth_morph_suzanne_rot.glb");
     run(&["--frames", "0..4"]);
     assert!(!animation.exists(), "frames 5..10 are still missing");

@@ -258,6 +258,24 @@ fn pixel_weights_prefer_the_rotation_along_the_field() {
     assert!(faded.data[0] < at(0, 0) && faded.data[0] > 0.125);
 }
 
+/// The neural-neighbour target at relu2_1 and relu3_1 of `images` in `groups`.
+fn nn_target<S: meshstyle_gpu::style::StyleBackend>(
+    style: &S,
+    images: &[meshstyle_gpu::vgg::FeatureMap],
+    groups: &[usize],
+) -> S::Target {
+    use meshstyle_gpu::style::{LossKind, Subsample};
+    style
+        .target(
+            LossKind::NeuralNeighbour,
+            &[2, 4],
+            images,
+            groups,
+            Subsample::default(),
+        )
+        .unwrap()
+}
+
 /// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) is
 /// the same on wgpu as on the CPU, and differs from the unguided union of the same rotations.
 #[test]
@@ -267,7 +285,6 @@ fn the_guided_loss_agrees_between_the_backends() {
     use meshstyle_app::stylize::orientation::OrientationGuide;
     use meshstyle_geom::orientation::orientation_field;
     use meshstyle_gpu::cpu::style::CpuStyle;
-    use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
     use meshstyle_gpu::vgg::VggWeights;
     use meshstyle_gpu::wgpu_backend::style::GpuStyle;
     use meshstyle_gpu::{CpuRenderer, WgpuRenderer};
@@ -287,22 +304,13 @@ fn the_guided_loss_agrees_between_the_backends() {
     let opposite = meshstyle_geom::topology::opposite_across_edges(&sphere.triangles);
     let scene = Scene::of_mesh(&sphere, &opposite);
     let (images, groups) = style_set(&style, size, 4, true).unwrap();
-    let layers = [2, 4]; // relu2_1, relu3_1
     let weights = VggWeights::embedded();
     let guided = Weighting {
         background: false,
         orientation: Some(&guide),
     };
     let cpu_style = CpuStyle::new(&weights);
-    let cpu_target = cpu_style
-        .target(
-            LossKind::NeuralNeighbour,
-            &layers,
-            &images,
-            &groups,
-            Subsample::default(),
-        )
-        .unwrap();
+    let cpu_target = nn_target(&cpu_style, &images, &groups);
     let cpu = mean_loss(
         &CpuRenderer,
         &cpu_style,
@@ -325,15 +333,7 @@ fn the_guided_loss_agrees_between_the_backends() {
         "one plane of weights against four groups is an error"
     );
     let union_groups = vec![0; groups.len()];
-    let union_target = cpu_style
-        .target(
-            LossKind::NeuralNeighbour,
-            &layers,
-            &images,
-            &union_groups,
-            Subsample::default(),
-        )
-        .unwrap();
+    let union_target = nn_target(&cpu_style, &images, &union_groups);
     let union = mean_loss(
         &CpuRenderer,
         &cpu_style,
@@ -347,15 +347,7 @@ fn the_guided_loss_agrees_between_the_backends() {
         panic!("{e}\nRun the tests with scripts/test: it installs a software adapter")
     });
     let gpu_style = GpuStyle::new(std::sync::Arc::clone(&gpu_renderer.context), &weights).unwrap();
-    let gpu_target = gpu_style
-        .target(
-            LossKind::NeuralNeighbour,
-            &layers,
-            &images,
-            &groups,
-            Subsample::default(),
-        )
-        .unwrap();
+    let gpu_target = nn_target(&gpu_style, &images, &groups);
     let gpu = mean_loss(
         &gpu_renderer,
         &gpu_style,
