@@ -27,30 +27,60 @@ fn write_stripes(path: &Path) {
     image.save(path).unwrap();
 }
 
-/// A sphere stylized with the stripes under `orientation` at 96 px: one level of 60
-/// iterations, K = 4, relief within 2 px.
-fn stylize_sphere(dir: &Path, orientation: &str) -> (Mesh, Mesh) {
-    let (mesh_path, style, config) = (
-        dir.join("sphere.ply"),
-        dir.join("stripes.png"),
-        dir.join("small.toml"),
-    );
+/// How a test stylizes: where, at what size, on which VGG16 layers, for how long.
+struct Budget {
+    backend: Backend,
+    resolution: u32,
+    layers: &'static str,
+    iterations: usize,
+}
+
+/// The CPU's: 96 px, relu2_1 to relu4_1, 60 iterations.
+const CPU: Budget = Budget {
+    backend: Backend::Cpu,
+    resolution: SIZE,
+    layers: r#""relu2_1", "relu3_1", "relu4_1""#,
+    iterations: 60,
+};
+
+/// Lavapipe's, which computes far slower: 64 px, relu2_1 and relu3_1, 40 iterations.
+const GPU: Budget = Budget {
+    backend: Backend::Gpu,
+    resolution: 64,
+    layers: r#""relu2_1", "relu3_1""#,
+    iterations: 40,
+};
+
+/// A sphere stylized with the stripes under `orientation` within `budget`: one level, K = 4,
+/// relief within 2 px.
+fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh) {
+    let (mesh_path, style) = (dir.join("sphere.ply"), dir.join("stripes.png"));
     let sphere = shapes::icosphere(4);
     if !mesh_path.exists() {
         write_mesh(&mesh_path, &sphere, Format::Ply).unwrap();
         write_stripes(&style);
-        std::fs::write(
-            &config,
-            format!(
-                "resolution = {SIZE}\norientation_rotations = 4\nheld_out_views = 1\n\
-                 evaluation_points = 1\nrelief_depth = 2.0\nlevels = [{{ scale = 1.0, \
-                 lambda = 1.0, learning_rate = 0.003, iterations = 60, mask_ratio = 0.0, \
-                 color_iterations = 0 }}]\n"
-            ),
-        )
-        .unwrap();
     }
     let out: PathBuf = dir.join(orientation.replace([':', ','], "_"));
+    std::fs::create_dir_all(&out).unwrap();
+    let config = out.join("budget.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "resolution = {}\nlayers = [{}]\norientation_rotations = 4\nheld_out_views = 1\n\
+             evaluation_points = 1\nrelief_depth = 2.0\nlevels = [{{ scale = 1.0, \
+             lambda = 1.0, learning_rate = {}, iterations = {}, mask_ratio = 0.0, \
+             color_iterations = 0 }}]\n",
+            budget.resolution,
+            budget.layers,
+            if budget.resolution < SIZE {
+                0.004
+            } else {
+                0.003
+            },
+            budget.iterations
+        ),
+    )
+    .unwrap();
     let options = Options {
         mesh: Some(mesh_path),
         style: Some(style),
@@ -58,7 +88,7 @@ fn stylize_sphere(dir: &Path, orientation: &str) -> (Mesh, Mesh) {
         preset: "draft".into(),
         config: Some(config),
         seed: 1,
-        backend: Backend::Cpu,
+        backend: budget.backend,
         mask: None,
         stages: None,
         loss: None,
@@ -69,7 +99,9 @@ fn stylize_sphere(dir: &Path, orientation: &str) -> (Mesh, Mesh) {
         orientation: Some(orientation.parse::<OrientationSpec>().unwrap()),
         progress: Mode::Quiet,
     };
-    let summary = run(&options).unwrap();
+    let summary = run(&options).unwrap_or_else(|e| {
+        panic!("{e:#}\nRun the tests with scripts/test: it installs a software adapter")
+    });
     (sphere, read_mesh(&summary.mesh_path).unwrap())
 }
 
@@ -167,13 +199,14 @@ fn share_along(input: &Mesh, output: &Mesh, field: impl Fn(Vec3) -> Vec3) -> f32
     (along / total) as f32
 }
 
-#[test]
-fn a_constant_field_turns_the_relief_with_it() {
+/// Stylizes under constant:1,0,0 and constant:0,1,0 within `budget` and checks that the
+/// relief's stripes run along x, then turn by 90° ± 20°.
+fn check_constant_fields_turn_the_relief(budget: &Budget) {
     let dir = tempfile::tempdir().unwrap();
     let front = ViewDirection::new(0.0, 0.0);
     let mut directions = Vec::new();
     for field in ["constant:1,0,0", "constant:0,1,0"] {
-        let (input, output) = stylize_sphere(dir.path(), field);
+        let (input, output) = stylize_sphere(dir.path(), field, budget);
         let (angle, coherence) = stripe_direction(&difference_gradients(&input, &output, front));
         eprintln!("{field}: stripes at {angle:.1}°, coherence {coherence:.2}");
         assert!(
@@ -197,13 +230,23 @@ fn a_constant_field_turns_the_relief_with_it() {
 }
 
 #[test]
+fn a_constant_field_turns_the_relief_with_it() {
+    check_constant_fields_turn_the_relief(&CPU);
+}
+
+#[test]
+fn a_constant_field_turns_the_relief_on_the_gpu() {
+    check_constant_fields_turn_the_relief(&GPU);
+}
+
+#[test]
 fn an_around_field_gives_rings_about_its_axis() {
     let dir = tempfile::tempdir().unwrap();
     let circles = |p: Vec3| Vec3::Y.cross(p);
-    let (input, around) = stylize_sphere(dir.path(), "around:0,1,0");
+    let (input, around) = stylize_sphere(dir.path(), "around:0,1,0", &CPU);
     let rings = share_along(&input, &around, circles);
     // Meridians, the stripes of a field along Y, cross those circles everywhere.
-    let (_, meridians) = stylize_sphere(dir.path(), "constant:0,1,0");
+    let (_, meridians) = stylize_sphere(dir.path(), "constant:0,1,0", &CPU);
     let across = share_along(&input, &meridians, circles);
     eprintln!(
         "share of the relief's gradient along circles about Y: around {rings:.2}, \
