@@ -265,13 +265,14 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
     }
 }
 
-/// Defaults of temporal coherency, from cloth_drape's frames 0–19 on `tiny` (README,
-/// "Sequences"): without it the displacement changes by 129% of itself from frame to frame;
-/// α = 0.15 over μ = 10 iterations brings that to 30%, while stronger blends (0.3 or 0.5)
-/// carry nearly all of each frame's displacement into the next, so that it accumulates up
-/// to the relief bound.
-const TEMPORAL_ALPHA: f32 = 0.15;
-const TEMPORAL_PERIOD: usize = 10;
+/// Defaults of temporal coherency, from cloth_drape's and liquid_splash's frames 0–7 on
+/// `draft` (README, "Sequences"): without it the displacement changes by 74% (cloth) and 111%
+/// (liquid) of itself from frame to frame. A blend that fades out within a level's first
+/// iterations (α 0.15, μ 10) only halves that, since the level's remaining iterations redraw
+/// the pattern; a weak pull over a whole draft level (α 0.05, μ 200) brings it to 28% and 31%,
+/// with the judge's fg_ratio within 0.02 of the uncoupled frames'.
+const TEMPORAL_ALPHA: f32 = 0.05;
+const TEMPORAL_PERIOD: usize = 200;
 
 /// A preset by name: Table 1's rows, `draft` (a clearly stylized result on a 2-core CPU in
 /// about two minutes) and `tiny` (seconds; for tests and CI).
