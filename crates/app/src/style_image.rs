@@ -167,14 +167,20 @@ pub fn check_style_size(image: &RgbImage, render_size: u32, rotations: usize) ->
         .min_by_key(|(w, h)| *w.min(h))
         .expect("at least one rotation");
     if sw.min(sh) < MIN_STYLE_SIDE {
+        let turned = (sw, sh) != scaled;
         bail!(
             "the style image resized to a long side of {long_side} px is {sw}×{sh}{}, under the \
-             {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; use a larger style image or a \
-             larger first-level scale",
-            if (sw, sh) == scaled {
-                ""
+             {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; {}",
+            if turned {
+                " where rotated (the valid region of the turned image)"
             } else {
-                " where rotated"
+                ""
+            },
+            if turned {
+                "render larger (a larger resolution or first-level scale), or keep to quarter \
+                 turns, which keep the whole image (orientation_rotations = 4)"
+            } else {
+                "use a larger style image or a larger first-level scale"
             }
         );
     }

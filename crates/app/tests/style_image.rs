@@ -61,7 +61,10 @@ fn bad_style_inputs_are_clear_errors() {
     let rotated = style_set(&default_style(), 64, 8, false)
         .unwrap_err()
         .to_string();
-    assert!(rotated.contains("where rotated"), "{rotated}");
+    assert!(
+        rotated.contains("where rotated") && rotated.contains("orientation_rotations = 4"),
+        "{rotated}"
+    );
 }
 
 fn pattern(channels: usize, height: usize, width: usize) -> FeatureMap {

@@ -81,7 +81,27 @@ impl FromStr for OrientationSpec {
 
 /// The orientation field of `spec` on `mesh`: unit tangent vectors, zero where it vanishes.
 pub fn orientation_field(mesh: &Mesh, spec: &OrientationSpec) -> Result<Vec<Vec3>> {
-    let raw = raw_field(mesh, spec)?;
+    orientation_field_advected(mesh, spec, &mesh.positions)
+}
+
+/// [`orientation_field`] on a frame of a sequence, with curl noise carried along by the motion
+/// (Fig. 14): the noise is sampled at each vertex's `rest` position (where the flow brought
+/// it from, in the first frame), so the field moves with the surface instead of the surface
+/// sliding through it. The other kinds are fields of the world (or of the frame's own data)
+/// and ignore `rest`.
+pub fn orientation_field_advected(
+    mesh: &Mesh,
+    spec: &OrientationSpec,
+    rest: &[Vec3],
+) -> Result<Vec<Vec3>> {
+    if rest.len() != mesh.positions.len() {
+        return Err(GeomError::LengthMismatch {
+            what: "rest positions of an orientation field".into(),
+            expected: mesh.positions.len(),
+            actual: rest.len(),
+        });
+    }
+    let raw = raw_field(mesh, spec, rest)?;
     let normals = vertex_normals(&mesh.positions, &mesh.triangles);
     Ok(raw
         .iter()
@@ -101,9 +121,9 @@ pub fn tangent_direction(f: Vec3, n: Vec3) -> Vec3 {
     }
 }
 
-fn raw_field(mesh: &Mesh, spec: &OrientationSpec) -> Result<Vec<Vec3>> {
+fn raw_field(mesh: &Mesh, spec: &OrientationSpec, rest: &[Vec3]) -> Result<Vec<Vec3>> {
     let n = mesh.positions.len();
-    let (centre, radius) = bounding_sphere(&mesh.positions);
+    let (centre, _) = bounding_sphere(&mesh.positions);
     Ok(match spec {
         OrientationSpec::Constant(d) => vec![*d; n],
         OrientationSpec::Around(axis) => mesh
@@ -112,8 +132,8 @@ fn raw_field(mesh: &Mesh, spec: &OrientationSpec) -> Result<Vec<Vec3>> {
             .map(|p| axis.normalize().cross(*p - centre))
             .collect(),
         OrientationSpec::Curl { scale, seed } => {
-            let noise = CurlNoise::new(*seed, scale * radius);
-            mesh.positions.iter().map(|p| noise.at(*p)).collect()
+            let noise = CurlNoise::new(*seed, scale * bounding_sphere(rest).1);
+            rest.iter().map(|p| noise.at(*p)).collect()
         }
         OrientationSpec::Attribute(name) => attribute_vectors(mesh, name)?,
     })

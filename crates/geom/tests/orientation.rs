@@ -127,3 +127,34 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         assert!(error.contains(expected), "{text}: {error}");
     }
 }
+
+#[test]
+fn advected_curl_noise_moves_with_the_surface() {
+    use meshstyle_geom::orientation::orientation_field_advected;
+    let still = shapes::icosphere(3);
+    let mut moved = still.clone();
+    for p in &mut moved.positions {
+        *p += Vec3::new(0.4, -0.2, 0.1);
+    }
+    let curl = spec("curl:0.5,2");
+    let at_rest = orientation_field(&still, &curl).unwrap();
+    let carried = orientation_field_advected(&moved, &curl, &still.positions).unwrap();
+    let largest_difference = |a: &[Vec3], b: &[Vec3]| {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0f32, f32::max)
+    };
+    let carried_off = largest_difference(&carried, &at_rest);
+    assert!(
+        carried_off < 1e-4,
+        "sampled where the vertices came from: off by {carried_off}"
+    );
+    let fixed = orientation_field(&moved, &curl).unwrap();
+    assert!(
+        largest_difference(&fixed, &at_rest) > 0.5,
+        "a world-fixed noise differs where the surface moved to"
+    );
+    let error = orientation_field_advected(&moved, &curl, &still.positions[1..]).unwrap_err();
+    assert!(error.to_string().contains("rest positions"), "{error}");
+}

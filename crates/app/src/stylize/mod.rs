@@ -30,7 +30,7 @@ use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
-use meshstyle_geom::orientation::{OrientationSpec, orientation_field};
+use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -393,11 +393,20 @@ fn refine_input(
 
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were
 /// interpolated onto its vertices), if any.
-fn orientation_of(options: &Options, mesh: &Mesh) -> Result<Option<Vec<Vec3>>> {
+/// On a sequence's frame, `rest` gives where its vertices were in the first frame, which curl
+/// noise is sampled at so that it moves with the surface.
+fn orientation_of(
+    options: &Options,
+    mesh: &Mesh,
+    rest: Option<&[Vec3]>,
+) -> Result<Option<Vec<Vec3>>> {
     options
         .orientation
         .as_ref()
-        .map(|spec| orientation_field(mesh, spec).context("--orientation"))
+        .map(|spec| {
+            orientation_field_advected(mesh, spec, rest.unwrap_or(&mesh.positions))
+                .context("--orientation")
+        })
         .transpose()
 }
 
@@ -490,7 +499,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .map(|m| load_mask(m, &input))
         .transpose()?;
     let (mesh, user_mask, subdivisions) = refine_input(&input, &config, user_mask)?;
-    let orientation = orientation_of(options, &mesh).with_context(|| mesh_name.clone())?;
+    let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
     let job = Job {

@@ -17,7 +17,9 @@ use meshstyle_geom::io::{
     write_mesh,
 };
 use meshstyle_geom::measure::enclosed_volume;
-use meshstyle_geom::transport::{VelocitySource, velocities};
+use meshstyle_geom::orientation::OrientationSpec;
+use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
@@ -180,6 +182,9 @@ struct Loaded {
     framing: Framing,
     /// All refined frames share one vertex numbering and triangle list.
     constant_topology: bool,
+    /// For curl-noise orientation, where each frame's vertices were in the first frame
+    /// ([`rest_positions`]); empty otherwise.
+    rest: Vec<Vec<glam::Vec3>>,
 }
 
 impl Loaded {
@@ -214,8 +219,15 @@ impl Loaded {
             pair[0].positions.len() == pair[1].positions.len()
                 && pair[0].triangles == pair[1].triangles
         });
+        let advected = matches!(options.orientation, Some(OrientationSpec::Curl { .. }));
+        let rest = if advected {
+            rest_positions(&refined, constant_topology)?
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             constant_topology,
+            rest,
             framing: Framing::of(&all),
             format: options.format.unwrap_or(input_format),
             frames,
@@ -277,6 +289,32 @@ impl Loaded {
         }
         warnings
     }
+}
+
+/// Where each frame's vertices were in the first frame, following the motion: the same
+/// vertex's first position with constant topology; otherwise frame t − 1's rest positions
+/// carried to frame t's vertices by the semi-Lagrangian transport of Eq. 6 (velocities from the
+/// file, else zero). Recomputed from frame 0 on every run, so a resumed run sees the same.
+fn rest_positions(refined: &[Mesh], constant_topology: bool) -> Result<Vec<Vec<glam::Vec3>>> {
+    let first = refined[0].positions.clone();
+    if constant_topology {
+        return Ok(vec![first; refined.len()]);
+    }
+    let mut rest = vec![first];
+    for pair in refined.windows(2) {
+        let (previous, frame) = (&pair[0], &pair[1]);
+        let (velocity, _) = velocities(frame, Some(previous));
+        let interpolator = ShepardInterpolator::new(&previous.positions)?;
+        let carried = semi_lagrangian(
+            &interpolator,
+            rest.last().expect("the first frame's"),
+            &frame.positions,
+            &velocity,
+            1.0,
+        )?;
+        rest.push(carried);
+    }
+    Ok(rest)
 }
 
 /// Runs `meshstyle stylize` on the sequence `options.mesh`, frames `range` (inclusive indices
@@ -354,8 +392,8 @@ fn stylize_frame(
     };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
-    let orientation =
-        orientation_of(options, refined).with_context(|| loaded.frames[t].name.clone())?;
+    let orientation = orientation_of(options, refined, loaded.rest.get(t).map(Vec::as_slice))
+        .with_context(|| loaded.frames[t].name.clone())?;
     let coherency = match &previous {
         Some((mesh, stylized)) if session.config.temporal_alpha > 0.0 => Some(Coherency::new(
             mesh,
