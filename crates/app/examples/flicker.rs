@@ -60,7 +60,7 @@ fn main() -> Result<()> {
 /// T(d_{t−1}) on `frame`'s vertices.
 fn transported(previous: &Mesh, displacement: &[Vec3], frame: &Mesh) -> Result<Vec<Vec3>> {
     let (velocity, _) = velocities(frame, Some(previous));
-    if frame.positions.len() == previous.positions.len() && frame.triangles == previous.triangles {
+    if frame.same_topology(previous) {
         return Ok(displacement.to_vec());
     }
     let interpolator = ShepardInterpolator::new(&previous.positions)?;

@@ -26,6 +26,12 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// Whether `other` has the same vertex count and triangles, so that vertex v of one is
+    /// vertex v of the other (constant topology between frames).
+    pub fn same_topology(&self, other: &Mesh) -> bool {
+        self.positions.len() == other.positions.len() && self.triangles == other.triangles
+    }
+
     /// A mesh of positions and triangles only.
     pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
         Self {
@@ -135,6 +141,14 @@ fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()
     }
 }
 
+/// Whether all `frames` have the first's vertex count and triangles (see
+/// [`Mesh::same_topology`]).
+pub fn share_topology(frames: &[Mesh]) -> bool {
+    frames
+        .windows(2)
+        .all(|pair| pair[0].same_topology(&pair[1]))
+}
+
 /// An animated mesh: one [`Mesh`] per frame, with constant or changing topology.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Sequence {
@@ -151,11 +165,6 @@ impl Sequence {
     /// Whether every frame has the same vertex count and triangles as the first (cloth, skinned
     /// characters) rather than changing topology (liquids).
     pub fn has_constant_topology(&self) -> bool {
-        match self.frames.split_first() {
-            None => true,
-            Some((first, rest)) => rest.iter().all(|f| {
-                f.positions.len() == first.positions.len() && f.triangles == first.triangles
-            }),
-        }
+        share_topology(&self.frames)
     }
 }

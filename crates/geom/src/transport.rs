@@ -32,20 +32,15 @@ pub fn velocities(frame: &Mesh, previous: Option<&Mesh>) -> (Vec<Vec3>, Velocity
         return (v.clone(), VelocitySource::Attribute);
     }
     match previous {
-        Some(prev)
-            if prev.positions.len() == frame.positions.len()
-                && prev.triangles == frame.triangles =>
-        {
-            (
-                frame
-                    .positions
-                    .iter()
-                    .zip(&prev.positions)
-                    .map(|(x, x_prev)| *x - *x_prev)
-                    .collect(),
-                VelocitySource::FrameDifference,
-            )
-        }
+        Some(prev) if prev.same_topology(frame) => (
+            frame
+                .positions
+                .iter()
+                .zip(&prev.positions)
+                .map(|(x, x_prev)| *x - *x_prev)
+                .collect(),
+            VelocitySource::FrameDifference,
+        ),
         _ => (
             vec![Vec3::ZERO; frame.positions.len()],
             VelocitySource::Unavailable,

@@ -40,11 +40,13 @@ pub trait DifferentiableRenderer {
         grad_images: &[Image],
     ) -> Result<SceneGradient, GpuError>;
 
-    /// A flat render of the per-vertex vector `field` seen from `view` (Sec. 3.3): per pixel
-    /// (row-major) the visible triangle's interpolated field projected onto the image axes
+    /// A flat render of the per-vertex vector `field` seen from `view` (Sec. 3.3), over the
+    /// raster of `rendered`, a forward pass of the same scene and view: per pixel (row-major)
+    /// the visible triangle's interpolated field projected onto the image axes
     /// ([`View::screen_direction`]), zero on background; occlusion respected, no lighting.
     fn vector_field(
         &self,
+        rendered: &Self::Rendered,
         scene: &Scene,
         field: &[glam::Vec3],
         view: &View,
@@ -95,11 +97,12 @@ impl DifferentiableRenderer for CpuRenderer {
 
     fn vector_field(
         &self,
+        rendered: &Self::Rendered,
         scene: &Scene,
         field: &[glam::Vec3],
         view: &View,
     ) -> Result<Vec<glam::Vec2>, GpuError> {
-        Ok(cpu::render_vector_field(scene, field, view))
+        Ok(cpu::vector_field_of(rendered, scene, field, view))
     }
 
     fn describe(&self) -> String {
@@ -187,12 +190,13 @@ impl DifferentiableRenderer for WgpuRenderer {
 
     fn vector_field(
         &self,
+        rendered: &Self::Rendered,
         scene: &Scene,
         field: &[glam::Vec3],
         view: &View,
     ) -> Result<Vec<glam::Vec2>, GpuError> {
         self.kernels
-            .render_vector_field(&self.context, scene, field, view)
+            .vector_field_on(&self.context, scene, field, view, &rendered.raster)
     }
 
     fn describe(&self) -> String {

@@ -33,7 +33,7 @@ fn pixel_weights<R: DifferentiableRenderer>(
     let coverage = (!weighting.background).then(|| renderer.coverage(rendered));
     Ok(match weighting.orientation {
         Some(guide) => {
-            let screen = renderer.vector_field(scene, &guide.field, view)?;
+            let screen = renderer.vector_field(rendered, scene, &guide.field, view)?;
             Some(guide.weights(&screen, coverage.as_deref(), view.size))
         }
         None => coverage.map(|covered| PixelWeights {

@@ -17,6 +17,7 @@ use meshstyle_geom::io::{
     write_mesh,
 };
 use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::mesh::share_topology;
 use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
@@ -215,10 +216,7 @@ impl Loaded {
             .into_iter()
             .unzip();
         let all: Vec<glam::Vec3> = refined.iter().flat_map(|m| m.positions.clone()).collect();
-        let constant_topology = refined.windows(2).all(|pair| {
-            pair[0].positions.len() == pair[1].positions.len()
-                && pair[0].triangles == pair[1].triangles
-        });
+        let constant_topology = share_topology(&refined);
         let advected = matches!(options.orientation, Some(OrientationSpec::Curl { .. }));
         let rest = if advected {
             rest_positions(&refined, constant_topology)?

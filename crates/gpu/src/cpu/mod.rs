@@ -122,16 +122,37 @@ fn render_view(scene: &Scene, normals: &[Vec3], view: &View, material: &Material
 /// triangle's barycentric interpolation of the field, projected to screen space
 /// ([`View::screen_direction`]); zero on background. Occlusion is respected; no lighting.
 pub fn render_vector_field(scene: &Scene, field: &[Vec3], view: &View) -> Vec<Vec2> {
-    let size = view.size as usize;
     let screen = rasterize::screen_vertices(scene.positions, &view.camera, view.size);
     let raster = rasterize::rasterize(&screen, scene.triangles, view.size);
+    field_on_raster(scene, field, view, &raster, &screen)
+}
+
+/// [`render_vector_field`] over the raster of `rendered`, a forward pass of the same scene
+/// and view.
+pub fn vector_field_of(
+    rendered: &RenderedView,
+    scene: &Scene,
+    field: &[Vec3],
+    view: &View,
+) -> Vec<Vec2> {
+    field_on_raster(scene, field, view, &rendered.raster, &rendered.screen)
+}
+
+fn field_on_raster(
+    scene: &Scene,
+    field: &[Vec3],
+    view: &View,
+    raster: &Raster,
+    screen: &[Vec3],
+) -> Vec<Vec2> {
+    let size = view.size as usize;
     (0..size * size)
         .map(|p| match raster.triangle[p] {
             BACKGROUND => Vec2::ZERO,
             t => {
                 let tri = scene.triangles[t as usize];
                 let b =
-                    interpolate::barycentrics(pixel_centre(p, size), screen_triangle(&screen, tri));
+                    interpolate::barycentrics(pixel_centre(p, size), screen_triangle(screen, tri));
                 view.screen_direction((0..3).map(|k| b[k] * field[tri[k] as usize]).sum())
             }
         })

@@ -263,9 +263,22 @@ impl GpuRenderer {
         let raster = self
             .rasterizer
             .rasterize(context, scene.positions, scene.triangles, view)?;
+        self.vector_field_on(context, scene, field, view, &raster)
+    }
+
+    /// [`Self::render_vector_field`] over an existing `raster` of the same scene and view (a
+    /// forward pass's), interpolated on the GPU.
+    pub fn vector_field_on(
+        &self,
+        context: &GpuContext,
+        scene: &Scene,
+        field: &[Vec3],
+        view: &View,
+        raster: &Raster,
+    ) -> Result<Vec<Vec2>, GpuError> {
         let pixels = (view.size * view.size) as usize;
         // The shading inputs of the upload go unused here; they cost one pass over the vertices.
-        let b = ViewBuffers::upload(context, scene, view, &Material::default(), &raster)?;
+        let b = ViewBuffers::upload(context, scene, view, &Material::default(), raster)?;
         let values = storage(context, "vector field", &vec3_words(field))?;
         let interpolated = output(context, "pixel vectors", 3 * pixels)?;
         let mut encoder = context.device.create_command_encoder(&Default::default());
