@@ -10,7 +10,8 @@
 //!   enclosed volume, bounding box) and [`topology`] (edges, components, defects);
 //! - orthographic [`camera`] sampling (Poisson-disk directions), stochastic and user [`mask`]s
 //!   (Sec. 3.5, 4.3), Shepard interpolation ([`shepard`]) and semi-Lagrangian [`transport`]
-//!   (Eq. 6), and orientation fields ([`orientation`], Sec. 3.3).
+//!   (Eq. 6), orientation fields ([`orientation`], Sec. 3.3) and the local [`thickness`] that
+//!   bounds the relief of thin parts.
 
 pub mod camera;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod smoothing;
 pub mod stats;
 pub mod subdivision;
 pub mod supernodal;
+pub mod thickness;
 pub mod topology;
 pub mod transport;
 

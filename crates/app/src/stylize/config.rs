@@ -123,6 +123,9 @@ pub struct Config {
     /// Normalise AdamW's steps by the largest second moment instead of per coordinate
     /// (Nicolet et al. 2021), which keeps the smooth direction of M⁻¹ ∂L/∂x.
     pub uniform_adam: bool,
+    /// The step size at a level's last iteration as a fraction of its `learning_rate`: the
+    /// rate follows a half cosine from the full rate down to this (1: constant).
+    pub final_rate: f32,
     /// AdamW's decoupled weight decay, applied to the displacement from the input in the
     /// parametrised space (so it pulls towards the input mesh, not the origin).
     pub weight_decay: f32,
@@ -146,6 +149,10 @@ pub struct Config {
     /// Bound every vertex's displacement from its input position to this many pixels of the
     /// level's render size (0: unbounded).
     pub relief_depth: f32,
+    /// Where the relief is bounded, bound it also by this share of the local thickness (the
+    /// depth through the shape to the opposite surface, [`meshstyle_geom::thickness`]), so
+    /// that thin parts are not carved through or merged (0: the depth alone).
+    pub relief_thickness_share: f32,
     /// Keep only the displacement finer than the smoothing (I + λ_s L)⁻¹ with this λ_s: after
     /// every step x ← x − (I + λ_s L)⁻¹(x − x₀), so the shape at larger scales stays the
     /// input's (0: off).
@@ -210,6 +217,16 @@ fn table_levels(scales: [f32; 3], lambdas: [f64; 3], rates: [f32; 3]) -> Vec<Lev
 /// "What the optimiser does").
 const DRAFT_RELIEF_DEPTH: f32 = 2.0;
 
+/// The share of the local thickness that `draft` and `tiny` let the relief take: 2 px would
+/// carve through a bunny's ears or a camel's legs at 128 px.
+const DRAFT_THICKNESS_SHARE: f32 = 0.2;
+
+/// The step size at the end of each `draft` and `tiny` level, as a fraction of the level's rate:
+/// the steps that follow one view's noisy gradient shrink as the level ends, so the relief the
+/// views agree on stays (the judge's fg_ratio on the five pairs: −0.011 to +0.002,
+/// README "What the optimiser does"). Table 1's presets keep the paper's constant rate.
+const DRAFT_FINAL_RATE: f32 = 0.1;
+
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
 /// Coarser levels at λ = 20 mostly flatten the mesh into large facets within draft budgets
@@ -247,6 +264,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         max_style_columns: 16_384,
         max_render_columns: 16_384,
         uniform_adam: false,
+        final_rate: 1.0,
         weight_decay: 0.0,
         stages: vec![Stage::Displacement],
         color_learning_rate: 0.02,
@@ -255,6 +273,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         along_normals: true,
         keep_volume: true,
         relief_depth: 0.0,
+        relief_thickness_share: 0.0,
         detail_lambda: 0.0,
         subdivide: Subdivide::Times(0),
         evaluation_points: 8,
@@ -295,10 +314,14 @@ pub fn preset(name: &str) -> Result<Config> {
         },
         "draft" => Config {
             relief_depth: DRAFT_RELIEF_DEPTH,
+            relief_thickness_share: DRAFT_THICKNESS_SHARE,
+            final_rate: DRAFT_FINAL_RATE,
             ..base(128, draft_levels(100, 200))
         },
         "tiny" => Config {
             relief_depth: DRAFT_RELIEF_DEPTH,
+            relief_thickness_share: DRAFT_THICKNESS_SHARE,
+            final_rate: DRAFT_FINAL_RATE,
             ..base(64, draft_levels(8, 8))
         },
         _ => bail!(
@@ -376,6 +399,15 @@ impl Config {
         if !(self.relief_depth >= 0.0 && self.relief_depth.is_finite()) {
             bail!("relief_depth must be ≥ 0 pixels, got {}", self.relief_depth);
         }
+        if !(0.0..=1.0).contains(&self.relief_thickness_share) {
+            bail!(
+                "relief_thickness_share must be in [0, 1], got {}",
+                self.relief_thickness_share
+            );
+        }
+        if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
+            bail!("final_rate must be in (0, 1], got {}", self.final_rate);
+        }
         if !(self.detail_lambda >= 0.0 && self.detail_lambda.is_finite()) {
             bail!("detail_lambda must be ≥ 0, got {}", self.detail_lambda);
         }
@@ -430,6 +462,14 @@ impl Config {
             .map(|l| self.render_size(l))
             .max()
             .unwrap_or(0)
+    }
+
+    /// The step-size factor at iteration m of n: ½(1 + cos(πm/(n − 1))) blended from 1 down to
+    /// `final_rate`.
+    pub fn rate_factor(&self, m: usize, n: usize) -> f32 {
+        let t = m as f32 / n.saturating_sub(1).max(1) as f32;
+        let cosine = 0.5 * (1.0 + (std::f32::consts::PI * t).cos());
+        self.final_rate + (1.0 - self.final_rate) * cosine
     }
 
     /// The render size of level `l`, in pixels.

@@ -18,8 +18,8 @@ pub struct ShapeConstraints<'a> {
     pub input: &'a [Vec3],
     /// The volume to keep (the input's), if any.
     pub volume: Option<f64>,
-    /// The largest distance |x − x₀| of any vertex from its input position, if any.
-    pub depth: Option<f32>,
+    /// Per vertex, the largest distance |x − x₀| from its input position, if any.
+    pub depth: Option<Vec<f32>>,
     /// A smoothing S = (I + λ_s L)⁻¹ whose part of the displacement is removed: x ← x − S(x − x₀),
     /// so that only relief finer than λ_s's scale remains and the shape at larger scales is the
     /// input's.
@@ -32,7 +32,7 @@ impl ShapeConstraints<'_> {
     ///
     /// Volume: one Newton step along the free part of ∂V/∂x in u-space, g = (1 − w) ⊙ ∂V/∂x:
     /// u ← u + s g and x ← x + s M⁻¹g with s = (V₀ − V(x)) / (∂V/∂x · M⁻¹g).
-    /// Depth: x clamped to the ball of radius `depth` about x₀, then u = M x.
+    /// Depth: x clamped to the ball of radius `depth[i]` about x₀, then u = M x.
     pub fn project(
         &self,
         operator: &SmoothingOperator,
@@ -58,9 +58,9 @@ impl ShapeConstraints<'_> {
                 x.iter_mut().zip(&moved).for_each(|(x, d)| *x += s * *d);
             }
         }
-        if let Some(depth) = self.depth {
+        if let Some(depth) = &self.depth {
             let mut clamped = false;
-            for (x, x0) in x.iter_mut().zip(self.input) {
+            for ((x, x0), &depth) in x.iter_mut().zip(self.input).zip(depth) {
                 let d = *x - *x0;
                 if d.length() > depth {
                     *x = *x0 + d * (depth / d.length());

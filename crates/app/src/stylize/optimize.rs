@@ -22,6 +22,7 @@ use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
 use meshstyle_geom::mask::pin;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, smoothing_product};
+use meshstyle_geom::thickness::local_thickness;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_geom::transport::semi_lagrangian;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -218,6 +219,8 @@ struct Plan<'a, R, S> {
     volume: f64,
     /// The smoothing whose part of the displacement is removed (`detail_lambda`).
     detail: Option<SmoothingOperator>,
+    /// The input's local thickness, where the relief bound uses it.
+    thickness: Option<Vec<f32>>,
     /// The orientation field with the style set's rotations, where there is a field.
     orientation: Option<OrientationGuide>,
 }
@@ -248,7 +251,9 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         let detail = (config.detail_lambda > 0.0)
             .then(|| SmoothingOperator::new(laplacian.clone(), config.detail_lambda))
             .transpose()?;
+        let framing = job.framing.unwrap_or_else(|| Framing::of(&mesh.positions));
         Ok(Self {
+            thickness: thickness(config, mesh, &framing)?,
             renderer,
             style,
             job,
@@ -256,7 +261,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             layers,
             kind,
             subsample,
-            framing: job.framing.unwrap_or_else(|| Framing::of(&mesh.positions)),
+            framing,
             opposite: opposite_across_edges(&mesh.triangles),
             laplacian,
             material: Material::default(),
@@ -284,7 +289,16 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             triangles: &self.job.mesh.triangles,
             input: &self.job.mesh.positions,
             volume: config.keep_volume.then_some(self.volume),
-            depth: (config.relief_depth > 0.0).then_some(config.relief_depth * pixel),
+            depth: (config.relief_depth > 0.0).then(|| {
+                let depth = config.relief_depth * pixel;
+                match &self.thickness {
+                    Some(t) => t
+                        .iter()
+                        .map(|t| depth.min(config.relief_thickness_share * t))
+                        .collect(),
+                    None => vec![depth; self.job.mesh.positions.len()],
+                }
+            }),
             detail: self.detail.as_ref(),
         }
     }
@@ -347,6 +361,24 @@ impl<T> LevelCache<T> {
         }
         Ok(())
     }
+}
+
+/// The input's local thickness, looked for as far as it can tighten the relief bound of the
+/// coarsest level (its pixels are the largest), where the bound uses it.
+fn thickness(config: &Config, mesh: &Mesh, framing: &Framing) -> Result<Option<Vec<f32>>> {
+    if config.relief_depth <= 0.0 || config.relief_thickness_share <= 0.0 {
+        return Ok(None);
+    }
+    let coarsest = (0..config.levels.len())
+        .map(|l| config.render_size(l))
+        .min()
+        .unwrap_or(config.resolution);
+    let radius = config.relief_depth * framing.pixel(coarsest) / config.relief_thickness_share;
+    Ok(Some(local_thickness(
+        &mesh.positions,
+        &mesh.triangles,
+        radius,
+    )?))
 }
 
 /// The views needed by every stage and level.
@@ -571,6 +603,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
                 m + 1
             );
         }
+        parameter.rate = rate * config.rate_factor(m, iterations);
         parameter.step(&gradient, m);
         losses.push(result.loss);
         flow = plan
