@@ -38,6 +38,24 @@ struct ViewImage {
 }
 
 impl ViewImage {
+    fn of(rendered: &cpu::RenderedView, size: u32) -> Self {
+        let covered: Vec<bool> = rendered
+            .triangle_ids()
+            .iter()
+            .map(|&t| t != BACKGROUND)
+            .collect();
+        Self {
+            image: rendered.image.to_feature_map(),
+            weights: PixelWeights {
+                groups: 1,
+                height: size as usize,
+                width: size as usize,
+                data: covered.iter().map(|&c| f32::from(u8::from(c))).collect(),
+            },
+            covered,
+        }
+    }
+
     /// `grey` at every covered pixel, the render's pixel elsewhere.
     fn with_grey(&self, grey: &[f32]) -> FeatureMap {
         let mut out = self.image.clone();
@@ -71,6 +89,22 @@ fn covered_distance(
         })
         .sum();
     Ok(total / layers.len() as f64)
+}
+
+/// The flat grey of [`FLAT_GREYS`] whose filled silhouette is nearest the style, and its
+/// distance.
+fn best_flat_grey(
+    view: &ViewImage,
+    distance: &dyn Fn(&FeatureMap) -> Result<f64>,
+) -> Result<(f32, f64)> {
+    let mut best = (0.0, f64::INFINITY);
+    for grey in FLAT_GREYS {
+        let d = distance(&view.with_grey(&vec![grey; view.covered.len()]))?;
+        if d < best.1 {
+            best = (grey, d);
+        }
+    }
+    Ok(best)
 }
 
 /// Adam on the covered pixels' grey values, clamped to [low, high]; returns the final image.
@@ -142,30 +176,11 @@ fn main() -> Result<()> {
     println!("view  render  flat grey (best)  pixels optimised ({steps} steps)");
     for (k, d) in directions.iter().enumerate() {
         let rendered = cpu::render(&scene, &[framing.view(*d, size)], &material);
-        let covered: Vec<bool> = rendered[0]
-            .triangle_ids()
-            .iter()
-            .map(|&t| t != BACKGROUND)
-            .collect();
-        let view = ViewImage {
-            image: rendered[0].image.to_feature_map(),
-            weights: PixelWeights {
-                groups: 1,
-                height: size as usize,
-                width: size as usize,
-                data: covered.iter().map(|&c| f32::from(u8::from(c))).collect(),
-            },
-            covered,
-        };
+        let view = ViewImage::of(&rendered[0], size);
         let distance =
             |image: &FeatureMap| covered_distance(&style, &target, &layers, &view, image);
         let base = distance(&view.image)?;
-        let (flat_grey, flat) = FLAT_GREYS
-            .iter()
-            .map(|&g| Ok((g, distance(&view.with_grey(&vec![g; view.covered.len()]))?)))
-            .collect::<Result<Vec<_>>>()?
-            .into_iter()
-            .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+        let (flat_grey, flat) = best_flat_grey(&view, &distance)?;
         let optimised = distance(&optimise_pixels(&style, &target, &view, steps, range)?)?;
         println!(
             "{k:>4}  {base:.4}  {:.3} (grey {flat_grey})  {:.3}",

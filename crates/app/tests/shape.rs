@@ -121,16 +121,25 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 0.5).unwrap();
     let mut u = op.to_param(&moved);
     let mut x = moved.clone();
+    // Every vertex has its own bound, as thin parts get a tighter one.
+    let depth: Vec<f32> = (0..n)
+        .map(|i| if i % 2 == 0 { 0.05 } else { 0.02 })
+        .collect();
     let constraints = ShapeConstraints {
         triangles: &sphere.triangles,
         input: &sphere.positions,
         volume: None,
-        depth: Some(0.05),
+        depth: Some(depth.clone()),
         detail: None,
     };
     constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
-    for (p, q) in x.iter().zip(&sphere.positions) {
-        assert!(p.distance(*q) <= 0.05 + 1e-5);
+    for ((p, q), d) in x.iter().zip(&sphere.positions).zip(&depth) {
+        assert!(
+            p.distance(*q) <= d + 1e-5,
+            "{} beyond its bound {d}",
+            p.distance(*q)
+        );
+        assert!(p.distance(*q) >= d - 1e-5, "the bumps all reach past 0.05");
     }
     let gap = solve_gap(&op, &u, &x);
     assert!(gap < 1e-4, "u = M x after the clamp (gap {gap})");

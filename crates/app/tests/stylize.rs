@@ -155,10 +155,10 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
                 )
             })
             .collect();
-        // The masks alone: without the volume constraint.
+        // The masks alone: without the volume constraint or the thin parts' bound.
         std::fs::write(
             &config,
-            format!("keep_volume = false\nlevels = [{levels}]\n"),
+            format!("keep_volume = false\nrelief_thickness_share = 0.0\nlevels = [{levels}]\n"),
         )
         .unwrap();
         let mut options = options(&dir.path().join(name));
@@ -171,6 +171,47 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
     assert!(
         masked < free,
         "volume change with masks {masked}, without {free}"
+    );
+}
+
+/// On a thin tube (a torus of minor radius 0.08: 0.16 thick), `tiny`'s 2 px bound is over a
+/// third of the thickness; with the thickness share every vertex stays within 0.2 of it, and
+/// without it the relief goes deeper.
+#[test]
+fn thin_parts_keep_their_relief_within_a_share_of_their_thickness() {
+    let dir = tempfile::tempdir().unwrap();
+    let torus = shapes::torus(96, 24, 0.08);
+    let path = dir.path().join("torus.obj");
+    write_mesh(&path, &torus, Format::Obj).unwrap();
+    let deepest = |share: f32, name: &str| {
+        let config = dir.path().join(format!("{name}.toml"));
+        // Large steps, so that the relief reaches the bounds within tiny's few iterations.
+        let levels = "{ scale = 0.75, lambda = 5.0, learning_rate = 0.02, iterations = 8, mask_ratio = 0.0, color_iterations = 0 }, \
+                      { scale = 1.0, lambda = 0.5, learning_rate = 0.02, iterations = 8, mask_ratio = 0.0, color_iterations = 0 }";
+        std::fs::write(
+            &config,
+            format!("relief_thickness_share = {share}\nlevels = [{levels}]\n"),
+        )
+        .unwrap();
+        let mut options = options(&dir.path().join(name));
+        options.mesh = Some(path.clone());
+        options.config = Some(config);
+        let out = output_mesh(&run(&options).unwrap());
+        out.positions
+            .iter()
+            .zip(&torus.positions)
+            .map(|(p, q)| p.distance(*q))
+            .fold(0.0, f32::max)
+    };
+    let bound = 0.2 * 0.16;
+    let (shared, plain) = (deepest(0.2, "shared"), deepest(0.0, "plain"));
+    assert!(
+        shared <= bound * 1.02,
+        "deepest relief {shared} beyond 0.2 of the thickness ({bound})"
+    );
+    assert!(
+        plain > 1.5 * bound,
+        "without the share the relief ({plain}) should go past it ({bound})"
     );
 }
 
