@@ -6,12 +6,13 @@
 //!
 //!     cargo run --release -p meshstyle-app --example gradient_study -- [MESH] [STYLE] [SIZE] [VIEWS]
 
+mod common;
+
 use std::collections::HashMap;
-use std::path::Path;
 
 use anyhow::Result;
 use glam::Vec3;
-use meshstyle_app::style_image::{default_style, load_style, style_set};
+use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::poisson_views;
@@ -100,17 +101,7 @@ fn local_contrast(map: &meshstyle_gpu::vgg::FeatureMap, x: usize, y: usize, size
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mesh = match args.first() {
-        Some(p) => meshstyle_geom::io::read_mesh(Path::new(p))?,
-        None => meshstyle_geom::io::obj::parse(
-            meshstyle_app::stylize::DEFAULT_MESH,
-            Path::new("spot.obj"),
-        )?,
-    };
-    let style_image = match args.get(1) {
-        Some(p) => load_style(Path::new(p))?,
-        None => default_style(),
-    };
+    let (mesh, style_image) = common::mesh_and_style(&args)?;
     let size: u32 = args.get(2).map_or(Ok(128), |s| s.parse())?;
     let view_count: usize = args.get(3).map_or(Ok(8), |s| s.parse())?;
     let n = mesh.positions.len();

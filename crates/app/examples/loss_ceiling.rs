@@ -12,10 +12,10 @@
 //!
 //!     cargo run --release -p meshstyle-app --example loss_ceiling -- [MESH] [STYLE] [SIZE] [VIEWS] [STEPS]
 
-use std::path::Path;
+mod common;
 
 use anyhow::Result;
-use meshstyle_app::style_image::{default_style, load_style, style_set};
+use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::camera::poisson_views;
 use meshstyle_geom::topology::opposite_across_edges;
@@ -136,17 +136,7 @@ fn optimise_pixels(
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mesh = match args.first() {
-        Some(p) => meshstyle_geom::io::read_mesh(Path::new(p))?,
-        None => meshstyle_geom::io::obj::parse(
-            meshstyle_app::stylize::DEFAULT_MESH,
-            Path::new("spot.obj"),
-        )?,
-    };
-    let style_image = match args.get(1) {
-        Some(p) => load_style(Path::new(p))?,
-        None => default_style(),
-    };
+    let (mesh, style_image) = common::mesh_and_style(&args)?;
     let size: u32 = args.get(2).map_or(Ok(128), |s| s.parse())?;
     let view_count: usize = args.get(3).map_or(Ok(2), |s| s.parse())?;
     let steps: usize = args.get(4).map_or(Ok(200), |s| s.parse())?;

@@ -135,15 +135,30 @@ fn fully_masked_vertices_do_not_move() {
 
 /// A thin torus (tube radius 0.08 of the ring's): stochastic masks of 60% keep its volume
 /// closer to the input's than no masks.
+/// `tiny` on `mesh` with the TOML `config` (written as `NAME.toml`), into `dir/NAME`.
+fn run_with_config(dir: &Path, mesh: &Path, name: &str, config: &str) -> Summary {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, config).unwrap();
+    let mut options = options(&dir.join(name));
+    options.mesh = Some(mesh.to_path_buf());
+    options.config = Some(path);
+    run(&options).unwrap()
+}
+
+/// A thin torus (minor radius 0.08) written as `dir/torus.obj`.
+fn thin_torus(dir: &Path) -> (Mesh, std::path::PathBuf) {
+    let torus = shapes::torus(96, 24, 0.08);
+    let path = dir.join("torus.obj");
+    write_mesh(&path, &torus, Format::Obj).unwrap();
+    (torus, path)
+}
+
 #[test]
 fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
     let dir = tempfile::tempdir().unwrap();
-    let torus = shapes::torus(96, 24, 0.08);
-    let path = dir.path().join("torus.obj");
-    write_mesh(&path, &torus, Format::Obj).unwrap();
+    let (torus, path) = thin_torus(dir.path());
     let volume = enclosed_volume(&torus);
     let change = |ratio: f32, name: &str| {
-        let config = dir.path().join(format!("{name}.toml"));
         let levels: String = preset("tiny")
             .unwrap()
             .levels
@@ -156,15 +171,9 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
             })
             .collect();
         // The masks alone: without the volume constraint or the thin parts' bound.
-        std::fs::write(
-            &config,
-            format!("keep_volume = false\nrelief_thickness_share = 0.0\nlevels = [{levels}]\n"),
-        )
-        .unwrap();
-        let mut options = options(&dir.path().join(name));
-        options.mesh = Some(path.clone());
-        options.config = Some(config);
-        let summary = run(&options).unwrap();
+        let config =
+            format!("keep_volume = false\nrelief_thickness_share = 0.0\nlevels = [{levels}]\n");
+        let summary = run_with_config(dir.path(), &path, name, &config);
         (summary.volume_after - volume).abs() / volume
     };
     let (masked, free) = (change(0.6, "masked"), change(0.0, "free"));
@@ -180,23 +189,13 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
 #[test]
 fn thin_parts_keep_their_relief_within_a_share_of_their_thickness() {
     let dir = tempfile::tempdir().unwrap();
-    let torus = shapes::torus(96, 24, 0.08);
-    let path = dir.path().join("torus.obj");
-    write_mesh(&path, &torus, Format::Obj).unwrap();
+    let (torus, path) = thin_torus(dir.path());
     let deepest = |share: f32, name: &str| {
-        let config = dir.path().join(format!("{name}.toml"));
         // Large steps, so that the relief reaches the bounds within tiny's few iterations.
         let levels = "{ scale = 0.75, lambda = 5.0, learning_rate = 0.02, iterations = 8, mask_ratio = 0.0, color_iterations = 0 }, \
                       { scale = 1.0, lambda = 0.5, learning_rate = 0.02, iterations = 8, mask_ratio = 0.0, color_iterations = 0 }";
-        std::fs::write(
-            &config,
-            format!("relief_thickness_share = {share}\nlevels = [{levels}]\n"),
-        )
-        .unwrap();
-        let mut options = options(&dir.path().join(name));
-        options.mesh = Some(path.clone());
-        options.config = Some(config);
-        let out = output_mesh(&run(&options).unwrap());
+        let config = format!("relief_thickness_share = {share}\nlevels = [{levels}]\n");
+        let out = output_mesh(&run_with_config(dir.path(), &path, name, &config));
         out.positions
             .iter()
             .zip(&torus.positions)
