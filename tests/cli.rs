@@ -1,15 +1,10 @@
 //! End-to-end tests of the `meshstyle` binary.
 
-use std::path::PathBuf;
+mod common;
+
 use std::process::Command;
 
-fn asset(relative: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("assets")
-        .join(relative)
-        .display()
-        .to_string()
-}
+use common::{assert_stylize_outputs, asset};
 
 fn meshstyle(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_meshstyle"))
@@ -279,14 +274,7 @@ fn stylize_the_embedded_default_writes_all_four_outputs() {
         stderr.contains("style distance on 8 held-out views"),
         "{stderr}"
     );
-    for name in [
-        "spot_stylized.ply",
-        "report.json",
-        "preview.png",
-        "loss.png",
-    ] {
-        assert!(out.join(name).is_file(), "{name} missing: {stderr}");
-    }
+    assert_stylize_outputs(&out, "spot_stylized.ply", &stderr);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["vertices"], 2930);

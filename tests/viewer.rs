@@ -2,16 +2,12 @@
 //! screenshot shows the mesh, `stylize --view` shows the result after the run and writes the
 //! outputs, and without a display both fail with a clear error.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn asset(relative: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("assets")
-        .join(relative)
-        .display()
-        .to_string()
-}
+use common::{assert_stylize_outputs, asset};
 
 /// Runs the binary; with `display` false, DISPLAY and WAYLAND_DISPLAY are removed.
 fn meshstyle(args: &[&str], display: bool) -> Output {
@@ -119,14 +115,11 @@ fn stylize_view_shows_the_result_and_writes_the_outputs() {
         true,
     );
     check_success(&output, "stylize --view --screenshot");
-    for file in [
+    assert_stylize_outputs(
+        &out,
         "spot_stylized.obj",
-        "report.json",
-        "preview.png",
-        "loss.png",
-    ] {
-        assert!(out.join(file).is_file(), "{file} written");
-    }
+        &String::from_utf8_lossy(&output.stderr),
+    );
     // Two panes (stylized and input) show a mesh each.
     let share = mesh_share(&shot);
     assert!(share > 0.1, "the meshes cover {:.1}%", 100.0 * share);
