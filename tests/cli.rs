@@ -565,7 +565,8 @@ fn an_animated_gltf_gives_an_animated_glb() {
 }
 
 /// A 6-frame shot's farm script (chunks of 2) writing to `farm`, and the same frames stylized
-/// in one run into `whole`.
+/// in one run into `whole`; each frame Loop-subdivided once, so a chunk refines the frame
+/// before its first for coherency as the whole run does.
 struct FarmShot {
     _dir: tempfile::TempDir,
     script: std::path::PathBuf,
@@ -591,6 +592,8 @@ impl FarmShot {
                 "--backend".into(),
                 "cpu".into(),
                 "--quiet".into(),
+                "--subdivide".into(),
+                "1".into(),
                 "--out".into(),
                 out.display().to_string(),
             ]
@@ -663,6 +666,10 @@ fn farm_slurm_chunks_equal_one_run() {
         );
     }
     shot.assert_farm_equals_whole();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(shot.whole.join("report.json")).unwrap()).unwrap();
+    // The cloth's 41 × 41 grid, subdivided once: 81 × 81 vertices.
+    assert_eq!(report["frames"][0]["vertices"], 6561);
     let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
     assert_fails_with(&bad, "farm runs a sequence");
 }

@@ -385,10 +385,16 @@ fn refine_input(
     config: &Config,
     user_mask: Option<Vec<f32>>,
 ) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
-    let pixel = Framing::of(&input.positions).pixel(config.finest_render_size().max(1));
-    let times = refine::subdivisions(input, config.subdivide, pixel)?;
+    let times = subdivisions_for(input, config)?;
     let (mesh, mask) = refine::refined_with_mask(input, times, user_mask);
     Ok((mesh, mask, times))
+}
+
+/// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
+/// of the finest level's render of its own bounding sphere.
+fn subdivisions_for(input: &Mesh, config: &Config) -> Result<u32> {
+    let pixel = Framing::of(&input.positions).pixel(config.finest_render_size().max(1));
+    refine::subdivisions(input, config.subdivide, pixel)
 }
 
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were

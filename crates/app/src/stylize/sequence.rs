@@ -29,8 +29,9 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
-    refine_input, resolve_config,
+    resolve_config, subdivisions_for,
 };
+use crate::refine::refined_with_mask;
 use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
@@ -171,21 +172,29 @@ struct SequenceReport<'a> {
     wall_seconds: f64,
 }
 
-/// A sequence ready to stylize: its frames, each refined (with its user mask), the frames
-/// asked for and the cameras' sphere over all of them.
+/// A sequence ready to stylize: its frames as read, how often each is subdivided, the frames
+/// asked for and the cameras' sphere over all of them. Frames are refined one at a time as the
+/// run reaches them ([`Loaded::refine`]), so a chunk of a long shot refines only its own.
 struct Loaded {
     frames: Vec<Frame>,
-    refined: Vec<Mesh>,
-    masks: Vec<Option<Vec<f32>>>,
+    /// How many Loop subdivisions each frame gets (`config.subdivide`).
+    subdivisions: Vec<u32>,
     range: RangeInclusive<usize>,
     format: Format,
     timeline: Option<Timeline>,
+    /// The bounding sphere of every input frame: one camera rig for the whole shot.
     framing: Framing,
     /// All refined frames share one vertex numbering and triangle list.
     constant_topology: bool,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
-    /// ([`rest_positions`]); empty otherwise.
+    /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
+}
+
+/// One frame refined for stylizing, with its user mask carried onto the new vertices.
+struct Refined {
+    mesh: Mesh,
+    mask: Option<Vec<f32>>,
 }
 
 impl Loaded {
@@ -205,35 +214,37 @@ impl Loaded {
                 frames.len() - 1
             );
         }
-        let (refined, masks): (Vec<Mesh>, Vec<Option<Vec<f32>>>) = frames
+        let subdivisions = frames
             .iter()
-            .map(|frame| {
-                let mask = frame_mask(options, frame)?;
-                let (mesh, mask, _) = refine_input(&frame.mesh, config, mask)?;
-                Ok((mesh, mask))
-            })
-            .collect::<Result<Vec<_>>>()?
-            .into_iter()
-            .unzip();
-        let all: Vec<glam::Vec3> = refined.iter().flat_map(|m| m.positions.clone()).collect();
-        let constant_topology = share_topology(&refined);
-        let advected = matches!(options.orientation, Some(OrientationSpec::Curl { .. }));
-        let rest = if advected {
-            rest_positions(&refined, constant_topology)?
-        } else {
-            Vec::new()
-        };
-        Ok(Self {
+            .map(|frame| subdivisions_for(&frame.mesh, config).with_context(|| frame.name.clone()))
+            .collect::<Result<Vec<_>>>()?;
+        let inputs: Vec<Mesh> = frames.iter().map(|f| f.mesh.clone()).collect();
+        // Loop subdivision's connectivity depends only on the input's and the step count.
+        let constant_topology =
+            share_topology(&inputs) && subdivisions.windows(2).all(|w| w[0] == w[1]);
+        let all: Vec<glam::Vec3> = inputs.iter().flat_map(|m| m.positions.clone()).collect();
+        let mut loaded = Self {
             constant_topology,
-            rest,
+            rest: Vec::new(),
             framing: Framing::of(&all),
             format: options.format.unwrap_or(input_format),
             frames,
-            refined,
-            masks,
+            subdivisions,
             range,
             timeline,
-        })
+        };
+        if matches!(options.orientation, Some(OrientationSpec::Curl { .. })) {
+            loaded.rest = rest_positions(&loaded, options)?;
+        }
+        Ok(loaded)
+    }
+
+    /// Frame t refined as the config asks, with its user mask.
+    fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
+        let frame = &self.frames[t];
+        let mask = frame_mask(options, frame)?;
+        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], mask);
+        Ok(Refined { mesh, mask })
     }
 
     fn output(&self, out: &Path, t: usize) -> PathBuf {
@@ -289,19 +300,21 @@ impl Loaded {
     }
 }
 
-/// Where each frame's vertices were in the first frame, following the motion: the same
-/// vertex's first position with constant topology; otherwise frame t − 1's rest positions
-/// carried to frame t's vertices by the semi-Lagrangian transport of Eq. 6 (velocities from the
-/// file, else zero). Recomputed from frame 0 on every run, so a resumed run sees the same.
-fn rest_positions(refined: &[Mesh], constant_topology: bool) -> Result<Vec<Vec<glam::Vec3>>> {
-    let first = refined[0].positions.clone();
-    if constant_topology {
-        return Ok(vec![first; refined.len()]);
+/// Where each frame's vertices were in the first frame, following the motion, for frames 0 up
+/// to the last one asked for: the same vertex's first position with constant topology;
+/// otherwise frame t − 1's rest positions carried to frame t's vertices by the semi-Lagrangian
+/// transport of Eq. 6 (velocities from the file, else zero). Recomputed from frame 0 on every
+/// run, so a resumed run sees the same.
+fn rest_positions(loaded: &Loaded, options: &Options) -> Result<Vec<Vec<glam::Vec3>>> {
+    let last = *loaded.range.end();
+    let mut previous = loaded.refine(options, 0)?.mesh;
+    if loaded.constant_topology {
+        return Ok(vec![previous.positions; last + 1]);
     }
-    let mut rest = vec![first];
-    for pair in refined.windows(2) {
-        let (previous, frame) = (&pair[0], &pair[1]);
-        let (velocity, _) = velocities(frame, Some(previous));
+    let mut rest = vec![previous.positions.clone()];
+    for t in 1..=last {
+        let frame = loaded.refine(options, t)?.mesh;
+        let (velocity, _) = velocities(&frame, Some(&previous));
         let interpolator = ShepardInterpolator::new(&previous.positions)?;
         let carried = semi_lagrangian(
             &interpolator,
@@ -311,6 +324,7 @@ fn rest_positions(refined: &[Mesh], constant_topology: bool) -> Result<Vec<Vec<g
             1.0,
         )?;
         rest.push(carried);
+        previous = frame;
     }
     Ok(rest)
 }
@@ -328,23 +342,44 @@ pub fn run_sequence(
     let loaded = Loaded::open(options, &config, range)?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let range = loaded.range.clone();
-    let session = Session::open(options, config, style, &loaded.refined[*range.start()])?;
+    let (first, count) = (*range.start(), range.end() - range.start() + 1);
+    let mut next = Some(loaded.refine(options, first)?);
+    let session = Session::open(
+        options,
+        config,
+        style,
+        &next.as_ref().expect("refined").mesh,
+    )?;
+    let mut previous = first
+        .checked_sub(1)
+        .filter(|&p| loaded.output(&options.out, p).is_file())
+        .map(|p| loaded.refine(options, p).map(|r| r.mesh))
+        .transpose()?;
     let mut records = Vec::new();
     let mut backend = String::new();
     let mut pictures = Pictures::new(loaded.framing, range.clone());
-    let (first, count) = (*range.start(), range.end() - range.start() + 1);
     for t in range {
         progress.frame(t, t - first, count);
+        let current = match next.take() {
+            Some(refined) => refined,
+            None => loaded.refine(options, t)?,
+        };
         let path = loaded.output(&options.out, t);
         let input = &loaded.frames[t].mesh;
-        if resume && let Some((record, written)) = resumed(&path, t, &loaded.refined[t], input) {
+        if resume && let Some((record, written)) = resumed(&path, t, &current.mesh, input) {
             pictures.add(&session, t, input, &written)?;
             records.push(record);
             progress.frame_finished();
+            previous = Some(current.mesh);
             continue;
         }
+        let frame = FrameInput {
+            t,
+            refined: &current,
+            previous: previous.as_ref(),
+        };
         let (record, stylized, stopped, described) =
-            stylize_frame(options, &session, &loaded, t, progress)?;
+            stylize_frame(options, &session, &loaded, &frame, progress)?;
         backend = described;
         pictures.add(&session, t, input, &stylized)?;
         records.push(record);
@@ -352,6 +387,7 @@ pub fn run_sequence(
         if stopped {
             break;
         }
+        previous = Some(current.mesh);
     }
     let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
     pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
@@ -369,6 +405,13 @@ pub fn run_sequence(
     Ok(summary)
 }
 
+/// Frame t of a run: refined, and frame t − 1 refined where that frame's output exists.
+struct FrameInput<'a> {
+    t: usize,
+    refined: &'a Refined,
+    previous: Option<&'a Mesh>,
+}
+
 /// Frame t, coupled to frame t − 1's output as written (when there is one), written to its
 /// output file: its record, the stylized mesh, whether the progress stopped the run, and where
 /// it ran.
@@ -376,16 +419,14 @@ fn stylize_frame(
     options: &Options,
     session: &Session,
     loaded: &Loaded,
-    t: usize,
+    frame: &FrameInput,
     progress: &dyn Progress,
 ) -> Result<(FrameRecord, Mesh, bool, String)> {
     let started = Instant::now();
-    let (refined, input) = (&loaded.refined[t], &loaded.frames[t].mesh);
-    let previous = match t
-        .checked_sub(1)
-        .map(|p| (p, loaded.output(&options.out, p)))
-    {
-        Some((p, path)) if path.is_file() => Some((&loaded.refined[p], read_mesh(&path)?)),
+    let t = frame.t;
+    let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
+    let previous = match (frame.previous, t.checked_sub(1)) {
+        (Some(mesh), Some(p)) => Some((mesh, read_mesh(&loaded.output(&options.out, p))?)),
         _ => None,
     };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
@@ -407,7 +448,7 @@ fn stylize_frame(
         mesh: refined,
         style: &session.style,
         config: &session.config,
-        user_mask: loaded.masks[t].as_deref(),
+        user_mask: frame.refined.mask.as_deref(),
         seed: options.seed.wrapping_add(t as u64),
         mask_seed: loaded.mask_seed(&session.config, options.seed, t),
         input_volume: enclosed_volume(input),
