@@ -8,13 +8,16 @@
 //!   material's shading range, by Adam on the loss of Eq. 2 for STEPS steps: a bound below
 //!   anything relief can reach from that view, since relief only changes the shading.
 //!
-//! Ratios are to the render's distance (1 = no change, lower = closer to the style).
+//! Ratios are to the render's distance (1 = no change, lower = closer to the style). With
+//! SHEET, a PNG of each view's render (left) beside its optimised pixels (right) is written
+//! there: what the loss would make of the image if it could set every pixel.
 //!
-//!     cargo run --release -p meshstyle-app --example loss_ceiling -- [MESH] [STYLE] [SIZE] [VIEWS] [STEPS]
+//!     cargo run --release -p meshstyle-app --example loss_ceiling -- [MESH] [STYLE] [SIZE] [VIEWS] [STEPS] [SHEET]
 
 mod common;
 
 use anyhow::Result;
+use meshstyle_app::render::{grid, write_png};
 use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::camera::poisson_views;
@@ -23,7 +26,7 @@ use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::{self, rasterize::BACKGROUND};
 use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, StyleTarget, Subsample};
 use meshstyle_gpu::vgg::{FeatureMap, VggWeights};
-use meshstyle_gpu::{Material, Scene};
+use meshstyle_gpu::{Image, Material, Scene};
 
 /// The flat greys tried for the filled silhouette.
 const FLAT_GREYS: [f32; 4] = [0.3, 0.5, 0.7, 0.9];
@@ -164,6 +167,7 @@ fn main() -> Result<()> {
     let scene = Scene::of_mesh(&mesh, &opposite);
     let directions = poisson_views(view_count, -30.0, 60.0, 7)?.directions;
     println!("view  render  flat grey (best)  pixels optimised ({steps} steps)");
+    let mut sheet = Vec::new();
     for (k, d) in directions.iter().enumerate() {
         let rendered = cpu::render(&scene, &[framing.view(*d, size)], &material);
         let view = ViewImage::of(&rendered[0], size);
@@ -171,12 +175,18 @@ fn main() -> Result<()> {
             |image: &FeatureMap| covered_distance(&style, &target, &layers, &view, image);
         let base = distance(&view.image)?;
         let (flat_grey, flat) = best_flat_grey(&view, &distance)?;
-        let optimised = distance(&optimise_pixels(&style, &target, &view, steps, range)?)?;
+        let pixels = optimise_pixels(&style, &target, &view, steps, range)?;
+        let optimised = distance(&pixels)?;
+        sheet.extend([&view.image, &pixels].map(Image::from_feature_map));
         println!(
             "{k:>4}  {base:.4}  {:.3} (grey {flat_grey})  {:.3}",
             flat / base,
             optimised / base
         );
+    }
+    if let Some(path) = args.get(5) {
+        write_png(path.as_ref(), &grid(&sheet, 2, material.background))?;
+        println!("wrote {path}");
     }
     Ok(())
 }
