@@ -518,10 +518,80 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     schedule: &mut ViewSchedule,
     state: &MeshState,
 ) -> Result<(MeshState, LevelRecord, Flow)> {
+    let config = plan.job.config;
+    let (stage, level) = (setup.stage, setup.level);
+    let size = config.render_size(setup.l);
+    let (mut parameter, rate) = level_parameter(plan, setup, state, size)?;
+    let setup_seconds = setup.started.elapsed().as_secs_f64();
+    let label = format!(
+        "{} level {}/{} ({size}²)",
+        stage.label(),
+        setup.l + 1,
+        config.levels.len()
+    );
+    let iterations = stage.iterations(level);
+    let evaluation_views = plan.framing.views(&schedule.peek(EVALUATION_VIEWS), size);
+    let evaluate = |x: &[Vec3]| {
+        plan.loss_of(
+            setup.target,
+            &stage.with_parameter(state, x),
+            &evaluation_views,
+        )
+    };
+    let every = iterations.div_ceil(config.evaluation_points.max(1)).max(1);
+    let mut evaluations = vec![(0, evaluate(&parameter.x)?)];
+    let mut losses = Vec::with_capacity(iterations);
+    let mut seed = plan.job.seed.wrapping_add(schedule.position() as u64);
+    plan.progress.start(&label, iterations);
+    let mut flow = Flow::Continue;
+    for m in 0..iterations {
+        let current = stage.with_parameter(state, &parameter.x);
+        let views = plan
+            .framing
+            .views(&schedule.take(config.views_per_iteration), size);
+        let (loss, gradient) = descent_direction(plan, setup, &current, &views, &mut seed)
+            .with_context(|| format!("{label}, iteration {}", m + 1))?;
+        parameter.rate = rate * config.rate_factor(m, iterations);
+        parameter.step(&gradient, m);
+        losses.push(loss);
+        flow = plan
+            .progress
+            .iteration(loss, &|| stage.with_parameter(state, &parameter.x));
+        if (m + 1) % every == 0 || m + 1 == iterations || flow == Flow::Stop {
+            evaluations.push((m + 1, evaluate(&parameter.x)?));
+        }
+        if flow == Flow::Stop {
+            break;
+        }
+    }
+    plan.progress.finish();
+    let next = stage.with_parameter(state, &parameter.x);
+    let record = LevelRecord {
+        stage,
+        level: setup.l + 1,
+        render_size: size,
+        lambda: level.lambda,
+        learning_rate: level.learning_rate,
+        mask_ratio: stage.mask_ratio(level),
+        losses,
+        evaluations,
+        setup_seconds,
+        seconds: setup.started.elapsed().as_secs_f64(),
+    };
+    Ok((next, record, flow))
+}
+
+/// The level's parameter u = M x₀ of the stage's variable, solved, with its masks, constraints
+/// and coherency blend, and the level's learning rate.
+fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
+    plan: &'a Plan<R, S>,
+    setup: &Setup<'a, S::Target>,
+    state: &MeshState,
+    size: u32,
+) -> Result<(Parameter<'a>, f32)> {
     let (job, config) = (plan.job, plan.job.config);
     let (stage, level) = (setup.stage, setup.level);
     let n = job.mesh.positions.len();
-    let size = config.render_size(setup.l);
     let initial = stage.parameter(state, plan.material.base_color);
     let origin = setup.operator.to_param(&initial);
     let (rate, decay) = stage.step(level, config, plan.framing.radius);
@@ -546,89 +616,43 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         decay,
     };
     parameter.solve();
-    let setup_seconds = setup.started.elapsed().as_secs_f64();
-    let label = format!(
-        "{} level {}/{} ({size}²)",
-        stage.label(),
-        setup.l + 1,
-        config.levels.len()
+    Ok((parameter, rate))
+}
+
+/// One iteration's loss on `views` of `current` and its gradient w.r.t. the stage's variable
+/// (Eq. 1–2 through the renderer's backward pass), checked finite.
+fn descent_direction<R: DifferentiableRenderer, S: StyleBackend>(
+    plan: &Plan<R, S>,
+    setup: &Setup<S::Target>,
+    current: &MeshState,
+    views: &[View],
+    seed: &mut u64,
+) -> Result<(f64, Vec<Vec3>)> {
+    let scene = plan.scene(current);
+    let result = view_losses(
+        plan.renderer,
+        plan.style,
+        setup.target,
+        &scene,
+        views,
+        plan.weighting(),
+        seed,
+    )?;
+    let gradient = plan.renderer.backward(
+        &scene,
+        views,
+        &plan.material,
+        &result.rendered,
+        &result.grad_images,
+    )?;
+    let gradient = setup.stage.gradient(
+        gradient,
+        current,
+        &plan.job.mesh.triangles,
+        plan.job.config.along_normals,
     );
-    let iterations = stage.iterations(level);
-    let evaluation_views = plan.framing.views(&schedule.peek(EVALUATION_VIEWS), size);
-    let evaluate = |x: &[Vec3]| {
-        plan.loss_of(
-            setup.target,
-            &stage.with_parameter(state, x),
-            &evaluation_views,
-        )
-    };
-    let every = iterations.div_ceil(config.evaluation_points.max(1)).max(1);
-    let mut evaluations = vec![(0, evaluate(&parameter.x)?)];
-    let mut losses = Vec::with_capacity(iterations);
-    let mut seed = job.seed.wrapping_add(schedule.position() as u64);
-    plan.progress.start(&label, iterations);
-    let mut flow = Flow::Continue;
-    for m in 0..iterations {
-        let current = stage.with_parameter(state, &parameter.x);
-        let views = plan
-            .framing
-            .views(&schedule.take(config.views_per_iteration), size);
-        let scene = plan.scene(&current);
-        let result = view_losses(
-            plan.renderer,
-            plan.style,
-            setup.target,
-            &scene,
-            &views,
-            plan.weighting(),
-            &mut seed,
-        )?;
-        let gradient = plan.renderer.backward(
-            &scene,
-            &views,
-            &plan.material,
-            &result.rendered,
-            &result.grad_images,
-        )?;
-        let gradient = stage.gradient(
-            gradient,
-            &current,
-            &job.mesh.triangles,
-            config.along_normals,
-        );
-        if !result.loss.is_finite() || gradient.iter().any(|g| !g.is_finite()) {
-            bail!(
-                "{label}: the optimisation diverged at iteration {} (non-finite loss or \
-                 gradient); lower the learning rate",
-                m + 1
-            );
-        }
-        parameter.rate = rate * config.rate_factor(m, iterations);
-        parameter.step(&gradient, m);
-        losses.push(result.loss);
-        flow = plan
-            .progress
-            .iteration(result.loss, &|| stage.with_parameter(state, &parameter.x));
-        if (m + 1) % every == 0 || m + 1 == iterations || flow == Flow::Stop {
-            evaluations.push((m + 1, evaluate(&parameter.x)?));
-        }
-        if flow == Flow::Stop {
-            break;
-        }
+    if !result.loss.is_finite() || gradient.iter().any(|g| !g.is_finite()) {
+        bail!("the optimisation diverged (non-finite loss or gradient); lower the learning rate");
     }
-    plan.progress.finish();
-    let next = stage.with_parameter(state, &parameter.x);
-    let record = LevelRecord {
-        stage,
-        level: setup.l + 1,
-        render_size: size,
-        lambda: level.lambda,
-        learning_rate: level.learning_rate,
-        mask_ratio: stage.mask_ratio(level),
-        losses,
-        evaluations,
-        setup_seconds,
-        seconds: setup.started.elapsed().as_secs_f64(),
-    };
-    Ok((next, record, flow))
+    Ok((result.loss, gradient))
 }

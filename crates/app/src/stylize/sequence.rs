@@ -341,54 +341,17 @@ pub fn run_sequence(
     let config = resolve_config(options)?;
     let loaded = Loaded::open(options, &config, range)?;
     let (style, style_name) = load_checked_style(options, &config)?;
-    let range = loaded.range.clone();
-    let (first, count) = (*range.start(), range.end() - range.start() + 1);
-    let mut next = Some(loaded.refine(options, first)?);
-    let session = Session::open(
+    let first = loaded.refine(options, *loaded.range.start())?;
+    let session = Session::open(options, config, style, &first.mesh)?;
+    let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
+    let run = FrameRun {
         options,
-        config,
-        style,
-        &next.as_ref().expect("refined").mesh,
-    )?;
-    let mut previous = first
-        .checked_sub(1)
-        .filter(|&p| loaded.output(&options.out, p).is_file())
-        .map(|p| loaded.refine(options, p).map(|r| r.mesh))
-        .transpose()?;
-    let mut records = Vec::new();
-    let mut backend = String::new();
-    let mut pictures = Pictures::new(loaded.framing, range.clone());
-    for t in range {
-        progress.frame(t, t - first, count);
-        let current = match next.take() {
-            Some(refined) => refined,
-            None => loaded.refine(options, t)?,
-        };
-        let path = loaded.output(&options.out, t);
-        let input = &loaded.frames[t].mesh;
-        if resume && let Some((record, written)) = resumed(&path, t, &current.mesh, input) {
-            pictures.add(&session, t, input, &written)?;
-            records.push(record);
-            progress.frame_finished();
-            previous = Some(current.mesh);
-            continue;
-        }
-        let frame = FrameInput {
-            t,
-            refined: &current,
-            previous: previous.as_ref(),
-        };
-        let (record, stylized, stopped, described) =
-            stylize_frame(options, &session, &loaded, &frame, progress)?;
-        backend = described;
-        pictures.add(&session, t, input, &stylized)?;
-        records.push(record);
-        progress.frame_finished();
-        if stopped {
-            break;
-        }
-        previous = Some(current.mesh);
-    }
+        session: &session,
+        loaded: &loaded,
+        resume,
+        progress,
+    };
+    let (records, backend) = run.frames(first, &mut pictures)?;
     let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
     pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
     let summary = SequenceSummary {
@@ -403,6 +366,75 @@ pub fn run_sequence(
     };
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
+}
+
+/// What running a sequence's frames needs.
+struct FrameRun<'a> {
+    options: &'a Options,
+    session: &'a Session,
+    loaded: &'a Loaded,
+    resume: bool,
+    progress: &'a dyn Progress,
+}
+
+impl FrameRun<'_> {
+    /// The frames asked for, in order, from `first` (the first of them, refined): each kept
+    /// from an earlier run (`--resume`) or stylized, and added to `pictures`; their records and
+    /// the backend that ran them.
+    fn frames(
+        &self,
+        first: Refined,
+        pictures: &mut Pictures,
+    ) -> Result<(Vec<FrameRecord>, String)> {
+        let (options, loaded) = (self.options, self.loaded);
+        let range = loaded.range.clone();
+        let (start, count) = (*range.start(), range.end() - range.start() + 1);
+        let mut next = Some(first);
+        let mut previous = self.refined_before(start)?;
+        let (mut records, mut backend) = (Vec::new(), String::new());
+        for t in range {
+            self.progress.frame(t, t - start, count);
+            let current = match next.take() {
+                Some(refined) => refined,
+                None => loaded.refine(options, t)?,
+            };
+            let input = &loaded.frames[t].mesh;
+            let kept = self
+                .resume
+                .then(|| resumed(&loaded.output(&options.out, t), t, &current.mesh, input))
+                .flatten();
+            let (record, stylized, stopped) = match kept {
+                Some((record, written)) => (record, written, false),
+                None => {
+                    let frame = FrameInput {
+                        t,
+                        refined: &current,
+                        previous: previous.as_ref(),
+                    };
+                    let (record, stylized, stopped, described) =
+                        stylize_frame(options, self.session, loaded, &frame, self.progress)?;
+                    backend = described;
+                    (record, stylized, stopped)
+                }
+            };
+            pictures.add(self.session, t, input, &stylized)?;
+            records.push(record);
+            self.progress.frame_finished();
+            if stopped {
+                break;
+            }
+            previous = Some(current.mesh);
+        }
+        Ok((records, backend))
+    }
+
+    /// Frame t − 1 refined, where its output exists for frame t's coherency to read.
+    fn refined_before(&self, t: usize) -> Result<Option<Mesh>> {
+        t.checked_sub(1)
+            .filter(|&p| self.loaded.output(&self.options.out, p).is_file())
+            .map(|p| self.loaded.refine(self.options, p).map(|r| r.mesh))
+            .transpose()
+    }
 }
 
 /// Frame t of a run: refined, and frame t − 1 refined where that frame's output exists.
