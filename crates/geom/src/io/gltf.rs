@@ -212,13 +212,66 @@ pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfConten
 fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
     let error = |m: String| GeomError::parse(path, m);
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| error(format!("invalid glTF: {e}")))?;
-    let base = path.parent();
-    let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.clone())
+    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
         .map_err(|e| error(format!("cannot load buffers: {e}")))?;
     let document = &gltf.document;
     let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
+    let parent = node_parents(document).map_err(error)?;
+    let mut primitives = Vec::new();
+    let mut skins: Skins = HashMap::new();
+    for node in scene_nodes(document).map_err(error)? {
+        let Some(mesh) = node.mesh() else { continue };
+        if let Some(skin) = read_skin(&node, get, path)? {
+            skins.insert(node.index(), skin);
+        }
+        for primitive in mesh.primitives() {
+            primitives.extend(read_primitive(&primitive, &node, get, path)?);
+        }
+    }
+    if primitives.iter().all(|p| p.triangles.is_empty()) {
+        return Err(GeomError::NoTriangles { path: path.into() });
+    }
+    let channels = read_channels(document, get, path)?;
+    let times = sample_times(&channels, sampling).map_err(error)?;
+    let base = base_states(document);
+    let frames = times
+        .iter()
+        .map(|&t| {
+            pose(
+                &primitives,
+                &posed_states(&base, &channels, t),
+                &parent,
+                &skins,
+                path,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let frames = weld_identical(frames);
+    for frame in &frames {
+        frame.validate(path)?;
+    }
+    if channels.is_empty() {
+        return Ok(GltfContent::Still(
+            frames.into_iter().next().expect("one frame"),
+        ));
+    }
+    let fps = match sampling {
+        Sampling::FrameRate(fps) => Some(fps),
+        Sampling::Keyframes => None,
+    };
+    Ok(GltfContent::Animated(Sequence {
+        frames,
+        fps,
+        times: Some(times),
+    }))
+}
 
-    let mut base_state: Vec<NodeState> = document
+/// A skinned node's joints and their inverse bind matrices.
+type Skins = HashMap<usize, (Vec<usize>, Vec<Mat4>)>;
+
+/// Every node's own transform and morph weights (the node's, else its mesh's), unanimated.
+fn base_states(document: &gltf::Document) -> Vec<NodeState> {
+    document
         .nodes()
         .map(|node| {
             let (t, r, s) = node.transform().decomposed();
@@ -234,12 +287,31 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
                 weights,
             }
         })
-        .collect();
-    let parent = node_parents(document).map_err(error)?;
+        .collect()
+}
+
+/// The nodes' states at time t: `base` with every animation channel sampled there.
+fn posed_states(base: &[NodeState], channels: &[Channel], t: f32) -> Vec<NodeState> {
+    let mut state = base.to_vec();
+    for channel in channels {
+        let value = channel.sample(t);
+        let node = &mut state[channel.node];
+        match channel.property {
+            Property::Translation => node.translation = Vec3::from_slice(&value),
+            Property::Rotation => node.rotation = Quat::from_slice(&value).normalize(),
+            Property::Scale => node.scale = Vec3::from_slice(&value),
+            Property::MorphTargetWeights => node.weights = value,
+        }
+    }
+    state
+}
+
+/// The nodes of the default scene (else the first), each once, in index order.
+fn scene_nodes(document: &gltf::Document) -> std::result::Result<Vec<gltf::Node<'_>>, String> {
     let scene = document
         .default_scene()
         .or_else(|| document.scenes().next())
-        .ok_or_else(|| error("the file has no scene".into()))?;
+        .ok_or_else(|| "the file has no scene".to_string())?;
     let mut in_scene = Vec::new();
     let mut stack: Vec<gltf::Node> = scene.nodes().collect();
     while let Some(node) = stack.pop() {
@@ -248,162 +320,148 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     }
     in_scene.sort_unstable();
     in_scene.dedup();
+    let nodes: Vec<gltf::Node> = document.nodes().collect();
+    Ok(in_scene.into_iter().map(|i| nodes[i].clone()).collect())
+}
 
-    let mut primitives = Vec::new();
-    let mut skins: HashMap<usize, (Vec<usize>, Vec<Mat4>)> = HashMap::new();
-    for &node_index in &in_scene {
-        let node = document
-            .nodes()
-            .nth(node_index)
-            .expect("index from the document");
-        let Some(mesh) = node.mesh() else { continue };
-        if let Some(skin) = node.skin() {
-            let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
-            let inverse_bind: Vec<Mat4> = match skin.reader(get).read_inverse_bind_matrices() {
-                Some(m) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
-                None => vec![Mat4::IDENTITY; joints.len()],
-            };
-            if inverse_bind.len() < joints.len() {
-                return Err(error(format!(
-                    "skin {} has fewer inverse bind matrices than joints",
-                    skin.index()
-                )));
-            }
-            skins.insert(node_index, (joints, inverse_bind));
-        }
-        for primitive in mesh.primitives() {
-            use gltf::mesh::Mode;
-            let mode = primitive.mode();
-            if !matches!(
-                mode,
-                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-            ) {
-                continue;
-            }
-            let reader = primitive.reader(get);
-            let positions: Vec<Vec3> = reader
-                .read_positions()
-                .ok_or_else(|| {
-                    error(format!(
-                        "mesh {} has a primitive without POSITION",
-                        mesh.index()
-                    ))
-                })?
-                .map(Vec3::from)
-                .collect();
-            let indices: Vec<u32> = match reader.read_indices() {
-                Some(i) => i.into_u32().collect(),
-                None => (0..positions.len() as u32).collect(),
-            };
-            if let Some(&bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-                return Err(GeomError::IndexOutOfRange {
-                    path: path.into(),
-                    triangle: 0,
-                    index: bad.into(),
-                    count: positions.len(),
-                });
-            }
-            let triangles: Vec<[u32; 3]> = match mode {
-                Mode::Triangles => indices
-                    .chunks_exact(3)
-                    .map(|c| [c[0], c[1], c[2]])
-                    .collect(),
-                Mode::TriangleStrip => (2..indices.len())
-                    .map(|k| {
-                        let (a, b, c) = (indices[k - 2], indices[k - 1], indices[k]);
-                        if k % 2 == 0 { [a, b, c] } else { [b, a, c] }
-                    })
-                    .collect(),
-                _ => (2..indices.len())
-                    .map(|k| [indices[0], indices[k - 1], indices[k]])
-                    .collect(),
-            };
-            let targets = reader
-                .read_morph_targets()
-                .map(|(p, _, _)| match p {
-                    Some(p) => p.map(Vec3::from).collect(),
-                    None => vec![Vec3::ZERO; positions.len()],
-                })
-                .collect::<Vec<Vec<Vec3>>>();
-            let colors = reader
-                .read_colors(0)
-                .map(|c| c.into_rgb_f32().map(Vec3::from).collect::<Vec<_>>());
-            let skin = match (reader.read_joints(0), reader.read_weights(0)) {
-                (Some(j), Some(w)) if node.skin().is_some() => {
-                    Some((j.into_u16().collect(), w.into_f32().collect()))
-                }
-                _ => None,
-            };
-            let (scalars, vectors) = custom_attributes(&primitive, get);
-            let lengths_ok = targets.iter().all(|t| t.len() == positions.len())
-                && scalars.values().all(|v| v.len() == positions.len())
-                && vectors.values().all(|v| v.len() == positions.len())
-                && colors.as_ref().is_none_or(|c| c.len() == positions.len())
-                && skin
-                    .as_ref()
-                    .is_none_or(|(j, w): &(Vec<[u16; 4]>, Vec<[f32; 4]>)| {
-                        j.len() == positions.len() && w.len() == positions.len()
-                    });
-            if !lengths_ok {
-                return Err(error(format!(
-                    "mesh {}: attribute lengths differ from POSITION",
-                    mesh.index()
-                )));
-            }
-            primitives.push(Primitive {
-                node: node_index,
-                positions,
-                targets,
-                colors,
-                skin,
-                triangles,
-                scalars,
-                vectors,
-            });
-        }
+/// A node's skin: its joints' node indices and their inverse bind matrices (identity where
+/// the file gives none).
+fn read_skin<'s, F>(
+    node: &gltf::Node,
+    get: F,
+    path: &Path,
+) -> Result<Option<(Vec<usize>, Vec<Mat4>)>>
+where
+    F: Clone + for<'b> Fn(gltf::Buffer<'b>) -> Option<&'s [u8]>,
+{
+    let Some(skin) = node.skin() else {
+        return Ok(None);
+    };
+    let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let inverse_bind: Vec<Mat4> = match skin.reader(get).read_inverse_bind_matrices() {
+        Some(m) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
+        None => vec![Mat4::IDENTITY; joints.len()],
+    };
+    if inverse_bind.len() < joints.len() {
+        return Err(GeomError::parse(
+            path,
+            format!(
+                "skin {} has fewer inverse bind matrices than joints",
+                skin.index()
+            ),
+        ));
     }
-    if primitives.iter().all(|p| p.triangles.is_empty()) {
-        return Err(GeomError::NoTriangles { path: path.into() });
-    }
+    Ok(Some((joints, inverse_bind)))
+}
 
-    let channels = read_channels(document, get, path)?;
-    let animated = !channels.is_empty();
-    let times = sample_times(&channels, sampling).map_err(error)?;
-    let mut frames = Vec::with_capacity(times.len());
-    for &t in &times {
-        let mut state = base_state.clone();
-        for channel in &channels {
-            let value = channel.sample(t);
-            let node = &mut state[channel.node];
-            match channel.property {
-                Property::Translation => node.translation = Vec3::from_slice(&value),
-                Property::Rotation => node.rotation = Quat::from_slice(&value).normalize(),
-                Property::Scale => node.scale = Vec3::from_slice(&value),
-                Property::MorphTargetWeights => node.weights = value,
-            }
+/// One primitive of `node`'s mesh with all its attributes, checked; `None` for points and
+/// lines.
+fn read_primitive<'s, F>(
+    primitive: &gltf::Primitive,
+    node: &gltf::Node,
+    get: F,
+    path: &Path,
+) -> Result<Option<Primitive>>
+where
+    F: Clone + for<'b> Fn(gltf::Buffer<'b>) -> Option<&'s [u8]>,
+{
+    let mesh = node.mesh().expect("a mesh node");
+    let error = |m: String| GeomError::parse(path, format!("mesh {}{m}", mesh.index()));
+    let reader = primitive.reader(get.clone());
+    let positions: Vec<Vec3> = reader
+        .read_positions()
+        .ok_or_else(|| error(" has a primitive without POSITION".into()))?
+        .map(Vec3::from)
+        .collect();
+    let Some(triangles) = primitive_triangles(primitive.mode(), &reader, positions.len(), path)?
+    else {
+        return Ok(None);
+    };
+    let targets = reader
+        .read_morph_targets()
+        .map(|(p, _, _)| match p {
+            Some(p) => p.map(Vec3::from).collect(),
+            None => vec![Vec3::ZERO; positions.len()],
+        })
+        .collect::<Vec<Vec<Vec3>>>();
+    let colors = reader
+        .read_colors(0)
+        .map(|c| c.into_rgb_f32().map(Vec3::from).collect::<Vec<_>>());
+    let skin: Option<SkinWeights> = match (reader.read_joints(0), reader.read_weights(0)) {
+        (Some(j), Some(w)) if node.skin().is_some() => {
+            Some((j.into_u16().collect(), w.into_f32().collect()))
         }
-        frames.push(pose(&primitives, &state, &parent, &skins, path)?);
+        _ => None,
+    };
+    let (scalars, vectors) = custom_attributes(primitive, get);
+    let n = positions.len();
+    let lengths_ok = targets.iter().all(|t| t.len() == n)
+        && scalars.values().all(|v| v.len() == n)
+        && vectors.values().all(|v| v.len() == n)
+        && colors.as_ref().is_none_or(|c| c.len() == n)
+        && skin
+            .as_ref()
+            .is_none_or(|(j, w)| j.len() == n && w.len() == n);
+    if !lengths_ok {
+        return Err(error(": attribute lengths differ from POSITION".into()));
     }
-    base_state.clear();
-    let frames = weld_identical(frames);
-    for frame in &frames {
-        frame.validate(path)?;
+    Ok(Some(Primitive {
+        node: node.index(),
+        positions,
+        targets,
+        colors,
+        skin,
+        triangles,
+        scalars,
+        vectors,
+    }))
+}
+
+/// The triangles of a primitive of `count` vertices: its indices (or 0, 1, 2, … without)
+/// checked in range and read as a list, strip or fan; `None` for points and lines.
+fn primitive_triangles<'r, 's, F>(
+    mode: gltf::mesh::Mode,
+    reader: &gltf::mesh::Reader<'r, 's, F>,
+    count: usize,
+    path: &Path,
+) -> Result<Option<Vec<[u32; 3]>>>
+where
+    F: Clone + Fn(gltf::Buffer<'r>) -> Option<&'s [u8]>,
+{
+    use gltf::mesh::Mode;
+    if !matches!(
+        mode,
+        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+    ) {
+        return Ok(None);
     }
-    if animated {
-        let fps = match sampling {
-            Sampling::FrameRate(fps) => Some(fps),
-            Sampling::Keyframes => None,
-        };
-        Ok(GltfContent::Animated(Sequence {
-            frames,
-            fps,
-            times: Some(times),
-        }))
-    } else {
-        Ok(GltfContent::Still(
-            frames.into_iter().next().expect("one frame"),
-        ))
+    let indices: Vec<u32> = match reader.read_indices() {
+        Some(i) => i.into_u32().collect(),
+        None => (0..count as u32).collect(),
+    };
+    if let Some(&bad) = indices.iter().find(|&&i| i as usize >= count) {
+        return Err(GeomError::IndexOutOfRange {
+            path: path.into(),
+            triangle: 0,
+            index: bad.into(),
+            count,
+        });
     }
+    Ok(Some(match mode {
+        Mode::Triangles => indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect(),
+        Mode::TriangleStrip => (2..indices.len())
+            .map(|k| {
+                let (a, b, c) = (indices[k - 2], indices[k - 1], indices[k]);
+                if k % 2 == 0 { [a, b, c] } else { [b, a, c] }
+            })
+            .collect(),
+        _ => (2..indices.len())
+            .map(|k| [indices[0], indices[k - 1], indices[k]])
+            .collect(),
+    }))
 }
 
 fn read_channels<'a>(
@@ -516,7 +574,7 @@ fn pose(
     primitives: &[Primitive],
     state: &[NodeState],
     parent: &[Option<usize>],
-    skins: &HashMap<usize, (Vec<usize>, Vec<Mat4>)>,
+    skins: &Skins,
     path: &Path,
 ) -> Result<Mesh> {
     let global = |mut node: usize| {
