@@ -296,77 +296,11 @@ impl From<BackendArg> for Backend {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Info { file, json, fps } => {
-            let sampling = match fps {
-                Some(fps) if fps.is_finite() && fps > 0.0 => Sampling::FrameRate(fps),
-                Some(fps) => anyhow::bail!("--fps must be a positive number, got {fps}"),
-                None => Sampling::Keyframes,
-            };
-            let report = InfoReport::load(&file, sampling)?;
-            print!(
-                "{}",
-                if json {
-                    report.to_json() + "\n"
-                } else {
-                    report.to_text()
-                }
-            );
-            Ok(())
-        }
+        Command::Info { file, json, fps } => run_info(&file, json, fps),
         Command::Stylize(args) if args.mesh.as_deref().is_some_and(sequence::is_sequence) => {
-            if args.view {
-                anyhow::bail!(
-                    "--view follows one mesh; view a sequence's outputs with `meshstyle view`"
-                );
-            }
-            let (frames, resume) = (args.frames.clone(), args.resume);
-            let options = args.into_options();
-            let summary = sequence::run_sequence(&options, frames, resume, &progress_of(&options))?;
-            print_sequence_summary(&options, &summary);
-            Ok(())
+            run_stylize_sequence(*args)
         }
-        Command::Stylize(args) => {
-            if args.frames.is_some() || args.resume {
-                anyhow::bail!(
-                    "--frames and --resume are for sequences (a pattern, glob or animated glTF)"
-                );
-            }
-            let live = args.view.then(|| args.window.clone());
-            if live.is_none() && args.window.screenshot.is_some() {
-                anyhow::bail!("--screenshot needs --view");
-            }
-            let options = args.into_options();
-            let summary = match live {
-                Some(window) => viewer::stylize(&options, &window.into())?,
-                None => stylize::run(&options)?,
-            };
-            let losses: Vec<String> = summary
-                .level_losses
-                .iter()
-                .map(|(a, b)| format!("{a:.4} → {b:.4}"))
-                .collect();
-            let held_out = summary.held_out;
-            eprintln!(
-                "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
-                 vertices; loss per level {}; volume {:.4} → {:.4} ({:+.1}%)",
-                summary.mesh_path.display(),
-                options.out.display(),
-                summary.wall_seconds,
-                summary.backend,
-                summary.vertices_input,
-                summary.vertices,
-                losses.join(", "),
-                summary.volume_before,
-                summary.volume_after,
-                100.0 * (summary.volume_after / summary.volume_before - 1.0)
-            );
-            eprintln!(
-                "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
-                 lower = closer to the style)",
-                held_out.views, held_out.input, held_out.output, held_out.ratio
-            );
-            Ok(())
-        }
+        Command::Stylize(args) => run_stylize(*args),
         Command::Render {
             file,
             out,
@@ -393,6 +327,81 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             &args.window.into(),
         ),
     }
+}
+
+/// `meshstyle info FILE [--json] [--fps F]`.
+fn run_info(file: &str, json: bool, fps: Option<f32>) -> anyhow::Result<()> {
+    let sampling = match fps {
+        Some(fps) if fps.is_finite() && fps > 0.0 => Sampling::FrameRate(fps),
+        Some(fps) => anyhow::bail!("--fps must be a positive number, got {fps}"),
+        None => Sampling::Keyframes,
+    };
+    let report = InfoReport::load(file, sampling)?;
+    if json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(())
+}
+
+/// `meshstyle stylize` on a sequence: the frames in order (`--frames`, `--resume`).
+fn run_stylize_sequence(args: StylizeArgs) -> anyhow::Result<()> {
+    if args.view {
+        anyhow::bail!("--view follows one mesh; view a sequence's outputs with `meshstyle view`");
+    }
+    let (frames, resume) = (args.frames.clone(), args.resume);
+    let options = args.into_options();
+    let summary = sequence::run_sequence(&options, frames, resume, &progress_of(&options))?;
+    print_sequence_summary(&options, &summary);
+    Ok(())
+}
+
+/// `meshstyle stylize` on one mesh, followed live in the viewer with `--view`.
+fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
+    if args.frames.is_some() || args.resume {
+        anyhow::bail!("--frames and --resume are for sequences (a pattern, glob or animated glTF)");
+    }
+    let live = args.view.then(|| args.window.clone());
+    if live.is_none() && args.window.screenshot.is_some() {
+        anyhow::bail!("--screenshot needs --view");
+    }
+    let options = args.into_options();
+    let summary = match live {
+        Some(window) => viewer::stylize(&options, &window.into())?,
+        None => stylize::run(&options)?,
+    };
+    print_summary(&options, &summary);
+    Ok(())
+}
+
+/// The closing lines of a one-mesh run: what was written, and how stylized it is.
+fn print_summary(options: &Options, summary: &stylize::Summary) {
+    let losses: Vec<String> = summary
+        .level_losses
+        .iter()
+        .map(|(a, b)| format!("{a:.4} → {b:.4}"))
+        .collect();
+    eprintln!(
+        "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
+         vertices; loss per level {}; volume {:.4} → {:.4} ({:+.1}%)",
+        summary.mesh_path.display(),
+        options.out.display(),
+        summary.wall_seconds,
+        summary.backend,
+        summary.vertices_input,
+        summary.vertices,
+        losses.join(", "),
+        summary.volume_before,
+        summary.volume_after,
+        100.0 * (summary.volume_after / summary.volume_before - 1.0)
+    );
+    let held_out = &summary.held_out;
+    eprintln!(
+        "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
+         lower = closer to the style)",
+        held_out.views, held_out.input, held_out.output, held_out.ratio
+    );
 }
 
 /// `meshstyle farm slurm`: checks the stylize options as `stylize` would, then writes the script.
