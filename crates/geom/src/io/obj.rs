@@ -8,6 +8,7 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
+use std::str::SplitAsciiWhitespace;
 
 use glam::Vec3;
 
@@ -17,104 +18,133 @@ use crate::mesh::Mesh;
 /// Parses OBJ text; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let text = String::from_utf8_lossy(bytes);
-    let mut positions = Vec::new();
-    let mut colors: Vec<Vec3> = Vec::new();
-    let mut triangles = Vec::new();
+    let mut reader = ObjReader {
+        path,
+        positions: Vec::new(),
+        colors: Vec::new(),
+        triangles: Vec::new(),
+    };
     for (line_index, raw) in text.lines().enumerate() {
-        let line_no = line_index + 1;
         let line = raw.split('#').next().unwrap_or("");
         let mut tokens = line.split_ascii_whitespace();
-        let error = |message: String| GeomError::parse(path, format!("line {line_no}: {message}"));
         match tokens.next() {
-            Some("v") => {
-                let values = tokens
-                    .map(|t| {
-                        t.parse::<f32>()
-                            .map_err(|_| error(format!("invalid number {t:?} in vertex")))
-                    })
-                    .collect::<Result<Vec<f32>>>()?;
-                let (xyz, rgb) = match values.len() {
-                    3 | 4 => (&values[..3], None),
-                    6 => (&values[..3], Some(&values[3..6])),
-                    7 => (&values[..3], Some(&values[4..7])),
-                    n => {
-                        return Err(error(format!(
-                            "a vertex needs 3 coordinates (or 6 with a colour), found {n}"
-                        )));
-                    }
-                };
-                let vertex = positions.len();
-                if let Some(v) = xyz.iter().find(|v| !v.is_finite()) {
-                    return Err(GeomError::NonFinite {
-                        path: path.into(),
-                        vertex,
-                        what: "position",
-                        value: *v,
-                    });
-                }
-                positions.push(Vec3::from_slice(xyz));
-                match rgb {
-                    Some(rgb) if colors.len() == vertex => colors.push(Vec3::from_slice(rgb)),
-                    None if colors.is_empty() => {}
-                    _ => {
-                        return Err(error(
-                            "some vertices have a colour and others do not; give every vertex one or none".into(),
-                        ));
-                    }
-                }
-            }
-            Some("f") => {
-                let count = positions.len();
-                let corners = tokens
-                    .map(|t| {
-                        let index: i64 = t
-                            .split('/')
-                            .next()
-                            .and_then(|i| i.parse().ok())
-                            .ok_or_else(|| error(format!("invalid face corner {t:?}")))?;
-                        let resolved = if index < 0 {
-                            count as i64 + index
-                        } else {
-                            index - 1
-                        };
-                        if resolved < 0 || resolved >= count as i64 {
-                            return Err(GeomError::IndexOutOfRange {
-                                path: path.into(),
-                                triangle: triangles.len(),
-                                index,
-                                count,
-                            });
-                        }
-                        Ok(resolved as u32)
-                    })
-                    .collect::<Result<Vec<u32>>>()?;
-                if corners.len() < 3 {
-                    return Err(error(format!(
-                        "a face needs at least 3 corners, found {}",
-                        corners.len()
-                    )));
-                }
-                triangles.extend(
-                    (1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]),
-                );
-            }
+            Some("v") => reader.vertex(tokens, line_index + 1)?,
+            Some("f") => reader.face(tokens, line_index + 1)?,
             _ => {}
         }
     }
-    if !colors.is_empty() && colors.len() != positions.len() {
-        return Err(GeomError::parse(
-            path,
-            "some vertices have a colour and others do not",
-        ));
+    reader.finish()
+}
+
+/// The mesh an OBJ file builds, line by line.
+struct ObjReader<'a> {
+    path: &'a Path,
+    positions: Vec<Vec3>,
+    colors: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+}
+
+impl ObjReader<'_> {
+    fn error(&self, line: usize, message: String) -> GeomError {
+        GeomError::parse(self.path, format!("line {line}: {message}"))
     }
-    let mesh = Mesh {
-        positions,
-        triangles,
-        colors: (!colors.is_empty()).then_some(colors),
-        ..Mesh::default()
-    };
-    mesh.validate(path)?;
-    Ok(mesh)
+
+    /// `v x y z [w]`, or with a colour `v x y z r g b` (`v x y z w r g b`).
+    fn vertex(&mut self, tokens: SplitAsciiWhitespace, line: usize) -> Result<()> {
+        let values = tokens
+            .map(|t| {
+                t.parse::<f32>()
+                    .map_err(|_| self.error(line, format!("invalid number {t:?} in vertex")))
+            })
+            .collect::<Result<Vec<f32>>>()?;
+        let (xyz, rgb) = match values.len() {
+            3 | 4 => (&values[..3], None),
+            6 => (&values[..3], Some(&values[3..6])),
+            7 => (&values[..3], Some(&values[4..7])),
+            n => {
+                return Err(self.error(
+                    line,
+                    format!("a vertex needs 3 coordinates (or 6 with a colour), found {n}"),
+                ));
+            }
+        };
+        let vertex = self.positions.len();
+        if let Some(v) = xyz.iter().find(|v| !v.is_finite()) {
+            return Err(GeomError::NonFinite {
+                path: self.path.into(),
+                vertex,
+                what: "position",
+                value: *v,
+            });
+        }
+        self.positions.push(Vec3::from_slice(xyz));
+        match rgb {
+            Some(rgb) if self.colors.len() == vertex => self.colors.push(Vec3::from_slice(rgb)),
+            None if self.colors.is_empty() => {}
+            _ => {
+                return Err(self.error(
+                    line,
+                    "some vertices have a colour and others do not; give every vertex one or none"
+                        .into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `f a b c …` (1-based, negative from the end, `/vt/vn` ignored), fan-triangulated.
+    fn face(&mut self, tokens: SplitAsciiWhitespace, line: usize) -> Result<()> {
+        let count = self.positions.len();
+        let corners = tokens
+            .map(|t| {
+                let index: i64 = t
+                    .split('/')
+                    .next()
+                    .and_then(|i| i.parse().ok())
+                    .ok_or_else(|| self.error(line, format!("invalid face corner {t:?}")))?;
+                let resolved = if index < 0 {
+                    count as i64 + index
+                } else {
+                    index - 1
+                };
+                if resolved < 0 || resolved >= count as i64 {
+                    return Err(GeomError::IndexOutOfRange {
+                        path: self.path.into(),
+                        triangle: self.triangles.len(),
+                        index,
+                        count,
+                    });
+                }
+                Ok(resolved as u32)
+            })
+            .collect::<Result<Vec<u32>>>()?;
+        if corners.len() < 3 {
+            return Err(self.error(
+                line,
+                format!("a face needs at least 3 corners, found {}", corners.len()),
+            ));
+        }
+        self.triangles
+            .extend((1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+        Ok(())
+    }
+
+    fn finish(self) -> Result<Mesh> {
+        if !self.colors.is_empty() && self.colors.len() != self.positions.len() {
+            return Err(GeomError::parse(
+                self.path,
+                "some vertices have a colour and others do not",
+            ));
+        }
+        let mesh = Mesh {
+            positions: self.positions,
+            triangles: self.triangles,
+            colors: (!self.colors.is_empty()).then_some(self.colors),
+            ..Mesh::default()
+        };
+        mesh.validate(self.path)?;
+        Ok(mesh)
+    }
 }
 
 /// Serialises `mesh` as OBJ text, with `v x y z r g b` lines when it has colours.

@@ -253,9 +253,34 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         encoding: header.encoding,
         path,
     };
+    let (mut columns, triangles) = read_body(&header, &mut reader)?;
+    let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
+        .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
+    let colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
+    let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
+    let mesh = Mesh {
+        positions,
+        triangles,
+        colors,
+        velocities,
+        attributes: columns
+            .into_iter()
+            .map(|(name, (_, values))| (name, values))
+            .collect(),
+    };
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// The vertex element's scalar properties by name: their type and values.
+type Columns = BTreeMap<String, (Scalar, Vec<f32>)>;
+
+/// Every element's entries in order: the vertex element's scalar properties as columns and
+/// the face element's vertex index lists, fan-triangulated; everything else is read past.
+fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Vec<[u32; 3]>)> {
     // No element can have more entries than the body has bytes: cap allocations by that.
-    let capacity = |count: usize| count.min(bytes.len());
-    let mut columns: BTreeMap<String, (Scalar, Vec<f32>)> = BTreeMap::new();
+    let body_bytes = reader.bytes.len();
+    let mut columns = Columns::new();
     let mut vertex_count = 0;
     let mut triangles = Vec::new();
     for element in &header.elements {
@@ -265,10 +290,8 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
             vertex_count = element.count;
             for property in &element.properties {
                 if let Property::Scalar { name, ty } = property {
-                    columns.insert(
-                        name.clone(),
-                        (*ty, Vec::with_capacity(capacity(element.count))),
-                    );
+                    let values = Vec::with_capacity(element.count.min(body_bytes));
+                    columns.insert(name.clone(), (*ty, values));
                 }
             }
         }
@@ -283,76 +306,77 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
                     }
                     Property::List { name, count, item } => {
                         let n = reader.read_count(*count)?;
-                        let wanted =
-                            is_face && (name == "vertex_indices" || name == "vertex_index");
-                        let mut corners = Vec::with_capacity(if wanted { n } else { 0 });
-                        for _ in 0..n {
-                            let v = reader.read(*item)?;
-                            if wanted {
-                                if v < 0.0 || v.fract() != 0.0 || v >= vertex_count as f64 {
-                                    return Err(GeomError::IndexOutOfRange {
-                                        path: path.into(),
-                                        triangle: triangles.len(),
-                                        index: v as i64,
-                                        count: vertex_count,
-                                    });
-                                }
-                                corners.push(v as u32);
-                            }
-                        }
-                        if wanted {
-                            if n < 3 {
-                                return Err(GeomError::parse(
-                                    path,
-                                    format!(
-                                        "face {face_index} has {n} corners; a face needs at least 3"
-                                    ),
-                                ));
-                            }
+                        if is_face && (name == "vertex_indices" || name == "vertex_index") {
+                            let face = (face_index, triangles.len());
+                            let corners = read_corners(reader, n, *item, vertex_count, face)?;
                             triangles.extend(
                                 (1..n - 1).map(|k| [corners[0], corners[k], corners[k + 1]]),
                             );
+                        } else {
+                            for _ in 0..n {
+                                reader.read(*item)?;
+                            }
                         }
                     }
                 }
             }
         }
     }
-    let mut take_vec3 = |names: [&str; 3], colour: bool| -> Result<Option<Vec<Vec3>>> {
-        if !names.iter().all(|n| columns.contains_key(*n)) {
-            return Ok(None);
+    Ok((columns, triangles))
+}
+
+/// A face's `n` vertex indices of type `item`, each checked to be a whole number below
+/// `vertex_count`, and at least 3 of them; `face` is (the face's index, the triangles so far)
+/// for errors.
+fn read_corners(
+    reader: &mut BodyReader,
+    n: usize,
+    item: Scalar,
+    vertex_count: usize,
+    (face_index, triangle): (usize, usize),
+) -> Result<Vec<u32>> {
+    let mut corners = Vec::with_capacity(n.min(reader.bytes.len()));
+    for _ in 0..n {
+        let v = reader.read(item)?;
+        if v < 0.0 || v.fract() != 0.0 || v >= vertex_count as f64 {
+            return Err(GeomError::IndexOutOfRange {
+                path: reader.path.into(),
+                triangle,
+                index: v as i64,
+                count: vertex_count,
+            });
         }
-        let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
-        let scale = |ty: Scalar| {
-            if colour {
-                1.0 / ty.colour_scale() as f32
-            } else {
-                1.0
-            }
-        };
-        let (sx, sy, sz) = (scale(x.0), scale(y.0), scale(z.0));
-        Ok(Some(
-            (0..x.1.len())
-                .map(|i| Vec3::new(x.1[i] * sx, y.1[i] * sy, z.1[i] * sz))
-                .collect(),
-        ))
+        corners.push(v as u32);
+    }
+    if n < 3 {
+        return Err(GeomError::parse(
+            reader.path,
+            format!("face {face_index} has {n} corners; a face needs at least 3"),
+        ));
+    }
+    Ok(corners)
+}
+
+/// The three columns `names` as vectors (removed from `columns`), scaled to [0, 1] by their
+/// integer type's range for a `colour`; `None` unless all three are there.
+fn take_vec3(columns: &mut Columns, names: [&str; 3], colour: bool) -> Option<Vec<Vec3>> {
+    if !names.iter().all(|n| columns.contains_key(*n)) {
+        return None;
+    }
+    let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
+    let scale = |ty: Scalar| {
+        if colour {
+            1.0 / ty.colour_scale() as f32
+        } else {
+            1.0
+        }
     };
-    let positions = take_vec3(["x", "y", "z"], false)?
-        .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
-    let colors = take_vec3(["red", "green", "blue"], true)?;
-    let velocities = take_vec3(["vx", "vy", "vz"], false)?;
-    let mesh = Mesh {
-        positions,
-        triangles,
-        colors,
-        velocities,
-        attributes: columns
-            .into_iter()
-            .map(|(name, (_, values))| (name, values))
+    let (sx, sy, sz) = (scale(x.0), scale(y.0), scale(z.0));
+    Some(
+        (0..x.1.len())
+            .map(|i| Vec3::new(x.1[i] * sx, y.1[i] * sy, z.1[i] * sz))
             .collect(),
-    };
-    mesh.validate(path)?;
-    Ok(mesh)
+    )
 }
 
 /// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours, float
