@@ -111,7 +111,6 @@ impl GpuRasterizer {
         triangles: &[[u32; 3]],
         view: &View,
     ) -> Result<Raster, GpuError> {
-        let device = &context.device;
         let size = view.size;
         let max_texture = context.limits.max_texture_dimension_2d;
         if size > max_texture {
@@ -122,6 +121,32 @@ impl GpuRasterizer {
                 available: max_texture as u64,
             });
         }
+        let (bind_group, corners) = self.bind_group(context, positions, triangles, view)?;
+        let targets = RasterTargets::new(&context.device, size);
+        let mut encoder = context.device.create_command_encoder(&Default::default());
+        self.draw(&mut encoder, &targets, &bind_group, corners);
+        let readbacks = targets.copy_out(context, &mut encoder);
+        context.queue.submit([encoder.finish()]);
+        let [triangle, depth_bits] = readbacks.map(|buffer| {
+            let (rows, row_bytes) = (size as usize, targets.row_bytes() as usize);
+            read_words(context, &buffer, rows, rows, row_bytes)
+        });
+        Ok(Raster {
+            size,
+            triangle: triangle?,
+            depth: depth_bits?.into_iter().map(f32::from_bits).collect(),
+        })
+    }
+
+    /// The pass's inputs: the view-projection matrix, the positions and the triangles' corner
+    /// indices; and how many corners to draw.
+    fn bind_group(
+        &self,
+        context: &GpuContext,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        view: &View,
+    ) -> Result<(wgpu::BindGroup, u32), GpuError> {
         let flat_positions: Vec<f32> = positions.iter().flat_map(|p| p.to_array()).collect();
         let flat_indices: Vec<u32> = triangles.iter().flatten().copied().collect();
         let uniforms = uniform(
@@ -131,24 +156,92 @@ impl GpuRasterizer {
         );
         let positions_buffer = storage(context, "vertex positions", &float_words(&flat_positions))?;
         let indices_buffer = storage(context, "triangle indices", &flat_indices)?;
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let resources = [&uniforms, &positions_buffer, &indices_buffer];
+        let entries: Vec<wgpu::BindGroupEntry> = resources
+            .iter()
+            .enumerate()
+            .map(|(binding, buffer)| wgpu::BindGroupEntry {
+                binding: binding as u32,
+                resource: buffer.as_entire_binding(),
+            })
+            .collect();
+        let bind_group = context
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("rasterize"),
+                layout: &self.layout,
+                entries: &entries,
+            });
+        Ok((bind_group, flat_indices.len() as u32))
+    }
+
+    /// The render pass: every corner drawn by vertex pulling into the id and depth targets,
+    /// cleared to the background id and the far plane.
+    fn draw(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        targets: &RasterTargets,
+        bind_group: &wgpu::BindGroup,
+        corners: u32,
+    ) {
+        let colour_target = |view, clear: f64| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: clear,
+                        g: 0.0,
+                        b: 0.0,
+                        a: 0.0,
+                    }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let (ids, depth_bits, depth) = (
+            targets.ids.create_view(&Default::default()),
+            targets.depth_bits.create_view(&Default::default()),
+            targets.depth.create_view(&Default::default()),
+        );
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("rasterize"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: positions_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: indices_buffer.as_entire_binding(),
-                },
+            color_attachments: &[
+                colour_target(&ids, BACKGROUND as f64),
+                colour_target(&depth_bits, 1f32.to_bits() as f64),
             ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
         });
+        if corners > 0 {
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, bind_group, &[]);
+            pass.draw(0..corners, 0..1);
+        }
+    }
+}
+
+/// The render targets of one view: triangle ids, the depth's bits (a colour target, so it can
+/// be copied out) and the depth buffer itself.
+struct RasterTargets {
+    extent: wgpu::Extent3d,
+    ids: wgpu::Texture,
+    depth_bits: wgpu::Texture,
+    depth: wgpu::Texture,
+}
+
+impl RasterTargets {
+    fn new(device: &wgpu::Device, size: u32) -> Self {
         let extent = wgpu::Extent3d {
             width: size,
             height: size,
@@ -166,73 +259,33 @@ impl GpuRasterizer {
                 view_formats: &[],
             })
         };
-        let ids = texture("triangle ids", wgpu::TextureFormat::R32Uint);
-        let depth_copy = texture("depth bits", wgpu::TextureFormat::R32Uint);
-        let depth = texture("depth", wgpu::TextureFormat::Depth32Float);
-        let ids_view = ids.create_view(&Default::default());
-        let depth_copy_view = depth_copy.create_view(&Default::default());
-        let depth_view = depth.create_view(&Default::default());
-        let mut encoder = device.create_command_encoder(&Default::default());
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("rasterize"),
-                color_attachments: &[
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &ids_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color {
-                                r: BACKGROUND as f64,
-                                g: 0.0,
-                                b: 0.0,
-                                a: 0.0,
-                            }),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    }),
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &depth_copy_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color {
-                                r: 1f32.to_bits() as f64,
-                                g: 0.0,
-                                b: 0.0,
-                                a: 0.0,
-                            }),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    }),
-                ],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            if !flat_indices.is_empty() {
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind_group, &[]);
-                pass.draw(0..flat_indices.len() as u32, 0..1);
-            }
+        Self {
+            extent,
+            ids: texture("triangle ids", wgpu::TextureFormat::R32Uint),
+            depth_bits: texture("depth bits", wgpu::TextureFormat::R32Uint),
+            depth: texture("depth", wgpu::TextureFormat::Depth32Float),
         }
-        // Rows of a texture copy are padded to 256 bytes.
-        let row_bytes = (size * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let bytes = (row_bytes * size) as u64;
-        let (ids_buffer, depth_buffer) = (
+    }
+
+    /// Bytes per row of a texture copy: padded to 256.
+    fn row_bytes(&self) -> u32 {
+        (self.extent.width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+    }
+
+    /// Copies of the ids and the depth bits into readback buffers.
+    fn copy_out(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> [wgpu::Buffer; 2] {
+        let (row_bytes, rows) = (self.row_bytes(), self.extent.height);
+        let bytes = (row_bytes * rows) as u64;
+        let buffers = [
             readback(context, "ids readback", bytes),
             readback(context, "depth readback", bytes),
-        );
-        for (texture, target) in [(&ids, &ids_buffer), (&depth_copy, &depth_buffer)] {
+        ];
+        for (texture, target) in [&self.ids, &self.depth_bits].into_iter().zip(&buffers) {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture,
@@ -245,23 +298,12 @@ impl GpuRasterizer {
                     layout: wgpu::TexelCopyBufferLayout {
                         offset: 0,
                         bytes_per_row: Some(row_bytes),
-                        rows_per_image: Some(size),
+                        rows_per_image: Some(rows),
                     },
                 },
-                extent,
+                self.extent,
             );
         }
-        context.queue.submit([encoder.finish()]);
-        let (rows, row_bytes) = (size as usize, row_bytes as usize);
-        let triangle = read_words(context, &ids_buffer, rows, rows, row_bytes)?;
-        let depth = read_words(context, &depth_buffer, rows, rows, row_bytes)?
-            .into_iter()
-            .map(f32::from_bits)
-            .collect();
-        Ok(Raster {
-            size,
-            triangle,
-            depth,
-        })
+        buffers
     }
 }
