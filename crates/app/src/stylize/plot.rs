@@ -98,94 +98,109 @@ fn line(image: &mut Image, (x0, y0): (f32, f32), (x1, y1): (f32, f32), colour: V
 /// Plots every level's iteration losses and evaluation losses.
 pub fn loss_plot(records: &[LevelRecord]) -> Image {
     let mut image = Image::filled(WIDTH, HEIGHT, Vec3::ONE);
-    let all: Vec<f64> = records
-        .iter()
-        .flat_map(|r| r.losses.iter().chain(r.evaluations.iter().map(|e| &e.1)))
-        .copied()
-        .filter(|v| v.is_finite())
-        .collect();
-    let iterations: usize = records.iter().map(|r| r.losses.len()).sum();
-    let total = iterations.max(2);
-    let (low, high) = all
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let (low, high) = if low < high {
-        (low, high)
-    } else {
-        (low - 1.0, low + 1.0)
-    };
-    let (plot_w, plot_h) = (
-        (WIDTH - LEFT - RIGHT) as f32,
-        (HEIGHT - TOP - BOTTOM) as f32,
-    );
-    let x_of = |i: usize| LEFT as f32 + plot_w * i as f32 / (total - 1) as f32;
-    let y_of = |v: f64| TOP as f32 + plot_h * (1.0 - ((v - low) / (high - low)) as f32);
-    let grey = Vec3::splat(0.6);
-    let bottom = (HEIGHT - BOTTOM) as f32;
-    line(
-        &mut image,
-        (LEFT as f32, TOP as f32),
-        (LEFT as f32, bottom),
-        Vec3::ZERO,
-    );
-    line(
-        &mut image,
-        (LEFT as f32, bottom),
-        ((WIDTH - RIGHT) as f32, bottom),
-        Vec3::ZERO,
-    );
+    let axes = Axes::of(records);
+    axes.draw(&mut image);
     let mut start = 0;
     for (l, record) in records.iter().enumerate() {
         if start > 0 {
+            let x = axes.x_of(start);
             line(
                 &mut image,
-                (x_of(start), TOP as f32),
-                (x_of(start), bottom),
-                grey,
+                (x, TOP as f32),
+                (x, axes.bottom()),
+                Vec3::splat(0.6),
             );
         }
-        let colour = COLOURS[l % COLOURS.len()];
+        axes.draw_level(&mut image, record, start, COLOURS[l % COLOURS.len()]);
+        start += record.losses.len();
+    }
+    image
+}
+
+/// The plot's scales: iterations 0 … total − 1 across, the losses' range [low, high] up.
+struct Axes {
+    iterations: usize,
+    low: f64,
+    high: f64,
+}
+
+impl Axes {
+    /// Axes spanning every level's iterations and every finite loss and evaluation.
+    fn of(records: &[LevelRecord]) -> Self {
+        let (low, high) = records
+            .iter()
+            .flat_map(|r| r.losses.iter().chain(r.evaluations.iter().map(|e| &e.1)))
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let (low, high) = if low < high {
+            (low, high)
+        } else {
+            (low - 1.0, low + 1.0)
+        };
+        Self {
+            iterations: records.iter().map(|r| r.losses.len()).sum(),
+            low,
+            high,
+        }
+    }
+
+    fn bottom(&self) -> f32 {
+        (HEIGHT - BOTTOM) as f32
+    }
+
+    fn x_of(&self, i: usize) -> f32 {
+        let total = self.iterations.max(2);
+        LEFT as f32 + (WIDTH - LEFT - RIGHT) as f32 * i as f32 / (total - 1) as f32
+    }
+
+    fn y_of(&self, v: f64) -> f32 {
+        let share = ((v - self.low) / (self.high - self.low)) as f32;
+        TOP as f32 + (HEIGHT - TOP - BOTTOM) as f32 * (1.0 - share)
+    }
+
+    /// The two axes and their labels: the loss range on the left, the iterations below.
+    fn draw(&self, image: &mut Image) {
+        let bottom = self.bottom();
+        let corner = (LEFT as f32, bottom);
+        line(image, (LEFT as f32, TOP as f32), corner, Vec3::ZERO);
+        line(image, corner, ((WIDTH - RIGHT) as f32, bottom), Vec3::ZERO);
+        text(image, 4, TOP as i64, &format!("{:.3e}", self.high));
+        text(image, 4, bottom as i64 - 10, &format!("{:.3e}", self.low));
+        text(image, LEFT as i64, bottom as i64 + 12, "0");
+        let last = format!("{}", self.iterations);
+        let x = (WIDTH - RIGHT) as i64 - 8 * last.len() as i64;
+        text(image, x, bottom as i64 + 12, &last);
+    }
+
+    /// One level from iteration `start`: every iteration's loss as a light line, the
+    /// evaluations as a thick line with markers.
+    fn draw_level(&self, image: &mut Image, record: &LevelRecord, start: usize, colour: Vec3) {
         let light = colour * 0.35 + Vec3::splat(0.65);
         for (k, pair) in record.losses.windows(2).enumerate() {
+            let from = (self.x_of(start + k), self.y_of(pair[0]));
             line(
-                &mut image,
-                (x_of(start + k), y_of(pair[0])),
-                (x_of(start + k + 1), y_of(pair[1])),
+                image,
+                from,
+                (self.x_of(start + k + 1), self.y_of(pair[1])),
                 light,
             );
         }
+        let last = record.losses.len().saturating_sub(1);
         let points: Vec<(f32, f32)> = record
             .evaluations
             .iter()
-            .map(|&(m, v)| {
-                (
-                    x_of(start + m.min(record.losses.len().saturating_sub(1))),
-                    y_of(v),
-                )
-            })
+            .map(|&(m, v)| (self.x_of(start + m.min(last)), self.y_of(v)))
             .collect();
         for pair in points.windows(2) {
             for offset in [-1.0, 0.0, 1.0] {
                 let shifted = |(x, y): (f32, f32)| (x, y + offset);
-                line(&mut image, shifted(pair[0]), shifted(pair[1]), colour * 0.7);
+                line(image, shifted(pair[0]), shifted(pair[1]), colour * 0.7);
             }
         }
         for &(x, y) in &points {
-            square(&mut image, x, y, colour * 0.7);
+            square(image, x, y, colour * 0.7);
         }
-        start += record.losses.len();
     }
-    text(&mut image, 4, TOP as i64, &format!("{high:.3e}"));
-    text(&mut image, 4, bottom as i64 - 10, &format!("{low:.3e}"));
-    text(&mut image, LEFT as i64, bottom as i64 + 12, "0");
-    let last = format!("{iterations}");
-    text(
-        &mut image,
-        (WIDTH - RIGHT) as i64 - 8 * last.len() as i64,
-        bottom as i64 + 12,
-        &last,
-    );
-    image
 }
