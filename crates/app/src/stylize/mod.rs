@@ -492,6 +492,26 @@ pub fn run(options: &Options) -> Result<Summary> {
     run_observed(options, &progress::Reporter::new(options.progress))
 }
 
+/// Writes a one-mesh run's pictures and its stylized mesh (`STEM_stylized.EXT`, STEM the
+/// input's, `spot` for the embedded default) into `options.out`; the mesh's path.
+fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result<PathBuf> {
+    let stem = options
+        .mesh
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or("spot".into(), |s| s.to_string_lossy().into_owned());
+    let mesh_path = options
+        .out
+        .join(format!("{stem}_stylized.{}", format.extension()));
+    write_mesh(&mesh_path, &outcome.stylized, format)?;
+    write_png(&options.out.join("preview.png"), &outcome.sheet)?;
+    write_png(
+        &options.out.join("loss.png"),
+        &plot::loss_plot(&outcome.records),
+    )?;
+    Ok(mesh_path)
+}
+
 /// Runs `meshstyle stylize` followed by `progress` (the live viewer's, for one), which can
 /// stop the run early: the outputs are then those of the state so far.
 pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
@@ -521,21 +541,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, &input, progress)?;
-    let format = options.format.unwrap_or(input_format);
-    let stem = options
-        .mesh
-        .as_ref()
-        .and_then(|p| p.file_stem())
-        .map_or("spot".into(), |s| s.to_string_lossy().into_owned());
-    let mesh_path = options
-        .out
-        .join(format!("{stem}_stylized.{}", format.extension()));
-    write_mesh(&mesh_path, &outcome.stylized, format)?;
-    write_png(&options.out.join("preview.png"), &outcome.sheet)?;
-    write_png(
-        &options.out.join("loss.png"),
-        &plot::loss_plot(&outcome.records),
-    )?;
+    let mesh_path = write_outputs(options, &outcome, options.format.unwrap_or(input_format))?;
     let (volume_before, volume_after) =
         (enclosed_volume(&input), enclosed_volume(&outcome.stylized));
     let wall_seconds = started.elapsed().as_secs_f64();
