@@ -19,6 +19,7 @@ mod common;
 use anyhow::Result;
 use meshstyle_app::render::{grid, write_png};
 use meshstyle_app::style_image::style_set;
+use meshstyle_app::stylize::evaluate::covered_distance;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::camera::poisson_views;
 use meshstyle_geom::topology::opposite_across_edges;
@@ -70,28 +71,6 @@ impl ViewImage {
         }
         out
     }
-}
-
-/// The distance over the covered pixels: per layer, the loss divided by the covered share of the
-/// layer's grid, averaged over the layers.
-fn covered_distance(
-    style: &CpuStyle,
-    target: &StyleTarget,
-    layers: &[usize],
-    view: &ViewImage,
-    image: &FeatureMap,
-) -> Result<f64> {
-    let value = style.loss_value(target, image, Some(&view.weights), 0)?;
-    let total: f64 = layers
-        .iter()
-        .zip(&value.per_layer)
-        .map(|(&layer, loss)| {
-            let pooled = view.weights.at_layer(layer);
-            let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();
-            loss * pooled.data.len() as f64 / covered.max(1e-9)
-        })
-        .sum();
-    Ok(total / layers.len() as f64)
 }
 
 /// The flat grey of [`FLAT_GREYS`] whose filled silhouette is nearest the style, and its
@@ -172,7 +151,7 @@ fn main() -> Result<()> {
         let rendered = cpu::render(&scene, &[framing.view(*d, size)], &material);
         let view = ViewImage::of(&rendered[0], size);
         let distance =
-            |image: &FeatureMap| covered_distance(&style, &target, &layers, &view, image);
+            |image: &FeatureMap| covered_distance(&style, &target, &layers, image, &view.weights);
         let base = distance(&view.image)?;
         let (flat_grey, flat) = best_flat_grey(&view, &distance)?;
         let pixels = optimise_pixels(&style, &target, &view, steps, range)?;

@@ -48,11 +48,8 @@ impl ShepardInterpolator {
         let neighbours = NonZeroUsize::new(neighbours.min(samples.len())).ok_or_else(|| {
             GeomError::InvalidArgument("Shepard interpolation needs k ≥ 1".into())
         })?;
-        let points: Vec<[f32; 3]> = samples.iter().map(|p| p.to_array()).collect();
-        let tree = ImmutableKdTree::new_from_slice(&points)
-            .map_err(|e| GeomError::InvalidArgument(format!("cannot build the k-d tree: {e:?}")))?;
         Ok(Self {
-            tree,
+            tree: kd_tree(samples)?,
             samples: samples.len(),
             neighbours,
             power,
@@ -110,4 +107,11 @@ impl ShepardInterpolator {
         }
         sum.expect("k ≥ 1") * (1.0 / weight_sum)
     }
+}
+
+/// A k-d tree over `points`, for nearest-neighbour and radius queries.
+pub(crate) fn kd_tree(points: &[Vec3]) -> Result<ImmutableKdTree<f32, 3>> {
+    let points: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
+    ImmutableKdTree::new_from_slice(&points)
+        .map_err(|e| GeomError::InvalidArgument(format!("cannot build the k-d tree: {e:?}")))
 }

@@ -2,10 +2,11 @@
 //! scaled by it keeps thin parts (ears, legs, horns) from being carved through or merged.
 
 use glam::Vec3;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
 use crate::normals::vertex_normals;
+use crate::shepard::kd_tree;
 use crate::{GeomError, Result};
 
 /// Vertex normals at least this opposed (n_i · n_j below it) face the other side of a thin part.
@@ -31,9 +32,7 @@ pub fn local_thickness(
         return Ok(Vec::new());
     }
     let normals = vertex_normals(positions, triangles);
-    let points: Vec<[f32; 3]> = positions.iter().map(|p| p.to_array()).collect();
-    let tree = ImmutableKdTree::new_from_slice(&points)
-        .map_err(|e| GeomError::InvalidArgument(format!("cannot build the k-d tree: {e:?}")))?;
+    let tree = kd_tree(positions)?;
     Ok(positions
         .par_iter()
         .zip(&normals)

@@ -149,12 +149,29 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
             .weights
             .as_ref()
             .expect("coverage weights without the background");
-        let value = style.loss_value(target, &input.image, Some(weights), 0)?;
-        for (&layer, loss) in layers.iter().zip(&value.per_layer) {
-            let pooled = weights.at_layer(layer);
-            let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();
-            total += loss * pooled.data.len() as f64 / covered.max(1e-9);
-        }
+        total += covered_distance(style, target, layers, &input.image, weights)?;
     }
-    Ok(total / (views.len() * layers.len()).max(1) as f64)
+    Ok(total / views.len().max(1) as f64)
+}
+
+/// One image's neural-neighbour distance over the pixels `coverage` weighs, averaged over the
+/// target's layers: per layer, the loss divided by the covered share of the layer's grid.
+pub fn covered_distance<S: StyleBackend>(
+    style: &S,
+    target: &S::Target,
+    layers: &[usize],
+    image: &FeatureMap,
+    coverage: &PixelWeights,
+) -> Result<f64> {
+    let value = style.loss_value(target, image, Some(coverage), 0)?;
+    let total: f64 = layers
+        .iter()
+        .zip(&value.per_layer)
+        .map(|(&layer, loss)| {
+            let pooled = coverage.at_layer(layer);
+            let covered: f64 = pooled.data.iter().map(|&w| w as f64).sum();
+            loss * pooled.data.len() as f64 / covered.max(1e-9)
+        })
+        .sum();
+    Ok(total / layers.len().max(1) as f64)
 }

@@ -17,7 +17,6 @@ use meshstyle_geom::io::{
     write_mesh,
 };
 use meshstyle_geom::measure::enclosed_volume;
-use meshstyle_geom::mesh::share_topology;
 use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
@@ -218,11 +217,15 @@ impl Loaded {
             .iter()
             .map(|frame| subdivisions_for(&frame.mesh, config).with_context(|| frame.name.clone()))
             .collect::<Result<Vec<_>>>()?;
-        let inputs: Vec<Mesh> = frames.iter().map(|f| f.mesh.clone()).collect();
         // Loop subdivision's connectivity depends only on the input's and the step count.
-        let constant_topology =
-            share_topology(&inputs) && subdivisions.windows(2).all(|w| w[0] == w[1]);
-        let all: Vec<glam::Vec3> = inputs.iter().flat_map(|m| m.positions.clone()).collect();
+        let constant_topology = frames
+            .windows(2)
+            .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh))
+            && subdivisions.windows(2).all(|w| w[0] == w[1]);
+        let all: Vec<glam::Vec3> = frames
+            .iter()
+            .flat_map(|f| f.mesh.positions.iter().copied())
+            .collect();
         let mut loaded = Self {
             constant_topology,
             rest: Vec::new(),
