@@ -385,15 +385,16 @@ fn refine_input(
     config: &Config,
     user_mask: Option<Vec<f32>>,
 ) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
-    let times = subdivisions_for(input, config)?;
+    let times = subdivisions_for(input, &Framing::of(&input.positions), config)?;
     let (mesh, mask) = refine::refined_with_mask(input, times, user_mask);
     Ok((mesh, mask, times))
 }
 
 /// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
-/// of the finest level's render of its own bounding sphere.
-fn subdivisions_for(input: &Mesh, config: &Config) -> Result<u32> {
-    let pixel = Framing::of(&input.positions).pixel(config.finest_render_size().max(1));
+/// of the finest level's render under `framing` (the input's own bounding sphere, or a
+/// sequence's over all its frames).
+fn subdivisions_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<u32> {
+    let pixel = framing.pixel(config.finest_render_size().max(1));
     refine::subdivisions(input, config.subdivide, pixel)
 }
 

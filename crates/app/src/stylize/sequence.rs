@@ -213,23 +213,22 @@ impl Loaded {
                 frames.len() - 1
             );
         }
-        let subdivisions = frames
-            .iter()
-            .map(|frame| subdivisions_for(&frame.mesh, config).with_context(|| frame.name.clone()))
-            .collect::<Result<Vec<_>>>()?;
-        // Loop subdivision's connectivity depends only on the input's and the step count.
-        let constant_topology = frames
-            .windows(2)
-            .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh))
-            && subdivisions.windows(2).all(|w| w[0] == w[1]);
         let all: Vec<glam::Vec3> = frames
             .iter()
             .flat_map(|f| f.mesh.positions.iter().copied())
             .collect();
+        let framing = Framing::of(&all);
+        let same_input_topology = frames
+            .windows(2)
+            .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
+        let subdivisions = shot_subdivisions(&frames, &framing, config, same_input_topology)?;
+        // Loop subdivision's connectivity depends only on the input's and the step count.
+        let constant_topology =
+            same_input_topology && subdivisions.windows(2).all(|w| w[0] == w[1]);
         let mut loaded = Self {
             constant_topology,
             rest: Vec::new(),
-            framing: Framing::of(&all),
+            framing,
             format: options.format.unwrap_or(input_format),
             frames,
             subdivisions,
@@ -301,6 +300,29 @@ impl Loaded {
         }
         warnings
     }
+}
+
+/// How many Loop subdivisions each frame gets, measured against a pixel of the shot's one
+/// camera rig (`framing`). Frames that share their topology share the largest count, so
+/// every frame reaches `auto`'s pixel-sized edges and the refined frames keep one vertex
+/// numbering (fixed masks, coherency and the animated GLB rely on it).
+fn shot_subdivisions(
+    frames: &[Frame],
+    framing: &Framing,
+    config: &Config,
+    same_input_topology: bool,
+) -> Result<Vec<u32>> {
+    let mut counts = frames
+        .iter()
+        .map(|frame| {
+            subdivisions_for(&frame.mesh, framing, config).with_context(|| frame.name.clone())
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if same_input_topology {
+        let most = counts.iter().copied().max().unwrap_or(0);
+        counts.fill(most);
+    }
+    Ok(counts)
 }
 
 /// Where each frame's vertices were in the first frame, following the motion, for frames 0 up
@@ -670,4 +692,60 @@ fn write_report(
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
     write_atomically(&options.out.join("report.json"), &json)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stylize::config::{Subdivide, preset};
+    use meshstyle_geom::shapes;
+
+    fn frame(name: &str, mesh: Mesh, scale: f32) -> Frame {
+        let mut mesh = mesh;
+        mesh.positions.iter_mut().for_each(|p| *p *= scale);
+        Frame {
+            name: name.to_string(),
+            mesh,
+        }
+    }
+
+    fn framing_of(frames: &[Frame]) -> Framing {
+        let all: Vec<glam::Vec3> = frames
+            .iter()
+            .flat_map(|f| f.mesh.positions.iter().copied())
+            .collect();
+        Framing::of(&all)
+    }
+
+    #[test]
+    fn auto_subdivision_measures_every_frame_against_the_shots_pixel() {
+        let mut config = preset("tiny").unwrap();
+        config.subdivide = Subdivide::Auto;
+        // A finer sphere of half the size beside a coarse one: under the shot's camera its
+        // edges are a quarter as long in pixels, so it needs two subdivisions fewer (measured
+        // against its own bounding sphere, it would need one fewer).
+        let frames = [
+            frame("small", shapes::icosphere(1), 0.5),
+            frame("large", shapes::icosphere(0), 1.0),
+        ];
+        let framing = framing_of(&frames);
+        let counts = shot_subdivisions(&frames, &framing, &config, false).unwrap();
+        assert!(counts[1] >= 2, "{counts:?}");
+        assert_eq!(counts[0] + 2, counts[1], "{counts:?}");
+    }
+
+    #[test]
+    fn frames_of_one_topology_share_the_largest_count() {
+        let mut config = preset("tiny").unwrap();
+        config.subdivide = Subdivide::Auto;
+        let frames = [
+            frame("small", shapes::icosphere(0), 0.25),
+            frame("large", shapes::icosphere(0), 1.0),
+        ];
+        let framing = framing_of(&frames);
+        let alone = shot_subdivisions(&frames, &framing, &config, false).unwrap();
+        assert!(alone[0] < alone[1], "{alone:?}");
+        let shared = shot_subdivisions(&frames, &framing, &config, true).unwrap();
+        assert_eq!(shared, vec![alone[1]; 2]);
+    }
 }
