@@ -23,13 +23,13 @@ pub fn float_words(values: &[f32]) -> Vec<u32> {
     values.iter().map(|v| v.to_bits()).collect()
 }
 
-/// A uniform buffer of `words`.
-pub fn uniform(context: &GpuContext, label: &str, words: &[u32]) -> wgpu::Buffer {
+/// A uniform buffer holding `value`, one of the [`super::uniforms`] structs.
+pub fn uniform<T: bytemuck::Pod>(context: &GpuContext, label: &str, value: &T) -> wgpu::Buffer {
     context
         .device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
-            contents: bytemuck::cast_slice(words),
+            contents: bytemuck::bytes_of(value),
             usage: wgpu::BufferUsages::UNIFORM,
         })
 }

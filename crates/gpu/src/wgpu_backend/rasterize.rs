@@ -4,7 +4,9 @@
 
 use glam::Vec3;
 
+use super::bindings::rasterize;
 use super::buffers::{float_words, read_words, readback, storage, uniform};
+use super::uniforms::RasterUniform;
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::scene::View;
@@ -40,7 +42,7 @@ impl GpuRasterizer {
             label: Some("rasterize"),
             entries: &[
                 wgpu::BindGroupLayoutEntry {
-                    binding: 0,
+                    binding: rasterize::UNIFORMS,
                     visibility: wgpu::ShaderStages::VERTEX,
                     ty: wgpu::BindingType::Buffer {
                         ty: wgpu::BufferBindingType::Uniform,
@@ -49,8 +51,8 @@ impl GpuRasterizer {
                     },
                     count: None,
                 },
-                storage_entry(1),
-                storage_entry(2),
+                storage_entry(rasterize::POSITIONS),
+                storage_entry(rasterize::INDICES),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -152,16 +154,21 @@ impl GpuRasterizer {
         let uniforms = uniform(
             context,
             "view_projection",
-            &float_words(&view.camera.view_projection().to_cols_array()),
+            &RasterUniform {
+                view_projection: view.camera.view_projection().to_cols_array(),
+            },
         );
         let positions_buffer = storage(context, "vertex positions", &float_words(&flat_positions))?;
         let indices_buffer = storage(context, "triangle indices", &flat_indices)?;
-        let resources = [&uniforms, &positions_buffer, &indices_buffer];
+        let resources = [
+            (rasterize::UNIFORMS, &uniforms),
+            (rasterize::POSITIONS, &positions_buffer),
+            (rasterize::INDICES, &indices_buffer),
+        ];
         let entries: Vec<wgpu::BindGroupEntry> = resources
             .iter()
-            .enumerate()
             .map(|(binding, buffer)| wgpu::BindGroupEntry {
-                binding: binding as u32,
+                binding: *binding,
                 resource: buffer.as_entire_binding(),
             })
             .collect();

@@ -5,12 +5,14 @@
 use glam::{Vec2, Vec3};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 
+use super::bindings::{antialias, backward, common, interpolate, shade};
 use super::buffers::{Kernel, fetch, float_words, output, storage, uniform};
 use super::rasterize::GpuRasterizer;
 use super::shaders::{
     ANTIALIAS, ANTIALIAS_PAIRS, ATOMICS_EXCHANGE, ATOMICS_NATIVE, COMMON, INTERPOLATE,
     RENDER_BACKWARD, SHADE,
 };
+use super::uniforms::{BackwardUniform, CameraUniform, ShadingUniform};
 use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::image::Image;
@@ -82,10 +84,10 @@ impl ViewBuffers {
     /// Bindings 0–3 of common.wgsl: camera, positions, indices, triangle ids.
     fn geometry(&self) -> Vec<(u32, &wgpu::Buffer)> {
         vec![
-            (0, &self.camera),
-            (1, &self.positions),
-            (2, &self.indices),
-            (3, &self.ids),
+            (common::CAMERA, &self.camera),
+            (common::POSITIONS, &self.positions),
+            (common::INDICES, &self.indices),
+            (common::TRIANGLE_IDS, &self.ids),
         ]
     }
 
@@ -93,7 +95,10 @@ impl ViewBuffers {
     /// opposite vertices.
     fn edges(&self) -> Vec<(u32, &wgpu::Buffer)> {
         let mut bindings = self.geometry();
-        bindings.extend([(4, &self.depths), (5, &self.opposite)]);
+        bindings.extend([
+            (antialias::DEPTHS, &self.depths),
+            (antialias::OPPOSITE, &self.opposite),
+        ]);
         bindings
     }
 
@@ -108,8 +113,6 @@ impl ViewBuffers {
             Some(colors) => colors.to_vec(),
             None => vec![material.base_color; scene.positions.len()],
         };
-        let mut camera = float_words(&view.camera.view_projection().to_cols_array());
-        camera.extend([view.size, 0, 0, 0]);
         let opposite: Vec<u32> = scene
             .opposite
             .iter()
@@ -118,7 +121,11 @@ impl ViewBuffers {
             .collect();
         let indices: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
         Ok(Self {
-            camera: uniform(context, "camera", &camera),
+            camera: uniform(
+                context,
+                "camera",
+                &CameraUniform::new(view.camera.view_projection(), view.size),
+            ),
             positions: storage(context, "vertex positions", &vec3_words(scene.positions))?,
             indices: storage(context, "triangle indices", &indices)?,
             ids: storage(context, "triangle ids", &raster.triangle)?,
@@ -200,41 +207,33 @@ impl GpuRenderer {
         let pixel_albedo = output(context, "pixel albedo", 3 * pixels)?;
         let shaded = output(context, "shaded colours", 3 * pixels)?;
         let image = output(context, "antialiased colours", 3 * pixels)?;
-        let d = view.camera.direction;
-        let shading_words = [
-            d.x,
-            d.y,
-            d.z,
-            material.ambient,
-            material.background.x,
-            material.background.y,
-            material.background.z,
-            material.diffuse,
-            material.specular,
-            material.shininess,
-            0.0,
-            0.0,
-        ];
-        let shading = uniform(context, "shading", &float_words(&shading_words));
+        let shading = ShadingUniform::new(view.camera.direction, material);
+        let shading = uniform(context, "shading", &shading);
         let mut encoder = context.device.create_command_encoder(&Default::default());
         for (values, target) in [(&b.normals, &pixel_normals), (&b.albedo, &pixel_albedo)] {
             let mut bindings = b.geometry();
-            bindings.extend([(4, values), (5, target)]);
+            bindings.extend([
+                (interpolate::VERTEX_VALUES, values),
+                (interpolate::INTERPOLATED, target),
+            ]);
             self.interpolate
                 .dispatch_image(context, &mut encoder, &bindings, view.size);
         }
         let bindings = [
-            (0, &b.camera),
-            (3, &b.ids),
-            (4, &shading),
-            (5, &pixel_normals),
-            (6, &pixel_albedo),
-            (7, &shaded),
+            (common::CAMERA, &b.camera),
+            (common::TRIANGLE_IDS, &b.ids),
+            (shade::SHADING, &shading),
+            (shade::NORMALS, &pixel_normals),
+            (shade::ALBEDO, &pixel_albedo),
+            (shade::COLOURS, &shaded),
         ];
         self.shade
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let mut bindings = b.edges();
-        bindings.extend([(6, &shaded), (7, &image)]);
+        bindings.extend([
+            (antialias::SHADED, &shaded),
+            (antialias::ANTIALIASED, &image),
+        ]);
         self.antialias
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let shaded_words = fetch(context, encoder, &shaded, 3 * pixels)?;
@@ -283,7 +282,10 @@ impl GpuRenderer {
         let interpolated = output(context, "pixel vectors", 3 * pixels)?;
         let mut encoder = context.device.create_command_encoder(&Default::default());
         let mut bindings = b.geometry();
-        bindings.extend([(4, &values), (5, &interpolated)]);
+        bindings.extend([
+            (interpolate::VERTEX_VALUES, &values),
+            (interpolate::INTERPOLATED, &interpolated),
+        ]);
         self.interpolate
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let words = fetch(context, encoder, &interpolated, 3 * pixels)?;
@@ -311,36 +313,26 @@ impl GpuRenderer {
         let grad_image = storage(context, "image gradient", &vec3_words(&grad.pixels))?;
         let grad_shaded = output(context, "shaded gradient", 3 * pixels)?;
         let gradients = output(context, "vertex gradients", 8 * n)?;
-        let d = view.camera.direction;
-        let mut parameters = vec![n as u32, scene.colors.is_some() as u32, 0, 0];
-        parameters.extend(float_words(&[
-            d.x,
-            d.y,
-            d.z,
-            material.ambient,
-            material.diffuse,
-            material.specular,
-            material.shininess,
-            0.0,
-        ]));
+        let parameters =
+            BackwardUniform::new(n, scene.colors.is_some(), view.camera.direction, material);
         let parameters = uniform(context, "backward parameters", &parameters);
         let mut encoder = context.device.create_command_encoder(&Default::default());
         let mut bindings = b.edges();
         bindings.extend([
-            (6, &shaded),
-            (7, &grad_image),
-            (8, &grad_shaded),
-            (9, &gradients),
+            (antialias::SHADED, &shaded),
+            (backward::GRAD_IMAGE, &grad_image),
+            (backward::GRAD_SHADED, &grad_shaded),
+            (backward::GRADIENTS, &gradients),
         ]);
         self.antialias_backward
             .dispatch_image(context, &mut encoder, &bindings, view.size);
         let mut bindings = b.geometry();
         bindings.extend([
-            (8, &grad_shaded),
-            (9, &gradients),
-            (10, &b.normals),
-            (11, &b.albedo),
-            (12, &parameters),
+            (backward::GRAD_SHADED, &grad_shaded),
+            (backward::GRADIENTS, &gradients),
+            (backward::VERTEX_NORMALS, &b.normals),
+            (backward::VERTEX_ALBEDO, &b.albedo),
+            (backward::BACKWARD, &parameters),
         ]);
         self.shade_backward
             .dispatch_image(context, &mut encoder, &bindings, view.size);

@@ -5,10 +5,13 @@
 
 use std::sync::Arc;
 
+use super::bindings::elementwise::{FIRST, PARAMS, RESULT, SECOND, THIRD};
+use super::bindings::matmul::{A, B, BEST_INDEX, OUT, PRODUCT};
 use super::buffers::{
     Kernel, fetch, fetch_floats, float_words, linear_groups, output, storage, uniform,
 };
 use super::shaders::{MATMUL, STYLE};
+use super::uniforms::{ProductUniform, StyleUniform};
 use super::vgg::{GpuMap, GpuTape, GpuVgg};
 use crate::context::{GpuContext, GpuError};
 use crate::style::{
@@ -51,6 +54,44 @@ struct Product<'a> {
     a: (&'a wgpu::Buffer, usize, usize),
     b: (&'a wgpu::Buffer, usize, usize),
     alpha: f32,
+}
+
+impl Product<'_> {
+    /// The uniform block of `matmul.wgsl` for this product, searching `columns` and writing
+    /// rows `out_row` apart.
+    fn uniform(&self, columns: (usize, usize), out_row: usize) -> ProductUniform {
+        ProductUniform {
+            m: self.m as u32,
+            n: self.n as u32,
+            k: self.k as u32,
+            a_row: self.a.1 as u32,
+            a_col: self.a.2 as u32,
+            b_row: self.b.1 as u32,
+            b_col: self.b.2 as u32,
+            alpha: self.alpha,
+            column_start: columns.0 as u32,
+            column_end: columns.1 as u32,
+            out_row: out_row as u32,
+            _pad: 0,
+        }
+    }
+}
+
+/// One layer's evaluated render columns on the device: `rows` (of the N render columns), F̃
+/// centred by the style's mean (C × R) and |F̃| per row.
+struct CentredColumns {
+    rows: Vec<usize>,
+    rows_buffer: wgpu::Buffer,
+    centred: wgpu::Buffer,
+    norms: wgpu::Buffer,
+}
+
+/// The nearest-neighbour search's results, read back: per rotation group k and row q, the
+/// dot product F̃_q · ŝ of the best style column and that column; and |F̃_q|.
+struct Matches {
+    dots: Vec<Vec<f32>>,
+    indices: Vec<Vec<u32>>,
+    norms: Vec<f32>,
 }
 
 impl GpuStyle {
@@ -110,38 +151,14 @@ impl GpuStyle {
         })
     }
 
-    /// The uniform of `matmul.wgsl`.
-    fn product_uniform(
-        &self,
-        p: &Product,
-        columns: (usize, usize),
-        out_row: usize,
-    ) -> wgpu::Buffer {
-        let words = [
-            p.m as u32,
-            p.n as u32,
-            p.k as u32,
-            p.a.1 as u32,
-            p.a.2 as u32,
-            p.b.1 as u32,
-            p.b.2 as u32,
-            p.alpha.to_bits(),
-            columns.0 as u32,
-            columns.1 as u32,
-            out_row as u32,
-            0,
-        ];
-        uniform(&self.context, "product", &words)
-    }
-
     /// Records out (m × n, row-major) = α A B.
     fn record_matmul(&self, encoder: &mut wgpu::CommandEncoder, p: &Product, out: &wgpu::Buffer) {
-        let uniform = self.product_uniform(p, (0, 0), p.n);
+        let uniform = uniform(&self.context, "product", &p.uniform((0, 0), p.n));
         let groups = [p.n.div_ceil(64) as u32, p.m.div_ceil(64) as u32, 1];
         self.matmul.dispatch(
             &self.context,
             encoder,
-            &[(0, &uniform), (1, p.a.0), (2, p.b.0), (3, out)],
+            &[(PRODUCT, &uniform), (A, p.a.0), (B, p.b.0), (OUT, out)],
             groups,
         );
     }
@@ -155,17 +172,17 @@ impl GpuStyle {
         best: &wgpu::Buffer,
         best_index: &wgpu::Buffer,
     ) {
-        let uniform = self.product_uniform(p, columns, 1);
+        let uniform = uniform(&self.context, "product", &p.uniform(columns, 1));
         let groups = [p.m.div_ceil(64) as u32, 1, 1];
         self.row_argmax.dispatch(
             &self.context,
             encoder,
             &[
-                (0, &uniform),
-                (1, p.a.0),
-                (2, p.b.0),
-                (3, best),
-                (4, best_index),
+                (PRODUCT, &uniform),
+                (A, p.a.0),
+                (B, p.b.0),
+                (OUT, best),
+                (BEST_INDEX, best_index),
             ],
             groups,
         );
@@ -202,20 +219,15 @@ impl GpuStyle {
         Ok((fetch(context, self.encoder(), &best_index, n)?, dots))
     }
 
-    /// The uniform of `style.wgsl`: C, R, N, M, K, groups_x, scale.
-    fn style_uniform(&self, words: [usize; 6], scale: f32) -> wgpu::Buffer {
-        let mut all: Vec<u32> = words.iter().map(|&w| w as u32).collect();
-        all.extend([scale.to_bits(), 0]);
-        uniform(&self.context, "style params", &all)
-    }
-
     fn encoder(&self) -> wgpu::CommandEncoder {
         self.context
             .device
             .create_command_encoder(&Default::default())
     }
 
-    /// One layer's neural-neighbour loss.
+    /// One layer's neural-neighbour loss (Eq. 2) and its gradient: the render's columns are
+    /// centred and normalised, matched to the style's by a tiled product with a row argmax
+    /// per rotation group, and the gradient is taken with the matches held fixed.
     fn neural_neighbour_layer(
         &self,
         target: &GpuTarget,
@@ -225,44 +237,114 @@ impl GpuStyle {
         seed: u64,
         layers: usize,
     ) -> Result<GpuLayerLoss, GpuError> {
+        let layer = &target.target.layers[position];
+        let n = features.pixels();
+        let rows = render_columns(n, target.target.subsample, layer.layer, seed);
+        let mut encoder = self.encoder();
+        let columns = self.record_centring(&mut encoder, target, position, features, rows)?;
+        let matches = self.search(encoder, target, position, features, &columns)?;
+        let weights = weights.map(|w| w.at_layer(layer.layer));
+        let weight = |k: usize, q: usize| {
+            weights
+                .as_ref()
+                .map_or(1.0, |w| w.data[k * n + columns.rows[q]])
+        };
+        let (loss, cosines) = neighbour_loss(&matches.dots, &matches.norms, weight);
+        let scale = 1.0 / (columns.rows.len() as f32 * layers as f32);
+        let gradient = self.nn_gradient(
+            target, position, features, &columns, &matches, weight, scale,
+        )?;
+        Ok(GpuLayerLoss {
+            loss,
+            indices: matches.indices,
+            cosines,
+            gradient,
+        })
+    }
+
+    /// The uniform block of `style.wgsl` for `features` against layer `position`'s style
+    /// columns, over `rows` render columns dispatched `groups_x` workgroups wide.
+    fn style_uniform(
+        &self,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        rows: usize,
+        groups_x: u32,
+        scale: f32,
+    ) -> wgpu::Buffer {
+        let layer = &target.target.layers[position];
+        let params = StyleUniform {
+            channels: features.channels as u32,
+            rows: rows as u32,
+            columns: features.pixels() as u32,
+            style_columns: layer.columns as u32,
+            groups: layer.groups.len() as u32,
+            groups_x,
+            scale,
+            _pad: 0,
+        };
+        uniform(&self.context, "style params", &params)
+    }
+
+    /// Records F̃ = F[:, rows] − μ (μ the style's mean) and |F̃| per row.
+    fn record_centring(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        rows: Vec<usize>,
+    ) -> Result<CentredColumns, GpuError> {
+        let context = &*self.context;
+        let (c, r) = (features.channels, rows.len());
+        let row_words: Vec<u32> = rows.iter().map(|&i| i as u32).collect();
+        let columns = CentredColumns {
+            rows_buffer: storage(context, "nn rows", &row_words)?,
+            centred: output(context, "nn centred", c * r)?,
+            norms: output(context, "nn norms", r)?,
+            rows,
+        };
+        let (groups, groups_x) = linear_groups(c * r);
+        let uniform = self.style_uniform(target, position, features, r, groups_x, 0.0);
+        let bindings = [
+            (PARAMS, &uniform),
+            (FIRST, &features.buffer),
+            (SECOND, &target.means[position]),
+            (THIRD, &columns.rows_buffer),
+            (RESULT, &columns.centred),
+        ];
+        self.centre.dispatch(context, encoder, &bindings, groups);
+        let (groups, groups_x) = linear_groups(r);
+        let uniform = self.style_uniform(target, position, features, r, groups_x, 0.0);
+        let bindings = [
+            (PARAMS, &uniform),
+            (FIRST, &columns.centred),
+            (RESULT, &columns.norms),
+        ];
+        self.norms.dispatch(context, encoder, &bindings, groups);
+        Ok(columns)
+    }
+
+    /// Records, per rotation group, the search of scores F̃ᵀ Ŝ (R × M) for each row's best
+    /// style column, submits `encoder` and reads the matches back.
+    fn search(
+        &self,
+        mut encoder: wgpu::CommandEncoder,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        columns: &CentredColumns,
+    ) -> Result<Matches, GpuError> {
         let context = &*self.context;
         let layer = &target.target.layers[position];
-        let (c, n, m) = (features.channels, features.pixels(), layer.columns);
-        let rows = render_columns(n, target.target.subsample, layer.layer, seed);
-        let r = rows.len();
-        let row_words: Vec<u32> = rows.iter().map(|&i| i as u32).collect();
-        let rows_buffer = storage(context, "nn rows", &row_words)?;
-        let centred = output(context, "nn centred", c * r)?;
-        let norms = output(context, "nn norms", r)?;
-        let mut encoder = self.encoder();
-        let (groups, groups_x) = linear_groups(c * r);
-        let uniform = self.style_uniform([c, r, n, m, layer.groups.len(), groups_x as usize], 0.0);
-        self.centre.dispatch(
-            context,
-            &mut encoder,
-            &[
-                (0, &uniform),
-                (1, &features.buffer),
-                (2, &target.means[position]),
-                (3, &rows_buffer),
-                (4, &centred),
-            ],
-            groups,
-        );
-        let (norm_groups, norm_groups_x) = linear_groups(r);
-        let norm_uniform = self.style_uniform([c, r, n, m, 0, norm_groups_x as usize], 0.0);
-        self.norms.dispatch(
-            context,
-            &mut encoder,
-            &[(0, &norm_uniform), (1, &centred), (4, &norms)],
-            norm_groups,
-        );
-        // Scores (R × M) = F̃ᵀ Ŝ: A[q, c] = F̃[c · R + q], B[c, j] = Ŝ[c · M + j].
+        let (r, m) = (columns.rows.len(), layer.columns);
+        // A[q, c] = F̃[c · R + q], B[c, j] = Ŝ[c · M + j].
         let product = Product {
             m: r,
             n: m,
-            k: c,
-            a: (&centred, 1, r),
+            k: features.channels,
+            a: (&columns.centred, 1, r),
             b: (&target.normalised[position], m, 1),
             alpha: 1.0,
         };
@@ -270,59 +352,66 @@ impl GpuStyle {
         for range in &layer.groups {
             let best = output(context, "nn best", r)?;
             let best_index = output(context, "nn index", r)?;
-            self.record_argmax(
-                &mut encoder,
-                &product,
-                (range.start, range.end),
-                &best,
-                &best_index,
-            );
+            let range = (range.start, range.end);
+            self.record_argmax(&mut encoder, &product, range, &best, &best_index);
             results.push((best, best_index));
         }
         context.queue.submit([encoder.finish()]);
-        let norms_host = fetch_floats(context, self.encoder(), &norms, r)?;
-        let mut indices = Vec::new();
-        let mut dots = Vec::new();
+        let mut matches = Matches {
+            norms: fetch_floats(context, self.encoder(), &columns.norms, r)?,
+            dots: Vec::new(),
+            indices: Vec::new(),
+        };
         for (best, best_index) in &results {
-            dots.push(fetch_floats(context, self.encoder(), best, r)?);
-            indices.push(fetch(context, self.encoder(), best_index, r)?);
+            matches
+                .dots
+                .push(fetch_floats(context, self.encoder(), best, r)?);
+            matches
+                .indices
+                .push(fetch(context, self.encoder(), best_index, r)?);
         }
-        let weights = weights.map(|w| w.at_layer(layer.layer));
-        let weight = |k: usize, q: usize| weights.as_ref().map_or(1.0, |w| w.data[k * n + rows[q]]);
-        let (loss, cosines) = neighbour_loss(&dots, &norms_host, weight);
-        // The gradient kernel's per-row words: rows, (j*, dot, w) per group, norms.
-        let mut words = row_words;
-        for k in 0..layer.groups.len() {
+        Ok(matches)
+    }
+
+    /// ∂L/∂F (C × N) with the matches held fixed (`nn_gradient` in `style.wgsl`), each row's
+    /// term weighted by `weight(group, row)` and the whole by `scale`.
+    #[allow(clippy::too_many_arguments)]
+    fn nn_gradient(
+        &self,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        columns: &CentredColumns,
+        matches: &Matches,
+        weight: impl Fn(usize, usize) -> f32,
+        scale: f32,
+    ) -> Result<wgpu::Buffer, GpuError> {
+        let context = &*self.context;
+        let (c, r) = (features.channels, columns.rows.len());
+        // The kernel's per-row words: rows, (j*, dot, w) per group, norms.
+        let mut words: Vec<u32> = columns.rows.iter().map(|&i| i as u32).collect();
+        for (k, (indices, dots)) in matches.indices.iter().zip(&matches.dots).enumerate() {
             for q in 0..r {
-                words.extend([indices[k][q], dots[k][q].to_bits(), weight(k, q).to_bits()]);
+                words.extend([indices[q], dots[q].to_bits(), weight(k, q).to_bits()]);
             }
         }
-        words.extend(norms_host.iter().map(|v| v.to_bits()));
+        words.extend(matches.norms.iter().map(|v| v.to_bits()));
         let per_row = storage(context, "nn rows data", &words)?;
-        let gradient = output(context, "nn gradient", c * n)?;
-        let scale = 1.0 / (r as f32 * layers as f32);
-        let uniform =
-            self.style_uniform([c, r, n, m, layer.groups.len(), groups_x as usize], scale);
+        let gradient = output(context, "nn gradient", c * features.pixels())?;
+        let (groups, groups_x) = linear_groups(c * r);
+        let uniform = self.style_uniform(target, position, features, r, groups_x, scale);
+        let bindings = [
+            (PARAMS, &uniform),
+            (FIRST, &columns.centred),
+            (SECOND, &target.normalised[position]),
+            (THIRD, &per_row),
+            (RESULT, &gradient),
+        ];
         let mut encoder = self.encoder();
-        self.nn_gradient.dispatch(
-            context,
-            &mut encoder,
-            &[
-                (0, &uniform),
-                (1, &centred),
-                (2, &target.normalised[position]),
-                (3, &per_row),
-                (4, &gradient),
-            ],
-            groups,
-        );
+        self.nn_gradient
+            .dispatch(context, &mut encoder, &bindings, groups);
         context.queue.submit([encoder.finish()]);
-        Ok(GpuLayerLoss {
-            loss,
-            indices,
-            cosines,
-            gradient,
-        })
+        Ok(gradient)
     }
 
     /// One layer's Gram loss and its gradient buffer (C × N): G = F Fᵀ / N on the device, the

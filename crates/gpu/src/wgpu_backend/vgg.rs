@@ -2,8 +2,10 @@
 //! output on the device; the backward runs ReLU masks, transposed convolutions (the forward's
 //! tiled kernel with flipped, transposed weights) and max-pool routing back to the RGB input.
 
+use super::bindings::elementwise::{FIRST, PARAMS, RESULT, SECOND, THIRD};
 use super::buffers::{Kernel, fetch_floats, float_words, linear_groups, output, storage, uniform};
 use super::shaders::VGG;
+use super::uniforms::VggUniform;
 use crate::context::{GpuContext, GpuError};
 use crate::vgg::{FeatureMap, VggWeights, pool_after};
 
@@ -87,13 +89,9 @@ pub struct GpuVgg {
     convolutions: Vec<GpuConvolution>,
 }
 
-/// The kernels' uniform words: channels, out channels, height, width, relu, count, groups_x.
-fn params(context: &GpuContext, words: [usize; 7]) -> wgpu::Buffer {
-    let mut all = [0u32; 8];
-    for (a, w) in all.iter_mut().zip(words) {
-        *a = w as u32;
-    }
-    uniform(context, "vgg params", &all)
+/// The kernels' uniform block.
+fn params(context: &GpuContext, params: VggUniform) -> wgpu::Buffer {
+    uniform(context, "vgg params", &params)
 }
 
 fn flip(weight: &[f32], out_channels: usize, in_channels: usize) -> Vec<f32> {
@@ -155,15 +153,14 @@ impl GpuVgg {
     ) {
         let uniform = params(
             context,
-            [
-                x.channels,
-                y.channels,
-                x.height,
-                x.width,
-                relu as usize,
-                0,
-                0,
-            ],
+            VggUniform {
+                channels: x.channels as u32,
+                out_channels: y.channels as u32,
+                height: x.height as u32,
+                width: x.width as u32,
+                relu: relu as u32,
+                ..Default::default()
+            },
         );
         let groups = [
             x.width.div_ceil(16) as u32,
@@ -174,11 +171,11 @@ impl GpuVgg {
             context,
             encoder,
             &[
-                (0, &uniform),
-                (1, &x.buffer),
-                (2, weight),
-                (3, bias),
-                (4, &y.buffer),
+                (PARAMS, &uniform),
+                (FIRST, &x.buffer),
+                (SECOND, weight),
+                (THIRD, bias),
+                (RESULT, &y.buffer),
             ],
             groups,
         );
@@ -195,11 +192,18 @@ impl GpuVgg {
         result: &wgpu::Buffer,
     ) {
         let (groups, groups_x) = linear_groups(count);
-        let uniform = params(context, [0, 0, 0, 0, 0, count, groups_x as usize]);
+        let uniform = params(
+            context,
+            VggUniform {
+                count: count as u32,
+                groups_x,
+                ..Default::default()
+            },
+        );
         kernel.dispatch(
             context,
             encoder,
-            &[(0, &uniform), (1, first), (4, result)],
+            &[(PARAMS, &uniform), (FIRST, first), (RESULT, result)],
             groups,
         );
     }
@@ -215,15 +219,23 @@ impl GpuVgg {
         second: Option<&wgpu::Buffer>,
         result: &wgpu::Buffer,
     ) {
-        let uniform = params(context, [x.channels, 0, x.height, x.width, 0, 0, 0]);
+        let uniform = params(
+            context,
+            VggUniform {
+                channels: x.channels as u32,
+                height: x.height as u32,
+                width: x.width as u32,
+                ..Default::default()
+            },
+        );
         let groups = [
             (x.width / 2).div_ceil(8).max(1) as u32,
             (x.height / 2).div_ceil(8).max(1) as u32,
             x.channels as u32,
         ];
-        let mut bindings = vec![(0, &uniform), (1, &x.buffer), (4, result)];
+        let mut bindings = vec![(PARAMS, &uniform), (FIRST, &x.buffer), (RESULT, result)];
         if let Some(second) = second {
-            bindings.push((2, second));
+            bindings.push((SECOND, second));
         }
         kernel.dispatch(context, encoder, &bindings, groups);
     }
