@@ -17,18 +17,43 @@ pub struct GpuRasterizer {
     layout: wgpu::BindGroupLayout,
 }
 
-fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+/// A buffer binding the vertex stage reads.
+fn vertex_buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::VERTEX,
         ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            ty,
             has_dynamic_offset: false,
             min_binding_size: None,
         },
         count: None,
     }
 }
+
+/// The layout of `rasterize.wgsl`'s bindings: the view-projection uniform, the positions and
+/// the triangles' corner indices.
+fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let read_only = wgpu::BufferBindingType::Storage { read_only: true };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("rasterize"),
+        entries: &[
+            vertex_buffer_entry(rasterize::UNIFORMS, wgpu::BufferBindingType::Uniform),
+            vertex_buffer_entry(rasterize::POSITIONS, read_only),
+            vertex_buffer_entry(rasterize::INDICES, read_only),
+        ],
+    })
+}
+
+/// The fragment stage's targets: `FragmentOutput`'s triangle id and depth bits, as R32Uint.
+const ID_AND_DEPTH_TARGETS: [Option<wgpu::ColorTargetState>; 2] = {
+    const TARGET: wgpu::ColorTargetState = wgpu::ColorTargetState {
+        format: wgpu::TextureFormat::R32Uint,
+        blend: None,
+        write_mask: wgpu::ColorWrites::ALL,
+    };
+    [Some(TARGET), Some(TARGET)]
+};
 
 impl GpuRasterizer {
     /// Compiles the pipeline on `context`'s device.
@@ -38,23 +63,7 @@ impl GpuRasterizer {
             label: Some("rasterize.wgsl"),
             source: wgpu::ShaderSource::Wgsl(super::shaders::RASTERIZE.into()),
         });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("rasterize"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: rasterize::UNIFORMS,
-                    visibility: wgpu::ShaderStages::VERTEX,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage_entry(rasterize::POSITIONS),
-                storage_entry(rasterize::INDICES),
-            ],
-        });
+        let layout = bind_group_layout(device);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("rasterize"),
             bind_group_layouts: &[Some(&layout)],
@@ -86,18 +95,7 @@ impl GpuRasterizer {
                 module: &module,
                 entry_point: Some("fragment_main"),
                 compilation_options: Default::default(),
-                targets: &[
-                    Some(wgpu::ColorTargetState {
-                        format: wgpu::TextureFormat::R32Uint,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    }),
-                    Some(wgpu::ColorTargetState {
-                        format: wgpu::TextureFormat::R32Uint,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    }),
-                ],
+                targets: &ID_AND_DEPTH_TARGETS,
             }),
             multiview_mask: None,
             cache: None,

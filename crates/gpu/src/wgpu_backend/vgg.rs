@@ -299,7 +299,8 @@ impl GpuVgg {
     }
 
     /// ∂f/∂I for the RGB input, given ∂f/∂relu for some layers (`(position in LAYERS, gradient
-    /// buffer)`, each the size of that layer's output).
+    /// buffer)`, each the size of that layer's output): from the deepest layer back, through
+    /// each ReLU, convolution and max-pool in turn.
     pub fn backward(
         &self,
         context: &GpuContext,
@@ -308,69 +309,17 @@ impl GpuVgg {
     ) -> Result<FeatureMap, GpuError> {
         let mut encoder = context.device.create_command_encoder(&Default::default());
         let mut upstream: Option<GpuMap> = None;
-        let mut grad_x: Option<GpuMap> = None;
         for index in (0..=tape.deepest()).rev() {
-            let y = &tape.outputs[index];
-            let g = match upstream.take() {
-                Some(g) => g,
-                None => GpuMap::zeros(context, "vgg grad", [y.channels, y.height, y.width])?,
-            };
-            for (_, direct) in grads.iter().filter(|(l, _)| *l == index) {
-                self.record_linear(
-                    context,
-                    &mut encoder,
-                    &self.accumulate,
-                    y.len(),
-                    direct,
-                    &g.buffer,
-                );
-            }
-            self.record_linear(
-                context,
-                &mut encoder,
-                &self.relu_mask,
-                y.len(),
-                &y.buffer,
-                &g.buffer,
-            );
-            let conv = &self.convolutions[index];
-            let dx = GpuMap::zeros(
-                context,
-                "vgg grad input",
-                [conv.in_channels, y.height, y.width],
-            )?;
-            self.record_conv(
-                context,
-                &mut encoder,
-                &g,
-                &conv.flipped,
-                &conv.bias,
-                &dx,
-                false,
-            );
-            if index > 0 && pool_after(index - 1) {
-                let before = &tape.outputs[index - 1];
-                let routed = GpuMap::zeros(
-                    context,
-                    "vgg grad pooled",
-                    [before.channels, before.height, before.width],
-                )?;
-                self.record_pool(
-                    context,
-                    &mut encoder,
-                    &self.max_pool_backward,
-                    before,
-                    Some(&dx.buffer),
-                    &routed.buffer,
-                );
-                upstream = Some(routed);
-            } else if index > 0 {
-                upstream = Some(dx);
+            let g =
+                self.record_relu_backward(context, &mut encoder, tape, index, upstream, grads)?;
+            let dx = self.record_conv_backward(context, &mut encoder, index, &g)?;
+            upstream = Some(if index > 0 && pool_after(index - 1) {
+                self.record_pool_backward(context, &mut encoder, &tape.outputs[index - 1], &dx)?
             } else {
-                grad_x = Some(dx);
-            }
+                dx
+            });
         }
-        let grad_x = grad_x.expect("layer 0 was reached");
+        let grad_x = upstream.expect("the tape has layer 0");
         let n = grad_x.pixels();
         let rgb = GpuMap::zeros(context, "vgg grad rgb", [3, grad_x.height, grad_x.width])?;
         self.record_linear(
@@ -387,6 +336,82 @@ impl GpuVgg {
             width: rgb.width,
             data: fetch_floats(context, encoder, &rgb.buffer, 3 * n)?,
         })
+    }
+
+    /// ∂f/∂(pre-activation) of layer `index`: the gradient from the layers above (`upstream`,
+    /// none at the deepest) plus the loss's own at this layer (`grads`), masked by the ReLU.
+    fn record_relu_backward(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        tape: &GpuTape,
+        index: usize,
+        upstream: Option<GpuMap>,
+        grads: &[(usize, &wgpu::Buffer)],
+    ) -> Result<GpuMap, GpuError> {
+        let y = &tape.outputs[index];
+        let g = match upstream {
+            Some(g) => g,
+            None => GpuMap::zeros(context, "vgg grad", [y.channels, y.height, y.width])?,
+        };
+        for (_, direct) in grads.iter().filter(|(l, _)| *l == index) {
+            self.record_linear(
+                context,
+                encoder,
+                &self.accumulate,
+                y.len(),
+                direct,
+                &g.buffer,
+            );
+        }
+        self.record_linear(
+            context,
+            encoder,
+            &self.relu_mask,
+            y.len(),
+            &y.buffer,
+            &g.buffer,
+        );
+        Ok(g)
+    }
+
+    /// ∂f/∂(input) of convolution `index` from ∂f/∂(its output) `g`: the convolution with the
+    /// flipped, transposed kernel.
+    fn record_conv_backward(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        index: usize,
+        g: &GpuMap,
+    ) -> Result<GpuMap, GpuError> {
+        let conv = &self.convolutions[index];
+        let shape = [conv.in_channels, g.height, g.width];
+        let dx = GpuMap::zeros(context, "vgg grad input", shape)?;
+        self.record_conv(context, encoder, g, &conv.flipped, &conv.bias, &dx, false);
+        Ok(dx)
+    }
+
+    /// ∂f/∂`before` (the max-pool's input) from ∂f/∂(the pooled map) `dx`: each gradient is
+    /// routed to its window's maximum.
+    fn record_pool_backward(
+        &self,
+        context: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        before: &GpuMap,
+        dx: &GpuMap,
+    ) -> Result<GpuMap, GpuError> {
+        let shape = [before.channels, before.height, before.width];
+        let routed = GpuMap::zeros(context, "vgg grad pooled", shape)?;
+        let kernel = &self.max_pool_backward;
+        self.record_pool(
+            context,
+            encoder,
+            kernel,
+            before,
+            Some(&dx.buffer),
+            &routed.buffer,
+        );
+        Ok(routed)
     }
 
     /// The requested ReLU outputs of an RGB image, read back (layers as positions in LAYERS).
