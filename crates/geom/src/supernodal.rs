@@ -209,106 +209,128 @@ struct Schedule {
     top_index: Vec<u32>,
 }
 
-impl Schedule {
-    /// Splits the supernodal elimination tree when it is large enough to be worth two threads
-    /// (on one thread `rayon::join` simply runs both halves in turn)
-    /// and balanced within 10%; `None` otherwise.
-    fn plan<S: FactorValue>(factor: &SupernodalFactor<S>) -> Option<Self> {
+/// The supernodal elimination tree: a supernode's parent is the supernode of its first
+/// pattern row (rows are sorted); work is counted in stored entries, each read once per sweep.
+struct SupernodeTree {
+    children: Vec<Vec<usize>>,
+    roots: Vec<usize>,
+    work: Vec<usize>,
+    /// Each supernode's work plus its descendants'.
+    subtree: Vec<usize>,
+}
+
+impl SupernodeTree {
+    fn of<S: FactorValue>(factor: &SupernodalFactor<S>) -> Self {
         let count = factor.supernode_count();
-        if factor.values.len() < 1_000_000 {
-            return None;
-        }
-        let n = x_len(factor);
-        // Supernode of every column, and each supernode's parent: the supernode of its first
-        // pattern row (rows are sorted).
-        let mut supernode_of = vec![0usize; n];
+        let mut supernode_of = vec![0usize; x_len(factor)];
         for s in 0..count {
             supernode_of[factor.supernode_begin[s]..factor.supernode_begin[s + 1]].fill(s);
         }
-        let mut children = vec![Vec::new(); count];
-        let mut roots = Vec::new();
-        // Work of a supernode: its stored entries, each read once per sweep.
         let work: Vec<usize> = (0..count).map(|s| factor.supernode(s).3.len()).collect();
+        let mut tree = Self {
+            children: vec![Vec::new(); count],
+            roots: Vec::new(),
+            subtree: work.clone(),
+            work,
+        };
+        // Children come before parents, so one ascending pass sums every subtree.
         for s in 0..count {
-            let (_, _, pattern, _) = factor.supernode(s);
-            match pattern.iter().min() {
+            match factor.supernode(s).2.iter().min() {
                 Some(&row) => {
                     let parent = supernode_of[row];
-                    children[parent].push(s);
+                    tree.children[parent].push(s);
+                    tree.subtree[parent] += tree.subtree[s];
                 }
-                None => roots.push(s),
+                None => tree.roots.push(s),
             }
         }
-        // Subtree work, children before parents.
-        let mut subtree = work.clone();
-        for s in 0..count {
-            let (_, _, pattern, _) = factor.supernode(s);
-            if let Some(&row) = pattern.iter().min() {
-                subtree[supernode_of[row]] += subtree[s];
-            }
+        tree
+    }
+
+    /// `roots` and all their descendants, ascending.
+    fn descendants(&self, roots: &[usize]) -> Vec<usize> {
+        let mut all = Vec::new();
+        let mut stack = roots.to_vec();
+        while let Some(s) = stack.pop() {
+            all.push(s);
+            stack.extend(&self.children[s]);
         }
-        let total: usize = roots.iter().map(|&r| subtree[r]).sum();
-        // Open the largest subtree of the frontier until the frontier splits evenly.
-        let mut frontier = roots;
+        all.sort_unstable();
+        all
+    }
+
+    /// `frontier` dealt greedily, largest subtree first, to the lighter of two groups; with
+    /// each group's work.
+    fn deal(&self, frontier: &mut [usize]) -> ([Vec<usize>; 2], [usize; 2]) {
+        frontier.sort_unstable_by_key(|&s| std::cmp::Reverse(self.subtree[s]));
+        let (mut groups, mut work) = ([Vec::new(), Vec::new()], [0usize; 2]);
+        for &s in frontier.iter() {
+            let lighter = usize::from(work[0] > work[1]);
+            groups[lighter].push(s);
+            work[lighter] += self.subtree[s];
+        }
+        (groups, work)
+    }
+}
+
+impl Schedule {
+    /// Splits the supernodal elimination tree when it is large enough to be worth two threads
+    /// (on one thread `rayon::join` simply runs both halves in turn) and balanced within 10%,
+    /// with at most a quarter of the work left on top; `None` otherwise. The largest subtree
+    /// of the frontier is opened until the frontier splits evenly.
+    fn plan<S: FactorValue>(factor: &SupernodalFactor<S>) -> Option<Self> {
+        if factor.values.len() < 1_000_000 {
+            return None;
+        }
+        let tree = SupernodeTree::of(factor);
+        let total: usize = tree.roots.iter().map(|&r| tree.subtree[r]).sum();
+        let mut frontier = tree.roots.clone();
         let mut top = Vec::new();
         for _ in 0..64 {
-            frontier.sort_unstable_by_key(|&s| std::cmp::Reverse(subtree[s]));
-            let (mut a, mut b) = (Vec::new(), Vec::new());
-            let (mut wa, mut wb) = (0usize, 0usize);
-            for &s in &frontier {
-                if wa <= wb {
-                    a.push(s);
-                    wa += subtree[s];
-                } else {
-                    b.push(s);
-                    wb += subtree[s];
-                }
-            }
-            let top_work: usize = top.iter().map(|&s| work[s]).sum();
-            if !b.is_empty() && wa.abs_diff(wb) * 10 <= wa.max(wb) && top_work * 4 <= total {
-                let collect = |roots: &[usize]| {
-                    let mut all = Vec::new();
-                    let mut stack = roots.to_vec();
-                    while let Some(s) = stack.pop() {
-                        all.push(s);
-                        stack.extend(&children[s]);
-                    }
-                    all.sort_unstable();
-                    all
-                };
-                let groups = [collect(&a), collect(&b)];
-                top.sort_unstable();
-                let mut owner = vec![0u8; n];
-                for (g, group) in groups.iter().enumerate() {
-                    for &s in group {
-                        owner[factor.supernode_begin[s]..factor.supernode_begin[s + 1]]
-                            .fill(1 + g as u8);
-                    }
-                }
-                let top_rows: Vec<usize> = top
-                    .iter()
-                    .flat_map(|&s| factor.supernode_begin[s]..factor.supernode_begin[s + 1])
-                    .collect();
-                let mut top_index = vec![u32::MAX; n];
-                for (i, &row) in top_rows.iter().enumerate() {
-                    top_index[row] = i as u32;
-                }
-                return Some(Self {
-                    groups,
-                    top,
-                    owner,
-                    top_rows,
-                    top_index,
-                });
+            let (halves, [wa, wb]) = tree.deal(&mut frontier);
+            let top_work: usize = top.iter().map(|&s| tree.work[s]).sum();
+            if !halves[1].is_empty() && wa.abs_diff(wb) * 10 <= wa.max(wb) && top_work * 4 <= total
+            {
+                let groups = halves.map(|roots| tree.descendants(&roots));
+                return Some(Self::new(factor, groups, top));
             }
             let largest = frontier.remove(0);
             top.push(largest);
-            frontier.extend(&children[largest]);
+            frontier.extend(&tree.children[largest]);
             if frontier.is_empty() {
                 return None;
             }
         }
         None
+    }
+
+    /// The schedule of two independent `groups` of supernodes and the `top` ones above them.
+    fn new<S: FactorValue>(
+        factor: &SupernodalFactor<S>,
+        groups: [Vec<usize>; 2],
+        mut top: Vec<usize>,
+    ) -> Self {
+        let n = x_len(factor);
+        let rows = |s: usize| factor.supernode_begin[s]..factor.supernode_begin[s + 1];
+        top.sort_unstable();
+        let mut owner = vec![0u8; n];
+        for (g, group) in groups.iter().enumerate() {
+            for &s in group {
+                owner[rows(s)].fill(1 + g as u8);
+            }
+        }
+        let top_rows: Vec<usize> = top.iter().flat_map(|&s| rows(s)).collect();
+        let mut top_index = vec![u32::MAX; n];
+        for (i, &row) in top_rows.iter().enumerate() {
+            top_index[row] = i as u32;
+        }
+        Self {
+            groups,
+            top,
+            owner,
+            top_rows,
+            top_index,
+        }
     }
 }
 
