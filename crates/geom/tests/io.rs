@@ -350,17 +350,23 @@ fn animated_gltf_morph_targets_are_sampled() {
 
 /// A one-triangle mesh skinned to one joint whose translation is animated from 0 to (1, 2, 3).
 fn skinned_gltf() -> Vec<u8> {
+    skinned_gltf_with([0.0, 1.0], 0, 2)
+}
+
+/// [`skinned_gltf`] with its two keyframe `times`, every vertex's `joint` (the skin has joint
+/// 0 only) and the number of translation keyframes the animation's output accessor claims.
+fn skinned_gltf_with(times: [f32; 2], joint: u16, translations: usize) -> Vec<u8> {
     use base64::Engine as _;
     let mut bin: Vec<u8> = Vec::new();
     let floats = |bin: &mut Vec<u8>, v: &[f32]| bin.extend(v.iter().flat_map(|f| f.to_le_bytes()));
     floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // 0: positions, 36 bytes
-    bin.extend([0u16; 12].iter().flat_map(|j| j.to_le_bytes())); // 36: joints, 24 bytes
+    bin.extend([joint; 12].iter().flat_map(|j| j.to_le_bytes())); // 36: joints, 24 bytes
     floats(
         &mut bin,
         &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
     ); // 60: weights, 48
     floats(&mut bin, &glam::Mat4::IDENTITY.to_cols_array()); // 108: inverse bind, 64
-    floats(&mut bin, &[0.0, 1.0]); // 172: times, 8
+    floats(&mut bin, &times); // 172: times, 8
     floats(&mut bin, &[0.0, 0.0, 0.0, 1.0, 2.0, 3.0]); // 180: translations, 24
     let uri = format!(
         "data:application/octet-stream;base64,{}",
@@ -380,7 +386,7 @@ fn skinned_gltf() -> Vec<u8> {
             {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"},
             {"bufferView": 3, "componentType": 5126, "count": 1, "type": "MAT4"},
             {"bufferView": 4, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0], "max": [1.0]},
-            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "VEC3"}
+            {"bufferView": 5, "componentType": 5126, "count": translations, "type": "VEC3"}
         ],
         "bufferViews": [view(0, 36), view(36, 24), view(60, 48), view(108, 64), view(172, 8), view(180, 24)],
         "buffers": [{"byteLength": bin.len(), "uri": uri}],
@@ -406,6 +412,35 @@ fn skinned_gltf_follows_its_joints() {
             (frame.positions[1] - (Vec3::X + shift * t)).length() < 1e-6,
             "frame {k}: {}",
             frame.positions[1]
+        );
+    }
+}
+
+#[test]
+fn bad_gltf_keyframes_and_joints_are_errors_naming_the_file() {
+    let cases = [
+        (
+            skinned_gltf_with([1.0, 0.0], 0, 2),
+            "keyframe times are not increasing",
+        ),
+        (
+            skinned_gltf_with([0.0, 1.0], 0, 1),
+            "keyframe counts do not match",
+        ),
+        (
+            skinned_gltf_with([0.0, 1.0], 1, 2),
+            "vertex 0 uses joint 1 outside its skin",
+        ),
+    ];
+    for (bytes, problem) in cases {
+        let path = Path::new("bad_skin.gltf");
+        let error = match io::gltf::parse(&bytes, path, Sampling::FrameRate(4.0)) {
+            Err(error) => error.to_string(),
+            Ok(_) => panic!("{problem}: read without an error"),
+        };
+        assert!(
+            error.contains("bad_skin.gltf") && error.contains(problem),
+            "{error}"
         );
     }
 }

@@ -464,6 +464,7 @@ where
     }))
 }
 
+/// Every animation channel of the document, checked (glTF 2.0 §3.11).
 fn read_channels<'a>(
     document: &'a gltf::Document,
     get: impl Clone + Fn(gltf::Buffer<'a>) -> Option<&'a [u8]>,
@@ -472,59 +473,59 @@ fn read_channels<'a>(
     let mut channels = Vec::new();
     for animation in document.animations() {
         for channel in animation.channels() {
-            let reader = channel.reader(get.clone());
-            let times: Vec<f32> = match reader.read_inputs() {
-                Some(t) => t.collect(),
-                None => continue,
-            };
-            let interpolation = channel.sampler().interpolation();
-            let per_key = if interpolation == Interpolation::CubicSpline {
-                3
-            } else {
-                1
-            };
-            let (values, width): (Vec<f32>, usize) = match reader.read_outputs() {
-                Some(ReadOutputs::Translations(v)) => (v.flatten().collect(), 3),
-                Some(ReadOutputs::Scales(v)) => (v.flatten().collect(), 3),
-                Some(ReadOutputs::Rotations(v)) => (v.into_f32().flatten().collect(), 4),
-                Some(ReadOutputs::MorphTargetWeights(v)) => {
-                    let values: Vec<f32> = v.into_f32().collect();
-                    let width = values.len() / (times.len().max(1) * per_key);
-                    (values, width)
-                }
-                None => continue,
-            };
-            if times.is_empty() || width == 0 || values.len() != times.len() * width * per_key {
-                return Err(GeomError::parse(
-                    path,
-                    format!(
-                        "animation {} channel {}: keyframe counts do not match",
-                        animation.index(),
-                        channel.index()
-                    ),
-                ));
-            }
-            if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
-                return Err(GeomError::parse(
-                    path,
-                    format!(
-                        "animation {} channel {}: keyframe times are not increasing",
-                        animation.index(),
-                        channel.index()
-                    ),
-                ));
-            }
-            channels.push(Channel {
-                node: channel.target().node().index(),
-                property: channel.target().property(),
-                interpolation,
-                times,
-                values,
-                width,
-            });
+            channels.extend(read_channel(&animation, &channel, get.clone(), path)?);
         }
     }
     Ok(channels)
+}
+
+/// One channel's keyframes; `None` where it has no input or output to read. Keyframe counts
+/// must agree with the values and times must be finite and increasing.
+fn read_channel<'a>(
+    animation: &gltf::Animation<'a>,
+    channel: &gltf::animation::Channel<'a>,
+    get: impl Clone + Fn(gltf::Buffer<'a>) -> Option<&'a [u8]>,
+    path: &Path,
+) -> Result<Option<Channel>> {
+    let reader = channel.reader(get);
+    let Some(times) = reader.read_inputs().map(|t| t.collect::<Vec<f32>>()) else {
+        return Ok(None);
+    };
+    let interpolation = channel.sampler().interpolation();
+    let per_key = if interpolation == Interpolation::CubicSpline {
+        3
+    } else {
+        1
+    };
+    let (values, width): (Vec<f32>, usize) = match reader.read_outputs() {
+        Some(ReadOutputs::Translations(v)) => (v.flatten().collect(), 3),
+        Some(ReadOutputs::Scales(v)) => (v.flatten().collect(), 3),
+        Some(ReadOutputs::Rotations(v)) => (v.into_f32().flatten().collect(), 4),
+        Some(ReadOutputs::MorphTargetWeights(v)) => {
+            let values: Vec<f32> = v.into_f32().collect();
+            let width = values.len() / (times.len().max(1) * per_key);
+            (values, width)
+        }
+        None => return Ok(None),
+    };
+    let bad = |problem: &str| {
+        let (a, c) = (animation.index(), channel.index());
+        GeomError::parse(path, format!("animation {a} channel {c}: {problem}"))
+    };
+    if times.is_empty() || width == 0 || values.len() != times.len() * width * per_key {
+        return Err(bad("keyframe counts do not match"));
+    }
+    if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+        return Err(bad("keyframe times are not increasing"));
+    }
+    Ok(Some(Channel {
+        node: channel.target().node().index(),
+        property: channel.target().property(),
+        interpolation,
+        times,
+        values,
+        width,
+    }))
 }
 
 /// The most frames an animation may be sampled into: a bad file's hour-long (or endless)
@@ -569,6 +570,14 @@ fn sample_times(channels: &[Channel], sampling: Sampling) -> std::result::Result
     }
 }
 
+/// One primitive posed: its positions in the scene, whether its winding flips (a mirroring
+/// node transform) and the transform its vector attributes turn by.
+struct PosedPrimitive {
+    positions: Vec<Vec3>,
+    flip: bool,
+    turn: Mat4,
+}
+
 /// Poses every primitive for one node state and concatenates them into a mesh.
 fn pose(
     primitives: &[Primitive],
@@ -577,72 +586,18 @@ fn pose(
     skins: &Skins,
     path: &Path,
 ) -> Result<Mesh> {
-    let global = |mut node: usize| {
-        let mut m = state[node].local_matrix();
-        // Finite: `node_parents` rejected cycles.
-        while let Some(p) = parent[node] {
-            m = state[p].local_matrix() * m;
-            node = p;
-        }
-        m
-    };
     let with_colors = primitives.iter().any(|p| p.colors.is_some());
     let mut mesh = Mesh::default();
     let mut colors = Vec::new();
     let mut attributes = CustomAttributes::of(primitives);
     for primitive in primitives {
-        let weights = &state[primitive.node].weights;
-        let morphed = primitive.positions.iter().enumerate().map(|(i, &p)| {
-            primitive
-                .targets
-                .iter()
-                .zip(weights)
-                .fold(p, |acc, (target, &w)| acc + w * target[i])
-        });
+        let posed = pose_primitive(primitive, state, parent, skins, path)?;
         let offset = mesh.positions.len() as u32;
-        let (posed, flip, turn): (Vec<Vec3>, bool, Mat4) =
-            match (&primitive.skin, skins.get(&primitive.node)) {
-                (Some((joints, weights)), Some((skin_joints, inverse_bind))) => {
-                    let matrices: Vec<Mat4> = skin_joints
-                        .iter()
-                        .zip(inverse_bind)
-                        .map(|(&j, ibm)| global(j) * *ibm)
-                        .collect();
-                    let posed = morphed
-                        .enumerate()
-                        .map(|(i, p)| {
-                            let mut sum = Vec4::ZERO;
-                            for k in 0..4 {
-                                let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
-                                    GeomError::parse(
-                                        path,
-                                        format!(
-                                            "vertex {i} uses joint {} outside its skin",
-                                            joints[i][k]
-                                        ),
-                                    )
-                                })?;
-                                sum += weights[i][k] * (*m * p.extend(1.0));
-                            }
-                            Ok(sum.truncate())
-                        })
-                        .collect::<Result<Vec<Vec3>>>()?;
-                    (posed, false, Mat4::IDENTITY)
-                }
-                _ => {
-                    let m = global(primitive.node);
-                    (
-                        morphed.map(|p| m.transform_point3(p)).collect(),
-                        m.determinant() < 0.0,
-                        m,
-                    )
-                }
-            };
-        attributes.extend(primitive, turn);
-        mesh.positions.extend(posed);
+        attributes.extend(primitive, posed.turn);
+        mesh.positions.extend(posed.positions);
         mesh.triangles
             .extend(primitive.triangles.iter().map(|&[a, b, c]| {
-                if flip {
+                if posed.flip {
                     [a + offset, c + offset, b + offset]
                 } else {
                     [a + offset, b + offset, c + offset]
@@ -658,6 +613,82 @@ fn pose(
     mesh.colors = with_colors.then_some(colors);
     mesh.attributes = attributes.into_mesh_attributes();
     Ok(mesh)
+}
+
+/// The node's global transform: its local matrix under its ancestors' (glTF 2.0 §3.5.3).
+fn global_matrix(state: &[NodeState], parent: &[Option<usize>], mut node: usize) -> Mat4 {
+    let mut m = state[node].local_matrix();
+    // Finite: `node_parents` rejected cycles.
+    while let Some(p) = parent[node] {
+        m = state[p].local_matrix() * m;
+        node = p;
+    }
+    m
+}
+
+/// One primitive morphed by its node's weights (x + Σ_k w_k t_k), then skinned by its skin's
+/// joints (Σ_k w_k J_k B_k⁻¹ x) or else moved by its node's global transform.
+fn pose_primitive(
+    primitive: &Primitive,
+    state: &[NodeState],
+    parent: &[Option<usize>],
+    skins: &Skins,
+    path: &Path,
+) -> Result<PosedPrimitive> {
+    let weights = &state[primitive.node].weights;
+    let morphed = primitive.positions.iter().enumerate().map(|(i, &p)| {
+        primitive
+            .targets
+            .iter()
+            .zip(weights)
+            .fold(p, |acc, (target, &w)| acc + w * target[i])
+    });
+    if let (Some(skin), Some((joints, inverse_bind))) =
+        (&primitive.skin, skins.get(&primitive.node))
+    {
+        let matrices: Vec<Mat4> = joints
+            .iter()
+            .zip(inverse_bind)
+            .map(|(&j, ibm)| global_matrix(state, parent, j) * *ibm)
+            .collect();
+        return Ok(PosedPrimitive {
+            positions: skinned(morphed, skin, &matrices, path)?,
+            flip: false,
+            turn: Mat4::IDENTITY,
+        });
+    }
+    let m = global_matrix(state, parent, primitive.node);
+    Ok(PosedPrimitive {
+        positions: morphed.map(|p| m.transform_point3(p)).collect(),
+        flip: m.determinant() < 0.0,
+        turn: m,
+    })
+}
+
+/// Linear blend skinning: each vertex by its four joints' `matrices`, weighted.
+fn skinned(
+    positions: impl Iterator<Item = Vec3>,
+    (joints, weights): &SkinWeights,
+    matrices: &[Mat4],
+    path: &Path,
+) -> Result<Vec<Vec3>> {
+    positions
+        .enumerate()
+        .map(|(i, p)| {
+            let mut sum = Vec4::ZERO;
+            for k in 0..4 {
+                let m = matrices.get(joints[i][k] as usize).ok_or_else(|| {
+                    let joint = joints[i][k];
+                    GeomError::parse(
+                        path,
+                        format!("vertex {i} uses joint {joint} outside its skin"),
+                    )
+                })?;
+                sum += weights[i][k] * (*m * p.extend(1.0));
+            }
+            Ok(sum.truncate())
+        })
+        .collect()
 }
 
 /// The custom attributes of a posed mesh, gathered over its primitives (zero where a primitive
