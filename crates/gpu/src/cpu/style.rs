@@ -89,25 +89,12 @@ pub fn neural_neighbour_layer(
         c, target.channels,
         "channels of the render and the style differ"
     );
-    let r = rows.len();
-    let mut centred = vec![0.0f32; c * r];
-    for ch in 0..c {
-        for (q, &i) in rows.iter().enumerate() {
-            centred[ch * r + q] = features.data[ch * n + i] - target.mean[ch];
-        }
-    }
-    let norms: Vec<f32> = (0..r)
-        .map(|q| {
-            (0..c)
-                .map(|ch| centred[ch * r + q].powi(2))
-                .sum::<f32>()
-                .sqrt()
-        })
-        .collect();
+    let (centred, norms) = centred_columns(target, features, rows);
     let searches: Vec<(Vec<u32>, Vec<f32>)> = target
         .groups
         .iter()
         .map(|range| {
+            let r = rows.len();
             nearest_neighbours(
                 &centred,
                 r,
@@ -122,25 +109,80 @@ pub fn neural_neighbour_layer(
     let (loss, cosines) = neighbour_loss(&dots, &norms, weight);
     let mut gradient = FeatureMap::zeros(c, features.height, features.width);
     for (k, (indices, cosines)) in indices.iter().zip(&cosines).enumerate() {
-        for (q, &i) in rows.iter().enumerate() {
-            let scale = -weight(k, q) / r as f32 / norms[q].max(COSINE_EPS);
-            let along = if norms[q] > COSINE_EPS {
-                cosines[q] / norms[q]
-            } else {
-                0.0
-            };
-            let j = indices[q] as usize;
-            for ch in 0..c {
-                let s = target.normalised[ch * target.columns + j];
-                gradient.data[ch * n + i] += scale * (s - along * centred[ch * r + q]);
-            }
-        }
+        let matches = Matched {
+            centred: &centred,
+            norms: &norms,
+            indices,
+            cosines,
+        };
+        matches.add_gradient(target, rows, |q| weight(k, q), &mut gradient);
     }
     LayerLoss {
         loss,
         gradient,
         indices,
         cosines,
+    }
+}
+
+/// F̃ = F[:, rows] − μ (C × R, row-major) and |F̃| per row.
+fn centred_columns(
+    target: &LayerTarget,
+    features: &FeatureMap,
+    rows: &[usize],
+) -> (Vec<f32>, Vec<f32>) {
+    let (c, n, r) = (features.channels, features.pixels(), rows.len());
+    let mut centred = vec![0.0f32; c * r];
+    for ch in 0..c {
+        for (q, &i) in rows.iter().enumerate() {
+            centred[ch * r + q] = features.data[ch * n + i] - target.mean[ch];
+        }
+    }
+    let norms = (0..r)
+        .map(|q| {
+            (0..c)
+                .map(|ch| centred[ch * r + q].powi(2))
+                .sum::<f32>()
+                .sqrt()
+        })
+        .collect();
+    (centred, norms)
+}
+
+/// One rotation group's matches: the centred render columns and their norms, and per row the
+/// matched style column and its cosine.
+struct Matched<'a> {
+    centred: &'a [f32],
+    norms: &'a [f32],
+    indices: &'a [u32],
+    cosines: &'a [f32],
+}
+
+impl Matched<'_> {
+    /// Adds −w_q/R · ∂cos/∂F̃_q = −w_q/R · (ŝ − cos · F̃_q/|F̃_q|) / |F̃_q| at each row's render
+    /// column of `gradient`, the match held fixed.
+    fn add_gradient(
+        &self,
+        target: &LayerTarget,
+        rows: &[usize],
+        weight: impl Fn(usize) -> f32,
+        gradient: &mut FeatureMap,
+    ) {
+        let (n, r) = (gradient.pixels(), rows.len());
+        for (q, &i) in rows.iter().enumerate() {
+            let norm = self.norms[q];
+            let scale = -weight(q) / r as f32 / norm.max(COSINE_EPS);
+            let along = if norm > COSINE_EPS {
+                self.cosines[q] / norm
+            } else {
+                0.0
+            };
+            let j = self.indices[q] as usize;
+            for ch in 0..gradient.channels {
+                let s = target.normalised[ch * target.columns + j];
+                gradient.data[ch * n + i] += scale * (s - along * self.centred[ch * r + q]);
+            }
+        }
     }
 }
 

@@ -283,6 +283,9 @@ impl StyleTarget {
     }
 }
 
+/// One layer's target over the union of the style images' `maps`: the union's mean μ, and
+/// for the neural-neighbour loss its columns centred by μ and normalised, grouped by rotation
+/// group and subsampled; for the Gram loss G(S).
 fn layer_target(
     kind: LossKind,
     layer: usize,
@@ -294,21 +297,7 @@ fn layer_target(
 ) -> LayerTarget {
     let channels = maps[0].channels;
     assert!(maps.iter().all(|m| m.channels == channels));
-    // The union's columns in group order, images in their given order within a group.
-    let mut order: Vec<usize> = (0..maps.len()).collect();
-    order.sort_by_key(|&i| groups[i]);
-    let total: usize = maps.iter().map(|m| m.pixels()).sum();
-    let mut mean = vec![0.0f64; channels];
-    for map in maps {
-        let n = map.pixels();
-        for (c, sum) in mean.iter_mut().enumerate() {
-            *sum += map.data[c * n..(c + 1) * n]
-                .iter()
-                .map(|&v| v as f64)
-                .sum::<f64>();
-        }
-    }
-    let mean: Vec<f32> = mean.iter().map(|m| (m / total as f64) as f32).collect();
+    let mean = union_mean(maps, channels);
     if kind == LossKind::Gram {
         return LayerTarget {
             layer,
@@ -320,6 +309,7 @@ fn layer_target(
             gram: union_gram(maps, channels),
         };
     }
+    let total: usize = maps.iter().map(|m| m.pixels()).sum();
     // Columns kept per group, subsampled in proportion to the group's size.
     let fraction = subsample
         .max_style_columns
@@ -328,24 +318,12 @@ fn layer_target(
     let mut ranges = Vec::with_capacity(group_count);
     for group in 0..group_count {
         let start = normalised_columns.len();
-        let columns: Vec<(usize, usize)> = order
-            .iter()
-            .filter(|&&i| groups[i] == group)
-            .flat_map(|&i| (0..maps[i].pixels()).map(move |j| (i, j)))
-            .collect();
+        let columns = group_columns(maps, groups, group);
         let keep = ((columns.len() as f64 * fraction).round() as usize).max(1);
         let seed = subsample.seed ^ (stream << 32) ^ group as u64;
         for index in subsample_indices(columns.len(), Some(keep), seed) {
             let (image, j) = columns[index];
-            let map = maps[image];
-            let n = map.pixels();
-            let mut column: Vec<f32> = (0..channels)
-                .map(|c| map.data[c * n + j] - mean[c])
-                .collect();
-            let norm = column.iter().map(|v| v * v).sum::<f32>().sqrt();
-            let scale = 1.0 / norm.max(COSINE_EPS);
-            column.iter_mut().for_each(|v| *v *= scale);
-            normalised_columns.push(column);
+            normalised_columns.push(normalised_column(maps[image], j, &mean));
         }
         ranges.push(start..normalised_columns.len());
     }
@@ -365,6 +343,43 @@ fn layer_target(
         groups: ranges,
         gram: Vec::new(),
     }
+}
+
+/// μ, the mean column of all the maps together, accumulated in f64.
+fn union_mean(maps: &[&FeatureMap], channels: usize) -> Vec<f32> {
+    let total: usize = maps.iter().map(|m| m.pixels()).sum();
+    let mut mean = vec![0.0f64; channels];
+    for map in maps {
+        let n = map.pixels();
+        for (c, sum) in mean.iter_mut().enumerate() {
+            *sum += map.data[c * n..(c + 1) * n]
+                .iter()
+                .map(|&v| v as f64)
+                .sum::<f64>();
+        }
+    }
+    mean.iter().map(|m| (m / total as f64) as f32).collect()
+}
+
+/// The (image, column) pairs of rotation `group`: its images in their given order, each
+/// image's columns in order.
+fn group_columns(maps: &[&FeatureMap], groups: &[usize], group: usize) -> Vec<(usize, usize)> {
+    (0..maps.len())
+        .filter(|&i| groups[i] == group)
+        .flat_map(|i| (0..maps[i].pixels()).map(move |j| (i, j)))
+        .collect()
+}
+
+/// ŝ = (s − μ) / max(|s − μ|, ε) for column `j` of `map`.
+fn normalised_column(map: &FeatureMap, j: usize, mean: &[f32]) -> Vec<f32> {
+    let n = map.pixels();
+    let mut column: Vec<f32> = (0..map.channels)
+        .map(|c| map.data[c * n + j] - mean[c])
+        .collect();
+    let norm = column.iter().map(|v| v * v).sum::<f32>().sqrt();
+    let scale = 1.0 / norm.max(COSINE_EPS);
+    column.iter_mut().for_each(|v| *v *= scale);
+    column
 }
 
 /// G(S) = S Sᵀ / M of the union of the maps' columns, accumulated in f64.
