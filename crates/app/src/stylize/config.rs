@@ -374,6 +374,31 @@ impl Config {
                 self.resolution
             );
         }
+        self.validate_levels()?;
+        self.validate_constraints()?;
+        if self.held_out_views == 0 {
+            bail!("held_out_views must be at least 1");
+        }
+        if self.views_per_iteration == 0 {
+            bail!("views_per_iteration must be at least 1");
+        }
+        if self.layers.is_empty() {
+            bail!("layers: at least one VGG16 layer is needed");
+        }
+        self.layer_indices()?;
+        if let Some(k) = self.orientation_rotations
+            && !(1..=MAX_ROTATIONS).contains(&k)
+        {
+            bail!("orientation_rotations must be between 1 and {MAX_ROTATIONS}, got {k}");
+        }
+        if self.stages.is_empty() {
+            bail!("stages: at least one stage is needed");
+        }
+        Ok(())
+    }
+
+    /// Each level's render size, λ, learning rate and mask ratio.
+    fn validate_levels(&self) -> Result<()> {
         for (l, level) in self.levels.iter().enumerate() {
             let size = self.render_size(l);
             if !(16..=8192).contains(&size) {
@@ -396,6 +421,11 @@ impl Config {
                 );
             }
         }
+        Ok(())
+    }
+
+    /// The shape constraints and the step size's decay.
+    fn validate_constraints(&self) -> Result<()> {
         if !(self.relief_depth >= 0.0 && self.relief_depth.is_finite()) {
             bail!("relief_depth must be ≥ 0 pixels, got {}", self.relief_depth);
         }
@@ -410,24 +440,6 @@ impl Config {
         }
         if !(self.detail_lambda >= 0.0 && self.detail_lambda.is_finite()) {
             bail!("detail_lambda must be ≥ 0, got {}", self.detail_lambda);
-        }
-        if self.held_out_views == 0 {
-            bail!("held_out_views must be at least 1");
-        }
-        if self.views_per_iteration == 0 {
-            bail!("views_per_iteration must be at least 1");
-        }
-        if self.layers.is_empty() {
-            bail!("layers: at least one VGG16 layer is needed");
-        }
-        self.layer_indices()?;
-        if let Some(k) = self.orientation_rotations
-            && !(1..=MAX_ROTATIONS).contains(&k)
-        {
-            bail!("orientation_rotations must be between 1 and {MAX_ROTATIONS}, got {k}");
-        }
-        if self.stages.is_empty() {
-            bail!("stages: at least one stage is needed");
         }
         Ok(())
     }
