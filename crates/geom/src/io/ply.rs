@@ -93,21 +93,11 @@ struct Header {
     body_start: usize,
 }
 
+/// The header of a PLY file: its encoding and elements, and where the body starts.
 fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     let error = |m: String| GeomError::parse(path, m);
-    let end_marker = b"end_header";
-    let end = bytes
-        .windows(end_marker.len())
-        .position(|w| w == end_marker)
-        .ok_or_else(|| error("not a PLY file: no end_header line".into()))?;
-    let mut body_start = end + end_marker.len();
-    // The header ends with "end_header" and one line terminator (\n or \r\n).
-    if bytes.get(body_start) == Some(&b'\r') {
-        body_start += 1;
-    }
-    if bytes.get(body_start) == Some(&b'\n') {
-        body_start += 1;
-    }
+    let (end, body_start) =
+        header_end(bytes).ok_or_else(|| error("not a PLY file: no end_header line".into()))?;
     let text = String::from_utf8_lossy(&bytes[..end]);
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some("ply") {
@@ -120,14 +110,7 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     for line in lines {
         let tokens: Vec<&str> = line.split_ascii_whitespace().collect();
         match tokens.as_slice() {
-            ["format", format, _version] => {
-                encoding = Some(match *format {
-                    "ascii" => Encoding::Ascii,
-                    "binary_little_endian" => Encoding::LittleEndian,
-                    "binary_big_endian" => Encoding::BigEndian,
-                    other => return Err(error(format!("unknown PLY format {other:?}"))),
-                })
-            }
+            ["format", format, _version] => encoding = Some(parse_encoding(format, path)?),
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
                 count: count
@@ -136,26 +119,18 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
                 properties: Vec::new(),
             }),
             ["property", "list", count, item, name] => {
-                let element = elements
-                    .last_mut()
-                    .ok_or_else(|| error(format!("property {name} before any element")))?;
-                let scalar = |t: &str| {
-                    Scalar::from_name(t).ok_or_else(|| error(format!("unknown PLY type {t:?}")))
-                };
+                let element = last_element(&mut elements, name, path)?;
                 element.properties.push(Property::List {
                     name: name.to_string(),
-                    count: scalar(count)?,
-                    item: scalar(item)?,
+                    count: scalar_type(count, path)?,
+                    item: scalar_type(item, path)?,
                 });
             }
             ["property", ty, name] => {
-                let element = elements
-                    .last_mut()
-                    .ok_or_else(|| error(format!("property {name} before any element")))?;
+                let element = last_element(&mut elements, name, path)?;
                 element.properties.push(Property::Scalar {
                     name: name.to_string(),
-                    ty: Scalar::from_name(ty)
-                        .ok_or_else(|| error(format!("unknown PLY type {ty:?}")))?,
+                    ty: scalar_type(ty, path)?,
                 });
             }
             ["comment", ..] | ["obj_info", ..] | [] => {}
@@ -167,6 +142,49 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
         elements,
         body_start,
     })
+}
+
+/// Where "end_header" starts, and where the body starts after it and its one line terminator
+/// (\n or \r\n).
+fn header_end(bytes: &[u8]) -> Option<(usize, usize)> {
+    let marker = b"end_header";
+    let end = bytes.windows(marker.len()).position(|w| w == marker)?;
+    let mut body_start = end + marker.len();
+    if bytes.get(body_start) == Some(&b'\r') {
+        body_start += 1;
+    }
+    if bytes.get(body_start) == Some(&b'\n') {
+        body_start += 1;
+    }
+    Some((end, body_start))
+}
+
+fn parse_encoding(format: &str, path: &Path) -> Result<Encoding> {
+    match format {
+        "ascii" => Ok(Encoding::Ascii),
+        "binary_little_endian" => Ok(Encoding::LittleEndian),
+        "binary_big_endian" => Ok(Encoding::BigEndian),
+        other => Err(GeomError::parse(
+            path,
+            format!("unknown PLY format {other:?}"),
+        )),
+    }
+}
+
+/// The element a `property` line named `name` belongs to: the last one declared.
+fn last_element<'e>(
+    elements: &'e mut [Element],
+    name: &str,
+    path: &Path,
+) -> Result<&'e mut Element> {
+    elements
+        .last_mut()
+        .ok_or_else(|| GeomError::parse(path, format!("property {name} before any element")))
+}
+
+fn scalar_type(name: &str, path: &Path) -> Result<Scalar> {
+    Scalar::from_name(name)
+        .ok_or_else(|| GeomError::parse(path, format!("unknown PLY type {name:?}")))
 }
 
 /// Reads scalars from a PLY body in its encoding.
