@@ -58,82 +58,106 @@ fn along_across(v: Vec2, horizontal: bool) -> (f32, f32) {
     if horizontal { (v.x, v.y) } else { (v.y, v.x) }
 }
 
-/// The coverage transfers of one view.
+/// The coverage transfers of one view: one per pair of neighbouring pixels whose triangles
+/// differ, where a silhouette edge of the nearer pixel's triangle crosses between them.
 pub fn transfers(
     raster: &Raster,
     screen: &[Vec3],
     triangles: &[[u32; 3]],
     opposite: &[[Option<u32>; 3]],
 ) -> Vec<Transfer> {
+    let view = ViewEdges {
+        raster,
+        screen,
+        triangles,
+        opposite,
+    };
     let n = raster.size as usize;
     let mut out = Vec::new();
     for y in 0..n {
         for x in 0..n {
             let p = y * n + x;
-            for (q, horizontal) in [
-                (x + 1 < n).then(|| p + 1).map(|q| (q, true)),
-                (y + 1 < n).then(|| p + n).map(|q| (q, false)),
-            ]
-            .into_iter()
-            .flatten()
-            {
-                let (tp, tq) = (raster.triangle[p], raster.triangle[q]);
-                if tp == tq {
-                    continue;
-                }
-                let p_is_near =
-                    tq == BACKGROUND || (tp != BACKGROUND && raster.depth[p] <= raster.depth[q]);
-                let (near, far) = if p_is_near { (p, q) } else { (q, p) };
-                let t_near = raster.triangle[near] as usize;
-                let centre = |i: usize| Vec2::new((i % n) as f32 + 0.5, (i / n) as f32 + 0.5);
-                let near_centre = centre(near);
-                let step = if near < far { 1.0 } else { -1.0 };
-                let tri = triangles[t_near];
-                for k in 0..3 {
-                    let (a, b, c) = (tri[(k + 1) % 3], tri[(k + 2) % 3], tri[k]);
-                    let (sa, sb, sc) = (
-                        screen[a as usize].truncate(),
-                        screen[b as usize].truncate(),
-                        screen[c as usize].truncate(),
-                    );
-                    let d = sb - sa;
-                    if (d.y.abs() > d.x.abs()) != horizontal {
-                        continue;
-                    }
-                    let silhouette = match opposite[t_near][k] {
-                        None => true,
-                        Some(o) => {
-                            d.perp_dot(screen[o as usize].truncate() - sa) * d.perp_dot(sc - sa)
-                                > 0.0
-                        }
-                    };
-                    if !silhouette {
-                        continue;
-                    }
-                    let Some(t) = crossing(sa, sb, near_centre, step, horizontal) else {
-                        continue;
-                    };
-                    let (target, source, alpha, sign) = if t > 0.5 {
-                        (far, near, t - 0.5, 1.0)
-                    } else {
-                        (near, far, 0.5 - t, -1.0)
-                    };
-                    out.push(Transfer {
-                        target,
-                        source,
-                        alpha,
-                        sign,
-                        edge: [a, b],
-                        near: near_centre,
-                        step,
-                        horizontal,
-                    });
-                    break;
-                }
+            let right = (x + 1 < n).then(|| (p + 1, true));
+            let below = (y + 1 < n).then(|| (p + n, false));
+            for (q, horizontal) in [right, below].into_iter().flatten() {
+                out.extend(view.pair_transfer(p, q, horizontal));
             }
         }
     }
     out
+}
+
+/// What the transfers read of one view.
+struct ViewEdges<'a> {
+    raster: &'a Raster,
+    screen: &'a [Vec3],
+    triangles: &'a [[u32; 3]],
+    opposite: &'a [[Option<u32>; 3]],
+}
+
+impl ViewEdges<'_> {
+    /// The transfer between neighbouring pixels p and q (q right of or below p), if any: the
+    /// first silhouette edge of the nearer pixel's triangle, running across the pair, that
+    /// crosses the segment between the pixel centres.
+    fn pair_transfer(&self, p: usize, q: usize, horizontal: bool) -> Option<Transfer> {
+        let raster = self.raster;
+        let (tp, tq) = (raster.triangle[p], raster.triangle[q]);
+        if tp == tq {
+            return None;
+        }
+        let p_is_near =
+            tq == BACKGROUND || (tp != BACKGROUND && raster.depth[p] <= raster.depth[q]);
+        let (near, far) = if p_is_near { (p, q) } else { (q, p) };
+        let n = raster.size as usize;
+        let near_centre = Vec2::new((near % n) as f32 + 0.5, (near / n) as f32 + 0.5);
+        let step = if near < far { 1.0 } else { -1.0 };
+        let t_near = raster.triangle[near] as usize;
+        let tri = self.triangles[t_near];
+        (0..3).find_map(|k| {
+            let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            let (sa, sb) = (self.point(a), self.point(b));
+            let d = sb - sa;
+            if (d.y.abs() > d.x.abs()) != horizontal || !self.is_silhouette(t_near, k) {
+                return None;
+            }
+            let t = crossing(sa, sb, near_centre, step, horizontal)?;
+            let (target, source, alpha, sign) = if t > 0.5 {
+                (far, near, t - 0.5, 1.0)
+            } else {
+                (near, far, 0.5 - t, -1.0)
+            };
+            Some(Transfer {
+                target,
+                source,
+                alpha,
+                sign,
+                edge: [a, b],
+                near: near_centre,
+                step,
+                horizontal,
+            })
+        })
+    }
+
+    fn point(&self, vertex: u32) -> Vec2 {
+        self.screen[vertex as usize].truncate()
+    }
+
+    /// Whether the edge opposite corner k of triangle t is on the silhouette: a boundary edge,
+    /// or one whose neighbour's far corner lies on the same side of it as corner k.
+    fn is_silhouette(&self, t: usize, k: usize) -> bool {
+        let tri = self.triangles[t];
+        let (sa, sb, sc) = (
+            self.point(tri[(k + 1) % 3]),
+            self.point(tri[(k + 2) % 3]),
+            self.point(tri[k]),
+        );
+        let d = sb - sa;
+        match self.opposite[t][k] {
+            None => true,
+            Some(o) => d.perp_dot(self.point(o) - sa) * d.perp_dot(sc - sa) > 0.0,
+        }
+    }
 }
 
 /// Applies the transfers to the un-antialiased `colours`.
