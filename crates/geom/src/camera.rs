@@ -164,50 +164,69 @@ pub fn poisson_views(
     } else {
         0.75 * (band_area / count as f32).sqrt()
     };
-    let mut accepted: Vec<Vec3> = Vec::with_capacity(count);
-    let mut tree: Option<kiddo::MutableKdTree<f32, 3>> = None;
-    while accepted.len() < count {
+    let mut accepted = AcceptedDirections::default();
+    while accepted.directions.len() < count {
         // Chord length between unit vectors at angle α is 2 sin(α/2).
         let chord = 2.0 * (0.5 * min_angle).sin();
         let mut failures = 0;
-        while accepted.len() < count && failures < 30 * (count - accepted.len()) {
+        while accepted.directions.len() < count
+            && failures < 30 * (count - accepted.directions.len())
+        {
             // Uniform on the band: height uniform in [sin θ_lo, sin θ_hi] (Archimedes).
             let y: f32 = rng.random_range(z_lo..=z_hi);
             let phi: f32 = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
             let r = (1.0 - y * y).max(0.0).sqrt();
             let candidate = Vec3::new(r * phi.sin(), y, r * phi.cos());
-            let point = candidate.to_array();
-            let far_enough = tree.as_ref().is_none_or(|tree| {
-                let nearest = tree
-                    .query(&point)
-                    .nearest_one::<SquaredEuclidean<f32>>()
-                    .execute();
-                nearest.distance >= chord * chord
-            });
-            if far_enough {
-                let id = accepted.len() as u32;
-                let added = match &mut tree {
-                    Some(tree) => tree.add(&point, id),
-                    None => kiddo::MutableKdTree::new_from_slice(&[point]).map(|t| tree = Some(t)),
-                };
-                added.map_err(|e| GeomError::InvalidArgument(format!("view sampling: {e:?}")))?;
-                accepted.push(candidate);
+            if accepted.all_at_least(candidate, chord) {
+                accepted.add(candidate)?;
                 failures = 0;
             } else {
                 failures += 1;
             }
         }
-        if accepted.len() < count {
+        if accepted.directions.len() < count {
             min_angle *= 0.9;
         }
     }
     Ok(PoissonViews {
         directions: accepted
+            .directions
             .into_iter()
             .map(ViewDirection::from_vector)
             .collect(),
         min_angle: min_angle.to_degrees(),
     })
+}
+
+/// The directions dart throwing has accepted, with a k-d tree over them.
+#[derive(Default)]
+struct AcceptedDirections {
+    directions: Vec<Vec3>,
+    tree: Option<kiddo::MutableKdTree<f32, 3>>,
+}
+
+impl AcceptedDirections {
+    /// Whether `candidate` is at least `chord` from every accepted direction.
+    fn all_at_least(&self, candidate: Vec3, chord: f32) -> bool {
+        self.tree.as_ref().is_none_or(|tree| {
+            let nearest = tree
+                .query(&candidate.to_array())
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .execute();
+            nearest.distance >= chord * chord
+        })
+    }
+
+    fn add(&mut self, direction: Vec3) -> Result<()> {
+        let (point, id) = (direction.to_array(), self.directions.len() as u32);
+        let added = match &mut self.tree {
+            Some(tree) => tree.add(&point, id),
+            None => kiddo::MutableKdTree::new_from_slice(&[point]).map(|t| self.tree = Some(t)),
+        };
+        added.map_err(|e| GeomError::InvalidArgument(format!("view sampling: {e:?}")))?;
+        self.directions.push(direction);
+        Ok(())
+    }
 }
 
 /// The result of [`poisson_views`].
