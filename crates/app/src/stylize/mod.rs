@@ -529,6 +529,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
+    let volume_before = enclosed_volume(&input);
     let job = Job {
         mesh: &mesh,
         style: &session.style,
@@ -536,51 +537,55 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         user_mask: user_mask.as_deref(),
         seed: options.seed,
         mask_seed: options.seed,
-        input_volume: enclosed_volume(&input),
+        input_volume: volume_before,
         framing: None,
         coherency: None,
         orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, &input, progress)?;
     let mesh_path = write_outputs(options, &outcome, options.format.unwrap_or(input_format))?;
-    let (volume_before, volume_after) =
-        (enclosed_volume(&input), enclosed_volume(&outcome.stylized));
-    let wall_seconds = started.elapsed().as_secs_f64();
     let report = Report {
         mesh: mesh_name,
         style: style_name,
         output: mesh_path.display().to_string(),
         preset: &options.preset,
         seed: options.seed,
-        backend: backend.clone(),
+        backend,
         config,
         vertices_input: input.positions.len(),
         subdivisions,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,
-        volume_after,
+        volume_after: enclosed_volume(&outcome.stylized),
         held_out: outcome.held_out,
         levels: &outcome.records,
         stopped_early: outcome.stopped,
-        wall_seconds,
+        wall_seconds: started.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
     write_atomically(&options.out.join("report.json"), &json)?;
-    Ok(Summary {
-        mesh_path,
-        backend,
-        vertices_input: input.positions.len(),
-        vertices: mesh.positions.len(),
-        volume_before,
-        volume_after,
-        level_losses: outcome
-            .records
-            .iter()
-            .map(LevelRecord::evaluation_change)
-            .collect(),
-        held_out: outcome.held_out,
-        stopped_early: outcome.stopped,
-        wall_seconds,
-    })
+    Ok(report.summary(mesh_path))
+}
+
+impl Report<'_> {
+    /// What the run's caller is told, with the stylized mesh at `mesh_path`.
+    fn summary(self, mesh_path: PathBuf) -> Summary {
+        Summary {
+            mesh_path,
+            backend: self.backend,
+            vertices_input: self.vertices_input,
+            vertices: self.vertices,
+            volume_before: self.volume_before,
+            volume_after: self.volume_after,
+            level_losses: self
+                .levels
+                .iter()
+                .map(LevelRecord::evaluation_change)
+                .collect(),
+            held_out: self.held_out,
+            stopped_early: self.stopped_early,
+            wall_seconds: self.wall_seconds,
+        }
+    }
 }

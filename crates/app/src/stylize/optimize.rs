@@ -566,19 +566,34 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     }
     plan.progress.finish();
     let next = stage.with_parameter(state, &parameter.x);
-    let record = LevelRecord {
-        stage,
-        level: setup.l + 1,
-        render_size: size,
-        lambda: level.lambda,
-        learning_rate: level.learning_rate,
-        mask_ratio: stage.mask_ratio(level),
-        losses,
-        evaluations,
-        setup_seconds,
-        seconds: setup.started.elapsed().as_secs_f64(),
-    };
+    let record = LevelRecord::of(setup, size, losses, evaluations, setup_seconds);
     Ok((next, record, flow))
+}
+
+impl LevelRecord {
+    /// The record of `setup`'s level at render `size`, with every iteration's loss and the
+    /// evaluations, timed from the level's start (its setup took `setup_seconds`).
+    fn of<T>(
+        setup: &Setup<T>,
+        size: u32,
+        losses: Vec<f64>,
+        evaluations: Vec<(usize, f64)>,
+        setup_seconds: f64,
+    ) -> Self {
+        let (stage, level) = (setup.stage, setup.level);
+        Self {
+            stage,
+            level: setup.l + 1,
+            render_size: size,
+            lambda: level.lambda,
+            learning_rate: level.learning_rate,
+            mask_ratio: stage.mask_ratio(level),
+            losses,
+            evaluations,
+            setup_seconds,
+            seconds: setup.started.elapsed().as_secs_f64(),
+        }
+    }
 }
 
 /// The level's parameter u = M x₀ of the stage's variable, solved, with its masks, constraints

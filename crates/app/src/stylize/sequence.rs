@@ -491,16 +491,12 @@ fn stylize_frame(
     let orientation = orientation_of(options, refined, loaded.rest.get(t).map(Vec::as_slice))
         .with_context(|| loaded.frames[t].name.clone())?;
     let coherency = match &previous {
-        Some((mesh, stylized)) if session.config.temporal_alpha > 0.0 => Some(Coherency::new(
-            mesh,
-            &stylized.positions,
-            &refined.positions,
-            &velocity,
-            session.config.temporal_alpha,
-            session.config.temporal_period,
-        )?),
-        _ => None,
+        Some((mesh, stylized)) => {
+            frame_coherency(&session.config, mesh, stylized, refined, &velocity)?
+        }
+        None => None,
     };
+    let volume_before = enclosed_volume(input);
     let job = Job {
         mesh: refined,
         style: &session.style,
@@ -508,7 +504,7 @@ fn stylize_frame(
         user_mask: frame.refined.mask.as_deref(),
         seed: options.seed.wrapping_add(t as u64),
         mask_seed: loaded.mask_seed(&session.config, options.seed, t),
-        input_volume: enclosed_volume(input),
+        input_volume: volume_before,
         framing: Some(loaded.framing),
         coherency,
         orientation: orientation.as_deref(),
@@ -528,11 +524,34 @@ fn stylize_frame(
             .map(|r| r.evaluation_change())
             .collect(),
         held_out: Some(outcome.held_out),
-        volume_before: enclosed_volume(input),
+        volume_before,
         volume_after: enclosed_volume(&outcome.stylized),
         velocities: previous.map(|_| describe(source)),
     };
     Ok((record, outcome.stylized, outcome.stopped, backend))
+}
+
+/// The coupling of frame `refined` to the previous frame `previous_input` and its output
+/// `previous_output` (Eq. 5–6), moved by `velocity`; none when `temporal_alpha` is 0.
+fn frame_coherency(
+    config: &Config,
+    previous_input: &Mesh,
+    previous_output: &Mesh,
+    refined: &Mesh,
+    velocity: &[glam::Vec3],
+) -> Result<Option<Coherency>> {
+    if config.temporal_alpha <= 0.0 {
+        return Ok(None);
+    }
+    let coherency = Coherency::new(
+        previous_input,
+        &previous_output.positions,
+        &refined.positions,
+        velocity,
+        config.temporal_alpha,
+        config.temporal_period,
+    )?;
+    Ok(Some(coherency))
 }
 
 /// The GIF's frame rate where the source does not give one (file sequences).

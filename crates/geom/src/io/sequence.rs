@@ -40,65 +40,73 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         pattern: spec.to_string(),
         message,
     };
-    let mut numbered: Vec<(u64, PathBuf)> = if let Some((prefix, suffix)) = printf_parts(spec) {
-        let prefix_path = Path::new(prefix);
-        let (directory, name_prefix) = if prefix.ends_with('/') {
-            (prefix_path.to_path_buf(), String::new())
-        } else {
-            (
-                prefix_path
-                    .parent()
-                    .map(Path::to_path_buf)
-                    .unwrap_or_default(),
-                prefix_path
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            )
-        };
-        if suffix.contains('/') {
+    let mut numbered = match printf_parts(spec) {
+        Some((_, suffix)) if suffix.contains('/') => {
             return Err(error(
                 "the frame number must be in the file name, not a directory".into(),
             ));
         }
-        let listing_dir = if directory.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            &directory
-        };
-        let entries = std::fs::read_dir(listing_dir).map_err(|e| GeomError::io(listing_dir, e))?;
-        let mut found = Vec::new();
-        for entry in entries {
-            let entry = entry.map_err(|e| GeomError::io(listing_dir, e))?;
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let Some(middle) = name
-                .strip_prefix(name_prefix.as_str())
-                .and_then(|rest| rest.strip_suffix(suffix))
-            else {
-                continue;
-            };
-            if !middle.is_empty() && middle.bytes().all(|b| b.is_ascii_digit()) {
-                found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name)));
-            }
-        }
-        found
-    } else {
-        let paths = glob::glob(spec).map_err(|e| error(format!("invalid glob: {e}")))?;
-        paths
-            .filter_map(std::result::Result::ok)
-            .filter(|p| p.is_file())
-            .map(|p| {
-                let n = p
-                    .file_name()
-                    .and_then(|n| frame_number(&n.to_string_lossy()))
-                    .unwrap_or(u64::MAX);
-                (n, p)
-            })
-            .collect()
+        Some((prefix, suffix)) => printf_matches(prefix, suffix)?,
+        None => glob_matches(spec).map_err(|e| error(format!("invalid glob: {e}")))?,
     };
     if numbered.is_empty() {
         return Err(error("no files match".into()));
     }
     numbered.sort();
     Ok(numbered.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers.
+fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
+    let prefix_path = Path::new(prefix);
+    let (directory, name_prefix) = if prefix.ends_with('/') {
+        (prefix_path.to_path_buf(), String::new())
+    } else {
+        (
+            prefix_path
+                .parent()
+                .map(Path::to_path_buf)
+                .unwrap_or_default(),
+            prefix_path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        )
+    };
+    let listing_dir = if directory.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        &directory
+    };
+    let entries = std::fs::read_dir(listing_dir).map_err(|e| GeomError::io(listing_dir, e))?;
+    let mut found = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| GeomError::io(listing_dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(middle) = name
+            .strip_prefix(name_prefix.as_str())
+            .and_then(|rest| rest.strip_suffix(suffix))
+        else {
+            continue;
+        };
+        if !middle.is_empty() && middle.bytes().all(|b| b.is_ascii_digit()) {
+            found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name)));
+        }
+    }
+    Ok(found)
+}
+
+/// The files a glob matches, with the frame numbers of their names.
+fn glob_matches(spec: &str) -> std::result::Result<Vec<(u64, PathBuf)>, glob::PatternError> {
+    Ok(glob::glob(spec)?
+        .filter_map(std::result::Result::ok)
+        .filter(|p| p.is_file())
+        .map(|p| {
+            let n = p
+                .file_name()
+                .and_then(|n| frame_number(&n.to_string_lossy()))
+                .unwrap_or(u64::MAX);
+            (n, p)
+        })
+        .collect())
 }
