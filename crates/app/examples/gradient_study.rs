@@ -15,14 +15,16 @@ use glam::Vec3;
 use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::Mesh;
-use meshstyle_geom::camera::poisson_views;
+use meshstyle_geom::camera::{ViewDirection, poisson_views};
 use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::normals::vertex_normals;
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::{self, rasterize::BACKGROUND};
-use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, Subsample, layer_index};
+use meshstyle_gpu::style::{
+    LossKind, LossValue, PixelWeights, StyleBackend, Subsample, layer_index,
+};
 use meshstyle_gpu::vgg::VggWeights;
 use meshstyle_gpu::{Image, Material, Scene};
 
@@ -111,19 +113,23 @@ fn main() -> Result<()> {
         .collect::<Result<_>>()?;
     let style = CpuStyle::new(&VggWeights::embedded());
     let (images, groups) = style_set(&style_image, size, 1, false)?;
-    let subsample = Subsample::default();
     let target = style.target(
         LossKind::NeuralNeighbour,
         &layers,
         &images,
         &groups,
-        subsample,
+        Subsample::default(),
     )?;
-    let framing = Framing::of(&mesh.positions);
-    let directions = poisson_views(view_count, -30.0, 60.0, 7)?.directions;
     let opposite = opposite_across_edges(&mesh.triangles);
-    let scene = Scene::of_mesh(&mesh, &opposite);
-    let material = Material::default();
+    let study = ViewStudy {
+        mesh: &mesh,
+        scene: Scene::of_mesh(&mesh, &opposite),
+        material: Material::default(),
+        framing: Framing::of(&mesh.positions),
+        size,
+        style: &style,
+        target: &target,
+    };
     let normals = vertex_normals(&mesh.positions, &mesh.triangles);
     let dvdx = volume_gradient(&mesh);
     let laplacian = combinatorial(n, &mesh.triangles)?;
@@ -134,63 +140,21 @@ fn main() -> Result<()> {
     let mut matches: Vec<HashMap<u32, usize>> = vec![HashMap::new(); layers.len()];
     let mut total = vec![Vec3::ZERO; n];
     let mut any_silhouette = vec![false; n];
+    let directions = poisson_views(view_count, -30.0, 60.0, 7)?.directions;
     for (k, d) in directions.iter().enumerate() {
-        let view = framing.view(*d, size);
-        let rendered = cpu::render(&scene, &[view], &material);
-        let r = &rendered[0];
-        let covered: Vec<f32> = r
-            .triangle_ids()
-            .iter()
-            .map(|&t| if t == BACKGROUND { 0.0 } else { 1.0 })
-            .collect();
-        let weights = PixelWeights {
-            groups: 1,
-            height: size as usize,
-            width: size as usize,
-            data: covered,
-        };
-        let (value, gradient) =
-            style.loss(&target, &r.image.to_feature_map(), Some(&weights), 0)?;
+        let (value, g, silhouette) = study.gradient(*d)?;
         for (l, layer) in value.indices.iter().enumerate() {
             for &j in &layer[0] {
                 *matches[l].entry(j).or_default() += 1;
-            }
-        }
-        let g = cpu::backward(
-            &scene,
-            &[view],
-            &material,
-            &rendered,
-            &[Image::from_feature_map(&gradient)],
-        )
-        .positions;
-        let mut silhouette = vec![false; n];
-        for (p, touched) in r.antialiased_pixels().iter().enumerate() {
-            let t = r.triangle_ids()[p];
-            if *touched && t != BACKGROUND {
-                for &v in &mesh.triangles[t as usize] {
-                    silhouette[v as usize] = true;
-                }
             }
         }
         println!("view {k}: loss {:.4}", value.total);
         report("  ∂L/∂x", &g, &normals, &silhouette, &dvdx);
         for (lambda, op) in &operators {
             let gu = op.gradient_to_param(&g);
-            report(
-                &format!("  M⁻¹ g, λ {lambda}"),
-                &gu,
-                &normals,
-                &silhouette,
-                &dvdx,
-            );
-            report(
-                &format!("  M⁻² g, λ {lambda}"),
-                &op.solve(&gu),
-                &normals,
-                &silhouette,
-                &dvdx,
-            );
+            let name = |power: &str| format!("  M⁻{power} g, λ {lambda}");
+            report(&name("¹"), &gu, &normals, &silhouette, &dvdx);
+            report(&name("²"), &op.solve(&gu), &normals, &silhouette, &dvdx);
         }
         total.iter_mut().zip(&g).for_each(|(t, g)| *t += *g);
         any_silhouette
@@ -200,47 +164,93 @@ fn main() -> Result<()> {
     }
     println!("sum over the {view_count} views:");
     report("  ∂L/∂x", &total, &normals, &any_silhouette, &dvdx);
-    let style_map = &images[0];
     for (l, used) in matches.iter().enumerate() {
-        let stride = 1usize
-            << meshstyle_gpu::vgg::LAYERS[..=layers[l]]
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| meshstyle_gpu::vgg::pool_after(*i) && *i < layers[l])
-                .count();
-        let width = style_map.width / stride;
-        let contrast = |j: u32| {
-            local_contrast(
-                style_map,
-                j as usize % width * stride,
-                j as usize / width * stride,
-                stride.max(4),
-            )
-        };
-        let mean_all: f64 = (0..target.layers[l].columns as u32)
-            .map(contrast)
-            .sum::<f64>()
-            / target.layers[l].columns as f64;
-        let mean_used: f64 = used
-            .iter()
-            .map(|(j, c)| contrast(*j) * *c as f64)
-            .sum::<f64>()
-            / used.values().sum::<usize>() as f64;
-        println!(
-            "{}: style luminance std in the matched columns' windows {mean_used:.3} (all columns {mean_all:.3})",
-            meshstyle_gpu::vgg::LAYERS[layers[l]]
-        );
-        let mut counts: Vec<usize> = used.values().copied().collect();
-        counts.sort_unstable_by(|a, b| b.cmp(a));
-        let all: usize = counts.iter().sum();
-        let top: usize = counts.iter().take(counts.len().div_ceil(10)).sum();
-        println!(
-            "{}: {} of {} style columns used by {all} matches; the most used 10% take {:.0}%",
-            meshstyle_gpu::vgg::LAYERS[layers[l]],
-            used.len(),
-            target.layers[l].columns,
-            100.0 * top as f64 / all as f64
-        );
+        report_matches(&images[0], layers[l], target.layers[l].columns, used);
     }
     Ok(())
+}
+
+/// One mesh and style target, seen from views at one render size.
+struct ViewStudy<'a> {
+    mesh: &'a Mesh,
+    scene: Scene<'a>,
+    material: Material,
+    framing: Framing,
+    size: u32,
+    style: &'a CpuStyle,
+    target: &'a <CpuStyle as StyleBackend>::Target,
+}
+
+impl ViewStudy<'_> {
+    /// The foreground-only loss from direction `d`, its gradient w.r.t. the positions, and
+    /// which vertices belong to the view's silhouette (antialiased) triangles.
+    fn gradient(&self, d: ViewDirection) -> Result<(LossValue, Vec<Vec3>, Vec<bool>)> {
+        let view = self.framing.view(d, self.size);
+        let rendered = cpu::render(&self.scene, &[view], &self.material);
+        let r = &rendered[0];
+        let covered: Vec<f32> = r
+            .triangle_ids()
+            .iter()
+            .map(|&t| if t == BACKGROUND { 0.0 } else { 1.0 })
+            .collect();
+        let weights = PixelWeights {
+            groups: 1,
+            height: self.size as usize,
+            width: self.size as usize,
+            data: covered,
+        };
+        let image = r.image.to_feature_map();
+        let (value, gradient) = self.style.loss(self.target, &image, Some(&weights), 0)?;
+        let upstream = [Image::from_feature_map(&gradient)];
+        let g = cpu::backward(&self.scene, &[view], &self.material, &rendered, &upstream);
+        let mut silhouette = vec![false; self.mesh.positions.len()];
+        for (p, touched) in r.antialiased_pixels().iter().enumerate() {
+            let t = r.triangle_ids()[p];
+            if *touched && t != BACKGROUND {
+                for &v in &self.mesh.triangles[t as usize] {
+                    silhouette[v as usize] = true;
+                }
+            }
+        }
+        Ok((value, g.positions, silhouette))
+    }
+}
+
+/// What the matches at VGG layer `layer` (of `columns` style columns) pick in `style_map`:
+/// the local contrast of the matched columns' windows against all columns', and how
+/// concentrated the matches are.
+fn report_matches(
+    style_map: &meshstyle_gpu::vgg::FeatureMap,
+    layer: usize,
+    columns: usize,
+    used: &HashMap<u32, usize>,
+) {
+    let name = meshstyle_gpu::vgg::LAYERS[layer];
+    let stride = 1usize
+        << (0..layer)
+            .filter(|&i| meshstyle_gpu::vgg::pool_after(i))
+            .count();
+    let width = style_map.width / stride;
+    let contrast = |j: u32| {
+        let (x, y) = (j as usize % width * stride, j as usize / width * stride);
+        local_contrast(style_map, x, y, stride.max(4))
+    };
+    let mean_all: f64 = (0..columns as u32).map(contrast).sum::<f64>() / columns as f64;
+    let mean_used: f64 = used
+        .iter()
+        .map(|(j, c)| contrast(*j) * *c as f64)
+        .sum::<f64>()
+        / used.values().sum::<usize>() as f64;
+    println!(
+        "{name}: style luminance std in the matched columns' windows {mean_used:.3} (all columns {mean_all:.3})"
+    );
+    let mut counts: Vec<usize> = used.values().copied().collect();
+    counts.sort_unstable_by(|a, b| b.cmp(a));
+    let all: usize = counts.iter().sum();
+    let top: usize = counts.iter().take(counts.len().div_ceil(10)).sum();
+    println!(
+        "{name}: {} of {columns} style columns used by {all} matches; the most used 10% take {:.0}%",
+        used.len(),
+        100.0 * top as f64 / all as f64
+    );
 }
