@@ -13,7 +13,7 @@ use std::path::Path;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
-use meshstyle_geom::laplacian;
+use meshstyle_geom::laplacian::{self, SparseMatrix};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, SolvePrecision};
 use meshstyle_geom::{Mesh, io};
@@ -35,6 +35,8 @@ fn meshes() -> Vec<(&'static str, Mesh)> {
     out
 }
 
+type Group<'a> = criterion::BenchmarkGroup<'a, criterion::measurement::WallTime>;
+
 fn bench_geometry(c: &mut Criterion) {
     for (name, mesh) in meshes() {
         let n = mesh.vertex_count();
@@ -52,49 +54,8 @@ fn bench_geometry(c: &mut Criterion) {
         group.bench_function("cholesky_numeric", |b| {
             b.iter(|| op.with_lambda(20.0).unwrap())
         });
-        let rhs: Vec<[f64; 3]> = mesh
-            .positions
-            .iter()
-            .map(|p| p.as_dvec3().to_array())
-            .collect();
-        group.bench_function("solve_3rhs_mixed", |b| b.iter(|| op.solve_rows(&rhs)));
-        let double =
-            SmoothingOperator::with_precision(l.clone(), 20.0, SolvePrecision::Double).unwrap();
-        group.bench_function("solve_3rhs_double", |b| b.iter(|| double.solve_rows(&rhs)));
-        drop(double);
-        {
-            use faer::linalg::solvers::SolveCore;
-            faer::set_global_parallelism(faer::Par::Seq);
-            let symbolic = faer::sparse::linalg::solvers::SymbolicLlt::try_new(
-                op.matrix().symbolic(),
-                faer::Side::Lower,
-            )
-            .unwrap();
-            let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(
-                symbolic,
-                op.matrix().as_ref(),
-                faer::Side::Lower,
-            )
-            .unwrap();
-            let b0 = faer::Mat::<f64>::from_fn(n, 3, |i, k| rhs[i][k]);
-            group.bench_function("solve_3rhs_faer_baseline", |b| {
-                b.iter(|| {
-                    let mut x = b0.clone();
-                    llt.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-                    x
-                })
-            });
-        }
-        let rhs: Vec<Vec3> = mesh.positions.clone();
-        let shepard = ShepardInterpolator::new(&mesh.positions).unwrap();
-        let queries: Vec<Vec3> = mesh
-            .positions
-            .iter()
-            .map(|p| *p + Vec3::splat(1e-3))
-            .collect();
-        group.bench_function(BenchmarkId::new("shepard_50nn", n), |b| {
-            b.iter(|| shepard.interpolate(&rhs, &queries))
-        });
+        bench_solves(&mut group, &mesh, &l, &op);
+        bench_shepard(&mut group, &mesh);
         group.finish();
         if let Some(dir) = std::env::var_os("MESHSTYLE_BENCH_EXPORT") {
             let path = Path::new(&dir).join(format!("spot_{name}.obj"));
@@ -105,6 +66,57 @@ fn bench_geometry(c: &mut Criterion) {
             op.factor_nonzeros()
         );
     }
+}
+
+/// The 3-right-hand-side solve in mixed and in double precision, and faer's own supernodal
+/// solve (f64, single-threaded) on the same matrix as the baseline.
+fn bench_solves(group: &mut Group, mesh: &Mesh, l: &SparseMatrix, op: &SmoothingOperator) {
+    use faer::linalg::solvers::SolveCore;
+    let rhs: Vec<[f64; 3]> = mesh
+        .positions
+        .iter()
+        .map(|p| p.as_dvec3().to_array())
+        .collect();
+    group.bench_function("solve_3rhs_mixed", |b| b.iter(|| op.solve_rows(&rhs)));
+    let double =
+        SmoothingOperator::with_precision(l.clone(), 20.0, SolvePrecision::Double).unwrap();
+    group.bench_function("solve_3rhs_double", |b| b.iter(|| double.solve_rows(&rhs)));
+    drop(double);
+    faer::set_global_parallelism(faer::Par::Seq);
+    let symbolic = faer::sparse::linalg::solvers::SymbolicLlt::try_new(
+        op.matrix().symbolic(),
+        faer::Side::Lower,
+    )
+    .unwrap();
+    let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(
+        symbolic,
+        op.matrix().as_ref(),
+        faer::Side::Lower,
+    )
+    .unwrap();
+    let b0 = faer::Mat::<f64>::from_fn(rhs.len(), 3, |i, k| rhs[i][k]);
+    group.bench_function("solve_3rhs_faer_baseline", |b| {
+        b.iter(|| {
+            let mut x = b0.clone();
+            llt.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+            x
+        })
+    });
+}
+
+/// 50-nearest-neighbour Shepard interpolation of the positions at every vertex, moved a little.
+fn bench_shepard(group: &mut Group, mesh: &Mesh) {
+    let values: Vec<Vec3> = mesh.positions.clone();
+    let shepard = ShepardInterpolator::new(&mesh.positions).unwrap();
+    let queries: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|p| *p + Vec3::splat(1e-3))
+        .collect();
+    let n = mesh.vertex_count();
+    group.bench_function(BenchmarkId::new("shepard_50nn", n), |b| {
+        b.iter(|| shepard.interpolate(&values, &queries))
+    });
 }
 
 criterion_group!(benches, bench_geometry);
