@@ -213,11 +213,7 @@ impl Loaded {
                 frames.len() - 1
             );
         }
-        let all: Vec<glam::Vec3> = frames
-            .iter()
-            .flat_map(|f| f.mesh.positions.iter().copied())
-            .collect();
-        let framing = Framing::of(&all);
+        let framing = shot_framing(&frames);
         let same_input_topology = frames
             .windows(2)
             .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
@@ -300,6 +296,15 @@ impl Loaded {
         }
         warnings
     }
+}
+
+/// One camera rig for the whole shot: the bounding sphere of every input frame.
+fn shot_framing(frames: &[Frame]) -> Framing {
+    let all: Vec<glam::Vec3> = frames
+        .iter()
+        .flat_map(|f| f.mesh.positions.iter().copied())
+        .collect();
+    Framing::of(&all)
 }
 
 /// How many Loop subdivisions each frame gets, measured against a pixel of the shot's one
@@ -728,14 +733,6 @@ mod tests {
         }
     }
 
-    fn framing_of(frames: &[Frame]) -> Framing {
-        let all: Vec<glam::Vec3> = frames
-            .iter()
-            .flat_map(|f| f.mesh.positions.iter().copied())
-            .collect();
-        Framing::of(&all)
-    }
-
     #[test]
     fn auto_subdivision_measures_every_frame_against_the_shots_pixel() {
         let mut config = preset("tiny").unwrap();
@@ -747,7 +744,7 @@ mod tests {
             frame("small", shapes::icosphere(1), 0.5),
             frame("large", shapes::icosphere(0), 1.0),
         ];
-        let framing = framing_of(&frames);
+        let framing = shot_framing(&frames);
         let counts = shot_subdivisions(&frames, &framing, &config, false).unwrap();
         assert!(counts[1] >= 2, "{counts:?}");
         assert_eq!(counts[0] + 2, counts[1], "{counts:?}");
@@ -761,7 +758,7 @@ mod tests {
             frame("small", shapes::icosphere(0), 0.25),
             frame("large", shapes::icosphere(0), 1.0),
         ];
-        let framing = framing_of(&frames);
+        let framing = shot_framing(&frames);
         let alone = shot_subdivisions(&frames, &framing, &config, false).unwrap();
         assert!(alone[0] < alone[1], "{alone:?}");
         let shared = shot_subdivisions(&frames, &framing, &config, true).unwrap();

@@ -47,6 +47,16 @@ impl GpuMap {
             data: fetch_floats(context, encoder, &self.buffer, self.len())?,
         })
     }
+
+    /// The kernels' uniform block with this map's shape as the input's.
+    fn shape_uniform(&self) -> VggUniform {
+        VggUniform {
+            channels: self.channels as u32,
+            height: self.height as u32,
+            width: self.width as u32,
+            ..Default::default()
+        }
+    }
 }
 
 /// One convolution's weights on the device.
@@ -154,12 +164,9 @@ impl GpuVgg {
         let uniform = params(
             context,
             VggUniform {
-                channels: x.channels as u32,
                 out_channels: y.channels as u32,
-                height: x.height as u32,
-                width: x.width as u32,
                 relu: relu as u32,
-                ..Default::default()
+                ..x.shape_uniform()
             },
         );
         let groups = [
@@ -219,15 +226,7 @@ impl GpuVgg {
         second: Option<&wgpu::Buffer>,
         result: &wgpu::Buffer,
     ) {
-        let uniform = params(
-            context,
-            VggUniform {
-                channels: x.channels as u32,
-                height: x.height as u32,
-                width: x.width as u32,
-                ..Default::default()
-            },
-        );
+        let uniform = params(context, x.shape_uniform());
         let groups = [
             (x.width / 2).div_ceil(8).max(1) as u32,
             (x.height / 2).div_ceil(8).max(1) as u32,
