@@ -93,47 +93,62 @@ fn check_chain(
     let opposite = opposite_across_edges(&mesh.triangles);
     let scene = Scene::of_mesh(mesh, &opposite);
     let rendered = cpu::render(&scene, views, material);
-    let gradient = cpu::backward(&scene, views, material, &rendered, w);
-    assert!(gradient.positions.iter().all(|g| g.is_finite()));
+    let gradient = cpu::backward(&scene, views, material, &rendered, w).positions;
+    assert!(gradient.iter().all(|g| g.is_finite()));
     let mut rng = Rng(99);
-    let mut quotients = Vec::new();
     // Perturb one vertex at a time, the ones with the largest gradients (so few events can
     // happen within ±h), along random directions.
     let mut by_gradient: Vec<usize> = (0..mesh.vertex_count()).collect();
-    by_gradient.sort_by(|&a, &b| {
-        gradient.positions[b]
-            .length()
-            .total_cmp(&gradient.positions[a].length())
-    });
+    by_gradient.sort_by(|&a, &b| gradient[b].length().total_cmp(&gradient[a].length()));
     by_gradient.truncate(directions);
-    for &vertex in by_gradient.iter().cycle().take(directions) {
-        let mut delta = vec![Vec3::ZERO; mesh.vertex_count()];
-        delta[vertex] = rng.vec3();
-        let analytic: f64 = gradient
-            .positions
-            .iter()
-            .zip(&delta)
-            .map(|(g, d)| g.as_dvec3().dot(d.as_dvec3()))
-            .sum();
-        assert!(
-            analytic.abs() > 1e-3,
-            "the check must see a non-trivial derivative: {analytic}"
-        );
-        let shifted = |s: f32| -> Vec<Vec3> {
-            mesh.positions
+    let quotients: Vec<(f64, f64, f64)> = by_gradient
+        .iter()
+        .cycle()
+        .take(directions)
+        .map(|&vertex| {
+            let mut delta = vec![Vec3::ZERO; mesh.vertex_count()];
+            delta[vertex] = rng.vec3();
+            let analytic: f64 = gradient
                 .iter()
                 .zip(&delta)
-                .map(|(p, d)| *p + *d * s)
-                .collect()
-        };
-        let quotient = |h: f32| {
-            (objective(mesh, &shifted(h), views, material, w)
-                - objective(mesh, &shifted(-h), views, material, w))
-                / (2.0 * h as f64)
-        };
-        let (coarse, fine) = (quotient(h), quotient(0.5 * h));
-        quotients.push((analytic, coarse, fine));
-    }
+                .map(|(g, d)| g.as_dvec3().dot(d.as_dvec3()))
+                .sum();
+            assert!(
+                analytic.abs() > 1e-3,
+                "the check must see a non-trivial derivative: {analytic}"
+            );
+            let quotient = |h: f32| central_difference(mesh, &delta, h, views, material, w);
+            (analytic, quotient(h), quotient(0.5 * h))
+        })
+        .collect();
+    accuracy(&quotients, h)
+}
+
+/// (f(x + h δ) − f(x − h δ)) / 2h for the weighted image sum f.
+fn central_difference(
+    mesh: &Mesh,
+    delta: &[Vec3],
+    h: f32,
+    views: &[View],
+    material: &Material,
+    w: &[Image],
+) -> f64 {
+    let shifted = |s: f32| -> Vec<Vec3> {
+        mesh.positions
+            .iter()
+            .zip(delta)
+            .map(|(p, d)| *p + *d * s)
+            .collect()
+    };
+    (objective(mesh, &shifted(h), views, material, w)
+        - objective(mesh, &shifted(-h), views, material, w))
+        / (2.0 * h as f64)
+}
+
+/// The errors of the analytic derivatives against the quotients at h/2, over the directions
+/// (analytic, quotient at h, quotient at h/2) where the two quotients agree.
+fn accuracy(quotients: &[(f64, f64, f64)], h: f32) -> Accuracy {
+    let directions = quotients.len();
     // Relative errors with a floor of 5% of the largest derivative, so that the f32 image's
     // rounding (≈1e-2 absolute in the quotients) does not dominate for tiny derivatives.
     let scale = quotients
@@ -423,6 +438,36 @@ fn shade_vjp_matches_finite_differences() {
     }
 }
 
+/// The antialiasing is linear in the colours: forward differences at a few pixels match the
+/// colour gradient.
+fn check_antialias_colour_gradient(
+    colours: &[Vec3],
+    transfers: &[antialias::Transfer],
+    w: &Image,
+    grad_colours: &[Vec3],
+) {
+    let g = |c: &[Vec3]| -> f64 {
+        antialias::antialias(c, transfers)
+            .iter()
+            .zip(&w.pixels)
+            .map(|(c, w)| c.as_dvec3().dot(w.as_dvec3()))
+            .sum()
+    };
+    let h = 1e-3f32;
+    for p in [0usize, 100, 517] {
+        for axis in 0..3 {
+            let mut plus = colours.to_vec();
+            plus[p][axis] += h;
+            let numeric = (g(&plus) - g(colours)) / h as f64;
+            assert!(
+                (numeric - grad_colours[p][axis] as f64).abs() < 1e-2,
+                "colour {p}: {numeric} vs {}",
+                grad_colours[p][axis]
+            );
+        }
+    }
+}
+
 #[test]
 fn antialias_vjp_matches_finite_differences_with_the_raster_fixed() {
     let mesh = jittered_sphere(1, 21);
@@ -453,27 +498,7 @@ fn antialias_vjp_matches_finite_differences_with_the_raster_fixed() {
     let mut grad_screen = vec![Vec2::ZERO; screen.len()];
     let grad_colours =
         antialias::antialias_vjp(&colours, &transfers, &w.pixels, &screen, &mut grad_screen);
-    // Colour gradient: exact linear map.
-    let h = 1e-3f32;
-    for p in [0usize, 100, 517] {
-        for axis in 0..3 {
-            let mut plus = colours.clone();
-            plus[p][axis] += h;
-            let g = |c: &[Vec3]| -> f64 {
-                antialias::antialias(c, &transfers)
-                    .iter()
-                    .zip(&w.pixels)
-                    .map(|(c, w)| c.as_dvec3().dot(w.as_dvec3()))
-                    .sum()
-            };
-            let numeric = (g(&plus) - g(&colours)) / h as f64;
-            assert!(
-                (numeric - grad_colours[p][axis] as f64).abs() < 1e-2,
-                "colour {p}: {numeric} vs {}",
-                grad_colours[p][axis]
-            );
-        }
-    }
+    check_antialias_colour_gradient(&colours, &transfers, &w, &grad_colours);
     // Screen-position gradient of the silhouette vertices.
     let mut checked = 0;
     for v in 0..screen.len() {

@@ -156,6 +156,53 @@ fn gpu_rejects_views_larger_than_the_adapter_allows() {
     );
 }
 
+/// Compares the GPU's shaded pixels with the CPU's where both saw the same triangle, and the
+/// antialiased pixels where the pixel's four neighbours agree too; returns how many of each.
+fn compare_pixels(
+    gpu: &meshstyle_gpu::wgpu_backend::render::GpuRendered,
+    cpu_view: &meshstyle_gpu::cpu::RenderedView,
+    n: usize,
+) -> (usize, usize) {
+    let (mut compared, mut compared_final) = (0, 0);
+    for p in 0..gpu.shaded.len() {
+        if gpu.raster.triangle[p] != cpu_view.triangle_ids()[p] {
+            continue; // a tie pixel (see gpu_triangle_ids_match_the_cpu_except_at_ties)
+        }
+        let difference = (gpu.shaded[p] - cpu_view.shaded()[p]).abs().max_element();
+        assert!(
+            difference < 1e-4,
+            "pixel {p}: GPU {} vs CPU {}",
+            gpu.shaded[p],
+            cpu_view.shaded()[p]
+        );
+        compared += 1;
+        let (x, y) = (p % n, p / n);
+        let neighbours = [
+            (x > 0).then(|| p - 1),
+            (x + 1 < n).then(|| p + 1),
+            (y > 0).then(|| p - n),
+            (y + 1 < n).then(|| p + n),
+        ];
+        if neighbours
+            .iter()
+            .flatten()
+            .all(|&q| gpu.raster.triangle[q] == cpu_view.triangle_ids()[q])
+        {
+            let difference = (gpu.image[p] - cpu_view.image.pixels[p])
+                .abs()
+                .max_element();
+            assert!(
+                difference < 1e-4,
+                "antialiased pixel {p}: GPU {} vs CPU {}",
+                gpu.image[p],
+                cpu_view.image.pixels[p]
+            );
+            compared_final += 1;
+        }
+    }
+    (compared, compared_final)
+}
+
 #[test]
 fn gpu_shading_and_antialiasing_match_the_cpu() {
     use meshstyle_geom::topology::opposite_across_edges;
@@ -186,45 +233,7 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
                 .render_view(&context, &scene, &v, &material)
                 .unwrap();
             let cpu_view = &cpu::render(&scene, &[v], &material)[0];
-            let n = 64usize;
-            let (mut compared, mut compared_final) = (0, 0);
-            for p in 0..gpu.shaded.len() {
-                if gpu.raster.triangle[p] != cpu_view.triangle_ids()[p] {
-                    continue; // a tie pixel (see gpu_triangle_ids_match_the_cpu_except_at_ties)
-                }
-                let difference = (gpu.shaded[p] - cpu_view.shaded()[p]).abs().max_element();
-                assert!(
-                    difference < 1e-4,
-                    "pixel {p}: GPU {} vs CPU {}",
-                    gpu.shaded[p],
-                    cpu_view.shaded()[p]
-                );
-                compared += 1;
-                // The antialiased image, where the pixel and its four neighbours agree on ids.
-                let (x, y) = (p % n, p / n);
-                let neighbours = [
-                    (x > 0).then(|| p - 1),
-                    (x + 1 < n).then(|| p + 1),
-                    (y > 0).then(|| p - n),
-                    (y + 1 < n).then(|| p + n),
-                ];
-                if neighbours
-                    .iter()
-                    .flatten()
-                    .all(|&q| gpu.raster.triangle[q] == cpu_view.triangle_ids()[q])
-                {
-                    let difference = (gpu.image[p] - cpu_view.image.pixels[p])
-                        .abs()
-                        .max_element();
-                    assert!(
-                        difference < 1e-4,
-                        "antialiased pixel {p}: GPU {} vs CPU {}",
-                        gpu.image[p],
-                        cpu_view.image.pixels[p]
-                    );
-                    compared_final += 1;
-                }
-            }
+            let (compared, compared_final) = compare_pixels(&gpu, cpu_view, 64);
             assert!(
                 compared > 4000 && compared_final > 3900,
                 "compared {compared} and {compared_final} pixels"
@@ -254,13 +263,31 @@ fn gpu_gradients_match_the_cpu() {
     }
 }
 
+/// A `size`² image of seeded values in [−1, 1].
+fn random_image(size: usize, seed: u64) -> meshstyle_gpu::Image {
+    let mut seed = seed;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    };
+    meshstyle_gpu::Image {
+        width: size as u32,
+        height: size as u32,
+        pixels: (0..size * size)
+            .map(|_| Vec3::new(next(), next(), next()))
+            .collect(),
+    }
+}
+
 fn gradients_match_the_cpu(
     context: &GpuContext,
     renderer: &meshstyle_gpu::wgpu_backend::render::GpuRenderer,
 ) {
     use meshstyle_geom::topology::opposite_across_edges;
     use meshstyle_gpu::wgpu_backend::render::GpuRendered;
-    use meshstyle_gpu::{Image, Material, Scene, cpu};
+    use meshstyle_gpu::{Material, Scene, cpu};
     let mut sphere = shapes::icosphere(2);
     sphere.colors = Some(
         sphere
@@ -278,20 +305,7 @@ fn gradients_match_the_cpu(
         let scene = Scene::of_mesh(&mesh, &opposite);
         let material = Material::default();
         let v = view(&mesh, az, el, 64);
-        let mut seed = 17u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-        };
-        let grad = Image {
-            width: 64,
-            height: 64,
-            pixels: (0..64 * 64)
-                .map(|_| Vec3::new(next(), next(), next()))
-                .collect(),
-        };
+        let grad = random_image(64, 17);
         // The same inputs for both backward passes: the CPU's forward pass (a tie pixel of the
         // GPU raster would feed other vertices).
         let cpu_forward = cpu::render(&scene, &[v], &material);
