@@ -319,6 +319,15 @@ fn nn_target<S: meshstyle_gpu::style::StyleBackend>(
         .unwrap()
 }
 
+/// An icosphere stretched and rippled along x, so that no view sees a symmetric shape.
+fn wavy_ellipsoid() -> meshstyle_geom::Mesh {
+    let mut sphere = shapes::icosphere(3);
+    for p in &mut sphere.positions {
+        *p *= Vec3::new(1.0, 0.8, 0.9) * (1.0 + 0.1 * (5.0 * p.x).sin());
+    }
+    sphere
+}
+
 /// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) is
 /// the same on wgpu as on the CPU, and differs from the unguided union of the same rotations.
 #[test]
@@ -336,10 +345,7 @@ fn the_guided_loss_agrees_between_the_backends() {
     let stripes = dir.path().join("stripes.png");
     write_stripes(&stripes);
     let style = image::open(&stripes).unwrap().to_rgb8();
-    let mut sphere = shapes::icosphere(3);
-    for p in &mut sphere.positions {
-        *p *= Vec3::new(1.0, 0.8, 0.9) * (1.0 + 0.1 * (5.0 * p.x).sin());
-    }
+    let sphere = wavy_ellipsoid();
     let field = orientation_field(&sphere, &"around:0,1,0".parse().unwrap()).unwrap();
     let guide = OrientationGuide::new(field, 4);
     let size = 48;
@@ -353,36 +359,19 @@ fn the_guided_loss_agrees_between_the_backends() {
         orientation: Some(&guide),
     };
     let cpu_style = CpuStyle::new(&weights);
+    let cpu_loss = |target: &_, weighting| {
+        mean_loss(&CpuRenderer, &cpu_style, target, &scene, &views, weighting)
+    };
     let cpu_target = nn_target(&cpu_style, &images, &groups);
-    let cpu = mean_loss(
-        &CpuRenderer,
-        &cpu_style,
-        &cpu_target,
-        &scene,
-        &views,
-        guided,
-    )
-    .unwrap();
-    let mismatched = mean_loss(
-        &CpuRenderer,
-        &cpu_style,
-        &cpu_target,
-        &scene,
-        &views,
-        Weighting::default(),
-    );
+    let cpu = cpu_loss(&cpu_target, guided).unwrap();
+    let mismatched = cpu_loss(&cpu_target, Weighting::default());
     assert!(
         mismatched.is_err_and(|e| e.to_string().contains("1 groups")),
         "one plane of weights against four groups is an error"
     );
     let union_groups = vec![0; groups.len()];
-    let union_target = nn_target(&cpu_style, &images, &union_groups);
-    let union = mean_loss(
-        &CpuRenderer,
-        &cpu_style,
-        &union_target,
-        &scene,
-        &views,
+    let union = cpu_loss(
+        &nn_target(&cpu_style, &images, &union_groups),
         Weighting::default(),
     )
     .unwrap();
