@@ -178,7 +178,7 @@ fn render_spot_view(out: &std::path::Path, backend: &str) {
 }
 
 #[test]
-fn render_writes_a_view_and_a_contact_sheet() {
+fn render_writes_a_view_the_same_on_both_backends() {
     let dir = tempfile::tempdir().unwrap();
     let single = dir.path().join("spot.png");
     render_spot_view(&single, "cpu");
@@ -191,7 +191,24 @@ fn render_writes_a_view_and_a_contact_sheet() {
     );
     let centre = image.get_pixel(24, 24).0;
     assert!(centre != [255, 255, 255], "the mesh covers the centre");
+    // The GPU backend (lavapipe in CI) renders the same picture.
+    let gpu = dir.path().join("gpu.png");
+    render_spot_view(&gpu, "gpu");
+    let b = image::open(&gpu).unwrap().to_rgb8();
+    let differing = image
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 1))
+        .count();
+    assert!(
+        differing <= 12,
+        "{differing} of 2304 pixels differ between the CPU and GPU renders"
+    );
+}
 
+#[test]
+fn render_writes_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
     let sheet = dir.path().join("sheet.png");
     let out = meshstyle(&[
         "render",
@@ -213,7 +230,11 @@ fn render_writes_a_view_and_a_contact_sheet() {
         (96, 64),
         "3 columns, 2 rows"
     );
+}
 
+#[test]
+fn render_refuses_bad_arguments_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
     for (args, expected) in [
         (vec!["--size", "2"], "--size"),
         (vec!["--views", "0"], "--views"),
@@ -230,22 +251,6 @@ fn render_writes_a_view_and_a_contact_sheet() {
         );
         assert!(!target.exists(), "a failed render writes nothing");
     }
-    // The GPU backend (lavapipe in CI) renders the same picture.
-    let gpu = dir.path().join("gpu.png");
-    render_spot_view(&gpu, "gpu");
-    let (a, b) = (
-        image::open(&single).unwrap().to_rgb8(),
-        image::open(&gpu).unwrap().to_rgb8(),
-    );
-    let differing = a
-        .pixels()
-        .zip(b.pixels())
-        .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 1))
-        .count();
-    assert!(
-        differing <= 12,
-        "{differing} of 2304 pixels differ between the CPU and GPU renders"
-    );
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
 }
