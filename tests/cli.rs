@@ -316,6 +316,8 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::write(&config, "resolution = 64\nlearning_rat = 3\n").unwrap();
     let mask = dir.path().join("mask.txt");
     std::fs::write(&mask, "1\n0\n0.5\n").unwrap();
+    let garbage = dir.path().join("garbage.png");
+    std::fs::write(&garbage, "not a picture").unwrap();
     let spot = asset("meshes/spot.obj");
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
@@ -325,6 +327,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "tiny.png: too small for level 1",
         ),
         (vec!["--preset", "huge"], "unknown preset \"huge\""),
+        (
+            vec!["--style", garbage.to_str().unwrap()],
+            "garbage.png: Format error decoding Png: Invalid PNG signature.",
+        ),
         (
             vec!["--config", config.to_str().unwrap()],
             "unknown field `learning_rat`",
@@ -351,11 +357,27 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "{extra:?}: {stderr}"
         );
         assert!(!stderr.contains("panicked"), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
+        let last = expected.rsplit(": ").next().unwrap();
+        assert_eq!(
+            stderr.matches(last).count(),
+            1,
+            "no cause repeated: {stderr}"
+        );
         assert!(
             !out.join("report.json").exists(),
             "{extra:?} did work before failing"
         );
     }
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, "").unwrap();
+    let args = ["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
+    let result = meshstyle(&[&args[..], &[file.to_str().unwrap()]].concat());
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        !result.status.success() && stderr.contains("a_file is a file, not a directory"),
+        "{stderr}"
+    );
 }
 
 /// A sequence stylized as frames 0..9 in one go equals the same run as 0..4 followed by 5..9

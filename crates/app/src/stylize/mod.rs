@@ -439,19 +439,27 @@ struct Session {
     backends: Backends,
 }
 
+/// Creates `out` (and its parents) before any work starts, so that an unwritable output fails
+/// at once.
+fn create_output_directory(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!(
+            "the output directory {} is a file, not a directory",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create the output directory {}", out.display()))
+}
+
 impl Session {
     fn open(options: &Options, config: Config, style: RgbImage, mesh: &Mesh) -> Result<Self> {
+        create_output_directory(&options.out)?;
         let weights = match &options.weights {
             Some(path) => VggWeights::load(path)?,
             None => VggWeights::embedded(),
         };
         let backends = open_backends(options.backend, weights, mesh, &config)?;
-        std::fs::create_dir_all(&options.out).with_context(|| {
-            format!(
-                "cannot create the output directory {}",
-                options.out.display()
-            )
-        })?;
         Ok(Self {
             config,
             style,
