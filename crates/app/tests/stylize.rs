@@ -266,6 +266,19 @@ fn every_preset_is_valid_and_configs_override_fields() {
         format!("{range:#}").contains("orientation_rotations"),
         "{range:#}"
     );
+    // A value of the wrong type is named by its key, even inside a table or array.
+    let mistyped = "resolution = 512\nviews_per_iteration = \"two\"\n";
+    let wrong = apply_toml(&spot, mistyped, "z.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        wrong.starts_with("z.toml: views_per_iteration: invalid type"),
+        "{wrong}"
+    );
+    let nested = "levels = [{ scale = 1.0, lambda = \"x\", learning_rate = 0.01, iterations = 5, \
+                  mask_ratio = 0.0, color_iterations = 0 }]\n";
+    let wrong = apply_toml(&spot, nested, "z.toml").unwrap_err().to_string();
+    assert!(wrong.starts_with("z.toml: levels: invalid type"), "{wrong}");
 }
 
 /// The TOML example in README.md is a valid config.

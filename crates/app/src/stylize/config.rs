@@ -336,15 +336,34 @@ pub fn preset(name: &str) -> Result<Config> {
 pub fn apply_toml(config: &Config, text: &str, source: &str) -> Result<Config> {
     let overrides: toml::Table =
         toml::from_str(text).with_context(|| format!("{source}: not valid TOML"))?;
-    let mut merged = toml::Table::try_from(config).context("serialising the preset")?;
-    for (key, value) in overrides {
-        merged.insert(key, value);
-    }
-    let config: Config = merged
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{source}: {}", e.message()))?;
+    let base = toml::Table::try_from(config).context("serialising the preset")?;
+    let config: Config = with_overrides(&base, &overrides).map_err(|e| {
+        let message = e.message();
+        match failing_key(&base, &overrides) {
+            Some(key) if !message.contains(&format!("`{key}`")) => {
+                anyhow::anyhow!("{source}: {key}: {message}")
+            }
+            _ => anyhow::anyhow!("{source}: {message}"),
+        }
+    })?;
     config.validate().with_context(|| source.to_string())?;
     Ok(config)
+}
+
+/// The config `base` with the keys of `overrides` replaced.
+fn with_overrides(base: &toml::Table, overrides: &toml::Table) -> Result<Config, toml::de::Error> {
+    let mut merged = base.clone();
+    merged.extend(overrides.iter().map(|(k, v)| (k.clone(), v.clone())));
+    merged.try_into()
+}
+
+/// The first key of `overrides` that fails on `base` alone, to name in the error (the merged
+/// table has no line numbers to point at).
+fn failing_key(base: &toml::Table, overrides: &toml::Table) -> Option<String> {
+    overrides.iter().find_map(|(key, value)| {
+        let single = toml::Table::from_iter([(key.clone(), value.clone())]);
+        with_overrides(base, &single).is_err().then(|| key.clone())
+    })
 }
 
 /// [`apply_toml`] with a file.
