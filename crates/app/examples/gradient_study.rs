@@ -12,7 +12,6 @@ use std::collections::HashMap;
 
 use anyhow::Result;
 use glam::Vec3;
-use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::{ViewDirection, poisson_views};
@@ -22,10 +21,7 @@ use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::{self, rasterize::BACKGROUND};
-use meshstyle_gpu::style::{
-    LossKind, LossValue, PixelWeights, StyleBackend, Subsample, layer_index,
-};
-use meshstyle_gpu::vgg::VggWeights;
+use meshstyle_gpu::style::{LossValue, PixelWeights, StyleBackend};
 use meshstyle_gpu::{Image, Material, Scene};
 
 /// Share of Σ|g|² on `set`, and the normal share Σ(g·n)²/Σ|g|² within it.
@@ -107,19 +103,8 @@ fn main() -> Result<()> {
     let size: u32 = args.get(2).map_or(Ok(128), |s| s.parse())?;
     let view_count: usize = args.get(3).map_or(Ok(8), |s| s.parse())?;
     let n = mesh.positions.len();
-    let layers: Vec<usize> = ["relu2_1", "relu3_1", "relu4_1"]
-        .iter()
-        .map(|l| layer_index(l).map_err(anyhow::Error::msg))
-        .collect::<Result<_>>()?;
-    let style = CpuStyle::new(&VggWeights::embedded());
-    let (images, groups) = style_set(&style_image, size, 1, false)?;
-    let target = style.target(
-        LossKind::NeuralNeighbour,
-        &layers,
-        &images,
-        &groups,
-        Subsample::default(),
-    )?;
+    let (loss, style_map) = common::JudgeLayersLoss::new(&style_image, size)?;
+    let (style, target, layers) = (&loss.style, &loss.target, &loss.layers);
     let opposite = opposite_across_edges(&mesh.triangles);
     let study = ViewStudy {
         mesh: &mesh,
@@ -127,8 +112,8 @@ fn main() -> Result<()> {
         material: Material::default(),
         framing: Framing::of(&mesh.positions),
         size,
-        style: &style,
-        target: &target,
+        style,
+        target,
     };
     let normals = vertex_normals(&mesh.positions, &mesh.triangles);
     let dvdx = volume_gradient(&mesh);
@@ -165,7 +150,7 @@ fn main() -> Result<()> {
     println!("sum over the {view_count} views:");
     report("  ∂L/∂x", &total, &normals, &any_silhouette, &dvdx);
     for (l, used) in matches.iter().enumerate() {
-        report_matches(&images[0], layers[l], target.layers[l].columns, used);
+        report_matches(&style_map, layers[l], target.layers[l].columns, used);
     }
     Ok(())
 }

@@ -18,15 +18,14 @@ mod common;
 
 use anyhow::Result;
 use meshstyle_app::render::{grid, write_png};
-use meshstyle_app::style_image::style_set;
 use meshstyle_app::stylize::evaluate::covered_distance;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_geom::camera::poisson_views;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::cpu::{self, rasterize::BACKGROUND};
-use meshstyle_gpu::style::{LossKind, PixelWeights, StyleBackend, StyleTarget, Subsample};
-use meshstyle_gpu::vgg::{FeatureMap, VggWeights};
+use meshstyle_gpu::style::{PixelWeights, StyleBackend, StyleTarget};
+use meshstyle_gpu::vgg::FeatureMap;
 use meshstyle_gpu::{Image, Material, Scene};
 
 /// The flat greys tried for the filled silhouette.
@@ -122,19 +121,8 @@ fn main() -> Result<()> {
     let size: u32 = args.get(2).map_or(Ok(128), |s| s.parse())?;
     let view_count: usize = args.get(3).map_or(Ok(2), |s| s.parse())?;
     let steps: usize = args.get(4).map_or(Ok(200), |s| s.parse())?;
-    let layers: Vec<usize> = ["relu2_1", "relu3_1", "relu4_1"]
-        .iter()
-        .map(|l| meshstyle_gpu::style::layer_index(l).map_err(anyhow::Error::msg))
-        .collect::<Result<_>>()?;
-    let style = CpuStyle::new(&VggWeights::embedded());
-    let (images, groups) = style_set(&style_image, size, 1, false)?;
-    let target = style.target(
-        LossKind::NeuralNeighbour,
-        &layers,
-        &images,
-        &groups,
-        Subsample::default(),
-    )?;
+    let (loss, _) = common::JudgeLayersLoss::new(&style_image, size)?;
+    let (style, target, layers) = (&loss.style, &loss.target, &loss.layers);
     let material = Material::default();
     let range = (
         material.base_color.x * material.ambient,
@@ -151,10 +139,10 @@ fn main() -> Result<()> {
         let rendered = cpu::render(&scene, &[framing.view(*d, size)], &material);
         let view = ViewImage::of(&rendered[0], size);
         let distance =
-            |image: &FeatureMap| covered_distance(&style, &target, &layers, image, &view.weights);
+            |image: &FeatureMap| covered_distance(style, target, layers, image, &view.weights);
         let base = distance(&view.image)?;
         let (flat_grey, flat) = best_flat_grey(&view, &distance)?;
-        let pixels = optimise_pixels(&style, &target, &view, steps, range)?;
+        let pixels = optimise_pixels(style, target, &view, steps, range)?;
         let optimised = distance(&pixels)?;
         sheet.extend([&view.image, &pixels].map(Image::from_feature_map));
         println!(
