@@ -6,7 +6,7 @@ use std::ops::RangeInclusive;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use meshstyle_app::info::InfoReport;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
@@ -57,8 +57,8 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Which implementation renders.
-        #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
-        backend: BackendArg,
+        #[arg(long, value_enum, default_value_t = Backend::Auto)]
+        backend: Backend,
     },
     /// Open the interactive viewer on a mesh or a sequence: orbit (left drag), pan (right or
     /// shift drag), zoom (wheel), wireframe, the style beside it, a timeline for sequences.
@@ -156,8 +156,8 @@ struct StylizeArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Which implementation runs.
-    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
-    backend: BackendArg,
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    backend: Backend,
     /// A user mask: a text file with one weight in [0, 1] per vertex (1 keeps the input).
     #[arg(long, value_name = "FILE", conflicts_with = "mask_field")]
     mask: Option<PathBuf>,
@@ -167,13 +167,13 @@ struct StylizeArgs {
     mask_field: Option<String>,
     /// The stages in order, e.g. `displacement,color` or `color` (default: the preset's).
     #[arg(long, value_enum, value_delimiter = ',')]
-    stages: Option<Vec<StageArg>>,
+    stages: Option<Vec<Stage>>,
     /// The style loss (default: the preset's, neural neighbour).
     #[arg(long, value_enum)]
-    loss: Option<LossArg>,
+    loss: Option<LossChoice>,
     /// The output mesh format (default: the input's).
     #[arg(long, value_enum)]
-    format: Option<FormatArg>,
+    format: Option<Format>,
     /// Keep the colour stage's colours as optimised, without matching them to the style's
     /// palette.
     #[arg(long)]
@@ -210,28 +210,6 @@ struct StylizeArgs {
     window: WindowArgs,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum StageArg {
-    Displacement,
-    Color,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum LossArg {
-    /// Neural neighbour (Eq. 2).
-    Nn,
-    /// Gram matrices (Gatys; as Paparazzi).
-    Gram,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum FormatArg {
-    Obj,
-    Ply,
-    Gltf,
-    Glb,
-}
-
 impl StylizeArgs {
     fn into_options(self) -> Options {
         Options {
@@ -241,55 +219,20 @@ impl StylizeArgs {
             preset: self.preset,
             config: self.config,
             seed: self.seed,
-            backend: self.backend.into(),
+            backend: self.backend,
             mask: match (self.mask, self.mask_field) {
                 (Some(path), _) => Some(MaskSource::File(path)),
                 (None, Some(name)) => Some(MaskSource::Field(name)),
                 (None, None) => None,
             },
-            stages: self.stages.map(|stages| {
-                stages
-                    .into_iter()
-                    .map(|s| match s {
-                        StageArg::Displacement => Stage::Displacement,
-                        StageArg::Color => Stage::Color,
-                    })
-                    .collect()
-            }),
-            loss: self.loss.map(|l| match l {
-                LossArg::Nn => LossChoice::Nn,
-                LossArg::Gram => LossChoice::Gram,
-            }),
-            format: self.format.map(|f| match f {
-                FormatArg::Obj => Format::Obj,
-                FormatArg::Ply => Format::Ply,
-                FormatArg::Gltf => Format::Gltf,
-                FormatArg::Glb => Format::Glb,
-            }),
+            stages: self.stages,
+            loss: self.loss,
+            format: self.format,
             weights: self.weights,
             subdivide: self.subdivide,
             palette_matching: !self.no_palette_matching,
             orientation: self.orientation,
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
-        }
-    }
-}
-
-/// `--backend` values.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum BackendArg {
-    Cpu,
-    Gpu,
-    /// The GPU with a hardware adapter, else the CPU.
-    Auto,
-}
-
-impl From<BackendArg> for Backend {
-    fn from(arg: BackendArg) -> Self {
-        match arg {
-            BackendArg::Cpu => Self::Cpu,
-            BackendArg::Gpu => Self::Gpu,
-            BackendArg::Auto => Self::Auto,
         }
     }
 }
@@ -315,7 +258,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(views) => Framing::Sheet { views, seed },
                 None => Framing::Single(ViewDirection::new(azimuth, elevation)),
             };
-            let device = render_to_png(&file, &out, size, framing, backend.into())?;
+            let device = render_to_png(&file, &out, size, framing, backend)?;
             eprintln!("wrote {} (rendered on {device})", out.display());
             Ok(())
         }

@@ -13,6 +13,7 @@ use meshstyle_gpu::{
 
 /// Which implementation of the differentiable operations to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Backend {
     Cpu,
     Gpu,

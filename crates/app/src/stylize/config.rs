@@ -80,6 +80,7 @@ impl<'de> Deserialize<'de> for Subdivide {
 /// Which style loss (Sec. 3.1; Fig. 4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum LossChoice {
     /// Neural neighbour (Eq. 2), the default.
     Nn,
@@ -90,6 +91,7 @@ pub enum LossChoice {
 /// An optimisation stage (Sec. 4.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Stage {
     /// Vertex positions through the Laplacian parametrisation.
     Displacement,

@@ -19,6 +19,7 @@ use crate::mesh::{Mesh, Sequence};
 
 /// A mesh file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Format {
     Obj,
     Ply,
