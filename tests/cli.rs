@@ -2,6 +2,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::Command;
 
 use common::{assert_stylize_outputs, asset};
@@ -346,38 +347,43 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
     ];
     for (extra, expected) in cases {
-        let mut args = vec!["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
-        args.push(out.to_str().unwrap());
-        args.extend(extra.iter().copied());
-        let result = meshstyle(&args);
-        let stderr = String::from_utf8_lossy(&result.stderr);
-        assert!(!result.status.success(), "{extra:?} should fail");
-        assert!(
-            stderr.starts_with("error: ") && stderr.contains(expected),
-            "{extra:?}: {stderr}"
-        );
-        assert!(!stderr.contains("panicked"), "{stderr}");
-        assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
-        let last = expected.rsplit(": ").next().unwrap();
-        assert_eq!(
-            stderr.matches(last).count(),
-            1,
-            "no cause repeated: {stderr}"
-        );
-        assert!(
-            !out.join("report.json").exists(),
-            "{extra:?} did work before failing"
-        );
+        assert_fails_before_work(&out, &extra, expected);
     }
+}
+
+/// Runs a tiny `stylize` into `out` with `extra` and asserts one error line containing
+/// `expected` (its last cause once), no panic and no report written.
+fn assert_fails_before_work(out: &Path, extra: &[&str], expected: &str) {
+    let mut args = vec!["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
+    args.push(out.to_str().unwrap());
+    args.extend(extra.iter().copied());
+    let result = meshstyle(&args);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "{extra:?} should fail");
+    assert!(
+        stderr.starts_with("error: ") && stderr.contains(expected),
+        "{extra:?}: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
+    let last = expected.rsplit(": ").next().unwrap();
+    assert_eq!(
+        stderr.matches(last).count(),
+        1,
+        "no cause repeated: {stderr}"
+    );
+    assert!(
+        !out.join("report.json").exists(),
+        "{extra:?} did work before failing"
+    );
+}
+
+#[test]
+fn stylize_refuses_a_file_as_the_output_directory() {
+    let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("a_file");
     std::fs::write(&file, "").unwrap();
-    let args = ["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
-    let result = meshstyle(&[&args[..], &[file.to_str().unwrap()]].concat());
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert!(
-        !result.status.success() && stderr.contains("a_file is a file, not a directory"),
-        "{stderr}"
-    );
+    assert_fails_before_work(&file, &[], "a_file is a file, not a directory");
 }
 
 /// A sequence stylized as frames 0..9 in one go equals the same run as 0..4 followed by 5..9

@@ -328,67 +328,102 @@ fn wavy_ellipsoid() -> meshstyle_geom::Mesh {
     sphere
 }
 
+/// The inputs of the guided-loss comparison: a wavy ellipsoid under an `around` field, one
+/// 48 px view and four rotations of a stripe style.
+struct GuidedCase {
+    sphere: Mesh,
+    opposite: Vec<[Option<u32>; 3]>,
+    guide: meshstyle_app::stylize::orientation::OrientationGuide,
+    views: Vec<meshstyle_gpu::View>,
+    images: Vec<meshstyle_gpu::vgg::FeatureMap>,
+    groups: Vec<usize>,
+}
+
+impl GuidedCase {
+    fn new(dir: &Path) -> Self {
+        use meshstyle_app::stylize::orientation::OrientationGuide;
+        use meshstyle_geom::orientation::orientation_field;
+        let stripes = dir.join("stripes.png");
+        write_stripes(&stripes);
+        let style = image::open(&stripes).unwrap().to_rgb8();
+        let sphere = wavy_ellipsoid();
+        let field = orientation_field(&sphere, &"around:0,1,0".parse().unwrap()).unwrap();
+        let size = 48;
+        let views = Framing::of(&sphere.positions).views(&[ViewDirection::new(30.0, 20.0)], size);
+        let opposite = meshstyle_geom::topology::opposite_across_edges(&sphere.triangles);
+        let (images, groups) =
+            meshstyle_app::style_image::style_set(&style, size, 4, true).unwrap();
+        Self {
+            sphere,
+            opposite,
+            guide: OrientationGuide::new(field, 4),
+            views,
+            images,
+            groups,
+        }
+    }
+
+    /// The mean loss over the views with the style's rotations in `groups`.
+    fn loss<R, S>(
+        &self,
+        renderer: &R,
+        style: &S,
+        groups: &[usize],
+        weighting: meshstyle_app::stylize::evaluate::Weighting,
+    ) -> anyhow::Result<f64>
+    where
+        R: meshstyle_gpu::DifferentiableRenderer,
+        S: meshstyle_gpu::style::StyleBackend,
+    {
+        use meshstyle_app::stylize::evaluate::mean_loss;
+        let scene = Scene::of_mesh(&self.sphere, &self.opposite);
+        let target = nn_target(style, &self.images, groups);
+        mean_loss(renderer, style, &target, &scene, &self.views, weighting)
+    }
+}
+
 /// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) is
 /// the same on wgpu as on the CPU, and differs from the unguided union of the same rotations.
 #[test]
 fn the_guided_loss_agrees_between_the_backends() {
-    use meshstyle_app::style_image::style_set;
-    use meshstyle_app::stylize::evaluate::{Weighting, mean_loss};
-    use meshstyle_app::stylize::orientation::OrientationGuide;
-    use meshstyle_geom::orientation::orientation_field;
+    use meshstyle_app::stylize::evaluate::Weighting;
     use meshstyle_gpu::cpu::style::CpuStyle;
     use meshstyle_gpu::vgg::VggWeights;
     use meshstyle_gpu::wgpu_backend::style::GpuStyle;
     use meshstyle_gpu::{CpuRenderer, WgpuRenderer};
 
     let dir = tempfile::tempdir().unwrap();
-    let stripes = dir.path().join("stripes.png");
-    write_stripes(&stripes);
-    let style = image::open(&stripes).unwrap().to_rgb8();
-    let sphere = wavy_ellipsoid();
-    let field = orientation_field(&sphere, &"around:0,1,0".parse().unwrap()).unwrap();
-    let guide = OrientationGuide::new(field, 4);
-    let size = 48;
-    let views = Framing::of(&sphere.positions).views(&[ViewDirection::new(30.0, 20.0)], size);
-    let opposite = meshstyle_geom::topology::opposite_across_edges(&sphere.triangles);
-    let scene = Scene::of_mesh(&sphere, &opposite);
-    let (images, groups) = style_set(&style, size, 4, true).unwrap();
+    let case = GuidedCase::new(dir.path());
     let weights = VggWeights::embedded();
     let guided = Weighting {
         background: false,
-        orientation: Some(&guide),
+        orientation: Some(&case.guide),
     };
     let cpu_style = CpuStyle::new(&weights);
-    let cpu_loss = |target: &_, weighting| {
-        mean_loss(&CpuRenderer, &cpu_style, target, &scene, &views, weighting)
-    };
-    let cpu_target = nn_target(&cpu_style, &images, &groups);
-    let cpu = cpu_loss(&cpu_target, guided).unwrap();
-    let mismatched = cpu_loss(&cpu_target, Weighting::default());
+    let cpu = case
+        .loss(&CpuRenderer, &cpu_style, &case.groups, guided)
+        .unwrap();
+    let mismatched = case.loss(&CpuRenderer, &cpu_style, &case.groups, Weighting::default());
     assert!(
         mismatched.is_err_and(|e| e.to_string().contains("1 groups")),
         "one plane of weights against four groups is an error"
     );
-    let union_groups = vec![0; groups.len()];
-    let union = cpu_loss(
-        &nn_target(&cpu_style, &images, &union_groups),
-        Weighting::default(),
-    )
-    .unwrap();
+    let union_groups = vec![0; case.groups.len()];
+    let union = case
+        .loss(
+            &CpuRenderer,
+            &cpu_style,
+            &union_groups,
+            Weighting::default(),
+        )
+        .unwrap();
     let gpu_renderer = WgpuRenderer::new().unwrap_or_else(|e| {
         panic!("{e}\nRun the tests with scripts/test: it installs a software adapter")
     });
     let gpu_style = GpuStyle::new(std::sync::Arc::clone(&gpu_renderer.context), &weights).unwrap();
-    let gpu_target = nn_target(&gpu_style, &images, &groups);
-    let gpu = mean_loss(
-        &gpu_renderer,
-        &gpu_style,
-        &gpu_target,
-        &scene,
-        &views,
-        guided,
-    )
-    .unwrap();
+    let gpu = case
+        .loss(&gpu_renderer, &gpu_style, &case.groups, guided)
+        .unwrap();
     eprintln!("guided loss: CPU {cpu:.6}, GPU {gpu:.6}; the union of the rotations {union:.6}");
     assert!(
         (cpu - gpu).abs() <= 1e-3 * cpu.abs(),

@@ -288,14 +288,7 @@ fn gradients_match_the_cpu(
     use meshstyle_geom::topology::opposite_across_edges;
     use meshstyle_gpu::wgpu_backend::render::GpuRendered;
     use meshstyle_gpu::{Material, Scene, cpu};
-    let mut sphere = shapes::icosphere(2);
-    sphere.colors = Some(
-        sphere
-            .positions
-            .iter()
-            .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
-            .collect(),
-    );
+    let sphere = coloured_icosphere();
     for (mesh, az, el) in [
         (spot(), 0.0, 0.0),
         (sphere.clone(), 0.0, 0.0),
@@ -324,23 +317,40 @@ fn gradients_match_the_cpu(
             &cpu_forward,
             std::slice::from_ref(&grad),
         );
-        for (name, a, b) in [
-            ("positions", &gpu.positions, &cpu.positions),
-            ("colours", &gpu.colors, &cpu.colors),
-        ] {
-            let scale = b.iter().map(|g| g.abs().max_element()).fold(0.0, f32::max);
-            assert!(
-                scale > 0.0 || name == "colours",
-                "{name}: the gradient is not trivially zero"
-            );
-            for (k, (x, y)) in a.iter().zip(b).enumerate() {
-                // Summation order differs (atomics): 1e-3 of the largest entry.
-                assert!(
-                    (*x - *y).abs().max_element() <= 1e-3 * scale.max(1e-6),
-                    "{name} of vertex {k}: GPU {x} vs CPU {y}"
-                );
-            }
-        }
+        assert_vertex_gradients_agree("positions", &gpu.positions, &cpu.positions, true);
+        assert_vertex_gradients_agree("colours", &gpu.colors, &cpu.colors, false);
+    }
+}
+
+/// An icosphere of 162 vertices coloured by position.
+fn coloured_icosphere() -> meshstyle_geom::Mesh {
+    let mut sphere = shapes::icosphere(2);
+    sphere.colors = Some(
+        sphere
+            .positions
+            .iter()
+            .map(|p| (*p * 0.5 + Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE))
+            .collect(),
+    );
+    sphere
+}
+
+/// Asserts per-vertex agreement to 1e-3 of the largest CPU entry (the GPU sums with atomics,
+/// in another order); `nonzero` asks that the gradient is not trivially zero.
+fn assert_vertex_gradients_agree(name: &str, gpu: &[Vec3], cpu: &[Vec3], nonzero: bool) {
+    let scale = cpu
+        .iter()
+        .map(|g| g.abs().max_element())
+        .fold(0.0, f32::max);
+    assert!(
+        scale > 0.0 || !nonzero,
+        "{name}: the gradient is not trivially zero"
+    );
+    for (k, (x, y)) in gpu.iter().zip(cpu).enumerate() {
+        assert!(
+            (*x - *y).abs().max_element() <= 1e-3 * scale.max(1e-6),
+            "{name} of vertex {k}: GPU {x} vs CPU {y}"
+        );
     }
 }
 
