@@ -231,6 +231,9 @@ const DRAFT_FINAL_RATE: f32 = 0.1;
 
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
+/// Draft gives its finest level 600 iterations: against 200, the judge's fg_ratio falls by
+/// 0.008–0.013 on each of the five pairs, and Spot still takes under two minutes on
+/// 2 cores (README, "What the optimiser does").
 /// Coarser levels at λ = 20 mostly flatten the mesh into large facets within draft budgets
 /// (README, "What the optimiser does"), so draft starts at λ = 5.
 fn draft_levels(coarse: usize, fine: usize) -> Vec<Level> {
@@ -290,8 +293,10 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
 /// `draft` (README, "Sequences"): without it the displacement changes by 74% (cloth) and 111%
 /// (liquid) of itself from frame to frame. A blend that fades out within a level's first
 /// iterations (α 0.15, μ 10) only halves that, since the level's remaining iterations redraw
-/// the pattern; a weak pull over a whole draft level (α 0.05, μ 200) brings it to 28% and 31%,
-/// with the judge's fg_ratio within 0.02 of the uncoupled frames'.
+/// the pattern; a weak pull over 200 iterations (α 0.05, μ 200) brings it to 28% and 31%,
+/// with the judge's fg_ratio within 0.02 of the uncoupled frames'. A pull over the whole of
+/// draft's 600-iteration finest level (μ 600) steadies more, but carries each frame's creases
+/// into the next and costs the cloth 0.10–0.17 of fg_ratio.
 const TEMPORAL_ALPHA: f32 = 0.05;
 const TEMPORAL_PERIOD: usize = 200;
 
@@ -318,7 +323,7 @@ pub fn preset(name: &str) -> Result<Config> {
             relief_depth: DRAFT_RELIEF_DEPTH,
             relief_thickness_share: DRAFT_THICKNESS_SHARE,
             final_rate: DRAFT_FINAL_RATE,
-            ..base(128, draft_levels(100, 200))
+            ..base(128, draft_levels(100, 600))
         },
         "tiny" => Config {
             relief_depth: DRAFT_RELIEF_DEPTH,
