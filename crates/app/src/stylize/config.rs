@@ -294,7 +294,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
 /// (liquid) of itself from frame to frame. A blend that fades out within a level's first
 /// iterations (α 0.15, μ 10) only halves that, since the level's remaining iterations redraw
 /// the pattern; a weak pull over 200 iterations (α 0.05, μ 200) brings it to 28% and 31% on
-/// the earlier 200-iteration draft, and the cloth to 31% (of 71%) on today's 600-iteration one,
+/// the earlier 200-iteration draft, and the cloth to 31% (of 71%) on the current 600-iteration one,
 /// with the judge's fg_ratio within 0.02 of the uncoupled frames'. A pull over the whole
 /// 600-iteration level (μ 600) steadies more, but carries each frame's creases into the next
 /// and costs the cloth 0.10–0.17 of fg_ratio.
