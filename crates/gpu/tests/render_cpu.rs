@@ -6,6 +6,8 @@
 //! which averages out the rare pixel centres an edge crosses within ±h (there the image is
 //! continuous but not differentiable).
 
+mod common;
+
 use glam::{Vec2, Vec3};
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
 use meshstyle_geom::topology::opposite_across_edges;
@@ -233,13 +235,7 @@ fn interior_weights(mesh: &Mesh, views: &[View], material: &Material, seed: u64)
             let mut w = weights(size, seed + k as u64);
             let s = size as usize;
             for p in 0..s * s {
-                let (x, y) = (p % s, p / s);
-                let neighbours = [
-                    (x > 0).then(|| p - 1),
-                    (x + 1 < s).then(|| p + 1),
-                    (y > 0).then(|| p - s),
-                    (y + 1 < s).then(|| p + s),
-                ];
+                let neighbours = common::four_neighbours(p, s, s);
                 let near_antialiasing =
                     touched[p] || neighbours.iter().flatten().any(|&q| touched[q]);
                 if ids[p] == rasterize::BACKGROUND || near_antialiasing {

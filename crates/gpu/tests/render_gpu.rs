@@ -176,13 +176,7 @@ fn compare_pixels(
             cpu_view.shaded()[p]
         );
         compared += 1;
-        let (x, y) = (p % n, p / n);
-        let neighbours = [
-            (x > 0).then(|| p - 1),
-            (x + 1 < n).then(|| p + 1),
-            (y > 0).then(|| p - n),
-            (y + 1 < n).then(|| p + n),
-        ];
+        let neighbours = common::four_neighbours(p, n, n);
         if neighbours
             .iter()
             .flatten()

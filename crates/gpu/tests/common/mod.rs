@@ -161,3 +161,15 @@ pub fn random_pixel_weights(groups: usize, height: usize, width: usize, seed: u6
             .collect(),
     }
 }
+
+/// The left, right, upper and lower neighbours of pixel `p` of a `width`-wide image of
+/// `height` rows (`None` past an edge).
+pub fn four_neighbours(p: usize, width: usize, height: usize) -> [Option<usize>; 4] {
+    let (x, y) = (p % width, p / width);
+    [
+        (x > 0).then(|| p - 1),
+        (x + 1 < width).then(|| p + 1),
+        (y > 0).then(|| p - width),
+        (y + 1 < height).then(|| p + width),
+    ]
+}
