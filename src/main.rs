@@ -181,9 +181,9 @@ struct StylizeArgs {
     /// Other VGG16 weights: a safetensors file of the embedded file's layout.
     #[arg(long, value_name = "FILE")]
     weights: Option<PathBuf>,
-    /// Refine the mesh first: Loop subdivision N times, or `auto` until the mean edge is at
-    /// most a pixel at the finest level (default: the preset's).
-    #[arg(long, value_name = "N|auto")]
+    /// Refine the mesh first: Loop subdivision N times, `auto` until the mean edge is at most
+    /// a pixel at the finest level, or `auto:N` at most N pixels (default: the preset's).
+    #[arg(long, value_name = "N|auto|auto:N")]
     subdivide: Option<Subdivide>,
     /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):
     /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the

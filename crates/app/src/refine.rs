@@ -15,7 +15,8 @@ pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
 pub const MAX_TIMES: u32 = 6;
 
 /// How many times to subdivide `mesh` by `rule`: N, or (auto) the fewest steps that bring the
-/// mean edge to at most `pixel` (halving it each time) within [`AUTO_VERTEX_LIMIT`] vertices.
+/// mean edge to at most `edge_pixels` times `pixel` (halving it each time) within
+/// [`AUTO_VERTEX_LIMIT`] vertices.
 pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
     match rule {
         Subdivide::Times(n) if n > MAX_TIMES => {
@@ -24,11 +25,12 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
             )
         }
         Subdivide::Times(n) => Ok(n),
-        Subdivide::Auto => {
+        Subdivide::Auto { edge_pixels } => {
+            let target = edge_pixels * pixel;
             let mut edge = mean_edge_length(mesh);
             let mut vertices = mesh.positions.len();
             let mut times = 0;
-            while edge > pixel && vertices * 4 <= AUTO_VERTEX_LIMIT {
+            while edge > target && vertices * 4 <= AUTO_VERTEX_LIMIT {
                 edge *= 0.5;
                 vertices *= 4;
                 times += 1;

@@ -15,11 +15,21 @@ fn auto_subdivision_stops_at_a_pixel() {
     let mesh = shapes::icosphere(1);
     let edge = mean_edge_length(&mesh);
     assert_eq!(
-        subdivisions(&mesh, Subdivide::Auto, edge * 1.01).unwrap(),
+        subdivisions(&mesh, Subdivide::TO_PIXELS, edge * 1.01).unwrap(),
         0
     );
-    assert_eq!(subdivisions(&mesh, Subdivide::Auto, edge * 0.6).unwrap(), 1);
-    assert_eq!(subdivisions(&mesh, Subdivide::Auto, edge * 0.2).unwrap(), 3);
+    assert_eq!(
+        subdivisions(&mesh, Subdivide::TO_PIXELS, edge * 0.6).unwrap(),
+        1
+    );
+    assert_eq!(
+        subdivisions(&mesh, Subdivide::TO_PIXELS, edge * 0.2).unwrap(),
+        3
+    );
+    // auto:4 measures the edges against four pixels: 0.6 of the edge is then 2.4 edges.
+    let four = Subdivide::Auto { edge_pixels: 4.0 };
+    assert_eq!(subdivisions(&mesh, four, edge * 0.6).unwrap(), 0);
+    assert_eq!(subdivisions(&mesh, four, edge * 0.2).unwrap(), 1);
     assert_eq!(subdivisions(&mesh, Subdivide::Times(2), 1.0).unwrap(), 2);
     let error = subdivisions(&mesh, Subdivide::Times(MAX_TIMES + 1), 1.0).unwrap_err();
     assert!(error.to_string().contains("subdivide"), "{error}");
@@ -55,11 +65,15 @@ fn the_user_mask_follows_the_subdivision() {
 fn subdivide_reads_from_toml_as_a_number_or_auto() {
     let draft = preset("draft").unwrap();
     let auto = apply_toml(&draft, "subdivide = \"auto\"\n", "a.toml").unwrap();
-    assert_eq!(auto.subdivide, Subdivide::Auto);
+    assert_eq!(auto.subdivide, Subdivide::TO_PIXELS);
+    let coarse = apply_toml(&draft, "subdivide = \"auto:4\"\n", "a.toml").unwrap();
+    assert_eq!(coarse.subdivide, Subdivide::Auto { edge_pixels: 4.0 });
     let two = apply_toml(&draft, "subdivide = 2\n", "b.toml").unwrap();
     assert_eq!(two.subdivide, Subdivide::Times(2));
-    let bad = apply_toml(&draft, "subdivide = \"often\"\n", "c.toml").unwrap_err();
-    assert!(format!("{bad:#}").contains("c.toml"), "{bad:#}");
+    for text in ["often", "auto:0", "auto:-1", "auto:"] {
+        let bad = apply_toml(&draft, &format!("subdivide = {text:?}\n"), "c.toml").unwrap_err();
+        assert!(format!("{bad:#}").contains("c.toml"), "{text}: {bad:#}");
+    }
 }
 
 /// How far x is from M⁻¹u: the constraints keep the pair consistent.

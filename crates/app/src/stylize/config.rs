@@ -32,32 +32,52 @@ pub struct Level {
 }
 
 /// How often to refine the mesh before stylizing (see [`crate::refine`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Subdivide {
     /// Loop subdivision this many times.
     Times(u32),
-    /// Until the mean edge is at most a pixel at the finest level.
-    Auto,
+    /// Until the mean edge is at most `edge_pixels` pixels at the finest level: `auto` is one
+    /// pixel, `auto:N` N pixels.
+    Auto { edge_pixels: f32 },
+}
+
+impl Subdivide {
+    /// `auto`: edges of about a pixel, the density the paper's meshes have for their renders.
+    pub const TO_PIXELS: Subdivide = Subdivide::Auto { edge_pixels: 1.0 };
 }
 
 impl std::str::FromStr for Subdivide {
     type Err = String;
 
     fn from_str(text: &str) -> Result<Self, String> {
-        match text {
-            "auto" => Ok(Subdivide::Auto),
-            _ => text.parse().map(Subdivide::Times).map_err(|_| {
-                format!("subdivide: expected a number of times or \"auto\", got {text:?}")
-            }),
+        let expected = || {
+            format!(
+                "subdivide: expected a number of times, \"auto\" or \"auto:PIXELS\", got {text:?}"
+            )
+        };
+        if text == "auto" {
+            return Ok(Subdivide::TO_PIXELS);
+        }
+        match text.strip_prefix("auto:").map(str::parse::<f32>) {
+            Some(Ok(edge_pixels)) if edge_pixels.is_finite() && edge_pixels > 0.0 => {
+                Ok(Subdivide::Auto { edge_pixels })
+            }
+            Some(_) => Err(expected()),
+            None => text.parse().map(Subdivide::Times).map_err(|_| expected()),
         }
     }
 }
 
 impl Serialize for Subdivide {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        match self {
-            Subdivide::Times(n) => serializer.serialize_u32(*n),
-            Subdivide::Auto => serializer.serialize_str("auto"),
+        match *self {
+            Subdivide::Times(n) => serializer.serialize_u32(n),
+            Subdivide::Auto { edge_pixels } if edge_pixels == 1.0 => {
+                serializer.serialize_str("auto")
+            }
+            Subdivide::Auto { edge_pixels } => {
+                serializer.serialize_str(&format!("auto:{edge_pixels}"))
+            }
         }
     }
 }
@@ -159,8 +179,8 @@ pub struct Config {
     /// every step x ← x − (I + λ_s L)⁻¹(x − x₀), so the shape at larger scales stays the
     /// input's (0: off).
     pub detail_lambda: f64,
-    /// Refine the mesh before stylizing: Loop subdivision N times, or `"auto"` until the mean
-    /// edge is at most one pixel of the finest level's render size.
+    /// Refine the mesh before stylizing: Loop subdivision N times, `"auto"` until the mean edge
+    /// is at most one pixel of the finest level's render size, `"auto:N"` at most N pixels.
     pub subdivide: Subdivide,
     /// How many times each level measures its loss on its fixed evaluation views (besides its
     /// start), for `loss.png`.
@@ -252,7 +272,7 @@ fn draft_levels(coarse: usize, fine: usize) -> Vec<Level> {
 /// pixel at the finest level (the paper's meshes have 160K–760K vertices for such renders).
 fn table(resolution: u32, scales: [f32; 3], lambdas: [f64; 3], rates: [f32; 3]) -> Config {
     Config {
-        subdivide: Subdivide::Auto,
+        subdivide: Subdivide::TO_PIXELS,
         ..base(resolution, table_levels(scales, lambdas, rates))
     }
 }

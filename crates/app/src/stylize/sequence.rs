@@ -736,7 +736,7 @@ mod tests {
     #[test]
     fn auto_subdivision_measures_every_frame_against_the_shots_pixel() {
         let mut config = preset("tiny").unwrap();
-        config.subdivide = Subdivide::Auto;
+        config.subdivide = Subdivide::TO_PIXELS;
         // A finer sphere of half the size beside a coarse one: under the shot's camera its
         // edges are a quarter as long in pixels, so it needs two subdivisions fewer (measured
         // against its own bounding sphere, it would need one fewer).
@@ -753,7 +753,7 @@ mod tests {
     #[test]
     fn frames_of_one_topology_share_the_largest_count() {
         let mut config = preset("tiny").unwrap();
-        config.subdivide = Subdivide::Auto;
+        config.subdivide = Subdivide::TO_PIXELS;
         let frames = [
             frame("small", shapes::icosphere(0), 0.25),
             frame("large", shapes::icosphere(0), 1.0),
