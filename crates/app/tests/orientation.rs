@@ -67,7 +67,7 @@ fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh
         &config,
         format!(
             "resolution = {}\nlayers = [{}]\norientation_rotations = 4\nheld_out_views = 1\n\
-             evaluation_points = 1\nrelief_depth = 2.0\nfinal_rate = 1.0\nlevels = [{{ scale = 1.0, \
+             evaluation_points = 1\nrelief_depth = 2.0\nfinal_rate = 1.0\nsubdivide = 0\nlevels = [{{ scale = 1.0, \
              lambda = 1.0, learning_rate = {}, iterations = {}, mask_ratio = 0.0, \
              color_iterations = 0 }}]\n",
             budget.resolution,

@@ -50,11 +50,8 @@ impl std::str::FromStr for Subdivide {
     type Err = String;
 
     fn from_str(text: &str) -> Result<Self, String> {
-        let expected = || {
-            format!(
-                "subdivide: expected a number of times, \"auto\" or \"auto:PIXELS\", got {text:?}"
-            )
-        };
+        let expected =
+            || format!("expected a number of times, \"auto\" or \"auto:PIXELS\", got {text:?}");
         if text == "auto" {
             return Ok(Subdivide::TO_PIXELS);
         }
@@ -248,6 +245,15 @@ const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 /// views agree on stays (the judge's fg_ratio on the five pairs: −0.011 to +0.002,
 /// README "What the optimiser does"). Table 1's presets keep the paper's constant rate.
 const DRAFT_FINAL_RATE: f32 = 0.1;
+/// Draft refines a mesh until its mean edge is at most 4 px of its 128 px renders
+/// (`auto:4`): a mesh much coarser than the relief carves nothing. bob (250 vertices, 12 px
+/// edges) refined twice: the judge's fg_ratio 0.979 → 0.957 with the Great Wave, 1.000 →
+/// 0.898 with gravel, 0.990 → 0.975 with Kandinsky. Finer than 4 px is left alone, as
+/// refining it was not better on every style: once more on Spot (2.8 px) and the elephant
+/// (2.4 px), gravel gains (0.933 → 0.863, 0.952 → 0.910) but the Great Wave and Kandinsky
+/// lose (0.923 → 0.926 and Spot's horns shredded, 0.954 → 0.964); `--subdivide auto:2` asks
+/// for it (README, "What the optimiser does").
+const DRAFT_EDGE_PIXELS: f32 = 4.0;
 
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
@@ -341,6 +347,9 @@ pub fn preset(name: &str) -> Result<Config> {
             ..t(800, [0.25, 0.5, 1.0], [20.0, 5.0, 1.0], [4.0, 3.0, 1.0])
         },
         "draft" => Config {
+            subdivide: Subdivide::Auto {
+                edge_pixels: DRAFT_EDGE_PIXELS,
+            },
             relief_depth: DRAFT_RELIEF_DEPTH,
             relief_thickness_share: DRAFT_THICKNESS_SHARE,
             final_rate: DRAFT_FINAL_RATE,
