@@ -69,9 +69,7 @@ impl Serialize for Subdivide {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         match *self {
             Subdivide::Times(n) => serializer.serialize_u32(n),
-            Subdivide::Auto { edge_pixels } if edge_pixels == 1.0 => {
-                serializer.serialize_str("auto")
-            }
+            Subdivide::Auto { edge_pixels: 1.0 } => serializer.serialize_str("auto"),
             Subdivide::Auto { edge_pixels } => {
                 serializer.serialize_str(&format!("auto:{edge_pixels}"))
             }
