@@ -182,8 +182,10 @@ struct StylizeArgs {
     #[arg(long, value_name = "FILE")]
     weights: Option<PathBuf>,
     /// Refine the mesh first: Loop subdivision N times, `auto` until the mean edge is at most
-    /// a pixel at the finest level, or `auto:N` at most N pixels (default: the preset's).
-    #[arg(long, value_name = "N|auto|auto:N")]
+    /// a pixel at the finest level, `auto:N` at most N pixels, or `auto:style` 2 pixels for a
+    /// textured style and 4 for one with flat regions (default: the preset's; draft's is
+    /// auto:style).
+    #[arg(long, value_name = "N|auto|auto:N|auto:style")]
     subdivide: Option<Subdivide>,
     /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):
     /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the

@@ -25,6 +25,9 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
             )
         }
         Subdivide::Times(n) => Ok(n),
+        Subdivide::AutoForStyle => {
+            bail!("subdivide: auto:style is settled for the style image before refining")
+        }
         Subdivide::Auto { edge_pixels } => {
             let target = edge_pixels * pixel;
             let mut edge = mean_edge_length(mesh);

@@ -38,6 +38,42 @@ pub fn to_feature_map(image: &RgbImage) -> FeatureMap {
     map
 }
 
+/// The side of the windows [`flat_share`] measures.
+pub const FLAT_WINDOW: usize = 9;
+/// A window is flat when its luminance's standard deviation (on [0, 1]) is under this.
+pub const FLAT_WINDOW_DEVIATION: f32 = 0.03;
+
+/// The share of the image's [`FLAT_WINDOW`]² windows whose luminance (ITU-R 601 weights) is
+/// flat: the regions of plain colour (sky, paper) that flat facets match. At 128 px: the Great
+/// Wave 0.23, Kandinsky 0.10; gravel, grass, brick and van Gogh's *Auvers* 0.00–0.01.
+/// An image smaller than a window counts as one window.
+pub fn flat_share(image: &RgbImage) -> f32 {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let luma: Vec<f32> = image
+        .pixels()
+        .map(|p| (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32) / 255.0)
+        .collect();
+    let (kx, ky) = (FLAT_WINDOW.min(w), FLAT_WINDOW.min(h));
+    let origins: Vec<(usize, usize)> = (0..=h - ky)
+        .flat_map(|y| (0..=w - kx).map(move |x| (x, y)))
+        .collect();
+    let flat = origins
+        .iter()
+        .filter(|&&(x, y)| {
+            let window = (y..y + ky).flat_map(|row| &luma[row * w + x..row * w + x + kx]);
+            standard_deviation(window) < FLAT_WINDOW_DEVIATION
+        })
+        .count();
+    flat as f32 / origins.len() as f32
+}
+
+/// The population standard deviation of the values.
+fn standard_deviation<'a>(values: impl Iterator<Item = &'a f32> + Clone) -> f32 {
+    let n = values.clone().count() as f32;
+    let mean = values.clone().sum::<f32>() / n;
+    (values.map(|v| (v - mean).powi(2)).sum::<f32>() / n).sqrt()
+}
+
 /// The size of a `w` × `h` image scaled (aspect kept) to a longer side of `long_side` pixels.
 fn scaled_size((w, h): (u32, u32), long_side: u32) -> (u32, u32) {
     let scale = long_side as f64 / w.max(h) as f64;

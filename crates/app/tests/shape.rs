@@ -36,6 +36,18 @@ fn auto_subdivision_stops_at_a_pixel() {
 }
 
 #[test]
+fn auto_style_refines_further_for_textured_styles() {
+    let rule = Subdivide::AutoForStyle;
+    assert_eq!(rule.for_style(0.0), Subdivide::Auto { edge_pixels: 2.0 });
+    assert_eq!(rule.for_style(0.23), Subdivide::Auto { edge_pixels: 4.0 });
+    assert_eq!(Subdivide::Times(3).for_style(0.0), Subdivide::Times(3));
+    assert_eq!(Subdivide::TO_PIXELS.for_style(0.5), Subdivide::TO_PIXELS);
+    // Left unsettled, it is an error rather than a guess.
+    let mesh = shapes::icosphere(1);
+    assert!(subdivisions(&mesh, rule, 0.1).is_err());
+}
+
+#[test]
 fn the_user_mask_follows_the_subdivision() {
     let mesh = shapes::icosphere(0);
     let mask: Vec<f32> = mesh
@@ -70,7 +82,9 @@ fn subdivide_reads_from_toml_as_a_number_or_auto() {
     assert_eq!(coarse.subdivide, Subdivide::Auto { edge_pixels: 4.0 });
     let two = apply_toml(&draft, "subdivide = 2\n", "b.toml").unwrap();
     assert_eq!(two.subdivide, Subdivide::Times(2));
-    for text in ["often", "auto:0", "auto:-1", "auto:"] {
+    let style = apply_toml(&draft, "subdivide = \"auto:style\"\n", "a.toml").unwrap();
+    assert_eq!(style.subdivide, Subdivide::AutoForStyle);
+    for text in ["often", "auto:0", "auto:-1", "auto:", "auto:styles"] {
         let bad = apply_toml(&draft, &format!("subdivide = {text:?}\n"), "c.toml").unwrap_err();
         assert!(format!("{bad:#}").contains("c.toml"), "{text}: {bad:#}");
     }

@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use meshstyle_app::style_image::{
-    default_style, load_style, resized, rotate_valid, style_set, to_feature_map,
+    FLAT_WINDOW, default_style, flat_share, load_style, resized, rotate_valid, style_set,
+    to_feature_map,
 };
 use meshstyle_gpu::style::rotate90;
 use meshstyle_gpu::vgg::FeatureMap;
@@ -117,4 +118,46 @@ fn eight_rotations_make_eight_groups() {
         images[1].width < images[0].width,
         "45°: the valid region is smaller"
     );
+}
+
+#[test]
+fn flat_share_tells_plain_regions_from_texture() {
+    let plain = image::RgbImage::from_pixel(40, 30, image::Rgb([90, 120, 200]));
+    assert_eq!(flat_share(&plain), 1.0);
+    // Stripes of 2 px, black and white: no window is flat.
+    let stripes =
+        image::RgbImage::from_fn(40, 30, |x, _| image::Rgb([255 * ((x / 2) % 2) as u8; 3]));
+    assert_eq!(flat_share(&stripes), 0.0);
+    // A plain left half and a striped right half: the windows wholly on the left are flat.
+    let half = image::RgbImage::from_fn(40, 30, |x, y| {
+        if x < 20 {
+            image::Rgb([128; 3])
+        } else {
+            *stripes.get_pixel(x, y)
+        }
+    });
+    let windows = (40 - FLAT_WINDOW + 1) as f32;
+    let expected = (20 - FLAT_WINDOW + 1) as f32 / windows;
+    assert!(
+        (flat_share(&half) - expected).abs() < 1e-6,
+        "{}",
+        flat_share(&half)
+    );
+    // An image smaller than a window is one window.
+    assert_eq!(
+        flat_share(&image::RgbImage::from_pixel(3, 2, image::Rgb([7; 3]))),
+        1.0
+    );
+}
+
+#[test]
+fn the_great_wave_has_flat_regions_and_gravel_has_none() {
+    let gravel = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/styles/gravel.png"
+    ));
+    let gravel = load_style(gravel).unwrap();
+    let (wave, gravel) = (resized(&default_style(), 128), resized(&gravel, 128));
+    assert!(flat_share(&wave) > 0.15, "{}", flat_share(&wave));
+    assert!(flat_share(&gravel) < 0.02, "{}", flat_share(&gravel));
 }

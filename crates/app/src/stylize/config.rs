@@ -39,11 +39,40 @@ pub enum Subdivide {
     /// Until the mean edge is at most `edge_pixels` pixels at the finest level: `auto` is one
     /// pixel, `auto:N` N pixels.
     Auto { edge_pixels: f32 },
+    /// `auto:style`: `auto:2` for a textured style, `auto:4` for one with flat regions
+    /// ([`Subdivide::for_style`]).
+    AutoForStyle,
 }
 
 impl Subdivide {
     /// `auto`: edges of about a pixel, the density the paper's meshes have for their renders.
     pub const TO_PIXELS: Subdivide = Subdivide::Auto { edge_pixels: 1.0 };
+    /// A style whose [`crate::style_image::flat_share`] at the finest level's size is under
+    /// this counts as textured for `auto:style`.
+    pub const TEXTURED_FLAT_SHARE: f32 = 0.05;
+
+    /// The rule `auto:style` stands for with a style of this flat share; other rules as they
+    /// are. Relief needs vertices at about the scale of the style's cells, so a mesh much
+    /// coarser than the relief carves nothing, while a style with flat regions is matched by
+    /// flat facets and finer vertices only shred thin parts. Measured on `draft` (the judge's
+    /// fg_ratio, README "What the optimiser does"), unrefined → refined:
+    /// - textured styles, refined to 2 px: bob (250 vertices, 12 px edges, three times) with
+    ///   gravel 1.000 → 0.842; Spot (2.8 px, once) with gravel 0.933 → 0.863, grass 0.939 →
+    ///   0.910, van Gogh 0.940 → 0.939; the elephant (2.4 px, once) with gravel 0.952 → 0.910,
+    ///   brick 0.932 → 0.920;
+    /// - styles with flat regions: refined to 2 px they lose (Spot with the Great Wave 0.923 →
+    ///   0.926 and its horns shredded, the elephant with Kandinsky 0.954 → 0.964, bob three
+    ///   times with the Great Wave 0.979 → 0.989); to 4 px only bob is refined (twice), and
+    ///   gains: the Great Wave 0.979 → 0.957, Kandinsky 0.990 → 0.975.
+    pub fn for_style(self, flat_share: f32) -> Subdivide {
+        match self {
+            Subdivide::AutoForStyle if flat_share < Self::TEXTURED_FLAT_SHARE => {
+                Subdivide::Auto { edge_pixels: 2.0 }
+            }
+            Subdivide::AutoForStyle => Subdivide::Auto { edge_pixels: 4.0 },
+            other => other,
+        }
+    }
 }
 
 impl std::str::FromStr for Subdivide {
@@ -52,8 +81,10 @@ impl std::str::FromStr for Subdivide {
     fn from_str(text: &str) -> Result<Self, String> {
         let expected =
             || format!("expected a number of times, \"auto\" or \"auto:PIXELS\", got {text:?}");
-        if text == "auto" {
-            return Ok(Subdivide::TO_PIXELS);
+        match text {
+            "auto" => return Ok(Subdivide::TO_PIXELS),
+            "auto:style" => return Ok(Subdivide::AutoForStyle),
+            _ => {}
         }
         match text.strip_prefix("auto:").map(str::parse::<f32>) {
             Some(Ok(edge_pixels)) if edge_pixels.is_finite() && edge_pixels > 0.0 => {
@@ -70,6 +101,7 @@ impl Serialize for Subdivide {
         match *self {
             Subdivide::Times(n) => serializer.serialize_u32(n),
             Subdivide::Auto { edge_pixels: 1.0 } => serializer.serialize_str("auto"),
+            Subdivide::AutoForStyle => serializer.serialize_str("auto:style"),
             Subdivide::Auto { edge_pixels } => {
                 serializer.serialize_str(&format!("auto:{edge_pixels}"))
             }
@@ -175,7 +207,8 @@ pub struct Config {
     /// input's (0: off).
     pub detail_lambda: f64,
     /// Refine the mesh before stylizing: Loop subdivision N times, `"auto"` until the mean edge
-    /// is at most one pixel of the finest level's render size, `"auto:N"` at most N pixels.
+    /// is at most one pixel of the finest level's render size, `"auto:N"` at most N pixels,
+    /// `"auto:style"` as the style asks ([`Subdivide::for_style`]).
     pub subdivide: Subdivide,
     /// How many times each level measures its loss on its fixed evaluation views (besides its
     /// start), for `loss.png`.
@@ -243,15 +276,6 @@ const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 /// views agree on stays (the judge's fg_ratio on the five pairs: −0.011 to +0.002,
 /// README "What the optimiser does"). Table 1's presets keep the paper's constant rate.
 const DRAFT_FINAL_RATE: f32 = 0.1;
-/// Draft refines a mesh until its mean edge is at most 4 px of its 128 px renders
-/// (`auto:4`): a mesh much coarser than the relief carves nothing. bob (250 vertices, 12 px
-/// edges) refined twice: the judge's fg_ratio 0.979 → 0.957 with the Great Wave, 1.000 →
-/// 0.898 with gravel, 0.990 → 0.975 with Kandinsky. Finer than 4 px is left alone, as
-/// refining it was not better on every style: once more on Spot (2.8 px) and the elephant
-/// (2.4 px), gravel gains (0.933 → 0.863, 0.952 → 0.910) but the Great Wave and Kandinsky
-/// lose (0.923 → 0.926 and Spot's horns shredded, 0.954 → 0.964); `--subdivide auto:2` asks
-/// for it (README, "What the optimiser does").
-const DRAFT_EDGE_PIXELS: f32 = 4.0;
 
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
@@ -345,9 +369,7 @@ pub fn preset(name: &str) -> Result<Config> {
             ..t(800, [0.25, 0.5, 1.0], [20.0, 5.0, 1.0], [4.0, 3.0, 1.0])
         },
         "draft" => Config {
-            subdivide: Subdivide::Auto {
-                edge_pixels: DRAFT_EDGE_PIXELS,
-            },
+            subdivide: Subdivide::AutoForStyle,
             relief_depth: DRAFT_RELIEF_DEPTH,
             relief_thickness_share: DRAFT_THICKNESS_SHARE,
             final_rate: DRAFT_FINAL_RATE,

@@ -43,8 +43,10 @@ use serde::Serialize;
 
 use crate::refine;
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
-use crate::style_image::{check_style_size, default_style, load_style, style_set};
-use config::{Config, LossChoice, Stage, apply_file, preset};
+use crate::style_image::{
+    check_style_size, default_style, flat_share, load_style, resized, style_long_side, style_set,
+};
+use config::{Config, LossChoice, Stage, Subdivide, apply_file, preset};
 use optimize::{Job, LevelRecord, Progress, optimise};
 use views::{Framing, fixed_directions};
 
@@ -431,6 +433,16 @@ fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, S
     Ok((style, style_name))
 }
 
+/// `config` with `subdivide = "auto:style"` settled for `style` as the finest level sees it.
+fn settle_subdivision(mut config: Config, style: &RgbImage) -> Config {
+    if config.subdivide == Subdivide::AutoForStyle {
+        let long_side = style_long_side(style, config.finest_render_size());
+        let share = flat_share(&resized(style, long_side));
+        config.subdivide = config.subdivide.for_style(share);
+    }
+    config
+}
+
 /// What every mesh of a run shares: the config, the style and the backends (opened for
 /// `mesh`'s size), with the output directory created.
 struct Session {
@@ -528,6 +540,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let (style, style_name) = load_checked_style(options, &config)?;
+    let config = settle_subdivision(config, &style);
     let user_mask = options
         .mask
         .as_ref()

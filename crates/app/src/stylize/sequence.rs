@@ -28,7 +28,7 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
-    resolve_config, subdivisions_for,
+    resolve_config, settle_subdivision, subdivisions_for,
 };
 use crate::refine::refined_with_mask;
 use crate::render::{grid, write_png};
@@ -369,8 +369,9 @@ pub fn run_sequence(
 ) -> Result<SequenceSummary> {
     let started = Instant::now();
     let config = resolve_config(options)?;
-    let loaded = Loaded::open(options, &config, range)?;
     let (style, style_name) = load_checked_style(options, &config)?;
+    let config = settle_subdivision(config, &style);
+    let loaded = Loaded::open(options, &config, range)?;
     let first = loaded.refine(options, *loaded.range.start())?;
     let session = Session::open(options, config, style, &first.mesh)?;
     let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
