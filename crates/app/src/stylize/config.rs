@@ -63,7 +63,9 @@ impl Subdivide {
     /// - styles with flat regions: refined to 2 px they lose (Spot with the Great Wave 0.923 →
     ///   0.926 and its horns shredded, the elephant with Kandinsky 0.954 → 0.964, bob three
     ///   times with the Great Wave 0.979 → 0.989); to 4 px only bob is refined (twice), and
-    ///   gains: the Great Wave 0.979 → 0.957, Kandinsky 0.990 → 0.975.
+    ///   gains: the Great Wave 0.979 → 0.957, Kandinsky 0.990 → 0.975;
+    /// - to a pixel is too far: Spot with gravel twice 0.867 (once 0.863), the camel (1.2 px)
+    ///   with brick once 0.955 (unrefined 0.921).
     pub fn for_style(self, flat_share: f32) -> Subdivide {
         match self {
             Subdivide::AutoForStyle if flat_share < Self::TEXTURED_FLAT_SHARE => {
