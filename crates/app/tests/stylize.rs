@@ -372,6 +372,34 @@ fn subdivide_refines_the_mesh_and_the_report_says_so() {
     assert_eq!(report["vertices"], 11714);
 }
 
+#[test]
+fn auto_style_refines_further_for_a_textured_style() {
+    let dir = tempfile::tempdir().unwrap();
+    // 642 vertices, edges of about 6 px at tiny's 64 px: auto:4 refines once, auto:2 twice.
+    let mesh_path = dir.path().join("ball.obj");
+    write_mesh(&mesh_path, &shapes::icosphere(3), Format::Obj).unwrap();
+    let one_step = dir.path().join("one.toml");
+    std::fs::write(
+        &one_step,
+        "levels = [{ scale = 1.0, lambda = 1.0, learning_rate = 0.001, iterations = 1, \
+         mask_ratio = 0.0, color_iterations = 0 }]\nheld_out_views = 1\n",
+    )
+    .unwrap();
+    let gravel = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/styles/gravel.png");
+    for (style, rule, vertices) in [(None, "auto:4", 2562), (Some(gravel), "auto:2", 10242)] {
+        let mut options = options(&dir.path().join(rule.replace(':', "_")));
+        (options.mesh, options.style) = (Some(mesh_path.clone()), style);
+        options.config = Some(one_step.clone());
+        options.subdivide = Some(Subdivide::AutoForStyle);
+        let summary = run(&options).unwrap();
+        assert_eq!(summary.vertices, vertices, "{rule}");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(options.out.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report["config"]["subdivide"], rule);
+    }
+}
+
 /// A [`Progress`] that stops the run after `stop_after` iterations and counts what it saw.
 struct StopAfter {
     stop_after: usize,

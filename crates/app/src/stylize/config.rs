@@ -81,8 +81,11 @@ impl std::str::FromStr for Subdivide {
     type Err = String;
 
     fn from_str(text: &str) -> Result<Self, String> {
-        let expected =
-            || format!("expected a number of times, \"auto\" or \"auto:PIXELS\", got {text:?}");
+        let expected = || {
+            format!(
+                "expected a number of times, \"auto\", \"auto:PIXELS\" or \"auto:style\", got {text:?}"
+            )
+        };
         match text {
             "auto" => return Ok(Subdivide::TO_PIXELS),
             "auto:style" => return Ok(Subdivide::AutoForStyle),
