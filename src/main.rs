@@ -320,6 +320,17 @@ fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The enclosed volume's change, "volume 1.2 → 1.3 (+8.3%)", or a note that there is none to
+/// change (an open surface such as a plane, whose signed volume is zero).
+fn volume_change(before: f64, after: f64) -> String {
+    if before != 0.0 {
+        let percent = 100.0 * (after / before - 1.0);
+        format!("volume {before:.4} → {after:.4} ({percent:+.1}%)")
+    } else {
+        "no enclosed volume".to_string()
+    }
+}
+
 /// The closing lines of a one-mesh run: what was written, and how stylized it is.
 fn print_summary(options: &Options, summary: &stylize::Summary) {
     let losses: Vec<String> = summary
@@ -329,7 +340,7 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         .collect();
     eprintln!(
         "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
-         vertices; loss per level {}; volume {:.4} → {:.4} ({:+.1}%)",
+         vertices; loss per level {}; {}",
         summary.mesh_path.display(),
         options.out.display(),
         summary.wall_seconds,
@@ -337,9 +348,7 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         summary.vertices_input,
         summary.vertices,
         losses.join(", "),
-        summary.volume_before,
-        summary.volume_after,
-        100.0 * (summary.volume_after / summary.volume_before - 1.0)
+        volume_change(summary.volume_before, summary.volume_after)
     );
     let held_out = &summary.held_out;
     eprintln!(
@@ -439,14 +448,7 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
             .map_or("kept from an earlier run".to_string(), |h| {
                 format!("held-out ratio {:.3}", h.ratio)
             });
-        let volume = if record.volume_before.abs() > 1e-12 {
-            format!(
-                "volume {:+.1}%",
-                100.0 * (record.volume_after / record.volume_before - 1.0)
-            )
-        } else {
-            "no enclosed volume".to_string()
-        };
+        let volume = volume_change(record.volume_before, record.volume_after);
         eprintln!(
             "frame {}: {} ({:.1} s, {held_out}, {volume})",
             record.frame, record.output, record.seconds

@@ -256,6 +256,35 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
 }
 
+/// An open sheet encloses no volume: the closing line says so instead of a change of
+/// "+inf%" (the embedded default's line, above, gives the percentage).
+#[test]
+fn stylize_an_open_sheet_says_it_has_no_enclosed_volume() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 12u32;
+    let positions = (0..(n + 1) * (n + 1))
+        .map(|i| glam::Vec3::new((i % (n + 1)) as f32, 0.0, (i / (n + 1)) as f32))
+        .collect();
+    let triangles = (0..n * n)
+        .flat_map(|c| {
+            let v = c / n * (n + 1) + c % n;
+            [[v, v + n + 2, v + 1], [v, v + n + 1, v + n + 2]]
+        })
+        .collect();
+    let sheet = dir.path().join("sheet.obj");
+    let mesh = meshstyle_geom::Mesh::new(positions, triangles);
+    meshstyle_geom::io::write_mesh(&sheet, &mesh, meshstyle_geom::io::Format::Obj).unwrap();
+    let config = quick_config(dir.path());
+    let stderr = stylize_tiny(
+        sheet.to_str().unwrap(),
+        &config,
+        &dir.path().join("out"),
+        &[],
+    );
+    assert!(stderr.contains("no enclosed volume"), "{stderr}");
+    assert!(!stderr.contains("inf"), "{stderr}");
+}
+
 /// The embedded default (Spot and the Great Wave) end to end through the binary, on the tiny
 /// preset and the CPU backend: all four outputs, in the requested format.
 #[test]

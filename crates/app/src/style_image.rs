@@ -96,11 +96,16 @@ pub const MIN_STYLE_SIDE: u32 = 32;
 pub const MAX_UPSCALE: u32 = 2;
 
 /// The long side a style image takes at a level whose renders are `render_size` px: the render
-/// size, capped at [`MAX_UPSCALE`]× the image's own long side (Table 1's 1500 px renders of
-/// Spot with the 665 px Great Wave use it at 1330 px).
+/// size, or more for a long narrow image whose short side would fall under [`MIN_STYLE_SIDE`]
+/// (a 3000 × 200 strip at 64 px renders is used at 480 × 32, not 64 × 4); capped at
+/// [`MAX_UPSCALE`]× the image's own long side (Table 1's 1500 px renders of Spot with the
+/// 665 px Great Wave use it at 1330 px).
 pub fn style_long_side(image: &RgbImage, render_size: u32) -> u32 {
     let (w, h) = image.dimensions();
-    render_size.min(MAX_UPSCALE * w.max(h))
+    let (long, short) = (u64::from(w.max(h)), u64::from(w.min(h).max(1)));
+    let narrow = (u64::from(MIN_STYLE_SIDE) * long).div_ceil(short);
+    let cap = u64::from(MAX_UPSCALE) * long;
+    u64::from(render_size).max(narrow).min(cap) as u32
 }
 
 /// The most rotated copies a style set may have.

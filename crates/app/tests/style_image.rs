@@ -47,10 +47,11 @@ fn bad_style_inputs_are_clear_errors() {
     std::fs::write(&junk, b"not a png").unwrap();
     let error = load_style(&junk).unwrap_err();
     assert!(format!("{error:#}").contains("junk.png"), "{error:#}");
-    let too_small = style_set(&default_style(), 40, 1, false)
-        .unwrap_err()
-        .to_string();
-    assert!(too_small.contains("40×27"), "{too_small}");
+    // An image is upscaled at most twice: 12 × 12 px gives 24 × 24, too small for relu4.
+    let tiny = resized(&default_style(), 12);
+    let tiny = image::imageops::resize(&tiny, 12, 12, image::imageops::FilterType::Triangle);
+    let too_small = style_set(&tiny, 64, 1, false).unwrap_err().to_string();
+    assert!(too_small.contains("24×24"), "{too_small}");
     // Renders larger than twice the image use it at twice its size, not blurrier.
     let (large, _) = style_set(&default_style(), 1500, 1, false).unwrap();
     assert_eq!((large[0].width, large[0].height), (1330, 900));
@@ -66,6 +67,22 @@ fn bad_style_inputs_are_clear_errors() {
         rotated.contains("where rotated") && rotated.contains("orientation_rotations = 4"),
         "{rotated}"
     );
+}
+
+#[test]
+fn a_narrow_style_keeps_a_short_side_that_relu4_can_use() {
+    // At 40 px renders the Great Wave (665 × 450) would be 40 × 27; it is used at 48 × 32.
+    let (wave, _) = style_set(&default_style(), 40, 1, false).unwrap();
+    assert_eq!((wave[0].width, wave[0].height), (48, 32));
+    // A 3000 × 200 strip at 64 px renders: 480 × 32, not 64 × 4.
+    let strip = image::imageops::resize(
+        &default_style(),
+        3000,
+        200,
+        image::imageops::FilterType::Triangle,
+    );
+    let (strip, _) = style_set(&strip, 64, 1, false).unwrap();
+    assert_eq!((strip[0].width, strip[0].height), (480, 32));
 }
 
 fn pattern(channels: usize, height: usize, width: usize) -> FeatureMap {

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use glam::Vec3;
 
 use crate::mesh::Mesh;
-use crate::topology::edges;
+use crate::topology::{Edge, edges};
 
 /// The topology of one 1-to-4 split: the new triangles and, for every new vertex (numbered
 /// after the old ones, in order), the edge it splits.
@@ -80,26 +80,31 @@ pub fn midpoint(mesh: &Mesh) -> Mesh {
 /// Loop subdivision: the midpoint split, with positions from Loop's masks. A new vertex on an
 /// interior edge ab with opposite vertices c, d goes to 3/8 (a + b) + 1/8 (c + d); an old
 /// interior vertex of valence n to (1 − nβ) v + β Σ neighbours, β = 3/(8n) (Warren's weights;
-/// 3/16 for n = 3). Boundary and non-manifold edges are creases: their new vertices are
-/// midpoints, and a vertex on them moves by the 1D rule 3/4 v + 1/8 (a + b) when it has exactly
-/// two crease neighbours meeting at 150° or more, and stays otherwise (corners, junctions).
+/// 3/16 for n = 3). Boundary, non-manifold and sharp edges (faces folded by more than
+/// [`SHARP_FOLD`]) are creases, as in Hoppe et al.'s piecewise smooth subdivision (1994): their
+/// new vertices are midpoints, and a vertex on them moves by the 1D rule 3/4 v + 1/8 (a + b)
+/// when it has exactly two crease neighbours meeting at 150° or more, and stays otherwise
+/// (corners, junctions). So a cube or a tetrahedron keeps its shape, where the smooth rule alone
+/// would round it into a blob of a fraction of its volume.
 pub fn loop_subdivide(mesh: &Mesh) -> Mesh {
     let n = mesh.positions.len();
     let p = &mesh.positions;
     let split = split(n, &mesh.triangles);
     let edge_list = edges(&mesh.triangles);
+    let crease: Vec<bool> = edge_list.iter().map(|e| is_crease(p, e)).collect();
     let edge_point: HashMap<(u32, u32), Vec3> = edge_list
         .iter()
-        .map(|e| {
+        .zip(&crease)
+        .map(|(e, &crease)| {
             let [a, b] = e.vertices.map(|i| p[i as usize]);
             let point = match e.opposite[..] {
-                [c, d] => (a + b) * 0.375 + (p[c as usize] + p[d as usize]) * 0.125,
+                [c, d] if !crease => (a + b) * 0.375 + (p[c as usize] + p[d as usize]) * 0.125,
                 _ => (a + b) * 0.5,
             };
             ((e.vertices[0], e.vertices[1]), point)
         })
         .collect();
-    let mut positions = old_vertex_points(p, &edge_list);
+    let mut positions = old_vertex_points(p, &edge_list, &crease);
     positions.extend(split.parents.iter().map(|key| edge_point[key]));
     refined(mesh, split, positions)
 }
@@ -108,27 +113,46 @@ pub fn loop_subdivide(mesh: &Mesh) -> Mesh {
 /// corner and keeps its position.
 const CORNER_ANGLE: f32 = 2.618;
 
+/// An interior edge whose two faces' normals differ by more than this angle (radians; 60°) is a
+/// sharp feature and subdivided as a crease. Smooth but coarse meshes stay under it (of bob's
+/// 750 edges, 2 fold by more than 60° and none by more than 66°; a cube's edges fold by 90°).
+pub const SHARP_FOLD: f32 = std::f32::consts::FRAC_PI_3;
+
+/// Whether Loop subdivision treats `e` as a crease: a boundary, a non-manifold edge, or one
+/// whose faces abc and bad fold by more than [`SHARP_FOLD`] (the angle between their normals).
+fn is_crease(p: &[Vec3], e: &Edge) -> bool {
+    let [c, d] = match e.opposite[..] {
+        [c, d] => [c, d].map(|i| p[i as usize]),
+        _ => return true,
+    };
+    let [a, b] = e.vertices.map(|i| p[i as usize]);
+    let first = (b - a).cross(c - a);
+    let second = (d - a).cross(b - a);
+    first.angle_between(second) > SHARP_FOLD
+}
+
 /// Loop's rule for the old vertices (see [`loop_subdivide`]).
-fn old_vertex_points(p: &[Vec3], edge_list: &[crate::topology::Edge]) -> Vec<Vec3> {
+fn old_vertex_points(p: &[Vec3], edge_list: &[Edge], crease: &[bool]) -> Vec<Vec3> {
     let n = p.len();
     let mut ring_sum = vec![Vec3::ZERO; n];
     let mut valence = vec![0u32; n];
-    let mut crease: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for e in edge_list {
+    let mut crease_neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (e, &is_crease) in edge_list.iter().zip(crease) {
         let [a, b] = e.vertices.map(|i| i as usize);
         ring_sum[a] += p[b];
         ring_sum[b] += p[a];
         valence[a] += 1;
         valence[b] += 1;
-        if e.opposite.len() != 2 {
-            crease[a].push(b);
-            crease[b].push(a);
+        if is_crease {
+            crease_neighbours[a].push(b);
+            crease_neighbours[b].push(a);
         }
     }
     (0..n)
-        .map(|v| match (&crease[v][..], valence[v]) {
+        .map(|v| match (&crease_neighbours[v][..], valence[v]) {
             ([], 0) => p[v],
-            ([], k) => {
+            // Smooth, or a dart (one crease ending here): Loop's smooth rule.
+            ([] | [_], k) => {
                 let beta = if k == 3 {
                     3.0 / 16.0
                 } else {

@@ -86,6 +86,45 @@ fn loop_keeps_a_plane_flat_and_its_boundary_on_the_boundary() {
 }
 
 #[test]
+fn loop_keeps_sharp_edges_as_creases() {
+    // A cube's edges fold by 90° and a tetrahedron's by 109.5°, over SHARP_FOLD: three Loop
+    // steps keep both solids exactly (the smooth rule alone shrinks a tetrahedron to about a
+    // tenth of its volume), and every cube vertex stays on the cube's faces.
+    let cube = shapes::unit_cube();
+    let refined = (0..3).fold(cube.clone(), |m, _| loop_subdivide(&m));
+    assert_eq!(refined.vertex_count(), 386);
+    for p in &refined.positions {
+        let outside = (*p - Vec3::splat(0.5)).abs().max_element();
+        assert!(
+            (outside - 0.5).abs() < 1e-5,
+            "vertex {p} left the cube's surface"
+        );
+    }
+    let tetrahedron = shapes::tetrahedron();
+    for (name, mesh) in [("cube", &cube), ("tetrahedron", &tetrahedron)] {
+        let after = (0..3).fold(mesh.clone(), |m, _| loop_subdivide(&m));
+        let ratio = enclosed_volume(&after) / enclosed_volume(mesh);
+        assert!((ratio - 1.0).abs() < 1e-4, "{name}: volume ratio {ratio}");
+    }
+}
+
+#[test]
+fn loop_rounds_a_coarse_smooth_mesh() {
+    // An icosahedron's edges fold by 41.8°, under SHARP_FOLD: Loop's smooth rule applies, and
+    // pulls the 12 vertices inwards while the face centres stay well inside the sphere.
+    let mesh = shapes::icosphere(0);
+    let refined = loop_subdivide(&loop_subdivide(&mesh));
+    let radii: Vec<f32> = refined.positions.iter().map(|p| p.length()).collect();
+    let hi = radii.iter().cloned().fold(f32::MIN, f32::max);
+    let lo = radii.iter().cloned().fold(f32::MAX, f32::min);
+    assert!(
+        hi < 0.95,
+        "the icosahedron's corners were kept (max radius {hi})"
+    );
+    assert!(hi - lo < 0.1, "radii in [{lo}, {hi}]: not rounded");
+}
+
+#[test]
 fn subdivision_interpolates_attributes_linearly() {
     for refine in [loop_subdivide, midpoint] {
         let mesh = with_mask(shapes::icosphere(0));

@@ -14,7 +14,7 @@ use crate::style_image::MAX_ROTATIONS;
 #[serde(deny_unknown_fields)]
 pub struct Level {
     /// Image scale: renders are `resolution · scale` pixels square, and the style image is
-    /// resized to the same long side.
+    /// resized to the same long side ([`crate::style_image::style_long_side`]).
     pub scale: f32,
     /// λ of M = I + λL (Eq. 3).
     pub lambda: f64,
