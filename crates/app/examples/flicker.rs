@@ -8,13 +8,16 @@
 //! cargo run --release -p meshstyle-app --example flicker -- 'frames/cloth_%04d.obj' OUT_DIR
 //! ```
 //!
-//! Each output is `OUT_DIR/<input file name>`; frames without an output are skipped.
+//! Each output is `OUT_DIR/<input file name>`; frames without an output are skipped. Where the
+//! run refined the frames (`subdivide`), each input is Loop-subdivided as the run did until its
+//! vertex count is the output's.
 
 use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::io::{read_mesh, sequence};
 use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::subdivision::loop_subdivide;
 use meshstyle_geom::transport::{semi_lagrangian, velocities};
 
 fn main() -> Result<()> {
@@ -31,10 +34,9 @@ fn main() -> Result<()> {
             previous = None;
             continue;
         }
-        let (input, stylized) = (read_mesh(&path)?, read_mesh(&output)?);
-        if stylized.positions.len() != input.positions.len() {
-            bail!("{}: other vertices than its input", output.display());
-        }
+        let stylized = read_mesh(&output)?;
+        let input = refined_like(read_mesh(&path)?, &stylized)
+            .with_context(|| output.display().to_string())?;
         let displacement = difference(&stylized.positions, &input.positions);
         if let Some((before, before_displacement)) = &previous {
             let carried = transported(before, before_displacement, &input)?;
@@ -55,6 +57,22 @@ fn main() -> Result<()> {
         ratios.len()
     );
     Ok(())
+}
+
+/// `input` Loop-subdivided until it has as many vertices as `stylized` (as `subdivide` refines
+/// each frame before stylizing it).
+fn refined_like(mut input: Mesh, stylized: &Mesh) -> Result<Mesh> {
+    while input.positions.len() < stylized.positions.len() {
+        let finer = loop_subdivide(&input);
+        if finer.positions.len() == input.positions.len() {
+            break;
+        }
+        input = finer;
+    }
+    if input.positions.len() != stylized.positions.len() {
+        bail!("other vertices than its input, refined or not");
+    }
+    Ok(input)
 }
 
 /// T(d_{t−1}) on `frame`'s vertices.
