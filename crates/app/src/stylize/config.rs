@@ -55,7 +55,8 @@ impl Subdivide {
     /// are. Relief needs vertices at about the scale of the style's cells, so a mesh much
     /// coarser than the relief carves nothing, while a style with flat regions is matched by
     /// flat facets and finer vertices only shred thin parts. Measured on `draft` (the judge's
-    /// fg_ratio, README "What the optimiser does"), unrefined → refined:
+    /// fg_ratio, README "What the optimiser does"), unrefined → refined (the refinement's
+    /// sharp creases, added later, move these by −0.013 to +0.006):
     /// - textured styles, refined to 2 px: bob (250 vertices, 12 px edges, three times) with
     ///   gravel 1.000 → 0.842; Spot (2.8 px, once) with gravel 0.933 → 0.863, grass 0.939 →
     ///   0.910, van Gogh 0.940 → 0.939; the elephant (2.4 px, once) with gravel 0.952 → 0.910,
@@ -87,16 +88,15 @@ impl std::str::FromStr for Subdivide {
             )
         };
         match text {
-            "auto" => return Ok(Subdivide::TO_PIXELS),
-            "auto:style" => return Ok(Subdivide::AutoForStyle),
-            _ => {}
-        }
-        match text.strip_prefix("auto:").map(str::parse::<f32>) {
-            Some(Ok(edge_pixels)) if edge_pixels.is_finite() && edge_pixels > 0.0 => {
-                Ok(Subdivide::Auto { edge_pixels })
-            }
-            Some(_) => Err(expected()),
-            None => text.parse().map(Subdivide::Times).map_err(|_| expected()),
+            "auto" => Ok(Subdivide::TO_PIXELS),
+            "auto:style" => Ok(Subdivide::AutoForStyle),
+            _ => match text.strip_prefix("auto:").map(str::parse::<f32>) {
+                Some(Ok(edge_pixels)) if edge_pixels.is_finite() && edge_pixels > 0.0 => {
+                    Ok(Subdivide::Auto { edge_pixels })
+                }
+                Some(_) => Err(expected()),
+                None => text.parse().map(Subdivide::Times).map_err(|_| expected()),
+            },
         }
     }
 }
