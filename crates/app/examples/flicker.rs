@@ -17,7 +17,7 @@ use glam::Vec3;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::io::{read_mesh, sequence};
 use meshstyle_geom::shepard::ShepardInterpolator;
-use meshstyle_geom::subdivision::loop_subdivide;
+use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_with};
 use meshstyle_geom::transport::{semi_lagrangian, velocities};
 
 fn main() -> Result<()> {
@@ -27,7 +27,15 @@ fn main() -> Result<()> {
     };
     let mut previous: Option<(Mesh, Vec<Vec3>)> = None;
     let mut ratios = Vec::new();
-    for path in sequence::resolve(pattern)? {
+    let paths = sequence::resolve(pattern)?;
+    let inputs = paths.iter().map(read_mesh).collect::<Result<Vec<_>>>()?;
+    // As `stylize` refines a shot: with the first frame's sharp features when all frames share
+    // its topology, each frame's own otherwise.
+    let shared = inputs
+        .windows(2)
+        .all(|pair| pair[0].same_topology(&pair[1]))
+        .then(|| SharpFeatures::of(&inputs[0]));
+    for (path, input) in paths.iter().zip(inputs) {
         let name = path.file_name().context("a file name")?;
         let output = std::path::Path::new(out).join(name);
         if !output.is_file() {
@@ -35,7 +43,8 @@ fn main() -> Result<()> {
             continue;
         }
         let stylized = read_mesh(&output)?;
-        let input = refined_like(read_mesh(&path)?, &stylized)
+        let features = shared.clone().unwrap_or_else(|| SharpFeatures::of(&input));
+        let input = refined_like(input, features, &stylized)
             .with_context(|| output.display().to_string())?;
         let displacement = difference(&stylized.positions, &input.positions);
         if let Some((before, before_displacement)) = &previous {
@@ -59,15 +68,15 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// `input` Loop-subdivided until it has as many vertices as `stylized` (as `subdivide` refines
-/// each frame before stylizing it).
-fn refined_like(mut input: Mesh, stylized: &Mesh) -> Result<Mesh> {
+/// `input` Loop-subdivided, keeping `features`, until it has as many vertices as `stylized` (as
+/// `subdivide` refines each frame before stylizing it).
+fn refined_like(mut input: Mesh, mut features: SharpFeatures, stylized: &Mesh) -> Result<Mesh> {
     while input.positions.len() < stylized.positions.len() {
-        let finer = loop_subdivide(&input);
+        let (finer, finer_features) = loop_subdivide_with(&input, &features);
         if finer.positions.len() == input.positions.len() {
             break;
         }
-        input = finer;
+        (input, features) = (finer, finer_features);
     }
     if input.positions.len() != stylized.positions.len() {
         bail!("other vertices than its input, refined or not");

@@ -1,11 +1,11 @@
 //! Mesh refinement before stylizing: relief needs vertices at about pixel scale, and users'
 //! meshes often have far fewer (Spot has 2,930 for renders of 128² and more). Loop subdivision
-//! ([`meshstyle_geom::subdivision::loop_subdivide`]) carries colours, velocities and scalar
-//! attributes (user masks among them) onto the new vertices.
+//! ([`meshstyle_geom::subdivision::loop_subdivide_times`]) carries colours, velocities and
+//! scalar attributes (user masks among them) onto the new vertices, and keeps sharp features.
 
 use anyhow::{Result, bail};
 use meshstyle_geom::Mesh;
-use meshstyle_geom::subdivision::{loop_subdivide, mean_edge_length};
+use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_times, mean_edge_length};
 
 use crate::stylize::config::Subdivide;
 
@@ -46,18 +46,20 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
 /// The attribute name a user mask travels under through the subdivision.
 const MASK_ATTRIBUTE: &str = "meshstyle:user-mask";
 
-/// `mesh` Loop-subdivided `times` times, and the per-vertex `mask` interpolated onto the new
-/// vertices as the mesh's own attributes are.
+/// `mesh` Loop-subdivided `times` times keeping `features` (tagged on `mesh` or on a mesh of its
+/// topology), and the per-vertex `mask` interpolated onto the new vertices as the mesh's own
+/// attributes are.
 pub fn refined_with_mask(
     mesh: &Mesh,
     times: u32,
+    features: &SharpFeatures,
     mask: Option<Vec<f32>>,
 ) -> (Mesh, Option<Vec<f32>>) {
     let mut carrying = mesh.clone();
     if let Some(mask) = mask {
         carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
     }
-    let mut refined = (0..times).fold(carrying, |m, _| loop_subdivide(&m));
+    let mut refined = loop_subdivide_times(&carrying, times, features);
     let mask = refined.attributes.remove(MASK_ATTRIBUTE);
     (refined, mask)
 }

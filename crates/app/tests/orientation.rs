@@ -199,44 +199,49 @@ fn share_along(input: &Mesh, output: &Mesh, field: impl Fn(Vec3) -> Vec3) -> f32
     (along / total) as f32
 }
 
-/// Stylizes under constant:1,0,0 and constant:0,1,0 within `budget` and checks that the
-/// relief's stripes run along x, then turn by 90° ± 20°.
-fn check_constant_fields_turn_the_relief(budget: &Budget) {
-    let dir = tempfile::tempdir().unwrap();
+/// The direction in degrees (0° along x, 90° along y) of the relief's stripes on the sphere
+/// stylized under `field` within `budget`, seen from the front; checked to be clear.
+fn stripe_angle(dir: &Path, field: &str, budget: &Budget) -> f32 {
+    let (input, output) = stylize_sphere(dir, field, budget);
     let front = ViewDirection::new(0.0, 0.0);
-    let mut directions = Vec::new();
-    for field in ["constant:1,0,0", "constant:0,1,0"] {
-        let (input, output) = stylize_sphere(dir.path(), field, budget);
-        let (angle, coherence) = stripe_direction(&difference_gradients(&input, &output, front));
-        eprintln!("{field}: stripes at {angle:.1}°, coherence {coherence:.2}");
-        assert!(
-            coherence > 0.15,
-            "{field}: no clear direction (coherence {coherence:.2})"
-        );
-        directions.push(angle);
-    }
-    let turn = (directions[1] - directions[0]).rem_euclid(180.0);
+    let (angle, coherence) = stripe_direction(&difference_gradients(&input, &output, front));
+    eprintln!("{field}: stripes at {angle:.1}°, coherence {coherence:.2}");
     assert!(
-        (70.0..=110.0).contains(&turn),
-        "x field: stripes at {:.1}°, y field: {:.1}°: a turn of {turn:.1}°, not 90° ± 20°",
-        directions[0],
-        directions[1]
+        coherence > 0.15,
+        "{field}: no clear direction (coherence {coherence:.2})"
     );
-    assert!(
-        directions[0] < 20.0 || directions[0] > 160.0,
-        "the x field's stripes run along x: {:.1}°",
-        directions[0]
-    );
+    angle
 }
 
+/// Under constant:1,0,0 the style's horizontal stripes run along x; under constant:0,1,0 they
+/// turn by 90° ± 20°.
 #[test]
 fn a_constant_field_turns_the_relief_with_it() {
-    check_constant_fields_turn_the_relief(&CPU);
+    let dir = tempfile::tempdir().unwrap();
+    let along_x = stripe_angle(dir.path(), "constant:1,0,0", &CPU);
+    let along_y = stripe_angle(dir.path(), "constant:0,1,0", &CPU);
+    let turn = (along_y - along_x).rem_euclid(180.0);
+    assert!(
+        (70.0..=110.0).contains(&turn),
+        "x field: stripes at {along_x:.1}°, y field: {along_y:.1}°: a turn of {turn:.1}°, not 90° ± 20°"
+    );
+    assert!(
+        !(20.0..=160.0).contains(&along_x),
+        "the x field's stripes run along x: {along_x:.1}°"
+    );
 }
 
+/// On wgpu, within lavapipe's budget, the field that needs the style's quarter-turned copy
+/// (constant:0,1,0; the stripes are horizontal in the image) turns the stripes to 90° ± 20°.
+/// The CPU test above checks both fields; one run here keeps CI's time down.
 #[test]
 fn a_constant_field_turns_the_relief_on_the_gpu() {
-    check_constant_fields_turn_the_relief(&GPU);
+    let dir = tempfile::tempdir().unwrap();
+    let along_y = stripe_angle(dir.path(), "constant:0,1,0", &GPU);
+    assert!(
+        (70.0..=110.0).contains(&along_y),
+        "the y field's stripes run along y on the GPU: {along_y:.1}°"
+    );
 }
 
 #[test]

@@ -3,7 +3,7 @@
 //! away from extraordinary vertices). Per-vertex data — colours, velocities, scalar attributes
 //! such as user masks — is interpolated linearly onto the new vertices in both.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use glam::Vec3;
 
@@ -77,36 +77,57 @@ pub fn midpoint(mesh: &Mesh) -> Mesh {
     refined(mesh, split, positions)
 }
 
-/// Loop subdivision: the midpoint split, with positions from Loop's masks. A new vertex on an
-/// interior edge ab with opposite vertices c, d goes to 3/8 (a + b) + 1/8 (c + d); an old
-/// interior vertex of valence n to (1 − nβ) v + β Σ neighbours, β = 3/(8n) (Warren's weights;
-/// 3/16 for n = 3). Boundary, non-manifold and sharp edges (faces folded by more than
-/// [`SHARP_FOLD`]) are creases, as in Hoppe et al.'s piecewise smooth subdivision (1994): their
-/// new vertices are midpoints, and a vertex on them moves by the 1D rule 3/4 v + 1/8 (a + b)
-/// when it has exactly two crease neighbours meeting at 150° or more, and stays otherwise
-/// (corners, junctions). So a cube or a tetrahedron keeps its shape, where the smooth rule alone
-/// would round it into a blob of a fraction of its volume.
+/// Loop subdivision: the midpoint split, with positions from Loop's masks, keeping the sharp
+/// features detected on `mesh` ([`SharpFeatures::of`]).
 pub fn loop_subdivide(mesh: &Mesh) -> Mesh {
-    let n = mesh.positions.len();
+    loop_subdivide_with(mesh, &SharpFeatures::of(mesh)).0
+}
+
+/// `mesh` Loop-subdivided `times` times, keeping `features` (tagged on `mesh` or on another
+/// mesh of its topology, such as a sequence's first frame) and carrying them to each level.
+pub fn loop_subdivide_times(mesh: &Mesh, times: u32, features: &SharpFeatures) -> Mesh {
+    let mut level = (mesh.clone(), features.clone());
+    for _ in 0..times {
+        level = loop_subdivide_with(&level.0, &level.1);
+    }
+    level.0
+}
+
+/// One Loop step with the sharp features given, and the features of the refined mesh. A new
+/// vertex on an interior smooth edge ab with opposite vertices c, d goes to 3/8 (a + b) +
+/// 1/8 (c + d), one on a crease to its midpoint; an old vertex of valence n with fewer than two
+/// crease edges to (1 − nβ) v + β Σ neighbours, β = 3/(8n) (Warren's weights; 3/16 for n = 3);
+/// one with two crease edges a, b (not a corner) by the 1D rule 3/4 v + 1/8 (a + b); a corner
+/// stays. So a cube or a tetrahedron keeps its shape, where the smooth rule alone would round it
+/// into a blob of a fraction of its volume.
+///
+/// Panics when `features` were tagged on a mesh with another vertex count.
+pub fn loop_subdivide_with(mesh: &Mesh, features: &SharpFeatures) -> (Mesh, SharpFeatures) {
     let p = &mesh.positions;
-    let split = split(n, &mesh.triangles);
+    assert_eq!(
+        features.corners.len(),
+        p.len(),
+        "sharp features tagged on a mesh of another topology"
+    );
+    let split = split(p.len(), &mesh.triangles);
     let edge_list = edges(&mesh.triangles);
-    let crease: Vec<bool> = edge_list.iter().map(|e| is_crease(p, e)).collect();
     let edge_point: HashMap<(u32, u32), Vec3> = edge_list
         .iter()
-        .zip(&crease)
-        .map(|(e, &crease)| {
+        .map(|e| {
             let [a, b] = e.vertices.map(|i| p[i as usize]);
             let point = match e.opposite[..] {
-                [c, d] if !crease => (a + b) * 0.375 + (p[c as usize] + p[d as usize]) * 0.125,
+                [c, d] if !features.is_crease(e) => {
+                    (a + b) * 0.375 + (p[c as usize] + p[d as usize]) * 0.125
+                }
                 _ => (a + b) * 0.5,
             };
             ((e.vertices[0], e.vertices[1]), point)
         })
         .collect();
-    let mut positions = old_vertex_points(p, &edge_list, &crease);
+    let mut positions = old_vertex_points(p, &edge_list, features);
     positions.extend(split.parents.iter().map(|key| edge_point[key]));
-    refined(mesh, split, positions)
+    let children = features.refined(&split);
+    (refined(mesh, split, positions), children)
 }
 
 /// A crease vertex whose two crease edges meet at less than this angle (radians; 150°) is a
@@ -118,9 +139,74 @@ const CORNER_ANGLE: f32 = 2.618;
 /// 750 edges, 2 fold by more than 60° and none by more than 66°; a cube's edges fold by 90°).
 pub const SHARP_FOLD: f32 = std::f32::consts::FRAC_PI_3;
 
-/// Whether Loop subdivision treats `e` as a crease: a boundary, a non-manifold edge, or one
-/// whose faces abc and bad fold by more than [`SHARP_FOLD`] (the angle between their normals).
-fn is_crease(p: &[Vec3], e: &Edge) -> bool {
+/// The features Loop subdivision keeps sharp, as in Hoppe et al.'s piecewise smooth
+/// subdivision (1994): crease edges and corner vertices, tagged once on a control mesh and
+/// carried to the children at each step (a crease's two halves are creases; the new vertices
+/// are never corners). Tagging once keeps the rules of every frame of a sequence the same,
+/// whatever its folds do from frame to frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SharpFeatures {
+    /// Crease edges, smaller index first.
+    creases: HashSet<(u32, u32)>,
+    /// Per vertex: whether it is a corner.
+    corners: Vec<bool>,
+}
+
+impl SharpFeatures {
+    /// The features of `mesh`: its boundary and non-manifold edges, the edges whose faces fold
+    /// by more than [`SHARP_FOLD`], and as corners the vertices on three or more creases or on
+    /// two that meet at less than 150°.
+    pub fn of(mesh: &Mesh) -> Self {
+        let p = &mesh.positions;
+        let creases: HashSet<(u32, u32)> = edges(&mesh.triangles)
+            .iter()
+            .filter(|e| folds_sharply(p, e))
+            .map(|e| (e.vertices[0], e.vertices[1]))
+            .collect();
+        let corners = crease_neighbours(p.len(), &creases)
+            .iter()
+            .enumerate()
+            .map(|(v, around)| match around[..] {
+                [] | [_] => false,
+                [a, b] => (p[a] - p[v]).angle_between(p[b] - p[v]) < CORNER_ANGLE,
+                _ => true,
+            })
+            .collect();
+        Self { creases, corners }
+    }
+
+    /// How many edges are creases.
+    pub fn crease_count(&self) -> usize {
+        self.creases.len()
+    }
+
+    fn is_crease(&self, e: &Edge) -> bool {
+        self.creases.contains(&(e.vertices[0], e.vertices[1]))
+    }
+
+    /// The features after `split`: each crease's two halves, and no new corners.
+    fn refined(&self, split: &Split) -> Self {
+        let old = self.corners.len() as u32;
+        let ordered = |i: u32, j: u32| (i.min(j), i.max(j));
+        let creases = split
+            .parents
+            .iter()
+            .enumerate()
+            .filter(|(_, parent)| self.creases.contains(parent))
+            .flat_map(|(k, &(a, b))| {
+                let mid = old + k as u32;
+                [ordered(a, mid), ordered(mid, b)]
+            })
+            .collect();
+        let mut corners = self.corners.clone();
+        corners.resize(self.corners.len() + split.parents.len(), false);
+        Self { creases, corners }
+    }
+}
+
+/// Whether `e` is sharp by its geometry: a boundary, a non-manifold edge, or one whose faces
+/// abc and bad fold by more than [`SHARP_FOLD`] (the angle between their normals).
+fn folds_sharply(p: &[Vec3], e: &Edge) -> bool {
     let [c, d] = match e.opposite[..] {
         [c, d] => [c, d].map(|i| p[i as usize]),
         _ => return true,
@@ -131,25 +217,32 @@ fn is_crease(p: &[Vec3], e: &Edge) -> bool {
     first.angle_between(second) > SHARP_FOLD
 }
 
-/// Loop's rule for the old vertices (see [`loop_subdivide`]).
-fn old_vertex_points(p: &[Vec3], edge_list: &[Edge], crease: &[bool]) -> Vec<Vec3> {
+/// Each vertex's neighbours across crease edges.
+fn crease_neighbours(n: usize, creases: &HashSet<(u32, u32)>) -> Vec<Vec<usize>> {
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for &(a, b) in creases {
+        around[a as usize].push(b as usize);
+        around[b as usize].push(a as usize);
+    }
+    around
+}
+
+/// Loop's rule for the old vertices (see [`loop_subdivide_with`]).
+fn old_vertex_points(p: &[Vec3], edge_list: &[Edge], features: &SharpFeatures) -> Vec<Vec3> {
     let n = p.len();
     let mut ring_sum = vec![Vec3::ZERO; n];
     let mut valence = vec![0u32; n];
-    let mut crease_neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (e, &is_crease) in edge_list.iter().zip(crease) {
+    for e in edge_list {
         let [a, b] = e.vertices.map(|i| i as usize);
         ring_sum[a] += p[b];
         ring_sum[b] += p[a];
         valence[a] += 1;
         valence[b] += 1;
-        if is_crease {
-            crease_neighbours[a].push(b);
-            crease_neighbours[b].push(a);
-        }
     }
+    let around = crease_neighbours(n, &features.creases);
     (0..n)
-        .map(|v| match (&crease_neighbours[v][..], valence[v]) {
+        .map(|v| match (&around[v][..], valence[v]) {
+            _ if features.corners[v] => p[v],
             ([], 0) => p[v],
             // Smooth, or a dart (one crease ending here): Loop's smooth rule.
             ([] | [_], k) => {
@@ -160,9 +253,7 @@ fn old_vertex_points(p: &[Vec3], edge_list: &[Edge], crease: &[bool]) -> Vec<Vec
                 };
                 p[v] * (1.0 - k as f32 * beta) + ring_sum[v] * beta
             }
-            (&[a, b], _) if (p[a] - p[v]).angle_between(p[b] - p[v]) >= CORNER_ANGLE => {
-                p[v] * 0.75 + (p[a] + p[b]) * 0.125
-            }
+            (&[a, b], _) => p[v] * 0.75 + (p[a] + p[b]) * 0.125,
             _ => p[v],
         })
         .collect()

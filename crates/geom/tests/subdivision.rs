@@ -5,7 +5,10 @@ mod common;
 use common::TestRng;
 use glam::Vec3;
 use meshstyle_geom::measure::{enclosed_volume, signed_volume, volume_gradient};
-use meshstyle_geom::subdivision::{loop_subdivide, mean_edge_length, midpoint};
+use meshstyle_geom::subdivision::{
+    SharpFeatures, loop_subdivide, loop_subdivide_times, loop_subdivide_with, mean_edge_length,
+    midpoint,
+};
 use meshstyle_geom::topology::edges;
 use meshstyle_geom::{Mesh, shapes};
 
@@ -15,6 +18,44 @@ fn with_mask(mut mesh: Mesh) -> Mesh {
         .insert("mask".into(), (0..n).map(|i| (i % 2) as f32).collect());
     mesh.colors = Some((0..n).map(|i| Vec3::splat(i as f32 / n as f32)).collect());
     mesh
+}
+
+/// A triangulated n × n grid of unit squares in z = 0, with (0, 0) at vertex 0.
+fn grid(n: usize) -> Mesh {
+    let positions: Vec<Vec3> = (0..n * n)
+        .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+        .collect();
+    let mut triangles = Vec::new();
+    for y in 0..n - 1 {
+        for x in 0..n - 1 {
+            let v = (y * n + x) as u32;
+            let m = n as u32;
+            triangles.push([v, v + 1, v + m + 1]);
+            triangles.push([v, v + m + 1, v + m]);
+        }
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// A 5 × 5 grid folded by `fold` (radians) along its middle column x = 0: the half x ≤ 0 stays
+/// in z = 0, the half x ≥ 0 turns about the y axis.
+fn hinge(fold: f32) -> Mesh {
+    let mut mesh = grid(5);
+    for p in &mut mesh.positions {
+        let x = p.x - 2.0;
+        *p = if x <= 0.0 {
+            Vec3::new(x, p.y, 0.0)
+        } else {
+            Vec3::new(x * fold.cos(), p.y, x * fold.sin())
+        };
+    }
+    mesh
+}
+
+/// How far `p` lies from the nearer of `hinge(fold)`'s two half-planes.
+fn off_the_halves(p: Vec3, fold: f32) -> f32 {
+    let turned_normal = Vec3::new(-fold.sin(), 0.0, fold.cos());
+    p.z.abs().min(p.dot(turned_normal).abs())
 }
 
 #[test]
@@ -56,19 +97,9 @@ fn loop_keeps_a_plane_flat_and_its_boundary_on_the_boundary() {
     // A triangulated 5 × 5 grid in z = 0: every point stays in the plane, boundary vertices
     // (crease rule) stay on the square's boundary lines, and its corners stay put.
     let n = 5;
-    let positions: Vec<Vec3> = (0..n * n)
-        .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
-        .collect();
-    let mut triangles = Vec::new();
-    for y in 0..n - 1 {
-        for x in 0..n - 1 {
-            let v = (y * n + x) as u32;
-            let m = n as u32;
-            triangles.push([v, v + 1, v + m + 1]);
-            triangles.push([v, v + m + 1, v + m]);
-        }
-    }
-    let refined = loop_subdivide(&Mesh::new(positions.clone(), triangles));
+    let mesh = grid(n);
+    let positions = mesh.positions.clone();
+    let refined = loop_subdivide(&mesh);
     assert!(refined.positions.iter().all(|p| p.z.abs() < 1e-6));
     for corner in [0, n - 1, n * (n - 1), n * n - 1] {
         assert_eq!(refined.positions[corner], positions[corner]);
@@ -106,6 +137,49 @@ fn loop_keeps_sharp_edges_as_creases() {
         let ratio = enclosed_volume(&after) / enclosed_volume(mesh);
         assert!((ratio - 1.0).abs() < 1e-4, "{name}: volume ratio {ratio}");
     }
+}
+
+#[test]
+fn sharp_features_are_carried_to_the_children() {
+    // Tagged once on the cube (its 12 edges; the 6 face diagonals are flat), each crease
+    // splits into two, and three steps with the carried tags give what re-tagging each level
+    // gives.
+    let cube = shapes::unit_cube();
+    let features = SharpFeatures::of(&cube);
+    assert_eq!(features.crease_count(), 12);
+    let (once, carried) = loop_subdivide_with(&cube, &features);
+    assert_eq!(carried.crease_count(), 24);
+    assert_eq!(carried, SharpFeatures::of(&once));
+    let retagged = (0..3).fold(cube.clone(), |m, _| loop_subdivide(&m));
+    assert_eq!(loop_subdivide_times(&cube, 3, &features), retagged);
+}
+
+#[test]
+fn features_tagged_on_one_frame_keep_the_rule_in_another() {
+    // Folded by 90°, the hinge is a crease; folded by 40° (another frame of one topology) it
+    // is not, and the smooth rule rounds it. Refined with the 90° frame's tags, the 40° frame
+    // keeps its two halves flat.
+    let (sharp, gentle) = (90f32.to_radians(), 40f32.to_radians());
+    let tags = SharpFeatures::of(&hinge(sharp));
+    let own = SharpFeatures::of(&hinge(gentle));
+    assert!(tags.crease_count() > own.crease_count());
+    let with_tags = loop_subdivide_times(&hinge(gentle), 2, &tags);
+    let worst = |mesh: &Mesh| {
+        mesh.positions
+            .iter()
+            .map(|&p| off_the_halves(p, gentle))
+            .fold(0.0, f32::max)
+    };
+    assert!(
+        worst(&with_tags) < 1e-5,
+        "off the halves by {}",
+        worst(&with_tags)
+    );
+    let with_own = loop_subdivide_times(&hinge(gentle), 2, &own);
+    assert!(
+        worst(&with_own) > 0.01,
+        "the smooth rule kept the hinge sharp"
+    );
 }
 
 #[test]

@@ -31,6 +31,7 @@ use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, 
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
+use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -388,7 +389,8 @@ fn refine_input(
     user_mask: Option<Vec<f32>>,
 ) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
     let times = subdivisions_for(input, &Framing::of(&input.positions), config)?;
-    let (mesh, mask) = refine::refined_with_mask(input, times, user_mask);
+    let features = SharpFeatures::of(input);
+    let (mesh, mask) = refine::refined_with_mask(input, times, &features, user_mask);
     Ok((mesh, mask, times))
 }
 

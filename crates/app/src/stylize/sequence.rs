@@ -5,6 +5,7 @@
 //! frames already written, and frame t's coherency is recomputed from frame t − 1's output as
 //! written, so a resumed run equals a run in one go.
 
+use std::borrow::Cow;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -19,6 +20,7 @@ use meshstyle_geom::io::{
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::shepard::ShepardInterpolator;
+use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
@@ -185,6 +187,10 @@ struct Loaded {
     framing: Framing,
     /// All refined frames share one vertex numbering and triangle list.
     constant_topology: bool,
+    /// The first frame's sharp features, kept in every frame when the inputs share one
+    /// topology (so a fold crossing the crease angle does not change the rule); `None` when
+    /// the topology changes, and then each frame keeps its own.
+    shared_features: Option<SharpFeatures>,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
@@ -223,6 +229,7 @@ impl Loaded {
             same_input_topology && subdivisions.windows(2).all(|w| w[0] == w[1]);
         let mut loaded = Self {
             constant_topology,
+            shared_features: shot_features(&frames, same_input_topology),
             rest: Vec::new(),
             framing,
             format: options.format.unwrap_or(input_format),
@@ -241,7 +248,11 @@ impl Loaded {
     fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
         let frame = &self.frames[t];
         let mask = frame_mask(options, frame)?;
-        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], mask);
+        let features = match &self.shared_features {
+            Some(shared) => Cow::Borrowed(shared),
+            None => Cow::Owned(SharpFeatures::of(&frame.mesh)),
+        };
+        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], &features, mask);
         Ok(Refined { mesh, mask })
     }
 
@@ -305,6 +316,12 @@ fn shot_framing(frames: &[Frame]) -> Framing {
         .flat_map(|f| f.mesh.positions.iter().copied())
         .collect();
     Framing::of(&all)
+}
+
+/// The sharp features every frame keeps when the frames share their topology: the first
+/// frame's (the rest pose, for most shots); `None` otherwise, and each frame keeps its own.
+fn shot_features(frames: &[Frame], same_input_topology: bool) -> Option<SharpFeatures> {
+    same_input_topology.then(|| SharpFeatures::of(&frames[0].mesh))
 }
 
 /// How many Loop subdivisions each frame gets, measured against a pixel of the shot's one
@@ -749,6 +766,23 @@ mod tests {
         let counts = shot_subdivisions(&frames, &framing, &config, false).unwrap();
         assert!(counts[1] >= 2, "{counts:?}");
         assert_eq!(counts[0] + 2, counts[1], "{counts:?}");
+    }
+
+    #[test]
+    fn frames_of_one_topology_keep_the_first_frames_sharp_features() {
+        // An icosahedron (folds of 41.8°: no creases), then the same with one vertex pulled
+        // out into a spike whose edges fold by more than 60°.
+        let rest = shapes::icosphere(0);
+        let mut spiked = rest.clone();
+        spiked.positions[0] *= 3.0;
+        assert_eq!(SharpFeatures::of(&rest).crease_count(), 0);
+        assert!(SharpFeatures::of(&spiked).crease_count() > 0);
+        let frames = [
+            frame("rest", rest.clone(), 1.0),
+            frame("spiked", spiked, 1.0),
+        ];
+        assert_eq!(shot_features(&frames, true), Some(SharpFeatures::of(&rest)));
+        assert_eq!(shot_features(&frames, false), None);
     }
 
     #[test]
