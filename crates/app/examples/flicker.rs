@@ -28,7 +28,10 @@ fn main() -> Result<()> {
     let mut previous: Option<(Mesh, Vec<Vec3>)> = None;
     let mut ratios = Vec::new();
     let paths = sequence::resolve(pattern)?;
-    let inputs = paths.iter().map(read_mesh).collect::<Result<Vec<_>>>()?;
+    let inputs = paths
+        .iter()
+        .map(|path| read_mesh(path))
+        .collect::<Result<Vec<_>, _>>()?;
     // As `stylize` refines a shot: with the first frame's sharp features when all frames share
     // its topology, each frame's own otherwise.
     let shared = inputs
