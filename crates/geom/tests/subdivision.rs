@@ -58,6 +58,14 @@ fn off_the_halves(p: Vec3, fold: f32) -> f32 {
     p.z.abs().min(p.dot(turned_normal).abs())
 }
 
+/// The least and the greatest distance of `mesh`'s vertices from the origin.
+fn radius_range(mesh: &Mesh) -> (f32, f32) {
+    mesh.positions
+        .iter()
+        .map(|p| p.length())
+        .fold((f32::MAX, f32::MIN), |(lo, hi), r| (lo.min(r), hi.max(r)))
+}
+
 #[test]
 fn loop_adds_one_vertex_per_edge_and_four_triangles_per_triangle() {
     let mesh = shapes::icosphere(1);
@@ -81,10 +89,7 @@ fn loop_converges_towards_the_sphere_and_keeps_orientation() {
     // midpoint split keeps the flat faces (points inside) and so shrinks less only at vertices.
     let mesh = shapes::icosphere(2);
     let refined = loop_subdivide(&loop_subdivide(&mesh));
-    let radii: Vec<f32> = refined.positions.iter().map(|p| p.length()).collect();
-    let (lo, hi) = radii
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(a, b), &r| (a.min(r), b.max(r)));
+    let (lo, hi) = radius_range(&refined);
     assert!(lo > 0.97 && hi <= 1.0 + 1e-5, "radii in [{lo}, {hi}]");
     assert!(enclosed_volume(&refined) > 0.0, "outward orientation kept");
     let sphere = 4.0 / 3.0 * std::f64::consts::PI;
@@ -188,9 +193,7 @@ fn loop_rounds_a_coarse_smooth_mesh() {
     // pulls the 12 vertices inwards while the face centres stay well inside the sphere.
     let mesh = shapes::icosphere(0);
     let refined = loop_subdivide(&loop_subdivide(&mesh));
-    let radii: Vec<f32> = refined.positions.iter().map(|p| p.length()).collect();
-    let hi = radii.iter().cloned().fold(f32::MIN, f32::max);
-    let lo = radii.iter().cloned().fold(f32::MAX, f32::min);
+    let (lo, hi) = radius_range(&refined);
     assert!(
         hi < 0.95,
         "the icosahedron's corners were kept (max radius {hi})"
