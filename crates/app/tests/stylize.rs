@@ -12,9 +12,12 @@ use meshstyle_app::stylize::optimize::{Flow, Progress};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::stage::MeshState;
-use meshstyle_app::stylize::{MaskSource, Options, Summary, check_limits, run, run_observed};
+use meshstyle_app::stylize::{
+    MaskSource, Options, Summary, check_limits, load_mesh, run, run_observed,
+};
 use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::{Mesh, shapes};
 
 fn options(out: &Path) -> Options {
@@ -370,6 +373,10 @@ fn subdivide_refines_the_mesh_and_the_report_says_so() {
     assert_eq!(report["vertices_input"], 2930);
     assert_eq!(report["subdivisions"], 1);
     assert_eq!(report["vertices"], 11714);
+    let (input, _, _) = load_mesh(None).unwrap();
+    let sharp = SharpFeatures::of(&input).crease_count();
+    assert!(sharp > 0, "Spot has a few folds over 60°");
+    assert_eq!(report["sharp_edges"], sharp);
 }
 
 #[test]

@@ -104,6 +104,9 @@ struct Report<'a> {
     /// The input's vertices, and how often it was subdivided into `vertices`.
     vertices_input: usize,
     subdivisions: u32,
+    /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
+    /// over 60° (0 when it was not refined).
+    sharp_edges: usize,
     vertices: usize,
     triangles: usize,
     /// Enclosed volumes of the input and the stylized mesh.
@@ -383,15 +386,36 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
 
 /// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
 /// onto the new vertices.
+struct RefinedInput {
+    mesh: Mesh,
+    user_mask: Option<Vec<f32>>,
+    subdivisions: u32,
+    /// The input's edges kept sharp by the subdivision (0 when it was not refined).
+    sharp_edges: usize,
+}
+
 fn refine_input(
     input: &Mesh,
     config: &Config,
     user_mask: Option<Vec<f32>>,
-) -> Result<(Mesh, Option<Vec<f32>>, u32)> {
-    let times = subdivisions_for(input, &Framing::of(&input.positions), config)?;
+) -> Result<RefinedInput> {
+    let subdivisions = subdivisions_for(input, &Framing::of(&input.positions), config)?;
+    if subdivisions == 0 {
+        return Ok(RefinedInput {
+            mesh: input.clone(),
+            user_mask,
+            subdivisions,
+            sharp_edges: 0,
+        });
+    }
     let features = SharpFeatures::of(input);
-    let (mesh, mask) = refine::refined_with_mask(input, times, &features, user_mask);
-    Ok((mesh, mask, times))
+    let (mesh, user_mask) = refine::refined_with_mask(input, subdivisions, &features, user_mask);
+    Ok(RefinedInput {
+        mesh,
+        user_mask,
+        subdivisions,
+        sharp_edges: features.crease_count(),
+    })
 }
 
 /// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
@@ -548,7 +572,12 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .as_ref()
         .map(|m| load_mask(m, &input))
         .transpose()?;
-    let (mesh, user_mask, subdivisions) = refine_input(&input, &config, user_mask)?;
+    let RefinedInput {
+        mesh,
+        user_mask,
+        subdivisions,
+        sharp_edges,
+    } = refine_input(&input, &config, user_mask)?;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
@@ -577,6 +606,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         config,
         vertices_input: input.positions.len(),
         subdivisions,
+        sharp_edges,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,
