@@ -305,8 +305,40 @@ impl Loaded {
                     .to_string(),
             );
         }
+        let size = config.finest_render_size();
+        let small = small_frames(&self.frames, self.range.clone(), &self.framing, size);
+        if let (Some(first), Some(last)) = (small.first(), small.last()) {
+            warnings.push(format!(
+                "{} of the frames asked for, from {first} to {last}, are under \
+                 {SMALL_FRAME_PIXELS} px across in the shot's {size} px views (one camera rig \
+                 frames every frame): the style's features come out as large as they are and \
+                 may crumple them; a larger resolution helps",
+                small.len()
+            ));
+        }
         warnings
     }
+}
+
+/// Frames narrower than this at the finest render size, in pixels (about relu4_1's receptive
+/// field), meet the style's largest features at their own size: the liquid's first drop, 30 px
+/// across at 128 px, comes out crumpled, and at 60 px keeps its shape (README, Sequences).
+const SMALL_FRAME_PIXELS: f32 = 48.0;
+
+/// The frames in `range` whose bounding sphere is under [`SMALL_FRAME_PIXELS`] across in the
+/// shot's views (`framing`) of `size` pixels.
+fn small_frames(
+    frames: &[Frame],
+    range: RangeInclusive<usize>,
+    framing: &Framing,
+    size: u32,
+) -> Vec<usize> {
+    let pixel = framing.pixel(size.max(1));
+    range
+        .filter(|&t| {
+            2.0 * Framing::of(&frames[t].mesh.positions).radius / pixel < SMALL_FRAME_PIXELS
+        })
+        .collect()
 }
 
 /// One camera rig for the whole shot: the bounding sphere of every input frame.
@@ -783,6 +815,26 @@ mod tests {
         ];
         assert_eq!(shot_features(&frames, true), Some(SharpFeatures::of(&rest)));
         assert_eq!(shot_features(&frames, false), None);
+    }
+
+    #[test]
+    fn frames_small_in_the_shots_views_are_named() {
+        // Under one rig framing both, a sphere of a tenth of the other's radius is about 12 px
+        // across at 128 px, the large one about 116 px; at 1024 px both are over 48 px.
+        let frames = [
+            frame("small", shapes::icosphere(1), 0.1),
+            frame("large", shapes::icosphere(1), 1.0),
+        ];
+        let framing = shot_framing(&frames);
+        assert_eq!(small_frames(&frames, 0..=1, &framing, 128), vec![0]);
+        assert_eq!(
+            small_frames(&frames, 1..=1, &framing, 128),
+            Vec::<usize>::new()
+        );
+        assert_eq!(
+            small_frames(&frames, 0..=1, &framing, 1024),
+            Vec::<usize>::new()
+        );
     }
 
     #[test]
