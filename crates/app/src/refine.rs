@@ -46,20 +46,27 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
 /// The attribute name a user mask travels under through the subdivision.
 const MASK_ATTRIBUTE: &str = "meshstyle:user-mask";
 
-/// `mesh` Loop-subdivided `times` times keeping `features` (tagged on `mesh` or on a mesh of its
-/// topology), and the per-vertex `mask` interpolated onto the new vertices as the mesh's own
-/// attributes are.
+/// `mesh` Loop-subdivided `times` times keeping `features` (tagged on a mesh of its topology,
+/// such as a shot's first frame) or, when `None`, `mesh`'s own, tagged only when there is
+/// something to refine; and the per-vertex `mask` interpolated onto the new vertices as the
+/// mesh's own attributes are.
 pub fn refined_with_mask(
     mesh: &Mesh,
     times: u32,
-    features: &SharpFeatures,
+    features: Option<&SharpFeatures>,
     mask: Option<Vec<f32>>,
 ) -> (Mesh, Option<Vec<f32>>) {
+    if times == 0 {
+        return (mesh.clone(), mask);
+    }
     let mut carrying = mesh.clone();
     if let Some(mask) = mask {
         carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
     }
-    let mut refined = loop_subdivide_times(&carrying, times, features);
+    let mut refined = match features {
+        Some(features) => loop_subdivide_times(&carrying, times, features),
+        None => loop_subdivide_times(&carrying, times, &SharpFeatures::of(mesh)),
+    };
     let mask = refined.attributes.remove(MASK_ATTRIBUTE);
     (refined, mask)
 }

@@ -8,7 +8,7 @@ use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::measure::signed_volume;
 use meshstyle_geom::shapes;
 use meshstyle_geom::smoothing::SmoothingOperator;
-use meshstyle_geom::subdivision::{SharpFeatures, mean_edge_length};
+use meshstyle_geom::subdivision::mean_edge_length;
 
 #[test]
 fn auto_subdivision_stops_at_a_pixel() {
@@ -55,8 +55,7 @@ fn the_user_mask_follows_the_subdivision() {
         .iter()
         .map(|p| (p.y > 0.0) as u8 as f32)
         .collect();
-    let features = SharpFeatures::of(&mesh);
-    let (refined, carried) = refined_with_mask(&mesh, 2, &features, Some(mask.clone()));
+    let (refined, carried) = refined_with_mask(&mesh, 2, None, Some(mask.clone()));
     let carried = carried.expect("the mask comes back");
     assert_eq!(carried.len(), refined.vertex_count());
     assert_eq!(carried[..mask.len()], mask[..]);

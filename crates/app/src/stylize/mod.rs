@@ -400,21 +400,14 @@ fn refine_input(
     user_mask: Option<Vec<f32>>,
 ) -> Result<RefinedInput> {
     let subdivisions = subdivisions_for(input, &Framing::of(&input.positions), config)?;
-    if subdivisions == 0 {
-        return Ok(RefinedInput {
-            mesh: input.clone(),
-            user_mask,
-            subdivisions,
-            sharp_edges: 0,
-        });
-    }
-    let features = SharpFeatures::of(input);
-    let (mesh, user_mask) = refine::refined_with_mask(input, subdivisions, &features, user_mask);
+    let features = (subdivisions > 0).then(|| SharpFeatures::of(input));
+    let (mesh, user_mask) =
+        refine::refined_with_mask(input, subdivisions, features.as_ref(), user_mask);
     Ok(RefinedInput {
         mesh,
         user_mask,
         subdivisions,
-        sharp_edges: features.crease_count(),
+        sharp_edges: features.map_or(0, |f| f.crease_count()),
     })
 }
 

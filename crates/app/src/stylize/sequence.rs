@@ -5,7 +5,6 @@
 //! frames already written, and frame t's coherency is recomputed from frame t − 1's output as
 //! written, so a resumed run equals a run in one go.
 
-use std::borrow::Cow;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -248,11 +247,8 @@ impl Loaded {
     fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
         let frame = &self.frames[t];
         let mask = frame_mask(options, frame)?;
-        let features = match &self.shared_features {
-            Some(shared) => Cow::Borrowed(shared),
-            None => Cow::Owned(SharpFeatures::of(&frame.mesh)),
-        };
-        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], &features, mask);
+        let features = self.shared_features.as_ref();
+        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], features, mask);
         Ok(Refined { mesh, mask })
     }
 
