@@ -470,6 +470,53 @@ fn sequence_flags_are_checked() {
     assert_fails_with(&out, "after the last");
 }
 
+/// A sequence warns before its first frame when a frame is small in the shot's views (a
+/// cube at half size beside a whole one, at tiny's 64 px), and its report gives each frame's
+/// refinement: one Loop step keeping the cube's 12 edges sharp.
+#[test]
+fn a_sequence_warns_before_it_starts_and_reports_each_frames_refinement() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let (frames, out) = (dir.path().join("frames"), dir.path().join("out"));
+    std::fs::create_dir_all(&frames).unwrap();
+    for (t, scale) in [0.5, 1.0].into_iter().enumerate() {
+        let mut mesh = meshstyle_geom::shapes::unit_cube();
+        mesh.positions.iter_mut().for_each(|p| *p *= scale);
+        write_mesh(&frames.join(format!("cube_{t}.ply")), &mesh, Format::Ply).unwrap();
+    }
+    let config = quick_config(dir.path());
+    let pattern = frames.join("cube_%d.ply");
+    let output = meshstyle(&[
+        "stylize",
+        "--mesh",
+        pattern.to_str().unwrap(),
+        "--preset",
+        "tiny",
+        "--subdivide",
+        "1",
+        "--config",
+        config.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let warning = stderr
+        .find("warning: 1 of the frames asked for, from 0 to 0")
+        .expect("frame 0 named as small");
+    let first_frame = stderr.find("frame 0 (1/2)").expect("a line per frame");
+    assert!(warning < first_frame, "warned before the work: {stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["warnings"].as_array().unwrap().len(), 1);
+    for record in report["frames"].as_array().unwrap() {
+        assert_eq!(record["subdivisions"], 1);
+        assert_eq!(record["sharp_edges"], 12);
+    }
+}
+
 /// A user mask on a sequence is a vertex property read from each frame: 1 everywhere keeps
 /// every frame's input; a mask file (one mesh's vertices) is refused.
 #[test]

@@ -46,6 +46,17 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
 /// The attribute name a user mask travels under through the subdivision.
 const MASK_ATTRIBUTE: &str = "meshstyle:user-mask";
 
+/// A mesh refined for stylizing.
+pub struct Refined {
+    pub mesh: Mesh,
+    /// The user mask, interpolated onto the new vertices.
+    pub mask: Option<Vec<f32>>,
+    /// How many Loop steps made it.
+    pub subdivisions: u32,
+    /// The input's edges the subdivision kept sharp (0 when it was not refined).
+    pub sharp_edges: usize,
+}
+
 /// `mesh` Loop-subdivided `times` times keeping `features` (tagged on a mesh of its topology,
 /// such as a shot's first frame) or, when `None`, `mesh`'s own, tagged only when there is
 /// something to refine; and the per-vertex `mask` interpolated onto the new vertices as the
@@ -55,18 +66,33 @@ pub fn refined_with_mask(
     times: u32,
     features: Option<&SharpFeatures>,
     mask: Option<Vec<f32>>,
-) -> (Mesh, Option<Vec<f32>>) {
+) -> Refined {
     if times == 0 {
-        return (mesh.clone(), mask);
+        return Refined {
+            mesh: mesh.clone(),
+            mask,
+            subdivisions: 0,
+            sharp_edges: 0,
+        };
     }
+    let own;
+    let features = match features {
+        Some(features) => features,
+        None => {
+            own = SharpFeatures::of(mesh);
+            &own
+        }
+    };
     let mut carrying = mesh.clone();
     if let Some(mask) = mask {
         carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
     }
-    let mut refined = match features {
-        Some(features) => loop_subdivide_times(&carrying, times, features),
-        None => loop_subdivide_times(&carrying, times, &SharpFeatures::of(mesh)),
-    };
+    let mut refined = loop_subdivide_times(&carrying, times, features);
     let mask = refined.attributes.remove(MASK_ATTRIBUTE);
-    (refined, mask)
+    Refined {
+        mesh: refined,
+        mask,
+        subdivisions: times,
+        sharp_edges: features.crease_count(),
+    }
 }

@@ -55,7 +55,10 @@ fn the_user_mask_follows_the_subdivision() {
         .iter()
         .map(|p| (p.y > 0.0) as u8 as f32)
         .collect();
-    let (refined, carried) = refined_with_mask(&mesh, 2, None, Some(mask.clone()));
+    let refinement = refined_with_mask(&mesh, 2, None, Some(mask.clone()));
+    assert_eq!(refinement.subdivisions, 2);
+    assert_eq!(refinement.sharp_edges, 0, "a sphere has no creases");
+    let (refined, carried) = (refinement.mesh, refinement.mask);
     let carried = carried.expect("the mask comes back");
     assert_eq!(carried.len(), refined.vertex_count());
     assert_eq!(carried[..mask.len()], mask[..]);

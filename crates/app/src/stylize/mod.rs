@@ -31,7 +31,6 @@ use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, 
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
-use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
@@ -42,7 +41,7 @@ use meshstyle_gpu::{
 };
 use serde::Serialize;
 
-use crate::refine;
+use crate::refine::{self, Refined};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
     check_style_size, default_style, flat_share, load_style, resized, style_long_side, style_set,
@@ -386,29 +385,14 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
 
 /// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
 /// onto the new vertices.
-struct RefinedInput {
-    mesh: Mesh,
-    user_mask: Option<Vec<f32>>,
-    subdivisions: u32,
-    /// The input's edges kept sharp by the subdivision (0 when it was not refined).
-    sharp_edges: usize,
-}
-
-fn refine_input(
-    input: &Mesh,
-    config: &Config,
-    user_mask: Option<Vec<f32>>,
-) -> Result<RefinedInput> {
+fn refine_input(input: &Mesh, config: &Config, user_mask: Option<Vec<f32>>) -> Result<Refined> {
     let subdivisions = subdivisions_for(input, &Framing::of(&input.positions), config)?;
-    let features = (subdivisions > 0).then(|| SharpFeatures::of(input));
-    let (mesh, user_mask) =
-        refine::refined_with_mask(input, subdivisions, features.as_ref(), user_mask);
-    Ok(RefinedInput {
-        mesh,
-        user_mask,
+    Ok(refine::refined_with_mask(
+        input,
         subdivisions,
-        sharp_edges: features.map_or(0, |f| f.crease_count()),
-    })
+        None,
+        user_mask,
+    ))
 }
 
 /// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
@@ -565,9 +549,9 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .as_ref()
         .map(|m| load_mask(m, &input))
         .transpose()?;
-    let RefinedInput {
+    let Refined {
         mesh,
-        user_mask,
+        mask: user_mask,
         subdivisions,
         sharp_edges,
     } = refine_input(&input, &config, user_mask)?;

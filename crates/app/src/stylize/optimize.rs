@@ -45,6 +45,8 @@ pub trait Progress {
     fn frame(&self, _frame: usize, _done: usize, _count: usize) {}
     /// The frame announced last is done (stylized, or kept by `--resume`).
     fn frame_finished(&self) {}
+    /// Something the user should know before the run goes on (it is also in the report).
+    fn warning(&self, _text: &str) {}
     /// The optimisation starts on `mesh` (the input after refinement).
     fn input(&self, _mesh: &Mesh) {}
     /// A level of a stage starts.

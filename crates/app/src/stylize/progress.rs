@@ -96,6 +96,14 @@ impl Progress for Reporter {
         }
     }
 
+    fn warning(&self, text: &str) {
+        match self.mode {
+            Mode::Auto => self.bars.suspend(|| eprintln!("warning: {text}")),
+            Mode::Lines => eprintln!("warning: {text}"),
+            Mode::Quiet => {}
+        }
+    }
+
     fn start(&self, label: &str, iterations: usize) {
         *self.label.borrow_mut() = label.to_string();
         self.total.set(iterations);

@@ -31,7 +31,7 @@ use super::{
     HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
     resolve_config, settle_subdivision, subdivisions_for,
 };
-use crate::refine::refined_with_mask;
+use crate::refine::{Refined, refined_with_mask};
 use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
@@ -135,6 +135,9 @@ pub struct FrameRecord {
     /// Kept from an earlier run (`--resume`).
     pub resumed: bool,
     pub seconds: f64,
+    /// How many Loop steps refined the frame, and the input's edges they kept sharp.
+    pub subdivisions: u32,
+    pub sharp_edges: usize,
     pub vertices: usize,
     /// Fixed-view losses at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
@@ -195,12 +198,6 @@ struct Loaded {
     rest: Vec<Vec<glam::Vec3>>,
 }
 
-/// One frame refined for stylizing, with its user mask carried onto the new vertices.
-struct Refined {
-    mesh: Mesh,
-    mask: Option<Vec<f32>>,
-}
-
 impl Loaded {
     fn open(
         options: &Options,
@@ -248,8 +245,12 @@ impl Loaded {
         let frame = &self.frames[t];
         let mask = frame_mask(options, frame)?;
         let features = self.shared_features.as_ref();
-        let (mesh, mask) = refined_with_mask(&frame.mesh, self.subdivisions[t], features, mask);
-        Ok(Refined { mesh, mask })
+        Ok(refined_with_mask(
+            &frame.mesh,
+            self.subdivisions[t],
+            features,
+            mask,
+        ))
     }
 
     fn output(&self, out: &Path, t: usize) -> PathBuf {
@@ -417,6 +418,10 @@ pub fn run_sequence(
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
     let loaded = Loaded::open(options, &config, range)?;
+    let warnings = loaded.warnings(&config);
+    for warning in &warnings {
+        progress.warning(warning);
+    }
     let first = loaded.refine(options, *loaded.range.start())?;
     let session = Session::open(options, config, style, &first.mesh)?;
     let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
@@ -435,7 +440,7 @@ pub fn run_sequence(
         animation: loaded
             .write_animation(&options.out)?
             .map(|p| p.display().to_string()),
-        warnings: loaded.warnings(&session.config),
+        warnings,
         total_frames: loaded.frames.len(),
         backend,
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -477,7 +482,7 @@ impl FrameRun<'_> {
             let input = &loaded.frames[t].mesh;
             let kept = self
                 .resume
-                .then(|| resumed(&loaded.output(&options.out, t), t, &current.mesh, input))
+                .then(|| resumed(&loaded.output(&options.out, t), t, &current, input))
                 .flatten();
             let (record, stylized, stopped) = match kept {
                 Some((record, written)) => (record, written, false),
@@ -568,6 +573,8 @@ fn stylize_frame(
         output: path.display().to_string(),
         resumed: false,
         seconds: started.elapsed().as_secs_f64(),
+        subdivisions: frame.refined.subdivisions,
+        sharp_edges: frame.refined.sharp_edges,
         vertices: refined.positions.len(),
         level_losses: outcome
             .records
@@ -708,20 +715,23 @@ fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
 
 /// Frame t's record and output when its output exists and reads back whole with the refined
 /// frame's vertex count; `None` (stylize it again) otherwise.
-fn resumed(path: &Path, t: usize, refined: &Mesh, input: &Mesh) -> Option<(FrameRecord, Mesh)> {
+fn resumed(path: &Path, t: usize, refined: &Refined, input: &Mesh) -> Option<(FrameRecord, Mesh)> {
     let written = read_mesh(path).ok()?;
-    let record = (written.positions.len() == refined.positions.len()).then(|| FrameRecord {
-        frame: t,
-        output: path.display().to_string(),
-        resumed: true,
-        seconds: 0.0,
-        vertices: written.positions.len(),
-        level_losses: Vec::new(),
-        held_out: None,
-        volume_before: enclosed_volume(input),
-        volume_after: enclosed_volume(&written),
-        velocities: None,
-    })?;
+    let record =
+        (written.positions.len() == refined.mesh.positions.len()).then(|| FrameRecord {
+            frame: t,
+            output: path.display().to_string(),
+            resumed: true,
+            seconds: 0.0,
+            subdivisions: refined.subdivisions,
+            sharp_edges: refined.sharp_edges,
+            vertices: written.positions.len(),
+            level_losses: Vec::new(),
+            held_out: None,
+            volume_before: enclosed_volume(input),
+            volume_after: enclosed_volume(&written),
+            velocities: None,
+        })?;
     Some((record, written))
 }
 
