@@ -338,9 +338,13 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         .iter()
         .map(|(a, b)| format!("{a:.4} → {b:.4}"))
         .collect();
+    let welded = match summary.vertices_merged {
+        0 => String::new(),
+        merged => format!(" ({merged} at the same position as another welded)"),
+    };
     eprintln!(
         "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
-         vertices; loss per level {}; {}",
+         vertices{welded}; loss per level {}; {}",
         summary.mesh_path.display(),
         options.out.display(),
         summary.wall_seconds,

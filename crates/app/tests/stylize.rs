@@ -18,6 +18,7 @@ use meshstyle_app::stylize::{
 use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::subdivision::SharpFeatures;
+use meshstyle_geom::weld::Welding;
 use meshstyle_geom::{Mesh, shapes};
 
 fn options(out: &Path) -> Options {
@@ -134,6 +135,62 @@ fn fully_masked_vertices_do_not_move() {
         moved_free > 100,
         "only {moved_free} unmasked vertices moved"
     );
+}
+
+/// A triangle soup (a vertex per face corner, as STL-style exporters write) is welded back
+/// into one closed surface before stylizing, and a mask file of the soup's vertices is welded
+/// with it: the result is the sphere's vertices, with no boundary, and the pinned half kept.
+#[test]
+fn a_triangle_soup_is_welded_and_its_mask_follows() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = shapes::icosphere(3);
+    let corners: Vec<u32> = sphere.triangles.iter().flatten().copied().collect();
+    let soup = Mesh::new(
+        corners
+            .iter()
+            .map(|&v| sphere.positions[v as usize])
+            .collect(),
+        (0..sphere.triangles.len() as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect(),
+    );
+    let mesh = dir.path().join("soup.obj");
+    write_mesh(&mesh, &soup, Format::Obj).unwrap();
+    let pinned = |p: &glam::Vec3| p.y > 0.3;
+    let text: String = soup
+        .positions
+        .iter()
+        .map(|p| if pinned(p) { "1\n" } else { "0\n" })
+        .collect();
+    let mask = dir.path().join("mask.txt");
+    std::fs::write(&mask, text).unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.mesh = Some(mesh);
+    options.mask = Some(MaskSource::File(mask));
+    let summary = run(&options).unwrap();
+    let n = sphere.positions.len();
+    assert_eq!(summary.vertices_input, soup.positions.len());
+    assert_eq!(summary.vertices_merged, soup.positions.len() - n);
+    let output = output_mesh(&summary);
+    assert_eq!(output.positions.len(), n);
+    let stats = meshstyle_geom::stats::MeshStats::of(&output);
+    assert_eq!(
+        (stats.boundary_edges, stats.components),
+        (0, 1),
+        "one closed surface"
+    );
+    // Vertex i of the result is the welded soup's vertex i (the soup's first at its position).
+    let welded = Welding::of(&soup).mesh(&soup);
+    let (mut kept, mut moved) = (0, 0);
+    for (p, q) in welded.positions.iter().zip(&output.positions) {
+        if pinned(p) {
+            assert_eq!(p, q, "a pinned vertex moved");
+            kept += 1;
+        } else {
+            moved += usize::from((*p - *q).length() > 1e-4);
+        }
+    }
+    assert!(kept > 100 && moved > 100, "{kept} kept, {moved} moved");
 }
 
 /// A thin torus (tube radius 0.08 of the ring's): stochastic masks of 60% keep its volume

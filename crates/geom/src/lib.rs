@@ -11,7 +11,8 @@
 //! - orthographic [`camera`] sampling (Poisson-disk directions), stochastic and user [`mask`]s
 //!   (Sec. 3.5, 4.3), Shepard interpolation ([`shepard`]) and semi-Lagrangian [`transport`]
 //!   (Eq. 6), orientation fields ([`orientation`], Sec. 3.3) and the local [`thickness`] that
-//!   bounds the relief of thin parts.
+//!   bounds the relief of thin parts;
+//! - the [`weld`]ing of coincident vertices, for files that store a vertex per face corner.
 
 pub mod camera;
 pub mod error;
@@ -31,6 +32,7 @@ pub mod supernodal;
 pub mod thickness;
 pub mod topology;
 pub mod transport;
+pub mod weld;
 
 pub use error::{GeomError, Result};
 pub use mesh::{Mesh, Sequence};

@@ -32,6 +32,7 @@ use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::opposite_across_edges;
+use meshstyle_geom::weld::Welding;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
 use meshstyle_gpu::vgg::VggWeights;
@@ -100,8 +101,10 @@ struct Report<'a> {
     seed: u64,
     backend: String,
     config: &'a Config,
-    /// The input's vertices, and how often it was subdivided into `vertices`.
+    /// The input's vertices, how many of them shared a position with another and were welded
+    /// into it, and how often the welded mesh was subdivided into `vertices`.
     vertices_input: usize,
+    vertices_merged: usize,
     subdivisions: u32,
     /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
     /// over 60° (0 when it was not refined).
@@ -123,8 +126,9 @@ struct Report<'a> {
 pub struct Summary {
     pub mesh_path: PathBuf,
     pub backend: String,
-    /// The input's vertices and the optimised (refined) mesh's.
+    /// The input's vertices, those welded into another, and the optimised (refined) mesh's.
     pub vertices_input: usize,
+    pub vertices_merged: usize,
     pub vertices: usize,
     pub volume_before: f64,
     pub volume_after: f64,
@@ -383,6 +387,14 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     })
 }
 
+/// `input` with its coincident vertices welded ([`Welding`]: a file with a vertex per face
+/// corner holds together only by position), and the user mask with it.
+fn welded(input: &Mesh, user_mask: Option<Vec<f32>>) -> (Mesh, Option<Vec<f32>>) {
+    let welding = Welding::of(input);
+    let mask = user_mask.map(|m| welding.values(&m));
+    (welding.mesh(input), mask)
+}
+
 /// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
 /// onto the new vertices.
 fn refine_input(input: &Mesh, config: &Config, user_mask: Option<Vec<f32>>) -> Result<Refined> {
@@ -549,6 +561,8 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .as_ref()
         .map(|m| load_mask(m, &input))
         .transpose()?;
+    let vertices_input = input.positions.len();
+    let (input, user_mask) = welded(&input, user_mask);
     let Refined {
         mesh,
         mask: user_mask,
@@ -581,7 +595,8 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         seed: options.seed,
         backend,
         config,
-        vertices_input: input.positions.len(),
+        vertices_input,
+        vertices_merged: vertices_input - input.positions.len(),
         subdivisions,
         sharp_edges,
         vertices: mesh.positions.len(),
@@ -605,6 +620,7 @@ impl Report<'_> {
             mesh_path,
             backend: self.backend,
             vertices_input: self.vertices_input,
+            vertices_merged: self.vertices_merged,
             vertices: self.vertices,
             volume_before: self.volume_before,
             volume_after: self.volume_after,

@@ -21,6 +21,7 @@ use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
+use meshstyle_geom::weld::Welding;
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
@@ -193,6 +194,8 @@ struct Loaded {
     /// topology (so a fold crossing the crease angle does not change the rule); `None` when
     /// the topology changes, and then each frame keeps its own.
     shared_features: Option<SharpFeatures>,
+    /// How many of the first frame's vertices shared a position with another and were welded.
+    vertices_merged: usize,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
@@ -206,6 +209,7 @@ impl Loaded {
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
         let (frames, input_format, timeline) = frames_of(spec)?;
+        let (frames, vertices_merged) = welded_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
             bail!(
@@ -227,6 +231,7 @@ impl Loaded {
             constant_topology,
             shared_features: shot_features(&frames, same_input_topology),
             rest: Vec::new(),
+            vertices_merged,
             framing,
             format: options.format.unwrap_or(input_format),
             frames,
@@ -302,6 +307,14 @@ impl Loaded {
                     .to_string(),
             );
         }
+        if self.vertices_merged > 0 {
+            warnings.push(format!(
+                "{} of the first frame's vertices lie at the same position as another (a vertex \
+                 per face corner, as triangle soups store them): they are welded so that the \
+                 surface holds together, and the outputs have the welded vertices",
+                self.vertices_merged
+            ));
+        }
         let size = config.finest_render_size();
         let small = small_frames(&self.frames, self.range.clone(), &self.framing, size);
         if let (Some(first), Some(last)) = (small.first(), small.last()) {
@@ -336,6 +349,32 @@ fn small_frames(
             2.0 * Framing::of(&frames[t].mesh.positions).radius / pixel < SMALL_FRAME_PIXELS
         })
         .collect()
+}
+
+/// The frames with their coincident vertices welded ([`Welding`]): over the whole shot when
+/// they share one topology, so that they go on sharing it, and each alone otherwise; and how
+/// many of the first frame's vertices merged.
+fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, usize) {
+    let (names, meshes): (Vec<String>, Vec<Mesh>) =
+        frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
+    let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
+    let shot = one_topology.then(|| Welding::of_frames(&meshes));
+    let merged = shot.as_ref().map_or_else(
+        || Welding::of(&meshes[0]).merged_count(),
+        Welding::merged_count,
+    );
+    let welded = names
+        .into_iter()
+        .zip(&meshes)
+        .map(|(name, mesh)| Frame {
+            mesh: match &shot {
+                Some(welding) => welding.mesh(mesh),
+                None => Welding::of(mesh).mesh(mesh),
+            },
+            name,
+        })
+        .collect();
+    (welded, merged)
 }
 
 /// One camera rig for the whole shot: the bounding sphere of every input frame.
@@ -787,6 +826,43 @@ mod tests {
             name: name.to_string(),
             mesh,
         }
+    }
+
+    /// Two triangles sharing an edge, stored with a vertex per corner (6 vertices).
+    fn two_triangle_soup() -> Mesh {
+        let [a, b, c, d] = [
+            glam::Vec3::ZERO,
+            glam::Vec3::X,
+            glam::Vec3::Y,
+            glam::Vec3::new(1.0, 1.0, 0.0),
+        ];
+        Mesh::new(vec![a, b, c, c, b, d], vec![[0, 1, 2], [3, 4, 5]])
+    }
+
+    /// Frames of one topology weld over the whole shot (a copy that parts from its twin in any
+    /// frame stays apart in all, so the frames keep one numbering); frames of changing
+    /// topology each weld alone.
+    #[test]
+    fn frames_weld_over_the_shot_when_they_share_a_topology() {
+        let still = two_triangle_soup();
+        let mut parting = still.clone();
+        parting.positions[3].z = 0.5;
+        let (welded, merged) = welded_frames(vec![
+            frame("a", still.clone(), 1.0),
+            frame("b", parting.clone(), 1.0),
+        ]);
+        assert_eq!(
+            merged, 1,
+            "only b's twin at x stays together in both frames"
+        );
+        assert!(welded[0].mesh.same_topology(&welded[1].mesh));
+        assert_eq!(welded[0].mesh.positions.len(), 5);
+        let mut grown = parting;
+        grown.triangles.push([0, 1, 5]);
+        let (welded, merged) = welded_frames(vec![frame("a", still, 1.0), frame("b", grown, 1.0)]);
+        assert_eq!(merged, 2);
+        assert_eq!(welded[0].mesh.positions.len(), 4);
+        assert_eq!(welded[1].mesh.positions.len(), 5);
     }
 
     #[test]

@@ -17,6 +17,7 @@ use gltf::animation::{Interpolation, Property};
 
 use crate::error::{GeomError, Result};
 use crate::mesh::{Mesh, Sequence};
+use crate::weld::Welding;
 
 /// What a glTF file holds: a still mesh, or an animation sampled into frames.
 pub enum GltfContent {
@@ -246,7 +247,8 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
             )
         })
         .collect::<Result<Vec<_>>>()?;
-    let frames = weld_identical(frames);
+    let welding = Welding::of_frames(&frames);
+    let frames: Vec<Mesh> = frames.iter().map(|f| welding.mesh(f)).collect();
     for frame in &frames {
         frame.validate(path)?;
     }
@@ -748,49 +750,4 @@ impl CustomAttributes {
         }
         out
     }
-}
-
-/// Merges vertices whose positions (and colours) are bitwise equal in every frame, keeping the
-/// first occurrence; all frames share one vertex numbering.
-fn weld_identical(frames: Vec<Mesh>) -> Vec<Mesh> {
-    let n = frames[0].positions.len();
-    let mut key_to_new: HashMap<Vec<u32>, u32> = HashMap::with_capacity(n);
-    let mut remap = Vec::with_capacity(n);
-    let mut kept = Vec::new();
-    for v in 0..n {
-        let mut key: Vec<u32> = Vec::with_capacity(frames.len() * 3 + 3);
-        for frame in &frames {
-            key.extend(frame.positions[v].to_array().map(f32::to_bits));
-        }
-        if let Some(colors) = &frames[0].colors {
-            key.extend(colors[v].to_array().map(f32::to_bits));
-        }
-        let next = kept.len() as u32;
-        let id = *key_to_new.entry(key).or_insert_with(|| {
-            kept.push(v);
-            next
-        });
-        remap.push(id);
-    }
-    frames
-        .into_iter()
-        .map(|frame| Mesh {
-            positions: kept.iter().map(|&v| frame.positions[v]).collect(),
-            colors: frame
-                .colors
-                .as_ref()
-                .map(|c| kept.iter().map(|&v| c[v]).collect()),
-            triangles: frame
-                .triangles
-                .iter()
-                .map(|t| t.map(|v| remap[v as usize]))
-                .collect(),
-            attributes: frame
-                .attributes
-                .iter()
-                .map(|(name, values)| (name.clone(), kept.iter().map(|&v| values[v]).collect()))
-                .collect(),
-            ..Mesh::default()
-        })
-        .collect()
 }

@@ -1,0 +1,182 @@
+//! Welding coincident vertices. Files that store a vertex per face corner (triangle soups from
+//! STL-style exporters, or a vertex per UV or normal seam) describe a surface that holds
+//! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
+//! and a displacement along the normals tears them apart. Welding merges the vertices whose
+//! positions are bitwise equal (in every frame given) and whose colours agree, keeping the first
+//! of each, and drops the triangles that merging collapses.
+
+use std::collections::HashMap;
+
+use crate::mesh::Mesh;
+
+/// Which input vertex each welded vertex is, and which welded vertex each input vertex became.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Welding {
+    /// The input vertex each welded vertex keeps (the first at its position).
+    kept: Vec<u32>,
+    /// The welded vertex of each input vertex.
+    merged_into: Vec<u32>,
+}
+
+impl Welding {
+    /// The welding of `frames`, which share one vertex numbering: vertices merge where their
+    /// positions are equal in every frame and the first frame's colours agree.
+    pub fn of_frames(frames: &[Mesh]) -> Self {
+        let n = frames.first().map_or(0, |f| f.positions.len());
+        let mut first_at: HashMap<Vec<u32>, u32> = HashMap::with_capacity(n);
+        let mut kept = Vec::new();
+        let merged_into = (0..n)
+            .map(|v| {
+                let next = kept.len() as u32;
+                *first_at.entry(vertex_key(frames, v)).or_insert_with(|| {
+                    kept.push(v as u32);
+                    next
+                })
+            })
+            .collect();
+        Self { kept, merged_into }
+    }
+
+    /// The welding of one mesh.
+    pub fn of(mesh: &Mesh) -> Self {
+        Self::of_frames(std::slice::from_ref(mesh))
+    }
+
+    /// How many input vertices merge into another.
+    pub fn merged_count(&self) -> usize {
+        self.merged_into.len() - self.kept.len()
+    }
+
+    /// `mesh` (of the input's numbering) with its coincident vertices merged: the kept
+    /// vertices' positions and attributes, triangles renumbered, collapsed ones dropped.
+    pub fn mesh(&self, mesh: &Mesh) -> Mesh {
+        let pick = |values: &[glam::Vec3]| -> Vec<glam::Vec3> {
+            self.kept.iter().map(|&v| values[v as usize]).collect()
+        };
+        Mesh {
+            positions: pick(&mesh.positions),
+            triangles: self.triangles(&mesh.triangles),
+            colors: mesh.colors.as_deref().map(pick),
+            velocities: mesh.velocities.as_deref().map(pick),
+            attributes: mesh
+                .attributes
+                .iter()
+                .map(|(name, values)| (name.clone(), self.values(values)))
+                .collect(),
+        }
+    }
+
+    /// Per-vertex `values` of the input's numbering, at the kept vertices.
+    pub fn values(&self, values: &[f32]) -> Vec<f32> {
+        self.kept.iter().map(|&v| values[v as usize]).collect()
+    }
+
+    /// `triangles` renumbered, without those whose corners merged.
+    fn triangles(&self, triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
+        triangles
+            .iter()
+            .map(|t| t.map(|v| self.merged_into[v as usize]))
+            .filter(|[a, b, c]| a != b && b != c && c != a)
+            .collect()
+    }
+}
+
+/// What must agree for vertex `v` to merge with another: its position in every frame and its
+/// colour in the first, bit for bit.
+fn vertex_key(frames: &[Mesh], v: usize) -> Vec<u32> {
+    let mut key: Vec<u32> = Vec::with_capacity(frames.len() * 3 + 3);
+    for frame in frames {
+        key.extend(frame.positions[v].to_array().map(f32::to_bits));
+    }
+    if let Some(colors) = frames.first().and_then(|f| f.colors.as_ref()) {
+        key.extend(colors[v].to_array().map(f32::to_bits));
+    }
+    key
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes;
+
+    /// Every triangle with corners of its own, at the same positions as `mesh`'s.
+    fn soup(mesh: &Mesh) -> Mesh {
+        let positions = mesh
+            .triangles
+            .iter()
+            .flat_map(|t| t.map(|v| mesh.positions[v as usize]))
+            .collect();
+        let triangles = (0..mesh.triangles.len() as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect();
+        Mesh::new(positions, triangles)
+    }
+
+    #[test]
+    fn a_triangle_soup_welds_back_into_its_mesh() {
+        let sphere = shapes::icosphere(2);
+        let soup = soup(&sphere);
+        let welding = Welding::of(&soup);
+        let welded = welding.mesh(&soup);
+        assert_eq!(welded.positions.len(), sphere.positions.len());
+        assert_eq!(
+            welding.merged_count(),
+            soup.positions.len() - sphere.positions.len()
+        );
+        assert_eq!(welded.triangles.len(), sphere.triangles.len());
+        // The same surface: each welded triangle has the input's corner positions.
+        for (w, s) in welded.triangles.iter().zip(&soup.triangles) {
+            for k in 0..3 {
+                assert_eq!(
+                    welded.positions[w[k] as usize],
+                    soup.positions[s[k] as usize]
+                );
+            }
+        }
+        assert_eq!(
+            Welding::of(&welded).merged_count(),
+            0,
+            "nothing left to weld"
+        );
+    }
+
+    #[test]
+    fn vertices_apart_in_any_frame_or_of_other_colours_stay_apart() {
+        let mut a = Mesh::new(
+            vec![
+                glam::Vec3::ZERO,
+                glam::Vec3::X,
+                glam::Vec3::Y,
+                glam::Vec3::ZERO,
+            ],
+            vec![[0, 1, 2], [3, 2, 1]],
+        );
+        assert_eq!(Welding::of(&a).merged_count(), 1);
+        let mut b = a.clone();
+        b.positions[3] = glam::Vec3::Z;
+        assert_eq!(Welding::of_frames(&[a.clone(), b]).merged_count(), 0);
+        a.colors = Some(vec![
+            glam::Vec3::ONE,
+            glam::Vec3::ONE,
+            glam::Vec3::ONE,
+            glam::Vec3::ZERO,
+        ]);
+        assert_eq!(Welding::of(&a).merged_count(), 0);
+    }
+
+    #[test]
+    fn triangles_that_merging_collapses_are_dropped_and_values_follow_the_kept_vertices() {
+        let mesh = Mesh::new(
+            vec![
+                glam::Vec3::ZERO,
+                glam::Vec3::X,
+                glam::Vec3::Y,
+                glam::Vec3::X,
+            ],
+            vec![[0, 1, 2], [0, 1, 3]],
+        );
+        let welding = Welding::of(&mesh);
+        assert_eq!(welding.mesh(&mesh).triangles, vec![[0, 1, 2]]);
+        assert_eq!(welding.values(&[0.0, 1.0, 2.0, 3.0]), vec![0.0, 1.0, 2.0]);
+    }
+}
