@@ -338,9 +338,14 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         .iter()
         .map(|(a, b)| format!("{a:.4} → {b:.4}"))
         .collect();
-    let welded = match summary.vertices_merged {
-        0 => String::new(),
-        merged => format!(" ({merged} at the same position as another welded)"),
+    let welded = match (summary.vertices_merged, summary.vertices_unused) {
+        (0, 0) => String::new(),
+        (merged, 0) => format!(" ({merged} at the same position as another welded)"),
+        (0, unused) => format!(" ({unused} used by no triangle dropped)"),
+        (merged, unused) => format!(
+            " ({merged} at the same position as another welded, {unused} used by no triangle \
+             dropped)"
+        ),
     };
     eprintln!(
         "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \

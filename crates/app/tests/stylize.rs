@@ -138,14 +138,15 @@ fn fully_masked_vertices_do_not_move() {
 }
 
 /// A triangle soup (a vertex per face corner, as STL-style exporters write) is welded back
-/// into one closed surface before stylizing, and a mask file of the soup's vertices is welded
-/// with it: the result is the sphere's vertices, with no boundary, and the pinned half kept.
+/// into one closed surface before stylizing, a vertex no triangle uses (far away, where it
+/// would shrink the mesh in every view) is dropped, and a mask file of the soup's vertices
+/// follows: the result is the sphere's vertices, with no boundary, and the pinned half kept.
 #[test]
-fn a_triangle_soup_is_welded_and_its_mask_follows() {
+fn a_triangle_soup_is_welded_unused_vertices_dropped_and_its_mask_follows() {
     let dir = tempfile::tempdir().unwrap();
     let sphere = shapes::icosphere(3);
     let corners: Vec<u32> = sphere.triangles.iter().flatten().copied().collect();
-    let soup = Mesh::new(
+    let mut soup = Mesh::new(
         corners
             .iter()
             .map(|&v| sphere.positions[v as usize])
@@ -154,6 +155,7 @@ fn a_triangle_soup_is_welded_and_its_mask_follows() {
             .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
             .collect(),
     );
+    soup.positions.push(glam::Vec3::splat(100.0));
     let mesh = dir.path().join("soup.obj");
     write_mesh(&mesh, &soup, Format::Obj).unwrap();
     let pinned = |p: &glam::Vec3| p.y > 0.3;
@@ -170,7 +172,8 @@ fn a_triangle_soup_is_welded_and_its_mask_follows() {
     let summary = run(&options).unwrap();
     let n = sphere.positions.len();
     assert_eq!(summary.vertices_input, soup.positions.len());
-    assert_eq!(summary.vertices_merged, soup.positions.len() - n);
+    assert_eq!(summary.vertices_merged, soup.positions.len() - 1 - n);
+    assert_eq!(summary.vertices_unused, 1);
     let output = output_mesh(&summary);
     assert_eq!(output.positions.len(), n);
     let stats = meshstyle_geom::stats::MeshStats::of(&output);

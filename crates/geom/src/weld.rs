@@ -3,7 +3,9 @@
 //! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
 //! and a displacement along the normals tears them apart. Welding merges the vertices whose
 //! positions are bitwise equal (in every frame given) and whose colours agree, keeping the first
-//! of each, and drops the triangles that merging collapses.
+//! of each, and drops the triangles that merging collapses. Vertices that no triangle uses are
+//! dropped too: they are not part of the surface, yet they would stretch its bounding sphere
+//! and with it every view's framing.
 
 use std::collections::HashMap;
 
@@ -12,21 +14,37 @@ use crate::mesh::Mesh;
 /// Which input vertex each welded vertex is, and which welded vertex each input vertex became.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Welding {
-    /// The input vertex each welded vertex keeps (the first at its position).
+    /// The input vertex each welded vertex keeps (the first used one at its position).
     kept: Vec<u32>,
-    /// The welded vertex of each input vertex.
+    /// The welded vertex of each input vertex ([`UNUSED`] for those no triangle uses).
     merged_into: Vec<u32>,
+    /// How many input vertices no triangle uses.
+    unused: usize,
 }
+
+/// `merged_into` of a vertex that no triangle uses.
+const UNUSED: u32 = u32::MAX;
 
 impl Welding {
     /// The welding of `frames`, which share one vertex numbering: vertices merge where their
     /// positions are equal in every frame and the first frame's colours agree.
     pub fn of_frames(frames: &[Mesh]) -> Self {
         let n = frames.first().map_or(0, |f| f.positions.len());
+        let mut used = vec![false; n];
+        for &v in frames
+            .first()
+            .iter()
+            .flat_map(|f| f.triangles.iter().flatten())
+        {
+            used[v as usize] = true;
+        }
         let mut first_at: HashMap<Vec<u32>, u32> = HashMap::with_capacity(n);
         let mut kept = Vec::new();
         let merged_into = (0..n)
             .map(|v| {
+                if !used[v] {
+                    return UNUSED;
+                }
                 let next = kept.len() as u32;
                 *first_at.entry(vertex_key(frames, v)).or_insert_with(|| {
                     kept.push(v as u32);
@@ -34,7 +52,11 @@ impl Welding {
                 })
             })
             .collect();
-        Self { kept, merged_into }
+        Self {
+            kept,
+            merged_into,
+            unused: used.iter().filter(|&&u| !u).count(),
+        }
     }
 
     /// The welding of one mesh.
@@ -44,7 +66,12 @@ impl Welding {
 
     /// How many input vertices merge into another.
     pub fn merged_count(&self) -> usize {
-        self.merged_into.len() - self.kept.len()
+        self.merged_into.len() - self.unused - self.kept.len()
+    }
+
+    /// How many input vertices no triangle uses (dropped).
+    pub fn unused_count(&self) -> usize {
+        self.unused
     }
 
     /// `mesh` (of the input's numbering) with its coincident vertices merged: the kept
@@ -162,6 +189,16 @@ mod tests {
             glam::Vec3::ZERO,
         ]);
         assert_eq!(Welding::of(&a).merged_count(), 0);
+    }
+
+    #[test]
+    fn vertices_no_triangle_uses_are_dropped() {
+        let mut mesh = shapes::tetrahedron();
+        mesh.positions.insert(0, glam::Vec3::splat(100.0));
+        mesh.triangles.iter_mut().flatten().for_each(|v| *v += 1);
+        let welding = Welding::of(&mesh);
+        assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
+        assert_eq!(welding.mesh(&mesh), shapes::tetrahedron());
     }
 
     #[test]

@@ -101,10 +101,12 @@ struct Report<'a> {
     seed: u64,
     backend: String,
     config: &'a Config,
-    /// The input's vertices, how many of them shared a position with another and were welded
-    /// into it, and how often the welded mesh was subdivided into `vertices`.
+    /// The input's vertices; how many of them shared a position with another and were welded
+    /// into it, and how many no triangle used (dropped); how often the welded mesh was
+    /// subdivided into `vertices`.
     vertices_input: usize,
     vertices_merged: usize,
+    vertices_unused: usize,
     subdivisions: u32,
     /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
     /// over 60° (0 when it was not refined).
@@ -126,9 +128,11 @@ struct Report<'a> {
 pub struct Summary {
     pub mesh_path: PathBuf,
     pub backend: String,
-    /// The input's vertices, those welded into another, and the optimised (refined) mesh's.
+    /// The input's vertices, those welded into another, those no triangle used, and the
+    /// optimised (refined) mesh's.
     pub vertices_input: usize,
     pub vertices_merged: usize,
+    pub vertices_unused: usize,
     pub vertices: usize,
     pub volume_before: f64,
     pub volume_after: f64,
@@ -387,14 +391,6 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     })
 }
 
-/// `input` with its coincident vertices welded ([`Welding`]: a file with a vertex per face
-/// corner holds together only by position), and the user mask with it.
-fn welded(input: &Mesh, user_mask: Option<Vec<f32>>) -> (Mesh, Option<Vec<f32>>) {
-    let welding = Welding::of(input);
-    let mask = user_mask.map(|m| welding.values(&m));
-    (welding.mesh(input), mask)
-}
-
 /// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
 /// onto the new vertices.
 fn refine_input(input: &Mesh, config: &Config, user_mask: Option<Vec<f32>>) -> Result<Refined> {
@@ -562,7 +558,9 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         .map(|m| load_mask(m, &input))
         .transpose()?;
     let vertices_input = input.positions.len();
-    let (input, user_mask) = welded(&input, user_mask);
+    let welding = Welding::of(&input);
+    let user_mask = user_mask.map(|m| welding.values(&m));
+    let input = welding.mesh(&input);
     let Refined {
         mesh,
         mask: user_mask,
@@ -596,7 +594,8 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         backend,
         config,
         vertices_input,
-        vertices_merged: vertices_input - input.positions.len(),
+        vertices_merged: welding.merged_count(),
+        vertices_unused: welding.unused_count(),
         subdivisions,
         sharp_edges,
         vertices: mesh.positions.len(),
@@ -621,6 +620,7 @@ impl Report<'_> {
             backend: self.backend,
             vertices_input: self.vertices_input,
             vertices_merged: self.vertices_merged,
+            vertices_unused: self.vertices_unused,
             vertices: self.vertices,
             volume_before: self.volume_before,
             volume_after: self.volume_after,

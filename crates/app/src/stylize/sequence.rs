@@ -194,8 +194,8 @@ struct Loaded {
     /// topology (so a fold crossing the crease angle does not change the rule); `None` when
     /// the topology changes, and then each frame keeps its own.
     shared_features: Option<SharpFeatures>,
-    /// How many of the first frame's vertices shared a position with another and were welded.
-    vertices_merged: usize,
+    /// How the first frame's vertices were welded.
+    welding: Welding,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
@@ -209,7 +209,7 @@ impl Loaded {
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
         let (frames, input_format, timeline) = frames_of(spec)?;
-        let (frames, vertices_merged) = welded_frames(frames);
+        let (frames, welding) = welded_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
             bail!(
@@ -231,7 +231,7 @@ impl Loaded {
             constant_topology,
             shared_features: shot_features(&frames, same_input_topology),
             rest: Vec::new(),
-            vertices_merged,
+            welding,
             framing,
             format: options.format.unwrap_or(input_format),
             frames,
@@ -307,12 +307,18 @@ impl Loaded {
                     .to_string(),
             );
         }
-        if self.vertices_merged > 0 {
+        let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
+        if merged > 0 {
             warnings.push(format!(
-                "{} of the first frame's vertices lie at the same position as another (a vertex \
-                 per face corner, as triangle soups store them): they are welded so that the \
-                 surface holds together, and the outputs have the welded vertices",
-                self.vertices_merged
+                "{merged} of the first frame's vertices lie at the same position as another (a \
+                 vertex per face corner, as triangle soups store them): they are welded so that \
+                 the surface holds together, and the outputs have the welded vertices"
+            ));
+        }
+        if unused > 0 {
+            warnings.push(format!(
+                "{unused} of the first frame's vertices are used by no triangle: they are \
+                 dropped, and the outputs do not have them"
             ));
         }
         let size = config.finest_render_size();
@@ -352,17 +358,14 @@ fn small_frames(
 }
 
 /// The frames with their coincident vertices welded ([`Welding`]): over the whole shot when
-/// they share one topology, so that they go on sharing it, and each alone otherwise; and how
-/// many of the first frame's vertices merged.
-fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, usize) {
+/// they share one topology, so that they go on sharing it, and each alone otherwise; and the
+/// first frame's welding.
+fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding) {
     let (names, meshes): (Vec<String>, Vec<Mesh>) =
         frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
     let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
     let shot = one_topology.then(|| Welding::of_frames(&meshes));
-    let merged = shot.as_ref().map_or_else(
-        || Welding::of(&meshes[0]).merged_count(),
-        Welding::merged_count,
-    );
+    let first = shot.clone().unwrap_or_else(|| Welding::of(&meshes[0]));
     let welded = names
         .into_iter()
         .zip(&meshes)
@@ -374,7 +377,7 @@ fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, usize) {
             name,
         })
         .collect();
-    (welded, merged)
+    (welded, first)
 }
 
 /// One camera rig for the whole shot: the bounding sphere of every input frame.
@@ -847,20 +850,21 @@ mod tests {
         let still = two_triangle_soup();
         let mut parting = still.clone();
         parting.positions[3].z = 0.5;
-        let (welded, merged) = welded_frames(vec![
+        let (welded, first) = welded_frames(vec![
             frame("a", still.clone(), 1.0),
             frame("b", parting.clone(), 1.0),
         ]);
         assert_eq!(
-            merged, 1,
+            first.merged_count(),
+            1,
             "only b's twin at x stays together in both frames"
         );
         assert!(welded[0].mesh.same_topology(&welded[1].mesh));
         assert_eq!(welded[0].mesh.positions.len(), 5);
         let mut grown = parting;
         grown.triangles.push([0, 1, 5]);
-        let (welded, merged) = welded_frames(vec![frame("a", still, 1.0), frame("b", grown, 1.0)]);
-        assert_eq!(merged, 2);
+        let (welded, first) = welded_frames(vec![frame("a", still, 1.0), frame("b", grown, 1.0)]);
+        assert_eq!(first.merged_count(), 2);
         assert_eq!(welded[0].mesh.positions.len(), 4);
         assert_eq!(welded[1].mesh.positions.len(), 5);
     }
