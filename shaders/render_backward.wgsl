@@ -146,13 +146,13 @@ fn shade_backward_main(@builtin(global_invocation_id) id: vec3<u32>) {
         n = m / length_m;
     }
     let raw = dot(n, d);
-    let cosine = max(raw, 0.0);
+    let cosine = abs(raw);
     let grad_albedo = g * (ambient + diffuse * cosine);
     var grad_m = vec3<f32>(0.0);
-    if raw > 0.0 && length_m > 0.0 {
+    if raw != 0.0 && length_m > 0.0 {
         let slope = specular * shininess * pow(cosine, shininess - 1.0);
         let grad_cosine = diffuse * dot(g, albedo) + slope * (g.x + g.y + g.z);
-        let grad_n = d * grad_cosine;
+        let grad_n = d * (grad_cosine * sign(raw));
         grad_m = (grad_n - n * dot(n, grad_n)) / length_m;
     }
     // Interpolation VJP: into vertex normals and colours, and the barycentrics.

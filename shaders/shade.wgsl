@@ -1,6 +1,6 @@
 // Stage 3 on the GPU: Blinn–Phong with the light at the camera, per pixel, from the
 // interpolated (unnormalised) normal and albedo; the background colour where no triangle is.
-// c = albedo (ambient + diffuse κ) + specular κ^shininess, κ = max(n̂ · d, 0).
+// c = albedo (ambient + diffuse κ) + specular κ^shininess, κ = |n̂ · d| (two-sided).
 // Prefixed with common.wgsl.
 
 struct Shading {
@@ -38,7 +38,7 @@ fn shade_main(@builtin(global_invocation_id) id: vec3<u32>) {
         let length_m = length(m);
         var cosine = 0.0;
         if length_m > 0.0 {
-            cosine = max(dot(m / length_m, shading.towards_camera.xyz), 0.0);
+            cosine = abs(dot(m / length_m, shading.towards_camera.xyz));
         }
         let a = albedo_at(p);
         let ambient = shading.towards_camera.w;

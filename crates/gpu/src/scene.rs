@@ -56,8 +56,9 @@ impl View {
 
 /// A specular (Blinn–Phong) material lit by a white light at the camera (Sec. 4 of the paper).
 ///
-/// c = albedo ⊙ (ambient + diffuse · max(n·d, 0)) + specular · max(n·d, 0)^shininess, with d the
-/// unit vector towards the camera (light, view and half vector all coincide).
+/// c = albedo ⊙ (ambient + diffuse · |n·d|) + specular · |n·d|^shininess, with d the unit vector
+/// towards the camera (light, view and half vector all coincide). Two-sided: a surface seen from
+/// behind (an open sheet's back, or triangles wound inwards) is lit as its front would be.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     pub base_color: Vec3,

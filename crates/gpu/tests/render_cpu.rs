@@ -349,6 +349,36 @@ fn occlusion_background_and_empty_views() {
     assert!(empty.image.pixels.iter().all(|c| *c == material.background));
 }
 
+/// A sphere wound inwards renders as the one wound outwards: no triangle is culled, and the
+/// shading is two-sided (the sheet's back, or an inward-wound file, is lit).
+#[test]
+fn a_surface_seen_from_behind_is_lit_as_from_the_front() {
+    let outward = shapes::icosphere(3);
+    let mut inward = outward.clone();
+    inward.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    let material = Material::default();
+    let views = views_of(&outward, 48, &[(20.0, 30.0)]);
+    let render = |mesh: &Mesh| {
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene::of_mesh(mesh, &opposite);
+        cpu::render(&scene, &views, &material).remove(0).image
+    };
+    let (front, back) = (render(&outward), render(&inward));
+    let largest = front
+        .pixels
+        .iter()
+        .zip(&back.pixels)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0, f32::max);
+    assert!(largest < 1e-5, "differs by up to {largest}");
+    let lit = back
+        .pixels
+        .iter()
+        .filter(|c| c.x > 0.5 && c.x < 0.99)
+        .count();
+    assert!(lit > 500, "only {lit} pixels lit from behind");
+}
+
 #[test]
 fn degenerate_triangles_produce_no_nan() {
     let mut mesh = shapes::icosphere(1);
@@ -404,33 +434,43 @@ fn barycentric_vjp_matches_finite_differences() {
     }
 }
 
+/// The shading is two-sided: a normal turned away from the camera shades as its opposite, and
+/// the VJP matches central differences on both sides.
 #[test]
 fn shade_vjp_matches_finite_differences() {
     let material = Material::default();
     let d = Vec3::new(0.2, 0.3, 0.9).normalize();
-    let (m, albedo) = (Vec3::new(0.3, 0.5, 1.4), Vec3::new(0.7, 0.4, 0.2));
+    let front = Vec3::new(0.3, 0.5, 1.4);
+    let albedo = Vec3::new(0.7, 0.4, 0.2);
     let g = Vec3::new(0.5, -0.8, 1.2);
+    assert_eq!(
+        shade::shade(front, albedo, d, &material),
+        shade::shade(-front, albedo, d, &material),
+        "lit from behind as from the front"
+    );
     let f = |m: Vec3, a: Vec3| {
         shade::shade(m, a, d, &material)
             .as_dvec3()
             .dot(g.as_dvec3())
     };
-    let (grad_m, grad_albedo) = shade::shade_vjp(m, albedo, d, &material, g);
-    let h = 1e-3;
-    for axis in 0..3 {
-        let e = Vec3::AXES[axis] * h;
-        let numeric_m = (f(m + e, albedo) - f(m - e, albedo)) / (2.0 * h as f64);
-        let numeric_a = (f(m, albedo + e) - f(m, albedo - e)) / (2.0 * h as f64);
-        assert!(
-            (numeric_m - grad_m[axis] as f64).abs() < 2e-3,
-            "∂/∂m: {numeric_m} vs {}",
-            grad_m[axis]
-        );
-        assert!(
-            (numeric_a - grad_albedo[axis] as f64).abs() < 2e-3,
-            "∂/∂albedo: {numeric_a} vs {}",
-            grad_albedo[axis]
-        );
+    for m in [front, -front] {
+        let (grad_m, grad_albedo) = shade::shade_vjp(m, albedo, d, &material, g);
+        let h = 1e-3;
+        for axis in 0..3 {
+            let e = Vec3::AXES[axis] * h;
+            let numeric_m = (f(m + e, albedo) - f(m - e, albedo)) / (2.0 * h as f64);
+            let numeric_a = (f(m, albedo + e) - f(m, albedo - e)) / (2.0 * h as f64);
+            assert!(
+                (numeric_m - grad_m[axis] as f64).abs() < 2e-3,
+                "∂/∂m at {m}: {numeric_m} vs {}",
+                grad_m[axis]
+            );
+            assert!(
+                (numeric_a - grad_albedo[axis] as f64).abs() < 2e-3,
+                "∂/∂albedo at {m}: {numeric_a} vs {}",
+                grad_albedo[axis]
+            );
+        }
     }
 }
 

@@ -215,6 +215,8 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
         (spot.clone(), None),
         (spot.clone(), Some(tinted(&spot))),
         (sphere.clone(), Some(tinted(&sphere))),
+        // Wound inwards: every visible normal faces away (two-sided shading).
+        (inward(&sphere), Some(tinted(&sphere))),
     ];
     for (mut mesh, colors) in cases {
         mesh.colors = colors;
@@ -286,6 +288,7 @@ fn gradients_match_the_cpu(
     for (mesh, az, el) in [
         (spot(), 0.0, 0.0),
         (sphere.clone(), 0.0, 0.0),
+        (inward(&sphere), 0.0, 0.0),
         (sphere, 63.0, 31.0),
     ] {
         let opposite = opposite_across_edges(&mesh.triangles);
@@ -314,6 +317,13 @@ fn gradients_match_the_cpu(
         assert_vertex_gradients_agree("positions", &gpu.positions, &cpu.positions, true);
         assert_vertex_gradients_agree("colours", &gpu.colors, &cpu.colors, false);
     }
+}
+
+/// `mesh` with every triangle wound the other way, so that its normals point inwards.
+fn inward(mesh: &Mesh) -> Mesh {
+    let mut inward = mesh.clone();
+    inward.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    inward
 }
 
 /// An icosphere of 162 vertices coloured by position.
