@@ -16,9 +16,9 @@ pub fn shade(m: Vec3, albedo: Vec3, towards_camera: Vec3, material: &Material) -
 
 /// Vector–Jacobian product of [`shade`]: given ∂f/∂c, returns (∂f/∂m, ∂f/∂albedo).
 ///
-/// With n = m/‖m‖ and κ = |n·d|: ∂c/∂albedo = ambient + diffuse κ, ∂c/∂κ = diffuse albedo
-/// + specular·shininess·κ^(shininess−1), ∂κ/∂n = sign(n·d) d (0 where n·d = 0), and
-/// ∂n/∂m = (I − n nᵀ)/‖m‖.
+/// With n = m/‖m‖ and κ = |n·d|: ∂c/∂albedo = ambient + diffuse κ, ∂c/∂κ = diffuse albedo +
+/// specular·shininess·κ^(shininess−1), ∂κ/∂n = sign(n·d) d (0 where n·d = 0), and ∂n/∂m =
+/// (I − n nᵀ)/‖m‖.
 pub fn shade_vjp(
     m: Vec3,
     albedo: Vec3,
