@@ -2,8 +2,10 @@
 //! STL-style exporters, or a vertex per UV or normal seam) describe a surface that holds
 //! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
 //! and a displacement along the normals tears them apart. Welding merges the vertices whose
-//! positions are bitwise equal (in every frame given) and whose colours agree, keeping the first
-//! of each, and drops the triangles that merging collapses. Vertices that no triangle uses are
+//! positions are bitwise equal (in every frame given), keeping the first of each with its
+//! colour and attributes (a per-face colour stored per corner gives way to one colour per
+//! vertex: a surface torn along every colour seam would be worse), and drops the triangles
+//! that merging collapses. Vertices that no triangle uses are
 //! dropped too: they are not part of the surface, yet they would stretch its bounding sphere
 //! and with it every view's framing.
 
@@ -27,7 +29,7 @@ const UNUSED: u32 = u32::MAX;
 
 impl Welding {
     /// The welding of `frames`, which share one vertex numbering: vertices merge where their
-    /// positions are equal in every frame and the first frame's colours agree.
+    /// positions are equal in every frame.
     pub fn of_frames(frames: &[Mesh]) -> Self {
         let n = frames.first().map_or(0, |f| f.positions.len());
         let mut used = vec![false; n];
@@ -108,17 +110,13 @@ impl Welding {
     }
 }
 
-/// What must agree for vertex `v` to merge with another: its position in every frame and its
-/// colour in the first, bit for bit.
+/// What must agree for vertex `v` to merge with another: its position in every frame, bit for
+/// bit.
 fn vertex_key(frames: &[Mesh], v: usize) -> Vec<u32> {
-    let mut key: Vec<u32> = Vec::with_capacity(frames.len() * 3 + 3);
-    for frame in frames {
-        key.extend(frame.positions[v].to_array().map(f32::to_bits));
-    }
-    if let Some(colors) = frames.first().and_then(|f| f.colors.as_ref()) {
-        key.extend(colors[v].to_array().map(f32::to_bits));
-    }
-    key
+    frames
+        .iter()
+        .flat_map(|frame| frame.positions[v].to_array().map(f32::to_bits))
+        .collect()
 }
 
 #[cfg(test)]
@@ -168,7 +166,7 @@ mod tests {
     }
 
     #[test]
-    fn vertices_apart_in_any_frame_or_of_other_colours_stay_apart() {
+    fn vertices_apart_in_any_frame_stay_apart_and_colours_do_not_split() {
         let mut a = Mesh::new(
             vec![
                 glam::Vec3::ZERO,
@@ -188,7 +186,13 @@ mod tests {
             glam::Vec3::ONE,
             glam::Vec3::ZERO,
         ]);
-        assert_eq!(Welding::of(&a).merged_count(), 0);
+        let welding = Welding::of(&a);
+        assert_eq!(welding.merged_count(), 1);
+        assert_eq!(
+            welding.mesh(&a).colors,
+            Some(vec![glam::Vec3::ONE; 3]),
+            "the first's"
+        );
     }
 
     #[test]
