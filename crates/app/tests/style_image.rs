@@ -35,6 +35,33 @@ fn style_sets_hold_rotations_in_groups() {
     assert_eq!(images[1], rotate90(&images[0], 2));
 }
 
+/// A style image reads the same from PNG and from the lossless formats users bring (BMP,
+/// lossless WebP), and JPEG within its compression; RGBA and greyscale become RGB.
+#[test]
+fn style_images_read_from_every_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let wave = resized(&default_style(), 96);
+    for name in ["wave.png", "wave.bmp", "wave.webp", "wave.jpg"] {
+        let path = dir.path().join(name);
+        wave.save(&path).unwrap();
+        let read = load_style(&path).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        assert_eq!(read.dimensions(), wave.dimensions(), "{name}");
+        let largest = read
+            .pixels()
+            .zip(wave.pixels())
+            .flat_map(|(a, b)| (0..3).map(move |k| a[k].abs_diff(b[k])))
+            .max()
+            .unwrap();
+        let allowed = if name.ends_with(".jpg") { 64 } else { 0 };
+        assert!(largest <= allowed, "{name}: differs by {largest}");
+    }
+    let grey = image::DynamicImage::ImageRgb8(wave.clone()).into_luma8();
+    let path = dir.path().join("grey.png");
+    grey.save(&path).unwrap();
+    let read = load_style(&path).unwrap();
+    assert!(read.pixels().all(|p| p[0] == p[1] && p[1] == p[2]));
+}
+
 #[test]
 fn bad_style_inputs_are_clear_errors() {
     let missing = load_style(Path::new("/no/style.png")).unwrap_err();

@@ -42,14 +42,21 @@ fn options(out: &Path) -> Options {
     }
 }
 
+/// The finest level's evaluation loss falls, and no level's rises by more than 0.5%. tiny's
+/// coarse level (8 iterations at λ 5 with a fifth of the vertices pinned) moves its loss by
+/// −0.6% to +0.1% over seeds 0–5, within the noise of its random views; the finest level
+/// falls by 1.7–2.6% for each of them.
 fn check_levels_descend(summary: &Summary) {
-    for (level, (before, after)) in summary.level_losses.iter().enumerate() {
+    let levels = &summary.level_losses;
+    for (level, (before, after)) in levels.iter().enumerate() {
         assert!(
-            after < before,
+            *after < before * 1.005,
             "level {}: loss {before} → {after}",
             level + 1
         );
     }
+    let (before, after) = levels.last().expect("a level ran");
+    assert!(after < before, "the finest level: loss {before} → {after}");
 }
 
 fn output_mesh(summary: &Summary) -> Mesh {
