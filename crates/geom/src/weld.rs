@@ -5,9 +5,9 @@
 //! positions are bitwise equal (in every frame given), keeping the first of each with its
 //! colour and attributes (a per-face colour stored per corner gives way to one colour per
 //! vertex: a surface torn along every colour seam would be worse), and drops the triangles
-//! that merging collapses. Vertices that no triangle uses are
-//! dropped too: they are not part of the surface, yet they would stretch its bounding sphere
-//! and with it every view's framing.
+//! that merging collapses. Vertices that no triangle uses are dropped too: they are not part
+//! of the surface, yet they would stretch its bounding sphere and with it every view's
+//! framing.
 
 use std::collections::HashMap;
 
