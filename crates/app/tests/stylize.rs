@@ -19,6 +19,7 @@ use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::weld::Welding;
+use meshstyle_geom::winding::Winding;
 use meshstyle_geom::{Mesh, shapes};
 
 fn options(out: &Path) -> Options {
@@ -201,6 +202,51 @@ fn a_triangle_soup_is_welded_unused_vertices_dropped_and_its_mask_follows() {
         }
     }
     assert!(kept > 100 && moved > 100, "{kept} kept, {moved} moved");
+}
+
+/// A sphere with a patch wound the other way is optimised wound outwards (report.json's
+/// volumes are the sphere's, positive) and written back in the input's winding: refined once,
+/// the children of each flipped triangle come out flipped.
+#[test]
+fn a_patch_wound_the_other_way_is_optimised_outwards_and_written_back_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = shapes::icosphere(3);
+    let mut patched = sphere.clone();
+    let mut flipped = 0;
+    for tri in &mut patched.triangles {
+        if sphere.positions[tri[0] as usize].x > 0.3 {
+            tri.swap(1, 2);
+            flipped += 1;
+        }
+    }
+    let mesh = dir.path().join("patched.obj");
+    write_mesh(&mesh, &patched, Format::Obj).unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.mesh = Some(mesh);
+    options.subdivide = Some(Subdivide::Times(1));
+    let summary = run(&options).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["triangles_rewound"], flipped);
+    let sphere_volume = enclosed_volume(&sphere);
+    let before = report["volume_before"].as_f64().unwrap();
+    assert!(
+        (before / sphere_volume - 1.0).abs() < 1e-4,
+        "{before} vs {sphere_volume}"
+    );
+    let output = output_mesh(&summary);
+    let rewound = Winding::of(&output);
+    assert_eq!(
+        rewound.flipped_count(),
+        4 * flipped,
+        "the input's winding kept"
+    );
+    let outward = enclosed_volume(&rewound.applied(&output));
+    assert!(
+        (outward / before - 1.0).abs() < 0.02,
+        "{outward} vs {before}"
+    );
 }
 
 /// A thin torus (tube radius 0.08 of the ring's): stochastic masks of 60% keep its volume

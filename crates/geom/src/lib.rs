@@ -12,7 +12,8 @@
 //!   (Sec. 3.5, 4.3), Shepard interpolation ([`shepard`]) and semi-Lagrangian [`transport`]
 //!   (Eq. 6), orientation fields ([`orientation`], Sec. 3.3) and the local [`thickness`] that
 //!   bounds the relief of thin parts;
-//! - the [`weld`]ing of coincident vertices, for files that store a vertex per face corner.
+//! - the [`weld`]ing of coincident vertices, for files that store a vertex per face corner,
+//!   and a consistent, outward winding ([`winding`]) for files wound some one way, some the other.
 
 pub mod camera;
 pub mod error;
@@ -33,6 +34,7 @@ pub mod thickness;
 pub mod topology;
 pub mod transport;
 pub mod weld;
+pub mod winding;
 
 pub use error::{GeomError, Result};
 pub use mesh::{Mesh, Sequence};

@@ -33,6 +33,7 @@ use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_geom::weld::Welding;
+use meshstyle_geom::winding::Winding;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::style::{LossKind, StyleBackend, Subsample};
 use meshstyle_gpu::vgg::VggWeights;
@@ -107,13 +108,16 @@ struct Report<'a> {
     vertices_input: usize,
     vertices_merged: usize,
     vertices_unused: usize,
+    /// The input's triangles wound the other way for the optimisation, so that each patch
+    /// winds one way and closed ones outwards (the output keeps the input's winding).
+    triangles_rewound: usize,
     subdivisions: u32,
     /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
     /// over 60° (0 when it was not refined).
     sharp_edges: usize,
     vertices: usize,
     triangles: usize,
-    /// Enclosed volumes of the input and the stylized mesh.
+    /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards.
     volume_before: f64,
     volume_after: f64,
     held_out: HeldOut,
@@ -391,16 +395,35 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     })
 }
 
-/// The mesh to optimise: the input refined by `config.subdivide`, with the user mask carried
-/// onto the new vertices.
-fn refine_input(input: &Mesh, config: &Config, user_mask: Option<Vec<f32>>) -> Result<Refined> {
-    let subdivisions = subdivisions_for(input, &Framing::of(&input.positions), config)?;
-    Ok(refine::refined_with_mask(
-        input,
-        subdivisions,
-        None,
-        user_mask,
-    ))
+/// The input made ready to optimise: coincident vertices welded and unused ones dropped
+/// ([`Welding`]), wound consistently with closed parts outwards ([`Winding`], undone on the
+/// result), then refined with the user mask.
+struct Prepared {
+    /// The input welded and wound (the volume's reference).
+    input: Mesh,
+    refined: Refined,
+    welding: Welding,
+    winding: Winding,
+}
+
+fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Prepared> {
+    let user_mask = options
+        .mask
+        .as_ref()
+        .map(|m| load_mask(m, input))
+        .transpose()?;
+    let welding = Welding::of(input);
+    let welded = welding.mesh(input);
+    let winding = Winding::of(&welded);
+    let wound = winding.applied(&welded);
+    let user_mask = user_mask.map(|m| welding.values(&m));
+    let subdivisions = subdivisions_for(&wound, &Framing::of(&wound.positions), config)?;
+    Ok(Prepared {
+        refined: refine::refined_with_mask(&wound, subdivisions, None, user_mask),
+        input: wound,
+        welding,
+        winding,
+    })
 }
 
 /// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
@@ -552,30 +575,22 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
-    let user_mask = options
-        .mask
-        .as_ref()
-        .map(|m| load_mask(m, &input))
-        .transpose()?;
-    let vertices_input = input.positions.len();
-    let welding = Welding::of(&input);
-    let user_mask = user_mask.map(|m| welding.values(&m));
-    let input = welding.mesh(&input);
-    let Refined {
-        mesh,
-        mask: user_mask,
-        subdivisions,
-        sharp_edges,
-    } = refine_input(&input, &config, user_mask)?;
+    let Prepared {
+        input: wound,
+        refined,
+        welding,
+        winding,
+    } = prepare_input(options, &input, &config)?;
+    let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
-    let volume_before = enclosed_volume(&input);
+    let volume_before = enclosed_volume(&wound);
     let job = Job {
         mesh: &mesh,
         style: &session.style,
         config,
-        user_mask: user_mask.as_deref(),
+        user_mask: refined.mask.as_deref(),
         seed: options.seed,
         mask_seed: options.seed,
         input_volume: volume_before,
@@ -583,7 +598,10 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         coherency: None,
         orientation: orientation.as_deref(),
     };
-    let (outcome, backend) = session.stylize(&job, &input, progress)?;
+    let (mut outcome, backend) = session.stylize(&job, &wound, progress)?;
+    let volume_after = enclosed_volume(&outcome.stylized);
+    let steps = refined.subdivisions;
+    outcome.stylized.triangles = winding.rewound(&outcome.stylized.triangles, steps);
     let mesh_path = write_outputs(options, &outcome, options.format.unwrap_or(input_format))?;
     let report = Report {
         mesh: mesh_name,
@@ -593,15 +611,16 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         seed: options.seed,
         backend,
         config,
-        vertices_input,
+        vertices_input: input.positions.len(),
         vertices_merged: welding.merged_count(),
         vertices_unused: welding.unused_count(),
-        subdivisions,
-        sharp_edges,
+        triangles_rewound: winding.flipped_count(),
+        subdivisions: steps,
+        sharp_edges: refined.sharp_edges,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,
-        volume_after: enclosed_volume(&outcome.stylized),
+        volume_after,
         held_out: outcome.held_out,
         levels: &outcome.records,
         stopped_early: outcome.stopped,

@@ -22,6 +22,7 @@ use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_geom::weld::Welding;
+use meshstyle_geom::winding::Winding;
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
@@ -196,6 +197,8 @@ struct Loaded {
     shared_features: Option<SharpFeatures>,
     /// How the first frame's vertices were welded.
     welding: Welding,
+    /// How the frames were rewound for the optimisation, undone on their outputs.
+    winding: ShotWinding,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
@@ -210,6 +213,7 @@ impl Loaded {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
         let (frames, input_format, timeline) = frames_of(spec)?;
         let (frames, welding) = welded_frames(frames);
+        let (frames, winding) = wound_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
             bail!(
@@ -232,6 +236,7 @@ impl Loaded {
             shared_features: shot_features(&frames, same_input_topology),
             rest: Vec::new(),
             welding,
+            winding,
             framing,
             format: options.format.unwrap_or(input_format),
             frames,
@@ -260,6 +265,18 @@ impl Loaded {
 
     fn output(&self, out: &Path, t: usize) -> PathBuf {
         output_path(out, &self.frames[t].name, self.format)
+    }
+
+    /// Writes frame t's `stylized` mesh (its refinement `steps` times over) to its output, in
+    /// the input's winding; the path.
+    fn write_output(&self, out: &Path, t: usize, stylized: &Mesh, steps: u32) -> Result<PathBuf> {
+        let written = Mesh {
+            triangles: self.winding.of_frame(t).rewound(&stylized.triangles, steps),
+            ..stylized.clone()
+        };
+        let path = self.output(out, t);
+        write_mesh(&path, &written, self.format)?;
+        Ok(path)
     }
 
     /// The seed of frame t's stochastic masks: the sequence's first frame's with `fixed_mask`
@@ -378,6 +395,43 @@ fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding) {
         })
         .collect();
     (welded, first)
+}
+
+/// How a shot's frames were rewound ([`Winding`]): once for all when they share a topology,
+/// so that they keep sharing it, and frame by frame otherwise.
+enum ShotWinding {
+    Shared(Winding),
+    PerFrame(Vec<Winding>),
+}
+
+impl ShotWinding {
+    fn of_frame(&self, t: usize) -> &Winding {
+        match self {
+            Self::Shared(winding) => winding,
+            Self::PerFrame(windings) => &windings[t],
+        }
+    }
+}
+
+/// The frames wound consistently, closed parts outwards, and how.
+fn wound_frames(frames: Vec<Frame>) -> (Vec<Frame>, ShotWinding) {
+    let shared = frames
+        .windows(2)
+        .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
+    let winding = if shared {
+        ShotWinding::Shared(Winding::of(&frames[0].mesh))
+    } else {
+        ShotWinding::PerFrame(frames.iter().map(|f| Winding::of(&f.mesh)).collect())
+    };
+    let wound = frames
+        .into_iter()
+        .enumerate()
+        .map(|(t, frame)| Frame {
+            mesh: winding.of_frame(t).applied(&frame.mesh),
+            name: frame.name,
+        })
+        .collect();
+    (wound, winding)
 }
 
 /// One camera rig for the whole shot: the bounding sphere of every input frame.
@@ -608,8 +662,8 @@ fn stylize_frame(
         orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, input, progress)?;
-    let path = loaded.output(&options.out, t);
-    write_mesh(&path, &outcome.stylized, loaded.format)?;
+    let steps = frame.refined.subdivisions;
+    let path = loaded.write_output(&options.out, t, &outcome.stylized, steps)?;
     let record = FrameRecord {
         frame: t,
         output: path.display().to_string(),
@@ -867,6 +921,29 @@ mod tests {
         assert_eq!(first.merged_count(), 2);
         assert_eq!(welded[0].mesh.positions.len(), 4);
         assert_eq!(welded[1].mesh.positions.len(), 5);
+    }
+
+    /// Frames of one topology are rewound by the first frame's winding, so they keep one
+    /// triangle list; frames of changing topology each by their own.
+    #[test]
+    fn frames_are_wound_outwards_by_the_shots_winding() {
+        let sphere = shapes::icosphere(2);
+        let mut inward = sphere.clone();
+        inward.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+        let (wound, winding) = wound_frames(vec![
+            frame("a", inward.clone(), 1.0),
+            frame("b", inward.clone(), 2.0),
+        ]);
+        assert!(matches!(winding, ShotWinding::Shared(_)));
+        assert_eq!(wound[0].mesh.triangles, sphere.triangles);
+        assert_eq!(wound[1].mesh.triangles, sphere.triangles);
+        let (wound, winding) = wound_frames(vec![
+            frame("a", inward, 1.0),
+            frame("b", shapes::icosphere(1), 1.0),
+        ]);
+        assert!(matches!(winding, ShotWinding::PerFrame(_)));
+        assert_eq!(wound[0].mesh.triangles, sphere.triangles);
+        assert_eq!(winding.of_frame(1).flipped_count(), 0);
     }
 
     #[test]
