@@ -65,7 +65,7 @@ enum Command {
     View(ViewArgs),
     /// Print counts, defects, bounding box, area and volume of a mesh or sequence.
     Info {
-        /// A mesh (.obj, .ply, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob
+        /// A mesh (.obj, .ply, .off, .stl, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob
         /// (quote it: 'liquid_*.obj').
         file: String,
         /// Print one JSON object instead of text.
@@ -121,7 +121,7 @@ struct WindowArgs {
 /// `meshstyle view` arguments.
 #[derive(clap::Args, Debug)]
 struct ViewArgs {
-    /// A mesh (.obj, .ply, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob.
+    /// A mesh (.obj, .ply, .off, .stl, .gltf, .glb), a sequence pattern (cloth_%04d.obj) or a glob.
     mesh: String,
     /// A style image to show beside the mesh.
     #[arg(long, value_name = "IMAGE")]
@@ -136,7 +136,7 @@ struct ViewArgs {
 /// `meshstyle stylize` arguments.
 #[derive(clap::Args, Debug)]
 struct StylizeArgs {
-    /// The mesh (.obj, .ply, .gltf, .glb); the embedded Spot when omitted.
+    /// The mesh (.obj, .ply, .off, .stl, .gltf, .glb); the embedded Spot when omitted.
     #[arg(long, value_name = "FILE")]
     mesh: Option<PathBuf>,
     /// The style image (PNG, JPEG, …); the embedded Great Wave when omitted.

@@ -323,6 +323,30 @@ fn stylize_the_embedded_default_writes_all_four_outputs() {
     assert_eq!(mesh, 2930);
 }
 
+/// An STL file (a soup: three corners of its own per facet) is read welded into Spot's 2,930
+/// vertices, stylized and written as OFF with them.
+#[test]
+fn stylize_reads_stl_and_writes_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let spot = meshstyle_geom::io::read_mesh(Path::new(&asset("meshes/spot.obj"))).unwrap();
+    let stl = dir.path().join("spot.stl");
+    meshstyle_geom::io::write_mesh(&stl, &spot, meshstyle_geom::io::Format::Stl).unwrap();
+    let out = dir.path().join("out");
+    let config = quick_config(dir.path());
+    let stderr = stylize_tiny(stl.to_str().unwrap(), &config, &out, &["--format", "off"]);
+    assert_stylize_outputs(&out, "spot_stylized.off", &stderr);
+    let result = meshstyle_geom::io::read_mesh(&out.join("spot_stylized.off")).unwrap();
+    assert_eq!(result.positions.len(), 2930);
+    assert_eq!(result.triangles.len(), 5856);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(
+        report["vertices_input"], 2930,
+        "STL's corners are welded as read"
+    );
+    assert_eq!(report["vertices_merged"], 0);
+}
+
 /// The vertex count in a PLY header.
 fn meshstyle_geom_free_vertex_count(path: &std::path::Path) -> usize {
     let bytes = std::fs::read(path).unwrap();
@@ -373,6 +397,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (
             vec!["--weights", "/no/weights.safetensors"],
             "/no/weights.safetensors",
+        ),
+        (
+            vec!["--stages", "displacement,color", "--format", "stl"],
+            "cannot be written as .stl, which holds none",
         ),
     ];
     for (extra, expected) in cases {

@@ -13,7 +13,7 @@ pub enum GeomError {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{}: unsupported mesh format {ext:?} (expected .obj, .ply, .gltf or .glb)", path.display())]
+    #[error("{}: unsupported mesh format {ext:?} (expected .obj, .ply, .off, .stl, .gltf or .glb)", path.display())]
     UnsupportedFormat { path: PathBuf, ext: String },
     #[error("{}: {message}", path.display())]
     Parse { path: PathBuf, message: String },

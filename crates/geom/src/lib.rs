@@ -3,7 +3,7 @@
 //! Everything the optimisation of Haetinger et al. 2024 (*Controllable Neural Style Transfer for
 //! Dynamic Meshes*) needs from meshes, independent of any renderer:
 //!
-//! - [`Mesh`] and [`Sequence`] with readers and atomic writers for OBJ, PLY and glTF ([`io`]);
+//! - [`Mesh`] and [`Sequence`] with readers and atomic writers for OBJ, PLY, OFF, STL and glTF ([`io`]);
 //! - combinatorial and cotangent [`laplacian`]s and the sparse Cholesky of M = I + λL that
 //!   implements the reparametrisation of Eq. 3–4 ([`smoothing`]);
 //! - area-weighted vertex [`normals`] with their vector–Jacobian product, [`measure`]s (area,

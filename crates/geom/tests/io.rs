@@ -57,6 +57,91 @@ fn ply_round_trip_keeps_colours_velocities_and_attributes() {
 }
 
 #[test]
+fn off_round_trip_is_exact_with_and_without_colours() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = sample_mesh();
+    mesh.velocities = None;
+    mesh.attributes.clear();
+    let path = dir.path().join("m.off");
+    write_mesh(&path, &mesh, Format::Off).unwrap();
+    assert_eq!(read_mesh(&path).unwrap(), mesh);
+    mesh.colors = None;
+    write_mesh(&path, &mesh, Format::Off).unwrap();
+    assert_eq!(read_mesh(&path).unwrap(), mesh);
+}
+
+/// Geomview's conventions as CGAL's files use them: comments, blank lines, the counts on the
+/// keyword's line or the next, polygons fan-triangulated, integer colours out of 255, normals
+/// skipped, face colours ignored.
+#[test]
+fn off_reads_comments_polygons_colours_and_normals() {
+    let quad = io::off::parse(
+        b"OFF\n# a unit square\n\n4 1 4\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n",
+        Path::new("q.off"),
+    )
+    .unwrap();
+    assert_eq!(quad.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(quad.positions[2], Vec3::new(1.0, 1.0, 0.0));
+    assert_eq!(quad.colors, None);
+    let coloured = io::off::parse(
+        b"CNOFF 3 1 0\n0 0 0 0 0 1 255 0 0 255\n1 0 0 0 0 1 0 255 0 255\n0 1 0 0 0 1 0 0 51 255\n3 0 1 2\n",
+        Path::new("c.off"),
+    )
+    .unwrap();
+    let colours = coloured.colors.unwrap();
+    assert_eq!(colours[0], Vec3::X);
+    assert_eq!(colours[2], Vec3::new(0.0, 0.0, 0.2));
+    let floats = io::off::parse(
+        b"COFF\n3 1 0\n0 0 0 1 0.5 0\n1 0 0 0 1 0\n0 1 0 0 0 1\n3 0 1 2\n",
+        Path::new("f.off"),
+    )
+    .unwrap();
+    assert_eq!(floats.colors.unwrap()[0], Vec3::new(1.0, 0.5, 0.0));
+}
+
+/// STL stores every facet's corners apart; read back, they are welded into the surface, as
+/// the mesh that was written.
+#[test]
+fn stl_binary_and_ascii_are_welded_into_the_surface() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = shapes::icosphere(3);
+    let path = dir.path().join("m.stl");
+    write_mesh(&path, &sphere, Format::Stl).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(bytes.len(), 84 + 50 * sphere.triangles.len());
+    let back = read_mesh(&path).unwrap();
+    assert_eq!(back.positions.len(), sphere.positions.len());
+    assert_eq!(back.triangles.len(), sphere.triangles.len());
+    let corners = |m: &Mesh| -> Vec<[Vec3; 3]> {
+        m.triangles
+            .iter()
+            .map(|t| t.map(|v| m.positions[v as usize]))
+            .collect()
+    };
+    assert_eq!(corners(&back), corners(&sphere));
+    assert_eq!(MeshStats::of(&back).boundary_edges, 0);
+
+    // A binary file whose header begins with "solid", as some exporters write it.
+    let mut solid_header = bytes.clone();
+    solid_header[..5].copy_from_slice(b"solid");
+    let back = io::stl::parse(&solid_header, Path::new("s.stl")).unwrap();
+    assert_eq!(back.positions.len(), sphere.positions.len());
+
+    let mut ascii = String::from("solid tetra\n");
+    for [a, b, c] in corners(&shapes::tetrahedron()) {
+        ascii.push_str("  facet normal 0 0 0\n    outer loop\n");
+        for p in [a, b, c] {
+            ascii.push_str(&format!("      vertex {} {} {}\n", p.x, p.y, p.z));
+        }
+        ascii.push_str("    endloop\n  endfacet\n");
+    }
+    ascii.push_str("endsolid tetra\n");
+    let tetra = io::stl::parse(ascii.as_bytes(), Path::new("t.stl")).unwrap();
+    assert_eq!(corners(&tetra), corners(&shapes::tetrahedron()));
+    assert_eq!(tetra.positions.len(), 4);
+}
+
+#[test]
 fn gltf_and_glb_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let mut mesh = sample_mesh();
@@ -140,6 +225,8 @@ fn expect_error(bytes: &[u8], name: &str, check: impl Fn(&GeomError) -> bool) {
     let result = match Format::from_path(path).unwrap() {
         Format::Obj => io::obj::parse(bytes, path),
         Format::Ply => io::ply::parse(bytes, path),
+        Format::Off => io::off::parse(bytes, path),
+        Format::Stl => io::stl::parse(bytes, path),
         Format::Gltf | Format::Glb => {
             io::gltf::parse(bytes, path, Sampling::Keyframes).map(|_| Mesh::default())
         }
@@ -187,6 +274,41 @@ fn bad_input_gives_clear_errors() {
         "range.ply",
         |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
     );
+    expect_error(
+        b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n",
+        "range.off",
+        |e| matches!(e, GeomError::IndexOutOfRange { index: 3, .. }),
+    );
+    expect_error(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", |e| {
+        e.to_string().contains("ends before")
+    });
+    expect_error(b"4OFF\n1 0 0\n0 0 0 1\n", "four.off", |e| {
+        e.to_string().contains("not supported")
+    });
+    expect_error(b"PLY\n", "wrong.off", |e| {
+        e.to_string().contains("not an OFF file")
+    });
+    expect_error(
+        b"OFF\n3 1 0\n0 0 0\n1 0 x\n0 1 0\n3 0 1 2\n",
+        "word.off",
+        |e| e.to_string().contains("line 4"),
+    );
+    let mut short_stl = vec![0u8; 80];
+    short_stl.extend_from_slice(&2u32.to_le_bytes());
+    short_stl.extend_from_slice(&[0; 60]);
+    expect_error(&short_stl, "short.stl", |e| {
+        e.to_string().contains("184 bytes, but the file has 144")
+    });
+    expect_error(
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\n",
+        "two.stl",
+        |e| e.to_string().contains("line 7") && e.to_string().contains("3 vertices"),
+    );
+    expect_error(
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 nan 0\nvertex 0 1 0\nendloop\nendfacet\n",
+        "nan.stl",
+        |e| matches!(e, GeomError::NonFinite { vertex: 1, .. }),
+    );
     expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| {
         e.to_string().contains("no scene")
     });
@@ -199,7 +321,7 @@ fn bad_input_gives_clear_errors() {
         matches!(missing, GeomError::Io { .. })
             && missing.to_string().contains("/no/such/mesh.obj")
     );
-    let unsupported = read_mesh(Path::new("mesh.stl")).unwrap_err();
+    let unsupported = read_mesh(Path::new("mesh.3ds")).unwrap_err();
     assert!(
         matches!(unsupported, GeomError::UnsupportedFormat { .. }),
         "{unsupported}"

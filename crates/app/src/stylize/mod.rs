@@ -192,6 +192,19 @@ pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
     Ok((mesh, spec.into_owned(), Format::from_path(path)?))
 }
 
+/// The format a run writes (`--format`, else the input's), checked to hold what the run makes:
+/// a colour stage's colours would be lost in STL.
+pub(crate) fn output_format(options: &Options, config: &Config, input: Format) -> Result<Format> {
+    let format = options.format.unwrap_or(input);
+    if config.stages.contains(&Stage::Color) && !format.holds_colors() {
+        bail!(
+            "the colour stage's vertex colours cannot be written as .{}, which holds none: pass              --format obj, ply, off, gltf or glb, or leave the colour stage out",
+            format.extension()
+        );
+    }
+    Ok(format)
+}
+
 fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
     Ok(match source {
         MaskSource::File(path) => from_text_file(path, mesh.positions.len())?,
@@ -573,6 +586,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let started = Instant::now();
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
+    let format = output_format(options, &config, input_format)?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
     let Prepared {
@@ -602,7 +616,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let volume_after = enclosed_volume(&outcome.stylized);
     let steps = refined.subdivisions;
     outcome.stylized.triangles = winding.rewound(&outcome.stylized.triangles, steps);
-    let mesh_path = write_outputs(options, &outcome, options.format.unwrap_or(input_format))?;
+    let mesh_path = write_outputs(options, &outcome, format)?;
     let report = Report {
         mesh: mesh_name,
         style: style_name,

@@ -31,7 +31,7 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
-    resolve_config, settle_subdivision, subdivisions_for,
+    output_format, resolve_config, settle_subdivision, subdivisions_for,
 };
 use crate::refine::{Refined, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -238,7 +238,7 @@ impl Loaded {
             welding,
             winding,
             framing,
-            format: options.format.unwrap_or(input_format),
+            format: output_format(options, config, input_format)?,
             frames,
             subdivisions,
             range,

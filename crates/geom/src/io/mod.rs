@@ -1,14 +1,16 @@
 //! Reading and writing meshes and sequences.
 //!
-//! [`read_mesh`] reads one file by extension (OBJ, PLY, glTF/GLB). [`read_input`] also accepts
+//! [`read_mesh`] reads one file by extension (OBJ, PLY, OFF, STL, glTF/GLB). [`read_input`] also accepts
 //! sequences: a printf-style pattern (`cloth_%04d.obj`), a glob (`liquid_*.ply`), or an
 //! animated glTF. Writers are atomic: the file appears complete or not at all.
 
 pub mod gltf;
 pub mod gltf_write;
 pub mod obj;
+pub mod off;
 pub mod ply;
 pub mod sequence;
+pub mod stl;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -23,6 +25,10 @@ use crate::mesh::{Mesh, Sequence};
 pub enum Format {
     Obj,
     Ply,
+    /// Geomview OFF (ASCII).
+    Off,
+    /// STL (read ASCII or binary, written binary; no colours).
+    Stl,
     /// glTF JSON with an embedded buffer.
     Gltf,
     /// Binary glTF.
@@ -40,6 +46,8 @@ impl Format {
         match ext.as_str() {
             "obj" => Ok(Self::Obj),
             "ply" => Ok(Self::Ply),
+            "off" => Ok(Self::Off),
+            "stl" => Ok(Self::Stl),
             "gltf" => Ok(Self::Gltf),
             "glb" => Ok(Self::Glb),
             _ => Err(GeomError::UnsupportedFormat {
@@ -49,11 +57,18 @@ impl Format {
         }
     }
 
+    /// Whether the format stores per-vertex colours (all but STL do).
+    pub fn holds_colors(self) -> bool {
+        self != Self::Stl
+    }
+
     /// The usual file extension.
     pub fn extension(self) -> &'static str {
         match self {
             Self::Obj => "obj",
             Self::Ply => "ply",
+            Self::Off => "off",
+            Self::Stl => "stl",
             Self::Gltf => "gltf",
             Self::Glb => "glb",
         }
@@ -88,6 +103,8 @@ pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
     Ok(match format {
         Format::Obj => Input::Mesh(obj::parse(&bytes, path)?),
         Format::Ply => Input::Mesh(ply::parse(&bytes, path)?),
+        Format::Off => Input::Mesh(off::parse(&bytes, path)?),
+        Format::Stl => Input::Mesh(stl::parse(&bytes, path)?),
         Format::Gltf | Format::Glb => match gltf::parse(&bytes, path, sampling)? {
             gltf::GltfContent::Still(mesh) => Input::Mesh(mesh),
             gltf::GltfContent::Animated(sequence) => Input::Sequence(sequence),
@@ -117,6 +134,8 @@ pub fn write_mesh(path: &Path, mesh: &Mesh, format: Format) -> Result<()> {
     let bytes = match format {
         Format::Obj => obj::serialize(mesh),
         Format::Ply => ply::serialize(mesh),
+        Format::Off => off::serialize(mesh),
+        Format::Stl => stl::serialize(mesh),
         Format::Gltf => gltf_write::serialize(mesh, false),
         Format::Glb => gltf_write::serialize(mesh, true),
     };

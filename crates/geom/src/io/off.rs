@@ -1,0 +1,246 @@
+//! Geomview OFF (ASCII), as CGAL and many research datasets ship meshes: a keyword line, the
+//! counts `vertices faces edges`, a vertex per line and a polygon per line (`n i₁ … iₙ`,
+//! 0-based, fan-triangulated).
+//!
+//! The keyword's prefixes say what follows a vertex's `x y z`: `N` a normal (ignored), then `C`
+//! a colour (`r g b [a]`, integers 0–255 or floats 0–1, alpha ignored). Face colours are
+//! ignored. `#` starts a comment. The 4-D (`4OFF`), n-D (`nOFF`), textured (`STOFF`) and binary
+//! variants are refused with a message. Written as `OFF`, or `COFF` with float colours.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::error::{GeomError, Result};
+use crate::mesh::Mesh;
+
+/// Parses OFF text; `path` names the file in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let text = String::from_utf8_lossy(bytes);
+    let lines: Vec<(usize, &str)> = text
+        .lines()
+        .enumerate()
+        .map(|(i, raw)| (i + 1, raw.split('#').next().unwrap_or("").trim()))
+        .filter(|(_, line)| !line.is_empty())
+        .collect();
+    let mut reader = OffReader {
+        path,
+        lines: &lines,
+        next: 0,
+    };
+    let (layout, vertex_count, face_count) = reader.header()?;
+    let vertices = (0..vertex_count)
+        .map(|_| reader.vertex(layout))
+        .collect::<Result<Vec<_>>>()?;
+    let mut triangles = Vec::with_capacity(face_count);
+    for _ in 0..face_count {
+        reader.face(vertex_count, &mut triangles)?;
+    }
+    let mesh = Mesh {
+        positions: vertices.iter().map(|v| v.position).collect(),
+        triangles,
+        colors: layout.colour.then(|| colours(&vertices)),
+        ..Mesh::default()
+    };
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// What each vertex line carries after its position, from the keyword's prefixes.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    normal: bool,
+    colour: bool,
+}
+
+/// One vertex line: its position, and its colour as written with whether every number of it
+/// was an integer.
+struct VertexLine {
+    position: Vec3,
+    colour: Option<(Vec3, bool)>,
+}
+
+/// The vertices' colours in [0, 1]: divided by 255 when every colour in the file is written
+/// in integers (Geomview's convention), as written otherwise.
+fn colours(vertices: &[VertexLine]) -> Vec<Vec3> {
+    let integers = vertices
+        .iter()
+        .all(|v| v.colour.is_some_and(|(_, int)| int));
+    let range = if integers { 255.0 } else { 1.0 };
+    vertices
+        .iter()
+        .map(|v| v.colour.map_or(Vec3::ONE, |(rgb, _)| rgb / range))
+        .collect()
+}
+
+/// A cursor over the non-empty, comment-free lines of an OFF file with their line numbers.
+struct OffReader<'a> {
+    path: &'a Path,
+    lines: &'a [(usize, &'a str)],
+    next: usize,
+}
+
+impl<'a> OffReader<'a> {
+    fn error(&self, line: usize, message: String) -> GeomError {
+        GeomError::parse(self.path, format!("line {line}: {message}"))
+    }
+
+    /// The next line's number and its tokens; `what` names it if the file ends before it.
+    fn line(&mut self, what: &str) -> Result<(usize, Vec<&'a str>)> {
+        let &(number, text) = self
+            .lines
+            .get(self.next)
+            .ok_or_else(|| GeomError::parse(self.path, format!("the file ends before {what}")))?;
+        self.next += 1;
+        Ok((number, text.split_ascii_whitespace().collect()))
+    }
+
+    /// The next line as numbers.
+    fn numbers(&mut self, what: &str) -> Result<(usize, Vec<f64>)> {
+        let (line, tokens) = self.line(what)?;
+        let numbers = tokens
+            .iter()
+            .map(|t| {
+                t.parse::<f64>()
+                    .map_err(|_| self.error(line, format!("invalid number {t:?} in {what}")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok((line, numbers))
+    }
+
+    /// The keyword's layout and the vertex and face counts (on the keyword's line or the next).
+    fn header(&mut self) -> Result<(Layout, usize, usize)> {
+        let (line, tokens) = self.line("the OFF keyword")?;
+        let layout = self.layout(tokens[0], line)?;
+        let (line, counts) = match &tokens[1..] {
+            [] => self.numbers("the counts")?,
+            ["BINARY", ..] => return Err(self.error(line, "binary OFF is not supported".into())),
+            rest => {
+                let counts: std::result::Result<Vec<f64>, _> =
+                    rest.iter().map(|t| t.parse::<f64>()).collect();
+                let counts = counts.map_err(|_| self.error(line, "invalid counts".into()))?;
+                (line, counts)
+            }
+        };
+        let count = |c: f64| (c >= 0.0 && c.fract() == 0.0).then_some(c as usize);
+        match counts[..] {
+            [v, f, ..] if count(v).is_some() && count(f).is_some() => {
+                Ok((layout, v as usize, f as usize))
+            }
+            _ => Err(self.error(line, "expected the counts `vertices faces edges`".into())),
+        }
+    }
+
+    /// What a keyword, `[C][N]OFF` (C and N in either order), says each vertex carries.
+    fn layout(&self, keyword: &str, line: usize) -> Result<Layout> {
+        let prefix = keyword.strip_suffix("OFF").ok_or_else(|| {
+            self.error(line, format!("not an OFF file: it begins with {keyword:?}"))
+        })?;
+        let known = matches!(prefix, "" | "C" | "N" | "CN" | "NC");
+        if !known {
+            return Err(self.error(
+                line,
+                format!("{keyword} is not supported (OFF, COFF, NOFF and CNOFF are)"),
+            ));
+        }
+        Ok(Layout {
+            normal: prefix.contains('N'),
+            colour: prefix.contains('C'),
+        })
+    }
+
+    /// A vertex line: `x y z`, then a normal and a colour where the layout says.
+    fn vertex(&mut self, layout: Layout) -> Result<VertexLine> {
+        let (line, tokens) = self.line("the last vertex")?;
+        let colour_at = if layout.normal { 6 } else { 3 };
+        let needed = colour_at + if layout.colour { 3 } else { 0 };
+        if tokens.len() < needed {
+            return Err(self.error(
+                line,
+                format!(
+                    "a vertex needs {needed} numbers here, found {}",
+                    tokens.len()
+                ),
+            ));
+        }
+        let number = |t: &str| {
+            t.parse::<f32>()
+                .map_err(|_| self.error(line, format!("invalid number {t:?} in a vertex")))
+        };
+        let triple = |at: usize| -> Result<Vec3> {
+            Ok(Vec3::new(
+                number(tokens[at])?,
+                number(tokens[at + 1])?,
+                number(tokens[at + 2])?,
+            ))
+        };
+        let colour = match layout.colour {
+            true => {
+                let integer = tokens[colour_at..colour_at + 3]
+                    .iter()
+                    .all(|t| t.parse::<u32>().is_ok());
+                Some((triple(colour_at)?, integer))
+            }
+            false => None,
+        };
+        Ok(VertexLine {
+            position: triple(0)?,
+            colour,
+        })
+    }
+
+    /// A face line `n i₁ … iₙ [colour]`, fan-triangulated into `triangles`.
+    fn face(&mut self, vertex_count: usize, triangles: &mut Vec<[u32; 3]>) -> Result<()> {
+        let (line, tokens) = self.line("the last face")?;
+        let corners: usize = tokens
+            .first()
+            .and_then(|t| t.parse().ok())
+            .filter(|&n| n >= 3 && tokens.len() > n)
+            .ok_or_else(|| self.error(line, "a face is `n i₁ … iₙ` with n ≥ 3 indices".into()))?;
+        let indices = tokens[1..=corners]
+            .iter()
+            .map(|t| {
+                let index: i64 = t
+                    .parse()
+                    .map_err(|_| self.error(line, format!("invalid vertex index {t:?}")))?;
+                if index < 0 || index >= vertex_count as i64 {
+                    return Err(GeomError::IndexOutOfRange {
+                        path: self.path.into(),
+                        triangle: triangles.len(),
+                        index,
+                        count: vertex_count,
+                    });
+                }
+                Ok(index as u32)
+            })
+            .collect::<Result<Vec<u32>>>()?;
+        triangles.extend((1..corners - 1).map(|k| [indices[0], indices[k], indices[k + 1]]));
+        Ok(())
+    }
+}
+
+/// Serialises `mesh` as OFF text (`COFF` with float colours when it has colours). Floats are
+/// printed in their shortest exact form, so a write–read round trip is lossless.
+pub fn serialize(mesh: &Mesh) -> Vec<u8> {
+    let mut out = String::with_capacity(mesh.positions.len() * 40 + mesh.triangles.len() * 24);
+    out.push_str(if mesh.colors.is_some() {
+        "COFF\n"
+    } else {
+        "OFF\n"
+    });
+    out.push_str("# written by meshstyle\n");
+    let _ = writeln!(out, "{} {} 0", mesh.positions.len(), mesh.triangles.len());
+    for (i, p) in mesh.positions.iter().enumerate() {
+        let _ = write!(out, "{} {} {}", p.x, p.y, p.z);
+        if let Some(c) = &mesh.colors {
+            // `{:?}` always writes a point or an exponent, so the reader takes them as floats.
+            let _ = write!(out, " {:?} {:?} {:?} 1.0", c[i].x, c[i].y, c[i].z);
+        }
+        out.push('\n');
+    }
+    for [a, b, c] in &mesh.triangles {
+        let _ = writeln!(out, "3 {a} {b} {c}");
+    }
+    out.into_bytes()
+}

@@ -1,0 +1,133 @@
+//! STL, ASCII and binary: a triangle soup, three corners per facet and no shared vertices.
+//!
+//! The corners are welded by bitwise-equal position ([`Welding`]), so the surface reads back as
+//! one piece: STL has no other way to say that two facets meet. Facet normals are ignored (the
+//! winding is the corners' order) and so are the binary format's attribute bytes. A file is
+//! binary when its length is exactly 84 + 50 × its facet count, whatever its header says
+//! (binary exporters often begin the header with `solid`), and ASCII otherwise when it begins
+//! with `solid`. Written as binary, with each facet's unit normal; STL holds no colours.
+
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::error::{GeomError, Result};
+use crate::mesh::Mesh;
+use crate::weld::Welding;
+
+/// Bytes before a binary STL's first facet: an 80-byte header and a u32 facet count.
+const BINARY_HEADER: usize = 84;
+/// Bytes of one binary facet: normal and three corners as f32 triples, then a u16 attribute.
+const BINARY_FACET: usize = 50;
+
+/// Parses an STL file, ASCII or binary; `path` names the file in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let corners = match binary_facet_count(bytes) {
+        Some(count) => binary_corners(bytes, count),
+        None if bytes.trim_ascii_start().starts_with(b"solid") => ascii_corners(bytes, path)?,
+        None => return Err(not_stl(bytes, path)),
+    };
+    let facets = (0..corners.len() as u32 / 3).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]);
+    let soup = Mesh::new(corners, facets.collect());
+    soup.validate(path)?;
+    let mesh = Welding::of(&soup).mesh(&soup);
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// The facet count of a binary STL whose length matches it exactly.
+fn binary_facet_count(bytes: &[u8]) -> Option<usize> {
+    let count = u32::from_le_bytes(bytes.get(80..BINARY_HEADER)?.try_into().ok()?) as usize;
+    (bytes.len() == BINARY_HEADER + BINARY_FACET * count).then_some(count)
+}
+
+/// The corners of a binary STL's `count` facets, three per facet.
+fn binary_corners(bytes: &[u8], count: usize) -> Vec<Vec3> {
+    let float = |at: usize| f32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
+    (0..count)
+        .flat_map(|t| {
+            let corners = BINARY_HEADER + BINARY_FACET * t + 12;
+            (0..3).map(move |k| {
+                let at = corners + 12 * k;
+                Vec3::new(float(at), float(at + 4), float(at + 8))
+            })
+        })
+        .collect()
+}
+
+/// The corners of an ASCII STL: every `vertex x y z`, checked to come three to a facet.
+fn ascii_corners(bytes: &[u8], path: &Path) -> Result<Vec<Vec3>> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut corners = Vec::new();
+    let mut in_facet = 0;
+    for (index, line) in text.lines().enumerate() {
+        let error =
+            |message: String| GeomError::parse(path, format!("line {}: {message}", index + 1));
+        let mut tokens = line.split_ascii_whitespace();
+        match tokens.next() {
+            Some("vertex") => {
+                let xyz = tokens
+                    .map(|t| {
+                        t.parse::<f32>()
+                            .map_err(|_| error(format!("invalid number {t:?}")))
+                    })
+                    .collect::<Result<Vec<f32>>>()?;
+                if xyz.len() != 3 {
+                    return Err(error(format!(
+                        "a vertex needs 3 coordinates, found {}",
+                        xyz.len()
+                    )));
+                }
+                corners.push(Vec3::from_slice(&xyz));
+                in_facet += 1;
+            }
+            Some("endfacet") if in_facet != 3 => {
+                return Err(error(format!("a facet needs 3 vertices, found {in_facet}")));
+            }
+            Some("endfacet") => in_facet = 0,
+            _ => {}
+        }
+    }
+    if in_facet != 0 {
+        return Err(GeomError::parse(path, "the file ends inside a facet"));
+    }
+    Ok(corners)
+}
+
+/// Why `bytes`, neither an exact binary STL nor ASCII, is not read.
+fn not_stl(bytes: &[u8], path: &Path) -> GeomError {
+    let message = match bytes.get(80..BINARY_HEADER) {
+        Some(count) => {
+            let count = u32::from_le_bytes(count.try_into().expect("4 bytes")) as usize;
+            format!(
+                "not ASCII STL (no leading \"solid\"), and as binary STL its {count} facets need \
+                 {} bytes, but the file has {}",
+                BINARY_HEADER + BINARY_FACET * count,
+                bytes.len()
+            )
+        }
+        None => format!("{} bytes are too few for an STL file", bytes.len()),
+    };
+    GeomError::parse(path, message)
+}
+
+/// Serialises `mesh` as binary STL: three corners per triangle, with its unit normal.
+pub fn serialize(mesh: &Mesh) -> Vec<u8> {
+    let mut out = Vec::with_capacity(BINARY_HEADER + BINARY_FACET * mesh.triangles.len());
+    let mut header = [b' '; 80];
+    let title = b"binary STL written by meshstyle";
+    header[..title.len()].copy_from_slice(title);
+    out.extend_from_slice(&header);
+    out.extend_from_slice(&(mesh.triangles.len() as u32).to_le_bytes());
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+        let normal = (b - a).cross(c - a).normalize_or_zero();
+        for v in [normal, a, b, c] {
+            v.to_array()
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+        }
+        out.extend_from_slice(&0u16.to_le_bytes());
+    }
+    out
+}
