@@ -27,27 +27,32 @@ fn write_stripes(path: &Path) {
     image.save(path).unwrap();
 }
 
-/// How a test stylizes: where, at what size, on which VGG16 layers, for how long.
+/// How a test stylizes: where, at what size, on which VGG16 layers, how fast and for how long.
 struct Budget {
     backend: Backend,
     resolution: u32,
     layers: &'static str,
+    learning_rate: f32,
     iterations: usize,
 }
 
-/// The CPU's: 96 px, relu2_1 to relu4_1, 60 iterations.
+/// The CPU's: 96 px, relu2_1 to relu4_1, 60 iterations at 0.003.
 const CPU: Budget = Budget {
     backend: Backend::Cpu,
     resolution: SIZE,
     layers: r#""relu2_1", "relu3_1", "relu4_1""#,
+    learning_rate: 0.003,
     iterations: 60,
 };
 
-/// Lavapipe's, which computes far slower: 64 px, relu2_1 and relu3_1, 40 iterations.
+/// Lavapipe's, which computes far slower (about 9 s an iteration): 64 px, relu2_1 and
+/// relu3_1, 40 iterations at 0.004. (24 at 0.006 turned the stripes by 74°, too near the
+/// test's 70° bound to keep.)
 const GPU: Budget = Budget {
     backend: Backend::Gpu,
     resolution: 64,
     layers: r#""relu2_1", "relu3_1""#,
+    learning_rate: 0.004,
     iterations: 40,
 };
 
@@ -72,11 +77,7 @@ fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh
              color_iterations = 0 }}]\n",
             budget.resolution,
             budget.layers,
-            if budget.resolution < SIZE {
-                0.004
-            } else {
-                0.003
-            },
+            budget.learning_rate,
             budget.iterations
         ),
     )

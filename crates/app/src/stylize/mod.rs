@@ -614,8 +614,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     };
     let (mut outcome, backend) = session.stylize(&job, &wound, progress)?;
     let volume_after = enclosed_volume(&outcome.stylized);
-    let steps = refined.subdivisions;
-    outcome.stylized.triangles = winding.rewound(&outcome.stylized.triangles, steps);
+    outcome.stylized.triangles = winding.rewound(&outcome.stylized.triangles, refined.subdivisions);
     let mesh_path = write_outputs(options, &outcome, format)?;
     let report = Report {
         mesh: mesh_name,
@@ -629,7 +628,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         vertices_merged: welding.merged_count(),
         vertices_unused: welding.unused_count(),
         triangles_rewound: winding.flipped_count(),
-        subdivisions: steps,
+        subdivisions: refined.subdivisions,
         sharp_edges: refined.sharp_edges,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
