@@ -12,11 +12,37 @@ use meshstyle_gpu::vgg::FeatureMap;
 /// The embedded default style: Hokusai's *Great Wave* (assets/styles, public domain).
 pub const DEFAULT_STYLE: &[u8] = include_bytes!("../../../assets/styles/great_wave.png");
 
-/// Decodes a style image from a file, naming the file in any error.
+/// Decodes a style image from a file, naming the file in any error. PNG, JPEG, GIF, BMP,
+/// WebP and TIFF hold display-encoded (sRGB) values and are taken as they are; OpenEXR holds
+/// scene-linear ones, which are clamped to [0, 1] and sRGB-encoded, as VGG16 saw its images.
 pub fn load_style(path: &Path) -> Result<RgbImage> {
-    let image = image::open(path)
-        .with_context(|| format!("cannot read the style image {}", path.display()))?;
-    Ok(image.to_rgb8())
+    let read = || -> image::ImageResult<(image::DynamicImage, Option<image::ImageFormat>)> {
+        let reader = image::ImageReader::open(path)?.with_guessed_format()?;
+        let format = reader.format();
+        Ok((reader.decode()?, format))
+    };
+    let (image, format) =
+        read().with_context(|| format!("cannot read the style image {}", path.display()))?;
+    Ok(match format {
+        Some(image::ImageFormat::OpenExr) => srgb_encoded(&image.to_rgb32f()),
+        _ => image.to_rgb8(),
+    })
+}
+
+/// Linear RGB, clamped to [0, 1], in 8-bit sRGB (IEC 61966-2-1's transfer function).
+fn srgb_encoded(linear: &image::Rgb32FImage) -> RgbImage {
+    let encode = |v: f32| {
+        let v = v.clamp(0.0, 1.0);
+        let e = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
+        (e * 255.0).round() as u8
+    };
+    RgbImage::from_fn(linear.width(), linear.height(), |x, y| {
+        image::Rgb(linear.get_pixel(x, y).0.map(encode))
+    })
 }
 
 /// The embedded default style image.

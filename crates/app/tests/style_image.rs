@@ -41,7 +41,7 @@ fn style_sets_hold_rotations_in_groups() {
 fn style_images_read_from_every_format() {
     let dir = tempfile::tempdir().unwrap();
     let wave = resized(&default_style(), 96);
-    for name in ["wave.png", "wave.bmp", "wave.webp", "wave.jpg"] {
+    for name in ["wave.png", "wave.bmp", "wave.webp", "wave.tif", "wave.jpg"] {
         let path = dir.path().join(name);
         wave.save(&path).unwrap();
         let read = load_style(&path).unwrap_or_else(|e| panic!("{name}: {e:#}"));
@@ -60,6 +60,38 @@ fn style_images_read_from_every_format() {
     grey.save(&path).unwrap();
     let read = load_style(&path).unwrap();
     assert!(read.pixels().all(|p| p[0] == p[1] && p[1] == p[2]));
+}
+
+/// OpenEXR holds linear light: the Wave decoded to linear and written as EXR reads back as
+/// the Wave (sRGB-encoded again, within a level's rounding), and light over 1 as white.
+#[test]
+fn an_exr_style_is_linear_light_encoded_as_srgb() {
+    let dir = tempfile::tempdir().unwrap();
+    let wave = resized(&default_style(), 64);
+    let decode = |v: u8| {
+        let v = v as f32 / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let mut linear = image::Rgb32FImage::from_fn(wave.width(), wave.height(), |x, y| {
+        image::Rgb(wave.get_pixel(x, y).0.map(decode))
+    });
+    linear.put_pixel(0, 0, image::Rgb([4.0, 1.5, 1.0]));
+    let path = dir.path().join("wave.exr");
+    linear.save(&path).unwrap();
+    let read = load_style(&path).unwrap();
+    assert_eq!(read.get_pixel(0, 0).0, [255, 255, 255]);
+    let largest = read
+        .pixels()
+        .zip(wave.pixels())
+        .skip(1)
+        .flat_map(|(a, b)| (0..3).map(move |k| a[k].abs_diff(b[k])))
+        .max()
+        .unwrap();
+    assert!(largest <= 1, "differs by {largest}");
 }
 
 #[test]
