@@ -15,6 +15,8 @@ pub const DEFAULT_STYLE: &[u8] = include_bytes!("../../../assets/styles/great_wa
 /// Decodes a style image from a file, naming the file in any error. PNG, JPEG, GIF, BMP,
 /// WebP and TIFF hold display-encoded (sRGB) values and are taken as they are; OpenEXR holds
 /// scene-linear ones, which are clamped to [0, 1] and sRGB-encoded, as VGG16 saw its images.
+/// Transparent pixels are composited over white, the renders' background (EXR's colours are
+/// premultiplied by their alpha, the others' are not).
 pub fn load_style(path: &Path) -> Result<RgbImage> {
     let read = || -> image::ImageResult<(image::DynamicImage, Option<image::ImageFormat>)> {
         let reader = image::ImageReader::open(path)?.with_guessed_format()?;
@@ -23,25 +25,31 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
     };
     let (image, format) =
         read().with_context(|| format!("cannot read the style image {}", path.display()))?;
-    Ok(match format {
-        Some(image::ImageFormat::OpenExr) => srgb_encoded(&image.to_rgb32f()),
-        _ => image.to_rgb8(),
+    let linear = format == Some(image::ImageFormat::OpenExr);
+    Ok(match (image.color().has_alpha(), linear) {
+        (false, false) => image.to_rgb8(),
+        _ => over_white(&image.to_rgba32f(), linear),
     })
 }
 
-/// Linear RGB, clamped to [0, 1], in 8-bit sRGB (IEC 61966-2-1's transfer function).
-fn srgb_encoded(linear: &image::Rgb32FImage) -> RgbImage {
+/// RGBA composited over white, in 8-bit sRGB. `linear`: OpenEXR's premultiplied linear light,
+/// encoded by IEC 61966-2-1's transfer function after clamping to [0, 1]; else straight alpha
+/// over display values, quantised as they are.
+fn over_white(rgba: &image::Rgba32FImage, linear: bool) -> RgbImage {
     let encode = |v: f32| {
         let v = v.clamp(0.0, 1.0);
-        let e = if v <= 0.003_130_8 {
-            12.92 * v
-        } else {
-            1.055 * v.powf(1.0 / 2.4) - 0.055
+        let e = match linear {
+            false => v,
+            true if v <= 0.003_130_8 => 12.92 * v,
+            true => 1.055 * v.powf(1.0 / 2.4) - 0.055,
         };
         (e * 255.0).round() as u8
     };
-    RgbImage::from_fn(linear.width(), linear.height(), |x, y| {
-        image::Rgb(linear.get_pixel(x, y).0.map(encode))
+    RgbImage::from_fn(rgba.width(), rgba.height(), |x, y| {
+        let [r, g, b, a] = rgba.get_pixel(x, y).0;
+        let a = a.clamp(0.0, 1.0);
+        let weight = if linear { 1.0 } else { a };
+        image::Rgb([r, g, b].map(|c| encode(weight * c + (1.0 - a))))
     })
 }
 

@@ -237,3 +237,26 @@ fn the_great_wave_has_flat_regions_and_gravel_has_none() {
     assert!(flat_share(&wave) > 0.15, "{}", flat_share(&wave));
     assert!(flat_share(&gravel) < 0.02, "{}", flat_share(&gravel));
 }
+
+/// Transparent pixels are the renders' white background: straight alpha in PNG, premultiplied
+/// in EXR.
+#[test]
+fn transparent_style_pixels_are_composited_over_white() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("a.png");
+    let pixels = [[200, 0, 0, 0], [0, 0, 0, 255], [0, 100, 200, 102]];
+    image::RgbaImage::from_fn(3, 1, |x, _| image::Rgba(pixels[x as usize]))
+        .save(&png)
+        .unwrap();
+    let read = load_style(&png).unwrap();
+    assert_eq!(read.get_pixel(0, 0).0, [255, 255, 255]);
+    assert_eq!(read.get_pixel(1, 0).0, [0, 0, 0]);
+    // 0.4 × (0, 100, 200) + 0.6 × 255
+    assert_eq!(read.get_pixel(2, 0).0, [153, 193, 233]);
+    let exr = dir.path().join("a.exr");
+    image::Rgba32FImage::from_fn(1, 1, |_, _| image::Rgba([0.5, 0.0, 0.0, 0.5]))
+        .save(&exr)
+        .unwrap();
+    // (0.5 + 0.5, 0.5, 0.5) linear, in sRGB.
+    assert_eq!(load_style(&exr).unwrap().get_pixel(0, 0).0, [255, 188, 188]);
+}
