@@ -413,7 +413,7 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
 /// result), then refined with the user mask.
 struct Prepared {
     /// The input welded and wound (the volume's reference).
-    input: Mesh,
+    wound: Mesh,
     refined: Refined,
     welding: Welding,
     winding: Winding,
@@ -433,7 +433,7 @@ fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Pre
     let subdivisions = subdivisions_for(&wound, &Framing::of(&wound.positions), config)?;
     Ok(Prepared {
         refined: refine::refined_with_mask(&wound, subdivisions, None, user_mask),
-        input: wound,
+        wound,
         welding,
         winding,
     })
@@ -589,17 +589,13 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let format = output_format(options, &config, input_format)?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
-    let Prepared {
-        input: wound,
-        refined,
-        welding,
-        winding,
-    } = prepare_input(options, &input, &config)?;
+    let prepared = prepare_input(options, &input, &config)?;
+    let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
     let config = &session.config;
-    let volume_before = enclosed_volume(&wound);
+    let volume_before = enclosed_volume(wound);
     let job = Job {
         mesh: &mesh,
         style: &session.style,
@@ -612,9 +608,11 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         coherency: None,
         orientation: orientation.as_deref(),
     };
-    let (mut outcome, backend) = session.stylize(&job, &wound, progress)?;
+    let (mut outcome, backend) = session.stylize(&job, wound, progress)?;
     let volume_after = enclosed_volume(&outcome.stylized);
-    outcome.stylized.triangles = winding.rewound(&outcome.stylized.triangles, refined.subdivisions);
+    outcome.stylized.triangles = prepared
+        .winding
+        .rewound(&outcome.stylized.triangles, refined.subdivisions);
     let mesh_path = write_outputs(options, &outcome, format)?;
     let report = Report {
         mesh: mesh_name,
@@ -625,9 +623,9 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         backend,
         config,
         vertices_input: input.positions.len(),
-        vertices_merged: welding.merged_count(),
-        vertices_unused: welding.unused_count(),
-        triangles_rewound: winding.flipped_count(),
+        vertices_merged: prepared.welding.merged_count(),
+        vertices_unused: prepared.welding.unused_count(),
+        triangles_rewound: prepared.winding.flipped_count(),
         subdivisions: refined.subdivisions,
         sharp_edges: refined.sharp_edges,
         vertices: mesh.positions.len(),
