@@ -2,7 +2,7 @@
 //! scaled by it keeps thin parts (ears, legs, horns) from being carved through or merged.
 
 use glam::Vec3;
-use kiddo::SquaredEuclidean;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
 use crate::normals::vertex_normals;
@@ -32,7 +32,7 @@ pub fn local_thickness(
         return Ok(Vec::new());
     }
     let normals = vertex_normals(positions, triangles);
-    let tree = kd_tree(positions)?;
+    let bins = NormalBins::of(positions, &normals)?;
     Ok(positions
         .par_iter()
         .zip(&normals)
@@ -44,14 +44,71 @@ pub fn local_thickness(
                     .then(|| (offset - depth * *n).length_squared())
                     .map(|lateral| (lateral, depth))
             };
-            tree.query(&x.to_array())
-                .within::<SquaredEuclidean<f32>>(radius * radius)
-                .unsorted()
-                .execute()
-                .iter()
-                .filter_map(|found| behind(found.item as usize))
+            bins.within(*x, *n, radius)
+                .filter_map(behind)
                 .min_by(|a, b| a.0.total_cmp(&b.0))
                 .map_or(radius, |(_, depth)| depth.min(radius))
         })
         .collect())
+}
+
+/// The vertices sorted into six bins by their normal's dominant axis and sign, a k-d tree
+/// each, so that a search for opposed normals skips the bins that cannot hold one: on a thick
+/// part, the many vertices around x_i on its own side (at 600K vertices, thousands within the
+/// radius of each) are never visited. The result is the same as a search of every vertex.
+struct NormalBins {
+    /// Per non-empty bin: its axis, its k-d tree and the vertex index of each of its points.
+    bins: Vec<(Vec3, ImmutableKdTree<f32, 3>, Vec<u32>)>,
+    /// A bin is skipped for n_i when n_i · axis ≥ this (see [`NormalBins::of`]).
+    skip_above: f32,
+}
+
+/// The bins' axes: +x, −x, +y, −y, +z, −z.
+const AXES: [Vec3; 6] = [
+    Vec3::X,
+    Vec3::NEG_X,
+    Vec3::Y,
+    Vec3::NEG_Y,
+    Vec3::Z,
+    Vec3::NEG_Z,
+];
+
+impl NormalBins {
+    fn of(positions: &[Vec3], normals: &[Vec3]) -> Result<Self> {
+        let mut members: Vec<Vec<u32>> = vec![Vec::new(); AXES.len()];
+        for (v, n) in normals.iter().enumerate() {
+            let axis = n.abs().max_position();
+            members[2 * axis + usize::from(n[axis] < 0.0)].push(v as u32);
+        }
+        let bins = members
+            .into_iter()
+            .zip(AXES)
+            .filter(|(vertices, _)| !vertices.is_empty())
+            .map(|(vertices, axis)| {
+                let points: Vec<Vec3> = vertices.iter().map(|&v| positions[v as usize]).collect();
+                Ok((axis, kd_tree(&points)?, vertices))
+            })
+            .collect::<Result<_>>()?;
+        // A bin's unit normals lie within θ = acos(1/√3) of its axis, so n_i · n_j ≥ cos(φ + θ)
+        // for φ the angle between n_i and the axis: none is opposed (< OPPOSED) when
+        // φ + θ ≤ acos(OPPOSED). A thousandth of margin keeps rounding on the safe side.
+        let spread = (1.0f32 / 3.0f32.sqrt()).acos();
+        let skip_above = (OPPOSED.acos() - spread).cos() + 1e-3;
+        Ok(Self { bins, skip_above })
+    }
+
+    /// The vertices within `radius` of `x` in the bins that may hold a normal opposed to `n`.
+    fn within(&self, x: Vec3, n: Vec3, radius: f32) -> impl Iterator<Item = usize> + '_ {
+        self.bins
+            .iter()
+            .filter(move |(axis, _, _)| n.dot(*axis) < self.skip_above)
+            .flat_map(move |(_, tree, vertices)| {
+                tree.query(&x.to_array())
+                    .within::<SquaredEuclidean<f32>>(radius * radius)
+                    .unsorted()
+                    .execute()
+                    .into_iter()
+                    .map(|found| vertices[found.item as usize] as usize)
+            })
+    }
 }

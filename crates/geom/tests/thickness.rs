@@ -1,5 +1,7 @@
 //! Local thickness: through a torus's tube, across its hole, and where nothing is near.
 
+use glam::Vec3;
+use meshstyle_geom::normals::vertex_normals;
 use meshstyle_geom::shapes::{icosphere, torus};
 use meshstyle_geom::thickness::local_thickness;
 
@@ -42,5 +44,44 @@ fn a_bad_radius_is_an_error() {
     for radius in [0.0, -1.0, f32::NAN] {
         let error = local_thickness(&sphere.positions, &sphere.triangles, radius).unwrap_err();
         assert!(error.to_string().contains("radius"), "{error}");
+    }
+}
+
+/// The definition searched over every vertex, for comparison with the binned search.
+fn thickness_by_brute_force(positions: &[Vec3], triangles: &[[u32; 3]], radius: f32) -> Vec<f32> {
+    let normals = vertex_normals(positions, triangles);
+    positions
+        .iter()
+        .zip(&normals)
+        .map(|(x, n)| {
+            (0..positions.len())
+                .filter_map(|j| {
+                    let offset = *x - positions[j];
+                    let depth = offset.dot(*n);
+                    let opposed = normals[j].dot(*n) < -0.5 && depth > 0.0;
+                    (opposed && offset.length_squared() <= radius * radius)
+                        .then(|| ((offset - depth * *n).length_squared(), depth))
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map_or(radius, |(_, depth)| depth.min(radius))
+        })
+        .collect()
+}
+
+/// The search skips only vertices whose normals cannot be opposed: on a crumpled torus (normals
+/// in every direction, thin and thick places) it finds what a search of every vertex finds.
+#[test]
+fn the_binned_search_finds_what_a_search_of_every_vertex_finds() {
+    let mut mesh = torus(64, 20, 0.3);
+    for (i, p) in mesh.positions.iter_mut().enumerate() {
+        let wobble = 0.08 * ((i as f32 * 12.9898).sin() * 43_758.547).fract();
+        *p *= 1.0 + wobble;
+    }
+    let thickness = local_thickness(&mesh.positions, &mesh.triangles, 0.7).unwrap();
+    let expected = thickness_by_brute_force(&mesh.positions, &mesh.triangles, 0.7);
+    let thin = expected.iter().filter(|&&t| t < 0.7).count();
+    assert!(thin > mesh.positions.len() / 2, "{thin} thin vertices");
+    for (i, (t, e)) in thickness.iter().zip(&expected).enumerate() {
+        assert!((t - e).abs() <= 1e-6, "vertex {i}: {t}, expected {e}");
     }
 }
