@@ -1,7 +1,9 @@
 //! Geometry-core benchmarks at ~12K, ~187K and ~750K vertices (Spot subdivided 1, 3 and 4
 //! times): Laplacian assembly, Cholesky factorisation of I + 20L (symbolic + numeric, and
 //! numeric only), the 3-right-hand-side solve that runs twice per optimisation iteration, and
-//! 50-nearest-neighbour Shepard interpolation at every vertex.
+//! 50-nearest-neighbour Shepard interpolation at every vertex; the edge topology the renderer
+//! and the refinement read (`edges`, `opposite_across_edges`) and the local thickness of the
+//! relief bound.
 //!
 //! The solve is also timed with faer's own supernodal solve (f64, single-threaded) on the same
 //! matrix as the in-run baseline. `MESHSTYLE_BENCH_EXPORT=DIR` writes the meshes as OBJ so that
@@ -56,6 +58,7 @@ fn bench_geometry(c: &mut Criterion) {
         });
         bench_solves(&mut group, &mesh, &l, &op);
         bench_shepard(&mut group, &mesh);
+        bench_topology(&mut group, &mesh);
         group.finish();
         if let Some(dir) = std::env::var_os("MESHSTYLE_BENCH_EXPORT") {
             let path = Path::new(&dir).join(format!("spot_{name}.obj"));
@@ -66,6 +69,23 @@ fn bench_geometry(c: &mut Criterion) {
             op.factor_nonzeros()
         );
     }
+}
+
+/// The edge topology and the local thickness (its radius a twentieth of Spot's size, a
+/// relief bound's reach on draft).
+fn bench_topology(group: &mut Group, mesh: &Mesh) {
+    group.bench_function("edges", |b| {
+        b.iter(|| meshstyle_geom::topology::edges(&mesh.triangles))
+    });
+    group.bench_function("opposite_across_edges", |b| {
+        b.iter(|| meshstyle_geom::topology::opposite_across_edges(&mesh.triangles))
+    });
+    group.bench_function("local_thickness", |b| {
+        b.iter(|| {
+            meshstyle_geom::thickness::local_thickness(&mesh.positions, &mesh.triangles, 0.05)
+                .unwrap()
+        })
+    });
 }
 
 /// The 3-right-hand-side solve in mixed and in double precision, and faer's own supernodal

@@ -4,6 +4,7 @@
 use std::collections::HashMap;
 
 use glam::Vec3;
+use rayon::slice::ParallelSliceMut;
 
 use crate::mesh::Mesh;
 
@@ -29,57 +30,60 @@ impl Edge {
     }
 }
 
+/// One side of an undirected edge: the edge's endpoints (smaller first), the triangle it
+/// belongs to, and the triangle's corner opposite it (the edge is (v[k+1], v[k+2])).
+type HalfEdge = ([u32; 2], u32, u8);
+
+/// Every triangle's three edges, sorted by endpoints and then by triangle, so that each edge's
+/// triangles sit together in triangle order. A sort rather than a map of lists: one flat
+/// allocation, sorted in parallel, several times faster on meshes of a million triangles.
+fn sorted_half_edges(triangles: &[[u32; 3]]) -> Vec<HalfEdge> {
+    let mut halves: Vec<HalfEdge> = triangles
+        .iter()
+        .enumerate()
+        .flat_map(|(t, tri)| {
+            (0..3u8).map(move |k| {
+                let (a, b) = (tri[(k as usize + 1) % 3], tri[(k as usize + 2) % 3]);
+                ([a.min(b), a.max(b)], t as u32, k)
+            })
+        })
+        .collect();
+    halves.par_sort_unstable();
+    halves
+}
+
 /// Every undirected edge of `triangles` with its opposite vertices, sorted by endpoints.
 ///
 /// This is the edge topology the renderer's analytic antialiasing needs: an edge is a
 /// silhouette candidate when it has one opposite vertex, or when the other one folds behind.
 /// Degenerate triangles with a repeated index contribute no edge between equal vertices.
 pub fn edges(triangles: &[[u32; 3]]) -> Vec<Edge> {
-    let mut map: HashMap<[u32; 2], Vec<u32>> = HashMap::with_capacity(triangles.len() * 3 / 2);
-    for tri in triangles {
-        for k in 0..3 {
-            let (a, b, c) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
-            if a != b {
-                map.entry([a.min(b), a.max(b)]).or_default().push(c);
-            }
-        }
-    }
-    let mut edges: Vec<Edge> = map
-        .into_iter()
-        .map(|(vertices, opposite)| Edge { vertices, opposite })
-        .collect();
-    edges.sort_unstable_by_key(|e| e.vertices);
-    edges
+    sorted_half_edges(triangles)
+        .chunk_by(|a, b| a.0 == b.0)
+        .filter(|side| side[0].0[0] != side[0].0[1])
+        .map(|side| Edge {
+            vertices: side[0].0,
+            opposite: side
+                .iter()
+                .map(|&(_, t, k)| triangles[t as usize][k as usize])
+                .collect(),
+        })
+        .collect()
 }
 
 /// For each triangle and each of its edges, the vertex opposite that edge in the neighbouring
 /// triangle: entry `k` is for the edge (v[k+1], v[k+2]) opposite corner k, `None` on a boundary.
 /// On a non-manifold edge the first other incident triangle is taken.
 pub fn opposite_across_edges(triangles: &[[u32; 3]]) -> Vec<[Option<u32>; 3]> {
-    let mut incident: HashMap<[u32; 2], Vec<(u32, u32)>> =
-        HashMap::with_capacity(triangles.len() * 3 / 2);
-    for (t, tri) in triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
-            incident
-                .entry([a.min(b), a.max(b)])
-                .or_default()
-                .push((t as u32, tri[k]));
+    let mut across = vec![[None; 3]; triangles.len()];
+    for side in sorted_half_edges(triangles).chunk_by(|a, b| a.0 == b.0) {
+        for &(_, t, k) in side {
+            if let Some(&(_, other, corner)) = side.iter().find(|(_, o, _)| *o != t) {
+                across[t as usize][k as usize] = Some(triangles[other as usize][corner as usize]);
+            }
         }
     }
-    triangles
-        .iter()
-        .enumerate()
-        .map(|(t, tri)| {
-            std::array::from_fn(|k| {
-                let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
-                incident[&[a.min(b), a.max(b)]]
-                    .iter()
-                    .find(|(other, _)| *other != t as u32)
-                    .map(|&(_, opposite)| opposite)
-            })
-        })
-        .collect()
+    across
 }
 
 /// For each vertex, its distinct neighbours along triangle edges, sorted.

@@ -257,6 +257,35 @@ fn opposite_vertices_across_each_triangle_edge() {
     assert_eq!(across[1], [None, None, Some(0)]);
 }
 
+/// Three triangles on edge 0–1 (non-manifold) and a degenerate one: each edge lists its
+/// opposite vertices in triangle order, the degenerate triangle adds no edge between equal
+/// vertices, and across a non-manifold edge the first other triangle is taken.
+#[test]
+fn edges_and_opposites_on_non_manifold_and_degenerate_triangles() {
+    use meshstyle_geom::topology::{edges, opposite_across_edges};
+    let triangles = [[0, 1, 2], [1, 0, 3], [0, 1, 4], [2, 2, 5]];
+    let listed: Vec<([u32; 2], Vec<u32>)> = edges(&triangles)
+        .into_iter()
+        .map(|e| (e.vertices, e.opposite))
+        .collect();
+    let expected = vec![
+        ([0, 1], vec![2, 3, 4]),
+        ([0, 2], vec![1]),
+        ([0, 3], vec![1]),
+        ([0, 4], vec![1]),
+        ([1, 2], vec![0]),
+        ([1, 3], vec![0]),
+        ([1, 4], vec![0]),
+        ([2, 5], vec![2, 2]),
+    ];
+    assert_eq!(listed, expected);
+    let across = opposite_across_edges(&triangles);
+    assert_eq!(across[0], [None, None, Some(3)]);
+    assert_eq!(across[1], [None, None, Some(2)]);
+    assert_eq!(across[2], [None, None, Some(2)]);
+    assert_eq!(across[3], [None, None, None]);
+}
+
 #[test]
 fn torus_is_closed_outward_and_has_the_right_volume() {
     let torus = shapes::torus(120, 60, 0.3);
