@@ -141,7 +141,7 @@ fn info_text_output_is_readable() {
 fn bad_input_fails_with_a_message_naming_the_file() {
     for (spec, expected) in [
         ("/no/such/file.obj", "/no/such/file.obj"),
-        ("mesh.stl", "unsupported mesh format"),
+        ("mesh.3ds", "unsupported mesh format"),
         ("/no/such/dir/frame_%04d.obj", "/no/such/dir"),
     ] {
         let out = meshstyle(&["info", spec]);
