@@ -32,12 +32,12 @@ impl Edge {
 
 /// One side of an undirected edge: the edge's endpoints (smaller first), the triangle it
 /// belongs to, and the triangle's corner opposite it (the edge is (v[k+1], v[k+2])).
-type HalfEdge = ([u32; 2], u32, u8);
+pub(crate) type HalfEdge = ([u32; 2], u32, u8);
 
 /// Every triangle's three edges, sorted by endpoints and then by triangle, so that each edge's
 /// triangles sit together in triangle order. A sort rather than a map of lists: one flat
 /// allocation, sorted in parallel, several times faster on meshes of a million triangles.
-fn sorted_half_edges(triangles: &[[u32; 3]]) -> Vec<HalfEdge> {
+pub(crate) fn sorted_half_edges(triangles: &[[u32; 3]]) -> Vec<HalfEdge> {
     let mut halves: Vec<HalfEdge> = triangles
         .iter()
         .enumerate()

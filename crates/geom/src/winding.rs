@@ -7,9 +7,8 @@
 //! keeps the winding of most of its area. The flips can be undone on the result, refined or
 //! not, so that the output keeps the input's winding.
 
-use std::collections::HashMap;
-
 use crate::mesh::Mesh;
+use crate::topology::sorted_half_edges;
 
 /// Which triangles of a mesh to flip (swap their last two corners) to wind it consistently.
 #[derive(Clone, Debug, PartialEq)]
@@ -17,20 +16,24 @@ pub struct Winding {
     flipped: Vec<bool>,
 }
 
-/// The triangles on each undirected edge, with whether they run along it from the lower vertex
-/// index to the higher.
-type EdgeUses = HashMap<(u32, u32), Vec<(usize, bool)>>;
+/// Per triangle and corner k, the edge opposite it (v[k+1] → v[k+2]): the one other triangle on
+/// it, if exactly two share it, and whether that one runs along it the same way.
+type Across = Vec<[Option<(u32, bool)>; 3]>;
+
+/// The corners whose opposite edges are (v0, v1), (v1, v2), (v2, v0), the order the patches
+/// are searched in.
+const EDGE_ORDER: [usize; 3] = [2, 0, 1];
 
 impl Winding {
     /// The flips that wind `mesh` consistently, patch by patch.
     pub fn of(mesh: &Mesh) -> Self {
-        let uses = edge_uses(&mesh.triangles);
+        let across = across_edges(&mesh.triangles);
         let mut flipped = vec![false; mesh.triangles.len()];
         let mut seen = vec![false; mesh.triangles.len()];
         for start in 0..mesh.triangles.len() {
             if !seen[start] {
-                let patch = wind_patch(&mesh.triangles, &uses, start, &mut seen, &mut flipped);
-                if should_turn(mesh, &uses, &patch, &flipped) {
+                let patch = wind_patch(&across, start, &mut seen, &mut flipped);
+                if should_turn(mesh, &across, &patch, &flipped) {
                     patch.iter().for_each(|&t| flipped[t] = !flipped[t]);
                 }
             }
@@ -69,25 +72,28 @@ impl Winding {
     }
 }
 
-fn edge_uses(triangles: &[[u32; 3]]) -> EdgeUses {
-    let mut uses: EdgeUses = HashMap::with_capacity(triangles.len() * 3 / 2);
-    for (t, tri) in triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (i, j) = (tri[k], tri[(k + 1) % 3]);
-            uses.entry((i.min(j), i.max(j)))
-                .or_default()
-                .push((t, i < j));
+fn across_edges(triangles: &[[u32; 3]]) -> Across {
+    // Whether triangle t runs along the edge opposite its corner k from the lower index up.
+    let upwards = |t: u32, k: u8| {
+        let tri = triangles[t as usize];
+        tri[(k as usize + 1) % 3] < tri[(k as usize + 2) % 3]
+    };
+    let mut across = vec![[None; 3]; triangles.len()];
+    for side in sorted_half_edges(triangles).chunk_by(|a, b| a.0 == b.0) {
+        if let [(_, s, i), (_, t, j)] = *side {
+            let same_way = upwards(s, i) == upwards(t, j);
+            across[s as usize][i as usize] = Some((t, same_way));
+            across[t as usize][j as usize] = Some((s, same_way));
         }
     }
-    uses
+    across
 }
 
 /// Breadth-first from `start` across the edges exactly two triangles share, flipping each
 /// triangle reached so that it runs along the shared edge against its neighbour (a
 /// non-orientable patch keeps the first choice made); the patch's triangles.
 fn wind_patch(
-    triangles: &[[u32; 3]],
-    uses: &EdgeUses,
+    across: &Across,
     start: usize,
     seen: &mut [bool],
     flipped: &mut [bool],
@@ -98,17 +104,11 @@ fn wind_patch(
     while next < patch.len() {
         let t = patch[next];
         next += 1;
-        let tri = triangles[t];
-        for k in 0..3 {
-            let (i, j) = (tri[k], tri[(k + 1) % 3]);
-            let [(a, a_up), (b, b_up)] = uses[&(i.min(j), i.max(j))][..] else {
+        for k in EDGE_ORDER {
+            let Some((other, same_way)) = across[t][k] else {
                 continue;
             };
-            let (other, same_way) = if a == t {
-                (b, a_up == b_up)
-            } else {
-                (a, a_up == b_up)
-            };
+            let other = other as usize;
             if !seen[other] {
                 seen[other] = true;
                 flipped[other] = flipped[t] ^ same_way;
@@ -122,14 +122,8 @@ fn wind_patch(
 /// Whether the wound `patch` should turn over: a closed patch (each of its edges shared by
 /// two triangles) whose enclosed volume is negative, or an open one whose flips cover more
 /// than half its area.
-fn should_turn(mesh: &Mesh, uses: &EdgeUses, patch: &[usize], flipped: &[bool]) -> bool {
-    let closed = patch.iter().all(|&t| {
-        let tri = mesh.triangles[t];
-        (0..3).all(|k| {
-            let (i, j) = (tri[k], tri[(k + 1) % 3]);
-            uses[&(i.min(j), i.max(j))].len() == 2
-        })
-    });
+fn should_turn(mesh: &Mesh, across: &Across, patch: &[usize], flipped: &[bool]) -> bool {
+    let closed = patch.iter().all(|&t| across[t].iter().all(Option::is_some));
     let corners = |t: usize| mesh.triangles[t].map(|v| mesh.positions[v as usize]);
     if closed {
         let volume: f64 = patch
