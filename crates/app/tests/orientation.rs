@@ -27,9 +27,8 @@ fn write_stripes(path: &Path) {
     image.save(path).unwrap();
 }
 
-/// How a test stylizes: where, at what size, on which VGG16 layers, how fast and for how long.
+/// How a test stylizes on the CPU: at what size, on which VGG16 layers, how fast and for how long.
 struct Budget {
-    backend: Backend,
     resolution: u32,
     layers: &'static str,
     learning_rate: f32,
@@ -38,22 +37,10 @@ struct Budget {
 
 /// The CPU's: 96 px, relu2_1 to relu4_1, 60 iterations at 0.003.
 const CPU: Budget = Budget {
-    backend: Backend::Cpu,
     resolution: SIZE,
     layers: r#""relu2_1", "relu3_1", "relu4_1""#,
     learning_rate: 0.003,
     iterations: 60,
-};
-
-/// Lavapipe's, which computes far slower (about 9 s an iteration): 64 px, relu2_1 and
-/// relu3_1, 40 iterations at 0.004. (24 at 0.006 turned the stripes by 74°, too near the
-/// test's 70° bound to keep.)
-const GPU: Budget = Budget {
-    backend: Backend::Gpu,
-    resolution: 64,
-    layers: r#""relu2_1", "relu3_1""#,
-    learning_rate: 0.004,
-    iterations: 40,
 };
 
 /// A sphere stylized with the stripes under `orientation` within `budget`: one level, K = 4,
@@ -89,7 +76,7 @@ fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh
         preset: "draft".into(),
         config: Some(config),
         seed: 1,
-        backend: budget.backend,
+        backend: Backend::Cpu,
         mask: None,
         stages: None,
         loss: None,
@@ -229,19 +216,6 @@ fn a_constant_field_turns_the_relief_with_it() {
     assert!(
         !(20.0..=160.0).contains(&along_x),
         "the x field's stripes run along x: {along_x:.1}°"
-    );
-}
-
-/// On wgpu, within lavapipe's budget, the field that needs the style's quarter-turned copy
-/// (constant:0,1,0; the stripes are horizontal in the image) turns the stripes to 90° ± 20°.
-/// The CPU test above checks both fields; one run here keeps CI's time down.
-#[test]
-fn a_constant_field_turns_the_relief_on_the_gpu() {
-    let dir = tempfile::tempdir().unwrap();
-    let along_y = stripe_angle(dir.path(), "constant:0,1,0", &GPU);
-    assert!(
-        (70.0..=110.0).contains(&along_y),
-        "the y field's stripes run along y on the GPU: {along_y:.1}°"
     );
 }
 
@@ -386,12 +360,50 @@ impl GuidedCase {
         let target = nn_target(style, &self.images, groups);
         mean_loss(renderer, style, &target, &scene, &self.views, weighting)
     }
+
+    /// The guided loss with the style's rotations in `groups` and its gradient w.r.t. the
+    /// vertex positions (Eq. 2 through the renderer's backward pass, as an iteration takes it).
+    fn gradient<R, S>(&self, renderer: &R, style: &S, groups: &[usize]) -> (f64, Vec<Vec3>)
+    where
+        R: meshstyle_gpu::DifferentiableRenderer,
+        S: meshstyle_gpu::style::StyleBackend,
+    {
+        use meshstyle_app::stylize::evaluate::{Weighting, view_losses};
+        let scene = Scene::of_mesh(&self.sphere, &self.opposite);
+        let target = nn_target(style, &self.images, groups);
+        let weighting = Weighting {
+            background: false,
+            orientation: Some(&self.guide),
+        };
+        let losses = view_losses(
+            renderer,
+            style,
+            &target,
+            &scene,
+            &self.views,
+            weighting,
+            &mut 0,
+        )
+        .unwrap();
+        let gradient = renderer
+            .backward(
+                &scene,
+                &self.views,
+                &Material::default(),
+                &losses.rendered,
+                &losses.grad_images,
+            )
+            .unwrap();
+        (losses.loss, gradient.positions)
+    }
 }
 
-/// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) is
-/// the same on wgpu as on the CPU, and differs from the unguided union of the same rotations.
+/// The guided loss (the field rendered flat on the device, K = 4 groups weighted per pixel) and
+/// its gradient w.r.t. the vertex positions are the same on wgpu as on the CPU, and the loss
+/// differs from the unguided union of the same rotations. (The end-to-end runs above are on the
+/// CPU: on lavapipe an iteration takes about 9 s.)
 #[test]
-fn the_guided_loss_agrees_between_the_backends() {
+fn the_guided_loss_and_its_gradient_agree_between_the_backends() {
     use meshstyle_app::stylize::evaluate::Weighting;
     use meshstyle_gpu::cpu::style::CpuStyle;
     use meshstyle_gpu::vgg::VggWeights;
@@ -438,5 +450,27 @@ fn the_guided_loss_agrees_between_the_backends() {
     assert!(
         (cpu - union).abs() > 1e-3,
         "the field changes the loss: {cpu} vs {union}"
+    );
+    let (cpu_loss, cpu_gradient) = case.gradient(&CpuRenderer, &cpu_style, &case.groups);
+    let (gpu_loss, gpu_gradient) = case.gradient(&gpu_renderer, &gpu_style, &case.groups);
+    assert!(
+        (cpu_loss - gpu_loss).abs() <= 1e-3 * cpu_loss.abs(),
+        "with the gradient: CPU {cpu_loss} against GPU {gpu_loss}"
+    );
+    let largest = cpu_gradient
+        .iter()
+        .map(|g| g.abs().max_element())
+        .fold(0.0, f32::max);
+    let error = cpu_gradient
+        .iter()
+        .zip(&gpu_gradient)
+        .map(|(c, g)| (*c - *g).abs().max_element())
+        .fold(0.0, f32::max);
+    eprintln!("position gradient: largest entry {largest:e}, largest difference {error:e}");
+    assert!(largest > 0.0, "the guided loss moves the vertices");
+    assert!(
+        error <= 5e-3 * largest,
+        "GPU and CPU position gradients differ by {error:e}, {:.2}% of the largest entry",
+        100.0 * error / largest
     );
 }
