@@ -11,7 +11,7 @@ struct Params {
     relu: u32,          // convolution: 1 adds the bias and applies the ReLU
     count: u32,         // element-wise kernels: the number of elements
     groups_x: u32,      // element-wise kernels: workgroups along x (2-D dispatch of long arrays)
-    _pad: u32,
+    slice_pixels: u32,  // conv3x3_small: invocations per channel slice, a power of two ≥ H·W
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -89,6 +89,52 @@ fn conv3x3(
             }
             result[((o0 + o) * h + y) * w + x] = v;
         }
+    }
+}
+
+const SMALL_OUT: u32 = 8u;       // output channels per invocation of conv3x3_small
+
+// The convolution of `conv3x3` on maps smaller than its 16 × 16 tile (the deep layers of small
+// renders), where most of a tile's invocations would idle (15 of 16 on a 4 × 4 map). The 256
+// invocations of a workgroup are 256 / slice_pixels channel slices, an invocation per pixel in
+// each; an invocation computes SMALL_OUT consecutive output channels, reading the map and the
+// weights directly (both small enough to stay in cache).
+@compute @workgroup_size(256, 1, 1)
+fn conv3x3_small(
+    @builtin(workgroup_id) group: vec3<u32>,
+    @builtin(local_invocation_index) lane: u32,
+) {
+    let h = params.height;
+    let w = params.width;
+    let c_total = params.channels;
+    let pixel = lane % params.slice_pixels;
+    let o0 = (group.x * (256u / params.slice_pixels) + lane / params.slice_pixels) * SMALL_OUT;
+    if pixel >= h * w || o0 >= params.out_channels {
+        return;
+    }
+    let count = min(SMALL_OUT, params.out_channels - o0);
+    let y = pixel / w;
+    let x = pixel % w;
+    var acc: array<f32, 8>;
+    for (var c = 0u; c < c_total; c++) {
+        for (var t = 0u; t < 9u; t++) {
+            let gy = i32(y + t / 3u) - 1;
+            let gx = i32(x + t % 3u) - 1;
+            if gy < 0 || gy >= i32(h) || gx < 0 || gx >= i32(w) {
+                continue;
+            }
+            let v = first[(c * h + u32(gy)) * w + u32(gx)];
+            for (var o = 0u; o < count; o++) {
+                acc[o] = fma(v, second[((o0 + o) * c_total + c) * 9u + t], acc[o]);
+            }
+        }
+    }
+    for (var o = 0u; o < count; o++) {
+        var v = acc[o];
+        if params.relu == 1u {
+            v = max(v + third[o0 + o], 0.0);
+        }
+        result[((o0 + o) * h + y) * w + x] = v;
     }
 }
 

@@ -96,7 +96,8 @@ pub struct VggUniform {
     pub count: u32,
     /// Element-wise kernels: workgroups along x (2-D dispatch of long arrays).
     pub groups_x: u32,
-    pub _pad: u32,
+    /// `conv3x3_small`: invocations per channel slice, a power of two ≥ H·W.
+    pub slice_pixels: u32,
 }
 
 /// `Product` in `shaders/matmul.wgsl`: out = α A B with A[i, l] = a[i · a_row + l · a_col] and

@@ -89,7 +89,10 @@ impl GpuTape {
 
 /// The compiled VGG kernels and the weights, uploaded once.
 pub struct GpuVgg {
+    /// The tiled convolution, 16 × 16 pixels by 16 output channels a workgroup.
     conv: Kernel,
+    /// The convolution of maps smaller than one tile, a pixel by 8 channels per invocation.
+    conv_small: Kernel,
     max_pool: Kernel,
     max_pool_backward: Kernel,
     relu_mask: Kernel,
@@ -98,6 +101,13 @@ pub struct GpuVgg {
     preprocess_backward: Kernel,
     convolutions: Vec<GpuConvolution>,
 }
+
+/// `conv3x3`'s tile side in pixels and its output channels per workgroup (`TILE` and `OUT_PER`).
+const TILE: usize = 16;
+/// Invocations per workgroup of `conv3x3_small`.
+const WORKGROUP: usize = 256;
+/// Output channels per invocation of `conv3x3_small` (`SMALL_OUT`).
+const SMALL_OUT: usize = 8;
 
 /// The kernels' uniform block.
 fn params(context: &GpuContext, params: VggUniform) -> wgpu::Buffer {
@@ -139,6 +149,7 @@ impl GpuVgg {
             .collect::<Result<Vec<_>, GpuError>>()?;
         Ok(Self {
             conv: kernel("conv3x3"),
+            conv_small: kernel("conv3x3_small"),
             max_pool: kernel("max_pool"),
             max_pool_backward: kernel("max_pool_backward"),
             relu_mask: kernel("relu_mask"),
@@ -161,20 +172,29 @@ impl GpuVgg {
         y: &GpuMap,
         relu: bool,
     ) {
+        let (kernel, slice_pixels, groups) = if x.pixels() < TILE * TILE {
+            let slice_pixels = x.pixels().next_power_of_two();
+            let channels_per_group = WORKGROUP / slice_pixels * SMALL_OUT;
+            let groups = [y.channels.div_ceil(channels_per_group) as u32, 1, 1];
+            (&self.conv_small, slice_pixels as u32, groups)
+        } else {
+            let groups = [
+                x.width.div_ceil(TILE) as u32,
+                x.height.div_ceil(TILE) as u32,
+                y.channels.div_ceil(TILE) as u32,
+            ];
+            (&self.conv, 0, groups)
+        };
         let uniform = params(
             context,
             VggUniform {
                 out_channels: y.channels as u32,
                 relu: relu as u32,
+                slice_pixels,
                 ..x.shape_uniform()
             },
         );
-        let groups = [
-            x.width.div_ceil(16) as u32,
-            x.height.div_ceil(16) as u32,
-            y.channels.div_ceil(16) as u32,
-        ];
-        self.conv.dispatch(
+        kernel.dispatch(
             context,
             encoder,
             &[
