@@ -527,6 +527,7 @@ mod viewer {
 }
 
 fn main() -> ExitCode {
+    keep_freed_memory();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
@@ -535,6 +536,22 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// Fixes glibc's malloc thresholds so that freed memory stays with the process. Every iteration
+/// allocates and frees megabytes of feature maps and images; by default glibc returns blocks
+/// above a threshold that moves with the allocation history to the kernel, and the default
+/// command took 0.15 to 6 million page faults from run to run (up to 25 s of system time).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters, and runs before any other thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
 
 /// An error and its causes on one line, outermost first, leaving out a cause whose text the
 /// message before it already says (libraries often repeat their source in their own message).
