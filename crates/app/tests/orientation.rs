@@ -457,13 +457,18 @@ fn the_guided_loss_and_its_gradient_agree_between_the_backends() {
         (cpu_loss - gpu_loss).abs() <= 1e-3 * cpu_loss.abs(),
         "with the gradient: CPU {cpu_loss} against GPU {gpu_loss}"
     );
-    let largest = cpu_gradient
+    assert_gradients_agree(&cpu_gradient, &gpu_gradient);
+}
+
+/// The GPU's position gradient is within 0.5% of the CPU's largest entry, entry by entry.
+fn assert_gradients_agree(cpu: &[Vec3], gpu: &[Vec3]) {
+    let largest = cpu
         .iter()
         .map(|g| g.abs().max_element())
         .fold(0.0, f32::max);
-    let error = cpu_gradient
+    let error = cpu
         .iter()
-        .zip(&gpu_gradient)
+        .zip(gpu)
         .map(|(c, g)| (*c - *g).abs().max_element())
         .fold(0.0, f32::max);
     eprintln!("position gradient: largest entry {largest:e}, largest difference {error:e}");
