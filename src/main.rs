@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use meshstyle_app::info::InfoReport;
+use meshstyle_app::info::{InfoReport, significant};
 use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
@@ -325,7 +325,11 @@ fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
 fn volume_change(before: f64, after: f64) -> String {
     if before != 0.0 {
         let percent = 100.0 * (after / before - 1.0);
-        format!("volume {before:.4} → {after:.4} ({percent:+.1}%)")
+        format!(
+            "volume {} → {} ({percent:+.1}%)",
+            significant(before),
+            significant(after)
+        )
     } else {
         "no enclosed volume".to_string()
     }

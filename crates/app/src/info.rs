@@ -105,8 +105,8 @@ impl InfoReport {
         let v3 = |v: [f32; 3]| format!("({:.6}, {:.6}, {:.6})", v[0], v[1], v[2]);
         line("bbox min", v3(s.bbox_min));
         line("bbox max", v3(s.bbox_max));
-        line("area", format!("{:.6}", s.area));
-        line("volume", format!("{:.6}", s.volume));
+        line("area", significant(s.area));
+        line("volume", significant(s.volume));
         if let Some(frames) = &self.per_frame {
             let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| {
                 (lo.min(f.vertices), hi.max(f.vertices))
@@ -114,5 +114,36 @@ impl InfoReport {
             line("vertices over frames", format!("{lo} – {hi}"));
         }
         out
+    }
+}
+
+/// `x` to five significant digits: in fixed point from 0.001 to a million ("4.1590",
+/// "0.0062000"), in scientific notation beyond ("4.1888e-12"), so that a mesh in small or
+/// large units shows its area and volume rather than "0.0000".
+pub fn significant(x: f64) -> String {
+    let magnitude = x.abs();
+    if magnitude == 0.0 || !magnitude.is_finite() {
+        format!("{x}")
+    } else if (1e-3..1e6).contains(&magnitude) {
+        let decimals = (4 - magnitude.log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::significant;
+
+    #[test]
+    fn quantities_keep_five_significant_digits_at_any_scale() {
+        assert_eq!(significant(4.158970072), "4.1590");
+        assert_eq!(significant(-0.00620004), "-0.0062000");
+        assert_eq!(significant(-0.000620004), "-6.2000e-4");
+        assert_eq!(significant(123456.7), "123457");
+        assert_eq!(significant(4.18879e-12), "4.1888e-12");
+        assert_eq!(significant(-4_637_184_354.5), "-4.6372e9");
+        assert_eq!(significant(0.0), "0");
     }
 }
