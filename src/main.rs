@@ -344,10 +344,10 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         .collect();
     let welded = match (summary.vertices_merged, summary.vertices_unused) {
         (0, 0) => String::new(),
-        (merged, 0) => format!(" ({merged} at the same position as another welded)"),
+        (merged, 0) => format!(" ({merged} welded into another at the same place)"),
         (0, unused) => format!(" ({unused} used by no triangle dropped)"),
         (merged, unused) => format!(
-            " ({merged} at the same position as another welded, {unused} used by no triangle \
+            " ({merged} welded into another at the same place, {unused} used by no triangle \
              dropped)"
         ),
     };

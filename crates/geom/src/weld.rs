@@ -2,7 +2,9 @@
 //! STL-style exporters, or a vertex per UV or normal seam) describe a surface that holds
 //! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
 //! and a displacement along the normals tears them apart. Welding merges the vertices whose
-//! positions are bitwise equal (in every frame given), keeping the first of each with its
+//! positions agree to within [`TOLERANCE`] of the bounding box's diagonal in every frame given
+//! (exporters that compute a shared vertex twice, or a UV sphere's pole written as
+//! ±1.2e-16, round the copies differently), keeping the first of each with its
 //! colour and attributes (a per-face colour stored per corner gives way to one colour per
 //! vertex: a surface torn along every colour seam would be worse), and drops the triangles
 //! that merging collapses. Vertices that no triangle uses are dropped too: they are not part
@@ -11,6 +13,9 @@
 
 use std::collections::HashMap;
 
+use glam::Vec3;
+
+use crate::measure::bounding_box;
 use crate::mesh::Mesh;
 
 /// Which input vertex each welded vertex is, and which welded vertex each input vertex became.
@@ -27,9 +32,13 @@ pub struct Welding {
 /// `merged_into` of a vertex that no triangle uses.
 const UNUSED: u32 = u32::MAX;
 
+/// How near two vertices must be to merge, as a share of the first frame's bounding-box
+/// diagonal: some sixteen float32 steps, a thousandth of the mean edge of a million-vertex mesh.
+pub const TOLERANCE: f32 = 1e-6;
+
 impl Welding {
-    /// The welding of `frames`, which share one vertex numbering: vertices merge where their
-    /// positions are equal in every frame.
+    /// The welding of `frames`, which share one vertex numbering: each used vertex, in order,
+    /// merges into the first kept vertex within the tolerance of it in every frame, or is kept.
     pub fn of_frames(frames: &[Mesh]) -> Self {
         let n = frames.first().map_or(0, |f| f.positions.len());
         let mut used = vec![false; n];
@@ -40,17 +49,17 @@ impl Welding {
         {
             used[v as usize] = true;
         }
-        let mut first_at: HashMap<Vec<u32>, u32> = HashMap::with_capacity(n);
+        let mut grid = Grid::of(frames);
         let mut kept = Vec::new();
         let merged_into = (0..n)
             .map(|v| {
                 if !used[v] {
                     return UNUSED;
                 }
-                let next = kept.len() as u32;
-                *first_at.entry(vertex_key(frames, v)).or_insert_with(|| {
+                grid.kept_near(frames, v).unwrap_or_else(|| {
+                    grid.insert(frames, v, kept.len() as u32);
                     kept.push(v as u32);
-                    next
+                    kept.len() as u32 - 1
                 })
             })
             .collect();
@@ -110,13 +119,52 @@ impl Welding {
     }
 }
 
-/// What must agree for vertex `v` to merge with another: its position in every frame, bit for
-/// bit.
-fn vertex_key(frames: &[Mesh], v: usize) -> Vec<u32> {
-    frames
-        .iter()
-        .flat_map(|frame| frame.positions[v].to_array().map(f32::to_bits))
-        .collect()
+/// The kept vertices hashed by the first frame's cell of side ε (the tolerance times the
+/// diagonal): a vertex within ε of another lies in its cell or one of the 26 around it.
+struct Grid {
+    epsilon: f32,
+    cells: HashMap<[i64; 3], Vec<(u32, u32)>>,
+}
+
+impl Grid {
+    fn of(frames: &[Mesh]) -> Self {
+        let diagonal = frames
+            .first()
+            .and_then(|f| bounding_box(&f.positions))
+            .map_or(0.0, |(lo, hi)| (hi - lo).length());
+        Self {
+            epsilon: (TOLERANCE * diagonal).max(f32::MIN_POSITIVE),
+            cells: HashMap::new(),
+        }
+    }
+
+    fn cell(&self, p: Vec3) -> [i64; 3] {
+        (p / self.epsilon).floor().as_i64vec3().to_array()
+    }
+
+    /// The welded index of the first kept vertex within ε of vertex `v` in every frame.
+    fn kept_near(&self, frames: &[Mesh], v: usize) -> Option<u32> {
+        let [x, y, z] = self.cell(frames[0].positions[v]);
+        let near = |w: u32| {
+            frames
+                .iter()
+                .all(|f| f.positions[v].distance(f.positions[w as usize]) <= self.epsilon)
+        };
+        (-1..=1)
+            .flat_map(|dx| {
+                (-1..=1).flat_map(move |dy| (-1..=1).map(move |dz| [x + dx, y + dy, z + dz]))
+            })
+            .filter_map(|cell| self.cells.get(&cell))
+            .flatten()
+            .filter(|&&(input, _)| near(input))
+            .map(|&(_, welded)| welded)
+            .min()
+    }
+
+    fn insert(&mut self, frames: &[Mesh], v: usize, welded: u32) {
+        let cell = self.cell(frames[0].positions[v]);
+        self.cells.entry(cell).or_default().push((v as u32, welded));
+    }
 }
 
 #[cfg(test)]
@@ -163,6 +211,30 @@ mod tests {
             0,
             "nothing left to weld"
         );
+    }
+
+    /// Copies rounded apart (at most a tenth of the tolerance) weld back into the mesh; copies
+    /// each moved by a different multiple of ten tolerances stay apart.
+    #[test]
+    fn copies_within_the_tolerance_weld_and_farther_ones_stay_apart() {
+        let sphere = shapes::icosphere(2);
+        let epsilon = TOLERANCE * 2.0 * 3.0f32.sqrt();
+        let moved = |offset: &dyn Fn(usize) -> Vec3| {
+            let mut mesh = soup(&sphere);
+            for (i, p) in mesh.positions.iter_mut().enumerate() {
+                *p += offset(i);
+            }
+            mesh
+        };
+        let sign = |i: usize, bit: usize| if (i >> bit) & 1 == 0 { 0.5 } else { -0.5 };
+        let near = moved(&|i| {
+            Vec3::new(sign(i, 0), sign(i, 1), sign(i, 2)) * 0.1 * epsilon / 3.0f32.sqrt()
+        });
+        let welded = Welding::of(&near).mesh(&near);
+        assert_eq!(welded.positions.len(), sphere.positions.len());
+        assert_eq!(welded.triangles.len(), sphere.triangles.len());
+        let far = moved(&|i| Vec3::X * (10 * i) as f32 * epsilon);
+        assert_eq!(Welding::of(&far).merged_count(), 0);
     }
 
     #[test]

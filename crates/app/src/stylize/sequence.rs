@@ -327,9 +327,9 @@ impl Loaded {
         let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
         if merged > 0 {
             warnings.push(format!(
-                "{merged} of the first frame's vertices lie at the same position as another (a \
-                 vertex per face corner, as triangle soups store them): they are welded so that \
-                 the surface holds together, and the outputs have the welded vertices"
+                "{merged} of the first frame's vertices lie where another does, to a millionth of \
+                 the mesh's size (a vertex per face corner, as triangle soups store them): they \
+                 are welded so that the surface holds together, and the outputs have the welded vertices"
             ));
         }
         if unused > 0 {
