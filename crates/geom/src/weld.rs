@@ -132,8 +132,14 @@ impl Grid {
             .first()
             .and_then(|f| bounding_box(&f.positions))
             .map_or(0.0, |(lo, hi)| (hi - lo).length());
+        // A mesh of no size (or not finite, which validation rejects) welds exact copies only.
+        let epsilon = TOLERANCE * diagonal;
         Self {
-            epsilon: (TOLERANCE * diagonal).max(f32::MIN_POSITIVE),
+            epsilon: if epsilon.is_finite() {
+                epsilon.max(f32::MIN_POSITIVE)
+            } else {
+                f32::MIN_POSITIVE
+            },
             cells: HashMap::new(),
         }
     }
@@ -152,7 +158,11 @@ impl Grid {
         };
         (-1..=1)
             .flat_map(|dx| {
-                (-1..=1).flat_map(move |dy| (-1..=1).map(move |dz| [x + dx, y + dy, z + dz]))
+                (-1..=1).flat_map(move |dy| {
+                    (-1..=1).map(move |dz| {
+                        [(x, dx), (y, dy), (z, dz)].map(|(c, d)| c.saturating_add(d))
+                    })
+                })
             })
             .filter_map(|cell| self.cells.get(&cell))
             .flatten()
@@ -235,6 +245,20 @@ mod tests {
         assert_eq!(welded.triangles.len(), sphere.triangles.len());
         let far = moved(&|i| Vec3::X * (10 * i) as f32 * epsilon);
         assert_eq!(Welding::of(&far).merged_count(), 0);
+    }
+
+    /// Cells at the ends of the i64 range (a mesh of no size far from the origin, an infinite
+    /// coordinate before validation rejects it) neither overflow nor split equal positions.
+    #[test]
+    fn degenerate_extents_weld_without_overflow() {
+        let far = Vec3::splat(1e30);
+        let point = Mesh::new(vec![far; 3], vec![[0, 1, 2]]);
+        assert_eq!(Welding::of(&point).merged_count(), 2);
+        let infinite = Mesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::splat(f32::INFINITY)],
+            vec![[0, 1, 2]],
+        );
+        assert_eq!(Welding::of(&infinite).merged_count(), 0);
     }
 
     #[test]
