@@ -1,5 +1,6 @@
 //! The Winograd convolution against the direct 3×3 cross-correlation with zero padding 1 (float64
-//! loops here), at sizes that are and are not multiples of the tile and at 1 × 1, and its
+//! loops here), at sizes that are and are not multiples of the tile, at 1 × 1, and wide enough
+//! that the transforms take eight tile columns at a time and then the rest one by one; and its
 //! adjoint kernels with a ReLU mask against the input gradient by definition.
 
 use meshstyle_gpu::cpu::winograd::{Epilogue, WinogradKernels, convolve};
@@ -55,9 +56,15 @@ fn max_abs(values: impl Iterator<Item = f64>) -> f64 {
 
 #[test]
 fn winograd_matches_direct_convolution_at_odd_and_even_sizes() {
-    for (seed, (c, o, h, w)) in [(3, 5, 7, 9), (4, 3, 8, 6), (2, 2, 1, 1), (6, 7, 5, 2)]
-        .into_iter()
-        .enumerate()
+    for (seed, (c, o, h, w)) in [
+        (3, 5, 7, 9),
+        (4, 3, 8, 6),
+        (2, 2, 1, 1),
+        (6, 7, 5, 2),
+        (2, 3, 6, 41),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let x = random_map(c, h, w, seed as u64);
         let weight = random(o * c * 9, 100 + seed as u64);

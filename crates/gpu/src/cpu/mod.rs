@@ -4,6 +4,7 @@
 
 pub mod antialias;
 pub mod interpolate;
+pub mod lanes;
 pub mod rasterize;
 pub mod shade;
 pub mod style;

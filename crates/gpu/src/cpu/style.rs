@@ -125,7 +125,7 @@ pub fn neural_neighbour_layer(
     }
 }
 
-/// F̃ = F[:, rows] − μ (C × R, row-major) and |F̃| per row.
+/// F̃ = F[:, rows] − μ (C × R, row-major, channels in parallel) and |F̃| per row.
 fn centred_columns(
     target: &LayerTarget,
     features: &FeatureMap,
@@ -133,19 +133,22 @@ fn centred_columns(
 ) -> (Vec<f32>, Vec<f32>) {
     let (c, n, r) = (features.channels, features.pixels(), rows.len());
     let mut centred = vec![0.0f32; c * r];
-    for ch in 0..c {
-        for (q, &i) in rows.iter().enumerate() {
-            centred[ch * r + q] = features.data[ch * n + i] - target.mean[ch];
+    centred
+        .par_chunks_mut(r.max(1))
+        .zip(features.data.par_chunks(n.max(1)))
+        .zip(&target.mean)
+        .for_each(|((row, plane), &mean)| {
+            for (value, &i) in row.iter_mut().zip(rows) {
+                *value = plane[i] - mean;
+            }
+        });
+    let mut squares = vec![0.0f32; r];
+    for row in centred.chunks_exact(r.max(1)) {
+        for (sum, value) in squares.iter_mut().zip(row) {
+            *sum += value * value;
         }
     }
-    let norms = (0..r)
-        .map(|q| {
-            (0..c)
-                .map(|ch| centred[ch * r + q].powi(2))
-                .sum::<f32>()
-                .sqrt()
-        })
-        .collect();
+    let norms = squares.into_iter().map(f32::sqrt).collect();
     (centred, norms)
 }
 
@@ -160,7 +163,8 @@ struct Matched<'a> {
 
 impl Matched<'_> {
     /// Adds −w_q/R · ∂cos/∂F̃_q = −w_q/R · (ŝ − cos · F̃_q/|F̃_q|) / |F̃_q| at each row's render
-    /// column of `gradient`, the match held fixed.
+    /// column of `gradient`, the match held fixed; channels in parallel, so that each reads
+    /// one row of the style's columns.
     fn add_gradient(
         &self,
         target: &LayerTarget,
@@ -169,20 +173,30 @@ impl Matched<'_> {
         gradient: &mut FeatureMap,
     ) {
         let (n, r) = (gradient.pixels(), rows.len());
-        for (q, &i) in rows.iter().enumerate() {
-            let norm = self.norms[q];
-            let scale = -weight(q) / r as f32 / norm.max(COSINE_EPS);
-            let along = if norm > COSINE_EPS {
-                self.cosines[q] / norm
-            } else {
-                0.0
-            };
-            let j = self.indices[q] as usize;
-            for ch in 0..gradient.channels {
-                let s = target.normalised[ch * target.columns + j];
-                gradient.data[ch * n + i] += scale * (s - along * self.centred[ch * r + q]);
-            }
-        }
+        let factors: Vec<(f32, f32)> = (0..r)
+            .map(|q| {
+                let norm = self.norms[q];
+                let scale = -weight(q) / r as f32 / norm.max(COSINE_EPS);
+                let along = if norm > COSINE_EPS {
+                    self.cosines[q] / norm
+                } else {
+                    0.0
+                };
+                (scale, along)
+            })
+            .collect();
+        gradient
+            .data
+            .par_chunks_mut(n.max(1))
+            .zip(target.normalised.par_chunks(target.columns.max(1)))
+            .zip(self.centred.par_chunks(r.max(1)))
+            .for_each(|((plane, style), centred)| {
+                for (q, &i) in rows.iter().enumerate() {
+                    let (scale, along) = factors[q];
+                    let s = style[self.indices[q] as usize];
+                    plane[i] += scale * (s - along * centred[q]);
+                }
+            });
     }
 }
 

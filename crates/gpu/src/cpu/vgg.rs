@@ -1,7 +1,9 @@
-//! VGG16 on the CPU: preprocessing, 3×3 convolution + ReLU by Winograd F(2×2, 3×3) (16 faer
+//! VGG16 on the CPU: preprocessing, 3×3 convolution + ReLU by Winograd F(4×4, 3×3) (36 faer
 //! GEMMs per layer, [`super::winograd`]), 2×2 max-pooling (floor), up to any requested ReLU
 //! output, and the input gradient, whose convolutions are Winograd convolutions too (with the
 //! adjoint kernels, the ReLU mask fused into the input transform).
+
+use rayon::prelude::*;
 
 use super::winograd::{Epilogue, WinogradKernels, convolve};
 use crate::vgg::{BGR_MEAN, FeatureMap, LAYERS, VggWeights, pool_after};
@@ -20,20 +22,22 @@ pub fn preprocess(rgb: &FeatureMap) -> FeatureMap {
     out
 }
 
-/// 2×2 max-pooling with stride 2 (floor: an odd last row or column is dropped).
+/// 2×2 max-pooling with stride 2 (floor: an odd last row or column is dropped), channels in
+/// parallel.
 pub fn max_pool(x: &FeatureMap) -> FeatureMap {
     let (h, w) = (x.height / 2, x.width / 2);
     let mut out = FeatureMap::zeros(x.channels, h, w);
-    for c in 0..x.channels {
-        let plane = &x.data[c * x.pixels()..(c + 1) * x.pixels()];
-        for y in 0..h {
-            for xx in 0..w {
-                let at = |dy: usize, dx: usize| plane[(2 * y + dy) * x.width + 2 * xx + dx];
-                out.data[c * h * w + y * w + xx] =
-                    at(0, 0).max(at(0, 1)).max(at(1, 0)).max(at(1, 1));
+    out.data
+        .par_chunks_mut(h * w)
+        .zip(x.data.par_chunks(x.pixels()))
+        .for_each(|(pooled, plane)| {
+            for y in 0..h {
+                for xx in 0..w {
+                    let at = |dy: usize, dx: usize| plane[(2 * y + dy) * x.width + 2 * xx + dx];
+                    pooled[y * w + xx] = at(0, 0).max(at(0, 1)).max(at(1, 0)).max(at(1, 1));
+                }
             }
-        }
-    }
+        });
     out
 }
 
@@ -192,22 +196,25 @@ fn preprocess_vjp(grad: &FeatureMap) -> FeatureMap {
 }
 
 /// Backward of [`max_pool`]: each window's gradient goes to its maximum (the first of equal
-/// maxima in reading order).
+/// maxima in reading order), channels in parallel.
 pub fn max_pool_vjp(x: &FeatureMap, grad: &FeatureMap) -> FeatureMap {
     let mut out = FeatureMap::zeros(x.channels, x.height, x.width);
     let (h, w) = (grad.height, grad.width);
-    for c in 0..x.channels {
-        let base = c * x.pixels();
-        for y in 0..h {
-            for xx in 0..w {
-                let candidates = [(0, 0), (0, 1), (1, 0), (1, 1)]
-                    .map(|(dy, dx)| base + (2 * y + dy) * x.width + 2 * xx + dx);
-                let best = candidates.iter().copied().fold(candidates[0], |b, i| {
-                    if x.data[i] > x.data[b] { i } else { b }
-                });
-                out.data[best] += grad.data[c * h * w + y * w + xx];
+    out.data
+        .par_chunks_mut(x.pixels())
+        .zip(x.data.par_chunks(x.pixels()))
+        .zip(grad.data.par_chunks(h * w))
+        .for_each(|((routed, plane), pooled)| {
+            for y in 0..h {
+                for xx in 0..w {
+                    let candidates = [(0, 0), (0, 1), (1, 0), (1, 1)]
+                        .map(|(dy, dx)| (2 * y + dy) * x.width + 2 * xx + dx);
+                    let best = candidates.iter().copied().fold(candidates[0], |b, i| {
+                        if plane[i] > plane[b] { i } else { b }
+                    });
+                    routed[best] += pooled[y * w + xx];
+                }
             }
-        }
-    }
+        });
     out
 }

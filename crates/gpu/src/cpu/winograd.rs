@@ -16,6 +16,8 @@
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
+use super::lanes::{ColumnMap, Sample, map_columns};
+
 use crate::vgg::FeatureMap;
 
 /// Output tile side m of F(m×m, 3×3): F(4×4, 3×3) with interpolation points 0, ±1, ±2 and ∞
@@ -39,29 +41,37 @@ const G: [[f64; 3]; ALPHA] = [
 
 /// Bᵀ d, with Bᵀ = [[4, 0, −5, 0, 1, 0], [0, −4, −4, 1, 1, 0], [0, 4, −4, −1, 1, 0],
 /// [0, −2, −1, 2, 1, 0], [0, 2, −1, −2, 1, 0], [0, 4, 0, −5, 0, 1]].
-#[inline(always)]
-fn bt(d: [f32; ALPHA]) -> [f32; ALPHA] {
-    [
-        4.0 * d[0] - 5.0 * d[2] + d[4],
-        d[3] + d[4] - 4.0 * (d[1] + d[2]),
-        d[4] - d[3] + 4.0 * (d[1] - d[2]),
-        d[4] - d[2] + 2.0 * (d[3] - d[1]),
-        d[4] - d[2] + 2.0 * (d[1] - d[3]),
-        4.0 * d[1] - 5.0 * d[3] + d[5],
-    ]
+struct Bt;
+
+impl ColumnMap<ALPHA, ALPHA> for Bt {
+    #[inline(always)]
+    fn apply<T: Sample>(&self, d: [T; ALPHA]) -> [T; ALPHA] {
+        [
+            d[0] * 4.0 - d[2] * 5.0 + d[4],
+            d[3] + d[4] - (d[1] + d[2]) * 4.0,
+            d[4] - d[3] + (d[1] - d[2]) * 4.0,
+            d[4] - d[2] + (d[3] - d[1]) * 2.0,
+            d[4] - d[2] + (d[1] - d[3]) * 2.0,
+            d[1] * 4.0 - d[3] * 5.0 + d[5],
+        ]
+    }
 }
 
 /// Aᵀ m, with Aᵀ = [[1, 1, 1, 1, 1, 0], [0, 1, −1, 2, −2, 0], [0, 1, 1, 4, 4, 0],
 /// [0, 1, −1, 8, −8, 1]].
-#[inline(always)]
-fn at(m: [f32; ALPHA]) -> [f32; M] {
-    let (sum12, diff12, sum34, diff34) = (m[1] + m[2], m[1] - m[2], m[3] + m[4], m[3] - m[4]);
-    [
-        m[0] + sum12 + sum34,
-        diff12 + 2.0 * diff34,
-        sum12 + 4.0 * sum34,
-        diff12 + 8.0 * diff34 + m[5],
-    ]
+struct At;
+
+impl ColumnMap<ALPHA, M> for At {
+    #[inline(always)]
+    fn apply<T: Sample>(&self, m: [T; ALPHA]) -> [T; M] {
+        let (sum12, diff12, sum34, diff34) = (m[1] + m[2], m[1] - m[2], m[3] + m[4], m[3] - m[4]);
+        [
+            m[0] + sum12 + sum34,
+            diff12 + diff34 * 2.0,
+            sum12 + sum34 * 4.0,
+            diff12 + diff34 * 8.0 + m[5],
+        ]
+    }
 }
 
 /// A bank of 3×3 kernels (O outputs × C inputs) in the Winograd domain.
@@ -357,12 +367,7 @@ impl InputBuffers {
                 std::array::from_fn(|i| &plane[(M * ty + i) * width..][..width]);
             let mut dst: [&mut [f32]; ALPHA] =
                 strided_slices(&mut self.combined, phase * ALPHA * width, width, width);
-            for k in 0..width {
-                let combined = bt(std::array::from_fn(|i| rows[i][k]));
-                for (d, value) in dst.iter_mut().zip(combined) {
-                    d[k] = value;
-                }
-            }
+            map_columns(&Bt, rows, &mut dst, width);
         }
     }
 
@@ -378,12 +383,7 @@ impl InputBuffers {
             });
             let mut dst: [&mut [f32]; ALPHA] =
                 strided_slices(out, ALPHA * i * tiles + ty * columns, tiles, columns);
-            for tx in 0..columns {
-                let points = bt(std::array::from_fn(|j| patch_columns[j][tx]));
-                for (d, value) in dst.iter_mut().zip(points) {
-                    d[tx] = value;
-                }
-            }
+            map_columns(&Bt, patch_columns, &mut dst, columns);
         }
     }
 }
@@ -468,12 +468,7 @@ impl OutputChannel<'_> {
                     std::array::from_fn(|i| &self.point(ALPHA * i + j)[start..][..columns]);
                 let mut dst: [&mut [f32]; M] =
                     strided_slices(sums, j * columns, ALPHA * columns, columns);
-                for tx in 0..columns {
-                    let combined = at(std::array::from_fn(|i| points[i][tx]));
-                    for (d, value) in dst.iter_mut().zip(combined) {
-                        d[tx] = value;
-                    }
-                }
+                map_columns(&At, points, &mut dst, columns);
             }
             for a in 0..M.min(grid.height - M * ty) {
                 let s = &sums[a * ALPHA * columns..][..ALPHA * columns];
@@ -490,7 +485,7 @@ impl OutputChannel<'_> {
         let columns = self.grid.columns;
         let sums: [&[f32]; ALPHA] = std::array::from_fn(|j| &s[j * columns..][..columns]);
         for (tx, tile) in row.chunks_mut(M).enumerate() {
-            let values = at(std::array::from_fn(|j| sums[j][tx]));
+            let values = At.apply(std::array::from_fn(|j| sums[j][tx]));
             for (out, value) in tile.iter_mut().zip(values) {
                 let y = value + offset;
                 *out = if relu { y.max(0.0) } else { y };

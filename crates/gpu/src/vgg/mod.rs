@@ -4,7 +4,10 @@
 //!
 //! This module holds the architecture and the weights; the operations are in [`crate::cpu::vgg`].
 
+use std::mem::MaybeUninit;
 use std::path::Path;
+
+use rayon::prelude::*;
 
 /// The ReLU outputs that can be requested, in network order.
 pub const LAYERS: [&str; 10] = [
@@ -138,6 +141,9 @@ impl VggWeights {
     }
 }
 
+/// Values from which [`FeatureMap::zeros`] clears in parallel, and the share of one task.
+const PARALLEL_ZEROS: usize = 1 << 16;
+
 /// A stack of feature maps, channel-major: `channels × height × width` (CHW), row 0 at the top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FeatureMap {
@@ -148,13 +154,26 @@ pub struct FeatureMap {
 }
 
 impl FeatureMap {
-    /// A map of zeros.
+    /// A map of zeros, written by all threads where it is large (the allocator hands back
+    /// freed memory, which a single thread's memset would then clear alone).
     pub fn zeros(channels: usize, height: usize, width: usize) -> Self {
+        let len = channels * height * width;
+        let data = if len < PARALLEL_ZEROS {
+            vec![0.0; len]
+        } else {
+            let mut data = Vec::with_capacity(len);
+            data.spare_capacity_mut()
+                .par_chunks_mut(PARALLEL_ZEROS)
+                .for_each(|chunk| chunk.fill(MaybeUninit::new(0.0)));
+            // SAFETY: the loop above initialised all `len` values of the capacity.
+            unsafe { data.set_len(len) };
+            data
+        };
         Self {
             channels,
             height,
             width,
-            data: vec![0.0; channels * height * width],
+            data,
         }
     }
 
