@@ -6,6 +6,18 @@
 
 use std::ops::{Add, Mul, Sub};
 
+/// Whether the CPU has AVX2 and FMA, for which the hot loops (the Winograd transforms, the
+/// nearest-neighbour search's argmax) are compiled a second time (runtime dispatch: the build
+/// targets baseline x86-64).
+pub fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// Values per [`Lanes`].
 pub const LANES: usize = 8;
 

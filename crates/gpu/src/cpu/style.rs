@@ -8,6 +8,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
 use crate::GpuError;
+use crate::cpu::lanes::{LANES, has_avx2};
 use crate::cpu::vgg::{self, CpuVgg};
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
@@ -45,12 +46,7 @@ pub fn nearest_neighbours(
             scores
                 .chunks_exact(range.len().max(1))
                 .map(|column| {
-                    let (best, value) = column.iter().enumerate().fold(
-                        (0, f32::NEG_INFINITY),
-                        |(bj, bv), (j, &v)| {
-                            if v > bv { (j, v) } else { (bj, bv) }
-                        },
-                    );
+                    let (best, value) = first_maximum(column);
                     ((range.start + best) as u32, value)
                 })
                 .unzip()
@@ -63,6 +59,54 @@ pub fn nearest_neighbours(
         dots.extend(d);
     }
     (indices, dots)
+}
+
+/// The index of the first largest value of `values` and that value; (0, −∞) where no value
+/// exceeds −∞ (NaN never wins).
+fn first_maximum(values: &[f32]) -> (usize, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU has AVX2 and FMA (checked by `has_avx2`).
+        return unsafe { first_maximum_avx2(values) };
+    }
+    first_maximum_in_lanes(values)
+}
+
+/// [`first_maximum_in_lanes`] compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn first_maximum_avx2(values: &[f32]) -> (usize, f32) {
+    first_maximum_in_lanes(values)
+}
+
+/// [`first_maximum`] with eight lanes, each keeping its largest value and the first block of
+/// eight that holds it (select, not branch, so that the loop vectorises); the lanes' results
+/// and the values after the last whole block then give the first overall.
+#[inline(always)]
+fn first_maximum_in_lanes(values: &[f32]) -> (usize, f32) {
+    let mut best = [f32::NEG_INFINITY; LANES];
+    let mut block = [0u32; LANES];
+    let mut blocks = values.chunks_exact(LANES);
+    for (b, chunk) in blocks.by_ref().enumerate() {
+        let chunk: &[f32; LANES] = chunk.try_into().expect("a whole block");
+        for l in 0..LANES {
+            let better = chunk[l] > best[l];
+            best[l] = if better { chunk[l] } else { best[l] };
+            block[l] = if better { b as u32 } else { block[l] };
+        }
+    }
+    let tail = values.len() - blocks.remainder().len();
+    let lanes = (0..LANES).map(|l| (block[l] as usize * LANES + l, best[l]));
+    let rest = (tail..values.len()).map(|j| (j, values[j]));
+    lanes
+        .chain(rest)
+        .fold((0, f32::NEG_INFINITY), |(bj, bv), (j, v)| {
+            if v > bv || (v == bv && v > f32::NEG_INFINITY && j < bj) {
+                (j, v)
+            } else {
+                (bj, bv)
+            }
+        })
 }
 
 /// One layer's loss and its gradient w.r.t. the layer's features.
@@ -384,5 +428,45 @@ impl StyleBackend for CpuStyle {
 
     fn describe(&self) -> String {
         format!("CPU ({} threads)", rayon::current_num_threads())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{first_maximum, first_maximum_in_lanes};
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// The scan the lanes replace: the first j with a value above all before it.
+    fn scanned(values: &[f32]) -> (usize, f32) {
+        values
+            .iter()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |(bj, bv), (j, &v)| {
+                if v > bv { (j, v) } else { (bj, bv) }
+            })
+    }
+
+    #[test]
+    fn the_lanes_find_the_first_maximum_with_ties_nans_and_tails() {
+        let mut rng = Pcg64::seed_from_u64(11);
+        for len in [0, 1, 7, 8, 9, 31, 64, 100] {
+            for _ in 0..50 {
+                // Few distinct values, so that ties are common; some NaN and −∞.
+                let values: Vec<f32> = (0..len)
+                    .map(|_| match rng.random_range(0..10) {
+                        0 => f32::NAN,
+                        1 => f32::NEG_INFINITY,
+                        k => k as f32,
+                    })
+                    .collect();
+                let expected = scanned(&values);
+                for found in [first_maximum(&values), first_maximum_in_lanes(&values)] {
+                    assert_eq!(expected.0, found.0, "{values:?}");
+                    assert_eq!(expected.1.to_bits(), found.1.to_bits(), "{values:?}");
+                }
+            }
+        }
+        assert_eq!(first_maximum(&[f32::NAN; 12]), (0, f32::NEG_INFINITY));
     }
 }

@@ -13,10 +13,12 @@
 //! split into its m column phases), compiled a second time for AVX2 + FMA and chosen at run
 //! time, as the build targets baseline x86-64.
 
+use std::mem::MaybeUninit;
+
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
-use super::lanes::{ColumnMap, Sample, map_columns};
+use super::lanes::{ColumnMap, Sample, has_avx2, map_columns};
 
 use crate::vgg::FeatureMap;
 
@@ -245,17 +247,6 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
 }
 
-/// Whether the CPU has AVX2 and FMA, for which the transforms' loops are compiled a second
-/// time (runtime dispatch: the build targets baseline x86-64).
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
-}
-
 /// `count` disjoint mutable slices `dst[start + i · stride..][..len]`, i < count.
 #[inline(always)]
 fn strided_slices<const N: usize>(
@@ -336,22 +327,29 @@ impl InputBuffers {
     }
 
     /// Source pixel (y, px) goes to padded (y + 1, px + 1); the border and the overhang stay
-    /// zero from the allocation, as every channel writes the same positions.
+    /// zero from the allocation, as every channel writes the same positions. Each phase takes
+    /// every m-th source column, the first of them px = (phase − 1) mod m.
     #[inline(always)]
     fn pad_channel(&mut self, Channel { x, mask, c }: Channel) {
         let (h, w) = (x.height, x.width);
         let (width, phase_len) = (self.grid.columns + 1, self.phase_len());
         let plane = &x.data[c * h * w..][..h * w];
         let mask = mask.map(|m| &m.data[c * h * w..][..h * w]);
+        let mut phases: [&mut [f32]; M] = strided_slices(&mut self.phases, 0, phase_len, phase_len);
         for y in 0..h {
-            let row = (y + 1) * width;
             let source = &plane[y * w..][..w];
-            for (k, chunk) in source.chunks(M).enumerate() {
-                for (i, &value) in chunk.iter().enumerate() {
-                    let keep = mask.is_none_or(|m| m[y * w + M * k + i] > 0.0);
-                    let p = i + 1;
-                    self.phases[(p % M) * phase_len + row + k + p / M] =
-                        if keep { value } else { 0.0 };
+            for (phase, padded) in phases.iter_mut().enumerate() {
+                let first = (phase + M - 1) % M;
+                let dst = padded[(y + 1) * width + (first + 1) / M..].iter_mut();
+                let values = source.iter().skip(first).step_by(M);
+                match mask {
+                    None => dst.zip(values).for_each(|(d, &v)| *d = v),
+                    Some(mask) => {
+                        let keep = mask[y * w..][..w].iter().skip(first).step_by(M);
+                        for ((d, &v), &k) in dst.zip(values).zip(keep) {
+                            *d = if k > 0.0 { v } else { 0.0 };
+                        }
+                    }
                 }
             }
         }
@@ -414,27 +412,39 @@ fn transform_output(
     epilogue: Epilogue,
 ) -> FeatureMap {
     let (h, w) = (grid.height, grid.width);
-    let mut out = FeatureMap::zeros(out_channels, h, w);
+    let len = out_channels * h * w;
+    let mut data = Vec::with_capacity(len);
     let wide = has_avx2();
-    out.data.par_chunks_mut(h * w).enumerate().for_each_init(
-        || vec![0.0f32; M * ALPHA * grid.columns],
-        |buffer, (o, plane)| {
-            let channel = OutputChannel {
-                products: m,
-                out_channels,
-                o,
-                grid,
-                epilogue: epilogue.of_channel(o),
-            };
-            #[cfg(target_arch = "x86_64")]
-            if wide {
-                // SAFETY: the CPU has AVX2 and FMA (checked by `has_avx2`).
-                return unsafe { channel.write_avx2(buffer, plane) };
-            }
-            channel.write(buffer, plane)
-        },
-    );
-    out
+    data.spare_capacity_mut()[..len]
+        .par_chunks_mut((h * w).max(1))
+        .enumerate()
+        .for_each_init(
+            || vec![0.0f32; M * ALPHA * grid.columns],
+            |buffer, (o, plane)| {
+                let channel = OutputChannel {
+                    products: m,
+                    out_channels,
+                    o,
+                    grid,
+                    epilogue: epilogue.of_channel(o),
+                };
+                #[cfg(target_arch = "x86_64")]
+                if wide {
+                    // SAFETY: the CPU has AVX2 and FMA (checked by `has_avx2`).
+                    return unsafe { channel.write_avx2(buffer, plane) };
+                }
+                channel.write(buffer, plane)
+            },
+        );
+    // SAFETY: `OutputChannel::write` writes every value of its plane (its doc), so all `len`
+    // values of the capacity are initialised.
+    unsafe { data.set_len(len) };
+    FeatureMap {
+        channels: out_channels,
+        height: h,
+        width: w,
+        data,
+    }
 }
 
 /// Output channel o of the products M ([ξ][o][t]), with its epilogue (offset, ReLU).
@@ -456,9 +466,10 @@ impl OutputChannel<'_> {
 
     /// The channel's output plane, tile row by tile row: Aᵀ over the point rows into
     /// s[a][j][tx], then A over each tile's point columns, through the epilogue into the
-    /// plane. `sums` holds m · α · columns values.
+    /// plane. `sums` holds m · α · columns values. Every value of the plane is written: the
+    /// tile rows ty < ⌈H/m⌉ cover the map's rows m · ty + a < H, and each row's tiles cover it.
     #[inline(always)]
-    fn write(&self, sums: &mut [f32], plane: &mut [f32]) {
+    fn write(&self, sums: &mut [f32], plane: &mut [MaybeUninit<f32>]) {
         let grid = self.grid;
         let columns = grid.columns;
         for ty in 0..grid.rows {
@@ -480,7 +491,7 @@ impl OutputChannel<'_> {
 
     /// row[m · tx + b] = epilogue((A over s[j][tx])[b]), cropped to the row.
     #[inline(always)]
-    fn write_row(&self, s: &[f32], row: &mut [f32]) {
+    fn write_row(&self, s: &[f32], row: &mut [MaybeUninit<f32>]) {
         let (offset, relu) = self.epilogue;
         let columns = self.grid.columns;
         let sums: [&[f32]; ALPHA] = std::array::from_fn(|j| &s[j * columns..][..columns]);
@@ -488,7 +499,7 @@ impl OutputChannel<'_> {
             let values = At.apply(std::array::from_fn(|j| sums[j][tx]));
             for (out, value) in tile.iter_mut().zip(values) {
                 let y = value + offset;
-                *out = if relu { y.max(0.0) } else { y };
+                out.write(if relu { y.max(0.0) } else { y });
             }
         }
     }
@@ -496,7 +507,7 @@ impl OutputChannel<'_> {
     /// [`Self::write`] compiled for AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn write_avx2(&self, buffer: &mut [f32], plane: &mut [f32]) {
+    unsafe fn write_avx2(&self, buffer: &mut [f32], plane: &mut [MaybeUninit<f32>]) {
         self.write(buffer, plane)
     }
 }
