@@ -14,6 +14,18 @@ pub fn bounding_box(points: &[Vec3]) -> Option<(Vec3, Vec3)> {
     )
 }
 
+/// Axis-aligned bounding box of the vertices `mesh`'s triangles use (a stray vertex that no
+/// triangle uses is not part of the surface), or `None` when there are no triangles.
+pub fn surface_bounding_box(mesh: &Mesh) -> Option<(Vec3, Vec3)> {
+    let mut corners = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&v| mesh.positions[v as usize]);
+    let first = corners.next()?;
+    Some(corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+}
+
 /// Area of one triangle, ½‖(b − a) × (c − a)‖, in double precision.
 pub fn triangle_area([a, b, c]: [Vec3; 3]) -> f64 {
     let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());

@@ -145,9 +145,9 @@ pub fn connected_components(
 }
 
 /// Indices of triangles that are degenerate: a repeated vertex index, or an area below
-/// `1e-12 · d²` with d the bounding-box diagonal (collinear corners).
+/// `1e-12 · d²` with d the diagonal of the surface's bounding box (collinear corners).
 pub fn degenerate_triangles(mesh: &Mesh) -> Vec<usize> {
-    let diagonal = crate::measure::bounding_box(&mesh.positions)
+    let diagonal = crate::measure::surface_bounding_box(mesh)
         .map_or(0.0, |(lo, hi)| (hi - lo).length_squared() as f64);
     let threshold = 1e-12 * diagonal;
     (0..mesh.triangles.len())

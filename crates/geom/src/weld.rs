@@ -2,10 +2,10 @@
 //! STL-style exporters, or a vertex per UV or normal seam) describe a surface that holds
 //! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
 //! and a displacement along the normals tears them apart. Welding merges the vertices whose
-//! positions agree to within [`TOLERANCE`] of the bounding box's diagonal in every frame given
-//! (exporters that compute a shared vertex twice, or a UV sphere's pole written as
-//! ±1.2e-16, round the copies differently), keeping the first of each with its
-//! colour and attributes (a per-face colour stored per corner gives way to one colour per
+//! positions agree to within [`TOLERANCE`] of the used vertices' bounding-box diagonal in every
+//! frame given (exporters that compute a shared vertex twice, or a UV sphere's pole written as
+//! ±1.2e-16, round the copies differently), keeping the first of each with its colour and
+//! attributes (a per-face colour stored per corner gives way to one colour per
 //! vertex: a surface torn along every colour seam would be worse), and drops the triangles
 //! that merging collapses. Vertices that no triangle uses are dropped too: they are not part
 //! of the surface, yet they would stretch its bounding sphere and with it every view's
@@ -15,7 +15,7 @@ use std::collections::HashMap;
 
 use glam::Vec3;
 
-use crate::measure::bounding_box;
+use crate::measure::surface_bounding_box;
 use crate::mesh::Mesh;
 
 /// Which input vertex each welded vertex is, and which welded vertex each input vertex became.
@@ -32,8 +32,9 @@ pub struct Welding {
 /// `merged_into` of a vertex that no triangle uses.
 const UNUSED: u32 = u32::MAX;
 
-/// How near two vertices must be to merge, as a share of the first frame's bounding-box
-/// diagonal: some sixteen float32 steps, a thousandth of the mean edge of a million-vertex mesh.
+/// How near two vertices must be to merge, as a share of the diagonal of the first frame's
+/// used vertices' bounding box: some sixteen float32 steps, a thousandth of the mean edge of a
+/// million-vertex mesh.
 pub const TOLERANCE: f32 = 1e-6;
 
 impl Welding {
@@ -120,7 +121,8 @@ impl Welding {
 }
 
 /// The kept vertices hashed by the first frame's cell of side ε (the tolerance times the
-/// diagonal): a vertex within ε of another lies in its cell or one of the 26 around it.
+/// diagonal of the used vertices' bounding box, so that a stray unused vertex far away cannot
+/// widen it): a vertex within ε of another lies in its cell or one of the 26 around it.
 struct Grid {
     epsilon: f32,
     cells: HashMap<[i64; 3], Vec<(u32, u32)>>,
@@ -130,7 +132,7 @@ impl Grid {
     fn of(frames: &[Mesh]) -> Self {
         let diagonal = frames
             .first()
-            .and_then(|f| bounding_box(&f.positions))
+            .and_then(surface_bounding_box)
             .map_or(0.0, |(lo, hi)| (hi - lo).length());
         // A mesh of no size (or not finite, which validation rejects) welds exact copies only.
         let epsilon = TOLERANCE * diagonal;
@@ -296,6 +298,17 @@ mod tests {
         let mut mesh = shapes::tetrahedron();
         mesh.positions.insert(0, glam::Vec3::splat(100.0));
         mesh.triangles.iter_mut().flatten().for_each(|v| *v += 1);
+        let welding = Welding::of(&mesh);
+        assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
+        assert_eq!(welding.mesh(&mesh), shapes::tetrahedron());
+    }
+
+    #[test]
+    fn an_unused_vertex_far_away_does_not_widen_the_tolerance() {
+        // 1e-6 of a diagonal stretched to 1e7 would be 10 units: every vertex of the unit
+        // tetrahedron would weld into one and every triangle collapse.
+        let mut mesh = shapes::tetrahedron();
+        mesh.positions.push(glam::Vec3::new(1e7, 0.0, 0.0));
         let welding = Welding::of(&mesh);
         assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
         assert_eq!(welding.mesh(&mesh), shapes::tetrahedron());

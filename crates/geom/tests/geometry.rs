@@ -286,6 +286,27 @@ fn edges_and_opposites_on_non_manifold_and_degenerate_triangles() {
     assert_eq!(across[3], [None, None, None]);
 }
 
+/// The area threshold scales with the surface's own extent: a vertex that no triangle uses,
+/// far away, does not make every triangle of a unit sphere count as degenerate, and a sliver
+/// with collinear corners still does.
+#[test]
+fn degenerate_triangles_are_judged_by_the_surface_not_by_a_stray_vertex() {
+    use meshstyle_geom::measure::surface_bounding_box;
+    use meshstyle_geom::topology::degenerate_triangles;
+    let mut sphere = shapes::icosphere(2);
+    let triangles = sphere.triangles.len();
+    let n = sphere.positions.len() as u32;
+    sphere.positions.push(Vec3::new(1e7, 0.0, 0.0));
+    assert_eq!(degenerate_triangles(&sphere), Vec::<usize>::new());
+    sphere
+        .positions
+        .extend([Vec3::ZERO, Vec3::X, 2.0 * Vec3::X]);
+    sphere.triangles.push([n + 1, n + 2, n + 3]);
+    assert_eq!(degenerate_triangles(&sphere), vec![triangles]);
+    let (lo, hi) = surface_bounding_box(&sphere).expect("triangles");
+    assert!(hi.x < 2.5 && lo.x > -1.5, "{lo} {hi}");
+}
+
 #[test]
 fn torus_is_closed_outward_and_has_the_right_volume() {
     let torus = shapes::torus(120, 60, 0.3);
