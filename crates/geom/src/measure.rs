@@ -6,24 +6,24 @@ use crate::mesh::Mesh;
 
 /// Axis-aligned bounding box `(min, max)` of `points`, or `None` when there are none.
 pub fn bounding_box(points: &[Vec3]) -> Option<(Vec3, Vec3)> {
-    let first = *points.first()?;
-    Some(
-        points
-            .iter()
-            .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
-    )
+    bounds(points.iter().copied())
 }
 
 /// Axis-aligned bounding box of the vertices `mesh`'s triangles use (a stray vertex that no
 /// triangle uses is not part of the surface), or `None` when there are no triangles.
 pub fn surface_bounding_box(mesh: &Mesh) -> Option<(Vec3, Vec3)> {
-    let mut corners = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&v| mesh.positions[v as usize]);
-    let first = corners.next()?;
-    Some(corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+    bounds(
+        mesh.triangles
+            .iter()
+            .flatten()
+            .map(|&v| mesh.positions[v as usize]),
+    )
+}
+
+/// The componentwise `(min, max)` of `points`, or `None` when there are none.
+fn bounds(mut points: impl Iterator<Item = Vec3>) -> Option<(Vec3, Vec3)> {
+    let first = points.next()?;
+    Some(points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
 }
 
 /// Area of one triangle, ½‖(b − a) × (c − a)‖, in double precision.
