@@ -57,8 +57,9 @@ impl Welding {
                 if !used[v] {
                     return UNUSED;
                 }
-                grid.kept_near(frames, v).unwrap_or_else(|| {
-                    grid.insert(frames, v, kept.len() as u32);
+                let cell = grid.cell(frames[0].positions[v]);
+                grid.kept_near(frames, v, cell).unwrap_or_else(|| {
+                    grid.insert(cell, v, kept.len() as u32);
                     kept.push(v as u32);
                     kept.len() as u32 - 1
                 })
@@ -89,7 +90,7 @@ impl Welding {
     /// `mesh` (of the input's numbering) with its coincident vertices merged: the kept
     /// vertices' positions and attributes, triangles renumbered, collapsed ones dropped.
     pub fn mesh(&self, mesh: &Mesh) -> Mesh {
-        let pick = |values: &[glam::Vec3]| -> Vec<glam::Vec3> {
+        let pick = |values: &[Vec3]| -> Vec<Vec3> {
             self.kept.iter().map(|&v| values[v as usize]).collect()
         };
         Mesh {
@@ -150,9 +151,9 @@ impl Grid {
         (p / self.epsilon).floor().as_i64vec3().to_array()
     }
 
-    /// The welded index of the first kept vertex within ε of vertex `v` in every frame.
-    fn kept_near(&self, frames: &[Mesh], v: usize) -> Option<u32> {
-        let [x, y, z] = self.cell(frames[0].positions[v]);
+    /// The welded index of the first kept vertex within ε of vertex `v` (first frame's cell
+    /// `cell`) in every frame.
+    fn kept_near(&self, frames: &[Mesh], v: usize, [x, y, z]: [i64; 3]) -> Option<u32> {
         let near = |w: u32| {
             frames
                 .iter()
@@ -173,8 +174,8 @@ impl Grid {
             .min()
     }
 
-    fn insert(&mut self, frames: &[Mesh], v: usize, welded: u32) {
-        let cell = self.cell(frames[0].positions[v]);
+    /// Keeps input vertex `v`, of cell `cell`, as welded vertex `welded`.
+    fn insert(&mut self, cell: [i64; 3], v: usize, welded: u32) {
         self.cells.entry(cell).or_default().push((v as u32, welded));
     }
 }
@@ -266,29 +267,19 @@ mod tests {
     #[test]
     fn vertices_apart_in_any_frame_stay_apart_and_colours_do_not_split() {
         let mut a = Mesh::new(
-            vec![
-                glam::Vec3::ZERO,
-                glam::Vec3::X,
-                glam::Vec3::Y,
-                glam::Vec3::ZERO,
-            ],
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ZERO],
             vec![[0, 1, 2], [3, 2, 1]],
         );
         assert_eq!(Welding::of(&a).merged_count(), 1);
         let mut b = a.clone();
-        b.positions[3] = glam::Vec3::Z;
+        b.positions[3] = Vec3::Z;
         assert_eq!(Welding::of_frames(&[a.clone(), b]).merged_count(), 0);
-        a.colors = Some(vec![
-            glam::Vec3::ONE,
-            glam::Vec3::ONE,
-            glam::Vec3::ONE,
-            glam::Vec3::ZERO,
-        ]);
+        a.colors = Some(vec![Vec3::ONE, Vec3::ONE, Vec3::ONE, Vec3::ZERO]);
         let welding = Welding::of(&a);
         assert_eq!(welding.merged_count(), 1);
         assert_eq!(
             welding.mesh(&a).colors,
-            Some(vec![glam::Vec3::ONE; 3]),
+            Some(vec![Vec3::ONE; 3]),
             "the first's"
         );
     }
@@ -296,7 +287,7 @@ mod tests {
     #[test]
     fn vertices_no_triangle_uses_are_dropped() {
         let mut mesh = shapes::tetrahedron();
-        mesh.positions.insert(0, glam::Vec3::splat(100.0));
+        mesh.positions.insert(0, Vec3::splat(100.0));
         mesh.triangles.iter_mut().flatten().for_each(|v| *v += 1);
         let welding = Welding::of(&mesh);
         assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
@@ -308,7 +299,7 @@ mod tests {
         // 1e-6 of a diagonal stretched to 1e7 would be 10 units: every vertex of the unit
         // tetrahedron would weld into one and every triangle collapse.
         let mut mesh = shapes::tetrahedron();
-        mesh.positions.push(glam::Vec3::new(1e7, 0.0, 0.0));
+        mesh.positions.push(Vec3::new(1e7, 0.0, 0.0));
         let welding = Welding::of(&mesh);
         assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
         assert_eq!(welding.mesh(&mesh), shapes::tetrahedron());
@@ -317,12 +308,7 @@ mod tests {
     #[test]
     fn triangles_that_merging_collapses_are_dropped_and_values_follow_the_kept_vertices() {
         let mesh = Mesh::new(
-            vec![
-                glam::Vec3::ZERO,
-                glam::Vec3::X,
-                glam::Vec3::Y,
-                glam::Vec3::X,
-            ],
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::X],
             vec![[0, 1, 2], [0, 1, 3]],
         );
         let welding = Welding::of(&mesh);

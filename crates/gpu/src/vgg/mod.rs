@@ -162,7 +162,7 @@ impl FeatureMap {
             vec![0.0; len]
         } else {
             let mut data = Vec::with_capacity(len);
-            data.spare_capacity_mut()
+            data.spare_capacity_mut()[..len]
                 .par_chunks_mut(PARALLEL_ZEROS)
                 .for_each(|chunk| chunk.fill(MaybeUninit::new(0.0)));
             // SAFETY: the loop above initialised all `len` values of the capacity.
