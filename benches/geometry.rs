@@ -72,7 +72,8 @@ fn bench_geometry(c: &mut Criterion) {
 }
 
 /// The edge topology and the local thickness (its radius a twentieth of Spot's size, a
-/// relief bound's reach on draft).
+/// relief bound's reach on draft), searching every vertex and thinned to a pixel of a 128 px
+/// draft render (Spot's bounding radius is about 1.3, so a pixel is 0.022).
 fn bench_topology(group: &mut Group, mesh: &Mesh) {
     group.bench_function("edges", |b| {
         b.iter(|| meshstyle_geom::topology::edges(&mesh.triangles))
@@ -80,12 +81,19 @@ fn bench_topology(group: &mut Group, mesh: &Mesh) {
     group.bench_function("opposite_across_edges", |b| {
         b.iter(|| meshstyle_geom::topology::opposite_across_edges(&mesh.triangles))
     });
-    group.bench_function("local_thickness", |b| {
-        b.iter(|| {
-            meshstyle_geom::thickness::local_thickness(&mesh.positions, &mesh.triangles, 0.05)
+    for (name, spacing) in [("local_thickness", 0.0), ("local_thickness_thinned", 0.02)] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                meshstyle_geom::thickness::local_thickness(
+                    &mesh.positions,
+                    &mesh.triangles,
+                    0.05,
+                    spacing,
+                )
                 .unwrap()
-        })
-    });
+            })
+        });
+    }
 }
 
 /// The 3-right-hand-side solve in mixed and in double precision, and faer's own supernodal

@@ -1,6 +1,8 @@
 //! Local thickness: how far the surface behind a vertex is, through the shape. A relief bound
 //! scaled by it keeps thin parts (ears, legs, horns) from being carved through or merged.
 
+use std::collections::HashSet;
+
 use glam::Vec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
@@ -18,21 +20,31 @@ const OPPOSED: f32 = -0.5;
 /// distance through the shape to the opposite surface, up to the vertex spacing. Where there is
 /// none that near (a thick part, or an open sheet), `radius`. Vertices in front of x_i (the
 /// other wall of a groove) lie outside the shape and do not count.
+///
+/// The vertices j searched are thinned to one per cube of side `spacing` (0: all of them), so
+/// the depth is found up to about `spacing`: on a mesh much finer than that, the search then
+/// visits (spacing / h)² times fewer vertices per query for a vertex spacing h.
 pub fn local_thickness(
     positions: &[Vec3],
     triangles: &[[u32; 3]],
     radius: f32,
+    spacing: f32,
 ) -> Result<Vec<f32>> {
     if !(radius.is_finite() && radius > 0.0) {
         return Err(GeomError::InvalidArgument(format!(
             "the thickness search radius must be positive, got {radius}"
         )));
     }
+    if !(spacing.is_finite() && spacing >= 0.0) {
+        return Err(GeomError::InvalidArgument(format!(
+            "the thickness search's spacing must be zero or positive, got {spacing}"
+        )));
+    }
     if positions.is_empty() {
         return Ok(Vec::new());
     }
     let normals = vertex_normals(positions, triangles);
-    let bins = NormalBins::of(positions, &normals)?;
+    let bins = NormalBins::of(positions, &normals, spacing)?;
     Ok(positions
         .par_iter()
         .zip(&normals)
@@ -55,7 +67,8 @@ pub fn local_thickness(
 /// The vertices sorted into six bins by their normal's dominant axis and sign, a k-d tree
 /// each, so that a search for opposed normals skips the bins that cannot hold one: on a thick
 /// part, the many vertices around x_i on its own side (at 600K vertices, thousands within the
-/// radius of each) are never visited. The result is the same as a search of every vertex.
+/// radius of each) are never visited. The result is the same as a search of every vertex
+/// (of every vertex a bin keeps, see [`thinned`]).
 struct NormalBins {
     /// Per non-empty bin: its axis, its k-d tree and the vertex index of each of its points.
     bins: Vec<(Vec3, ImmutableKdTree<f32, 3>, Vec<u32>)>,
@@ -73,8 +86,20 @@ const AXES: [Vec3; 6] = [
     Vec3::NEG_Z,
 ];
 
+/// The first of `vertices` in each cube of side `spacing` (all of them for 0).
+fn thinned(vertices: Vec<u32>, positions: &[Vec3], spacing: f32) -> Vec<u32> {
+    if spacing == 0.0 {
+        return vertices;
+    }
+    let mut taken = HashSet::with_capacity(vertices.len());
+    vertices
+        .into_iter()
+        .filter(|&v| taken.insert((positions[v as usize] / spacing).floor().as_i64vec3()))
+        .collect()
+}
+
 impl NormalBins {
-    fn of(positions: &[Vec3], normals: &[Vec3]) -> Result<Self> {
+    fn of(positions: &[Vec3], normals: &[Vec3], spacing: f32) -> Result<Self> {
         let mut members: Vec<Vec<u32>> = vec![Vec::new(); AXES.len()];
         for (v, n) in normals.iter().enumerate() {
             let axis = n.abs().max_position();
@@ -85,6 +110,7 @@ impl NormalBins {
             .zip(AXES)
             .filter(|(vertices, _)| !vertices.is_empty())
             .map(|(vertices, axis)| {
+                let vertices = thinned(vertices, positions, spacing);
                 let points: Vec<Vec3> = vertices.iter().map(|&v| positions[v as usize]).collect();
                 Ok((axis, kd_tree(&points)?, vertices))
             })

@@ -366,20 +366,23 @@ impl<T> LevelCache<T> {
 }
 
 /// The input's local thickness, looked for as far as it can tighten the relief bound of the
-/// coarsest level (its pixels are the largest), where the bound uses it.
+/// coarsest level (its pixels are the largest), where the bound uses it, and found to about a
+/// pixel of the finest level: the bound takes a share of it, so an error of a pixel moves the
+/// bound by that share of a pixel, while a dense mesh (600K vertices at 128 px) searched vertex
+/// by vertex took longer than its optimisation.
 fn thickness(config: &Config, mesh: &Mesh, framing: &Framing) -> Result<Option<Vec<f32>>> {
     if config.relief_depth <= 0.0 || config.relief_thickness_share <= 0.0 {
         return Ok(None);
     }
-    let coarsest = (0..config.levels.len())
-        .map(|l| config.render_size(l))
-        .min()
-        .unwrap_or(config.resolution);
+    let sizes = (0..config.levels.len()).map(|l| config.render_size(l));
+    let coarsest = sizes.clone().min().unwrap_or(config.resolution);
+    let finest = sizes.max().unwrap_or(config.resolution);
     let radius = config.relief_depth * framing.pixel(coarsest) / config.relief_thickness_share;
     Ok(Some(local_thickness(
         &mesh.positions,
         &mesh.triangles,
         radius,
+        framing.pixel(finest),
     )?))
 }
 
