@@ -373,8 +373,22 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     let garbage = dir.path().join("garbage.png");
     std::fs::write(&garbage, "not a picture").unwrap();
     let spot = asset("meshes/spot.obj");
+    // A mesh whose vertices all coincide, alone and as the second frame of a sequence.
+    let point = "v 0.1 0.2 0.3\n".repeat(4) + "f 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n";
+    std::fs::write(dir.path().join("s_0001.obj"), &point).unwrap();
+    std::fs::copy(&spot, dir.path().join("s_0000.obj")).unwrap();
+    let point_mesh = dir.path().join("s_0001.obj");
+    let frames = dir.path().join("s_%04d.obj");
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
+        (
+            vec!["--mesh", point_mesh.to_str().unwrap()],
+            "s_0001.obj: the surface has no area",
+        ),
+        (
+            vec!["--mesh", frames.to_str().unwrap()],
+            "s_0001.obj: the surface has no area",
+        ),
         (vec!["--style", "/no/style.png"], "/no/style.png"),
         (
             vec!["--style", tiny_style.to_str().unwrap()],

@@ -7,7 +7,9 @@ use std::path::Path;
 
 use meshstyle_app::render::Backend;
 use meshstyle_app::style_image::default_style;
-use meshstyle_app::stylize::config::{Config, PRESETS, Stage, Subdivide, apply_toml, preset};
+use meshstyle_app::stylize::config::{
+    Config, PRESETS, SequenceFraming, Stage, Subdivide, apply_toml, preset,
+};
 use meshstyle_app::stylize::optimize::{Flow, Progress};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
@@ -395,6 +397,16 @@ fn every_preset_is_valid_and_configs_override_fields() {
                   mask_ratio = 0.0, color_iterations = 0 }]\n";
     let wrong = apply_toml(&spot, nested, "z.toml").unwrap_err().to_string();
     assert!(wrong.starts_with("z.toml: levels: invalid type"), "{wrong}");
+    let shot = apply_toml(&spot, "sequence_framing = \"shot\"\n", "s.toml").unwrap();
+    assert_eq!(shot.sequence_framing, SequenceFraming::Shot);
+    assert_eq!(spot.sequence_framing, SequenceFraming::Frame);
+    let wrong = apply_toml(&spot, "sequence_framing = \"world\"\n", "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        wrong.starts_with("s.toml: sequence_framing: unknown variant") && wrong.contains("shot"),
+        "{wrong}"
+    );
 }
 
 /// The TOML example in README.md is a valid config.

@@ -25,7 +25,7 @@ pub struct ViewDirection {
 
 impl ViewDirection {
     /// A direction from azimuth and elevation in degrees.
-    pub fn new(azimuth: f32, elevation: f32) -> Self {
+    pub const fn new(azimuth: f32, elevation: f32) -> Self {
         Self { azimuth, elevation }
     }
 

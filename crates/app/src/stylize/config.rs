@@ -151,6 +151,18 @@ pub enum Stage {
     Color,
 }
 
+/// Which sphere a sequence's cameras frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SequenceFraming {
+    /// Each frame's own bounding sphere: the style's features keep one size on the screen
+    /// however the shape grows or moves.
+    Frame,
+    /// The bounding sphere of every frame: one camera rig for the whole shot, the features
+    /// one size in the world.
+    Shot,
+}
+
 /// Every parameter of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -230,6 +242,9 @@ pub struct Config {
     /// new mask per frame. Needs constant topology; a sequence whose vertices change from
     /// frame to frame samples a mask per frame, with a warning. Sequences only.
     pub fixed_mask: bool,
+    /// What a sequence's cameras frame: each frame's bounding sphere, or the whole shot's.
+    /// Sequences only.
+    pub sequence_framing: SequenceFraming,
 }
 
 /// K with an orientation field where `orientation_rotations` is unset (Fig. 6 uses 8).
@@ -339,6 +354,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         temporal_alpha: TEMPORAL_ALPHA,
         temporal_period: TEMPORAL_PERIOD,
         fixed_mask: true,
+        sequence_framing: SequenceFraming::Frame,
     }
 }
 

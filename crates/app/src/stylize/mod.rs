@@ -29,7 +29,7 @@ use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
-use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::measure::{enclosed_volume, surface_area};
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_geom::weld::Welding;
@@ -183,13 +183,27 @@ pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
             sequence.frames.len()
         ),
     };
+    check_surface(&mesh, &spec)?;
+    Ok((mesh, spec.into_owned(), Format::from_path(path)?))
+}
+
+/// Checks that `mesh` (read from `name`) has a surface to stylize: at least 4 vertices, and
+/// triangles of some area (every one degenerate leaves no size to frame it by).
+pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     if mesh.positions.len() < 4 {
         bail!(
-            "{spec}: {} vertices are too few to stylize",
+            "{name}: {} vertices are too few to stylize",
             mesh.positions.len()
         );
     }
-    Ok((mesh, spec.into_owned(), Format::from_path(path)?))
+    let area = surface_area(mesh);
+    if area.is_nan() || area <= 0.0 {
+        bail!(
+            "{name}: the surface has no area (in every triangle the corners coincide or lie on \
+             a line), so there is nothing to stylize"
+        );
+    }
+    Ok(())
 }
 
 /// The format a run writes (`--format`, else the input's), checked to hold what the run makes:

@@ -1,6 +1,7 @@
 //! Stylizing an animated sequence (Sec. 3.4): the frames in order, each Algorithm 1 from its
 //! own input with the same levels, coupled to the previous frame's result by temporal
-//! coherency, all seen from cameras framing the whole sequence's bounding sphere. Each frame is
+//! coherency, each seen from cameras framing its own bounding sphere (or, with
+//! `sequence_framing = "shot"`, the whole sequence's). Each frame is
 //! written, atomically, as soon as it is done, under its input's file name; `--resume` keeps
 //! frames already written, and frame t's coherency is recomputed from frame t − 1's output as
 //! written, so a resumed run equals a run in one go.
@@ -26,12 +27,12 @@ use meshstyle_geom::winding::Winding;
 use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
-use super::config::Config;
+use super::config::{Config, SequenceFraming};
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
-    HeldOut, MaskSource, Options, Session, load_checked_style, load_mask, orientation_of,
-    output_format, resolve_config, settle_subdivision, subdivisions_for,
+    HeldOut, MaskSource, Options, Session, check_surface, load_checked_style, load_mask,
+    orientation_of, output_format, resolve_config, settle_subdivision, subdivisions_for,
 };
 use crate::refine::{Refined, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -187,7 +188,8 @@ struct Loaded {
     range: RangeInclusive<usize>,
     format: Format,
     timeline: Option<Timeline>,
-    /// The bounding sphere of every input frame: one camera rig for the whole shot.
+    /// The bounding sphere of every input frame: the pictures' camera, and with
+    /// [`SequenceFraming::Shot`] the optimisation's.
     framing: Framing,
     /// All refined frames share one vertex numbering and triangle list.
     constant_topology: bool,
@@ -212,6 +214,9 @@ impl Loaded {
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
         let (frames, input_format, timeline) = frames_of(spec)?;
+        for frame in &frames {
+            check_surface(&frame.mesh, &frame.name)?;
+        }
         let (frames, welding) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
@@ -227,7 +232,10 @@ impl Loaded {
         let same_input_topology = frames
             .windows(2)
             .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
-        let subdivisions = shot_subdivisions(&frames, &framing, config, same_input_topology)?;
+        let spheres: Vec<Framing> = (0..frames.len())
+            .map(|t| camera_sphere(config, &framing, &frames[t]))
+            .collect();
+        let subdivisions = shot_subdivisions(&frames, &spheres, config, same_input_topology)?;
         // Loop subdivision's connectivity depends only on the input's and the step count.
         let constant_topology =
             same_input_topology && subdivisions.windows(2).all(|w| w[0] == w[1]);
@@ -261,6 +269,11 @@ impl Loaded {
             features,
             mask,
         ))
+    }
+
+    /// What frame t's cameras frame.
+    fn sphere(&self, config: &Config, t: usize) -> Framing {
+        camera_sphere(config, &self.framing, &self.frames[t])
     }
 
     fn output(&self, out: &Path, t: usize) -> PathBuf {
@@ -339,13 +352,18 @@ impl Loaded {
             ));
         }
         let size = config.finest_render_size();
-        let small = small_frames(&self.frames, self.range.clone(), &self.framing, size);
+        let small = match config.sequence_framing {
+            SequenceFraming::Shot => {
+                small_frames(&self.frames, self.range.clone(), &self.framing, size)
+            }
+            SequenceFraming::Frame => Vec::new(),
+        };
         if let (Some(first), Some(last)) = (small.first(), small.last()) {
             warnings.push(format!(
                 "{} of the frames asked for, from {first} to {last}, are under \
                  {SMALL_FRAME_PIXELS} px across in the shot's {size} px views (one camera rig \
                  frames every frame): the style's features come out as large as they are and \
-                 may crumple them; a larger resolution helps",
+                 may crumple them; a larger resolution or sequence_framing = \"frame\" helps",
                 small.len()
             ));
         }
@@ -434,6 +452,15 @@ fn wound_frames(frames: Vec<Frame>) -> (Vec<Frame>, ShotWinding) {
     (wound, winding)
 }
 
+/// What frame t's cameras frame (`config.sequence_framing`): its own bounding sphere, or the
+/// shot's (`shot`).
+fn camera_sphere(config: &Config, shot: &Framing, frame: &Frame) -> Framing {
+    match config.sequence_framing {
+        SequenceFraming::Frame => Framing::of(&frame.mesh.positions),
+        SequenceFraming::Shot => *shot,
+    }
+}
+
 /// One camera rig for the whole shot: the bounding sphere of every input frame.
 fn shot_framing(frames: &[Frame]) -> Framing {
     let all: Vec<glam::Vec3> = frames
@@ -449,20 +476,21 @@ fn shot_features(frames: &[Frame], same_input_topology: bool) -> Option<SharpFea
     same_input_topology.then(|| SharpFeatures::of(&frames[0].mesh))
 }
 
-/// How many Loop subdivisions each frame gets, measured against a pixel of the shot's one
-/// camera rig (`framing`). Frames that share their topology share the largest count, so
-/// every frame reaches `auto`'s pixel-sized edges and the refined frames keep one vertex
-/// numbering (fixed masks, coherency and the animated GLB rely on it).
+/// How many Loop subdivisions each frame gets, measured against a pixel of its cameras'
+/// sphere (`spheres`, one per frame). Frames that share their topology share the largest
+/// count, so every frame reaches `auto`'s pixel-sized edges and the refined frames keep one
+/// vertex numbering (fixed masks, coherency and the animated GLB rely on it).
 fn shot_subdivisions(
     frames: &[Frame],
-    framing: &Framing,
+    spheres: &[Framing],
     config: &Config,
     same_input_topology: bool,
 ) -> Result<Vec<u32>> {
     let mut counts = frames
         .iter()
-        .map(|frame| {
-            subdivisions_for(&frame.mesh, framing, config).with_context(|| frame.name.clone())
+        .zip(spheres)
+        .map(|(frame, sphere)| {
+            subdivisions_for(&frame.mesh, sphere, config).with_context(|| frame.name.clone())
         })
         .collect::<Result<Vec<_>>>()?;
     if same_input_topology {
@@ -594,7 +622,8 @@ impl FrameRun<'_> {
                     (record, stylized, stopped)
                 }
             };
-            pictures.add(self.session, t, input, &stylized)?;
+            let sphere = loaded.sphere(&self.session.config, t);
+            pictures.add(self.session, (t, sphere), input, &stylized)?;
             records.push(record);
             self.progress.frame_finished();
             if stopped {
@@ -657,7 +686,7 @@ fn stylize_frame(
         seed: options.seed.wrapping_add(t as u64),
         mask_seed: loaded.mask_seed(&session.config, options.seed, t),
         input_volume: volume_before,
-        framing: Some(loaded.framing),
+        framing: Some(loaded.sphere(&session.config, t)),
         coherency,
         orientation: orientation.as_deref(),
     };
@@ -714,10 +743,14 @@ const DEFAULT_FPS: f32 = 24.0;
 const SHEET_FRAMES: usize = 8;
 /// Side of each picture, in pixels.
 const PICTURE_SIZE: u32 = 256;
+/// Where the pictures are seen from.
+const PICTURE_DIRECTION: ViewDirection = ViewDirection::new(30.0, 20.0);
 
-/// preview.png, a contact sheet of about 8 frames (input row above output row), and
-/// preview.gif, the stylized animation, all from one fixed camera on the sequence's sphere.
+/// preview.png, a contact sheet of about 8 frames (input row above output row), each seen as
+/// its cameras framed it, and preview.gif, the stylized animation from one fixed camera on the
+/// sequence's sphere.
 struct Pictures {
+    /// The animation's camera.
     view: meshstyle_gpu::View,
     sheet_frames: Vec<usize>,
     inputs: Vec<Image>,
@@ -733,7 +766,7 @@ impl Pictures {
             .map(|k| first + k * (count - 1) / (shown - 1).max(1))
             .collect();
         Self {
-            view: framing.view(ViewDirection::new(30.0, 20.0), PICTURE_SIZE),
+            view: framing.view(PICTURE_DIRECTION, PICTURE_SIZE),
             sheet_frames,
             inputs: Vec::new(),
             outputs: Vec::new(),
@@ -741,13 +774,20 @@ impl Pictures {
         }
     }
 
-    fn add(&mut self, session: &Session, t: usize, input: &Mesh, output: &Mesh) -> Result<()> {
-        let rendered = session.render(output, self.view)?;
+    /// Frame t's pictures; `sphere` is what its cameras framed.
+    fn add(
+        &mut self,
+        session: &Session,
+        (t, sphere): (usize, Framing),
+        input: &Mesh,
+        output: &Mesh,
+    ) -> Result<()> {
         if self.sheet_frames.contains(&t) {
-            self.inputs.push(session.render(input, self.view)?);
-            self.outputs.push(rendered.clone());
+            let view = sphere.view(PICTURE_DIRECTION, PICTURE_SIZE);
+            self.inputs.push(session.render(input, view)?);
+            self.outputs.push(session.render(output, view)?);
         }
-        self.animation.push(rendered);
+        self.animation.push(session.render(output, self.view)?);
         Ok(())
     }
 
@@ -946,21 +986,48 @@ mod tests {
         assert_eq!(winding.of_frame(1).flipped_count(), 0);
     }
 
+    /// Every frame's camera sphere under `config`.
+    fn spheres(config: &Config, frames: &[Frame]) -> Vec<Framing> {
+        let shot = shot_framing(frames);
+        frames
+            .iter()
+            .map(|frame| camera_sphere(config, &shot, frame))
+            .collect()
+    }
+
     #[test]
-    fn auto_subdivision_measures_every_frame_against_the_shots_pixel() {
+    fn auto_subdivision_measures_every_frame_against_its_cameras_pixel() {
         let mut config = preset("tiny").unwrap();
         config.subdivide = Subdivide::TO_PIXELS;
-        // A finer sphere of half the size beside a coarse one: under the shot's camera its
-        // edges are a quarter as long in pixels, so it needs two subdivisions fewer (measured
-        // against its own bounding sphere, it would need one fewer).
+        // A finer sphere of half the size beside a coarse one: against its own bounding
+        // sphere its edges are half as long in pixels, so it needs one subdivision fewer; under
+        // the shot's camera a quarter as long, two fewer.
         let frames = [
             frame("small", shapes::icosphere(1), 0.5),
             frame("large", shapes::icosphere(0), 1.0),
         ];
-        let framing = shot_framing(&frames);
-        let counts = shot_subdivisions(&frames, &framing, &config, false).unwrap();
-        assert!(counts[1] >= 2, "{counts:?}");
-        assert_eq!(counts[0] + 2, counts[1], "{counts:?}");
+        for (framing, fewer) in [(SequenceFraming::Frame, 1), (SequenceFraming::Shot, 2)] {
+            config.sequence_framing = framing;
+            let counts =
+                shot_subdivisions(&frames, &spheres(&config, &frames), &config, false).unwrap();
+            assert!(counts[1] >= 2, "{framing:?}: {counts:?}");
+            assert_eq!(counts[0] + fewer, counts[1], "{framing:?}: {counts:?}");
+        }
+    }
+
+    #[test]
+    fn each_frame_framed_by_its_own_sphere_or_all_by_the_shots() {
+        let mut config = preset("tiny").unwrap();
+        let frames = [
+            frame("small", shapes::icosphere(1), 0.1),
+            frame("large", shapes::icosphere(1), 1.0),
+        ];
+        let own = spheres(&config, &frames);
+        assert!((own[0].radius - 0.1).abs() < 1e-3, "{}", own[0].radius);
+        assert!((own[1].radius - 1.0).abs() < 1e-3, "{}", own[1].radius);
+        config.sequence_framing = SequenceFraming::Shot;
+        let shot = shot_framing(&frames);
+        assert!(spheres(&config, &frames).iter().all(|s| *s == shot));
     }
 
     #[test]
@@ -1004,14 +1071,16 @@ mod tests {
     fn frames_of_one_topology_share_the_largest_count() {
         let mut config = preset("tiny").unwrap();
         config.subdivide = Subdivide::TO_PIXELS;
+        // One rig, so that the smaller sphere's edges are shorter in pixels.
+        config.sequence_framing = SequenceFraming::Shot;
         let frames = [
             frame("small", shapes::icosphere(0), 0.25),
             frame("large", shapes::icosphere(0), 1.0),
         ];
-        let framing = shot_framing(&frames);
-        let alone = shot_subdivisions(&frames, &framing, &config, false).unwrap();
+        let spheres = spheres(&config, &frames);
+        let alone = shot_subdivisions(&frames, &spheres, &config, false).unwrap();
         assert!(alone[0] < alone[1], "{alone:?}");
-        let shared = shot_subdivisions(&frames, &framing, &config, true).unwrap();
+        let shared = shot_subdivisions(&frames, &spheres, &config, true).unwrap();
         assert_eq!(shared, vec![alone[1]; 2]);
     }
 }
