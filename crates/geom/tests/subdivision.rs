@@ -238,13 +238,8 @@ fn mean_edge_length_halves_with_each_split() {
     assert!((ratio - 0.5).abs() < 1e-4, "ratio {ratio}");
 }
 
-#[test]
-fn volume_gradient_matches_central_differences() {
-    let mut mesh = shapes::icosphere(1);
-    let mut rng = TestRng(5);
-    mesh.positions
-        .iter_mut()
-        .for_each(|p| *p += rng.vec3() * 0.1);
+/// The largest |central difference − analytic| of the volume's gradient over every coordinate.
+fn volume_gradient_error(mesh: &Mesh) -> f64 {
     let analytic = volume_gradient(&mesh.positions, &mesh.triangles);
     let h = 1e-3f32;
     let mut worst = 0.0f64;
@@ -254,13 +249,69 @@ fn volume_gradient_matches_central_differences() {
             let mut minus = mesh.positions.clone();
             plus[v][k] += h;
             minus[v][k] -= h;
-            // The origin (the bounding-box centre) must not move with the vertex for a
-            // closed mesh's volume to be origin-independent: it is, so FD sees no origin term.
             let numeric = (signed_volume(&plus, &mesh.triangles)
                 - signed_volume(&minus, &mesh.triangles))
                 / (2.0 * h as f64);
             worst = worst.max((numeric - analytic[v][k] as f64).abs());
         }
     }
+    worst
+}
+
+#[test]
+fn volume_gradient_matches_central_differences() {
+    let mut mesh = shapes::icosphere(1);
+    let mut rng = TestRng(5);
+    mesh.positions
+        .iter_mut()
+        .for_each(|p| *p += rng.vec3() * 0.1);
+    let worst = volume_gradient_error(&mesh);
     assert!(worst < 1e-4, "max |FD − analytic| = {worst}");
+}
+
+/// An open surface's volume is the cones' from the file's origin (Σ a · (b × c) / 6 as it
+/// stands), however far the surface lies from it, and its gradient is that sum's: the working
+/// centre, which moves with the vertices, must leave no trace in either.
+#[test]
+fn an_open_surfaces_volume_is_taken_about_the_origin() {
+    let mut sheet = shapes::icosphere(2);
+    sheet.triangles.retain(|t| {
+        t.iter()
+            .map(|&i| sheet.positions[i as usize].y)
+            .sum::<f32>()
+            > 0.0
+    });
+    let mut rng = TestRng(9);
+    sheet
+        .positions
+        .iter_mut()
+        .for_each(|p| *p += rng.vec3() * 0.05 + Vec3::new(0.7, 0.3, -0.2));
+    let plain = |m: &Mesh| -> f64 {
+        m.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| m.positions[i as usize].as_dvec3());
+                a.dot(b.cross(c))
+            })
+            .sum::<f64>()
+            / 6.0
+    };
+    let volume = signed_volume(&sheet.positions, &sheet.triangles);
+    assert!(
+        (volume - plain(&sheet)).abs() < 1e-9,
+        "{volume} against {}",
+        plain(&sheet)
+    );
+    let worst = volume_gradient_error(&sheet);
+    assert!(worst < 1e-4, "max |FD − analytic| = {worst}");
+    let mut far = sheet.clone();
+    far.positions
+        .iter_mut()
+        .for_each(|p| *p += Vec3::new(300.0, -200.0, 100.0));
+    let relative =
+        (signed_volume(&far.positions, &far.triangles) - plain(&far)).abs() / plain(&far).abs();
+    assert!(
+        relative < 1e-6,
+        "relative error {relative} far from the origin"
+    );
 }

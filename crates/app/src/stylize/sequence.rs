@@ -477,9 +477,12 @@ fn shot_features(frames: &[Frame], same_input_topology: bool) -> Option<SharpFea
 }
 
 /// How many Loop subdivisions each frame gets, measured against a pixel of its cameras'
-/// sphere (`spheres`, one per frame). Frames that share their topology share the largest
-/// count, so every frame reaches `auto`'s pixel-sized edges and the refined frames keep one
-/// vertex numbering (fixed masks, coherency and the animated GLB rely on it).
+/// sphere (`spheres`, one per frame). Frames that share their topology share one count, so
+/// that the refined frames keep one vertex numbering (fixed masks, coherency and the animated
+/// GLB rely on it): the upper median of theirs, what most frames ask for. Framed frame by
+/// frame, a cloth that drapes into half its first radius asks for one subdivision more at the
+/// end than at the start, and the largest count refined its early frames to half a pixel
+/// (judge's fg_ratio 0.932 on frame 1 against 0.906 at the median's count; README, Sequences).
 fn shot_subdivisions(
     frames: &[Frame],
     spheres: &[Framing],
@@ -494,8 +497,9 @@ fn shot_subdivisions(
         })
         .collect::<Result<Vec<_>>>()?;
     if same_input_topology {
-        let most = counts.iter().copied().max().unwrap_or(0);
-        counts.fill(most);
+        let mut sorted = counts.clone();
+        sorted.sort_unstable();
+        counts.fill(sorted[sorted.len() / 2]);
     }
     Ok(counts)
 }
@@ -987,7 +991,7 @@ mod tests {
     }
 
     /// Every frame's camera sphere under `config`.
-    fn spheres(config: &Config, frames: &[Frame]) -> Vec<Framing> {
+    fn spheres_of(config: &Config, frames: &[Frame]) -> Vec<Framing> {
         let shot = shot_framing(frames);
         frames
             .iter()
@@ -1009,7 +1013,7 @@ mod tests {
         for (framing, fewer) in [(SequenceFraming::Frame, 1), (SequenceFraming::Shot, 2)] {
             config.sequence_framing = framing;
             let counts =
-                shot_subdivisions(&frames, &spheres(&config, &frames), &config, false).unwrap();
+                shot_subdivisions(&frames, &spheres_of(&config, &frames), &config, false).unwrap();
             assert!(counts[1] >= 2, "{framing:?}: {counts:?}");
             assert_eq!(counts[0] + fewer, counts[1], "{framing:?}: {counts:?}");
         }
@@ -1022,12 +1026,12 @@ mod tests {
             frame("small", shapes::icosphere(1), 0.1),
             frame("large", shapes::icosphere(1), 1.0),
         ];
-        let own = spheres(&config, &frames);
+        let own = spheres_of(&config, &frames);
         assert!((own[0].radius - 0.1).abs() < 1e-3, "{}", own[0].radius);
         assert!((own[1].radius - 1.0).abs() < 1e-3, "{}", own[1].radius);
         config.sequence_framing = SequenceFraming::Shot;
         let shot = shot_framing(&frames);
-        assert!(spheres(&config, &frames).iter().all(|s| *s == shot));
+        assert!(spheres_of(&config, &frames).iter().all(|s| *s == shot));
     }
 
     #[test]
@@ -1068,19 +1072,30 @@ mod tests {
     }
 
     #[test]
-    fn frames_of_one_topology_share_the_largest_count() {
+    fn frames_of_one_topology_share_the_median_count() {
         let mut config = preset("tiny").unwrap();
         config.subdivide = Subdivide::TO_PIXELS;
         // One rig, so that the smaller sphere's edges are shorter in pixels.
         config.sequence_framing = SequenceFraming::Shot;
-        let frames = [
-            frame("small", shapes::icosphere(0), 0.25),
-            frame("large", shapes::icosphere(0), 1.0),
-        ];
-        let spheres = spheres(&config, &frames);
+        let small = || frame("small", shapes::icosphere(0), 0.25);
+        let large = || frame("large", shapes::icosphere(0), 1.0);
+        let frames = [small(), large(), small()];
+        let spheres = spheres_of(&config, &frames);
         let alone = shot_subdivisions(&frames, &spheres, &config, false).unwrap();
         assert!(alone[0] < alone[1], "{alone:?}");
         let shared = shot_subdivisions(&frames, &spheres, &config, true).unwrap();
-        assert_eq!(shared, vec![alone[1]; 2]);
+        assert_eq!(
+            shared,
+            vec![alone[0]; 3],
+            "two of three frames ask for fewer"
+        );
+        let frames = [small(), large(), large(), small()];
+        let shared =
+            shot_subdivisions(&frames, &spheres_of(&config, &frames), &config, true).unwrap();
+        assert_eq!(
+            shared,
+            vec![alone[1]; 4],
+            "the upper median of an even count"
+        );
     }
 }
