@@ -526,37 +526,51 @@ fn a_sequence_warns_before_it_starts_and_reports_each_frames_refinement() {
         mesh.positions.iter_mut().for_each(|p| *p *= scale);
         write_mesh(&frames.join(format!("cube_{t}.ply")), &mesh, Format::Ply).unwrap();
     }
-    let config = quick_config(dir.path());
     let pattern = frames.join("cube_%d.ply");
-    let output = meshstyle(&[
-        "stylize",
-        "--mesh",
-        pattern.to_str().unwrap(),
-        "--preset",
-        "tiny",
-        "--subdivide",
-        "1",
-        "--config",
-        config.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stderr}");
+    let run = |config: &Path, out: &Path| {
+        let output = meshstyle(&[
+            "stylize",
+            "--mesh",
+            pattern.to_str().unwrap(),
+            "--preset",
+            "tiny",
+            "--subdivide",
+            "1",
+            "--config",
+            config.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        assert!(output.status.success(), "{stderr}");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        (stderr, report)
+    };
+    // Under one rig for the shot, the half-size frame is small in the views.
+    let shot = dir.path().join("shot.toml");
+    std::fs::write(
+        &shot,
+        "held_out_views = 3\nevaluation_points = 1\nsequence_framing = \"shot\"\n",
+    )
+    .unwrap();
+    let (stderr, report) = run(&shot, &out);
     let warning = stderr
         .find("warning: 1 of the frames asked for, from 0 to 0")
         .expect("frame 0 named as small");
     let first_frame = stderr.find("frame 0 (1/2)").expect("a line per frame");
     assert!(warning < first_frame, "warned before the work: {stderr}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["warnings"].as_array().unwrap().len(), 1);
     for record in report["frames"].as_array().unwrap() {
         assert_eq!(record["subdivisions"], 1);
         assert_eq!(record["sharp_edges"], 12);
     }
+    // Framed frame by frame (the default), each fills its views: no warning.
+    let (stderr, report) = run(&quick_config(dir.path()), &dir.path().join("own"));
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert!(report["warnings"].as_array().unwrap().is_empty());
 }
 
 /// A user mask on a sequence is a vertex property read from each frame: 1 everywhere keeps
