@@ -499,7 +499,9 @@ fn shot_subdivisions(
     if same_input_topology {
         let mut sorted = counts.clone();
         sorted.sort_unstable();
-        counts.fill(sorted[sorted.len() / 2]);
+        if let Some(&median) = sorted.get(sorted.len() / 2) {
+            counts.fill(median);
+        }
     }
     Ok(counts)
 }
