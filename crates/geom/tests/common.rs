@@ -27,3 +27,16 @@ impl TestRng {
         glam::Vec3::new(self.next_f32(), self.next_f32(), self.next_f32())
     }
 }
+
+/// Every position of `mesh` moved by up to `amount` in each coordinate, so that no symmetry
+/// hides an error.
+pub fn jittered(
+    mut mesh: meshstyle_geom::Mesh,
+    rng: &mut TestRng,
+    amount: f32,
+) -> meshstyle_geom::Mesh {
+    mesh.positions
+        .iter_mut()
+        .for_each(|p| *p += rng.vec3() * amount);
+    mesh
+}

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{TestRng, asset};
+use common::{TestRng, asset, jittered};
 use faer::Mat;
 use glam::Vec3;
 use meshstyle_geom::laplacian::{self, LaplacianKind, SparseMatrix};
@@ -182,11 +182,8 @@ fn normals_point_outward_on_a_sphere() {
 #[test]
 fn normals_vjp_matches_central_differences() {
     // An irregular closed mesh, so that no symmetry hides an error.
-    let mut mesh = shapes::icosphere(1);
     let mut rng = TestRng(11);
-    mesh.positions
-        .iter_mut()
-        .for_each(|p| *p += rng.vec3() * 0.15);
+    let mesh = jittered(shapes::icosphere(1), &mut rng, 0.15);
     let weights: Vec<Vec3> = (0..mesh.vertex_count()).map(|_| rng.vec3()).collect();
     let objective = |positions: &[Vec3]| -> f64 {
         vertex_normals(positions, &mesh.triangles)

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::TestRng;
+use common::{TestRng, jittered};
 use glam::Vec3;
 use meshstyle_geom::measure::{enclosed_volume, signed_volume, volume_gradient};
 use meshstyle_geom::subdivision::{
@@ -260,11 +260,7 @@ fn volume_gradient_error(mesh: &Mesh) -> f64 {
 
 #[test]
 fn volume_gradient_matches_central_differences() {
-    let mut mesh = shapes::icosphere(1);
-    let mut rng = TestRng(5);
-    mesh.positions
-        .iter_mut()
-        .for_each(|p| *p += rng.vec3() * 0.1);
+    let mesh = jittered(shapes::icosphere(1), &mut TestRng(5), 0.1);
     let worst = volume_gradient_error(&mesh);
     assert!(worst < 1e-4, "max |FD − analytic| = {worst}");
 }
