@@ -44,8 +44,8 @@ pub fn surface_area(mesh: &Mesh) -> f64 {
 /// Exact for a closed, consistently outward-oriented surface (positive), independent of the
 /// origin. For an open surface it is the signed volume of the cones from the file's origin to
 /// the triangles, the figure other tools (trimesh, the judge) give, so that keeping it keeps
-/// theirs. The sum runs about the bounding-box centre c for precision, with the origin restored
-/// exactly: a · (b × c) = a′ · (b′ × c′) + c · (b′ × c′ + c′ × a′ + a′ × b′) for x′ = x − c.
+/// theirs. The sum runs about the bounding-box centre o for precision, with the origin restored
+/// exactly: a · (b × c) = a′ · (b′ × c′) + o · (b′ × c′ + c′ × a′ + a′ × b′) for x′ = x − o.
 pub fn enclosed_volume(mesh: &Mesh) -> f64 {
     signed_volume(&mesh.positions, &mesh.triangles)
 }
@@ -71,8 +71,8 @@ fn working_centre(positions: &[Vec3]) -> DVec3 {
 }
 
 /// ∂V/∂xᵢ of [`signed_volume`]: Σ over the triangles (i, j, k) at i of (xⱼ × xₖ) / 6, which on
-/// a closed surface is a third of the area-weighted normals at i; summed about the centre c as
-/// xⱼ × xₖ = xⱼ′ × xₖ′ + c × (xₖ′ − xⱼ′).
+/// a closed surface is a third of the area-weighted normals at i; summed about the centre o as
+/// xⱼ × xₖ = xⱼ′ × xₖ′ + o × (xₖ′ − xⱼ′).
 pub fn volume_gradient(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
     let centre = working_centre(positions);
     let mut gradient = vec![DVec3::ZERO; positions.len()];
