@@ -788,12 +788,19 @@ impl Pictures {
         input: &Mesh,
         output: &Mesh,
     ) -> Result<()> {
+        let animated = session.render(output, self.view)?;
         if self.sheet_frames.contains(&t) {
             let view = sphere.view(PICTURE_DIRECTION, PICTURE_SIZE);
             self.inputs.push(session.render(input, view)?);
-            self.outputs.push(session.render(output, view)?);
+            // Under the shot's rig the sheet's view is the animation's: render it once.
+            let sheet = if view == self.view {
+                animated.clone()
+            } else {
+                session.render(output, view)?
+            };
+            self.outputs.push(sheet);
         }
-        self.animation.push(session.render(output, self.view)?);
+        self.animation.push(animated);
         Ok(())
     }
 
