@@ -3,7 +3,7 @@
 use glam::Vec3;
 use meshstyle_app::refine::{MAX_TIMES, refined_with_mask, subdivisions};
 use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
-use meshstyle_app::stylize::constraints::ShapeConstraints;
+use meshstyle_app::stylize::constraints::{ShapeConstraints, VolumeConstraint};
 use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::measure::signed_volume;
 use meshstyle_geom::shapes;
@@ -122,10 +122,10 @@ fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     let mut x = op.from_param(&u);
     let mask: Vec<f32> = (0..n).map(|i| (i % 5 == 0) as u8 as f32).collect();
     let pinned: Vec<Vec3> = u.clone();
-    let constraints = ShapeConstraints {
+    let mut constraints = ShapeConstraints {
         triangles: &sphere.triangles,
         input: &sphere.positions,
-        volume: Some(target),
+        volume: Some(VolumeConstraint::new(target)),
         depth: None,
         detail: None,
     };
@@ -145,6 +145,45 @@ fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     assert!(gap < 1e-4, "x and M⁻¹u differ by {gap}");
 }
 
+/// Between its solves the volume step reuses one direction: over many small steps like an
+/// optimiser's, each projection still restores the volume, leaves pins in place and keeps
+/// x = M⁻¹u.
+#[test]
+fn the_volume_constraint_holds_over_steps_that_share_a_direction() {
+    let sphere = shapes::icosphere(3);
+    let target = signed_volume(&sphere.positions, &sphere.triangles);
+    let n = sphere.vertex_count();
+    let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 1.0).unwrap();
+    let mask: Vec<f32> = (0..n).map(|i| (i % 7 == 0) as u8 as f32).collect();
+    let mut u = op.to_param(&sphere.positions);
+    let mut constraints = ShapeConstraints {
+        triangles: &sphere.triangles,
+        input: &sphere.positions,
+        volume: Some(VolumeConstraint::new(target)),
+        depth: None,
+        detail: None,
+    };
+    for step in 0..30 {
+        // A swelling push with bumps that move over the surface from step to step.
+        let phase = step as f32 * 0.4;
+        for (i, (u, p)) in u.iter_mut().zip(&sphere.positions).enumerate() {
+            if mask[i] == 0.0 {
+                *u += *p * (0.0005 + 0.0004 * (9.0 * p.x + phase).sin());
+            }
+        }
+        let pinned = u.clone();
+        let mut x = op.from_param(&u);
+        constraints.project(&op, &mask, &mut u, &mut x);
+        let error = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
+        assert!(error < 1e-5, "step {step}: volume error {error}");
+        for i in (0..n).filter(|i| mask[*i] == 1.0) {
+            assert_eq!(u[i], pinned[i], "step {step}: pinned parameter {i} moved");
+        }
+        let gap = solve_gap(&op, &u, &x);
+        assert!(gap < 1e-4, "step {step}: x and M⁻¹u differ by {gap}");
+    }
+}
+
 #[test]
 fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     let (sphere, moved) = bumpy_sphere();
@@ -156,7 +195,7 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     let depth: Vec<f32> = (0..n)
         .map(|i| if i % 2 == 0 { 0.05 } else { 0.02 })
         .collect();
-    let constraints = ShapeConstraints {
+    let mut constraints = ShapeConstraints {
         triangles: &sphere.triangles,
         input: &sphere.positions,
         volume: None,
@@ -183,7 +222,7 @@ fn the_detail_constraint_removes_smooth_displacement_and_keeps_fine_relief() {
     let laplacian = combinatorial(n, &sphere.triangles).unwrap();
     let op = SmoothingOperator::new(laplacian.clone(), 0.5).unwrap();
     let smoothing = SmoothingOperator::new(laplacian, 2.0).unwrap();
-    let constraints = ShapeConstraints {
+    let mut constraints = ShapeConstraints {
         triangles: &sphere.triangles,
         input: &sphere.positions,
         volume: None,

@@ -17,7 +17,7 @@ pub struct ShapeConstraints<'a> {
     /// The input positions x₀ of the frame.
     pub input: &'a [Vec3],
     /// The volume to keep (the input's), if any.
-    pub volume: Option<f64>,
+    pub volume: Option<VolumeConstraint>,
     /// Per vertex, the largest distance |x − x₀| from its input position, if any.
     pub depth: Option<Vec<f32>>,
     /// A smoothing S = (I + λ_s L)⁻¹ whose part of the displacement is removed: x ← x − S(x − x₀),
@@ -28,13 +28,12 @@ pub struct ShapeConstraints<'a> {
 
 impl ShapeConstraints<'_> {
     /// Projects (u, x = M⁻¹u) onto the constraints, leaving the pinned parameters (`mask` = 1)
-    /// where they are.
+    /// where they are. One set of constraints serves one level, whose `mask` is fixed.
     ///
-    /// Volume: one Newton step along the free part of ∂V/∂x in u-space, g = (1 − w) ⊙ ∂V/∂x:
-    /// u ← u + s g and x ← x + s M⁻¹g with s = (V₀ − V(x)) / (∂V/∂x · M⁻¹g).
+    /// Volume: see [`VolumeConstraint::project`].
     /// Depth: x clamped to the ball of radius `depth[i]` about x₀, then u = M x.
     pub fn project(
-        &self,
+        &mut self,
         operator: &SmoothingOperator,
         mask: &[f32],
         u: &mut [Vec3],
@@ -47,16 +46,8 @@ impl ShapeConstraints<'_> {
             x.iter_mut().zip(&coarse).for_each(|(x, c)| *x -= *c);
             u.copy_from_slice(&operator.to_param(x));
         }
-        if let Some(target) = self.volume {
-            let full = volume_gradient(x, self.triangles);
-            let free: Vec<Vec3> = full.iter().zip(mask).map(|(g, w)| *g * (1.0 - w)).collect();
-            let moved = operator.solve(&free);
-            let rate: f64 = full.iter().zip(&moved).map(|(g, d)| g.dot(*d) as f64).sum();
-            if rate > 0.0 {
-                let s = ((target - signed_volume(x, self.triangles)) / rate) as f32;
-                u.iter_mut().zip(&free).for_each(|(u, g)| *u += s * *g);
-                x.iter_mut().zip(&moved).for_each(|(x, d)| *x += s * *d);
-            }
+        if let Some(volume) = &mut self.volume {
+            volume.project(self.triangles, operator, mask, u, x);
         }
         if let Some(depth) = &self.depth {
             let mut clamped = false;
@@ -71,5 +62,86 @@ impl ShapeConstraints<'_> {
                 u.copy_from_slice(&operator.to_param(x));
             }
         }
+    }
+}
+
+/// The enclosed volume V₀ to keep, with the direction of its last Newton step.
+pub struct VolumeConstraint {
+    target: f64,
+    direction: Option<VolumeDirection>,
+}
+
+/// A step direction g in u-space and its image M⁻¹g in x, with the projections it has served.
+struct VolumeDirection {
+    in_param: Vec<Vec3>,
+    in_positions: Vec<Vec3>,
+    uses: usize,
+}
+
+impl VolumeConstraint {
+    /// Projections that share one solved direction. The surface moves a fraction of a pixel per
+    /// iteration, so ∂V/∂x turns little between solves, while each solve costs as much as the
+    /// step's own two; the step size is always computed from the current ∂V/∂x, so V = V₀ holds
+    /// to first order whichever direction is used.
+    const DIRECTION_USES: usize = 8;
+
+    pub fn new(target: f64) -> Self {
+        Self {
+            target,
+            direction: None,
+        }
+    }
+
+    /// One Newton step along the free part of ∂V/∂x in u-space, g = (1 − w) ⊙ ∂V/∂x:
+    /// u ← u + s g and x ← x + s M⁻¹g with s = (V₀ − V(x)) / (∂V/∂x · M⁻¹g). g is the gradient
+    /// at the latest of every [`Self::DIRECTION_USES`] steps, or at x where the current one no
+    /// longer changes the volume.
+    fn project(
+        &mut self,
+        triangles: &[[u32; 3]],
+        operator: &SmoothingOperator,
+        mask: &[f32],
+        u: &mut [Vec3],
+        x: &mut [Vec3],
+    ) {
+        let gradient = volume_gradient(x, triangles);
+        let rate_along = |d: &VolumeDirection| -> f64 {
+            gradient
+                .iter()
+                .zip(&d.in_positions)
+                .map(|(g, d)| g.dot(*d) as f64)
+                .sum()
+        };
+        let current = self
+            .direction
+            .take()
+            .filter(|d| d.uses < Self::DIRECTION_USES)
+            .map(|d| (rate_along(&d), d))
+            .filter(|(rate, _)| *rate > 0.0);
+        let (rate, mut direction) = current.unwrap_or_else(|| {
+            let in_param: Vec<Vec3> = gradient
+                .iter()
+                .zip(mask)
+                .map(|(g, w)| *g * (1.0 - w))
+                .collect();
+            let in_positions = operator.solve(&in_param);
+            let fresh = VolumeDirection {
+                in_param,
+                in_positions,
+                uses: 0,
+            };
+            (rate_along(&fresh), fresh)
+        });
+        direction.uses += 1;
+        if rate > 0.0 {
+            let s = ((self.target - signed_volume(x, triangles)) / rate) as f32;
+            u.iter_mut()
+                .zip(&direction.in_param)
+                .for_each(|(u, g)| *u += s * *g);
+            x.iter_mut()
+                .zip(&direction.in_positions)
+                .for_each(|(x, d)| *x += s * *d);
+        }
+        self.direction = Some(direction);
     }
 }

@@ -31,7 +31,7 @@ use serde::Serialize;
 
 use super::adam::AdamW;
 use super::config::{Config, Level, LossChoice, Stage};
-use super::constraints::ShapeConstraints;
+use super::constraints::{ShapeConstraints, VolumeConstraint};
 use super::evaluate::{Weighting, mean_loss, view_losses};
 use super::orientation::OrientationGuide;
 use super::stage::MeshState;
@@ -290,7 +290,9 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         ShapeConstraints {
             triangles: &self.job.mesh.triangles,
             input: &self.job.mesh.positions,
-            volume: config.keep_volume.then_some(self.volume),
+            volume: config
+                .keep_volume
+                .then(|| VolumeConstraint::new(self.volume)),
             depth: (config.relief_depth > 0.0).then(|| {
                 let depth = config.relief_depth * pixel;
                 match &self.thickness {
@@ -508,7 +510,7 @@ impl Parameter<'_> {
         }
         pin(&mut self.u, &self.origin, &self.mask);
         self.solve();
-        if let Some(constraints) = &self.constraints {
+        if let Some(constraints) = &mut self.constraints {
             constraints.project(self.operator, &self.mask, &mut self.u, &mut self.x);
             self.pin_user();
         }
