@@ -16,6 +16,7 @@
 //!   and a consistent, outward winding ([`winding`]) for files wound some one way, some the other.
 
 pub mod camera;
+pub mod corner_sum;
 pub mod error;
 pub mod io;
 pub mod laplacian;

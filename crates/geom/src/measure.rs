@@ -1,7 +1,9 @@
 //! Integral measures of a triangle mesh: bounding box, surface area, enclosed volume.
 
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
+use crate::corner_sum::sum_at_corners;
 use crate::mesh::Mesh;
 
 /// Axis-aligned bounding box `(min, max)` of `points`, or `None` when there are none.
@@ -53,15 +55,21 @@ pub fn enclosed_volume(mesh: &Mesh) -> f64 {
 /// [`enclosed_volume`] of `positions` with `triangles`.
 pub fn signed_volume(positions: &[Vec3], triangles: &[[u32; 3]]) -> f64 {
     let centre = working_centre(positions);
-    triangles
-        .iter()
-        .map(|tri| {
-            let [a, b, c] = tri.map(|i| positions[i as usize].as_dvec3() - centre);
-            a.dot(b.cross(c)) + centre.dot(b.cross(c) + c.cross(a) + a.cross(b))
-        })
-        .sum::<f64>()
-        / 6.0
+    let cone = |tri: &[u32; 3]| {
+        let [a, b, c] = tri.map(|i| positions[i as usize].as_dvec3() - centre);
+        a.dot(b.cross(c)) + centre.dot(b.cross(c) + c.cross(a) + a.cross(b))
+    };
+    // Chunks of a fixed size summed in parallel and their sums added in order: the same
+    // figure whatever the thread count.
+    let chunk_sums: Vec<f64> = triangles
+        .par_chunks(VOLUME_CHUNK)
+        .map(|chunk| chunk.iter().map(cone).sum())
+        .collect();
+    chunk_sums.iter().sum::<f64>() / 6.0
 }
+
+/// Triangles per chunk of [`signed_volume`]'s parallel sum.
+const VOLUME_CHUNK: usize = 16_384;
 
 /// The bounding-box centre, about which the sums run (see [`enclosed_volume`]).
 fn working_centre(positions: &[Vec3]) -> DVec3 {
@@ -75,13 +83,12 @@ fn working_centre(positions: &[Vec3]) -> DVec3 {
 /// xⱼ × xₖ = xⱼ′ × xₖ′ + o × (xₖ′ − xⱼ′).
 pub fn volume_gradient(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
     let centre = working_centre(positions);
-    let mut gradient = vec![DVec3::ZERO; positions.len()];
-    for tri in triangles {
+    let gradient = sum_at_corners(positions.len(), triangles, |tri| {
         let p = tri.map(|i| positions[i as usize].as_dvec3() - centre);
-        for k in 0..3 {
+        std::array::from_fn(|k| {
             let (j, l) = (p[(k + 1) % 3], p[(k + 2) % 3]);
-            gradient[tri[k] as usize] += (j.cross(l) + centre.cross(l - j)) / 6.0;
-        }
-    }
+            (j.cross(l) + centre.cross(l - j)) / 6.0
+        })
+    });
     gradient.iter().map(|g| g.as_vec3()).collect()
 }

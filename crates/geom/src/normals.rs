@@ -6,17 +6,14 @@
 
 use glam::Vec3;
 
+use crate::corner_sum::sum_at_corners;
+
 /// Unnormalised vertex normals m_v (sum of incident face cross products).
 fn summed_face_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
-    let mut sums = vec![Vec3::ZERO; positions.len()];
-    for tri in triangles {
+    sum_at_corners(positions.len(), triangles, |tri| {
         let [a, b, c] = tri.map(|i| positions[i as usize]);
-        let cross = (b - a).cross(c - a);
-        for &v in tri {
-            sums[v as usize] += cross;
-        }
-    }
-    sums
+        [(b - a).cross(c - a); 3]
+    })
 }
 
 /// Area-weighted unit vertex normals; zero for a vertex whose incident faces cancel or vanish.
@@ -51,16 +48,12 @@ pub fn vertex_normals_vjp(
             (g - n * n.dot(g)) / length
         })
         .collect();
-    let mut grad = vec![Vec3::ZERO; positions.len()];
-    for tri in triangles {
+    sum_at_corners(positions.len(), triangles, |tri| {
         let [a, b, c] = tri.map(|i| positions[i as usize]);
         let g = tri.iter().map(|&v| grad_sums[v as usize]).sum::<Vec3>();
         let (e1, e2) = (b - a, c - a);
         let grad_b = e2.cross(g);
         let grad_c = g.cross(e1);
-        grad[tri[0] as usize] -= grad_b + grad_c;
-        grad[tri[1] as usize] += grad_b;
-        grad[tri[2] as usize] += grad_c;
-    }
-    grad
+        [-(grad_b + grad_c), grad_b, grad_c]
+    })
 }
