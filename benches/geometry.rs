@@ -3,7 +3,9 @@
 //! numeric only), the 3-right-hand-side solve that runs twice per optimisation iteration, and
 //! 50-nearest-neighbour Shepard interpolation at every vertex; the edge topology the renderer
 //! and the refinement read (`edges`, `opposite_across_edges`) and the local thickness of the
-//! relief bound.
+//! relief bound; the per-vertex sums over triangles that run every iteration (vertex normals,
+//! their VJP, the volume and its gradient), on the machine's threads and, as the in-run
+//! baseline, on one.
 //!
 //! The solve is also timed with faer's own supernodal solve (f64, single-threaded) on the same
 //! matrix as the in-run baseline. `MESHSTYLE_BENCH_EXPORT=DIR` writes the meshes as OBJ so that
@@ -59,6 +61,7 @@ fn bench_geometry(c: &mut Criterion) {
         bench_solves(&mut group, &mesh, &l, &op);
         bench_shepard(&mut group, &mesh);
         bench_topology(&mut group, &mesh);
+        bench_corner_sums(&mut group, &mesh);
         group.finish();
         if let Some(dir) = std::env::var_os("MESHSTYLE_BENCH_EXPORT") {
             let path = Path::new(&dir).join(format!("spot_{name}.obj"));
@@ -92,6 +95,40 @@ fn bench_topology(group: &mut Group, mesh: &Mesh) {
                 )
                 .unwrap()
             })
+        });
+    }
+}
+
+/// The scatters of every iteration, each also inside a one-thread pool (the baseline: the
+/// same code with its two halves run in turn).
+fn bench_corner_sums(group: &mut Group, mesh: &Mesh) {
+    use meshstyle_geom::measure::{signed_volume, volume_gradient};
+    use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
+    use std::hint::black_box;
+    let (p, t) = (&mesh.positions[..], &mesh.triangles[..]);
+    let upstream: Vec<Vec3> = p.iter().map(|p| Vec3::new(p.y, p.z, p.x)).collect();
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let sums: [(&str, &(dyn Fn() + Sync)); 4] = [
+        ("vertex_normals", &|| {
+            black_box(vertex_normals(p, t));
+        }),
+        ("vertex_normals_vjp", &|| {
+            black_box(vertex_normals_vjp(p, t, &upstream));
+        }),
+        ("volume_gradient", &|| {
+            black_box(volume_gradient(p, t));
+        }),
+        ("signed_volume", &|| {
+            black_box(signed_volume(p, t));
+        }),
+    ];
+    for (name, sum) in sums {
+        group.bench_function(name, |b| b.iter(sum));
+        group.bench_function(format!("{name}_one_thread"), |b| {
+            b.iter(|| one_thread.install(sum))
         });
     }
 }
