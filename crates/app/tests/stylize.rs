@@ -14,12 +14,13 @@ use meshstyle_app::stylize::optimize::{Flow, Progress};
 use meshstyle_app::stylize::palette::oklab;
 use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::stage::MeshState;
+use meshstyle_app::stylize::views::Framing;
 use meshstyle_app::stylize::{
     MaskSource, Options, Summary, check_limits, load_mesh, run, run_observed,
 };
 use meshstyle_geom::io::{Format, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
-use meshstyle_geom::subdivision::SharpFeatures;
+use meshstyle_geom::subdivision::{SharpFeatures, mean_edge_length};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
 use meshstyle_geom::{Mesh, shapes};
@@ -502,6 +503,52 @@ fn subdivide_refines_the_mesh_and_the_report_says_so() {
     let sharp = SharpFeatures::of(&input).crease_count();
     assert!(sharp > 0, "Spot has a few folds over 60°");
     assert_eq!(report["sharp_edges"], sharp);
+}
+
+/// A mesh denser than `lambda_edge_pixels` gets each level's λ scaled by (pixels per edge)⁻²
+/// at that level's render size; a coarser one (Spot at 64 px) keeps the preset's λ.
+#[test]
+fn lambda_grows_on_meshes_denser_than_a_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    // 40,962 vertices, edges of about half a pixel at tiny's 64 px.
+    let ball = shapes::icosphere(6);
+    let mesh_path = dir.path().join("ball.obj");
+    write_mesh(&mesh_path, &ball, Format::Obj).unwrap();
+    let short = dir.path().join("short.toml");
+    let levels = "levels = [\
+        { scale = 0.75, lambda = 5.0, learning_rate = 0.002, iterations = 1, mask_ratio = 0.2, color_iterations = 0 },\
+        { scale = 1.0, lambda = 0.5, learning_rate = 0.002, iterations = 1, mask_ratio = 0.0, color_iterations = 0 }]\nheld_out_views = 1\n";
+    std::fs::write(&short, levels).unwrap();
+    let off = dir.path().join("off.toml");
+    std::fs::write(&off, format!("{levels}lambda_edge_pixels = 0.0\n")).unwrap();
+    let lambdas = |mesh: Option<&Path>, config: &Path, out: &str| -> Vec<f64> {
+        let mut options = options(&dir.path().join(out));
+        options.mesh = mesh.map(Path::to_path_buf);
+        options.config = Some(config.to_path_buf());
+        run(&options).unwrap();
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(options.out.join("report.json")).unwrap())
+                .unwrap();
+        let levels = report["levels"].as_array().unwrap();
+        levels
+            .iter()
+            .map(|l| l["lambda"].as_f64().unwrap())
+            .collect()
+    };
+    let framing = Framing::of(&ball.positions);
+    let edge = mean_edge_length(&ball);
+    let scaled = lambdas(Some(&mesh_path), &short, "ball");
+    for ((lambda, given), size) in scaled.iter().zip([5.0, 0.5]).zip([48, 64]) {
+        let pixels_per_edge = edge / framing.pixel(size);
+        assert!(pixels_per_edge < 0.6, "{pixels_per_edge} px");
+        let expected = given / f64::from(pixels_per_edge * pixels_per_edge);
+        assert!(
+            (lambda / expected - 1.0).abs() < 1e-5,
+            "{size} px: λ {lambda}, expected {expected}"
+        );
+    }
+    assert_eq!(lambdas(Some(&mesh_path), &off, "ball_off"), [5.0, 0.5]);
+    assert_eq!(lambdas(None, &short, "spot"), [5.0, 0.5]);
 }
 
 #[test]

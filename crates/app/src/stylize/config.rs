@@ -219,6 +219,10 @@ pub struct Config {
     /// depth through the shape to the opposite surface, [`meshstyle_geom::thickness`]), so
     /// that thin parts are not carved through or merged (0: the depth alone).
     pub relief_thickness_share: f32,
+    /// The mean edge length, in pixels of a level's render, for which the levels' λ are given
+    /// (0: λ as given whatever the mesh). A denser mesh gets λ · (this / its edge)², so that the
+    /// smoothing of Eq. 3, whose reach grows as √λ edges, reaches as far in the image.
+    pub lambda_edge_pixels: f32,
     /// Keep only the displacement finer than the smoothing (I + λ_s L)⁻¹ with this λ_s: after
     /// every step x ← x − (I + λ_s L)⁻¹(x − x₀), so the shape at larger scales stays the
     /// input's (0: off).
@@ -297,6 +301,13 @@ const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 /// README "What the optimiser does"). Table 1's presets keep the paper's constant rate.
 const DRAFT_FINAL_RATE: f32 = 0.1;
 
+/// The edge length, in pixels, that every preset's λ is given for. Table 1's presets refine
+/// their meshes to about a pixel (`subdivide = "auto"`), and draft's λ were chosen on meshes of
+/// 0.8–2.8 px. Denser, the relief became vertex-scale noise that each view undoes: the bunny
+/// refined once (0.4 px at 128 px) scored 0.903 with the judge on draft against 0.866 unrefined,
+/// and 0.869 with λ four times larger (README, "What the optimiser does").
+const LAMBDA_EDGE_PIXELS: f32 = 1.0;
+
 /// The `draft` and `tiny` levels: a 0.75-scale level at λ = 5 pinning 20% of the vertices, then
 /// the full scale at λ = 0.5, both at 0.2% of the radius per step with per-coordinate AdamW.
 /// Draft gives its finest level 600 iterations: against 200, the judge's fg_ratio falls by
@@ -347,6 +358,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         keep_volume: true,
         relief_depth: 0.0,
         relief_thickness_share: 0.0,
+        lambda_edge_pixels: LAMBDA_EDGE_PIXELS,
         detail_lambda: 0.0,
         subdivide: Subdivide::Times(0),
         evaluation_points: 8,
@@ -534,6 +546,12 @@ impl Config {
         }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);
+        }
+        if !(self.lambda_edge_pixels >= 0.0 && self.lambda_edge_pixels.is_finite()) {
+            bail!(
+                "lambda_edge_pixels must be ≥ 0 pixels, got {}",
+                self.lambda_edge_pixels
+            );
         }
         if !(self.detail_lambda >= 0.0 && self.detail_lambda.is_finite()) {
             bail!("detail_lambda must be ≥ 0, got {}", self.detail_lambda);

@@ -22,6 +22,7 @@ use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
 use meshstyle_geom::mask::pin;
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, smoothing_product};
+use meshstyle_geom::subdivision::mean_edge_length;
 use meshstyle_geom::thickness::local_thickness;
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_geom::transport::semi_lagrangian;
@@ -72,6 +73,7 @@ pub struct LevelRecord {
     pub stage: Stage,
     pub level: usize,
     pub render_size: u32,
+    /// The λ of M = I + λL: the level's, scaled up for a mesh denser than `lambda_edge_pixels`.
     pub lambda: f64,
     pub learning_rate: f32,
     pub mask_ratio: f32,
@@ -225,6 +227,8 @@ struct Plan<'a, R, S> {
     thickness: Option<Vec<f32>>,
     /// The orientation field with the style set's rotations, where there is a field.
     orientation: Option<OrientationGuide>,
+    /// The input's mean edge length.
+    edge: f32,
 }
 
 /// What each level builds once and the stages share: M = I + λ_ℓ L (one symbolic analysis for
@@ -272,6 +276,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             orientation: job
                 .orientation
                 .map(|field| OrientationGuide::new(field.to_vec(), config.rotations(true))),
+            edge: mean_edge_length(mesh),
         })
     }
 
@@ -281,6 +286,15 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             background: self.job.config.background_in_loss,
             orientation: self.orientation.as_ref(),
         }
+    }
+
+    /// λ of level `l` (Eq. 3) for this mesh: the level's, scaled by (e / ℓ)² where the mean
+    /// edge ℓ spans fewer pixels of the level's render than `lambda_edge_pixels` = e.
+    fn lambda(&self, l: usize) -> f64 {
+        let config = self.job.config;
+        let edge_pixels = self.edge / self.framing.pixel(config.render_size(l));
+        let share = config.lambda_edge_pixels / edge_pixels;
+        config.levels[l].lambda * f64::from(share * share).max(1.0)
     }
 
     /// The displacement stage's shape constraints at a render size of `size` pixels.
@@ -344,12 +358,12 @@ impl<T> LevelCache<T> {
         l: usize,
     ) -> Result<()> {
         let config = plan.job.config;
-        let level = &config.levels[l];
         if self.operators[l].is_none() {
+            let lambda = plan.lambda(l);
             let factored = self.operators.iter().flatten().next();
             self.operators[l] = Some(match factored {
-                Some(op) => op.with_lambda(level.lambda)?,
-                None => SmoothingOperator::new(plan.laplacian.clone(), level.lambda)?,
+                Some(op) => op.with_lambda(lambda)?,
+                None => SmoothingOperator::new(plan.laplacian.clone(), lambda)?,
             });
         }
         if self.targets[l].is_none() {
@@ -592,7 +606,7 @@ impl LevelRecord {
             stage,
             level: setup.l + 1,
             render_size: size,
-            lambda: level.lambda,
+            lambda: setup.operator.lambda(),
             learning_rate: level.learning_rate,
             mask_ratio: stage.mask_ratio(level),
             losses,
@@ -628,7 +642,7 @@ fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         blend: match (&job.coherency, stage.moves_vertices()) {
             (Some(coherency), true) => Some(Blend {
-                towards: coherency.transported(level.lambda),
+                towards: coherency.transported(setup.operator.lambda()),
                 coherency,
             }),
             _ => None,
