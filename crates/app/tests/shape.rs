@@ -112,6 +112,20 @@ fn bumpy_sphere() -> (meshstyle_geom::Mesh, Vec<Vec3>) {
     (sphere, moved)
 }
 
+/// The volume constraint alone, keeping `mesh`'s volume.
+fn keeping_volume(mesh: &meshstyle_geom::Mesh) -> ShapeConstraints<'_> {
+    ShapeConstraints {
+        triangles: &mesh.triangles,
+        input: &mesh.positions,
+        volume: Some(VolumeConstraint::new(signed_volume(
+            &mesh.positions,
+            &mesh.triangles,
+        ))),
+        depth: None,
+        detail: None,
+    }
+}
+
 #[test]
 fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     let (sphere, moved) = bumpy_sphere();
@@ -122,13 +136,7 @@ fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     let mut x = op.from_param(&u);
     let mask: Vec<f32> = (0..n).map(|i| (i % 5 == 0) as u8 as f32).collect();
     let pinned: Vec<Vec3> = u.clone();
-    let mut constraints = ShapeConstraints {
-        triangles: &sphere.triangles,
-        input: &sphere.positions,
-        volume: Some(VolumeConstraint::new(target)),
-        depth: None,
-        detail: None,
-    };
+    let mut constraints = keeping_volume(&sphere);
     let before = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
     for _ in 0..3 {
         constraints.project(&op, &mask, &mut u, &mut x);
@@ -156,13 +164,7 @@ fn the_volume_constraint_holds_over_steps_that_share_a_direction() {
     let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 1.0).unwrap();
     let mask: Vec<f32> = (0..n).map(|i| (i % 7 == 0) as u8 as f32).collect();
     let mut u = op.to_param(&sphere.positions);
-    let mut constraints = ShapeConstraints {
-        triangles: &sphere.triangles,
-        input: &sphere.positions,
-        volume: Some(VolumeConstraint::new(target)),
-        depth: None,
-        detail: None,
-    };
+    let mut constraints = keeping_volume(&sphere);
     for step in 0..30 {
         // A swelling push with bumps that move over the surface from step to step.
         let phase = step as f32 * 0.4;
