@@ -227,7 +227,7 @@ struct Plan<'a, R, S> {
     thickness: Option<Vec<f32>>,
     /// The orientation field with the style set's rotations, where there is a field.
     orientation: Option<OrientationGuide>,
-    /// The input's mean edge length.
+    /// The optimised mesh's mean edge length (after any refinement).
     edge: f32,
 }
 
