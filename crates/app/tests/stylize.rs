@@ -63,6 +63,11 @@ fn check_levels_descend(summary: &Summary) {
     assert!(after < before, "the finest level: loss {before} → {after}");
 }
 
+/// The report.json a run wrote to `out`.
+fn report(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+}
+
 fn output_mesh(summary: &Summary) -> Mesh {
     let mesh = read_mesh(&summary.mesh_path).unwrap();
     assert!(mesh.positions.iter().all(|p| p.is_finite()), "no NaN");
@@ -228,9 +233,7 @@ fn a_patch_wound_the_other_way_is_optimised_outwards_and_written_back_as_it_was(
     options.mesh = Some(mesh);
     options.subdivide = Some(Subdivide::Times(1));
     let summary = run(&options).unwrap();
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
-            .unwrap();
+    let report = report(&dir.path().join("out"));
     assert_eq!(report["triangles_rewound"], flipped);
     let sphere_volume = enclosed_volume(&sphere);
     let before = report["volume_before"].as_f64().unwrap();
@@ -477,9 +480,7 @@ fn stylize_brings_held_out_views_closer_to_the_style_and_keeps_the_volume() {
     );
     let change = (summary.volume_after / summary.volume_before - 1.0).abs();
     assert!(change < 0.02, "volume changed by {change}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
-            .unwrap();
+    let report = report(&dir.path().join("out"));
     assert!((report["held_out"]["ratio"].as_f64().unwrap() - held_out.ratio).abs() < 1e-12);
     let evaluations = report["levels"][0]["evaluations"].as_array().unwrap();
     assert!(evaluations.len() > 2, "loss.png has an evaluation curve");
@@ -493,9 +494,7 @@ fn subdivide_refines_the_mesh_and_the_report_says_so() {
     let summary = run(&options).unwrap();
     assert_eq!((summary.vertices_input, summary.vertices), (2930, 11714));
     assert_eq!(output_mesh(&summary).positions.len(), 11714);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
-            .unwrap();
+    let report = report(&dir.path().join("out"));
     assert_eq!(report["vertices_input"], 2930);
     assert_eq!(report["subdivisions"], 1);
     assert_eq!(report["vertices"], 11714);
@@ -526,9 +525,7 @@ fn lambda_grows_on_meshes_denser_than_a_pixel() {
         options.mesh = mesh.map(Path::to_path_buf);
         options.config = Some(config.to_path_buf());
         run(&options).unwrap();
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(options.out.join("report.json")).unwrap())
-                .unwrap();
+        let report = report(&options.out);
         let levels = report["levels"].as_array().unwrap();
         levels
             .iter()
@@ -572,9 +569,7 @@ fn auto_style_refines_further_for_a_textured_style() {
         options.subdivide = Some(Subdivide::AutoForStyle);
         let summary = run(&options).unwrap();
         assert_eq!(summary.vertices, vertices, "{rule}");
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(options.out.join("report.json")).unwrap())
-                .unwrap();
+        let report = report(&options.out);
         assert_eq!(report["config"]["subdivide"], rule);
     }
 }
@@ -623,9 +618,7 @@ fn a_progress_that_stops_the_run_gets_the_outputs_so_far() {
     let summary = run_observed(&options, &progress).unwrap();
     assert!(summary.stopped_early);
     assert_eq!((progress.seen.get(), progress.inputs.get()), (3, 1));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
-            .unwrap();
+    let report = report(&dir.path().join("out"));
     assert_eq!(report["stopped_early"], true);
     let levels = report["levels"].as_array().unwrap();
     assert_eq!(levels.len(), 1, "the second level is skipped");
