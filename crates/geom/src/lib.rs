@@ -3,6 +3,7 @@
 //! Everything the optimisation of Haetinger et al. 2024 (*Controllable Neural Style Transfer for
 //! Dynamic Meshes*) needs from meshes, independent of any renderer:
 //!
+//! - uniform Loop [`subdivision`] and the [`bisection`] of long edges, to give relief vertices;
 //! - [`Mesh`] and [`Sequence`] with readers and atomic writers for OBJ, PLY, OFF, STL and glTF ([`io`]);
 //! - combinatorial and cotangent [`laplacian`]s and the sparse Cholesky of M = I + λL that
 //!   implements the reparametrisation of Eq. 3–4 ([`smoothing`]);
@@ -15,6 +16,7 @@
 //! - the [`weld`]ing of coincident vertices, for files that store a vertex per face corner,
 //!   and a consistent, outward winding ([`winding`]) for files wound some one way, some the other.
 
+pub mod bisection;
 pub mod camera;
 pub mod corner_sum;
 pub mod error;

@@ -37,25 +37,32 @@ fn split(vertex_count: usize, triangles: &[[u32; 3]]) -> Split {
     }
 }
 
-/// `values` followed by the mean of each new vertex's two parents.
-fn extend_linear<T>(values: &[T], parents: &[(u32, u32)]) -> Vec<T>
+/// `values` followed by the mean of each new vertex's two parents (an edge may join new
+/// vertices earlier in `parents`).
+pub(crate) fn extend_linear<T>(values: &[T], parents: &[(u32, u32)]) -> Vec<T>
 where
     T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T>,
 {
-    let mut out = values.to_vec();
-    out.extend(
-        parents
-            .iter()
-            .map(|&(i, j)| (values[i as usize] + values[j as usize]) * 0.5),
-    );
+    let mut out = Vec::with_capacity(values.len() + parents.len());
+    out.extend_from_slice(values);
+    for &(i, j) in parents {
+        let mean = (out[i as usize] + out[j as usize]) * 0.5;
+        out.push(mean);
+    }
     out
 }
 
-fn refined(mesh: &Mesh, split: Split, positions: Vec<Vec3>) -> Mesh {
-    let parents = &split.parents;
+/// `mesh` with `triangles` and a new vertex at the middle of each edge of `parents`, numbered
+/// after its vertices in order: each new vertex's position, colour, velocity and scalar
+/// attributes the mean of its edge's two ends.
+pub(crate) fn with_new_vertices(
+    mesh: &Mesh,
+    parents: &[(u32, u32)],
+    triangles: Vec<[u32; 3]>,
+) -> Mesh {
     Mesh {
-        positions,
-        triangles: split.triangles,
+        positions: extend_linear(&mesh.positions, parents),
+        triangles,
         colors: mesh.colors.as_deref().map(|c| extend_linear(c, parents)),
         velocities: mesh
             .velocities
@@ -73,8 +80,7 @@ fn refined(mesh: &Mesh, split: Split, positions: Vec<Vec3>) -> Mesh {
 /// keeping the surface and its orientation.
 pub fn midpoint(mesh: &Mesh) -> Mesh {
     let split = split(mesh.positions.len(), &mesh.triangles);
-    let positions = extend_linear(&mesh.positions, &split.parents);
-    refined(mesh, split, positions)
+    with_new_vertices(mesh, &split.parents, split.triangles)
 }
 
 /// Loop subdivision: the midpoint split, with positions from Loop's masks, keeping the sharp
@@ -127,7 +133,11 @@ pub fn loop_subdivide_with(mesh: &Mesh, features: &SharpFeatures) -> (Mesh, Shar
     let mut positions = old_vertex_points(p, &edge_list, features);
     positions.extend(split.parents.iter().map(|key| edge_point[key]));
     let children = features.refined(&split);
-    (refined(mesh, split, positions), children)
+    let refined = Mesh {
+        positions,
+        ..with_new_vertices(mesh, &split.parents, split.triangles)
+    };
+    (refined, children)
 }
 
 /// A crease vertex whose two crease edges meet at less than this angle (radians; 150°) is a
