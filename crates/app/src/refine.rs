@@ -1,10 +1,14 @@
 //! Mesh refinement before stylizing: relief needs vertices at about pixel scale, and users'
 //! meshes often have far fewer (Spot has 2,930 for renders of 128² and more). Loop subdivision
 //! ([`meshstyle_geom::subdivision::loop_subdivide_times`]) carries colours, velocities and
-//! scalar attributes (user masks among them) onto the new vertices, and keeps sharp features.
+//! scalar attributes (user masks among them) onto the new vertices, and keeps sharp features;
+//! under `auto`, the bisection of the edges it leaves long
+//! ([`meshstyle_geom::bisection::Bisection`]) gives an unevenly tessellated mesh vertices
+//! where its triangles are large.
 
 use anyhow::{Result, bail};
 use meshstyle_geom::Mesh;
+use meshstyle_geom::bisection::Bisection;
 use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_times, mean_edge_length};
 
 use crate::stylize::config::Subdivide;
@@ -14,17 +18,34 @@ pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
 /// The most subdivisions `--subdivide N` may ask for.
 pub const MAX_TIMES: u32 = 6;
 
-/// How many times to subdivide `mesh` by `rule`: N, or (auto) the fewest steps that bring the
-/// mean edge to at most `edge_pixels` times `pixel` (halving it each time) within
-/// [`AUTO_VERTEX_LIMIT`] vertices.
-pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
+/// Under `auto`, the longest edge the refinement leaves, as a multiple of the mean edge it
+/// aims at: Loop subdivision halves every edge, so on an evenly tessellated mesh hardly any
+/// edge is over twice the mean, while the long triangles of an uneven one are bisected to it.
+pub const LONGEST_EDGE_SHARE: f32 = 2.0;
+
+/// What a subdivision rule asks of one mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refinement {
+    /// Loop steps.
+    pub times: u32,
+    /// After them, the edges longer than this are bisected (`auto` only).
+    pub longest_edge: Option<f32>,
+}
+
+/// How to refine `mesh` by `rule`: N Loop steps, or (auto) the fewest steps that bring the mean
+/// edge to at most `edge_pixels` times `pixel` (halving it each time) within
+/// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that.
+pub fn refinement(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<Refinement> {
     match rule {
         Subdivide::Times(n) if n > MAX_TIMES => {
             bail!(
                 "subdivide: {n} times is more than {MAX_TIMES} (each multiplies the vertices by four)"
             )
         }
-        Subdivide::Times(n) => Ok(n),
+        Subdivide::Times(n) => Ok(Refinement {
+            times: n,
+            longest_edge: None,
+        }),
         Subdivide::AutoForStyle => {
             bail!("subdivide: auto:style is settled for the style image before refining")
         }
@@ -38,7 +59,10 @@ pub fn subdivisions(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<u32> {
                 vertices *= 4;
                 times += 1;
             }
-            Ok(times)
+            Ok(Refinement {
+                times,
+                longest_edge: Some(LONGEST_EDGE_SHARE * target),
+            })
         }
     }
 }
@@ -55,31 +79,60 @@ pub struct Refined {
     pub subdivisions: u32,
     /// The input's edges the subdivision kept sharp (0 when it was not refined).
     pub sharp_edges: usize,
+    /// How many vertices the bisection of long edges added.
+    pub bisected_vertices: usize,
+    /// The input triangle each triangle lies in.
+    pub origins: Vec<u32>,
 }
 
-/// `mesh` Loop-subdivided `times` times keeping `features` (tagged on a mesh of its topology,
-/// such as a shot's first frame) or, when `None`, `mesh`'s own, tagged only when there is
-/// something to refine; and the per-vertex `mask` interpolated onto the new vertices as the
+/// What the frames of one topology share so that they refine alike (one vertex numbering):
+/// the sharp features and the bisection, both recorded on one of them (a shot's first frame).
+#[derive(Debug, PartialEq)]
+pub struct SharedRefinement {
+    features: SharpFeatures,
+    bisection: Option<Bisection>,
+}
+
+impl SharedRefinement {
+    /// `mesh`'s features, and its bisection after `refinement`'s Loop steps.
+    pub fn of(mesh: &Mesh, refinement: Refinement) -> Self {
+        let features = SharpFeatures::of(mesh);
+        let bisection = refinement.longest_edge.map(|longest| {
+            let smooth = loop_subdivide_times(mesh, refinement.times, &features);
+            Bisection::of(&smooth, longest, AUTO_VERTEX_LIMIT)
+        });
+        Self {
+            features,
+            bisection,
+        }
+    }
+}
+
+/// `mesh` refined by `refinement` — Loop steps keeping the sharp features, then the bisection
+/// of the long edges — with `shared`'s features and bisection where given (frames of one
+/// topology), else its own; and the per-vertex `mask` interpolated onto the new vertices as the
 /// mesh's own attributes are.
 pub fn refined_with_mask(
     mesh: &Mesh,
-    times: u32,
-    features: Option<&SharpFeatures>,
+    refinement: Refinement,
+    shared: Option<&SharedRefinement>,
     mask: Option<Vec<f32>>,
 ) -> Refined {
-    if times == 0 {
+    if refinement == UNREFINED {
         return Refined {
+            origins: (0..mesh.triangles.len() as u32).collect(),
             mesh: mesh.clone(),
             mask,
             subdivisions: 0,
             sharp_edges: 0,
+            bisected_vertices: 0,
         };
     }
     let own;
-    let features = match features {
-        Some(features) => features,
+    let shared = match shared {
+        Some(shared) => shared,
         None => {
-            own = SharpFeatures::of(mesh);
+            own = SharedRefinement::of(mesh, refinement);
             &own
         }
     };
@@ -87,12 +140,38 @@ pub fn refined_with_mask(
     if let Some(mask) = mask {
         carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
     }
-    let mut refined = loop_subdivide_times(&carrying, times, features);
+    let smooth = loop_subdivide_times(&carrying, refinement.times, &shared.features);
+    let from_loop = |t: u32| t >> (2 * refinement.times);
+    let (mut refined, origins) = match &shared.bisection {
+        Some(bisection) => (
+            bisection.applied(&smooth),
+            bisection.origins().iter().map(|&t| from_loop(t)).collect(),
+        ),
+        None => {
+            let origins = (0..smooth.triangles.len() as u32).map(from_loop).collect();
+            (smooth, origins)
+        }
+    };
     let mask = refined.attributes.remove(MASK_ATTRIBUTE);
     Refined {
-        mesh: refined,
         mask,
-        subdivisions: times,
-        sharp_edges: features.crease_count(),
+        subdivisions: refinement.times,
+        sharp_edges: if refinement.times > 0 {
+            shared.features.crease_count()
+        } else {
+            0
+        },
+        bisected_vertices: shared
+            .bisection
+            .as_ref()
+            .map_or(0, Bisection::added_vertices),
+        origins,
+        mesh: refined,
     }
 }
+
+/// No Loop step and no bisection.
+pub const UNREFINED: Refinement = Refinement {
+    times: 0,
+    longest_edge: None,
+};

@@ -1,7 +1,9 @@
 //! Mesh refinement before stylizing and the shape constraints of the displacement stage.
 
 use glam::Vec3;
-use meshstyle_app::refine::{MAX_TIMES, refined_with_mask, subdivisions};
+use meshstyle_app::refine::{
+    LONGEST_EDGE_SHARE, MAX_TIMES, Refinement, refined_with_mask, refinement,
+};
 use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
 use meshstyle_app::stylize::constraints::{ShapeConstraints, VolumeConstraint};
 use meshstyle_geom::laplacian::combinatorial;
@@ -9,6 +11,11 @@ use meshstyle_geom::measure::signed_volume;
 use meshstyle_geom::shapes;
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::subdivision::mean_edge_length;
+
+/// The Loop steps `rule` asks of `mesh` at this pixel size.
+fn subdivisions(mesh: &meshstyle_geom::Mesh, rule: Subdivide, pixel: f32) -> anyhow::Result<u32> {
+    refinement(mesh, rule, pixel).map(|r| r.times)
+}
 
 #[test]
 fn auto_subdivision_stops_at_a_pixel() {
@@ -55,7 +62,11 @@ fn the_user_mask_follows_the_subdivision() {
         .iter()
         .map(|p| (p.y > 0.0) as u8 as f32)
         .collect();
-    let refinement = refined_with_mask(&mesh, 2, None, Some(mask.clone()));
+    let twice = Refinement {
+        times: 2,
+        longest_edge: None,
+    };
+    let refinement = refined_with_mask(&mesh, twice, None, Some(mask.clone()));
     assert_eq!(refinement.subdivisions, 2);
     assert_eq!(refinement.sharp_edges, 0, "a sphere has no creases");
     let (refined, carried) = (refinement.mesh, refinement.mask);
@@ -73,6 +84,52 @@ fn the_user_mask_follows_the_subdivision() {
         } else if p.y < -0.6 {
             assert_eq!(*w, 0.0);
         }
+    }
+}
+
+/// Under `auto`, the edges that Loop's steps leave over twice the target are bisected, and only
+/// under it: an unevenly tessellated cube (a 16 × 16 grid on top, slivers on the sides) gets
+/// vertices on its sides, each triangle wound as the input triangle it lies in.
+#[test]
+fn auto_bisects_the_edges_loop_leaves_long() {
+    let cube = shapes::uneven_cube(16);
+    let pixel = 1.0 / 32.0;
+    let rule = Subdivide::Auto { edge_pixels: 2.0 };
+    let plan = refinement(&cube, rule, pixel).unwrap();
+    let target = 2.0 * pixel;
+    assert_eq!(plan.longest_edge, Some(LONGEST_EDGE_SHARE * target));
+    assert_eq!(
+        refinement(&cube, Subdivide::Times(1), pixel)
+            .unwrap()
+            .longest_edge,
+        None
+    );
+    let refined = refined_with_mask(&cube, plan, None, None);
+    assert!(mean_edge_length(&refined.mesh) <= target);
+    let longest = meshstyle_geom::topology::edges(&refined.mesh.triangles)
+        .iter()
+        .map(|e| {
+            let [a, b] = e.vertices.map(|v| refined.mesh.positions[v as usize]);
+            a.distance(b)
+        })
+        .fold(0.0, f32::max);
+    assert!(longest <= LONGEST_EDGE_SHARE * target, "{longest}");
+    assert!(refined.bisected_vertices > 0);
+    let loop_only = Refinement {
+        longest_edge: None,
+        ..plan
+    };
+    let unbisected = refined_with_mask(&cube, loop_only, None, None);
+    assert_eq!(
+        refined.mesh.positions.len(),
+        unbisected.mesh.positions.len() + refined.bisected_vertices
+    );
+    assert!((signed_volume(&refined.mesh.positions, &refined.mesh.triangles) - 1.0).abs() < 0.05);
+    for (t, &origin) in refined.origins.iter().enumerate() {
+        let [a, b, c] = cube.corners(origin as usize);
+        let parent = (b - a).cross(c - a);
+        let [p, q, r] = refined.mesh.corners(t);
+        assert!((q - p).cross(r - p).dot(parent) >= 0.0, "triangle {t}");
     }
 }
 

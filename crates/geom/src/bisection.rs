@@ -229,7 +229,7 @@ fn split_triangle(
 mod tests {
     use super::*;
     use crate::measure::{signed_volume, surface_area, triangle_area};
-    use crate::shapes::{icosphere, unit_cube};
+    use crate::shapes::{self, icosphere};
     use crate::topology::edges;
 
     fn longest_edge(mesh: &Mesh) -> f32 {
@@ -254,56 +254,8 @@ mod tests {
             .fold(f32::INFINITY, f32::min)
     }
 
-    /// A unit cube whose z = 1 face is a fine grid and whose other faces are fans of long
-    /// slivers reaching its edges: a CAD-like, uneven tessellation.
     fn uneven_cube() -> Mesh {
-        let n = 12u32;
-        let mut mesh = unit_cube();
-        // Keep the bottom face only: the top becomes a grid, the sides fans reaching it.
-        mesh.triangles.retain(|t| t.iter().all(|&v| v < 4));
-        let grid = |i: u32, j: u32| {
-            if i.is_multiple_of(n) && j.is_multiple_of(n) {
-                4 + (i / n) + 2 * (j / n)
-            } else {
-                8 + j * (n + 1) + i
-            }
-        };
-        for j in 0..=n {
-            for i in 0..=n {
-                mesh.positions
-                    .push(Vec3::new(i as f32 / n as f32, j as f32 / n as f32, 1.0));
-            }
-        }
-        for j in 0..n {
-            for i in 0..n {
-                let [a, b, c, d] = [
-                    grid(i, j),
-                    grid(i + 1, j),
-                    grid(i, j + 1),
-                    grid(i + 1, j + 1),
-                ];
-                mesh.triangles.extend([[a, b, d], [a, d, c]]);
-            }
-        }
-        // The grid's own copies of the top corners stay unused.
-        // Each side's top edge, from above its first bottom corner to above its second.
-        let top = |side: usize, k: u32| match side {
-            0 => grid(k, 0),
-            1 => grid(n - k, n),
-            2 => grid(n, k),
-            _ => grid(0, n - k),
-        };
-        for (side, [from, to]) in [[0, 1], [3, 2], [1, 3], [2, 0]].into_iter().enumerate() {
-            let half = n / 2;
-            for k in 0..half {
-                mesh.triangles.push([from, top(side, k + 1), top(side, k)]);
-            }
-            mesh.triangles.push([from, to, top(side, half)]);
-            for k in half..n {
-                mesh.triangles.push([to, top(side, k + 1), top(side, k)]);
-            }
-        }
-        mesh
+        shapes::uneven_cube(12)
     }
 
     #[test]

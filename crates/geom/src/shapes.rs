@@ -1,4 +1,5 @@
-//! Procedural meshes for tests and benchmarks: a cube, a tetrahedron, icospheres and a torus
+//! Procedural meshes for tests and benchmarks: a cube (also unevenly tessellated), a
+//! tetrahedron, icospheres and a torus
 //! (see [`crate::subdivision`] to make any mesh larger).
 
 use glam::Vec3;
@@ -25,6 +26,52 @@ pub fn unit_cube() -> Mesh {
         [3, 7, 5], // x = 1
     ];
     Mesh::new(positions, triangles)
+}
+
+/// The unit cube with its z = 1 face an n × n grid (n ≥ 2) and its sides fans of long
+/// slivers from their bottom corners up to the grid's edges: an uneven, CAD-like tessellation.
+pub fn uneven_cube(n: u32) -> Mesh {
+    let mut mesh = unit_cube();
+    // Keep the bottom face only: the top becomes the grid, the sides fans reaching it.
+    mesh.triangles.retain(|t| t.iter().all(|&v| v < 4));
+    let mut grid_vertex = Vec::with_capacity(((n + 1) * (n + 1)) as usize);
+    for j in 0..=n {
+        for i in 0..=n {
+            if i.is_multiple_of(n) && j.is_multiple_of(n) {
+                grid_vertex.push(4 + i / n + 2 * (j / n));
+            } else {
+                grid_vertex.push(mesh.positions.len() as u32);
+                mesh.positions
+                    .push(Vec3::new(i as f32 / n as f32, j as f32 / n as f32, 1.0));
+            }
+        }
+    }
+    let grid = |i: u32, j: u32| grid_vertex[(j * (n + 1) + i) as usize];
+    for j in 0..n {
+        for i in 0..n {
+            let [a, b, c, d] =
+                [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)].map(|(i, j)| grid(i, j));
+            mesh.triangles.extend([[a, b, d], [a, d, c]]);
+        }
+    }
+    // Each side's top edge, from above its first bottom corner to above its second.
+    let top = |side: usize, k: u32| match side {
+        0 => grid(k, 0),
+        1 => grid(n - k, n),
+        2 => grid(n, k),
+        _ => grid(0, n - k),
+    };
+    for (side, [from, to]) in [[0, 1], [3, 2], [1, 3], [2, 0]].into_iter().enumerate() {
+        let half = n / 2;
+        for k in 0..half {
+            mesh.triangles.push([from, top(side, k + 1), top(side, k)]);
+        }
+        mesh.triangles.push([from, to, top(side, half)]);
+        for k in half..n {
+            mesh.triangles.push([to, top(side, k + 1), top(side, k)]);
+        }
+    }
+    mesh
 }
 
 /// A regular tetrahedron inscribed in the unit sphere, outward-facing.

@@ -46,15 +46,15 @@ impl Winding {
         self.flipped.iter().filter(|&&f| f).count()
     }
 
-    /// `triangles` with the flips applied, where they are the mesh's own (`steps` = 0) or its
-    /// Loop refinement `steps` times over (children 4t … 4t + 3 of triangle t, wound as it).
-    /// Flipping is its own inverse: the same call undoes it.
-    pub fn rewound(&self, triangles: &[[u32; 3]], steps: u32) -> Vec<[u32; 3]> {
+    /// `triangles` with the flips applied, where they are the mesh's own or those of a
+    /// refinement of it (Loop's, bisection's) that wound each as the triangle `origins[t]` of
+    /// the mesh it lies in. Flipping is its own inverse: the same call undoes it.
+    pub fn rewound(&self, triangles: &[[u32; 3]], origins: &[u32]) -> Vec<[u32; 3]> {
         triangles
             .iter()
-            .enumerate()
-            .map(|(t, &[a, b, c])| {
-                if self.flipped[t >> (2 * steps)] {
+            .zip(origins)
+            .map(|(&[a, b, c], &origin)| {
+                if self.flipped[origin as usize] {
                     [a, c, b]
                 } else {
                     [a, b, c]
@@ -65,8 +65,9 @@ impl Winding {
 
     /// `mesh` with the flips applied.
     pub fn applied(&self, mesh: &Mesh) -> Mesh {
+        let own: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
         Mesh {
-            triangles: self.rewound(&mesh.triangles, 0),
+            triangles: self.rewound(&mesh.triangles, &own),
             ..mesh.clone()
         }
     }
@@ -172,7 +173,7 @@ mod tests {
         assert!(winding.flipped_count() > 20);
         assert_eq!(winding.applied(&patched), sphere);
         assert_eq!(
-            winding.rewound(&sphere.triangles, 0),
+            winding.applied(&sphere).triangles,
             patched.triangles,
             "the same call undoes it"
         );
@@ -202,7 +203,10 @@ mod tests {
         let features = SharpFeatures::of(&sphere);
         let outward = winding.applied(&patched);
         let refined = loop_subdivide_times(&outward, 2, &features);
-        let back = winding.rewound(&refined.triangles, 2);
+        let origins: Vec<u32> = (0..refined.triangles.len() as u32)
+            .map(|t| t >> 4)
+            .collect();
+        let back = winding.rewound(&refined.triangles, &origins);
         let again = Mesh {
             triangles: back,
             ..refined.clone()

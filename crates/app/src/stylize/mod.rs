@@ -43,7 +43,7 @@ use meshstyle_gpu::{
 };
 use serde::Serialize;
 
-use crate::refine::{self, Refined};
+use crate::refine::{self, Refined, Refinement};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
     check_style_size, default_style, flat_share, load_style, resized, style_long_side, style_set,
@@ -115,6 +115,8 @@ struct Report<'a> {
     /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
     /// over 60° (0 when it was not refined).
     sharp_edges: usize,
+    /// The vertices the bisection of long edges added after the subdivision (`auto` only).
+    vertices_bisected: usize,
     vertices: usize,
     triangles: usize,
     /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards.
@@ -444,21 +446,21 @@ fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Pre
     let winding = Winding::of(&welded);
     let wound = winding.applied(&welded);
     let user_mask = user_mask.map(|m| welding.values(&m));
-    let subdivisions = subdivisions_for(&wound, &Framing::of(&wound.positions), config)?;
+    let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
     Ok(Prepared {
-        refined: refine::refined_with_mask(&wound, subdivisions, None, user_mask),
+        refined: refine::refined_with_mask(&wound, refinement, None, user_mask),
         wound,
         welding,
         winding,
     })
 }
 
-/// How many times `config.subdivide` refines `input`: `auto` measures its edges against a pixel
-/// of the finest level's render under `framing` (the input's own bounding sphere, or a
-/// sequence's over all its frames).
-fn subdivisions_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<u32> {
+/// How `config.subdivide` refines `input`: `auto` measures its edges against a pixel of the
+/// finest level's render under `framing` (the input's own bounding sphere, or a sequence's
+/// over all its frames).
+fn refinement_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<Refinement> {
     let pixel = framing.pixel(config.finest_render_size().max(1));
-    refine::subdivisions(input, config.subdivide, pixel)
+    refine::refinement(input, config.subdivide, pixel)
 }
 
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were
@@ -626,7 +628,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let volume_after = enclosed_volume(&outcome.stylized);
     outcome.stylized.triangles = prepared
         .winding
-        .rewound(&outcome.stylized.triangles, refined.subdivisions);
+        .rewound(&outcome.stylized.triangles, &refined.origins);
     let mesh_path = write_outputs(options, &outcome, format)?;
     let report = Report {
         mesh: mesh_name,
@@ -642,6 +644,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         triangles_rewound: prepared.winding.flipped_count(),
         subdivisions: refined.subdivisions,
         sharp_edges: refined.sharp_edges,
+        vertices_bisected: refined.bisected_vertices,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,

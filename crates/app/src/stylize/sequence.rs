@@ -20,7 +20,6 @@ use meshstyle_geom::io::{
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::shepard::ShepardInterpolator;
-use meshstyle_geom::subdivision::SharpFeatures;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
@@ -32,9 +31,9 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_surface, load_checked_style, load_mask,
-    orientation_of, output_format, resolve_config, settle_subdivision, subdivisions_for,
+    orientation_of, output_format, refinement_for, resolve_config, settle_subdivision,
 };
-use crate::refine::{Refined, refined_with_mask};
+use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
@@ -138,9 +137,11 @@ pub struct FrameRecord {
     /// Kept from an earlier run (`--resume`).
     pub resumed: bool,
     pub seconds: f64,
-    /// How many Loop steps refined the frame, and the input's edges they kept sharp.
+    /// How many Loop steps refined the frame, the input's edges they kept sharp, and the
+    /// vertices the bisection of long edges added.
     pub subdivisions: u32,
     pub sharp_edges: usize,
+    pub vertices_bisected: usize,
     pub vertices: usize,
     /// Fixed-view losses at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
@@ -183,8 +184,8 @@ struct SequenceReport<'a> {
 /// run reaches them ([`Loaded::refine`]), so a chunk of a long shot refines only its own.
 struct Loaded {
     frames: Vec<Frame>,
-    /// How many Loop subdivisions each frame gets (`config.subdivide`).
-    subdivisions: Vec<u32>,
+    /// How each frame is refined (`config.subdivide`).
+    refinements: Vec<Refinement>,
     range: RangeInclusive<usize>,
     format: Format,
     timeline: Option<Timeline>,
@@ -193,10 +194,11 @@ struct Loaded {
     framing: Framing,
     /// All refined frames share one vertex numbering and triangle list.
     constant_topology: bool,
-    /// The first frame's sharp features, kept in every frame when the inputs share one
-    /// topology (so a fold crossing the crease angle does not change the rule); `None` when
-    /// the topology changes, and then each frame keeps its own.
-    shared_features: Option<SharpFeatures>,
+    /// The first frame's sharp features and bisection, kept in every frame when the inputs
+    /// share one topology (so a fold crossing the crease angle does not change the rule, and
+    /// the refined frames share one numbering); `None` when the topology changes, and then
+    /// each frame refines by its own.
+    shared_refinement: Option<SharedRefinement>,
     /// How the first frame's vertices were welded.
     welding: Welding,
     /// How the frames were rewound for the optimisation, undone on their outputs.
@@ -235,20 +237,21 @@ impl Loaded {
         let spheres: Vec<Framing> = (0..frames.len())
             .map(|t| camera_sphere(config, &framing, &frames[t]))
             .collect();
-        let subdivisions = shot_subdivisions(&frames, &spheres, config, same_input_topology)?;
-        // Loop subdivision's connectivity depends only on the input's and the step count.
+        let refinements = shot_refinements(&frames, &spheres, config, same_input_topology)?;
+        // Loop subdivision's connectivity depends only on the input's and the step count, and
+        // such frames share one bisection.
         let constant_topology =
-            same_input_topology && subdivisions.windows(2).all(|w| w[0] == w[1]);
+            same_input_topology && refinements.windows(2).all(|w| w[0].times == w[1].times);
         let mut loaded = Self {
             constant_topology,
-            shared_features: shot_features(&frames, same_input_topology),
+            shared_refinement: shot_refinement(&frames, &refinements, same_input_topology),
             rest: Vec::new(),
             welding,
             winding,
             framing,
             format: output_format(options, config, input_format)?,
             frames,
-            subdivisions,
+            refinements,
             range,
             timeline,
         };
@@ -262,11 +265,10 @@ impl Loaded {
     fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
         let frame = &self.frames[t];
         let mask = frame_mask(options, frame)?;
-        let features = self.shared_features.as_ref();
         Ok(refined_with_mask(
             &frame.mesh,
-            self.subdivisions[t],
-            features,
+            self.refinements[t],
+            self.shared_refinement.as_ref(),
             mask,
         ))
     }
@@ -280,11 +282,20 @@ impl Loaded {
         output_path(out, &self.frames[t].name, self.format)
     }
 
-    /// Writes frame t's `stylized` mesh (its refinement `steps` times over) to its output, in
-    /// the input's winding; the path.
-    fn write_output(&self, out: &Path, t: usize, stylized: &Mesh, steps: u32) -> Result<PathBuf> {
+    /// Writes frame t's `stylized` mesh (refined: its triangle t lies in the input's triangle
+    /// `origins[t]`) to its output, in the input's winding; the path.
+    fn write_output(
+        &self,
+        out: &Path,
+        t: usize,
+        stylized: &Mesh,
+        origins: &[u32],
+    ) -> Result<PathBuf> {
         let written = Mesh {
-            triangles: self.winding.of_frame(t).rewound(&stylized.triangles, steps),
+            triangles: self
+                .winding
+                .of_frame(t)
+                .rewound(&stylized.triangles, origins),
             ..stylized.clone()
         };
         let path = self.output(out, t);
@@ -470,40 +481,45 @@ fn shot_framing(frames: &[Frame]) -> Framing {
     Framing::of(&all)
 }
 
-/// The sharp features every frame keeps when the frames share their topology: the first
-/// frame's (the rest pose, for most shots); `None` otherwise, and each frame keeps its own.
-fn shot_features(frames: &[Frame], same_input_topology: bool) -> Option<SharpFeatures> {
-    same_input_topology.then(|| SharpFeatures::of(&frames[0].mesh))
+/// The sharp features and bisection every frame keeps when the frames share their topology:
+/// the first frame's (the rest pose, for most shots), under its `refinements`; `None`
+/// otherwise, and each frame refines by its own.
+fn shot_refinement(
+    frames: &[Frame],
+    refinements: &[Refinement],
+    same_input_topology: bool,
+) -> Option<SharedRefinement> {
+    same_input_topology.then(|| SharedRefinement::of(&frames[0].mesh, refinements[0]))
 }
 
-/// How many Loop subdivisions each frame gets, measured against a pixel of its cameras'
-/// sphere (`spheres`, one per frame). Frames that share their topology share one count, so
-/// that the refined frames keep one vertex numbering (fixed masks, coherency and the animated
-/// GLB rely on it): the upper median of theirs, what most frames ask for. Framed frame by
+/// How each frame is refined, measured against a pixel of its cameras' sphere (`spheres`, one
+/// per frame). Frames that share their topology share one refinement, so that the refined
+/// frames keep one vertex numbering (fixed masks, coherency and the animated GLB rely on it):
+/// that of the upper median of their Loop step counts, what most frames ask for. Framed frame by
 /// frame, a cloth that drapes into half its first radius asks for one subdivision more at the
 /// end than at the start, and the largest count refined its early frames to half a pixel
 /// (judge's fg_ratio 0.932 on frame 1 against 0.906 at the median's count; README, Sequences).
-fn shot_subdivisions(
+fn shot_refinements(
     frames: &[Frame],
     spheres: &[Framing],
     config: &Config,
     same_input_topology: bool,
-) -> Result<Vec<u32>> {
-    let mut counts = frames
+) -> Result<Vec<Refinement>> {
+    let mut refinements = frames
         .iter()
         .zip(spheres)
         .map(|(frame, sphere)| {
-            subdivisions_for(&frame.mesh, sphere, config).with_context(|| frame.name.clone())
+            refinement_for(&frame.mesh, sphere, config).with_context(|| frame.name.clone())
         })
         .collect::<Result<Vec<_>>>()?;
     if same_input_topology {
-        let mut sorted = counts.clone();
-        sorted.sort_unstable();
+        let mut sorted = refinements.clone();
+        sorted.sort_by_key(|r| r.times);
         if let Some(&median) = sorted.get(sorted.len() / 2) {
-            counts.fill(median);
+            refinements.fill(median);
         }
     }
-    Ok(counts)
+    Ok(refinements)
 }
 
 /// Where each frame's vertices were in the first frame, following the motion, for frames 0 up
@@ -697,8 +713,8 @@ fn stylize_frame(
         orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, input, progress)?;
-    let steps = frame.refined.subdivisions;
-    let path = loaded.write_output(&options.out, t, &outcome.stylized, steps)?;
+    let origins = &frame.refined.origins;
+    let path = loaded.write_output(&options.out, t, &outcome.stylized, origins)?;
     let record = FrameRecord {
         frame: t,
         output: path.display().to_string(),
@@ -706,6 +722,7 @@ fn stylize_frame(
         seconds: started.elapsed().as_secs_f64(),
         subdivisions: frame.refined.subdivisions,
         sharp_edges: frame.refined.sharp_edges,
+        vertices_bisected: frame.refined.bisected_vertices,
         vertices: refined.positions.len(),
         level_losses: outcome
             .records
@@ -874,6 +891,7 @@ fn resumed(path: &Path, t: usize, refined: &Refined, input: &Mesh) -> Option<(Fr
             seconds: 0.0,
             subdivisions: refined.subdivisions,
             sharp_edges: refined.sharp_edges,
+            vertices_bisected: refined.bisected_vertices,
             vertices: written.positions.len(),
             level_losses: Vec::new(),
             held_out: None,
@@ -928,6 +946,18 @@ mod tests {
     use super::*;
     use crate::stylize::config::{Subdivide, preset};
     use meshstyle_geom::shapes;
+    use meshstyle_geom::subdivision::SharpFeatures;
+
+    /// Each frame's Loop step count.
+    fn shot_counts(
+        frames: &[Frame],
+        spheres: &[Framing],
+        config: &Config,
+        shared: bool,
+    ) -> Vec<u32> {
+        let refinements = shot_refinements(frames, spheres, config, shared).unwrap();
+        refinements.iter().map(|r| r.times).collect()
+    }
 
     fn frame(name: &str, mesh: Mesh, scale: f32) -> Frame {
         let mut mesh = mesh;
@@ -1021,8 +1051,7 @@ mod tests {
         ];
         for (framing, fewer) in [(SequenceFraming::Frame, 1), (SequenceFraming::Shot, 2)] {
             config.sequence_framing = framing;
-            let counts =
-                shot_subdivisions(&frames, &spheres_of(&config, &frames), &config, false).unwrap();
+            let counts = shot_counts(&frames, &spheres_of(&config, &frames), &config, false);
             assert!(counts[1] >= 2, "{framing:?}: {counts:?}");
             assert_eq!(counts[0] + fewer, counts[1], "{framing:?}: {counts:?}");
         }
@@ -1056,8 +1085,15 @@ mod tests {
             frame("rest", rest.clone(), 1.0),
             frame("spiked", spiked, 1.0),
         ];
-        assert_eq!(shot_features(&frames, true), Some(SharpFeatures::of(&rest)));
-        assert_eq!(shot_features(&frames, false), None);
+        let once = Refinement {
+            times: 1,
+            longest_edge: Some(0.1),
+        };
+        assert_eq!(
+            shot_refinement(&frames, &[once; 2], true),
+            Some(SharedRefinement::of(&rest, once))
+        );
+        assert_eq!(shot_refinement(&frames, &[once; 2], false), None);
     }
 
     #[test]
@@ -1090,17 +1126,16 @@ mod tests {
         let large = || frame("large", shapes::icosphere(0), 1.0);
         let frames = [small(), large(), small()];
         let spheres = spheres_of(&config, &frames);
-        let alone = shot_subdivisions(&frames, &spheres, &config, false).unwrap();
+        let alone = shot_counts(&frames, &spheres, &config, false);
         assert!(alone[0] < alone[1], "{alone:?}");
-        let shared = shot_subdivisions(&frames, &spheres, &config, true).unwrap();
+        let shared = shot_counts(&frames, &spheres, &config, true);
         assert_eq!(
             shared,
             vec![alone[0]; 3],
             "two of three frames ask for fewer"
         );
         let frames = [small(), large(), large(), small()];
-        let shared =
-            shot_subdivisions(&frames, &spheres_of(&config, &frames), &config, true).unwrap();
+        let shared = shot_counts(&frames, &spheres_of(&config, &frames), &config, true);
         assert_eq!(
             shared,
             vec![alone[1]; 4],
