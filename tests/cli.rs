@@ -867,3 +867,59 @@ fn farm_script_runs_under_slurm() {
     );
     shot.assert_farm_equals_whole();
 }
+
+/// Under `--subdivide auto:2` an unevenly tessellated cube (a grid on top, slivers on the
+/// sides), wound some one way and some the other, has its long edges bisected, and the output
+/// keeps the input's winding: about the flipped input triangles' share of the area winds
+/// against the rest (Loop's smooth rule moves vertices within the faces, so the shares differ
+/// a little; `tests/shape.rs` checks the winding triangle by triangle).
+#[test]
+fn bisected_triangles_keep_the_input_winding() {
+    use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+    use meshstyle_geom::measure::triangle_area;
+    use meshstyle_geom::winding::Winding;
+    let dir = tempfile::tempdir().unwrap();
+    let mut cube = meshstyle_geom::shapes::uneven_cube(8);
+    let flipped_area: f64 = cube
+        .triangles
+        .iter_mut()
+        .enumerate()
+        .filter(|(t, _)| t % 5 == 0)
+        .map(|(_, tri)| {
+            tri.swap(1, 2);
+            tri
+        })
+        .map(|tri| triangle_area(tri.map(|v| cube.positions[v as usize])))
+        .sum();
+    let input = dir.path().join("cube.obj");
+    write_mesh(&input, &cube, Format::Obj).unwrap();
+    let out = dir.path().join("out");
+    let config = quick_config(dir.path());
+    stylize_tiny(
+        input.to_str().unwrap(),
+        &config,
+        &out,
+        &["--subdivide", "auto:2"],
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert!(
+        report["vertices_bisected"].as_u64().unwrap() > 0,
+        "{report}"
+    );
+    let written = read_mesh(&out.join("cube_stylized.obj")).unwrap();
+    let winding = Winding::of(&written);
+    let rewound = winding.applied(&written).triangles;
+    let area = |flipped: bool| -> f64 {
+        (0..written.triangles.len())
+            .filter(|&t| (rewound[t] != written.triangles[t]) == flipped)
+            .map(|t| triangle_area(written.corners(t)))
+            .sum()
+    };
+    let share = area(true) / (area(true) + area(false));
+    let input_share = flipped_area / 6.0;
+    assert!(
+        (share - input_share).abs() < 0.25 * input_share,
+        "{share} of the area against {input_share}"
+    );
+}

@@ -6,11 +6,13 @@ use meshstyle_app::refine::{
 };
 use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
 use meshstyle_app::stylize::constraints::{ShapeConstraints, VolumeConstraint};
+use meshstyle_geom::Mesh;
 use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::measure::signed_volume;
 use meshstyle_geom::shapes;
 use meshstyle_geom::smoothing::SmoothingOperator;
 use meshstyle_geom::subdivision::mean_edge_length;
+use meshstyle_geom::winding::Winding;
 
 /// The Loop steps `rule` asks of `mesh` at this pixel size.
 fn subdivisions(mesh: &meshstyle_geom::Mesh, rule: Subdivide, pixel: f32) -> anyhow::Result<u32> {
@@ -130,6 +132,35 @@ fn auto_bisects_the_edges_loop_leaves_long() {
         let parent = (b - a).cross(c - a);
         let [p, q, r] = refined.mesh.corners(t);
         assert!((q - p).cross(r - p).dot(parent) >= 0.0, "triangle {t}");
+    }
+}
+
+/// A cube wound some one way and some the other is wound outwards, refined with bisection,
+/// and wound back: exactly the triangles within flipped input triangles come out flipped.
+#[test]
+fn bisected_triangles_are_wound_back_as_their_input_triangles() {
+    let mut cube = shapes::uneven_cube(8);
+    cube.triangles
+        .iter_mut()
+        .step_by(5)
+        .for_each(|tri| tri.swap(1, 2));
+    let winding = Winding::of(&cube);
+    let wound = winding.applied(&cube);
+    let plan = refinement(&wound, Subdivide::Auto { edge_pixels: 2.0 }, 1.0 / 16.0).unwrap();
+    let refined = refined_with_mask(&wound, plan, None, None);
+    assert!(refined.bisected_vertices > 0);
+    let back = Mesh {
+        triangles: winding.rewound(&refined.mesh.triangles, &refined.origins),
+        ..refined.mesh.clone()
+    };
+    let outward = Winding::of(&back).applied(&back).triangles;
+    for (t, &origin) in refined.origins.iter().enumerate() {
+        let flipped = outward[t] != back.triangles[t];
+        assert_eq!(
+            flipped,
+            origin % 5 == 0,
+            "triangle {t} in input triangle {origin}"
+        );
     }
 }
 
