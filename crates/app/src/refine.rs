@@ -10,6 +10,7 @@ use anyhow::{Result, bail};
 use meshstyle_geom::Mesh;
 use meshstyle_geom::bisection::Bisection;
 use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_times, mean_edge_length};
+use meshstyle_geom::winding::Winding;
 
 use crate::stylize::config::Subdivide;
 
@@ -94,12 +95,17 @@ pub struct SharedRefinement {
 }
 
 impl SharedRefinement {
-    /// `mesh`'s features, and its bisection after `refinement`'s Loop steps.
-    pub fn of(mesh: &Mesh, refinement: Refinement) -> Self {
+    /// `mesh`'s features, and its bisection after `refinement`'s Loop steps, whose flips join
+    /// only triangles that `winding` (the input's, which `mesh` is wound by) flips alike, so
+    /// that each refined triangle can be wound back as the input was.
+    pub fn of(mesh: &Mesh, refinement: Refinement, winding: &Winding) -> Self {
         let features = SharpFeatures::of(mesh);
         let bisection = refinement.longest_edge.map(|longest| {
             let smooth = loop_subdivide_times(mesh, refinement.times, &features);
-            Bisection::of(&smooth, longest, AUTO_VERTEX_LIMIT)
+            let flipped = |t: u32| winding.is_flipped((t >> (2 * refinement.times)) as usize);
+            Bisection::of(&smooth, longest, AUTO_VERTEX_LIMIT, |t, u| {
+                flipped(t) == flipped(u)
+            })
         });
         Self {
             features,
@@ -110,12 +116,13 @@ impl SharedRefinement {
 
 /// `mesh` refined by `refinement` — Loop steps keeping the sharp features, then the bisection
 /// of the long edges — with `shared`'s features and bisection where given (frames of one
-/// topology), else its own; and the per-vertex `mask` interpolated onto the new vertices as the
-/// mesh's own attributes are.
+/// topology), else its own under the input's `winding` ([`SharedRefinement::of`]); and the
+/// per-vertex `mask` interpolated onto the new vertices as the mesh's own attributes are.
 pub fn refined_with_mask(
     mesh: &Mesh,
     refinement: Refinement,
     shared: Option<&SharedRefinement>,
+    winding: &Winding,
     mask: Option<Vec<f32>>,
 ) -> Refined {
     if refinement == UNREFINED {
@@ -132,7 +139,7 @@ pub fn refined_with_mask(
     let shared = match shared {
         Some(shared) => shared,
         None => {
-            own = SharedRefinement::of(mesh, refinement);
+            own = SharedRefinement::of(mesh, refinement, winding);
             &own
         }
     };

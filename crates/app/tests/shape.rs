@@ -68,7 +68,7 @@ fn the_user_mask_follows_the_subdivision() {
         times: 2,
         longest_edge: None,
     };
-    let refinement = refined_with_mask(&mesh, twice, None, Some(mask.clone()));
+    let refinement = refined_with_mask(&mesh, twice, None, &Winding::of(&mesh), Some(mask.clone()));
     assert_eq!(refinement.subdivisions, 2);
     assert_eq!(refinement.sharp_edges, 0, "a sphere has no creases");
     let (refined, carried) = (refinement.mesh, refinement.mask);
@@ -106,7 +106,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
             .longest_edge,
         None
     );
-    let refined = refined_with_mask(&cube, plan, None, None);
+    let refined = refined_with_mask(&cube, plan, None, &Winding::of(&cube), None);
     assert!(mean_edge_length(&refined.mesh) <= target);
     let longest = meshstyle_geom::topology::edges(&refined.mesh.triangles)
         .iter()
@@ -121,7 +121,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
         longest_edge: None,
         ..plan
     };
-    let unbisected = refined_with_mask(&cube, loop_only, None, None);
+    let unbisected = refined_with_mask(&cube, loop_only, None, &Winding::of(&cube), None);
     assert_eq!(
         refined.mesh.positions.len(),
         unbisected.mesh.positions.len() + refined.bisected_vertices
@@ -147,7 +147,7 @@ fn bisected_triangles_are_wound_back_as_their_input_triangles() {
     let winding = Winding::of(&cube);
     let wound = winding.applied(&cube);
     let plan = refinement(&wound, Subdivide::Auto { edge_pixels: 2.0 }, 1.0 / 16.0).unwrap();
-    let refined = refined_with_mask(&wound, plan, None, None);
+    let refined = refined_with_mask(&wound, plan, None, &winding, None);
     assert!(refined.bisected_vertices > 0);
     let back = Mesh {
         triangles: winding.rewound(&refined.mesh.triangles, &refined.origins),

@@ -3,12 +3,14 @@
 //! few long triangles beside dense fillets, a low-poly body beside a detailed head — keeps no
 //! vertices for relief where its triangles are large, however often it is refined. Bisection
 //! splits only the long edges, at their midpoints: the surface stays exactly where it was, and
-//! no angle falls under half the smallest one it started with.
+//! no angle falls under half the smallest one it started with. Edge flips within planes
+//! ([`crate::flips`]) then widen the slivers that bisection shortens but cannot widen.
 
 use std::collections::{HashMap, HashSet};
 
 use glam::Vec3;
 
+use crate::flips::flip_within_planes;
 use crate::mesh::Mesh;
 use crate::subdivision::{extend_linear, with_new_vertices};
 
@@ -27,7 +29,8 @@ pub struct Bisection {
     parents: Vec<(u32, u32)>,
     /// The bisected triangles, wound as their input triangles.
     triangles: Vec<[u32; 3]>,
-    /// The input triangle each bisected triangle lies in.
+    /// The input triangle each bisected triangle lies in, or after a flip one of the two
+    /// joinable ones of a plane it spans.
     origins: Vec<u32>,
 }
 
@@ -36,8 +39,15 @@ impl Bisection {
     /// the long edges, then (the closure that keeps the mesh conforming) the longest edge of every
     /// triangle with a marked edge, and splits each such triangle first across its longest edge,
     /// then each child across its marked outer edge. Stops when no edge is longer than
-    /// `longest`, or before a round would take the mesh over `vertex_limit` vertices.
-    pub fn of(mesh: &Mesh, longest: f32, vertex_limit: usize) -> Self {
+    /// `longest`, or before a round would take the mesh over `vertex_limit` vertices. Then
+    /// flips edges towards Delaunay within planes, between triangles within input triangles t
+    /// and u only where `joinable(t, u)` (a flipped pair keeps its two input triangles).
+    pub fn of(
+        mesh: &Mesh,
+        longest: f32,
+        vertex_limit: usize,
+        joinable: impl Fn(u32, u32) -> bool,
+    ) -> Self {
         let mut positions = mesh.positions.clone();
         let mut triangles = mesh.triangles.clone();
         let mut origins: Vec<u32> = (0..triangles.len() as u32).collect();
@@ -54,6 +64,9 @@ impl Bisection {
             origins = round.within.iter().map(|&t| origins[t as usize]).collect();
             triangles = round.triangles;
         }
+        flip_within_planes(&positions, &mut triangles, |i, j| {
+            joinable(origins[i], origins[j])
+        });
         Self {
             input_vertices: mesh.positions.len(),
             parents,
@@ -75,7 +88,7 @@ impl Bisection {
         with_new_vertices(mesh, &self.parents, self.triangles.clone())
     }
 
-    /// The input triangle each bisected triangle lies in.
+    /// The input triangle each bisected triangle lies in (or, flipped, one of the two it spans).
     pub fn origins(&self) -> &[u32] {
         &self.origins
     }
@@ -272,7 +285,7 @@ mod tests {
     fn long_edges_split_and_the_surface_stays() {
         let cube = uneven_cube();
         let longest = 0.15;
-        let bisection = Bisection::of(&cube, longest, usize::MAX);
+        let bisection = Bisection::of(&cube, longest, usize::MAX, |_, _| true);
         let split = bisection.applied(&cube);
         assert!(longest_edge(&split) <= longest, "{}", longest_edge(&split));
         assert!(
@@ -302,19 +315,21 @@ mod tests {
     #[test]
     fn a_mesh_finer_than_the_bound_is_unchanged() {
         let sphere = icosphere(2);
-        let bisection = Bisection::of(&sphere, 1.01 * longest_edge(&sphere), usize::MAX);
+        let bisection = Bisection::of(&sphere, 1.01 * longest_edge(&sphere), usize::MAX, |_, _| {
+            true
+        });
         assert_eq!(bisection.added_vertices(), 0);
         assert_eq!(bisection.applied(&sphere), sphere);
         let identity: Vec<u32> = (0..sphere.triangles.len() as u32).collect();
         assert_eq!(bisection.origins(), &identity[..]);
     }
 
-    /// Each bisected triangle lies inside its input triangle: its corners' barycentric
-    /// coordinates in it are all in [0, 1], and their areas add up to the input's.
+    /// Without flips, each bisected triangle lies inside its input triangle: its corners'
+    /// barycentric coordinates in it are all in [0, 1], and their areas add up to the input's.
     #[test]
     fn origins_name_the_input_triangle() {
         let cube = uneven_cube();
-        let bisection = Bisection::of(&cube, 0.2, usize::MAX);
+        let bisection = Bisection::of(&cube, 0.2, usize::MAX, |_, _| false);
         let split = bisection.applied(&cube);
         let mut area = vec![0.0f64; cube.triangles.len()];
         for (t, &origin) in bisection.origins().iter().enumerate() {
@@ -341,7 +356,7 @@ mod tests {
     #[test]
     fn applied_to_another_frame_and_its_attributes() {
         let cube = uneven_cube();
-        let bisection = Bisection::of(&cube, 0.25, usize::MAX);
+        let bisection = Bisection::of(&cube, 0.25, usize::MAX, |_, _| true);
         let mut frame = cube.clone();
         let skew = |p: Vec3| Vec3::new(p.x + 0.5 * p.z, 2.0 * p.y, p.z);
         frame.positions.iter_mut().for_each(|p| *p = skew(*p));
@@ -365,7 +380,7 @@ mod tests {
     fn the_vertex_limit_stops_the_rounds() {
         let cube = uneven_cube();
         let limit = cube.positions.len() + 60;
-        let bisection = Bisection::of(&cube, 0.01, limit);
+        let bisection = Bisection::of(&cube, 0.01, limit, |_, _| true);
         let split = bisection.applied(&cube);
         assert!(split.positions.len() <= limit);
         assert!(

@@ -3,7 +3,8 @@
 //! Everything the optimisation of Haetinger et al. 2024 (*Controllable Neural Style Transfer for
 //! Dynamic Meshes*) needs from meshes, independent of any renderer:
 //!
-//! - uniform Loop [`subdivision`] and the [`bisection`] of long edges, to give relief vertices;
+//! - uniform Loop [`subdivision`], the [`bisection`] of long edges and Delaunay [`flips`]
+//!   within planes, to give relief vertices of fair shape;
 //! - [`Mesh`] and [`Sequence`] with readers and atomic writers for OBJ, PLY, OFF, STL and glTF ([`io`]);
 //! - combinatorial and cotangent [`laplacian`]s and the sparse Cholesky of M = I + λL that
 //!   implements the reparametrisation of Eq. 3–4 ([`smoothing`]);
@@ -20,6 +21,7 @@ pub mod bisection;
 pub mod camera;
 pub mod corner_sum;
 pub mod error;
+pub mod flips;
 pub mod io;
 pub mod laplacian;
 pub mod mask;

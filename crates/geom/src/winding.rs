@@ -41,6 +41,11 @@ impl Winding {
         Self { flipped }
     }
 
+    /// Whether triangle t is flipped.
+    pub fn is_flipped(&self, t: usize) -> bool {
+        self.flipped[t]
+    }
+
     /// How many triangles are flipped.
     pub fn flipped_count(&self) -> usize {
         self.flipped.iter().filter(|&&f| f).count()

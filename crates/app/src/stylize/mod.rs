@@ -448,7 +448,7 @@ fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Pre
     let user_mask = user_mask.map(|m| welding.values(&m));
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
     Ok(Prepared {
-        refined: refine::refined_with_mask(&wound, refinement, None, user_mask),
+        refined: refine::refined_with_mask(&wound, refinement, None, &winding, user_mask),
         wound,
         welding,
         winding,

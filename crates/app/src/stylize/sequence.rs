@@ -244,7 +244,12 @@ impl Loaded {
             same_input_topology && refinements.windows(2).all(|w| w[0].times == w[1].times);
         let mut loaded = Self {
             constant_topology,
-            shared_refinement: shot_refinement(&frames, &refinements, same_input_topology),
+            shared_refinement: shot_refinement(
+                &frames,
+                &refinements,
+                winding.of_frame(0),
+                same_input_topology,
+            ),
             rest: Vec::new(),
             welding,
             winding,
@@ -269,6 +274,7 @@ impl Loaded {
             &frame.mesh,
             self.refinements[t],
             self.shared_refinement.as_ref(),
+            self.winding.of_frame(t),
             mask,
         ))
     }
@@ -482,14 +488,15 @@ fn shot_framing(frames: &[Frame]) -> Framing {
 }
 
 /// The sharp features and bisection every frame keeps when the frames share their topology:
-/// the first frame's (the rest pose, for most shots), under its `refinements`; `None`
-/// otherwise, and each frame refines by its own.
+/// the first frame's (the rest pose, for most shots), under its `refinements` and its input's
+/// `winding`; `None` otherwise, and each frame refines by its own.
 fn shot_refinement(
     frames: &[Frame],
     refinements: &[Refinement],
+    winding: &Winding,
     same_input_topology: bool,
 ) -> Option<SharedRefinement> {
-    same_input_topology.then(|| SharedRefinement::of(&frames[0].mesh, refinements[0]))
+    same_input_topology.then(|| SharedRefinement::of(&frames[0].mesh, refinements[0], winding))
 }
 
 /// How each frame is refined, measured against a pixel of its cameras' sphere (`spheres`, one
@@ -1089,11 +1096,12 @@ mod tests {
             times: 1,
             longest_edge: Some(0.1),
         };
+        let winding = Winding::of(&rest);
         assert_eq!(
-            shot_refinement(&frames, &[once; 2], true),
-            Some(SharedRefinement::of(&rest, once))
+            shot_refinement(&frames, &[once; 2], &winding, true),
+            Some(SharedRefinement::of(&rest, once, &winding))
         );
-        assert_eq!(shot_refinement(&frames, &[once; 2], false), None);
+        assert_eq!(shot_refinement(&frames, &[once; 2], &winding, false), None);
     }
 
     #[test]
