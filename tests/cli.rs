@@ -923,3 +923,30 @@ fn bisected_triangles_keep_the_input_winding() {
         "{share} of the area against {input_share}"
     );
 }
+
+/// A mesh far from the origin beside its size (a cube moved 10⁵ away, whose 32-bit positions
+/// lie on a grid of 0.45% of it) is stylized with a warning in report.json naming the file;
+/// the same cube at the origin gets none.
+#[test]
+fn a_mesh_far_from_the_origin_is_warned_about() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    for (name, offset) in [("near", 0.0), ("far", 1e5)] {
+        let mut cube = meshstyle_geom::shapes::unit_cube();
+        cube.positions.iter_mut().for_each(|p| p.x += offset);
+        let input = dir.path().join(format!("{name}.obj"));
+        write_mesh(&input, &cube, Format::Obj).unwrap();
+        let out = dir.path().join(name);
+        stylize_tiny(input.to_str().unwrap(), &config, &out, &[]);
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let warnings = report["warnings"].as_array().unwrap();
+        if offset == 0.0 {
+            assert!(warnings.is_empty(), "{warnings:?}");
+        } else {
+            let text = warnings[0].as_str().unwrap();
+            assert!(text.contains("far.obj") && text.contains("0.45%"), "{text}");
+        }
+    }
+}

@@ -22,6 +22,18 @@ pub fn surface_bounding_box(mesh: &Mesh) -> Option<(Vec3, Vec3)> {
     )
 }
 
+/// The spacing of 32-bit floats at the largest coordinate of `mesh`'s surface, as a share of
+/// its bounding box's diagonal: the finest relief its positions can hold. A mesh placed far
+/// from the origin beside its size (a scan in survey coordinates) keeps few digits of its
+/// shape. `None` without triangles or extent.
+pub fn coordinate_spacing_share(mesh: &Mesh) -> Option<f64> {
+    let (lo, hi) = surface_bounding_box(mesh)?;
+    let diagonal = (hi - lo).length() as f64;
+    let largest = lo.abs().max(hi.abs()).max_element();
+    let spacing = f32::from_bits(largest.to_bits() + 1) - largest;
+    (diagonal > 0.0).then(|| spacing as f64 / diagonal)
+}
+
 /// The componentwise `(min, max)` of `points`, or `None` when there are none.
 fn bounds(mut points: impl Iterator<Item = Vec3>) -> Option<(Vec3, Vec3)> {
     let first = points.next()?;

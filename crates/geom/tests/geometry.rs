@@ -6,7 +6,7 @@ use common::{TestRng, asset, jittered};
 use faer::Mat;
 use glam::Vec3;
 use meshstyle_geom::laplacian::{self, LaplacianKind, SparseMatrix};
-use meshstyle_geom::measure::{enclosed_volume, surface_area};
+use meshstyle_geom::measure::{coordinate_spacing_share, enclosed_volume, surface_area};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 use meshstyle_geom::smoothing::{SmoothingOperator, SolvePrecision};
 use meshstyle_geom::{Mesh, io, shapes};
@@ -325,4 +325,22 @@ fn torus_is_closed_outward_and_has_the_right_volume() {
         "volume {}",
         stats.volume
     );
+}
+
+/// The unit cube at the origin holds its shape to ~1e-7 of its size; moved 10⁵ away, its
+/// positions lie on a grid of 0.45% of it (2⁻⁷ between floats from 2¹⁶ up, against a
+/// diagonal of √3).
+#[test]
+fn coordinate_spacing_grows_with_the_distance_from_the_origin() {
+    let mut cube = shapes::unit_cube();
+    let near = coordinate_spacing_share(&cube).unwrap();
+    assert!(near < 1e-7, "{near}");
+    cube.positions.iter_mut().for_each(|p| p.x += 1e5);
+    let far = coordinate_spacing_share(&cube).unwrap();
+    let expected = 2f64.powi(-7) / 3f64.sqrt();
+    assert!(
+        (far / expected - 1.0).abs() < 0.01,
+        "{far} against {expected}"
+    );
+    assert_eq!(coordinate_spacing_share(&Mesh::default()), None);
 }

@@ -29,7 +29,7 @@ use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
-use meshstyle_geom::measure::{enclosed_volume, surface_area};
+use meshstyle_geom::measure::{coordinate_spacing_share, enclosed_volume, surface_area};
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_geom::weld::Welding;
@@ -126,6 +126,8 @@ struct Report<'a> {
     levels: &'a [LevelRecord],
     /// Whether the run was stopped before its last iteration (the viewer's stop and save).
     stopped_early: bool,
+    /// What the user was told before the run went on.
+    warnings: &'a [String],
     wall_seconds: f64,
 }
 
@@ -455,6 +457,22 @@ fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Pre
     })
 }
 
+/// The share of a mesh's size (the spacing of its 32-bit coordinates,
+/// [`coordinate_spacing_share`]) over which a run warns: a ten-thousandth is about a
+/// hundredth of a pixel at 128 px, a tenth at 1,500 px.
+const COORDINATE_SPACING_WARNING: f64 = 1e-4;
+
+/// The warning for `mesh` when it lies so far from the origin beside its size that its
+/// 32-bit positions cannot hold fine relief.
+fn far_from_origin(mesh: &Mesh) -> Option<String> {
+    let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
+    Some(format!(
+        "its coordinates are large beside its size: as 32-bit floats its vertices lie on a \
+         grid of {:.2}% of its size, too coarse for fine relief; move it near the origin first",
+        100.0 * share
+    ))
+}
+
 /// How `config.subdivide` refines `input`: `auto` measures its edges against a pixel of the
 /// finest level's render under `framing` (the input's own bounding sphere, or a sequence's
 /// over all its frames).
@@ -602,6 +620,13 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let started = Instant::now();
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
+    let warnings: Vec<String> = far_from_origin(&input)
+        .map(|warning| format!("{mesh_name}: {warning}"))
+        .into_iter()
+        .collect();
+    warnings
+        .iter()
+        .for_each(|warning| progress.warning(warning));
     let format = output_format(options, &config, input_format)?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
@@ -652,6 +677,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         held_out: outcome.held_out,
         levels: &outcome.records,
         stopped_early: outcome.stopped,
+        warnings: &warnings,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;

@@ -30,8 +30,8 @@ use super::config::{Config, SequenceFraming};
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
-    HeldOut, MaskSource, Options, Session, check_surface, load_checked_style, load_mask,
-    orientation_of, output_format, refinement_for, resolve_config, settle_subdivision,
+    HeldOut, MaskSource, Options, Session, check_surface, far_from_origin, load_checked_style,
+    load_mask, orientation_of, output_format, refinement_for, resolve_config, settle_subdivision,
 };
 use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -353,6 +353,9 @@ impl Loaded {
                  samples its own stochastic mask"
                     .to_string(),
             );
+        }
+        if let Some(warning) = far_from_origin(&self.frames[0].mesh) {
+            warnings.push(format!("the first frame: {warning}"));
         }
         let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
         if merged > 0 {
