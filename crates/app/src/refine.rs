@@ -95,17 +95,13 @@ pub struct SharedRefinement {
 }
 
 impl SharedRefinement {
-    /// `mesh`'s features, and its bisection after `refinement`'s Loop steps, whose flips join
-    /// only triangles that `winding` (the input's, which `mesh` is wound by) flips alike, so
-    /// that each refined triangle can be wound back as the input was.
+    /// `mesh`'s features, and its bisection after `refinement`'s Loop steps
+    /// ([`bisection_of`]).
     pub fn of(mesh: &Mesh, refinement: Refinement, winding: &Winding) -> Self {
         let features = SharpFeatures::of(mesh);
         let bisection = refinement.longest_edge.map(|longest| {
             let smooth = loop_subdivide_times(mesh, refinement.times, &features);
-            let flipped = |t: u32| winding.is_flipped((t >> (2 * refinement.times)) as usize);
-            Bisection::of(&smooth, longest, AUTO_VERTEX_LIMIT, |t, u| {
-                flipped(t) == flipped(u)
-            })
+            bisection_of(&smooth, longest, refinement.times, winding)
         });
         Self {
             features,
@@ -114,10 +110,20 @@ impl SharedRefinement {
     }
 }
 
+/// The bisection of `smooth` (the input Loop-subdivided `times` times) to edges of at most
+/// `longest`, whose flips join only triangles that `winding` (the input's) flips alike, so
+/// that each refined triangle can be wound back as the input was.
+fn bisection_of(smooth: &Mesh, longest: f32, times: u32, winding: &Winding) -> Bisection {
+    let flipped = |t: u32| winding.is_flipped((t >> (2 * times)) as usize);
+    Bisection::of(smooth, longest, AUTO_VERTEX_LIMIT, |t, u| {
+        flipped(t) == flipped(u)
+    })
+}
+
 /// `mesh` refined by `refinement` — Loop steps keeping the sharp features, then the bisection
 /// of the long edges — with `shared`'s features and bisection where given (frames of one
-/// topology), else its own under the input's `winding` ([`SharedRefinement::of`]); and the
-/// per-vertex `mask` interpolated onto the new vertices as the mesh's own attributes are.
+/// topology), else its own under the input's `winding` ([`bisection_of`]); and the per-vertex
+/// `mask` interpolated onto the new vertices as the mesh's own attributes are.
 pub fn refined_with_mask(
     mesh: &Mesh,
     refinement: Refinement,
@@ -135,21 +141,49 @@ pub fn refined_with_mask(
             bisected_vertices: 0,
         };
     }
-    let own;
-    let shared = match shared {
-        Some(shared) => shared,
-        None => {
-            own = SharedRefinement::of(mesh, refinement, winding);
-            &own
-        }
-    };
     let mut carrying = mesh.clone();
     if let Some(mask) = mask {
         carrying.attributes.insert(MASK_ATTRIBUTE.into(), mask);
     }
-    let smooth = loop_subdivide_times(&carrying, refinement.times, &shared.features);
-    let from_loop = |t: u32| t >> (2 * refinement.times);
-    let (mut refined, origins) = match &shared.bisection {
+    let own_features;
+    let features = match shared {
+        Some(shared) => &shared.features,
+        None => {
+            own_features = SharpFeatures::of(mesh);
+            &own_features
+        }
+    };
+    let smooth = loop_subdivide_times(&carrying, refinement.times, features);
+    let own_bisection;
+    let bisection = match shared {
+        Some(shared) => shared.bisection.as_ref(),
+        None => {
+            own_bisection = refinement
+                .longest_edge
+                .map(|longest| bisection_of(&smooth, longest, refinement.times, winding));
+            own_bisection.as_ref()
+        }
+    };
+    let (mut refined, origins) = bisected(smooth, bisection, refinement.times);
+    Refined {
+        mask: refined.attributes.remove(MASK_ATTRIBUTE),
+        subdivisions: refinement.times,
+        sharp_edges: if refinement.times > 0 {
+            features.crease_count()
+        } else {
+            0
+        },
+        bisected_vertices: bisection.map_or(0, Bisection::added_vertices),
+        origins,
+        mesh: refined,
+    }
+}
+
+/// `smooth` (the input Loop-subdivided `times` times, four children per triangle each time)
+/// after `bisection`, and the input triangle each of its triangles lies in.
+fn bisected(smooth: Mesh, bisection: Option<&Bisection>, times: u32) -> (Mesh, Vec<u32>) {
+    let from_loop = |t: u32| t >> (2 * times);
+    match bisection {
         Some(bisection) => (
             bisection.applied(&smooth),
             bisection.origins().iter().map(|&t| from_loop(t)).collect(),
@@ -158,22 +192,6 @@ pub fn refined_with_mask(
             let origins = (0..smooth.triangles.len() as u32).map(from_loop).collect();
             (smooth, origins)
         }
-    };
-    let mask = refined.attributes.remove(MASK_ATTRIBUTE);
-    Refined {
-        mask,
-        subdivisions: refinement.times,
-        sharp_edges: if refinement.times > 0 {
-            shared.features.crease_count()
-        } else {
-            0
-        },
-        bisected_vertices: shared
-            .bisection
-            .as_ref()
-            .map_or(0, Bisection::added_vertices),
-        origins,
-        mesh: refined,
     }
 }
 

@@ -376,6 +376,17 @@ mod tests {
         }
     }
 
+    /// Hash maps iterate in another order in every run; the bisection and its flips do not
+    /// depend on it.
+    #[test]
+    fn the_same_mesh_bisects_alike_every_time() {
+        let cube = shapes::uneven_cube(24);
+        let first = Bisection::of(&cube, 0.1, usize::MAX, |_, _| true);
+        for _ in 0..3 {
+            assert_eq!(Bisection::of(&cube, 0.1, usize::MAX, |_, _| true), first);
+        }
+    }
+
     #[test]
     fn the_vertex_limit_stops_the_rounds() {
         let cube = uneven_cube();

@@ -29,7 +29,13 @@ pub fn flip_within_planes(
     joinable: impl Fn(usize, usize) -> bool,
 ) -> usize {
     let mut edges = HalfEdges::of(triangles);
-    let mut pending: Vec<(u32, u32)> = edges.at.keys().copied().filter(|&(a, b)| a < b).collect();
+    // In the triangles' order, not the map's: the flips' order decides between the Delaunay
+    // triangulations of cocircular points, and the result must not change from run to run.
+    let mut pending: Vec<(u32, u32)> = triangles
+        .iter()
+        .flat_map(|tri| (0..3).map(move |k| (tri[k], tri[(k + 1) % 3])))
+        .filter(|&(a, b)| a < b)
+        .collect();
     let mut flips = 0;
     while let Some((a, b)) = pending.pop() {
         if flips >= FLIPS_PER_TRIANGLE * triangles.len() {
