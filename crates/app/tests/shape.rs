@@ -11,7 +11,7 @@ use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::measure::signed_volume;
 use meshstyle_geom::shapes;
 use meshstyle_geom::smoothing::SmoothingOperator;
-use meshstyle_geom::subdivision::mean_edge_length;
+use meshstyle_geom::subdivision::{longest_edge_length, mean_edge_length};
 use meshstyle_geom::winding::Winding;
 
 /// The Loop steps `rule` asks of `mesh` at this pixel size.
@@ -108,13 +108,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
     );
     let refined = refined_with_mask(&cube, plan, None, &Winding::of(&cube), None);
     assert!(mean_edge_length(&refined.mesh) <= target);
-    let longest = meshstyle_geom::topology::edges(&refined.mesh.triangles)
-        .iter()
-        .map(|e| {
-            let [a, b] = e.vertices.map(|v| refined.mesh.positions[v as usize]);
-            a.distance(b)
-        })
-        .fold(0.0, f32::max);
+    let longest = longest_edge_length(&refined.mesh);
     assert!(longest <= LONGEST_EDGE_SHARE * target, "{longest}");
     assert!(refined.bisected_vertices > 0);
     let loop_only = Refinement {

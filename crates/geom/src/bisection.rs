@@ -241,31 +241,10 @@ fn split_triangle(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::measure::{signed_volume, surface_area, triangle_area};
+    use crate::measure::{signed_volume, smallest_angle, surface_area, triangle_area};
     use crate::shapes::{self, icosphere};
+    use crate::subdivision::longest_edge_length as longest_edge;
     use crate::topology::edges;
-
-    fn longest_edge(mesh: &Mesh) -> f32 {
-        edges(&mesh.triangles)
-            .iter()
-            .map(|e| {
-                let [a, b] = e.vertices.map(|i| mesh.positions[i as usize]);
-                a.distance(b)
-            })
-            .fold(0.0, f32::max)
-    }
-
-    fn smallest_angle(mesh: &Mesh) -> f32 {
-        (0..mesh.triangles.len())
-            .flat_map(|t| {
-                let p = mesh.corners(t);
-                (0..3).map(move |k| {
-                    let [a, b, c] = [p[k], p[(k + 1) % 3], p[(k + 2) % 3]];
-                    (b - a).angle_between(c - a)
-                })
-            })
-            .fold(f32::INFINITY, f32::min)
-    }
 
     fn uneven_cube() -> Mesh {
         shapes::uneven_cube(12)

@@ -154,7 +154,7 @@ fn should_flip(positions: &[Vec3], q: &Quad) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::measure::{surface_area, triangle_area};
+    use crate::measure::{smallest_angle, surface_area, triangle_area};
     use crate::mesh::Mesh;
     use crate::topology::edges;
 
@@ -164,15 +164,6 @@ mod tests {
         positions.extend((0..=n).map(|k| Vec3::new(1.0, k as f32 / n as f32, 0.0)));
         let triangles = (1..=n).map(|k| [0, k, k + 1]).collect();
         Mesh::new(positions, triangles)
-    }
-
-    fn smallest_angle(mesh: &Mesh) -> f32 {
-        (0..mesh.triangles.len())
-            .flat_map(|t| {
-                let p = mesh.corners(t);
-                (0..3).map(move |k| (p[(k + 1) % 3] - p[k]).angle_between(p[(k + 2) % 3] - p[k]))
-            })
-            .fold(f32::INFINITY, f32::min)
     }
 
     /// A fan bisected along its long edges (midpoints of the spokes) flips to Delaunay: the

@@ -40,6 +40,16 @@ fn bounds(mut points: impl Iterator<Item = Vec3>) -> Option<(Vec3, Vec3)> {
     Some(points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
 }
 
+/// The smallest corner angle of `mesh`'s triangles, in radians (∞ without triangles).
+pub fn smallest_angle(mesh: &Mesh) -> f32 {
+    (0..mesh.triangles.len())
+        .flat_map(|t| {
+            let p = mesh.corners(t);
+            (0..3).map(move |k| (p[(k + 1) % 3] - p[k]).angle_between(p[(k + 2) % 3] - p[k]))
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
 /// Area of one triangle, ½‖(b − a) × (c − a)‖, in double precision.
 pub fn triangle_area([a, b, c]: [Vec3; 3]) -> f64 {
     let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());

@@ -269,15 +269,23 @@ fn old_vertex_points(p: &[Vec3], edge_list: &[Edge], features: &SharpFeatures) -
         .collect()
 }
 
+/// The length of each edge of `mesh`.
+fn edge_lengths(mesh: &Mesh) -> impl Iterator<Item = f32> + '_ {
+    edges(&mesh.triangles).into_iter().map(|e| {
+        let [a, b] = e.vertices.map(|i| mesh.positions[i as usize]);
+        a.distance(b)
+    })
+}
+
 /// The mean edge length of `mesh`.
 pub fn mean_edge_length(mesh: &Mesh) -> f32 {
-    let list = edges(&mesh.triangles);
-    let total: f64 = list
-        .iter()
-        .map(|e| {
-            let [a, b] = e.vertices.map(|i| mesh.positions[i as usize]);
-            a.distance(b) as f64
-        })
-        .sum();
-    (total / list.len().max(1) as f64) as f32
+    let (total, count) = edge_lengths(mesh).fold((0.0f64, 0usize), |(total, count), length| {
+        (total + length as f64, count + 1)
+    });
+    (total / count.max(1) as f64) as f32
+}
+
+/// The longest edge length of `mesh` (0 without edges).
+pub fn longest_edge_length(mesh: &Mesh) -> f32 {
+    edge_lengths(mesh).fold(0.0, f32::max)
 }
