@@ -5,7 +5,7 @@ use meshstyle_app::refine::{
     LONGEST_EDGE_SHARE, MAX_TIMES, Refinement, refined_with_mask, refinement,
 };
 use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
-use meshstyle_app::stylize::constraints::{ShapeConstraints, VolumeConstraint};
+use meshstyle_app::stylize::constraints::{ShapeBound, ShapeConstraints, VolumeConstraint};
 use meshstyle_geom::Mesh;
 use meshstyle_geom::laplacian::combinatorial;
 use meshstyle_geom::measure::signed_volume;
@@ -204,7 +204,7 @@ fn keeping_volume(mesh: &meshstyle_geom::Mesh) -> ShapeConstraints<'_> {
             &mesh.triangles,
         ))),
         depth: None,
-        detail: None,
+        shape: None,
     }
 }
 
@@ -284,7 +284,7 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
         input: &sphere.positions,
         volume: None,
         depth: Some(depth.clone()),
-        detail: None,
+        shape: None,
     };
     constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
     for ((p, q), d) in x.iter().zip(&sphere.positions).zip(&depth) {
@@ -299,8 +299,32 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     assert!(gap < 1e-4, "u = M x after the clamp (gap {gap})");
 }
 
-#[test]
-fn the_detail_constraint_removes_smooth_displacement_and_keeps_fine_relief() {
+/// Displacements of the unit icosphere along its normals, by an amplitude per point.
+fn displaced_sphere(sphere: &Mesh, amplitude: &dyn Fn(Vec3) -> f32) -> Vec<Vec3> {
+    sphere
+        .positions
+        .iter()
+        .map(|p| *p * (1.0 + amplitude(*p)))
+        .collect()
+}
+
+/// The displacement's root mean square and largest length.
+fn displacement_size(x: &[Vec3], input: &[Vec3]) -> (f32, f32) {
+    let lengths: Vec<f32> = x.iter().zip(input).map(|(a, b)| a.distance(*b)).collect();
+    let mean_square = lengths.iter().map(|l| l * l).sum::<f32>() / lengths.len() as f32;
+    (
+        mean_square.sqrt(),
+        lengths.iter().fold(0.0, |m, &l| m.max(l)),
+    )
+}
+
+/// A smooth bulge (0.1 · y) and fine ripples (amplitude 0.01, period ≈ 0.16).
+const SMOOTH: &dyn Fn(Vec3) -> f32 = &|p: Vec3| 0.1 * p.y;
+const RIPPLES: &dyn Fn(Vec3) -> f32 = &|p: Vec3| 0.01 * (40.0 * p.x).sin() * (40.0 * p.y).sin();
+
+/// Projects the sphere displaced by `amplitude` under a shape bound of `bound` (λ_s = 2) and
+/// returns the displacement's size (rms, largest) before and after.
+fn shape_bounded(amplitude: &dyn Fn(Vec3) -> f32, bound: f32) -> ((f32, f32), (f32, f32)) {
     let sphere = shapes::icosphere(4);
     let n = sphere.vertex_count();
     let laplacian = combinatorial(n, &sphere.triangles).unwrap();
@@ -311,40 +335,50 @@ fn the_detail_constraint_removes_smooth_displacement_and_keeps_fine_relief() {
         input: &sphere.positions,
         volume: None,
         depth: None,
-        detail: Some(&smoothing),
+        shape: Some(ShapeBound {
+            smoothing: &smoothing,
+            bound,
+        }),
     };
-    let displaced = |amplitude: &dyn Fn(Vec3) -> f32| -> Vec<Vec3> {
-        sphere
-            .positions
-            .iter()
-            .map(|p| *p * (1.0 + amplitude(*p)))
-            .collect()
-    };
-    let rms = |x: &[Vec3]| {
-        let sum: f32 = x
-            .iter()
-            .zip(&sphere.positions)
-            .map(|(a, b)| a.distance_squared(*b))
-            .sum();
-        (sum / n as f32).sqrt()
-    };
-    // A smooth bulge is removed almost entirely, fine ripples mostly survive.
-    for (amplitude, kept_at_least, kept_at_most) in [
-        (&(|p: Vec3| 0.1 * p.y) as &dyn Fn(Vec3) -> f32, 0.0, 0.15),
-        (
-            &|p: Vec3| 0.01 * (40.0 * p.x).sin() * (40.0 * p.y).sin(),
-            0.6,
-            1.01,
-        ),
-    ] {
-        let mut x = displaced(amplitude);
-        let before = rms(&x);
-        let mut u = op.to_param(&x);
-        constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
-        let kept = rms(&x) / before;
-        assert!(
-            (kept_at_least..=kept_at_most).contains(&kept),
-            "kept {kept} of the displacement"
-        );
-    }
+    let mut x = displaced_sphere(&sphere, amplitude);
+    let before = displacement_size(&x, &sphere.positions);
+    let mut u = op.to_param(&x);
+    constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
+    let after = displacement_size(&x, &sphere.positions);
+    let back = op.solve(&u);
+    let drift = back
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    assert!(drift < 1e-5, "u no longer gives x: {drift}");
+    (before, after)
+}
+
+#[test]
+fn a_shape_bound_of_zero_removes_smooth_displacement_and_keeps_fine_relief() {
+    let ((smooth_before, _), (smooth_after, _)) = shape_bounded(SMOOTH, 0.0);
+    let ((ripples_before, _), (ripples_after, _)) = shape_bounded(RIPPLES, 0.0);
+    let smooth_kept = smooth_after / smooth_before;
+    let ripples_kept = ripples_after / ripples_before;
+    assert!(smooth_kept < 0.15, "kept {smooth_kept} of the bulge");
+    assert!(ripples_kept > 0.6, "kept {ripples_kept} of the ripples");
+}
+
+#[test]
+fn a_shape_bound_shortens_smooth_displacement_to_it_and_leaves_smaller_alone() {
+    // The bulge reaches 0.1; bounded at 0.03 it ends within the bound plus what S leaves out.
+    let ((_, largest_before), (_, largest_after)) = shape_bounded(SMOOTH, 0.03);
+    assert!((0.095..=0.1001).contains(&largest_before));
+    assert!(
+        (0.025..=0.045).contains(&largest_after),
+        "largest displacement {largest_after} under a bound of 0.03"
+    );
+    // Under a bound larger than the bulge nothing moves.
+    let (before, after) = shape_bounded(SMOOTH, 0.2);
+    assert!((before.0 - after.0).abs() < 1e-7 && (before.1 - after.1).abs() < 1e-7);
+    // Ripples' smooth part is far under 0.003: they stay as they are.
+    let ((ripples_before, _), (ripples_after, _)) = shape_bounded(RIPPLES, 0.003);
+    let kept = ripples_after / ripples_before;
+    assert!(kept > 0.97, "kept {kept} of the ripples");
 }

@@ -223,10 +223,14 @@ pub struct Config {
     /// (0: λ as given whatever the mesh). A denser mesh gets λ · (this / its edge)², so that the
     /// smoothing of Eq. 3, whose reach grows as √λ edges, reaches as far in the image.
     pub lambda_edge_pixels: f32,
-    /// Keep only the displacement finer than the smoothing (I + λ_s L)⁻¹ with this λ_s: after
-    /// every step x ← x − (I + λ_s L)⁻¹(x − x₀), so the shape at larger scales stays the
-    /// input's (0: off).
-    pub detail_lambda: f64,
+    /// Bound the shape's change: the part of the displacement smoother than this many pixels of
+    /// the finest render, S(x − x₀) with S = (I + λ_s L)⁻¹ and λ_s = (scale / mean edge)² so
+    /// that S reaches about that far, may move a vertex at most `shape_bound` pixels; the excess
+    /// is removed after every step. Relief finer than the scale is left free (0: off).
+    pub shape_scale: f32,
+    /// How far (pixels of the finest render) the smooth part may move a vertex (0: it is
+    /// removed entirely, a high-pass).
+    pub shape_bound: f32,
     /// Refine the mesh before stylizing: Loop subdivision N times, `"auto"` until the mean edge
     /// is at most one pixel of the finest level's render size, `"auto:N"` at most N pixels,
     /// `"auto:style"` as the style asks ([`Subdivide::for_style`]).
@@ -359,7 +363,8 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         relief_depth: 0.0,
         relief_thickness_share: 0.0,
         lambda_edge_pixels: LAMBDA_EDGE_PIXELS,
-        detail_lambda: 0.0,
+        shape_scale: 0.0,
+        shape_bound: 0.0,
         subdivide: Subdivide::Times(0),
         evaluation_points: 8,
         held_out_views: 8,
@@ -553,8 +558,13 @@ impl Config {
                 self.lambda_edge_pixels
             );
         }
-        if !(self.detail_lambda >= 0.0 && self.detail_lambda.is_finite()) {
-            bail!("detail_lambda must be ≥ 0, got {}", self.detail_lambda);
+        for (name, value) in [
+            ("shape_scale", self.shape_scale),
+            ("shape_bound", self.shape_bound),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                bail!("{name} must be ≥ 0 pixels, got {value}");
+            }
         }
         Ok(())
     }

@@ -1,5 +1,6 @@
 //! Shape constraints applied after every displacement step, besides the masks of Sec. 3.5:
-//! the enclosed volume kept at the input's, and an optional bound on the relief depth.
+//! the enclosed volume kept at the input's, and optional bounds on the relief depth and on the
+//! change of the shape at large scales.
 //!
 //! The style loss has a low-frequency component that the Laplacian parametrisation passes on
 //! intact while it damps the relief (see the README's measurements): left alone, the mesh
@@ -20,10 +21,8 @@ pub struct ShapeConstraints<'a> {
     pub volume: Option<VolumeConstraint>,
     /// Per vertex, the largest distance |x − x₀| from its input position, if any.
     pub depth: Option<Vec<f32>>,
-    /// A smoothing S = (I + λ_s L)⁻¹ whose part of the displacement is removed: x ← x − S(x − x₀),
-    /// so that only relief finer than λ_s's scale remains and the shape at larger scales is the
-    /// input's.
-    pub detail: Option<&'a SmoothingOperator>,
+    /// A bound on the displacement's smooth part, if any.
+    pub shape: Option<ShapeBound<'a>>,
 }
 
 impl ShapeConstraints<'_> {
@@ -31,6 +30,7 @@ impl ShapeConstraints<'_> {
     /// where they are. One set of constraints serves one level, whose `mask` is fixed.
     ///
     /// Volume: see [`VolumeConstraint::project`].
+    /// Shape: see [`ShapeBound::apply`].
     /// Depth: x clamped to the ball of radius `depth[i]` about x₀, then u = M x.
     pub fn project(
         &mut self,
@@ -39,11 +39,9 @@ impl ShapeConstraints<'_> {
         u: &mut [Vec3],
         x: &mut [Vec3],
     ) {
-        if let Some(smoothing) = self.detail {
-            let displacement: Vec<Vec3> =
-                x.iter().zip(self.input).map(|(x, x0)| *x - *x0).collect();
-            let coarse = smoothing.solve(&displacement);
-            x.iter_mut().zip(&coarse).for_each(|(x, c)| *x -= *c);
+        if let Some(shape) = &self.shape
+            && shape.apply(self.input, x)
+        {
             u.copy_from_slice(&operator.to_param(x));
         }
         if let Some(volume) = &mut self.volume {
@@ -62,6 +60,33 @@ impl ShapeConstraints<'_> {
                 u.copy_from_slice(&operator.to_param(x));
             }
         }
+    }
+}
+
+/// The shape at scales over λ_s's reach kept within `bound` of the input's.
+pub struct ShapeBound<'a> {
+    /// S = (I + λ_s L)⁻¹.
+    pub smoothing: &'a SmoothingOperator,
+    /// The largest |S(x − x₀)| left at a vertex (world units; 0 removes it all).
+    pub bound: f32,
+}
+
+impl ShapeBound<'_> {
+    /// With c = S(x − x₀), x ← x − c (1 − bound / |c|) at every vertex where |c| > bound, so
+    /// the smooth part of the displacement is shortened to `bound` and finer relief is kept.
+    /// Returns whether any vertex moved.
+    pub fn apply(&self, input: &[Vec3], x: &mut [Vec3]) -> bool {
+        let displacement: Vec<Vec3> = x.iter().zip(input).map(|(x, x0)| *x - *x0).collect();
+        let smooth = self.smoothing.solve(&displacement);
+        let mut moved = false;
+        for (x, c) in x.iter_mut().zip(&smooth) {
+            let length = c.length();
+            if length > self.bound {
+                *x -= *c * (1.0 - self.bound / length);
+                moved = true;
+            }
+        }
+        moved
     }
 }
 

@@ -32,7 +32,7 @@ use serde::Serialize;
 
 use super::adam::AdamW;
 use super::config::{Config, Level, LossChoice, Stage};
-use super::constraints::{ShapeConstraints, VolumeConstraint};
+use super::constraints::{ShapeBound, ShapeConstraints, VolumeConstraint};
 use super::evaluate::{Weighting, mean_loss, view_losses};
 use super::orientation::OrientationGuide;
 use super::stage::MeshState;
@@ -221,8 +221,8 @@ struct Plan<'a, R, S> {
     material: Material,
     /// The input's enclosed volume.
     volume: f64,
-    /// The smoothing whose part of the displacement is removed (`detail_lambda`).
-    detail: Option<SmoothingOperator>,
+    /// The smoothing S of the shape bound (`shape_scale`).
+    shape_smoothing: Option<SmoothingOperator>,
     /// The input's local thickness, where the relief bound uses it.
     thickness: Option<Vec<f32>>,
     /// The orientation field with the style set's rotations, where there is a field.
@@ -254,10 +254,9 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         let subsample = config.subsample(job.seed);
         let mesh = job.mesh;
         let laplacian = combinatorial(mesh.positions.len(), &mesh.triangles)?;
-        let detail = (config.detail_lambda > 0.0)
-            .then(|| SmoothingOperator::new(laplacian.clone(), config.detail_lambda))
-            .transpose()?;
         let framing = job.framing.unwrap_or_else(|| Framing::of(&mesh.positions));
+        let edge = mean_edge_length(mesh);
+        let shape_smoothing = shape_smoothing(config, &laplacian, edge, &framing)?;
         Ok(Self {
             thickness: thickness(config, mesh, &framing)?,
             renderer,
@@ -272,11 +271,11 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
             laplacian,
             material: Material::default(),
             volume: job.input_volume,
-            detail,
+            shape_smoothing,
             orientation: job
                 .orientation
                 .map(|field| OrientationGuide::new(field.to_vec(), config.rotations(true))),
-            edge: mean_edge_length(mesh),
+            edge,
         })
     }
 
@@ -317,7 +316,10 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
                     None => vec![depth; self.job.mesh.positions.len()],
                 }
             }),
-            detail: self.detail.as_ref(),
+            shape: self.shape_smoothing.as_ref().map(|smoothing| ShapeBound {
+                smoothing,
+                bound: config.shape_bound * self.framing.pixel(config.finest_render_size()),
+            }),
         }
     }
 
@@ -400,6 +402,23 @@ fn thickness(config: &Config, mesh: &Mesh, framing: &Framing) -> Result<Option<V
         radius,
         framing.pixel(finest),
     )?))
+}
+
+/// S = (I + λ_s L)⁻¹ of the shape bound, λ_s = (s / ℓ)² for a scale of s pixels of the finest
+/// render and a mean edge of ℓ pixels: the screened Poisson kernel of (I + λL) decays over
+/// about √λ edges, so S keeps what is smoother than s pixels.
+fn shape_smoothing(
+    config: &Config,
+    laplacian: &SparseMatrix,
+    edge: f32,
+    framing: &Framing,
+) -> Result<Option<SmoothingOperator>> {
+    if config.shape_scale <= 0.0 {
+        return Ok(None);
+    }
+    let edge_pixels = edge / framing.pixel(config.finest_render_size());
+    let lambda = f64::from(config.shape_scale / edge_pixels).powi(2);
+    Ok(Some(SmoothingOperator::new(laplacian.clone(), lambda)?))
 }
 
 /// The views needed by every stage and level.
