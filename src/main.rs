@@ -366,12 +366,8 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
     let held_out = &summary.held_out;
     eprintln!(
         "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
-         lower = closer to the style); silhouette change {:.1}% (0 = the same outline)",
-        held_out.views,
-        held_out.input,
-        held_out.output,
-        held_out.ratio,
-        100.0 * held_out.silhouette_change
+         lower = closer to the style)",
+        held_out.views, held_out.input, held_out.output, held_out.ratio
     );
 }
 
@@ -463,11 +459,7 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
         let held_out = record
             .held_out
             .map_or("kept from an earlier run".to_string(), |h| {
-                format!(
-                    "held-out ratio {:.3}, silhouette change {:.1}%",
-                    h.ratio,
-                    100.0 * h.silhouette_change
-                )
+                format!("held-out ratio {:.3}", h.ratio)
             });
         let volume = volume_change(record.volume_before, record.volume_after);
         eprintln!(

@@ -629,32 +629,3 @@ fn a_progress_that_stops_the_run_gets_the_outputs_so_far() {
     let plain = run(&options).unwrap();
     assert!(!plain.stopped_early);
 }
-
-/// The silhouette change is 0 for the same mesh and 1 − 1/s² for a sphere scaled by s (its
-/// orthographic outline's area grows by s², and the smaller disc lies inside the larger).
-#[test]
-fn the_silhouette_change_measures_how_far_the_outline_moved() {
-    use meshstyle_app::stylize::evaluate::silhouette_change;
-    use meshstyle_app::stylize::views::{Framing, fixed_directions};
-    use meshstyle_gpu::{CpuRenderer, Scene};
-    let sphere = meshstyle_geom::shapes::icosphere(4);
-    let opposite = meshstyle_geom::topology::opposite_across_edges(&sphere.triangles);
-    let mut larger = sphere.clone();
-    larger.positions.iter_mut().for_each(|p| *p *= 1.1);
-    let framing = Framing::of(&larger.positions);
-    let views = framing.views(&fixed_directions(3), 96);
-    let change = |mesh: &meshstyle_geom::Mesh| {
-        let (a, b) = (
-            Scene::of_mesh(&sphere, &opposite),
-            Scene::of_mesh(mesh, &opposite),
-        );
-        silhouette_change(&CpuRenderer, &a, &b, &views).unwrap()
-    };
-    assert_eq!(change(&sphere), 0.0);
-    let expected = 1.0 - 1.0 / (1.1f64 * 1.1);
-    let measured = change(&larger);
-    assert!(
-        (measured - expected).abs() < 0.02,
-        "silhouette change {measured}, expected {expected}"
-    );
-}

@@ -1,7 +1,7 @@
 //! The style loss of rendered views (Eq. 2 over the mesh's pixels), for the iterations'
 //! gradients, for the fixed evaluation views of every level, and for the held-out measure of a
 //! result: the neural-neighbour distance over the mesh's own pixels on fixed views the
-//! optimisation never uses, and how far the outline moved on those views.
+//! optimisation never uses.
 
 use anyhow::Result;
 use meshstyle_gpu::style::{PixelWeights, StyleBackend};
@@ -151,32 +151,6 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
             .expect("coverage weights without the background");
         total += covered_distance(style, target, layers, &input.image, weights)?;
     }
-    Ok(total / views.len().max(1) as f64)
-}
-
-/// How much the outline moved from `before` to `after`: 1 − |A ∩ B| / |A ∪ B| of the pixel
-/// sets A and B the two scenes cover, averaged over `views` (0: the same silhouettes). Relief
-/// a pixel deep frays an outline by a few percent; a shape flattened or swollen moves it more.
-pub fn silhouette_change<R: DifferentiableRenderer>(
-    renderer: &R,
-    before: &Scene,
-    after: &Scene,
-    views: &[View],
-) -> Result<f64> {
-    let coverages = |scene: &Scene| -> Result<Vec<Vec<bool>>> {
-        let rendered = renderer.render(scene, views, &Material::default())?;
-        Ok(rendered.iter().map(|r| renderer.coverage(r)).collect())
-    };
-    let (a, b) = (coverages(before)?, coverages(after)?);
-    let total: f64 = a
-        .iter()
-        .zip(&b)
-        .map(|(a, b)| {
-            let both = a.iter().zip(b).filter(|(a, b)| **a && **b).count();
-            let either = a.iter().zip(b).filter(|(a, b)| **a || **b).count();
-            1.0 - both as f64 / either.max(1) as f64
-        })
-        .sum();
     Ok(total / views.len().max(1) as f64)
 }
 

@@ -346,9 +346,6 @@ pub struct HeldOut {
     pub output: f64,
     /// output / input: 1 is no change, lower is closer to the style.
     pub ratio: f64,
-    /// How far the outline moved on the same views ([`evaluate::silhouette_change`]): a
-    /// measure of the shape kept, 0 for the same silhouettes.
-    pub silhouette_change: f64,
 }
 
 fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
@@ -376,23 +373,18 @@ fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
     )?;
     let framing = Framing::of(&before.positions);
     let views = framing.views(&fixed_directions(config.held_out_views), size);
-    let (before_opposite, after_opposite) = (
-        opposite_across_edges(&before.triangles),
-        opposite_across_edges(&after.triangles),
-    );
-    let before = Scene::of_mesh(before, &before_opposite);
-    let after = Scene::of_mesh(after, &after_opposite);
-    let distance = |scene: &Scene| {
-        evaluate::held_out_distance(renderer, style_backend, &target, &layers, scene, &views)
+    let distance = |mesh: &Mesh| {
+        let opposite = opposite_across_edges(&mesh.triangles);
+        let scene = Scene::of_mesh(mesh, &opposite);
+        evaluate::held_out_distance(renderer, style_backend, &target, &layers, &scene, &views)
     };
-    let (input, output) = (distance(&before)?, distance(&after)?);
+    let (input, output) = (distance(before)?, distance(after)?);
     Ok(HeldOut {
         views: config.held_out_views,
         size,
         input,
         output,
         ratio: output / input,
-        silhouette_change: evaluate::silhouette_change(renderer, &before, &after, &views)?,
     })
 }
 
