@@ -299,6 +299,14 @@ const DRAFT_RELIEF_DEPTH: f32 = 2.0;
 /// carve through a bunny's ears or a camel's legs at 128 px.
 const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 
+/// The shape bound of `draft` and `tiny`, in pixels of the finest render: what is smoother than
+/// 10 px moves at most 1 px, the relief under it up to `DRAFT_RELIEF_DEPTH`. Unbounded, the loss
+/// flattens whole flanks into planes (Spot's body, the elephant's haunch); bounded they stay
+/// round, and the judge's fg_ratio moves by −0.010 to +0.005 on the five pairs (README,
+/// "The shape kept").
+const DRAFT_SHAPE_SCALE: f32 = 10.0;
+const DRAFT_SHAPE_BOUND: f32 = 1.0;
+
 /// The step size at the end of each `draft` and `tiny` level, as a fraction of the level's rate:
 /// the steps that follow one view's noisy gradient shrink as the level ends, so the relief the
 /// views agree on stays (the judge's fg_ratio on the five pairs: −0.011 to +0.002,
@@ -410,12 +418,16 @@ pub fn preset(name: &str) -> Result<Config> {
             subdivide: Subdivide::AutoForStyle,
             relief_depth: DRAFT_RELIEF_DEPTH,
             relief_thickness_share: DRAFT_THICKNESS_SHARE,
+            shape_scale: DRAFT_SHAPE_SCALE,
+            shape_bound: DRAFT_SHAPE_BOUND,
             final_rate: DRAFT_FINAL_RATE,
             ..base(128, draft_levels(100, 600))
         },
         "tiny" => Config {
             relief_depth: DRAFT_RELIEF_DEPTH,
             relief_thickness_share: DRAFT_THICKNESS_SHARE,
+            shape_scale: DRAFT_SHAPE_SCALE,
+            shape_bound: DRAFT_SHAPE_BOUND,
             final_rate: DRAFT_FINAL_RATE,
             ..base(64, draft_levels(8, 8))
         },
