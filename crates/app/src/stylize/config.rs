@@ -300,10 +300,10 @@ const DRAFT_RELIEF_DEPTH: f32 = 2.0;
 const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 
 /// The shape bound of `draft` and `tiny`, in pixels of the finest render: what is smoother than
-/// 10 px moves at most 1 px, the relief under it up to `DRAFT_RELIEF_DEPTH`. Unbounded, the loss
-/// flattens whole flanks into planes (Spot's body, the elephant's haunch); bounded they stay
-/// round, and the judge's fg_ratio moves by −0.010 to +0.005 on the five pairs (README,
-/// "The shape kept").
+/// 10 px moves at most 1 px, the relief under it up to `DRAFT_RELIEF_DEPTH`. It trims the 4–6%
+/// of vertices whose smooth displacement went further (the elephant's haunch stays round rather
+/// than a slab), and the judge's fg_ratio moves by −0.010 to +0.005 on the five pairs
+/// (README, "The shape kept").
 const DRAFT_SHAPE_SCALE: f32 = 10.0;
 const DRAFT_SHAPE_BOUND: f32 = 1.0;
 
