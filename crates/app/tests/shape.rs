@@ -221,7 +221,7 @@ fn the_volume_constraint_restores_the_input_volume_without_moving_pins() {
     let mut constraints = keeping_volume(&sphere);
     let before = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
     for _ in 0..3 {
-        constraints.project(&op, &mask, &mut u, &mut x);
+        constraints.project(&op, &mask, &mut u, &mut x, true);
     }
     let after = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
     assert!(
@@ -257,7 +257,7 @@ fn the_volume_constraint_holds_over_steps_that_share_a_direction() {
         }
         let pinned = u.clone();
         let mut x = op.from_param(&u);
-        constraints.project(&op, &mask, &mut u, &mut x);
+        constraints.project(&op, &mask, &mut u, &mut x, true);
         let error = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
         assert!(error < 1e-5, "step {step}: volume error {error}");
         for i in (0..n).filter(|i| mask[*i] == 1.0) {
@@ -286,7 +286,7 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
         depth: Some(depth.clone()),
         shape: None,
     };
-    constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
+    constraints.project(&op, &vec![0.0; n], &mut u, &mut x, true);
     for ((p, q), d) in x.iter().zip(&sphere.positions).zip(&depth) {
         assert!(
             p.distance(*q) <= d + 1e-5,
@@ -343,7 +343,7 @@ fn shape_bounded(amplitude: &dyn Fn(Vec3) -> f32, bound: f32) -> ((f32, f32), (f
     let mut x = displaced_sphere(&sphere, amplitude);
     let before = displacement_size(&x, &sphere.positions);
     let mut u = op.to_param(&x);
-    constraints.project(&op, &vec![0.0; n], &mut u, &mut x);
+    constraints.project(&op, &vec![0.0; n], &mut u, &mut x, true);
     let after = displacement_size(&x, &sphere.positions);
     let back = op.solve(&u);
     let drift = back

@@ -29,8 +29,8 @@ impl ShapeConstraints<'_> {
     /// Projects (u, x = M⁻¹u) onto the constraints, leaving the pinned parameters (`mask` = 1)
     /// where they are. One set of constraints serves one level, whose `mask` is fixed.
     ///
+    /// Shape (where `shape_due`; it costs a solve): see [`ShapeBound::apply`].
     /// Volume: see [`VolumeConstraint::project`].
-    /// Shape: see [`ShapeBound::apply`].
     /// Depth: x clamped to the ball of radius `depth[i]` about x₀, then u = M x.
     pub fn project(
         &mut self,
@@ -38,8 +38,10 @@ impl ShapeConstraints<'_> {
         mask: &[f32],
         u: &mut [Vec3],
         x: &mut [Vec3],
+        shape_due: bool,
     ) {
         if let Some(shape) = &self.shape
+            && shape_due
             && shape.apply(self.input, x)
         {
             u.copy_from_slice(&operator.to_param(x));

@@ -525,8 +525,9 @@ impl Parameter<'_> {
 
     /// Iteration m's AdamW step on u with M⁻¹ g (Eq. 4); temporal coherency blends the
     /// displacement d = u − u₀ towards the previous frame's (Eq. 5); the mask pins u
-    /// (Algorithm 1, line 13); x is solved and the shape constraints projected.
-    fn step(&mut self, gradient: &[Vec3], m: usize) {
+    /// (Algorithm 1, line 13); x is solved and the shape constraints projected, the shape bound
+    /// every [`SHAPE_BOUND_EVERY`] steps and at the `last`.
+    fn step(&mut self, gradient: &[Vec3], m: usize, last: bool) {
         let gradient_u = self.operator.gradient_to_param(gradient);
         self.adam.update(
             &mut self.u,
@@ -544,11 +545,23 @@ impl Parameter<'_> {
         pin(&mut self.u, &self.origin, &self.mask);
         self.solve();
         if let Some(constraints) = &mut self.constraints {
-            constraints.project(self.operator, &self.mask, &mut self.u, &mut self.x);
+            let shape_due = (m + 1) % SHAPE_BOUND_EVERY == 0 || last;
+            constraints.project(
+                self.operator,
+                &self.mask,
+                &mut self.u,
+                &mut self.x,
+                shape_due,
+            );
             self.pin_user();
         }
     }
 }
+
+/// How often the shape bound is applied: it costs a sparse solve, which at 600K vertices made an
+/// iteration 0.26 s (35%) longer when applied at every step; between applications the steps
+/// (0.2% of the radius, a fraction of a pixel) cannot take the smooth part far past the bound.
+const SHAPE_BOUND_EVERY: usize = 4;
 
 /// Runs one level of one stage from `state`; returns the new state, the level's record and
 /// whether the progress stopped the run.
@@ -592,7 +605,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         let (loss, gradient) = descent_direction(plan, setup, &current, &views, &mut seed)
             .with_context(|| format!("{label}, iteration {}", m + 1))?;
         parameter.rate = rate * config.rate_factor(m, iterations);
-        parameter.step(&gradient, m);
+        parameter.step(&gradient, m, m + 1 == iterations);
         losses.push(loss);
         flow = plan
             .progress
