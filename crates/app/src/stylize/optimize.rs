@@ -545,7 +545,7 @@ impl Parameter<'_> {
         pin(&mut self.u, &self.origin, &self.mask);
         self.solve();
         if let Some(constraints) = &mut self.constraints {
-            let shape_due = (m + 1) % SHAPE_BOUND_EVERY == 0 || last;
+            let shape_due = (m + 1).is_multiple_of(SHAPE_BOUND_EVERY) || last;
             constraints.project(
                 self.operator,
                 &self.mask,
