@@ -302,8 +302,8 @@ const DRAFT_THICKNESS_SHARE: f32 = 0.2;
 /// The shape bound of `draft` and `tiny`, in pixels of the finest render: what is smoother than
 /// 10 px moves at most 1 px, the relief under it up to `DRAFT_RELIEF_DEPTH`. It trims the 4–6%
 /// of vertices whose smooth displacement went further (the elephant's haunch stays round rather
-/// than a slab), and the judge's fg_ratio moves by −0.010 to +0.005 on the five pairs
-/// (README, "The shape kept").
+/// than a slab), and the judge's fg_ratio moves by −0.003 to +0.006 on four of the issue's
+/// pairs (README, "The shape kept").
 const DRAFT_SHAPE_SCALE: f32 = 10.0;
 const DRAFT_SHAPE_BOUND: f32 = 1.0;
 
