@@ -392,9 +392,11 @@ fn thickness(config: &Config, mesh: &Mesh, framing: &Framing) -> Result<Option<V
     if config.relief_depth <= 0.0 || config.relief_thickness_share <= 0.0 {
         return Ok(None);
     }
-    let sizes = (0..config.levels.len()).map(|l| config.render_size(l));
-    let coarsest = sizes.clone().min().unwrap_or(config.resolution);
-    let finest = sizes.max().unwrap_or(config.resolution);
+    let coarsest = (0..config.levels.len())
+        .map(|l| config.render_size(l))
+        .min()
+        .unwrap_or(config.resolution);
+    let finest = config.finest_render_size();
     let radius = config.relief_depth * framing.pixel(coarsest) / config.relief_thickness_share;
     Ok(Some(local_thickness(
         &mesh.positions,
