@@ -187,6 +187,11 @@ struct StylizeArgs {
     /// auto:style).
     #[arg(long, value_name = "N|auto|auto:N|auto:style")]
     subdivide: Option<Subdivide>,
+    /// The size of the style's features on the surface, as a multiple of the preset's: the
+    /// style image is resized to this × the render size (default 1; 2 carves them twice as
+    /// large).
+    #[arg(long, value_name = "S")]
+    style_scale: Option<f32>,
     /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):
     /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the
     /// mesh's centre), curl:SCALE[,SEED] (curl noise, features SCALE × the mesh's radius) or
@@ -232,6 +237,7 @@ impl StylizeArgs {
             format: self.format,
             weights: self.weights,
             subdivide: self.subdivide,
+            style_scale: self.style_scale,
             palette_matching: !self.no_palette_matching,
             orientation: self.orientation,
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },

@@ -412,10 +412,6 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             vec!["--weights", "/no/weights.safetensors"],
             "/no/weights.safetensors",
         ),
-        (
-            vec!["--stages", "displacement,color", "--format", "stl"],
-            "cannot be written as .stl, which holds none",
-        ),
     ];
     for (extra, expected) in cases {
         assert_fails_before_work(&out, &extra, expected);

@@ -129,17 +129,17 @@ pub const MIN_STYLE_SIDE: u32 = 32;
 /// interpolation blur, so a level whose renders are larger uses the style at this size.
 pub const MAX_UPSCALE: u32 = 2;
 
-/// The long side a style image takes at a level whose renders are `render_size` px: the render
-/// size, or more for a long narrow image whose short side would fall under [`MIN_STYLE_SIDE`]
-/// (a 3000 × 200 strip at 64 px renders is used at 480 × 32, not 64 × 4); capped at
-/// [`MAX_UPSCALE`]× the image's own long side (Table 1's 1500 px renders of Spot with the
-/// 665 px Great Wave use it at 1330 px).
-pub fn style_long_side(image: &RgbImage, render_size: u32) -> u32 {
+/// The long side a style image takes at a level whose style size is `size` px (the render
+/// size × `style_scale`, [`crate::stylize::config::Config::style_size`]): that size, or more for a
+/// long narrow image whose short side would fall under [`MIN_STYLE_SIDE`] (a 3000 × 200 strip
+/// at 64 px is used at 480 × 32, not 64 × 4); capped at [`MAX_UPSCALE`]× the image's own long
+/// side (Table 1's 1500 px renders of Spot with the 665 px Great Wave use it at 1330 px).
+pub fn style_long_side(image: &RgbImage, size: u32) -> u32 {
     let (w, h) = image.dimensions();
     let (long, short) = (u64::from(w.max(h)), u64::from(w.min(h).max(1)));
     let narrow = (u64::from(MIN_STYLE_SIDE) * long).div_ceil(short);
     let cap = u64::from(MAX_UPSCALE) * long;
-    u64::from(render_size).max(narrow).min(cap) as u32
+    u64::from(size).max(narrow).min(cap) as u32
 }
 
 /// The most rotated copies a style set may have.
@@ -228,14 +228,14 @@ fn bilinear(map: &FeatureMap, c: usize, x: f64, y: f64) -> f32 {
     top + (bottom - top) * fy
 }
 
-/// Checks, without resizing, that `image` can make a style set for renders of `render_size`
-/// px with `rotations` copies: 1 to [`MAX_ROTATIONS`] rotations, and each copy with a short
-/// side of at least [`MIN_STYLE_SIDE`] at [`style_long_side`].
-pub fn check_style_size(image: &RgbImage, render_size: u32, rotations: usize) -> Result<()> {
+/// Checks, without resizing, that `image` can make a style set of style size `size` px with
+/// `rotations` copies: 1 to [`MAX_ROTATIONS`] rotations, and each copy with a short side of
+/// at least [`MIN_STYLE_SIDE`] at [`style_long_side`].
+pub fn check_style_size(image: &RgbImage, size: u32, rotations: usize) -> Result<()> {
     if !(1..=MAX_ROTATIONS).contains(&rotations) {
         bail!("style rotations must be between 1 and {MAX_ROTATIONS}, not {rotations}");
     }
-    let long_side = style_long_side(image, render_size);
+    let long_side = style_long_side(image, size);
     let scaled = scaled_size(image.dimensions(), long_side);
     let (sw, sh) = (0..rotations)
         .map(|k| rotated_size(scaled, k, rotations))
@@ -268,12 +268,12 @@ pub fn check_style_size(image: &RgbImage, render_size: u32, rotations: usize) ->
 /// rotation k when an orientation field weights them per pixel.
 pub fn style_set(
     image: &RgbImage,
-    render_size: u32,
+    size: u32,
     rotations: usize,
     per_rotation_groups: bool,
 ) -> Result<(Vec<FeatureMap>, Vec<usize>)> {
-    check_style_size(image, render_size, rotations)?;
-    let scaled = resized(image, style_long_side(image, render_size));
+    check_style_size(image, size, rotations)?;
+    let scaled = resized(image, style_long_side(image, size));
     let base = to_feature_map(&scaled);
     let images: Vec<FeatureMap> = (0..rotations)
         .map(|k| rotate_valid(&base, std::f64::consts::TAU * k as f64 / rotations as f64))

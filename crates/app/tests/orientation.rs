@@ -83,6 +83,7 @@ fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh
         format: None,
         weights: None,
         subdivide: None,
+        style_scale: None,
         palette_matching: true,
         orientation: Some(orientation.parse::<OrientationSpec>().unwrap()),
         progress: Mode::Quiet,

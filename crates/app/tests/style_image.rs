@@ -6,6 +6,7 @@ use meshstyle_app::style_image::{
     FLAT_WINDOW, default_style, flat_share, load_style, resized, rotate_valid, style_set,
     to_feature_map,
 };
+use meshstyle_app::stylize::config::{apply_toml, preset};
 use meshstyle_gpu::style::rotate90;
 use meshstyle_gpu::vgg::FeatureMap;
 
@@ -259,4 +260,33 @@ fn transparent_style_pixels_are_composited_over_white() {
         .unwrap();
     // (0.5 + 0.5, 0.5, 0.5) linear, in sRGB.
     assert_eq!(load_style(&exr).unwrap().get_pixel(0, 0).0, [255, 188, 188]);
+}
+
+#[test]
+fn the_style_scale_sizes_the_style_set() {
+    let scaled = |scale: f32| {
+        let text = format!("style_scale = {scale}");
+        apply_toml(&preset("tiny").unwrap(), &text, "scale.toml").unwrap()
+    };
+    // Twice the 64 px render: the Great Wave (665 × 450) at 128 × 87 instead of 64 × 43.
+    let config = scaled(2.0);
+    assert_eq!(config.style_size(64), 128);
+    let (wave, _) = style_set(&default_style(), config.style_size(64), 1, false).unwrap();
+    assert_eq!((wave[0].width, wave[0].height), (128, 87));
+    // A quarter: 16 px, raised to the short side relu4 needs, as for a narrow image.
+    let (small, _) = style_set(&default_style(), scaled(0.25).style_size(64), 1, false).unwrap();
+    assert_eq!((small[0].width, small[0].height), (48, 32));
+    for bad in ["0", "-1", "nan"] {
+        let error = apply_toml(
+            &preset("tiny").unwrap(),
+            &format!("style_scale = {bad}"),
+            "s.toml",
+        )
+        .unwrap_err();
+        let message = format!("{error:#}");
+        assert!(
+            message.contains("s.toml") && message.contains("style_scale"),
+            "{message}"
+        );
+    }
 }

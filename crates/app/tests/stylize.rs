@@ -40,6 +40,7 @@ fn options(out: &Path) -> Options {
         format: None,
         weights: None,
         subdivide: None,
+        style_scale: None,
         palette_matching: true,
         orientation: None,
         progress: Mode::Quiet,

@@ -106,6 +106,20 @@ impl Welding {
         }
     }
 
+    /// Per-vertex `values` of the input's numbering averaged over each welded vertex's inputs
+    /// (for values that belong to the faces around a vertex, such as an STL facet's colour,
+    /// rather than to the vertex itself).
+    pub fn mean(&self, values: &[Vec3]) -> Vec<Vec3> {
+        let mut sums = vec![(Vec3::ZERO, 0u32); self.kept.len()];
+        for (&welded, value) in self.merged_into.iter().zip(values) {
+            if welded != UNUSED {
+                let sum = &mut sums[welded as usize];
+                *sum = (sum.0 + *value, sum.1 + 1);
+            }
+        }
+        sums.into_iter().map(|(sum, n)| sum / n as f32).collect()
+    }
+
     /// Per-vertex `values` of the input's numbering, at the kept vertices.
     pub fn values(&self, values: &[f32]) -> Vec<f32> {
         self.kept.iter().map(|&v| values[v as usize]).collect()

@@ -141,6 +141,70 @@ fn stl_binary_and_ascii_are_welded_into_the_surface() {
     assert_eq!(tetra.positions.len(), 4);
 }
 
+/// A binary STL of `facets` (corner triples) with the given attribute words and header.
+fn binary_stl(header: &[u8], facets: &[([Vec3; 3], u16)]) -> Vec<u8> {
+    let mut bytes = vec![b' '; 80];
+    bytes[..header.len()].copy_from_slice(header);
+    bytes.extend_from_slice(&(facets.len() as u32).to_le_bytes());
+    for (corners, attribute) in facets {
+        for p in std::iter::once(Vec3::ZERO).chain(corners.iter().copied()) {
+            p.to_array()
+                .iter()
+                .for_each(|x| bytes.extend_from_slice(&x.to_le_bytes()));
+        }
+        bytes.extend_from_slice(&attribute.to_le_bytes());
+    }
+    bytes
+}
+
+/// Binary STL's two colour conventions are read, each vertex the mean of its facets' colours;
+/// a file without either has no colours; a coloured mesh written as STL reads back with them.
+#[test]
+fn stl_facet_colours_are_read_in_both_conventions_and_written() {
+    let (a, b, c, d) = (Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0));
+    let quad = |first: u16, second: u16| [([a, b, c], first), ([b, d, c], second)];
+    let color_at = |mesh: &Mesh, p: Vec3| {
+        let v = mesh.positions.iter().position(|&q| q == p).unwrap();
+        mesh.colors.as_ref().unwrap()[v]
+    };
+    let near = |x: Vec3, y: Vec3| (x - y).abs().max_element() < 1e-6;
+    // VisCAM: bit 15 marks a valid colour, red in bits 10–14. Red and blue facets: the
+    // corners they share are purple.
+    let red = 0x8000 | (31 << 10);
+    let viscam = io::stl::parse(
+        &binary_stl(b"", &quad(red, 0x8000 | 31)),
+        Path::new("v.stl"),
+    );
+    let viscam = viscam.unwrap();
+    assert!(near(color_at(&viscam, a), Vec3::X));
+    assert!(near(color_at(&viscam, d), Vec3::Z));
+    assert!(near(color_at(&viscam, b), Vec3::new(0.5, 0.0, 0.5)));
+    // Magics: the part's colour after COLOR= in the header, for facets with bit 15 set; a
+    // facet with it clear has its own, red in bits 0–4.
+    let header = [b"COLOR=".as_slice(), &[0, 255, 0, 255]].concat();
+    let magics = io::stl::parse(&binary_stl(&header, &quad(31, 0x8000)), Path::new("m.stl"));
+    let magics = magics.unwrap();
+    assert!(near(color_at(&magics, a), Vec3::X));
+    assert!(near(color_at(&magics, d), Vec3::Y));
+    // Neither convention: no colours.
+    let plain = io::stl::parse(&binary_stl(b"", &quad(0, 0)), Path::new("p.stl")).unwrap();
+    assert_eq!(plain.colors, None);
+    // Written and read back: a uniformly coloured sphere keeps its colour to 5 bits.
+    let mut sphere = shapes::icosphere(2);
+    let orange = Vec3::new(1.0, 0.5, 0.25);
+    sphere.colors = Some(vec![orange; sphere.positions.len()]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.stl");
+    write_mesh(&path, &sphere, Format::Stl).unwrap();
+    let back = read_mesh(&path).unwrap();
+    let colors = back.colors.expect("colours read back");
+    assert!(
+        colors
+            .iter()
+            .all(|c| (*c - orange).abs().max_element() <= 0.5 / 31.0)
+    );
+}
+
 #[test]
 fn gltf_and_glb_round_trip() {
     let dir = tempfile::tempdir().unwrap();

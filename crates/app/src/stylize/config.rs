@@ -182,6 +182,11 @@ pub struct Config {
     /// each pixel weighs the copies by how well their direction matches the field; without
     /// one, K > 1 just enlarges the style set.
     pub orientation_rotations: Option<usize>,
+    /// The size of the style's features on the surface, as a multiple of the default: at every
+    /// level the style image is resized to a long side of `style_scale` × the render size
+    /// ([`Config::style_size`]), so 2 carves cells, strokes and cracks twice as large, and
+    /// features too fine for the render (a one-pixel outline at 1) become relief.
+    pub style_scale: f32,
     /// Keep at most this many style feature columns per layer (0: all).
     pub max_style_columns: usize,
     /// Evaluate the loss on at most this many render columns per layer (0: all).
@@ -357,6 +362,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         layers: ["relu2_1", "relu3_1", "relu4_1"].map(String::from).to_vec(),
         loss: LossChoice::Nn,
         orientation_rotations: None,
+        style_scale: 1.0,
         max_style_columns: 16_384,
         max_render_columns: 16_384,
         uniform_adam: false,
@@ -561,6 +567,9 @@ impl Config {
                 self.relief_thickness_share
             );
         }
+        if !(self.style_scale > 0.0 && self.style_scale.is_finite()) {
+            bail!("style_scale must be > 0, got {}", self.style_scale);
+        }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);
         }
@@ -624,5 +633,12 @@ impl Config {
     /// The render size of level `l`, in pixels.
     pub fn render_size(&self, l: usize) -> u32 {
         (self.resolution as f32 * self.levels[l].scale).round() as u32
+    }
+
+    /// The size the style image is resized for, with renders of `render_size` px: `style_scale`
+    /// × the render size ([`crate::style_image::style_long_side`] adjusts it for narrow
+    /// images and caps the upscaling).
+    pub fn style_size(&self, render_size: u32) -> u32 {
+        ((render_size as f32 * self.style_scale).round() as u32).max(1)
     }
 }

@@ -85,6 +85,8 @@ pub struct Options {
     pub weights: Option<PathBuf>,
     /// Overrides the config's `subdivide`.
     pub subdivide: Option<config::Subdivide>,
+    /// Overrides the config's `style_scale`.
+    pub style_scale: Option<f32>,
     /// `false` turns the palette matching of the colour stage off whatever the config says.
     pub palette_matching: bool,
     /// The orientation field that steers the style's direction (Sec. 3.3).
@@ -167,6 +169,9 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     if let Some(subdivide) = options.subdivide {
         config.subdivide = subdivide;
     }
+    if let Some(scale) = options.style_scale {
+        config.style_scale = scale;
+    }
     config.palette_matching &= options.palette_matching;
     config.validate()?;
     Ok(config)
@@ -210,17 +215,9 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     Ok(())
 }
 
-/// The format a run writes (`--format`, else the input's), checked to hold what the run makes:
-/// a colour stage's colours would be lost in STL.
-pub(crate) fn output_format(options: &Options, config: &Config, input: Format) -> Result<Format> {
-    let format = options.format.unwrap_or(input);
-    if config.stages.contains(&Stage::Color) && !format.holds_colors() {
-        bail!(
-            "the colour stage's vertex colours cannot be written as .{}, which holds none: pass              --format obj, ply, off, gltf or glb, or leave the colour stage out",
-            format.extension()
-        );
-    }
-    Ok(format)
+/// The format a run writes: `--format`, else the input's.
+pub(crate) fn output_format(options: &Options, input: Format) -> Format {
+    options.format.unwrap_or(input)
 }
 
 fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
@@ -358,7 +355,7 @@ fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
     let config = job.config;
     let size = config.finest_render_size().min(HELD_OUT_MAX_SIZE);
     let layers = config.layer_indices()?;
-    let (images, groups) = style_set(job.style, size, 1, false)?;
+    let (images, groups) = style_set(job.style, config.style_size(size), 1, false)?;
     // Every render column, so that the distance is over all of the mesh's pixels.
     let subsample = Subsample {
         max_render_columns: None,
@@ -508,7 +505,7 @@ fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, S
     };
     for l in 0..config.levels.len() {
         let rotations = config.rotations(options.orientation.is_some());
-        check_style_size(&style, config.render_size(l), rotations)
+        check_style_size(&style, config.style_size(config.render_size(l)), rotations)
             .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
     }
     Ok((style, style_name))
@@ -517,7 +514,7 @@ fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, S
 /// `config` with `subdivide = "auto:style"` settled for `style` as the finest level sees it.
 fn settle_subdivision(mut config: Config, style: &RgbImage) -> Config {
     if config.subdivide == Subdivide::AutoForStyle {
-        let long_side = style_long_side(style, config.finest_render_size());
+        let long_side = style_long_side(style, config.style_size(config.finest_render_size()));
         let share = flat_share(&resized(style, long_side));
         config.subdivide = config.subdivide.for_style(share);
     }
@@ -627,7 +624,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     warnings
         .iter()
         .for_each(|warning| progress.warning(warning));
-    let format = output_format(options, &config, input_format)?;
+    let format = output_format(options, input_format);
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &config)?;

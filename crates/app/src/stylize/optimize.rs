@@ -369,7 +369,7 @@ impl<T> LevelCache<T> {
             });
         }
         if self.targets[l].is_none() {
-            let size = config.render_size(l);
+            let size = config.style_size(config.render_size(l));
             let guided = plan.orientation.is_some();
             let (images, groups) =
                 style_set(plan.job.style, size, config.rotations(guided), guided)

@@ -254,7 +254,7 @@ impl Loaded {
             welding,
             winding,
             framing,
-            format: output_format(options, config, input_format)?,
+            format: output_format(options, input_format),
             frames,
             refinements,
             range,

@@ -27,7 +27,7 @@ pub enum Format {
     Ply,
     /// Geomview OFF (ASCII).
     Off,
-    /// STL (read ASCII or binary, written binary; no colours).
+    /// STL (read ASCII or binary, written binary; colours per facet, 5 bits a channel).
     Stl,
     /// glTF JSON with an embedded buffer.
     Gltf,
@@ -55,11 +55,6 @@ impl Format {
                 ext,
             }),
         }
-    }
-
-    /// Whether the format stores per-vertex colours (all but STL do).
-    pub fn holds_colors(self) -> bool {
-        self != Self::Stl
     }
 
     /// The usual file extension.

@@ -2,10 +2,19 @@
 //!
 //! The corners are welded by bitwise-equal position ([`Welding`]), so the surface reads back as
 //! one piece: STL has no other way to say that two facets meet. Facet normals are ignored (the
-//! winding is the corners' order) and so are the binary format's attribute bytes. A file is
-//! binary when its length is exactly 84 + 50 × its facet count, whatever its header says
-//! (binary exporters often begin the header with `solid`), and ASCII otherwise when it begins
-//! with `solid`. Written as binary, with each facet's unit normal; STL holds no colours.
+//! winding is the corners' order). A file is binary when its length is exactly 84 + 50 × its
+//! facet count, whatever its header says (binary exporters often begin the header with
+//! `solid`), and ASCII otherwise when it begins with `solid`. Written as binary, with each
+//! facet's unit normal.
+//!
+//! Colours: binary STL has two de-facto conventions for a facet colour in its 16-bit attribute
+//! word, 5 bits per channel. Materialise Magics puts `COLOR=` and the part's RGBA bytes in the
+//! header; a facet whose bit 15 is clear has its own colour, red in bits 0–4, green 5–9, blue
+//! 10–14, and the others take the part's. VisCAM and SolidView set bit 15 on a facet whose
+//! colour is valid, with red in bits 10–14 and blue in bits 0–4. A file with `COLOR=` is read
+//! the first way, otherwise one with any bit 15 set the second (its other facets white). Each
+//! vertex takes the mean colour of the facets around it. Colours are written the VisCAM way,
+//! each facet the mean of its corners.
 
 use std::path::Path;
 
@@ -22,15 +31,22 @@ const BINARY_FACET: usize = 50;
 
 /// Parses an STL file, ASCII or binary; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
-    let corners = match binary_facet_count(bytes) {
-        Some(count) => binary_corners(bytes, count),
-        None if bytes.trim_ascii_start().starts_with(b"solid") => ascii_corners(bytes, path)?,
+    let (corners, facet_colors) = match binary_facet_count(bytes) {
+        Some(count) => (binary_corners(bytes, count), binary_colors(bytes, count)),
+        None if bytes.trim_ascii_start().starts_with(b"solid") => {
+            (ascii_corners(bytes, path)?, None)
+        }
         None => return Err(not_stl(bytes, path)),
     };
     let facets = (0..corners.len() as u32 / 3).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]);
     let soup = Mesh::new(corners, facets.collect());
     soup.validate(path)?;
-    let mesh = Welding::of(&soup).mesh(&soup);
+    let welding = Welding::of(&soup);
+    let mut mesh = welding.mesh(&soup);
+    mesh.colors = facet_colors.map(|colors| {
+        let corner_colors: Vec<Vec3> = colors.iter().flat_map(|&c| [c; 3]).collect();
+        welding.mean(&corner_colors)
+    });
     mesh.validate(path)?;
     Ok(mesh)
 }
@@ -53,6 +69,53 @@ fn binary_corners(bytes: &[u8], count: usize) -> Vec<Vec3> {
             })
         })
         .collect()
+}
+
+/// The part colour's tag in a Materialise Magics header, followed by its RGBA bytes.
+const MAGICS_COLOR: &[u8] = b"COLOR=";
+/// Bit 15 of a facet's attribute word: VisCAM's "colour valid", Magics' "the part's colour".
+const COLOR_FLAG: u16 = 1 << 15;
+
+/// The binary STL's facet colours in [0, 1] (see the module's doc), if it has any.
+fn binary_colors(bytes: &[u8], count: usize) -> Option<Vec<Vec3>> {
+    let attribute = |t: usize| {
+        let at = BINARY_HEADER + BINARY_FACET * (t + 1) - 2;
+        u16::from_le_bytes([bytes[at], bytes[at + 1]])
+    };
+    let header = &bytes[..80];
+    let part = header
+        .windows(MAGICS_COLOR.len())
+        .position(|w| w == MAGICS_COLOR)
+        .map(|at| &header[at + MAGICS_COLOR.len()..])
+        .filter(|rgba| rgba.len() >= 3)
+        .map(|rgba| Vec3::new(rgba[0].into(), rgba[1].into(), rgba[2].into()) / 255.0);
+    let channel = |word: u16, shift: u16| f32::from((word >> shift) & 31) / 31.0;
+    let colors = match part {
+        Some(part) => (0..count)
+            .map(|t| match attribute(t) {
+                word if word & COLOR_FLAG != 0 => part,
+                word => Vec3::new(channel(word, 0), channel(word, 5), channel(word, 10)),
+            })
+            .collect(),
+        None if (0..count).any(|t| attribute(t) & COLOR_FLAG != 0) => (0..count)
+            .map(|t| match attribute(t) {
+                word if word & COLOR_FLAG != 0 => {
+                    Vec3::new(channel(word, 10), channel(word, 5), channel(word, 0))
+                }
+                _ => Vec3::ONE,
+            })
+            .collect(),
+        None => return None,
+    };
+    Some(colors)
+}
+
+/// A colour in [0, 1] as a VisCAM attribute word: bit 15 set, 5 bits each of red, green, blue.
+fn color_attribute(color: Vec3) -> u16 {
+    let [r, g, b] = color
+        .to_array()
+        .map(|c| (c.clamp(0.0, 1.0) * 31.0).round() as u16);
+    COLOR_FLAG | (r << 10) | (g << 5) | b
 }
 
 /// The corners of an ASCII STL: every `vertex x y z`, checked to come three to a facet.
@@ -111,7 +174,8 @@ fn not_stl(bytes: &[u8], path: &Path) -> GeomError {
     GeomError::parse(path, message)
 }
 
-/// Serialises `mesh` as binary STL: three corners per triangle, with its unit normal.
+/// Serialises `mesh` as binary STL: three corners per triangle, with its unit normal, and its
+/// corners' mean colour where the mesh has colours.
 pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     let mut out = Vec::with_capacity(BINARY_HEADER + BINARY_FACET * mesh.triangles.len());
     let mut header = [b' '; 80];
@@ -127,7 +191,10 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
                 .iter()
                 .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
         }
-        out.extend_from_slice(&0u16.to_le_bytes());
+        let attribute = mesh.colors.as_deref().map_or(0, |colors| {
+            color_attribute(t.iter().map(|&v| colors[v as usize]).sum::<Vec3>() / 3.0)
+        });
+        out.extend_from_slice(&attribute.to_le_bytes());
     }
     out
 }
