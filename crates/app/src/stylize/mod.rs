@@ -611,19 +611,25 @@ fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result
     Ok(mesh_path)
 }
 
-/// Runs `meshstyle stylize` followed by `progress` (the live viewer's, for one), which can
-/// stop the run early: the outputs are then those of the state so far.
-pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
-    let started = Instant::now();
-    let config = resolve_config(options)?;
-    let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
-    let warnings: Vec<String> = far_from_origin(&input)
+/// What the user is told about the input before the run goes on, told through `progress`.
+fn input_warnings(input: &Mesh, mesh_name: &str, progress: &dyn Progress) -> Vec<String> {
+    let warnings: Vec<String> = far_from_origin(input)
         .map(|warning| format!("{mesh_name}: {warning}"))
         .into_iter()
         .collect();
     warnings
         .iter()
         .for_each(|warning| progress.warning(warning));
+    warnings
+}
+
+/// Runs `meshstyle stylize` followed by `progress` (the live viewer's, for one), which can
+/// stop the run early: the outputs are then those of the state so far.
+pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
+    let started = Instant::now();
+    let config = resolve_config(options)?;
+    let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
+    let warnings = input_warnings(&input, &mesh_name, progress);
     let format = output_format(options, input_format);
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
