@@ -184,8 +184,10 @@ pub struct Config {
     pub orientation_rotations: Option<usize>,
     /// The size of the style's features on the surface, as a multiple of the default: at every
     /// level the style image is resized to a long side of `style_scale` × the render size
-    /// ([`Config::style_size`]), so 2 carves cells, strokes and cracks twice as large, and
-    /// features too fine for the render (a one-pixel outline at 1) become relief.
+    /// ([`Config::style_size`]). On draft at 2 the bunny's gravel pebbles come out about twice
+    /// as large, while styles with flat regions (the Great Wave, cells, cracks, brick) give
+    /// larger flat facets rather than their outlines (README, "Stylize"). The loss
+    /// costs about s² as much at the style's side.
     pub style_scale: f32,
     /// Keep at most this many style feature columns per layer (0: all).
     pub max_style_columns: usize,
