@@ -99,6 +99,73 @@ fn off_reads_comments_polygons_colours_and_normals() {
     assert_eq!(floats.colors.unwrap()[0], Vec3::new(1.0, 0.5, 0.0));
 }
 
+/// A binary OFF: `header` (its keyword line), then big-endian words, integers or floats.
+fn binary_off(header: &str, words: &[Word]) -> Vec<u8> {
+    let mut bytes = header.as_bytes().to_vec();
+    for word in words {
+        match word {
+            Word::Int(i) => bytes.extend_from_slice(&i.to_be_bytes()),
+            Word::Float(x) => bytes.extend_from_slice(&x.to_be_bytes()),
+        }
+    }
+    bytes
+}
+
+enum Word {
+    Int(i32),
+    Float(f32),
+}
+
+/// Binary OFF: a coloured, normal-carrying quad with a face colour, a plain triangle, and
+/// truncated or out-of-range files as errors naming the file.
+#[test]
+fn binary_off_reads_like_its_text_form() {
+    use Word::{Float as F, Int as I};
+    let vertex = |x: f32, y: f32, rgb: [f32; 3]| {
+        let [r, g, b] = rgb;
+        [
+            F(x),
+            F(y),
+            F(0.0),
+            F(0.0),
+            F(0.0),
+            F(1.0),
+            F(r),
+            F(g),
+            F(b),
+            F(1.0),
+        ]
+    };
+    let mut words = vec![I(4), I(1), I(0)];
+    words.extend(vertex(0.0, 0.0, [1.0, 0.0, 0.0]));
+    words.extend(vertex(1.0, 0.0, [0.0, 1.0, 0.0]));
+    words.extend(vertex(1.0, 1.0, [0.0, 0.0, 1.0]));
+    words.extend(vertex(0.0, 1.0, [0.5, 0.5, 0.5]));
+    words.extend([I(4), I(0), I(1), I(2), I(3), I(3), F(1.0), F(0.0), F(0.0)]);
+    let quad = binary_off("# a quad\nCNOFF BINARY\n", &words);
+    let quad = io::off::parse(&quad, Path::new("q.off")).unwrap();
+    assert_eq!(quad.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(quad.positions[2], Vec3::new(1.0, 1.0, 0.0));
+    assert_eq!(quad.colors.as_ref().unwrap()[3], Vec3::splat(0.5));
+    let mut words = vec![I(3), I(1), I(0)];
+    words.extend([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0].map(F));
+    words.extend([I(3), I(0), I(1), I(2), I(0)]);
+    let triangle = io::off::parse(&binary_off("OFF BINARY\n", &words), Path::new("t.off"));
+    let triangle = triangle.unwrap();
+    assert_eq!((triangle.triangles.len(), triangle.colors), (1, None));
+    let mut truncated = binary_off("OFF BINARY\n", &words);
+    truncated.truncate(truncated.len() - 6);
+    expect_error(&truncated, "cut.off", |e| {
+        e.to_string()
+            .contains("binary OFF: the file ends inside the faces")
+    });
+    let last = words.len() - 2;
+    words[last] = I(7);
+    expect_error(&binary_off("OFF BINARY\n", &words), "range.off", |e| {
+        matches!(e, GeomError::IndexOutOfRange { index: 7, .. })
+    });
+}
+
 /// STL stores every facet's corners apart; read back, they are welded into the surface, as
 /// the mesh that was written.
 #[test]

@@ -25,7 +25,7 @@ use crate::mesh::{Mesh, Sequence};
 pub enum Format {
     Obj,
     Ply,
-    /// Geomview OFF (ASCII).
+    /// Geomview OFF (read ASCII or binary, written ASCII).
     Off,
     /// STL (read ASCII or binary, written binary; colours per facet, 5 bits a channel).
     Stl,

@@ -4,8 +4,11 @@
 //!
 //! The keyword's prefixes say what follows a vertex's `x y z`: `N` a normal (ignored), then `C`
 //! a colour (`r g b [a]`, integers 0–255 or floats 0–1, alpha ignored). Face colours are
-//! ignored. `#` starts a comment. The 4-D (`4OFF`), n-D (`nOFF`), textured (`STOFF`) and binary
-//! variants are refused with a message. Written as `OFF`, or `COFF` with float colours.
+//! ignored. `#` starts a comment. Binary OFF (`OFF BINARY`, any of the same keywords) is read
+//! by [`binary`]. The 4-D (`4OFF`), n-D (`nOFF`) and textured (`STOFF`) variants are refused
+//! with a message. Written as `OFF`, or `COFF` with float colours.
+
+mod binary;
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -15,8 +18,13 @@ use glam::Vec3;
 use crate::error::{GeomError, Result};
 use crate::mesh::Mesh;
 
-/// Parses OFF text; `path` names the file in errors.
+/// Parses an OFF file, text or binary; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    if let Some((line, keyword, data)) = binary_part(bytes) {
+        let layout = layout_of(keyword)
+            .map_err(|message| GeomError::parse(path, format!("line {line}: {message}")))?;
+        return binary::parse(data, layout, path);
+    }
     let text = String::from_utf8_lossy(bytes);
     let lines: Vec<(usize, &str)> = text
         .lines()
@@ -115,7 +123,6 @@ impl<'a> OffReader<'a> {
         let layout = self.layout(tokens[0], line)?;
         let (line, counts) = match &tokens[1..] {
             [] => self.numbers("the counts")?,
-            ["BINARY", ..] => return Err(self.error(line, "binary OFF is not supported".into())),
             rest => {
                 let counts: std::result::Result<Vec<f64>, _> =
                     rest.iter().map(|t| t.parse::<f64>()).collect();
@@ -132,22 +139,9 @@ impl<'a> OffReader<'a> {
         }
     }
 
-    /// What a keyword, `[C][N]OFF` (C and N in either order), says each vertex carries.
+    /// The layout of the keyword on `line` ([`layout_of`]).
     fn layout(&self, keyword: &str, line: usize) -> Result<Layout> {
-        let prefix = keyword.strip_suffix("OFF").ok_or_else(|| {
-            self.error(line, format!("not an OFF file: it begins with {keyword:?}"))
-        })?;
-        let known = matches!(prefix, "" | "C" | "N" | "CN" | "NC");
-        if !known {
-            return Err(self.error(
-                line,
-                format!("{keyword} is not supported (OFF, COFF, NOFF and CNOFF are)"),
-            ));
-        }
-        Ok(Layout {
-            normal: prefix.contains('N'),
-            colour: prefix.contains('C'),
-        })
+        layout_of(keyword).map_err(|message| self.error(line, message))
     }
 
     /// A vertex line: `x y z`, then a normal and a colour where the layout says.
@@ -204,20 +198,71 @@ impl<'a> OffReader<'a> {
                 let index: i64 = t
                     .parse()
                     .map_err(|_| self.error(line, format!("invalid vertex index {t:?}")))?;
-                if index < 0 || index >= vertex_count as i64 {
-                    return Err(GeomError::IndexOutOfRange {
-                        path: self.path.into(),
-                        triangle: triangles.len(),
-                        index,
-                        count: vertex_count,
-                    });
-                }
-                Ok(index as u32)
+                checked_index(index, vertex_count, triangles.len(), self.path)
             })
             .collect::<Result<Vec<u32>>>()?;
-        triangles.extend((1..corners - 1).map(|k| [indices[0], indices[k], indices[k + 1]]));
+        fan(&indices, triangles);
         Ok(())
     }
+}
+
+/// The line number, keyword and binary data of a binary OFF: one whose first line (after
+/// comments and blank lines) is `KEYWORD BINARY`, the data starting after its newline.
+fn binary_part(bytes: &[u8]) -> Option<(usize, &str, &[u8])> {
+    let mut at = 0;
+    for line in 1.. {
+        let rest = bytes.get(at..).filter(|rest| !rest.is_empty())?;
+        let end = rest
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(rest.len(), |e| e + 1);
+        let text = std::str::from_utf8(&rest[..end]).ok()?;
+        let mut tokens = text
+            .split('#')
+            .next()
+            .unwrap_or("")
+            .split_ascii_whitespace();
+        at += end;
+        if let Some(keyword) = tokens.next() {
+            return (tokens.next() == Some("BINARY")).then(|| (line, keyword, &bytes[at..]));
+        }
+    }
+    None
+}
+
+/// What a keyword, `[C][N]OFF` (C and N in either order), says each vertex carries.
+fn layout_of(keyword: &str) -> std::result::Result<Layout, String> {
+    let prefix = keyword
+        .strip_suffix("OFF")
+        .ok_or_else(|| format!("not an OFF file: it begins with {keyword:?}"))?;
+    if !matches!(prefix, "" | "C" | "N" | "CN" | "NC") {
+        return Err(format!(
+            "{keyword} is not supported (OFF, COFF, NOFF and CNOFF are)"
+        ));
+    }
+    Ok(Layout {
+        normal: prefix.contains('N'),
+        colour: prefix.contains('C'),
+    })
+}
+
+/// A face's vertex index checked against the vertex count (`triangle`: the triangles so far,
+/// for the error).
+fn checked_index(index: i64, vertex_count: usize, triangle: usize, path: &Path) -> Result<u32> {
+    if index < 0 || index >= vertex_count as i64 {
+        return Err(GeomError::IndexOutOfRange {
+            path: path.into(),
+            triangle,
+            index,
+            count: vertex_count,
+        });
+    }
+    Ok(index as u32)
+}
+
+/// A polygon's corners fan-triangulated into `triangles` from its first corner.
+fn fan(indices: &[u32], triangles: &mut Vec<[u32; 3]>) {
+    triangles.extend((1..indices.len() - 1).map(|k| [indices[0], indices[k], indices[k + 1]]));
 }
 
 /// Serialises `mesh` as OFF text (`COFF` with float colours when it has colours). Floats are
