@@ -187,9 +187,9 @@ struct StylizeArgs {
     /// auto:style).
     #[arg(long, value_name = "N|auto|auto:N|auto:style")]
     subdivide: Option<Subdivide>,
-    /// The size of the style's features on the surface, as a multiple of the preset's: the
-    /// style image is resized to this × the render size (default 1; 2 carves them twice as
-    /// large).
+    /// The size of the style's features on the surface: the style image is resized to this ×
+    /// the render size at every level (config style_scale; default 1, and 2 carves them twice
+    /// as large).
     #[arg(long, value_name = "S")]
     style_scale: Option<f32>,
     /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):

@@ -408,7 +408,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "length 3 does not match the mesh's 2930 vertices",
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
-        (vec!["--style-scale", "0"], "style_scale must be > 0, got 0"),
+        (
+            vec!["--style-scale", "0"],
+            "style_scale must be a finite number > 0, got 0",
+        ),
         (
             vec!["--weights", "/no/weights.safetensors"],
             "/no/weights.safetensors",

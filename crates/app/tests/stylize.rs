@@ -444,6 +444,17 @@ fn work_beyond_the_adapters_limits_is_refused() {
         error.contains("max_storage_buffer_binding_size of 1000"),
         "{error}"
     );
+    // 64 px renders' relu1 takes 1 MiB; the style at twice their size takes 4 MiB.
+    limits.max_storage_buffer_binding_size = 2 << 20;
+    check_limits(&limits, &mesh, &config).unwrap();
+    let scaled = Config {
+        style_scale: 2.0,
+        ..config.clone()
+    };
+    let error = check_limits(&limits, &mesh, &scaled)
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("of the style image (style_scale"), "{error}");
     limits.max_texture_dimension_2d = 32;
     let error = check_limits(&limits, &mesh, &config)
         .unwrap_err()

@@ -253,6 +253,12 @@ fn stl_facet_colours_are_read_in_both_conventions_and_written() {
     let magics = magics.unwrap();
     assert!(near(color_at(&magics, a), Vec3::X));
     assert!(near(color_at(&magics, d), Vec3::Y));
+    // COLOR= at the header's end, without room for its bytes: still Magics, the part white.
+    let late = [[b' '; 74].as_slice(), b"COLOR="].concat();
+    let late = io::stl::parse(&binary_stl(&late, &quad(31, 0x8000)), Path::new("l.stl"));
+    let late = late.unwrap();
+    assert!(near(color_at(&late, a), Vec3::X));
+    assert!(near(color_at(&late, d), Vec3::ONE));
     // Neither convention: no colours.
     let plain = io::stl::parse(&binary_stl(b"", &quad(0, 0)), Path::new("p.stl")).unwrap();
     assert_eq!(plain.colors, None);
@@ -413,6 +419,9 @@ fn bad_input_gives_clear_errors() {
     expect_error(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", |e| {
         e.to_string().contains("ends before")
     });
+    // A face count far beyond the file is an error, not an allocation.
+    expect_error(b"OFF\n0 1000000000000 0\n", "huge.off", |_| true);
+    expect_error(b"OFF\n0 1e30 0\n", "huge.off", |_| true);
     expect_error(b"4OFF\n1 0 0\n0 0 0 1\n", "four.off", |e| {
         e.to_string().contains("not supported")
     });

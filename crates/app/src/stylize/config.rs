@@ -14,7 +14,8 @@ use crate::style_image::MAX_ROTATIONS;
 #[serde(deny_unknown_fields)]
 pub struct Level {
     /// Image scale: renders are `resolution · scale` pixels square, and the style image is
-    /// resized to the same long side ([`crate::style_image::style_long_side`]).
+    /// resized to `style_scale` × that long side ([`Config::style_size`],
+    /// [`crate::style_image::style_long_side`]).
     pub scale: f32,
     /// λ of M = I + λL (Eq. 3).
     pub lambda: f64,
@@ -185,9 +186,9 @@ pub struct Config {
     /// The size of the style's features on the surface, as a multiple of the default: at every
     /// level the style image is resized to a long side of `style_scale` × the render size
     /// ([`Config::style_size`]). On draft at 2 the bunny's gravel pebbles come out about twice
-    /// as large, while styles with flat regions (the Great Wave, cells, cracks, brick) give
-    /// larger flat facets rather than their outlines (README, "Stylize"). The loss
-    /// costs about s² as much at the style's side.
+    /// as large, while styles with flat regions and outlines (cells, cracks, brick) give larger
+    /// flat facets rather than their outlines (README, "Stylize"). The loss costs about
+    /// s² as much at the style's side.
     pub style_scale: f32,
     /// Keep at most this many style feature columns per layer (0: all).
     pub max_style_columns: usize,
@@ -570,7 +571,10 @@ impl Config {
             );
         }
         if !(self.style_scale > 0.0 && self.style_scale.is_finite()) {
-            bail!("style_scale must be > 0, got {}", self.style_scale);
+            bail!(
+                "style_scale must be a finite number > 0, got {}",
+                self.style_scale
+            );
         }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);

@@ -228,7 +228,8 @@ fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
 }
 
 /// Refuses work an adapter with `limits` cannot hold, before it starts: renders larger than
-/// its largest texture, or a mesh or VGG16 activation larger than one storage binding.
+/// its largest texture, or a mesh or VGG16 activation (of a render, or of the style image at
+/// `style_scale` × the render size) larger than one storage binding.
 pub fn check_limits(
     limits: &meshstyle_gpu::wgpu::Limits,
     mesh: &Mesh,
@@ -251,6 +252,10 @@ pub fn check_limits(
         (
             "VGG16's relu1 activations",
             64 * 4 * (largest as u64).pow(2),
+        ),
+        (
+            "VGG16's relu1 activations of the style image (style_scale × the render size)",
+            64 * 4 * u64::from(config.style_size(largest)).pow(2),
         ),
     ] {
         if bytes > binding {

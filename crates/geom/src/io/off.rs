@@ -21,7 +21,7 @@ use crate::mesh::Mesh;
 /// Parses an OFF file, text or binary; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     if let Some((line, keyword, data)) = binary_part(bytes) {
-        let layout = layout_of(keyword)
+        let layout = layout_of(&keyword)
             .map_err(|message| GeomError::parse(path, format!("line {line}: {message}")))?;
         return binary::parse(data, layout, path);
     }
@@ -41,7 +41,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let vertices = (0..vertex_count)
         .map(|_| reader.vertex(layout))
         .collect::<Result<Vec<_>>>()?;
-    let mut triangles = Vec::with_capacity(face_count);
+    let mut triangles = Vec::with_capacity(face_count.min(lines.len()));
     for _ in 0..face_count {
         reader.face(vertex_count, &mut triangles)?;
     }
@@ -207,8 +207,9 @@ impl<'a> OffReader<'a> {
 }
 
 /// The line number, keyword and binary data of a binary OFF: one whose first line (after
-/// comments and blank lines) is `KEYWORD BINARY`, the data starting after its newline.
-fn binary_part(bytes: &[u8]) -> Option<(usize, &str, &[u8])> {
+/// comments and blank lines, in any encoding) is `KEYWORD BINARY`, the data starting after
+/// its newline.
+fn binary_part(bytes: &[u8]) -> Option<(usize, String, &[u8])> {
     let mut at = 0;
     for line in 1.. {
         let rest = bytes.get(at..).filter(|rest| !rest.is_empty())?;
@@ -216,15 +217,12 @@ fn binary_part(bytes: &[u8]) -> Option<(usize, &str, &[u8])> {
             .iter()
             .position(|&b| b == b'\n')
             .map_or(rest.len(), |e| e + 1);
-        let text = std::str::from_utf8(&rest[..end]).ok()?;
-        let mut tokens = text
-            .split('#')
-            .next()
-            .unwrap_or("")
-            .split_ascii_whitespace();
+        let text = String::from_utf8_lossy(&rest[..end]);
+        let mut tokens = text.split('#').next()?.split_ascii_whitespace();
         at += end;
         if let Some(keyword) = tokens.next() {
-            return (tokens.next() == Some("BINARY")).then(|| (line, keyword, &bytes[at..]));
+            let binary = tokens.next() == Some("BINARY");
+            return binary.then(|| (line, keyword.to_string(), &bytes[at..]));
         }
     }
     None

@@ -1,6 +1,6 @@
 //! STL, ASCII and binary: a triangle soup, three corners per facet and no shared vertices.
 //!
-//! The corners are welded by bitwise-equal position ([`Welding`]), so the surface reads back as
+//! The corners are welded by position ([`Welding`], to a millionth of the mesh's size), so the surface reads back as
 //! one piece: STL has no other way to say that two facets meet. Facet normals are ignored (the
 //! winding is the corners' order). A file is binary when its length is exactly 84 + 50 × its
 //! facet count, whatever its header says (binary exporters often begin the header with
@@ -10,7 +10,7 @@
 //! Colours: binary STL has two de-facto conventions for a facet colour in its 16-bit attribute
 //! word, 5 bits per channel. Materialise Magics puts `COLOR=` and the part's RGBA bytes in the
 //! header; a facet whose bit 15 is clear has its own colour, red in bits 0–4, green 5–9, blue
-//! 10–14, and the others take the part's. VisCAM and SolidView set bit 15 on a facet whose
+//! 10–14, and the others take the part's (white where the header ends before its bytes). VisCAM and SolidView set bit 15 on a facet whose
 //! colour is valid, with red in bits 10–14 and blue in bits 0–4. A file with `COLOR=` is read
 //! the first way, otherwise one with any bit 15 set the second (its other facets white). Each
 //! vertex takes the mean colour of the facets around it. Colours are written the VisCAM way,
@@ -86,9 +86,10 @@ fn binary_colors(bytes: &[u8], count: usize) -> Option<Vec<Vec3>> {
     let part = header
         .windows(MAGICS_COLOR.len())
         .position(|w| w == MAGICS_COLOR)
-        .map(|at| &header[at + MAGICS_COLOR.len()..])
-        .filter(|rgba| rgba.len() >= 3)
-        .map(|rgba| Vec3::new(rgba[0].into(), rgba[1].into(), rgba[2].into()) / 255.0);
+        .map(|at| match &header[at + MAGICS_COLOR.len()..] {
+            [r, g, b, ..] => Vec3::new((*r).into(), (*g).into(), (*b).into()) / 255.0,
+            _ => Vec3::ONE,
+        });
     let channel = |word: u16, shift: u16| f32::from((word >> shift) & 31) / 31.0;
     let colors = match part {
         Some(part) => (0..count)
