@@ -215,11 +215,6 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     Ok(())
 }
 
-/// The format a run writes: `--format`, else the input's.
-pub(crate) fn output_format(options: &Options, input: Format) -> Format {
-    options.format.unwrap_or(input)
-}
-
 fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
     Ok(match source {
         MaskSource::File(path) => from_text_file(path, mesh.positions.len())?,
@@ -635,7 +630,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let warnings = input_warnings(&input, &mesh_name, progress);
-    let format = output_format(options, input_format);
+    let format = options.format.unwrap_or(input_format);
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &config)?;

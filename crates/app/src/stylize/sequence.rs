@@ -31,7 +31,7 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_surface, far_from_origin, load_checked_style,
-    load_mask, orientation_of, output_format, refinement_for, resolve_config, settle_subdivision,
+    load_mask, orientation_of, refinement_for, resolve_config, settle_subdivision,
 };
 use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -254,7 +254,7 @@ impl Loaded {
             welding,
             winding,
             framing,
-            format: output_format(options, input_format),
+            format: options.format.unwrap_or(input_format),
             frames,
             refinements,
             range,

@@ -76,39 +76,57 @@ const MAGICS_COLOR: &[u8] = b"COLOR=";
 /// Bit 15 of a facet's attribute word: VisCAM's "colour valid", Magics' "the part's colour".
 const COLOR_FLAG: u16 = 1 << 15;
 
+/// Which of the two conventions a binary STL's attribute words follow (see the module's doc).
+enum ColorConvention {
+    /// Materialise Magics, with the header's part colour.
+    Magics { part: Vec3 },
+    /// VisCAM and SolidView.
+    VisCam,
+}
+
+impl ColorConvention {
+    /// The convention of a file with this 80-byte `header` and these facet `attributes`, if
+    /// it has colours at all.
+    fn of(header: &[u8], mut attributes: impl Iterator<Item = u16>) -> Option<Self> {
+        let tag = header
+            .windows(MAGICS_COLOR.len())
+            .position(|w| w == MAGICS_COLOR);
+        match tag.map(|at| &header[at + MAGICS_COLOR.len()..]) {
+            Some([r, g, b, ..]) => Some(Self::Magics {
+                part: Vec3::new((*r).into(), (*g).into(), (*b).into()) / 255.0,
+            }),
+            Some(_) => Some(Self::Magics { part: Vec3::ONE }),
+            None => attributes
+                .any(|word| word & COLOR_FLAG != 0)
+                .then_some(Self::VisCam),
+        }
+    }
+
+    /// The colour in [0, 1] of a facet whose attribute word is `word`.
+    fn facet_color(&self, word: u16) -> Vec3 {
+        let channel = |shift: u16| f32::from((word >> shift) & 31) / 31.0;
+        let flagged = word & COLOR_FLAG != 0;
+        match self {
+            Self::Magics { part } if flagged => *part,
+            Self::Magics { .. } => Vec3::new(channel(0), channel(5), channel(10)),
+            Self::VisCam if flagged => Vec3::new(channel(10), channel(5), channel(0)),
+            Self::VisCam => Vec3::ONE,
+        }
+    }
+}
+
 /// The binary STL's facet colours in [0, 1] (see the module's doc), if it has any.
 fn binary_colors(bytes: &[u8], count: usize) -> Option<Vec<Vec3>> {
     let attribute = |t: usize| {
         let at = BINARY_HEADER + BINARY_FACET * (t + 1) - 2;
         u16::from_le_bytes([bytes[at], bytes[at + 1]])
     };
-    let header = &bytes[..80];
-    let part = header
-        .windows(MAGICS_COLOR.len())
-        .position(|w| w == MAGICS_COLOR)
-        .map(|at| match &header[at + MAGICS_COLOR.len()..] {
-            [r, g, b, ..] => Vec3::new((*r).into(), (*g).into(), (*b).into()) / 255.0,
-            _ => Vec3::ONE,
-        });
-    let channel = |word: u16, shift: u16| f32::from((word >> shift) & 31) / 31.0;
-    let colors = match part {
-        Some(part) => (0..count)
-            .map(|t| match attribute(t) {
-                word if word & COLOR_FLAG != 0 => part,
-                word => Vec3::new(channel(word, 0), channel(word, 5), channel(word, 10)),
-            })
+    let convention = ColorConvention::of(&bytes[..80], (0..count).map(attribute))?;
+    Some(
+        (0..count)
+            .map(|t| convention.facet_color(attribute(t)))
             .collect(),
-        None if (0..count).any(|t| attribute(t) & COLOR_FLAG != 0) => (0..count)
-            .map(|t| match attribute(t) {
-                word if word & COLOR_FLAG != 0 => {
-                    Vec3::new(channel(word, 10), channel(word, 5), channel(word, 0))
-                }
-                _ => Vec3::ONE,
-            })
-            .collect(),
-        None => return None,
-    };
-    Some(colors)
+    )
 }
 
 /// A colour in [0, 1] as a VisCAM attribute word: bit 15 set, 5 bits each of red, green, blue.
