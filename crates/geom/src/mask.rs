@@ -54,7 +54,7 @@ pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
 }
 
 /// A user mask from a text file: one weight per line in vertex order (blank lines and `#`
-/// comments ignored), clamped to [0, 1]; it must have exactly `vertex_count` values.
+/// comments ignored), each in [0, 1]; it must have exactly `vertex_count` values.
 pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
     let text = std::fs::read_to_string(path).map_err(|e| GeomError::io(path, e))?;
     let mut weights = Vec::with_capacity(vertex_count);
@@ -66,14 +66,18 @@ pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
         let w: f32 = value
             .parse()
             .ok()
-            .filter(|w: &f32| w.is_finite())
+            .filter(|w: &f32| (0.0..=1.0).contains(w))
             .ok_or_else(|| {
                 GeomError::parse(
                     path,
-                    format!("line {}: {value:?} is not a finite number", index + 1),
+                    format!(
+                        "line {}: {value:?} is not a weight in [0, 1] (0 moves freely, 1 keeps \
+                         the input)",
+                        index + 1
+                    ),
                 )
             })?;
-        weights.push(w.clamp(0.0, 1.0));
+        weights.push(w);
     }
     if weights.len() != vertex_count {
         return Err(GeomError::LengthMismatch {

@@ -71,6 +71,20 @@ impl Mesh {
             }
         }
         check_finite(source, "position", &self.positions)?;
+        if let Some(vertex) = self
+            .positions
+            .iter()
+            .position(|p| p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(GeomError::parse(
+                source,
+                format!(
+                    "vertex {vertex} has a coordinate of {:e}, beyond ±{MAX_COORDINATE:e}, where \
+                     products of coordinates overflow 32-bit floats: scale the mesh down",
+                    self.positions[vertex].abs().max_element()
+                ),
+            ));
+        }
         for (what, data) in [("colour", &self.colors), ("velocity", &self.velocities)] {
             if let Some(values) = data {
                 check_length(source, what, count, values.len())?;
@@ -120,6 +134,10 @@ fn check_length(source: &Path, what: &str, expected: usize, actual: usize) -> Re
         })
     }
 }
+
+/// The largest coordinate a mesh may have: areas and normals multiply up to four
+/// coordinates, and 32-bit floats end at about 3.4e38.
+const MAX_COORDINATE: f32 = 1e9;
 
 fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {

@@ -377,7 +377,7 @@ fn expect_error(bytes: &[u8], name: &str, check: impl Fn(&GeomError) -> bool) {
 }
 
 #[test]
-fn bad_input_gives_clear_errors() {
+fn bad_obj_gives_clear_errors() {
     expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "range.obj", |e| {
         matches!(
             e,
@@ -400,6 +400,18 @@ fn bad_input_gives_clear_errors() {
     expect_error(b"v 0 0 zero\n", "word.obj", |e| {
         e.to_string().contains("line 1")
     });
+    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "zero.obj", |e| {
+        e.to_string().contains("OBJ counts from 1")
+    });
+    expect_error(
+        b"v 3e38 0 0\nv -3e38 0 0\nv 0 1 0\nf 1 2 3\n",
+        "vast.obj",
+        |e| e.to_string().contains("scale the mesh down"),
+    );
+}
+
+#[test]
+fn bad_ply_gives_clear_errors() {
     expect_error(
         b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0",
         "short.ply",
@@ -412,6 +424,27 @@ fn bad_input_gives_clear_errors() {
         |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
     );
     expect_error(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
+          property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n",
+        "half.ply",
+        |e| e.to_string().contains("not a whole number"),
+    );
+    expect_error(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
+          property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
+        "more.ply",
+        |e| e.to_string().contains("more data than the header"),
+    );
+    expect_error(
+        b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float x\nend_header\n0 0\n",
+        "twice.ply",
+        |e| e.to_string().contains("property x is declared twice"),
+    );
+}
+
+#[test]
+fn bad_off_gives_clear_errors() {
+    expect_error(
         b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n",
         "range.off",
         |e| matches!(e, GeomError::IndexOutOfRange { index: 3, .. }),
@@ -419,6 +452,14 @@ fn bad_input_gives_clear_errors() {
     expect_error(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", |e| {
         e.to_string().contains("ends before")
     });
+    expect_error(
+        b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
+        "more.off",
+        |e| {
+            e.to_string()
+                .contains("line 7: more data after the last face")
+        },
+    );
     // A face count far beyond the file is an error, not an allocation.
     expect_error(b"OFF\n0 1000000000000 0\n", "huge.off", |_| true);
     expect_error(b"OFF\n0 1e30 0\n", "huge.off", |_| true);
@@ -433,11 +474,21 @@ fn bad_input_gives_clear_errors() {
         "word.off",
         |e| e.to_string().contains("line 4"),
     );
+}
+
+#[test]
+fn bad_stl_gives_clear_errors() {
     let mut short_stl = vec![0u8; 80];
     short_stl.extend_from_slice(&2u32.to_le_bytes());
     short_stl.extend_from_slice(&[0; 60]);
     expect_error(&short_stl, "short.stl", |e| {
         e.to_string().contains("184 bytes, but the file has 144")
+    });
+    let mut solid_binary = short_stl.clone();
+    solid_binary[..5].copy_from_slice(b"solid");
+    expect_error(&solid_binary, "solid.stl", |e| {
+        e.to_string()
+            .contains("as binary STL its 2 facets need 184 bytes")
     });
     expect_error(
         b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\n",
@@ -449,13 +500,20 @@ fn bad_input_gives_clear_errors() {
         "nan.stl",
         |e| matches!(e, GeomError::NonFinite { vertex: 1, .. }),
     );
+}
+
+#[test]
+fn bad_gltf_gives_clear_errors() {
     expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| {
         e.to_string().contains("no scene")
     });
     expect_error(b"not json", "junk.glb", |e| {
         matches!(e, GeomError::Parse { .. })
     });
+}
 
+#[test]
+fn missing_or_unknown_files_give_clear_errors() {
     let missing = read_mesh(Path::new("/no/such/mesh.obj")).unwrap_err();
     assert!(
         matches!(missing, GeomError::Io { .. })
@@ -848,5 +906,153 @@ fn gltf_custom_attributes_are_read_and_turned_with_their_node() {
         flow(2).distance(Vec3::new(0.0, 0.0, 2.0)) < 1e-6,
         "{}",
         flow(2)
+    );
+}
+
+/// A tetrahedron as glTF (positions, then u16 indices, in one data-URI buffer), with `edit`
+/// applied to its JSON.
+fn tetrahedron_gltf(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    use base64::Engine as _;
+    let mut bin: Vec<u8> = [
+        0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
+    ]
+    .iter()
+    .flat_map(|f| f.to_le_bytes())
+    .collect();
+    bin.extend(
+        [0u16, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3]
+            .iter()
+            .flat_map(|i| i.to_le_bytes()),
+    );
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    );
+    let mut json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0]},
+            {"bufferView": 1, "componentType": 5123, "count": 12, "type": "SCALAR"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 24}
+        ],
+        "buffers": [{"byteLength": bin.len(), "uri": uri}],
+    });
+    edit(&mut json);
+    serde_json::to_vec(&json).unwrap()
+}
+
+/// Accessors out of their views, views out of their buffers and attributes of types their
+/// semantics do not allow are errors naming the problem: the gltf crate's readers panicked on
+/// some (a printed panic before the error) and read others as a primitive without indices.
+#[test]
+fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
+    let path = Path::new("tetra.gltf");
+    let read = |bytes: &[u8]| io::gltf::parse(bytes, path, Sampling::Keyframes);
+    let whole = match read(&tetrahedron_gltf(|_| {})).unwrap() {
+        io::gltf::GltfContent::Still(mesh) => mesh,
+        _ => panic!("a still mesh"),
+    };
+    assert_eq!(whole.triangles.len(), 4);
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(Edit, &str); 7] = [
+        (
+            |j| j["bufferViews"][0]["byteStride"] = 4.into(),
+            "byte stride of 4",
+        ),
+        (
+            |j| j["accessors"][1]["count"] = 1000.into(),
+            "accessor 1: its elements lie beyond",
+        ),
+        (
+            |j| j["bufferViews"][1]["byteLength"] = 999.into(),
+            "buffer view 1 lies beyond",
+        ),
+        (
+            |j| j["accessors"][1]["componentType"] = 5122.into(),
+            "the indices (accessor 1)",
+        ),
+        (
+            |j| j["accessors"][0]["type"] = "VEC2".into(),
+            "POSITION (accessor 0)",
+        ),
+        (
+            |j| j["accessors"][1]["count"] = 11.into(),
+            "11 indices do not make whole triangles",
+        ),
+        (
+            |j| j["accessors"][0]["byteOffset"] = 4.into(),
+            "accessor 0: its elements lie beyond",
+        ),
+    ];
+    for (edit, problem) in cases {
+        let error = match read(&tetrahedron_gltf(edit)) {
+            Ok(_) => panic!("{problem}: read without an error"),
+            Err(error) => error.to_string(),
+        };
+        assert!(
+            error.contains("tetra.gltf") && error.contains(problem),
+            "{problem}: {error}"
+        );
+    }
+}
+
+/// Text readers: a UTF-8 byte-order mark is skipped (it used to hide the first OBJ vertex and
+/// shift every face onto the wrong vertices); "end_header" in a PLY comment does not end the
+/// header; a binary PLY may end in zero padding.
+#[test]
+fn text_quirks_are_read_right() {
+    let bom_obj = b"\xEF\xBB\xBFv 9 9 9\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 2 3 4\n";
+    let mesh = io::obj::parse(bom_obj, Path::new("bom.obj")).unwrap();
+    assert_eq!(mesh.positions.len(), 4);
+    assert_eq!(mesh.positions[0], Vec3::splat(9.0));
+    let bom_off = b"\xEF\xBB\xBFOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    assert_eq!(
+        io::off::parse(bom_off, Path::new("bom.off"))
+            .unwrap()
+            .triangles
+            .len(),
+        1
+    );
+    let ply = b"ply\nformat ascii 1.0\ncomment see end_header below\nelement vertex 3\n\
+                property float x\nproperty float y\nproperty float z\nelement face 1\n\
+                property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    assert_eq!(
+        io::ply::parse(ply, Path::new("comment.ply"))
+            .unwrap()
+            .triangles
+            .len(),
+        1
+    );
+    let mut padded = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n\
+                       property float y\nproperty float z\nelement face 1\n\
+                       property list uchar int vertex_indices\nend_header\n"
+        .to_vec();
+    for v in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        padded.extend(v.to_le_bytes());
+    }
+    padded.push(3);
+    for i in [0i32, 1, 2] {
+        padded.extend(i.to_le_bytes());
+    }
+    padded.extend([0u8; 7]);
+    assert_eq!(
+        io::ply::parse(&padded, Path::new("padded.ply"))
+            .unwrap()
+            .triangles
+            .len(),
+        1
+    );
+    padded.extend([1u8, 2, 3]);
+    let error = io::ply::parse(&padded, Path::new("padded.ply")).unwrap_err();
+    assert!(
+        error.to_string().contains("more data than the header"),
+        "{error}"
     );
 }

@@ -150,13 +150,14 @@ fn user_masks_from_attributes_colours_and_text_files() {
         short.contains("mask.txt") && short.contains('5') && short.contains('4'),
         "{short}"
     );
-    std::fs::write(&path, "1\nx\n").unwrap();
-    assert!(
-        mask::from_text_file(&path, 2)
-            .unwrap_err()
-            .to_string()
-            .contains("line 2")
-    );
+    for bad in ["1\nx\n", "1\n2\n", "1\n-0.5\n", "1\nnan\n"] {
+        std::fs::write(&path, bad).unwrap();
+        let error = mask::from_text_file(&path, 2).unwrap_err().to_string();
+        assert!(
+            error.contains("line 2") && error.contains("[0, 1]"),
+            "{bad:?}: {error}"
+        );
+    }
 
     let mut u = vec![Vec3::ONE; 3];
     mask::pin(&mut u, &[Vec3::ZERO; 3], &[1.0, 0.5, 0.0]);

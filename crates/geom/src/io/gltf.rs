@@ -216,6 +216,8 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
         .map_err(|e| error(format!("cannot load buffers: {e}")))?;
     let document = &gltf.document;
+    super::gltf_check::check_document(document, |b| buffers.get(b).map_or(0, |d| d.0.len()))
+        .map_err(error)?;
     let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
     let parent = node_parents(document).map_err(error)?;
     let mut primitives = Vec::new();
@@ -555,6 +557,12 @@ fn sample_times(channels: &[Channel], sampling: Sampling) -> std::result::Result
                 .collect();
             times.sort_by(f32::total_cmp);
             times.dedup_by(|a, b| (*a - *b).abs() <= 1e-5 * b.abs().max(1.0));
+            if times.len() > MAX_FRAMES {
+                return Err(format!(
+                    "the animation has {} keyframe times (at most {MAX_FRAMES} frames)",
+                    times.len()
+                ));
+            }
             Ok(times)
         }
         Sampling::FrameRate(fps) => {

@@ -5,6 +5,7 @@
 //! animated glTF. Writers are atomic: the file appears complete or not at all.
 
 pub mod gltf;
+mod gltf_check;
 pub mod gltf_write;
 pub mod obj;
 pub mod off;
@@ -89,6 +90,11 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
         Input::Mesh(mesh) => Ok(mesh),
         Input::Sequence(sequence) => Ok(sequence.frames.into_iter().next().expect("non-empty")),
     }
+}
+
+/// A text file's bytes without the UTF-8 byte-order mark some editors write first.
+fn without_bom(bytes: &[u8]) -> &[u8] {
+    bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
 /// Reads one file: a mesh, or a sequence where the file is an animated glTF.

@@ -17,7 +17,7 @@ use crate::mesh::Mesh;
 
 /// Parses OBJ text; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
-    let text = String::from_utf8_lossy(bytes);
+    let text = String::from_utf8_lossy(super::without_bom(bytes));
     let mut reader = ObjReader {
         path,
         positions: Vec::new(),
@@ -102,6 +102,9 @@ impl ObjReader<'_> {
                     .next()
                     .and_then(|i| i.parse().ok())
                     .ok_or_else(|| self.error(line, format!("invalid face corner {t:?}")))?;
+                if index == 0 {
+                    return Err(self.error(line, "vertex index 0: OBJ counts from 1".into()));
+                }
                 let resolved = if index < 0 {
                     count as i64 + index
                 } else {

@@ -20,6 +20,7 @@ use crate::mesh::Mesh;
 
 /// Parses an OFF file, text or binary; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let bytes = super::without_bom(bytes);
     if let Some((line, keyword, data)) = binary_part(bytes) {
         let layout = layout_of(&keyword)
             .map_err(|message| GeomError::parse(path, format!("line {line}: {message}")))?;
@@ -45,6 +46,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     for _ in 0..face_count {
         reader.face(vertex_count, &mut triangles)?;
     }
+    reader.check_end()?;
     let mesh = Mesh {
         positions: vertices.iter().map(|v| v.position).collect(),
         triangles,
@@ -102,6 +104,17 @@ impl<'a> OffReader<'a> {
             .ok_or_else(|| GeomError::parse(self.path, format!("the file ends before {what}")))?;
         self.next += 1;
         Ok((number, text.split_ascii_whitespace().collect()))
+    }
+
+    /// More lines after the last face mean the counts are wrong and the data was misread.
+    fn check_end(&self) -> Result<()> {
+        match self.lines.get(self.next) {
+            Some(&(line, _)) => Err(self.error(
+                line,
+                "more data after the last face than the counts declare".into(),
+            )),
+            None => Ok(()),
+        }
     }
 
     /// The next line as numbers.

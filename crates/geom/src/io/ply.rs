@@ -80,6 +80,14 @@ enum Property {
     },
 }
 
+impl Property {
+    fn name(&self) -> &str {
+        match self {
+            Property::Scalar { name, .. } | Property::List { name, .. } => name,
+        }
+    }
+}
+
 #[derive(Debug)]
 struct Element {
     name: String,
@@ -144,11 +152,23 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     })
 }
 
-/// Where "end_header" starts, and where the body starts after it and its one line terminator
-/// (\n or \r\n).
+/// Where the line "end_header" starts (a comment that mentions it is not the end), and where
+/// the body starts after it and its one line terminator (\n or \r\n).
 fn header_end(bytes: &[u8]) -> Option<(usize, usize)> {
     let marker = b"end_header";
-    let end = bytes.windows(marker.len()).position(|w| w == marker)?;
+    let mut line_start = 0;
+    let end = loop {
+        let rest = &bytes[line_start..];
+        let line_end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+        let line = rest[..line_end].trim_ascii();
+        if line == marker {
+            break line_start + (rest.len() - rest.trim_ascii_start().len());
+        }
+        if line_end == rest.len() {
+            return None;
+        }
+        line_start += line_end + 1;
+    };
     let mut body_start = end + marker.len();
     if bytes.get(body_start) == Some(&b'\r') {
         body_start += 1;
@@ -171,15 +191,26 @@ fn parse_encoding(format: &str, path: &Path) -> Result<Encoding> {
     }
 }
 
-/// The element a `property` line named `name` belongs to: the last one declared.
+/// The element a `property` line named `name` belongs to: the last one declared, which must
+/// not have a property of that name already.
 fn last_element<'e>(
     elements: &'e mut [Element],
     name: &str,
     path: &Path,
 ) -> Result<&'e mut Element> {
-    elements
+    let element = elements
         .last_mut()
-        .ok_or_else(|| GeomError::parse(path, format!("property {name} before any element")))
+        .ok_or_else(|| GeomError::parse(path, format!("property {name} before any element")))?;
+    if element.properties.iter().any(|p| p.name() == name) {
+        return Err(GeomError::parse(
+            path,
+            format!(
+                "property {name} is declared twice in element {}",
+                element.name
+            ),
+        ));
+    }
+    Ok(element)
 }
 
 fn scalar_type(name: &str, path: &Path) -> Result<Scalar> {
@@ -216,6 +247,22 @@ impl BodyReader<'_> {
         self.pos += start + len;
         std::str::from_utf8(&rest[start..start + len])
             .map_err(|_| GeomError::parse(self.path, "non-ASCII text in an ASCII PLY body"))
+    }
+
+    /// A body must end where its header's counts say: more data after the last element
+    /// means the counts are wrong and the data was misread. (Trailing whitespace, and zero
+    /// padding after a binary body, are allowed.)
+    fn check_end(&self) -> Result<()> {
+        let rest = &self.bytes[self.pos..];
+        let padding =
+            |b: &u8| b.is_ascii_whitespace() || (self.encoding != Encoding::Ascii && *b == 0);
+        if !rest.iter().all(padding) {
+            return Err(GeomError::parse(
+                self.path,
+                "the body holds more data than the header's element counts declare",
+            ));
+        }
+        Ok(())
     }
 
     fn read(&mut self, ty: Scalar) -> Result<f64> {
@@ -264,6 +311,7 @@ impl BodyReader<'_> {
 
 /// Parses a PLY file; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let bytes = super::without_bom(bytes);
     let header = parse_header(bytes, path)?;
     let mut reader = BodyReader {
         bytes,
@@ -272,6 +320,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         path,
     };
     let (mut columns, triangles) = read_body(&header, &mut reader)?;
+    reader.check_end()?;
     let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
     let colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
@@ -356,7 +405,13 @@ fn read_corners(
     let mut corners = Vec::with_capacity(n.min(reader.bytes.len()));
     for _ in 0..n {
         let v = reader.read(item)?;
-        if v < 0.0 || v.fract() != 0.0 || v >= vertex_count as f64 {
+        if v.fract() != 0.0 {
+            return Err(GeomError::parse(
+                reader.path,
+                format!("face {face_index} has the vertex index {v}, not a whole number"),
+            ));
+        }
+        if v < 0.0 || v >= vertex_count as f64 {
             return Err(GeomError::IndexOutOfRange {
                 path: reader.path.into(),
                 triangle,

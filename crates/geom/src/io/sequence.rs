@@ -53,6 +53,17 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         return Err(error("no files match".into()));
     }
     numbered.sort();
+    if let Some(pair) = numbered
+        .windows(2)
+        .find(|pair| pair[0].0 == pair[1].0 && pair[0].0 != u64::MAX)
+    {
+        return Err(error(format!(
+            "{} and {} both have the frame number {}, so their order is unknown",
+            pair[0].1.display(),
+            pair[1].1.display(),
+            pair[0].0
+        )));
+    }
     Ok(numbered.into_iter().map(|(_, p)| p).collect())
 }
 

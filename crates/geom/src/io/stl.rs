@@ -33,8 +33,17 @@ const BINARY_FACET: usize = 50;
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let (corners, facet_colors) = match binary_facet_count(bytes) {
         Some(count) => (binary_corners(bytes, count), binary_colors(bytes, count)),
-        None if bytes.trim_ascii_start().starts_with(b"solid") => {
-            (ascii_corners(bytes, path)?, None)
+        None if super::without_bom(bytes)
+            .trim_ascii_start()
+            .starts_with(b"solid") =>
+        {
+            let corners = ascii_corners(bytes, path)?;
+            // Binary files often begin "solid" too: one with no ASCII facet and a wrong size
+            // is a damaged binary file.
+            if corners.is_empty() && bytes.contains(&0) {
+                return Err(not_stl(bytes, path));
+            }
+            (corners, None)
         }
         None => return Err(not_stl(bytes, path)),
     };
@@ -182,8 +191,8 @@ fn not_stl(bytes: &[u8], path: &Path) -> GeomError {
         Some(count) => {
             let count = u32::from_le_bytes(count.try_into().expect("4 bytes")) as usize;
             format!(
-                "not ASCII STL (no leading \"solid\"), and as binary STL its {count} facets need \
-                 {} bytes, but the file has {}",
+                "not ASCII STL (no \"solid\" with facets), and as binary STL its {count} \
+                 facets need {} bytes, but the file has {}",
                 BINARY_HEADER + BINARY_FACET * count,
                 bytes.len()
             )
