@@ -45,10 +45,10 @@ enum Command {
         #[arg(long, default_value_t = 512)]
         size: u32,
         /// Azimuth of the view in degrees (0 looks from +Z, 90 from +X; Y is up).
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_degrees)]
         azimuth: f32,
-        /// Elevation of the view in degrees (90 looks from above).
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        /// Elevation of the view in degrees, -90 to 90 (90 looks from above).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_elevation)]
         elevation: f32,
         /// Render a contact sheet of this many Poisson-disk views instead of one view.
         #[arg(long, value_name = "N", conflicts_with_all = ["azimuth", "elevation"])]
@@ -437,6 +437,26 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         None => print!("{script}"),
     }
     Ok(())
+}
+
+/// An angle in degrees: a finite number.
+fn parse_degrees(text: &str) -> Result<f32, String> {
+    text.trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|a| a.is_finite())
+        .ok_or_else(|| format!("{text:?} is not an angle in degrees"))
+}
+
+/// An elevation in degrees, within [-90, 90].
+fn parse_elevation(text: &str) -> Result<f32, String> {
+    let elevation = parse_degrees(text)?;
+    match (-90.0..=90.0).contains(&elevation) {
+        true => Ok(elevation),
+        false => Err(format!(
+            "{text}: an elevation lies within -90 to 90 degrees"
+        )),
+    }
 }
 
 /// `A..B` (inclusive frame indices).

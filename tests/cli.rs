@@ -239,6 +239,8 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
     for (args, expected) in [
         (vec!["--size", "2"], "--size"),
         (vec!["--views", "0"], "--views"),
+        (vec!["--azimuth", "nan"], "not an angle in degrees"),
+        (vec!["--elevation", "100"], "within -90 to 90 degrees"),
     ] {
         let spot = asset("meshes/spot.obj");
         let target = dir.path().join("never.png");
@@ -370,6 +372,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::write(&config, "resolution = 64\nlearning_rat = 3\n").unwrap();
     let mask = dir.path().join("mask.txt");
     std::fs::write(&mask, "1\n0\n0.5\n").unwrap();
+    let mask_255 = dir.path().join("mask_255.txt");
+    std::fs::write(&mask_255, "255\n0\n").unwrap();
+    let many_views = dir.path().join("views.toml");
+    std::fs::write(&many_views, "held_out_views = 1000000000\n").unwrap();
     let garbage = dir.path().join("garbage.png");
     std::fs::write(&garbage, "not a picture").unwrap();
     let spot = asset("meshes/spot.obj");
@@ -406,6 +412,14 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (
             vec!["--mesh", &spot, "--mask", mask.to_str().unwrap()],
             "length 3 does not match the mesh's 2930 vertices",
+        ),
+        (
+            vec!["--mesh", &spot, "--mask", mask_255.to_str().unwrap()],
+            "mask_255.txt: line 1: \"255\" is not a weight in [0, 1]",
+        ),
+        (
+            vec!["--config", many_views.to_str().unwrap()],
+            "held_out_views must be between 1 and 64, got 1000000000",
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
         (
@@ -468,6 +482,11 @@ fn a_resumed_sequence_equals_one_run() {
     let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
     run(&whole, &["--frames", "0..9"]);
     run(&parts, &["--frames", "0..4"]);
+    // A frame cut short (its last faces lost, as by a copy that failed) is stylized again.
+    let cut = parts.join("cloth_0005.obj");
+    let text = std::fs::read_to_string(&cut).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    std::fs::write(&cut, lines[..lines.len() - 10].join("\n")).unwrap();
     let resumed = run(&parts, &["--frames", "0..9", "--resume"]);
     assert!(resumed.contains("kept from an earlier run"), "{resumed}");
     for t in 1..=10 {
@@ -496,9 +515,48 @@ fn a_resumed_sequence_equals_one_run() {
         serde_json::from_slice(&std::fs::read(parts.join("report.json")).unwrap()).unwrap();
     let records = report["frames"].as_array().unwrap();
     assert_eq!(records.len(), 10);
-    assert_eq!(records[4]["resumed"], true);
+    assert_eq!(records[3]["resumed"], true);
+    assert_eq!(
+        records[4]["resumed"], false,
+        "the cut frame is stylized again"
+    );
     assert_eq!(records[5]["resumed"], false);
     assert_eq!(records[5]["velocities"], "first-order differences");
+}
+
+/// A sequence's outputs may not overwrite its inputs (a shot stylized into its own folder) or
+/// one another (frames of one name from two folders).
+#[test]
+fn a_sequence_refuses_outputs_that_overwrite_inputs_or_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let cloth = asset("sequences/cloth_drape/cloth_0001.obj");
+    for sub in ["a", "b"] {
+        std::fs::create_dir(dir.path().join(sub)).unwrap();
+        std::fs::copy(&cloth, dir.path().join(sub).join("f_0001.obj")).unwrap();
+        std::fs::copy(&cloth, dir.path().join(sub).join("still.obj")).unwrap();
+    }
+    std::fs::copy(&cloth, dir.path().join("a").join("f_0002.obj")).unwrap();
+    let in_place = dir.path().join("a");
+    let pattern = in_place.join("f_%04d.obj");
+    let before = std::fs::read(in_place.join("f_0001.obj")).unwrap();
+    assert_fails_before_work(
+        &in_place,
+        &["--mesh", pattern.to_str().unwrap()],
+        "f_0001.obj: the output would overwrite this input; choose another --out",
+    );
+    assert_eq!(std::fs::read(in_place.join("f_0001.obj")).unwrap(), before);
+    let numbered = dir.path().join("*").join("f_0001.obj");
+    assert_fails_before_work(
+        &dir.path().join("out"),
+        &["--mesh", numbered.to_str().unwrap()],
+        "both have the frame number 1",
+    );
+    let unnumbered = dir.path().join("*").join("still.obj");
+    assert_fails_before_work(
+        &dir.path().join("out"),
+        &["--mesh", unnumbered.to_str().unwrap()],
+        "would both be written to",
+    );
 }
 
 #[test]

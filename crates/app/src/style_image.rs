@@ -26,10 +26,19 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
     let (image, format) =
         read().with_context(|| format!("cannot read the style image {}", path.display()))?;
     let linear = format == Some(image::ImageFormat::OpenExr);
-    Ok(match (image.color().has_alpha(), linear) {
-        (false, false) => image.to_rgb8(),
-        _ => over_white(&image.to_rgba32f(), linear),
-    })
+    if (false, false) == (image.color().has_alpha(), linear) {
+        return Ok(image.to_rgb8());
+    }
+    let rgba = image.to_rgba32f();
+    if let Some(at) = rgba.pixels().position(|p| p.0.iter().any(|c| c.is_nan())) {
+        bail!(
+            "the style image {} has a NaN (not a number) at pixel {}, {}: it is damaged",
+            path.display(),
+            at % rgba.width() as usize,
+            at / rgba.width() as usize
+        );
+    }
+    Ok(over_white(&rgba, linear))
 }
 
 /// RGBA composited over white, in 8-bit sRGB. `linear`: OpenEXR's premultiplied linear light,

@@ -260,6 +260,18 @@ fn transparent_style_pixels_are_composited_over_white() {
         .unwrap();
     // (0.5 + 0.5, 0.5, 0.5) linear, in sRGB.
     assert_eq!(load_style(&exr).unwrap().get_pixel(0, 0).0, [255, 188, 188]);
+    // A NaN is damage, not black (a cast to u8 made it 0).
+    let damaged = dir.path().join("nan.exr");
+    image::Rgba32FImage::from_fn(2, 1, |x, _| {
+        image::Rgba([if x == 1 { f32::NAN } else { 0.5 }, 0.0, 0.0, 1.0])
+    })
+    .save(&damaged)
+    .unwrap();
+    let error = format!("{:#}", load_style(&damaged).unwrap_err());
+    assert!(
+        error.contains("nan.exr") && error.contains("NaN") && error.contains("pixel 1, 0"),
+        "{error}"
+    );
 }
 
 #[test]

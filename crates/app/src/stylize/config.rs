@@ -266,6 +266,10 @@ pub struct Config {
 /// K with an orientation field where `orientation_rotations` is unset (Fig. 6 uses 8).
 const GUIDED_ROTATIONS: usize = 8;
 
+/// The most views of any one kind (per iteration, evaluation, held out): each is a render
+/// and a pass of the feature net.
+const MAX_VIEW_COUNT: usize = 64;
+
 /// The names of the presets, in the order `--help` lists them.
 pub const PRESETS: [&str; 10] = [
     "draft",
@@ -511,11 +515,14 @@ impl Config {
         }
         self.validate_levels()?;
         self.validate_constraints()?;
-        if self.held_out_views == 0 {
-            bail!("held_out_views must be at least 1");
-        }
-        if self.views_per_iteration == 0 {
-            bail!("views_per_iteration must be at least 1");
+        self.validate_views()?;
+        if let Subdivide::Times(n) = self.subdivide
+            && n > crate::refine::MAX_TIMES
+        {
+            bail!(
+                "subdivide: {n} times is more than {} (each multiplies the vertices by four)",
+                crate::refine::MAX_TIMES
+            );
         }
         if self.layers.is_empty() {
             bail!("layers: at least one VGG16 layer is needed");
@@ -528,6 +535,23 @@ impl Config {
         }
         if self.stages.is_empty() {
             bail!("stages: at least one stage is needed");
+        }
+        Ok(())
+    }
+
+    /// The view counts and the elevation band.
+    fn validate_views(&self) -> Result<()> {
+        for (name, count) in [
+            ("held_out_views", self.held_out_views),
+            ("views_per_iteration", self.views_per_iteration),
+        ] {
+            if !(1..=MAX_VIEW_COUNT).contains(&count) {
+                bail!("{name} must be between 1 and {MAX_VIEW_COUNT}, got {count}");
+            }
+        }
+        let [low, high] = self.elevation;
+        if !((-90.0..=90.0).contains(&low) && (-90.0..=90.0).contains(&high) && low <= high) {
+            bail!("elevation [{low}, {high}] must lie within [-90, 90] with min ≤ max");
         }
         Ok(())
     }
@@ -575,6 +599,15 @@ impl Config {
                 "style_scale must be a finite number > 0, got {}",
                 self.style_scale
             );
+        }
+        if !(self.color_learning_rate > 0.0 && self.color_learning_rate.is_finite()) {
+            bail!(
+                "color_learning_rate must be a finite number > 0, got {}",
+                self.color_learning_rate
+            );
+        }
+        if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
+            bail!("weight_decay must be ≥ 0, got {}", self.weight_decay);
         }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);

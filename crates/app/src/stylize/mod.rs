@@ -215,10 +215,11 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     Ok(())
 }
 
-fn load_mask(source: &MaskSource, mesh: &Mesh) -> Result<Vec<f32>> {
+/// The user mask `source` gives for `mesh` (`mesh_name` in errors).
+fn load_mask(source: &MaskSource, mesh: &Mesh, mesh_name: &str) -> Result<Vec<f32>> {
     Ok(match source {
         MaskSource::File(path) => from_text_file(path, mesh.positions.len())?,
-        MaskSource::Field(name) => from_mesh(mesh, name)?,
+        MaskSource::Field(name) => from_mesh(mesh, name).with_context(|| mesh_name.to_string())?,
     })
 }
 
@@ -438,7 +439,13 @@ fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Pre
     let user_mask = options
         .mask
         .as_ref()
-        .map(|m| load_mask(m, input))
+        .map(|m| {
+            let name = options
+                .mesh
+                .as_ref()
+                .map_or("the embedded mesh".into(), |p| p.display().to_string());
+            load_mask(m, input, &name)
+        })
         .transpose()?;
     let welding = Welding::of(input);
     let welded = welding.mesh(input);
@@ -612,10 +619,24 @@ fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result
 }
 
 /// What the user is told about the input before the run goes on, told through `progress`.
-fn input_warnings(input: &Mesh, mesh_name: &str, progress: &dyn Progress) -> Vec<String> {
+fn input_warnings(
+    input: &Mesh,
+    prepared: &Prepared,
+    mesh_name: &str,
+    progress: &dyn Progress,
+) -> Vec<String> {
+    let dropped = input.triangles.len() - prepared.wound.triangles.len();
+    let dropped = (dropped > 0).then(|| {
+        format!(
+            "{dropped} of its triangles have two corners at one vertex (as written, or once \
+             coincident vertices are welded): they enclose nothing and are dropped, and the \
+             output does not have them"
+        )
+    });
     let warnings: Vec<String> = far_from_origin(input)
-        .map(|warning| format!("{mesh_name}: {warning}"))
         .into_iter()
+        .chain(dropped)
+        .map(|warning| format!("{mesh_name}: {warning}"))
         .collect();
     warnings
         .iter()
@@ -629,11 +650,11 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let started = Instant::now();
     let config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
-    let warnings = input_warnings(&input, &mesh_name, progress);
     let format = options.format.unwrap_or(input_format);
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &config)?;
+    let warnings = input_warnings(&input, &prepared, &mesh_name, progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;

@@ -83,9 +83,18 @@ impl Timeline {
     }
 }
 
-/// The frames of `spec`, named after their files (an animated glTF's as `stem_0000.ext`),
-/// their format and, for an animated glTF, its timeline.
-fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<Timeline>)> {
+/// What a sequence's input is read from: its frames, named after their files (an animated
+/// glTF's as `stem_0000.ext`), their format, for an animated glTF its timeline, and the
+/// files read (the frames' or the one glTF's).
+struct Source {
+    frames: Vec<Frame>,
+    format: Format,
+    timeline: Option<Timeline>,
+    files: Vec<PathBuf>,
+}
+
+/// The frames of `spec`.
+fn frames_of(spec: &Path) -> Result<Source> {
     let text = spec.to_string_lossy();
     if sequence::is_pattern(&text) {
         let paths = sequence::resolve(&text)?;
@@ -99,7 +108,12 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<Timeline>)> {
                 })
             })
             .collect::<Result<_>>()?;
-        return Ok((frames, format, None));
+        return Ok(Source {
+            frames,
+            format,
+            timeline: None,
+            files: paths,
+        });
     }
     let Input::Sequence(sequence) = read_input(&text, Sampling::Keyframes)? else {
         bail!("{text}: one static mesh, not a sequence");
@@ -121,7 +135,12 @@ fn frames_of(spec: &Path) -> Result<(Vec<Frame>, Format, Option<Timeline>)> {
             mesh,
         })
         .collect();
-    Ok((frames, format, timeline))
+    Ok(Source {
+        frames,
+        format,
+        timeline,
+        files: vec![spec.to_path_buf()],
+    })
 }
 
 fn file_name(path: &Path) -> String {
@@ -215,9 +234,17 @@ impl Loaded {
         range: Option<RangeInclusive<usize>>,
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
-        let (frames, input_format, timeline) = frames_of(spec)?;
+        let Source {
+            frames,
+            format: input_format,
+            timeline,
+            files,
+        } = frames_of(spec)?;
         for frame in &frames {
             check_surface(&frame.mesh, &frame.name)?;
+            // Each frame's mask is read when the run reaches it: a frame without one must
+            // fail now, not after the frames before it are written.
+            frame_mask(options, frame)?;
         }
         let (frames, welding) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
@@ -260,10 +287,55 @@ impl Loaded {
             range,
             timeline,
         };
+        loaded.check_outputs(&options.out, &files)?;
         if matches!(options.orientation, Some(OrientationSpec::Curl { .. })) {
             loaded.rest = rest_positions(&loaded, options)?;
         }
         Ok(loaded)
+    }
+
+    /// Refuses a run whose outputs would overwrite one another (two frames of one name from
+    /// different folders) or one of its `inputs` (a shot stylized into its own folder).
+    fn check_outputs(&self, out: &Path, inputs: &[PathBuf]) -> Result<()> {
+        let mut outputs: Vec<(PathBuf, usize)> = (0..self.frames.len())
+            .map(|t| (self.output(out, t), t))
+            .collect();
+        outputs.sort();
+        let source = |t: usize| match inputs.get(t).filter(|_| inputs.len() == self.frames.len()) {
+            Some(file) => file.display().to_string(),
+            None => self.frames[t].name.clone(),
+        };
+        if let Some(pair) = outputs.windows(2).find(|pair| pair[0].0 == pair[1].0) {
+            bail!(
+                "frames {} and {} ({} and {}) would both be written to {}: give frames \
+                 distinct file names",
+                pair[0].1,
+                pair[1].1,
+                source(pair[0].1),
+                source(pair[1].1),
+                pair[0].0.display()
+            );
+        }
+        let inputs: Vec<PathBuf> = inputs
+            .iter()
+            .filter_map(|p| p.canonicalize().ok())
+            .collect();
+        let animation = self
+            .timeline
+            .as_ref()
+            .map(|timeline| out.join(&timeline.name));
+        let clash = outputs
+            .into_iter()
+            .map(|(path, _)| path)
+            .chain(animation)
+            .find(|path| path.canonicalize().is_ok_and(|p| inputs.contains(&p)));
+        match clash {
+            Some(path) => bail!(
+                "{}: the output would overwrite this input; choose another --out",
+                path.display()
+            ),
+            None => Ok(()),
+        }
     }
 
     /// Frame t refined as the config asks, with its user mask.
@@ -874,9 +946,9 @@ fn write_gif(path: &Path, images: &[Image], fps: f32) -> Result<()> {
 fn frame_mask(options: &Options, frame: &Frame) -> Result<Option<Vec<f32>>> {
     match &options.mask {
         None => Ok(None),
-        Some(source @ MaskSource::Field(_)) => Ok(Some(
-            load_mask(source, &frame.mesh).with_context(|| frame.name.clone())?,
-        )),
+        Some(source @ MaskSource::Field(_)) => {
+            Ok(Some(load_mask(source, &frame.mesh, &frame.name)?))
+        }
         Some(MaskSource::File(path)) => bail!(
             "{}: a mask file holds one weight per vertex of one mesh; on a sequence give the \
              mask as a vertex property of each frame (--mask-field NAME)",
@@ -890,25 +962,26 @@ fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
 }
 
 /// Frame t's record and output when its output exists and reads back whole with the refined
-/// frame's vertex count; `None` (stylize it again) otherwise.
+/// frame's vertex and triangle counts; `None` (stylize it again) otherwise.
 fn resumed(path: &Path, t: usize, refined: &Refined, input: &Mesh) -> Option<(FrameRecord, Mesh)> {
     let written = read_mesh(path).ok()?;
-    let record =
-        (written.positions.len() == refined.mesh.positions.len()).then(|| FrameRecord {
-            frame: t,
-            output: path.display().to_string(),
-            resumed: true,
-            seconds: 0.0,
-            subdivisions: refined.subdivisions,
-            sharp_edges: refined.sharp_edges,
-            vertices_bisected: refined.bisected_vertices,
-            vertices: written.positions.len(),
-            level_losses: Vec::new(),
-            held_out: None,
-            volume_before: enclosed_volume(input),
-            volume_after: enclosed_volume(&written),
-            velocities: None,
-        })?;
+    let whole = written.positions.len() == refined.mesh.positions.len()
+        && written.triangles.len() == refined.mesh.triangles.len();
+    let record = whole.then(|| FrameRecord {
+        frame: t,
+        output: path.display().to_string(),
+        resumed: true,
+        seconds: 0.0,
+        subdivisions: refined.subdivisions,
+        sharp_edges: refined.sharp_edges,
+        vertices_bisected: refined.bisected_vertices,
+        vertices: written.positions.len(),
+        level_losses: Vec::new(),
+        held_out: None,
+        volume_before: enclosed_volume(input),
+        volume_after: enclosed_volume(&written),
+        velocities: None,
+    })?;
     Some((record, written))
 }
 
