@@ -1020,6 +1020,17 @@ fn text_quirks_are_read_right() {
             .len(),
         1
     );
+    let packed = b"OFF\n4 2 0\n0 0 0 1 0 0\n0 1 0 0 0 1\n3 0 1 2\n3 0 2 3\n";
+    let mesh = io::off::parse(packed, Path::new("packed.off")).unwrap();
+    assert_eq!(mesh.positions[3], Vec3::Z, "vertices packed two a line");
+    let over = b"OFF\n2 1 0\n0 0 0 1 0 0 0 1 0\n3 0 1 1\n";
+    let error = io::off::parse(over, Path::new("over.off")).unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .contains("line 3: more vertices than the counts"),
+        "{error}"
+    );
     let ply = b"ply\nformat ascii 1.0\ncomment see end_header below\nelement vertex 3\n\
                 property float x\nproperty float y\nproperty float z\nelement face 1\n\
                 property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";

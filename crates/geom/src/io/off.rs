@@ -1,6 +1,6 @@
 //! Geomview OFF (ASCII), as CGAL and many research datasets ship meshes: a keyword line, the
-//! counts `vertices faces edges`, a vertex per line and a polygon per line (`n i₁ … iₙ`,
-//! 0-based, fan-triangulated).
+//! counts `vertices faces edges`, a vertex per line (without colours, a line may hold several
+//! whole vertices) and a polygon per line (`n i₁ … iₙ`, 0-based, fan-triangulated).
 //!
 //! The keyword's prefixes say what follows a vertex's `x y z`: `N` a normal (ignored), then `C`
 //! a colour (`r g b [a]`, integers 0–255 or floats 0–1, alpha ignored). Face colours are
@@ -39,9 +39,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         next: 0,
     };
     let (layout, vertex_count, face_count) = reader.header()?;
-    let vertices = (0..vertex_count)
-        .map(|_| reader.vertex(layout))
-        .collect::<Result<Vec<_>>>()?;
+    let vertices = reader.vertices(layout, vertex_count, face_count)?;
     let mut triangles = Vec::with_capacity(face_count.min(lines.len()));
     for _ in 0..face_count {
         reader.face(vertex_count, &mut triangles)?;
@@ -62,6 +60,13 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
 struct Layout {
     normal: bool,
     colour: bool,
+}
+
+impl Layout {
+    /// The numbers a text vertex needs: its position, normal and colour (without alpha).
+    fn numbers(self) -> usize {
+        3 + 3 * usize::from(self.normal) + 3 * usize::from(self.colour)
+    }
 }
 
 /// One vertex line: its position, and its colour as written with whether every number of it
@@ -157,11 +162,34 @@ impl<'a> OffReader<'a> {
         layout_of(keyword).map_err(|message| self.error(line, message))
     }
 
-    /// A vertex line: `x y z`, then a normal and a colour where the layout says.
-    fn vertex(&mut self, layout: Layout) -> Result<VertexLine> {
-        let (line, tokens) = self.line("the last vertex")?;
+    /// `count` vertices, a line each. A file with fewer lines than its vertices and `faces`
+    /// need packs several whole vertices on a line, as some writers do; that is read without
+    /// colours only (their alpha is optional, so their count per vertex varies).
+    fn vertices(&mut self, layout: Layout, count: usize, faces: usize) -> Result<Vec<VertexLine>> {
+        let needed = layout.numbers();
+        let packed_file = self.lines.len() - self.next < count.saturating_add(faces);
+        let mut vertices = Vec::with_capacity(count.min(self.lines.len()));
+        while vertices.len() < count {
+            let (line, tokens) = self.line("the last vertex")?;
+            let packed = packed_file
+                && !layout.colour
+                && tokens.len() >= 2 * needed
+                && tokens.len() % needed == 0;
+            let on_line = if packed { tokens.len() / needed } else { 1 };
+            if vertices.len() + on_line > count {
+                return Err(self.error(line, "more vertices than the counts declare".into()));
+            }
+            for k in 0..on_line {
+                vertices.push(self.vertex(line, &tokens[k * needed..], layout)?);
+            }
+        }
+        Ok(vertices)
+    }
+
+    /// A vertex's numbers on `line`: `x y z`, then a normal and a colour where the layout says.
+    fn vertex(&self, line: usize, tokens: &[&str], layout: Layout) -> Result<VertexLine> {
         let colour_at = if layout.normal { 6 } else { 3 };
-        let needed = colour_at + if layout.colour { 3 } else { 0 };
+        let needed = layout.numbers();
         if tokens.len() < needed {
             return Err(self.error(
                 line,
