@@ -88,17 +88,17 @@ enum FarmCommand {
 /// `meshstyle farm slurm` arguments.
 #[derive(clap::Args, Debug)]
 struct SlurmArgs {
-    /// Frames per array task.
-    #[arg(long, value_name = "N", default_value_t = 10)]
-    chunk: usize,
+    /// Frames per array task (at least 1).
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    chunk: u32,
     /// The frames to stylize (`A..B`, inclusive; default all).
     #[arg(long, value_name = "A..B", value_parser = parse_frames)]
     frames: Option<RangeInclusive<usize>>,
     /// Where to write the script (default: standard output).
     #[arg(long, value_name = "FILE")]
     script: Option<PathBuf>,
-    /// The Slurm job name.
-    #[arg(long, default_value = "meshstyle")]
+    /// The Slurm job name (one line).
+    #[arg(long, default_value = "meshstyle", value_parser = parse_job_name)]
     job_name: String,
     /// `stylize`'s options for every chunk (after `--`); `--mesh` names the sequence and
     /// `--out` the shared output directory, where the logs go too.
@@ -389,10 +389,13 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     let Command::Stylize(stylize) = parsed.command else {
         unreachable!("parsed as stylize")
     };
-    if stylize.frames.is_some() || stylize.resume || stylize.view {
+    if stylize.frames.is_some() || stylize.resume {
         anyhow::bail!(
             "give the frames with farm's own --frames; each chunk adds --frames and --resume"
         );
+    }
+    if stylize.view || stylize.window.screenshot.is_some() {
+        anyhow::bail!("a farm task has no display: --view and --screenshot are for one machine");
     }
     let mesh = stylize
         .mesh
@@ -420,7 +423,7 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         &binary,
         &args.stylize,
         frames,
-        args.chunk,
+        args.chunk as usize,
         &args.job_name,
         &workdir,
         &out,
@@ -437,6 +440,14 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         None => print!("{script}"),
     }
     Ok(())
+}
+
+/// A Slurm job name: one line, as an `#SBATCH` line holds it.
+fn parse_job_name(text: &str) -> Result<String, String> {
+    match text.contains(['\n', '\r']) || text.is_empty() {
+        true => Err(format!("{text:?}: a job name is one non-empty line")),
+        false => Ok(text.to_string()),
+    }
 }
 
 /// An angle in degrees: a finite number.

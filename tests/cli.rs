@@ -239,6 +239,10 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
     for (args, expected) in [
         (vec!["--size", "2"], "--size"),
         (vec!["--views", "0"], "--views"),
+        (
+            vec!["--views", "5000", "--size", "512"],
+            "at most 67108864 pixels",
+        ),
         (vec!["--azimuth", "nan"], "not an angle in degrees"),
         (vec!["--elevation", "100"], "within -90 to 90 degrees"),
     ] {
@@ -487,6 +491,13 @@ fn a_resumed_sequence_equals_one_run() {
     let text = std::fs::read_to_string(&cut).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     std::fs::write(&cut, lines[..lines.len() - 10].join("\n")).unwrap();
+    let mut other_seed = vec!["stylize", "--mesh", &frames, "--preset", "tiny", "--config"];
+    other_seed.extend([config.to_str().unwrap(), "--backend", "cpu", "--seed", "5"]);
+    other_seed.extend(["--resume", "--out", parts.to_str().unwrap()]);
+    assert_fails_with(
+        &meshstyle(&other_seed),
+        "says its frames were made with another seed",
+    );
     let resumed = run(&parts, &["--frames", "0..9", "--resume"]);
     assert!(resumed.contains("kept from an earlier run"), "{resumed}");
     for t in 1..=10 {
@@ -524,8 +535,67 @@ fn a_resumed_sequence_equals_one_run() {
     assert_eq!(records[5]["velocities"], "first-order differences");
 }
 
+/// A frame's coherency reads the previous frame's output back whatever its format: STL's
+/// reader welds the corners in the order it meets them, which renumbered the vertices, so the
+/// carried displacement landed on the wrong ones (frame 1 moved 0.065 against 0.0185). A
+/// previous output that is another mesh is an error, not a silent pull towards it.
+#[test]
+fn coherency_reads_the_previous_frame_in_any_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let run = |name: &str, format: &str| {
+        let out = dir.path().join(name);
+        stylize_tiny(
+            &frames,
+            &config,
+            &out,
+            &["--frames", "0..1", "--format", format],
+        );
+        meshstyle_geom::io::read_mesh(&out.join(format!("cloth_0002.{format}"))).unwrap()
+    };
+    let (obj, stl) = (run("obj", "obj"), run("stl", "stl"));
+    assert_eq!(obj.triangles.len(), stl.triangles.len());
+    let largest = obj
+        .triangles
+        .iter()
+        .zip(&stl.triangles)
+        .flat_map(|(a, b)| {
+            (0..3).map(|k| (obj.positions[a[k] as usize] - stl.positions[b[k] as usize]).length())
+        })
+        .fold(0.0f32, f32::max);
+    assert!(
+        largest < 1e-5,
+        "frame 1 differs by {largest} between OBJ and STL"
+    );
+
+    let stale = dir.path().join("stale");
+    std::fs::create_dir(&stale).unwrap();
+    std::fs::copy(asset("meshes/spot.obj"), stale.join("cloth_0002.obj")).unwrap();
+    let mut args = vec![
+        "stylize",
+        "--mesh",
+        &frames,
+        "--preset",
+        "tiny",
+        "--backend",
+        "cpu",
+    ];
+    args.extend([
+        "--quiet",
+        "--frames",
+        "2..2",
+        "--out",
+        stale.to_str().unwrap(),
+    ]);
+    assert_fails_with(
+        &meshstyle(&args),
+        "frame 1's output does not hold its refined triangles",
+    );
+}
+
 /// A sequence's outputs may not overwrite its inputs (a shot stylized into its own folder) or
-/// one another (frames of one name from two folders).
+/// one another (frames of one name from two folders, numbered or not).
 #[test]
 fn a_sequence_refuses_outputs_that_overwrite_inputs_or_each_other() {
     let dir = tempfile::tempdir().unwrap();
@@ -545,18 +615,14 @@ fn a_sequence_refuses_outputs_that_overwrite_inputs_or_each_other() {
         "f_0001.obj: the output would overwrite this input; choose another --out",
     );
     assert_eq!(std::fs::read(in_place.join("f_0001.obj")).unwrap(), before);
-    let numbered = dir.path().join("*").join("f_0001.obj");
-    assert_fails_before_work(
-        &dir.path().join("out"),
-        &["--mesh", numbered.to_str().unwrap()],
-        "both have the frame number 1",
-    );
-    let unnumbered = dir.path().join("*").join("still.obj");
-    assert_fails_before_work(
-        &dir.path().join("out"),
-        &["--mesh", unnumbered.to_str().unwrap()],
-        "would both be written to",
-    );
+    for name in ["f_0001.obj", "still.obj"] {
+        let glob = dir.path().join("*").join(name);
+        assert_fails_before_work(
+            &dir.path().join("out"),
+            &["--mesh", glob.to_str().unwrap()],
+            "would both be written to",
+        );
+    }
 }
 
 #[test]
@@ -895,6 +961,34 @@ fn farm_slurm_chunks_equal_one_run() {
     assert_eq!(report["frames"][0]["vertices"], 6561);
     let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
     assert_fails_with(&bad, "farm runs a sequence");
+}
+
+/// `farm slurm` refuses arguments that would break the script or every task, and escapes
+/// what Slurm would expand.
+#[test]
+fn farm_slurm_checks_its_arguments() {
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let farm = |extra: &[&str], stylize: &[&str]| {
+        let mut args = vec!["farm", "slurm"];
+        args.extend(extra);
+        args.extend(["--", "--mesh", &frames]);
+        args.extend(stylize);
+        meshstyle(&args)
+    };
+    assert_fails_with(&farm(&["--chunk", "0"], &[]), "--chunk");
+    assert_fails_with(
+        &farm(&["--job-name", "a\nb"], &[]),
+        "a job name is one non-empty line",
+    );
+    assert_fails_with(&farm(&[], &["--view"]), "a farm task has no display");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("shot 100%x");
+    let script = farm(&[], &["--out", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&script.stdout);
+    assert!(
+        script.status.success() && text.contains("shot 100%%x"),
+        "{text}"
+    );
 }
 
 /// The farm script submitted to a real (one-node) Slurm, `sbatch --wait`, gives the same

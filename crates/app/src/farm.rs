@@ -32,7 +32,7 @@ pub fn slurm_script(
          # meshstyle: frames {first}..{last} in {tasks} chunks of {chunk}, one at a time.\n\
          #SBATCH --job-name={name}\n\
          #SBATCH --array=0-{max}%1\n\
-         #SBATCH --output={logs}/{name}-%A_%a.log\n\
+         #SBATCH --output={logs}/{pattern_name}-%A_%a.log\n\
          set -euo pipefail\n\
          cd {workdir}\n\
          task=${{SLURM_ARRAY_TASK_ID:?run this script with sbatch (or set SLURM_ARRAY_TASK_ID)}}\n\
@@ -41,8 +41,10 @@ pub fn slurm_script(
          if (( last > {last} )); then last={last}; fi\n\
          exec {command} --frames \"$first..$last\" --resume\n",
         name = shell_quote(job_name),
+        pattern_name = shell_quote(&job_name.replace('%', "%%")),
         max = tasks - 1,
-        logs = shell_quote(&log_dir.display().to_string()),
+        // Slurm expands `%` in --output (`%A`, `%a`, `%x`, …): a literal one is `%%`.
+        logs = shell_quote(&log_dir.display().to_string().replace('%', "%%")),
         workdir = shell_quote(&workdir.display().to_string()),
         command = command.join(" "),
     )

@@ -33,17 +33,22 @@ pub struct Refinement {
     pub longest_edge: Option<f32>,
 }
 
+/// Refuses more Loop steps than [`MAX_TIMES`].
+pub fn check_times(n: u32) -> Result<()> {
+    if n > MAX_TIMES {
+        bail!(
+            "subdivide: {n} times is more than {MAX_TIMES} (each multiplies the vertices by four)"
+        );
+    }
+    Ok(())
+}
+
 /// How to refine `mesh` by `rule`: N Loop steps, or (auto) the fewest steps that bring the mean
 /// edge to at most `edge_pixels` times `pixel` (halving it each time) within
 /// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that.
 pub fn refinement(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<Refinement> {
     match rule {
-        Subdivide::Times(n) if n > MAX_TIMES => {
-            bail!(
-                "subdivide: {n} times is more than {MAX_TIMES} (each multiplies the vertices by four)"
-            )
-        }
-        Subdivide::Times(n) => Ok(Refinement {
+        Subdivide::Times(n) => check_times(n).map(|()| Refinement {
             times: n,
             longest_edge: None,
         }),

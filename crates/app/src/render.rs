@@ -30,6 +30,10 @@ pub enum Framing {
     Sheet { views: usize, seed: u64 },
 }
 
+/// The most pixels a contact sheet's views may hold together: 64 views of 1,024², about 4 GB
+/// of renders in memory at once.
+const MAX_SHEET_PIXELS: u64 = 64 * 1024 * 1024;
+
 /// Margin around the bounding sphere, as a fraction of its radius.
 const MARGIN: f32 = 0.05;
 
@@ -59,8 +63,13 @@ pub fn render_to_png(
     let directions = match framing {
         Framing::Single(direction) => vec![direction],
         Framing::Sheet { views, seed } => {
-            if views == 0 {
-                bail!("--views must be at least 1");
+            let pixels = views as u64 * u64::from(size).pow(2);
+            if views == 0 || pixels > MAX_SHEET_PIXELS {
+                bail!(
+                    "--views must be at least 1, and --views × --size² at most {MAX_SHEET_PIXELS} \
+                     pixels (each view is rendered whole before the sheet is put together); got \
+                     {views} views of {size}²"
+                );
             }
             poisson_views(views, -90.0, 90.0, seed)?.directions
         }

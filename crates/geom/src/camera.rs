@@ -131,6 +131,17 @@ pub fn bounding_sphere(points: &[Vec3]) -> (Vec3, f32) {
     (centre, radius)
 }
 
+/// Refuses an elevation band outside [-90°, 90°] or with its minimum above its maximum.
+pub fn check_elevation_range(min_elevation: f32, max_elevation: f32) -> Result<()> {
+    let within = |e: f32| (-90.0..=90.0).contains(&e);
+    if !(within(min_elevation) && within(max_elevation) && min_elevation <= max_elevation) {
+        return Err(GeomError::InvalidArgument(format!(
+            "elevation range [{min_elevation}, {max_elevation}] must lie within [-90, 90] with min ≤ max"
+        )));
+    }
+    Ok(())
+}
+
 /// Seeded Poisson-disk sampling of `count` view directions on the sphere, with elevations in
 /// `[min_elevation, max_elevation]` degrees.
 ///
@@ -145,14 +156,7 @@ pub fn poisson_views(
     max_elevation: f32,
     seed: u64,
 ) -> Result<PoissonViews> {
-    if !(-90.0..=90.0).contains(&min_elevation)
-        || !(-90.0..=90.0).contains(&max_elevation)
-        || min_elevation > max_elevation
-    {
-        return Err(GeomError::InvalidArgument(format!(
-            "elevation range [{min_elevation}, {max_elevation}] must lie within [-90, 90] with min ≤ max"
-        )));
-    }
+    check_elevation_range(min_elevation, max_elevation)?;
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let (z_lo, z_hi) = (
         min_elevation.to_radians().sin(),

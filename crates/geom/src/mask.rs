@@ -34,7 +34,7 @@ pub fn stochastic(vertex_count: usize, ratio: f32, seed: u64) -> Result<Vec<f32>
 }
 
 /// A user mask from the mesh's own data: a named attribute, or a colour channel (`red`, `green`,
-/// `blue`), clamped to [0, 1].
+/// `blue`), each value in [0, 1].
 pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
     let values = mesh.scalar_field(field).ok_or_else(|| {
         let mut available: Vec<&str> = mesh.attributes.keys().map(String::as_str).collect();
@@ -50,13 +50,23 @@ pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
             }
         ))
     })?;
-    Ok(values.into_iter().map(|v| v.clamp(0.0, 1.0)).collect())
+    match values.iter().position(|v| !(0.0..=1.0).contains(v)) {
+        Some(vertex) => Err(GeomError::InvalidArgument(format!(
+            "the mask field {field:?} has {} at vertex {vertex}, outside [0, 1] ({WEIGHTS})",
+            values[vertex]
+        ))),
+        None => Ok(values),
+    }
 }
+
+/// What a mask's weights mean, for errors.
+const WEIGHTS: &str = "a mask weight: 0 moves freely, 1 keeps the input";
 
 /// A user mask from a text file: one weight per line in vertex order (blank lines and `#`
 /// comments ignored), each in [0, 1]; it must have exactly `vertex_count` values.
 pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
-    let text = std::fs::read_to_string(path).map_err(|e| GeomError::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| GeomError::io(path, e))?;
+    let text = String::from_utf8_lossy(crate::io::without_bom(&bytes));
     let mut weights = Vec::with_capacity(vertex_count);
     for (index, line) in text.lines().enumerate() {
         let value = line.split('#').next().unwrap_or("").trim();
@@ -71,8 +81,7 @@ pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
                 GeomError::parse(
                     path,
                     format!(
-                        "line {}: {value:?} is not a weight in [0, 1] (0 moves freely, 1 keeps \
-                         the input)",
+                        "line {}: {value:?} is not a weight in [0, 1] ({WEIGHTS})",
                         index + 1
                     ),
                 )

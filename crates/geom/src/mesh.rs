@@ -52,7 +52,8 @@ impl Mesh {
     }
 
     /// Checks what every consumer relies on, naming `source` in the error: at least one
-    /// triangle, indices in range, finite coordinates, and per-vertex data of the right length.
+    /// triangle, indices in range, finite coordinates within ±10⁹, and
+    /// per-vertex data of the right length.
     pub fn validate(&self, source: &Path) -> Result<()> {
         if self.triangles.is_empty() {
             return Err(GeomError::NoTriangles {

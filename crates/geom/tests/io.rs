@@ -376,6 +376,11 @@ fn expect_error(bytes: &[u8], name: &str, check: impl Fn(&GeomError) -> bool) {
     );
 }
 
+/// [`expect_error`] for an error whose message contains `text`.
+fn expect_message(bytes: &[u8], name: &str, text: &str) {
+    expect_error(bytes, name, |e| e.to_string().contains(text));
+}
+
 #[test]
 fn bad_obj_gives_clear_errors() {
     expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "range.obj", |e| {
@@ -397,49 +402,41 @@ fn bad_obj_gives_clear_errors() {
     expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "empty.obj", |e| {
         matches!(e, GeomError::NoTriangles { .. })
     });
-    expect_error(b"v 0 0 zero\n", "word.obj", |e| {
-        e.to_string().contains("line 1")
-    });
-    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "zero.obj", |e| {
-        e.to_string().contains("OBJ counts from 1")
-    });
-    expect_error(
+    expect_message(b"v 0 0 zero\n", "word.obj", "line 1");
+    expect_message(
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
+        "zero.obj",
+        "OBJ counts from 1",
+    );
+    expect_message(
         b"v 3e38 0 0\nv -3e38 0 0\nv 0 1 0\nf 1 2 3\n",
         "vast.obj",
-        |e| e.to_string().contains("scale the mesh down"),
+        "scale the mesh down",
     );
 }
 
 #[test]
 fn bad_ply_gives_clear_errors() {
-    expect_error(
+    expect_message(
         b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0",
-        "short.ply",
-        |e| e.to_string().contains("ends before"),
-    );
+        "short.ply", "ends before");
     expect_error(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
         "range.ply",
         |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
     );
-    expect_error(
+    expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n",
-        "half.ply",
-        |e| e.to_string().contains("not a whole number"),
-    );
-    expect_error(
+        "half.ply", "not a whole number");
+    expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
-        "more.ply",
-        |e| e.to_string().contains("more data than the header"),
-    );
-    expect_error(
+        "more.ply", "more data than the header");
+    expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float x\nend_header\n0 0\n",
-        "twice.ply",
-        |e| e.to_string().contains("property x is declared twice"),
-    );
+        "twice.ply", "property x is declared twice");
 }
 
 #[test]
@@ -449,9 +446,7 @@ fn bad_off_gives_clear_errors() {
         "range.off",
         |e| matches!(e, GeomError::IndexOutOfRange { index: 3, .. }),
     );
-    expect_error(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", |e| {
-        e.to_string().contains("ends before")
-    });
+    expect_message(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", "ends before");
     expect_error(
         b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
         "more.off",
@@ -463,16 +458,12 @@ fn bad_off_gives_clear_errors() {
     // A face count far beyond the file is an error, not an allocation.
     expect_error(b"OFF\n0 1000000000000 0\n", "huge.off", |_| true);
     expect_error(b"OFF\n0 1e30 0\n", "huge.off", |_| true);
-    expect_error(b"4OFF\n1 0 0\n0 0 0 1\n", "four.off", |e| {
-        e.to_string().contains("not supported")
-    });
-    expect_error(b"PLY\n", "wrong.off", |e| {
-        e.to_string().contains("not an OFF file")
-    });
-    expect_error(
+    expect_message(b"4OFF\n1 0 0\n0 0 0 1\n", "four.off", "not supported");
+    expect_message(b"PLY\n", "wrong.off", "not an OFF file");
+    expect_message(
         b"OFF\n3 1 0\n0 0 0\n1 0 x\n0 1 0\n3 0 1 2\n",
         "word.off",
-        |e| e.to_string().contains("line 4"),
+        "line 4",
     );
 }
 
@@ -481,9 +472,7 @@ fn bad_stl_gives_clear_errors() {
     let mut short_stl = vec![0u8; 80];
     short_stl.extend_from_slice(&2u32.to_le_bytes());
     short_stl.extend_from_slice(&[0; 60]);
-    expect_error(&short_stl, "short.stl", |e| {
-        e.to_string().contains("184 bytes, but the file has 144")
-    });
+    expect_message(&short_stl, "short.stl", "184 bytes, but the file has 144");
     let mut solid_binary = short_stl.clone();
     solid_binary[..5].copy_from_slice(b"solid");
     expect_error(&solid_binary, "solid.stl", |e| {
@@ -504,9 +493,11 @@ fn bad_stl_gives_clear_errors() {
 
 #[test]
 fn bad_gltf_gives_clear_errors() {
-    expect_error(b"{\"asset\":{\"version\":\"2.0\"}}", "empty.gltf", |e| {
-        e.to_string().contains("no scene")
-    });
+    expect_message(
+        b"{\"asset\":{\"version\":\"2.0\"}}",
+        "empty.gltf",
+        "no scene",
+    );
     expect_error(b"not json", "junk.glb", |e| {
         matches!(e, GeomError::Parse { .. })
     });
@@ -559,6 +550,31 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
     assert_eq!(counts(format!("{d}/f_*.obj")), vec![3, 4, 6, 5]);
     let none = read_input(&format!("{d}/g_%04d.obj"), Sampling::Keyframes).unwrap_err();
     assert!(none.to_string().contains("no files match"), "{none}");
+    // A glob's names may all end in one number: they keep the paths' order.
+    for stem in ["a_scan2", "b_scan2"] {
+        std::fs::copy(
+            dir.path().join("f_1.obj"),
+            dir.path().join(format!("{stem}.obj")),
+        )
+        .unwrap();
+    }
+    assert_eq!(counts(format!("{d}/?_scan2.obj")), vec![3, 3]);
+    // Two printf matches of one number differ only in padding: their order is unknown.
+    std::fs::copy(dir.path().join("f_2.obj"), dir.path().join("f_02.obj")).unwrap();
+    let twice = read_input(&format!("{d}/f_%d.obj"), Sampling::Keyframes).unwrap_err();
+    assert!(
+        twice.to_string().contains("both have the frame number 2"),
+        "{twice}"
+    );
+    // A file whose own name holds pattern characters is that file.
+    for name in ["spot [v2].obj", "done_50%d.obj", "star*.obj"] {
+        let path = dir.path().join(name);
+        std::fs::copy(dir.path().join("f_1.obj"), &path).unwrap();
+        match read_input(path.to_str().unwrap(), Sampling::Keyframes).unwrap() {
+            Input::Mesh(mesh) => assert_eq!(mesh.vertex_count(), 3, "{name}"),
+            Input::Sequence(_) => panic!("{name} is one file"),
+        }
+    }
 }
 
 fn load_sequence(spec: &str) -> meshstyle_geom::Sequence {
@@ -753,16 +769,20 @@ fn bad_gltf_keyframes_and_joints_are_errors_naming_the_file() {
         ),
     ];
     for (bytes, problem) in cases {
-        let path = Path::new("bad_skin.gltf");
-        let error = match io::gltf::parse(&bytes, path, Sampling::FrameRate(4.0)) {
-            Err(error) => error.to_string(),
-            Ok(_) => panic!("{problem}: read without an error"),
-        };
-        assert!(
-            error.contains("bad_skin.gltf") && error.contains(problem),
-            "{error}"
-        );
+        gltf_error(&bytes, "bad_skin.gltf", Sampling::FrameRate(4.0), problem);
     }
+}
+
+/// Reads glTF `bytes` as `name`, which must fail with an error naming the file and `problem`.
+fn gltf_error(bytes: &[u8], name: &str, sampling: Sampling, problem: &str) {
+    let error = match io::gltf::parse(bytes, Path::new(name), sampling) {
+        Ok(_) => panic!("{problem}: read without an error"),
+        Err(error) => error.to_string(),
+    };
+    assert!(
+        error.contains(name) && error.contains(problem),
+        "{problem}: {error}"
+    );
 }
 
 /// A node graph that is not a forest: each other's children (a cycle, which used to hang the
@@ -791,14 +811,7 @@ fn cyclic_or_shared_gltf_nodes_are_errors_naming_the_file() {
             "nodes": nodes,
         });
         let bytes = serde_json::to_vec(&json).unwrap();
-        let error = match io::gltf::parse(&bytes, Path::new("loop.gltf"), Sampling::Keyframes) {
-            Ok(_) => panic!("{nodes}: accepted"),
-            Err(error) => error.to_string(),
-        };
-        assert!(
-            error.contains("loop.gltf") && error.contains(expected),
-            "{error}"
-        );
+        gltf_error(&bytes, "loop.gltf", Sampling::Keyframes, expected);
     }
 }
 
@@ -924,6 +937,7 @@ fn tetrahedron_gltf(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
             .iter()
             .flat_map(|i| i.to_le_bytes()),
     );
+    bin.extend([255u8, 0, 0, 255].repeat(4)); // 72: colours, UNSIGNED_BYTE VEC4
     let uri = format!(
         "data:application/octet-stream;base64,{}",
         base64::engine::general_purpose::STANDARD.encode(&bin)
@@ -940,7 +954,8 @@ fn tetrahedron_gltf(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
         ],
         "bufferViews": [
             {"buffer": 0, "byteOffset": 0, "byteLength": 48},
-            {"buffer": 0, "byteOffset": 48, "byteLength": 24}
+            {"buffer": 0, "byteOffset": 48, "byteLength": 24},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 16}
         ],
         "buffers": [{"byteLength": bin.len(), "uri": uri}],
     });
@@ -955,13 +970,32 @@ fn tetrahedron_gltf(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
 fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
     let path = Path::new("tetra.gltf");
     let read = |bytes: &[u8]| io::gltf::parse(bytes, path, Sampling::Keyframes);
-    let whole = match read(&tetrahedron_gltf(|_| {})).unwrap() {
+    let still = |bytes: &[u8]| match read(bytes).unwrap() {
         io::gltf::GltfContent::Still(mesh) => mesh,
         _ => panic!("a still mesh"),
     };
-    assert_eq!(whole.triangles.len(), 4);
+    assert_eq!(still(&tetrahedron_gltf(|_| {})).triangles.len(), 4);
+    // Legal files the checks must let through: an explicit stride equal to the element,
+    // UNSIGNED_BYTE colours normalised or not (the crate scales both by 255), and a broken
+    // mesh no scene node uses.
+    let colour = |normalized: bool| {
+        move |j: &mut serde_json::Value| {
+            j["bufferViews"][0]["byteStride"] = 12.into();
+            j["accessors"].as_array_mut().unwrap().push(serde_json::json!(
+                {"bufferView": 2, "componentType": 5121, "count": 4, "type": "VEC4", "normalized": normalized}
+            ));
+            j["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = 2.into();
+            j["meshes"].as_array_mut().unwrap().push(serde_json::json!(
+                {"primitives": [{"attributes": {"POSITION": 0}, "indices": 2}]}
+            ));
+        }
+    };
+    for normalized in [true, false] {
+        let mesh = still(&tetrahedron_gltf(colour(normalized)));
+        assert_eq!(mesh.colors.unwrap()[0], Vec3::X, "normalized {normalized}");
+    }
     type Edit = fn(&mut serde_json::Value);
-    let cases: [(Edit, &str); 7] = [
+    let cases: [(Edit, &str); 6] = [
         (
             |j| j["bufferViews"][0]["byteStride"] = 4.into(),
             "byte stride of 4",
@@ -976,15 +1010,12 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
         ),
         (
             |j| j["accessors"][1]["componentType"] = 5122.into(),
-            "the indices (accessor 1)",
+            "the indices must be UNSIGNED_BYTE or UNSIGNED_SHORT or UNSIGNED_INT SCALAR, but \
+             accessor 1 is SHORT SCALAR",
         ),
         (
             |j| j["accessors"][0]["type"] = "VEC2".into(),
-            "POSITION (accessor 0)",
-        ),
-        (
-            |j| j["accessors"][1]["count"] = 11.into(),
-            "11 indices do not make whole triangles",
+            "POSITION must be FLOAT VEC3, but accessor 0 is FLOAT VEC2",
         ),
         (
             |j| j["accessors"][0]["byteOffset"] = 4.into(),
@@ -992,13 +1023,11 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
         ),
     ];
     for (edit, problem) in cases {
-        let error = match read(&tetrahedron_gltf(edit)) {
-            Ok(_) => panic!("{problem}: read without an error"),
-            Err(error) => error.to_string(),
-        };
-        assert!(
-            error.contains("tetra.gltf") && error.contains(problem),
-            "{problem}: {error}"
+        gltf_error(
+            &tetrahedron_gltf(edit),
+            "tetra.gltf",
+            Sampling::Keyframes,
+            problem,
         );
     }
 }

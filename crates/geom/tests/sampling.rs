@@ -125,12 +125,16 @@ fn stochastic_masks_have_the_exact_ratio_and_are_seeded() {
 fn user_masks_from_attributes_colours_and_text_files() {
     let mut mesh = shapes::tetrahedron();
     mesh.attributes
-        .insert("keep".into(), vec![0.0, 0.5, 2.0, -1.0]);
+        .insert("keep".into(), vec![0.0, 0.5, 1.0, 0.25]);
+    mesh.attributes
+        .insert("bytes".into(), vec![0.0, 255.0, 255.0, 0.0]);
     mesh.colors = Some(vec![Vec3::new(0.1, 0.2, 0.3); 4]);
     assert_eq!(
         mask::from_mesh(&mesh, "keep").unwrap(),
-        vec![0.0, 0.5, 1.0, 0.0]
+        vec![0.0, 0.5, 1.0, 0.25]
     );
+    let error = mask::from_mesh(&mesh, "bytes").unwrap_err().to_string();
+    assert!(error.contains("255 at vertex 1, outside [0, 1]"), "{error}");
     assert_eq!(mask::from_mesh(&mesh, "green").unwrap(), vec![0.2; 4]);
     let error = mask::from_mesh(&mesh, "face").unwrap_err().to_string();
     assert!(
@@ -140,7 +144,7 @@ fn user_masks_from_attributes_colours_and_text_files() {
 
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("mask.txt");
-    std::fs::write(&path, "# weights\n1\n0.25\n\n0\n0.5\n").unwrap();
+    std::fs::write(&path, "\u{feff}# weights\n1\n0.25\n\n0\n0.5\n").unwrap();
     assert_eq!(
         mask::from_text_file(&path, 4).unwrap(),
         vec![1.0, 0.25, 0.0, 0.5]

@@ -266,8 +266,7 @@ pub struct Config {
 /// K with an orientation field where `orientation_rotations` is unset (Fig. 6 uses 8).
 const GUIDED_ROTATIONS: usize = 8;
 
-/// The most views of any one kind (per iteration, evaluation, held out): each is a render
-/// and a pass of the feature net.
+/// The most views per iteration or held out: each is a render and a pass of the feature net.
 const MAX_VIEW_COUNT: usize = 64;
 
 /// The names of the presets, in the order `--help` lists them.
@@ -516,13 +515,8 @@ impl Config {
         self.validate_levels()?;
         self.validate_constraints()?;
         self.validate_views()?;
-        if let Subdivide::Times(n) = self.subdivide
-            && n > crate::refine::MAX_TIMES
-        {
-            bail!(
-                "subdivide: {n} times is more than {} (each multiplies the vertices by four)",
-                crate::refine::MAX_TIMES
-            );
+        if let Subdivide::Times(n) = self.subdivide {
+            crate::refine::check_times(n)?;
         }
         if self.layers.is_empty() {
             bail!("layers: at least one VGG16 layer is needed");
@@ -550,10 +544,7 @@ impl Config {
             }
         }
         let [low, high] = self.elevation;
-        if !((-90.0..=90.0).contains(&low) && (-90.0..=90.0).contains(&high) && low <= high) {
-            bail!("elevation [{low}, {high}] must lie within [-90, 90] with min ≤ max");
-        }
-        Ok(())
+        Ok(meshstyle_geom::camera::check_elevation_range(low, high)?)
     }
 
     /// Each level's render size, λ, learning rate and mask ratio.
@@ -607,7 +598,10 @@ impl Config {
             );
         }
         if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
-            bail!("weight_decay must be ≥ 0, got {}", self.weight_decay);
+            bail!(
+                "weight_decay must be a finite number ≥ 0, got {}",
+                self.weight_decay
+            );
         }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);

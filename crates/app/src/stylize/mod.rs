@@ -536,8 +536,8 @@ struct Session {
     backends: Backends,
 }
 
-/// Creates `out` (and its parents) before any work starts, so that an unwritable output fails
-/// at once.
+/// Creates `out` (and its parents) and tries a file in it before any work starts, so that an
+/// unwritable output fails at once.
 fn create_output_directory(out: &Path) -> Result<()> {
     if out.exists() && !out.is_dir() {
         bail!(
@@ -546,7 +546,13 @@ fn create_output_directory(out: &Path) -> Result<()> {
         );
     }
     std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create the output directory {}", out.display()))
+        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
+    // A directory that exists but cannot be written to must fail now, not after the run.
+    let probe = out.join(format!(".meshstyle-probe{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("cannot write in the output directory {}", out.display()))?;
+    std::fs::remove_file(&probe)
+        .with_context(|| format!("cannot write in the output directory {}", out.display()))
 }
 
 impl Session {

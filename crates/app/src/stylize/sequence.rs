@@ -143,6 +143,53 @@ fn frames_of(spec: &Path) -> Result<Source> {
     })
 }
 
+/// Refuses a run whose outputs would overwrite one another (two frames of one name from
+/// different folders) or one of its inputs (a shot stylized into its own folder), written in
+/// `format` to `out`.
+fn check_outputs(source: &Source, format: Format, out: &Path) -> Result<()> {
+    let frames = &source.frames;
+    let mut outputs: Vec<(PathBuf, usize)> = (0..frames.len())
+        .map(|t| (output_path(out, &frames[t].name, format), t))
+        .collect();
+    outputs.sort();
+    let inputs = &source.files;
+    let name = |t: usize| match inputs.get(t).filter(|_| inputs.len() == frames.len()) {
+        Some(file) => file.display().to_string(),
+        None => frames[t].name.clone(),
+    };
+    if let Some(pair) = outputs.windows(2).find(|pair| pair[0].0 == pair[1].0) {
+        bail!(
+            "frames {} and {} ({} and {}) would both be written to {}: give frames distinct \
+             file names",
+            pair[0].1,
+            pair[1].1,
+            name(pair[0].1),
+            name(pair[1].1),
+            pair[0].0.display()
+        );
+    }
+    let inputs: Vec<PathBuf> = inputs
+        .iter()
+        .filter_map(|p| p.canonicalize().ok())
+        .collect();
+    let animation = source
+        .timeline
+        .as_ref()
+        .map(|timeline| out.join(&timeline.name));
+    let clash = outputs
+        .into_iter()
+        .map(|(path, _)| path)
+        .chain(animation)
+        .find(|path| path.canonicalize().is_ok_and(|p| inputs.contains(&p)));
+    match clash {
+        Some(path) => bail!(
+            "{}: the output would overwrite this input; choose another --out",
+            path.display()
+        ),
+        None => Ok(()),
+    }
+}
+
 fn file_name(path: &Path) -> String {
     path.file_name()
         .map_or("frame".into(), |n| n.to_string_lossy().into_owned())
@@ -234,12 +281,18 @@ impl Loaded {
         range: Option<RangeInclusive<usize>>,
     ) -> Result<Self> {
         let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
+        let source = frames_of(spec)?;
+        check_outputs(
+            &source,
+            options.format.unwrap_or(source.format),
+            &options.out,
+        )?;
         let Source {
             frames,
             format: input_format,
             timeline,
-            files,
-        } = frames_of(spec)?;
+            ..
+        } = source;
         for frame in &frames {
             check_surface(&frame.mesh, &frame.name)?;
             // Each frame's mask is read when the run reaches it: a frame without one must
@@ -287,55 +340,10 @@ impl Loaded {
             range,
             timeline,
         };
-        loaded.check_outputs(&options.out, &files)?;
         if matches!(options.orientation, Some(OrientationSpec::Curl { .. })) {
             loaded.rest = rest_positions(&loaded, options)?;
         }
         Ok(loaded)
-    }
-
-    /// Refuses a run whose outputs would overwrite one another (two frames of one name from
-    /// different folders) or one of its `inputs` (a shot stylized into its own folder).
-    fn check_outputs(&self, out: &Path, inputs: &[PathBuf]) -> Result<()> {
-        let mut outputs: Vec<(PathBuf, usize)> = (0..self.frames.len())
-            .map(|t| (self.output(out, t), t))
-            .collect();
-        outputs.sort();
-        let source = |t: usize| match inputs.get(t).filter(|_| inputs.len() == self.frames.len()) {
-            Some(file) => file.display().to_string(),
-            None => self.frames[t].name.clone(),
-        };
-        if let Some(pair) = outputs.windows(2).find(|pair| pair[0].0 == pair[1].0) {
-            bail!(
-                "frames {} and {} ({} and {}) would both be written to {}: give frames \
-                 distinct file names",
-                pair[0].1,
-                pair[1].1,
-                source(pair[0].1),
-                source(pair[1].1),
-                pair[0].0.display()
-            );
-        }
-        let inputs: Vec<PathBuf> = inputs
-            .iter()
-            .filter_map(|p| p.canonicalize().ok())
-            .collect();
-        let animation = self
-            .timeline
-            .as_ref()
-            .map(|timeline| out.join(&timeline.name));
-        let clash = outputs
-            .into_iter()
-            .map(|(path, _)| path)
-            .chain(animation)
-            .find(|path| path.canonicalize().is_ok_and(|p| inputs.contains(&p)));
-        match clash {
-            Some(path) => bail!(
-                "{}: the output would overwrite this input; choose another --out",
-                path.display()
-            ),
-            None => Ok(()),
-        }
     }
 
     /// Frame t refined as the config asks, with its user mask.
@@ -370,15 +378,58 @@ impl Loaded {
         origins: &[u32],
     ) -> Result<PathBuf> {
         let written = Mesh {
-            triangles: self
-                .winding
-                .of_frame(t)
-                .rewound(&stylized.triangles, origins),
+            triangles: self.written_triangles(t, &stylized.triangles, origins),
             ..stylized.clone()
         };
         let path = self.output(out, t);
         write_mesh(&path, &written, self.format)?;
         Ok(path)
+    }
+
+    /// Frame t's refined `triangles` (the triangle t lying in the input's `origins[t]`) as its
+    /// output is written: in the input's winding.
+    fn written_triangles(
+        &self,
+        t: usize,
+        triangles: &[[u32; 3]],
+        origins: &[u32],
+    ) -> Vec<[u32; 3]> {
+        self.winding.of_frame(t).rewound(triangles, origins)
+    }
+
+    /// Frame t's output read back in the numbering of its `refined` frame, or `None` when it
+    /// does not hold that frame's triangles (another mesh, or a file cut short). The readers
+    /// may renumber the vertices (STL welds its facets' corners in the order it meets them), so
+    /// each vertex is found through the triangles, whose order and corners every format keeps.
+    fn read_back(&self, out: &Path, t: usize, refined: &Refined) -> Option<Mesh> {
+        let read = read_mesh(&self.output(out, t)).ok()?;
+        let written = self.written_triangles(t, &refined.mesh.triangles, &refined.origins);
+        if read.triangles.len() != written.len() {
+            return None;
+        }
+        let mut source = vec![u32::MAX; refined.mesh.positions.len()];
+        let corners = written
+            .iter()
+            .flatten()
+            .zip(read.triangles.iter().flatten());
+        for (&vertex, &found) in corners {
+            let slot = &mut source[vertex as usize];
+            if *slot != u32::MAX && read.positions[*slot as usize] != read.positions[found as usize]
+            {
+                return None;
+            }
+            *slot = found;
+        }
+        if source.contains(&u32::MAX) {
+            return None;
+        }
+        let pick = |values: &[glam::Vec3]| source.iter().map(|&s| values[s as usize]).collect();
+        Some(Mesh {
+            positions: pick(&read.positions),
+            colors: read.colors.as_deref().map(pick),
+            triangles: refined.mesh.triangles.clone(),
+            ..Mesh::default()
+        })
     }
 
     /// The seed of frame t's stochastic masks: the sequence's first frame's with `fixed_mask`
@@ -645,6 +696,9 @@ pub fn run_sequence(
     let config = resolve_config(options)?;
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
+    if resume {
+        check_resumable(options, &config, &style_name)?;
+    }
     let loaded = Loaded::open(options, &config, range)?;
     let warnings = loaded.warnings(&config);
     for warning in &warnings {
@@ -675,6 +729,42 @@ pub fn run_sequence(
     };
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
+}
+
+/// Refuses to resume into an output directory whose report.json (of the run that wrote its
+/// frames) names another style, seed or configuration: its frames would be kept beside frames
+/// made another way. Without a readable report there is nothing to compare.
+fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Result<()> {
+    let path = options.out.join("report.json");
+    let Some(earlier) = std::fs::read(&path)
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
+    else {
+        return Ok(());
+    };
+    let now = [
+        ("style", serde_json::json!(style_name)),
+        ("seed", serde_json::json!(options.seed)),
+        // Through text, as the report was written: a float's JSON value differs from its text's.
+        (
+            "config",
+            serde_json::from_slice(&serde_json::to_vec(config)?)?,
+        ),
+    ];
+    let differing: Vec<&str> = now
+        .iter()
+        .filter(|(key, value)| earlier.get(key) != Some(value))
+        .map(|(key, _)| *key)
+        .collect();
+    if !differing.is_empty() {
+        bail!(
+            "--resume: {} says its frames were made with another {}; resume with the same \
+             settings, or give another --out",
+            path.display(),
+            differing.join(" and ")
+        );
+    }
+    Ok(())
 }
 
 /// What running a sequence's frames needs.
@@ -710,8 +800,11 @@ impl FrameRun<'_> {
             let input = &loaded.frames[t].mesh;
             let kept = self
                 .resume
-                .then(|| resumed(&loaded.output(&options.out, t), t, &current, input))
-                .flatten();
+                .then(|| loaded.read_back(&options.out, t, &current))
+                .flatten()
+                .map(|written| {
+                    resumed(&loaded.output(&options.out, t), t, &current, input, written)
+                });
             let (record, stylized, stopped) = match kept {
                 Some((record, written)) => (record, written, false),
                 None => {
@@ -733,16 +826,16 @@ impl FrameRun<'_> {
             if stopped {
                 break;
             }
-            previous = Some(current.mesh);
+            previous = Some(current);
         }
         Ok((records, backend))
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.
-    fn refined_before(&self, t: usize) -> Result<Option<Mesh>> {
+    fn refined_before(&self, t: usize) -> Result<Option<Refined>> {
         t.checked_sub(1)
             .filter(|&p| self.loaded.output(&self.options.out, p).is_file())
-            .map(|p| self.loaded.refine(self.options, p).map(|r| r.mesh))
+            .map(|p| self.loaded.refine(self.options, p))
             .transpose()
     }
 }
@@ -751,7 +844,7 @@ impl FrameRun<'_> {
 struct FrameInput<'a> {
     t: usize,
     refined: &'a Refined,
-    previous: Option<&'a Mesh>,
+    previous: Option<&'a Refined>,
 }
 
 /// Frame t, coupled to frame t − 1's output as written (when there is one), written to its
@@ -768,7 +861,14 @@ fn stylize_frame(
     let t = frame.t;
     let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
     let previous = match (frame.previous, t.checked_sub(1)) {
-        (Some(mesh), Some(p)) => Some((mesh, read_mesh(&loaded.output(&options.out, p))?)),
+        (Some(before), Some(p)) => match loaded.read_back(&options.out, p, before) {
+            Some(output) => Some((&before.mesh, output)),
+            None => bail!(
+                "{}: frame {p}'s output does not hold its refined triangles (another mesh, or \
+                 a file cut short), and frame {t}'s coherency reads it: stylize frame {p} again",
+                loaded.output(&options.out, p).display()
+            ),
+        },
         _ => None,
     };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
@@ -961,13 +1061,15 @@ fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
     out.join(Path::new(name).with_extension(format.extension()))
 }
 
-/// Frame t's record and output when its output exists and reads back whole with the refined
-/// frame's vertex and triangle counts; `None` (stylize it again) otherwise.
-fn resumed(path: &Path, t: usize, refined: &Refined, input: &Mesh) -> Option<(FrameRecord, Mesh)> {
-    let written = read_mesh(path).ok()?;
-    let whole = written.positions.len() == refined.mesh.positions.len()
-        && written.triangles.len() == refined.mesh.triangles.len();
-    let record = whole.then(|| FrameRecord {
+/// Frame t's record, kept from an earlier run, for its `written` output read back at `path`.
+fn resumed(
+    path: &Path,
+    t: usize,
+    refined: &Refined,
+    input: &Mesh,
+    written: Mesh,
+) -> (FrameRecord, Mesh) {
+    let record = FrameRecord {
         frame: t,
         output: path.display().to_string(),
         resumed: true,
@@ -981,8 +1083,8 @@ fn resumed(path: &Path, t: usize, refined: &Refined, input: &Mesh) -> Option<(Fr
         volume_before: enclosed_volume(input),
         volume_after: enclosed_volume(&written),
         velocities: None,
-    })?;
-    Some((record, written))
+    };
+    (record, written)
 }
 
 fn describe(source: VelocitySource) -> String {

@@ -216,13 +216,17 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
         .map_err(|e| error(format!("cannot load buffers: {e}")))?;
     let document = &gltf.document;
-    super::gltf_check::check_document(document, |b| buffers.get(b).map_or(0, |d| d.0.len()))
-        .map_err(error)?;
-    let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
+    // The hierarchy is checked first: the scene's nodes are collected by walking it.
     let parent = node_parents(document).map_err(error)?;
+    let nodes = scene_nodes(document).map_err(error)?;
+    super::gltf_check::check_document(document, &nodes, |b| {
+        buffers.get(b).map_or(0, |d| d.0.len())
+    })
+    .map_err(error)?;
+    let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
     let mut primitives = Vec::new();
     let mut skins: Skins = HashMap::new();
-    for node in scene_nodes(document).map_err(error)? {
+    for node in nodes {
         let Some(mesh) = node.mesh() else { continue };
         if let Some(skin) = read_skin(&node, get, path)? {
             skins.insert(node.index(), skin);

@@ -1,16 +1,19 @@
 //! Checks of a glTF document's accessors before anything reads them (glTF 2.0 §3.6.2): each
-//! lies within its buffer view and the view within its buffer, and each attribute a mesh
-//! uses has a type its semantic allows. The gltf crate's readers assume both: out of bounds
-//! they return nothing (a primitive read without its indices), of a wrong type they panic.
+//! lies within its buffer view and the view within its buffer, and each attribute the reader
+//! takes from the scene's meshes has a type its semantic allows. The gltf crate's readers
+//! assume both: out of bounds they return nothing (a primitive read without its indices), of
+//! a wrong type they panic.
 
 use gltf::Semantic;
-use gltf::accessor::{Accessor, DataType, Dimensions};
-use gltf::mesh::Mode;
+use gltf::accessor::Accessor;
+use gltf::accessor::DataType::{self, F32, I8, I16, U8, U16, U32};
+use gltf::accessor::Dimensions::{self, Mat2, Mat3, Mat4, Scalar, Vec2, Vec3, Vec4};
 
-/// Why the document's accessors cannot be read, if they cannot. `buffer_len(b)` is the
-/// length of buffer b's loaded data.
+/// Why the accessors of `document` that the scene's `nodes` use cannot be read, if they
+/// cannot. `buffer_len(b)` is the length of buffer b's loaded data.
 pub fn check_document(
     document: &gltf::Document,
+    nodes: &[gltf::Node],
     buffer_len: impl Fn(usize) -> usize,
 ) -> Result<(), String> {
     for view in document.views() {
@@ -26,23 +29,16 @@ pub fn check_document(
     for accessor in document.accessors() {
         check_bounds(&accessor)?;
     }
-    for mesh in document.meshes() {
-        for primitive in mesh.primitives() {
-            check_primitive(&primitive).map_err(|m| {
-                format!("mesh {} primitive {}: {m}", mesh.index(), primitive.index())
-            })?;
+    for node in nodes {
+        if let Some(mesh) = node.mesh() {
+            for primitive in mesh.primitives() {
+                check_primitive(&primitive).map_err(|m| {
+                    format!("mesh {} primitive {}: {m}", mesh.index(), primitive.index())
+                })?;
+            }
         }
-    }
-    for skin in document.skins() {
-        if let Some(matrices) = skin.inverse_bind_matrices() {
-            expect(
-                &matrices,
-                "inverseBindMatrices",
-                &[DataType::F32],
-                &[Dimensions::Mat4],
-                false,
-            )
-            .map_err(|m| format!("skin {}: {m}", skin.index()))?;
+        if let Some(matrices) = node.skin().and_then(|skin| skin.inverse_bind_matrices()) {
+            check_type(&matrices, "inverseBindMatrices", &[F32], &[Mat4])?;
         }
     }
     Ok(())
@@ -103,68 +99,78 @@ fn fits(offset: usize, count: usize, stride: usize, size: usize, length: usize) 
         .is_some_and(|end| end <= length)
 }
 
-/// Whether the attributes and indices of `primitive` have the types the readers take.
+/// Whether the attributes and indices of `primitive` that the reader takes have the types
+/// it can read.
 fn check_primitive(primitive: &gltf::Primitive) -> Result<(), String> {
-    use DataType::{F32, U8, U16, U32};
-    use Dimensions::{Scalar, Vec3, Vec4};
     for (semantic, accessor) in primitive.attributes() {
-        let name = semantic.to_string();
-        match semantic {
-            Semantic::Positions | Semantic::Normals => {
-                expect(&accessor, &name, &[F32], &[Vec3], false)?
-            }
-            Semantic::Colors(_) => expect(&accessor, &name, &[F32, U8, U16], &[Vec3, Vec4], true)?,
-            Semantic::Joints(_) => expect(&accessor, &name, &[U8, U16], &[Vec4], false)?,
-            Semantic::Weights(_) => expect(&accessor, &name, &[F32, U8, U16], &[Vec4], true)?,
-            _ => {}
-        }
+        let allowed: (&[DataType], &[Dimensions]) = match semantic {
+            Semantic::Positions => (&[F32], &[Vec3]),
+            Semantic::Colors(0) => (&[F32, U8, U16], &[Vec3, Vec4]),
+            Semantic::Joints(0) => (&[U8, U16], &[Vec4]),
+            Semantic::Weights(0) => (&[F32, U8, U16], &[Vec4]),
+            _ => continue,
+        };
+        check_type(&accessor, &semantic.to_string(), allowed.0, allowed.1)?;
     }
     for (k, target) in primitive.morph_targets().enumerate() {
         if let Some(positions) = target.positions() {
-            expect(
+            check_type(
                 &positions,
                 &format!("morph target {k}'s POSITION"),
                 &[F32],
                 &[Vec3],
-                false,
             )?;
         }
     }
     if let Some(indices) = primitive.indices() {
-        expect(&indices, "the indices", &[U8, U16, U32], &[Scalar], false)?;
-        if primitive.mode() == Mode::Triangles && indices.count() % 3 != 0 {
-            return Err(format!(
-                "{} indices do not make whole triangles",
-                indices.count()
-            ));
-        }
+        check_type(&indices, "the indices", &[U8, U16, U32], &[Scalar])?;
     }
     Ok(())
 }
 
-/// Whether `accessor`, used as `what`, has one of `types` (integers normalised where
-/// `normalised_ints`) and one of `dimensions`.
-fn expect(
+/// Whether `accessor`, used as `what`, has one of the component `types` and `dimensions`.
+fn check_type(
     accessor: &Accessor,
     what: &str,
     types: &[DataType],
     dimensions: &[Dimensions],
-    normalised_ints: bool,
 ) -> Result<(), String> {
-    let ty = accessor.data_type();
-    let integer_ok = ty == DataType::F32 || !normalised_ints || accessor.normalized();
-    if !types.contains(&ty) || !dimensions.contains(&accessor.dimensions()) || !integer_ok {
-        return Err(format!(
-            "{what} (accessor {}) is {:?} {:?}{}, which cannot be read as {what}",
-            accessor.index(),
-            ty,
-            accessor.dimensions(),
-            if accessor.normalized() {
-                " normalized"
-            } else {
-                ""
-            }
-        ));
+    let (ty, dims) = (accessor.data_type(), accessor.dimensions());
+    if types.contains(&ty) && dimensions.contains(&dims) {
+        return Ok(());
     }
-    Ok(())
+    let names = |list: Vec<&str>| list.join(" or ");
+    Err(format!(
+        "{what} must be {} {}, but accessor {} is {} {}",
+        names(types.iter().map(|&t| type_name(t)).collect()),
+        names(dimensions.iter().map(|&d| dimensions_name(d)).collect()),
+        accessor.index(),
+        type_name(ty),
+        dimensions_name(dims)
+    ))
+}
+
+/// A component type's name in the glTF specification.
+fn type_name(ty: DataType) -> &'static str {
+    match ty {
+        I8 => "BYTE",
+        U8 => "UNSIGNED_BYTE",
+        I16 => "SHORT",
+        U16 => "UNSIGNED_SHORT",
+        U32 => "UNSIGNED_INT",
+        F32 => "FLOAT",
+    }
+}
+
+/// An accessor type's name in the glTF specification.
+fn dimensions_name(dimensions: Dimensions) -> &'static str {
+    match dimensions {
+        Scalar => "SCALAR",
+        Vec2 => "VEC2",
+        Vec3 => "VEC3",
+        Vec4 => "VEC4",
+        Mat2 => "MAT2",
+        Mat3 => "MAT3",
+        Mat4 => "MAT4",
+    }
 }

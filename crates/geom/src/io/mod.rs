@@ -93,7 +93,7 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 }
 
 /// A text file's bytes without the UTF-8 byte-order mark some editors write first.
-fn without_bom(bytes: &[u8]) -> &[u8] {
+pub(crate) fn without_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
@@ -151,6 +151,9 @@ pub fn write_animation(path: &Path, frames: &[Mesh], times: &[f32]) -> Result<()
     write_atomically(path, &bytes)
 }
 
+/// How much of a file's name its temporary's name keeps (before `.tmp` and the process id).
+const TEMPORARY_NAME_BYTES: usize = 200;
+
 /// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place, so an
 /// interrupted run never leaves a truncated file under the final name.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -161,11 +164,13 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let name = path.file_name().ok_or_else(|| {
         GeomError::InvalidArgument(format!("{}: not a file path", path.display()))
     })?;
-    let temporary = directory.join(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    // The temporary name stays within the 255 bytes a file name may have, whatever `name`'s.
+    let name = name.to_string_lossy();
+    let mut kept = name.len().min(TEMPORARY_NAME_BYTES);
+    while !name.is_char_boundary(kept) {
+        kept -= 1;
+    }
+    let temporary = directory.join(format!(".{}.tmp{}", &name[..kept], std::process::id()));
     let result = (|| {
         let mut file = std::fs::File::create(&temporary)?;
         file.write_all(bytes)?;

@@ -153,30 +153,20 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
 }
 
 /// Where the line "end_header" starts (a comment that mentions it is not the end), and where
-/// the body starts after it and its one line terminator (\n or \r\n).
+/// the body starts: after that line's terminator (\n or \r\n), whatever spaces precede it.
 fn header_end(bytes: &[u8]) -> Option<(usize, usize)> {
-    let marker = b"end_header";
     let mut line_start = 0;
-    let end = loop {
+    loop {
         let rest = &bytes[line_start..];
-        let line_end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
-        let line = rest[..line_end].trim_ascii();
-        if line == marker {
-            break line_start + (rest.len() - rest.trim_ascii_start().len());
+        let line_end = rest.iter().position(|&b| b == b'\n');
+        let line = &rest[..line_end.unwrap_or(rest.len())];
+        if line.trim_ascii() == b"end_header" {
+            let indent = line.len() - line.trim_ascii_start().len();
+            let body = line_end.map_or(bytes.len(), |end| line_start + end + 1);
+            return Some((line_start + indent, body));
         }
-        if line_end == rest.len() {
-            return None;
-        }
-        line_start += line_end + 1;
-    };
-    let mut body_start = end + marker.len();
-    if bytes.get(body_start) == Some(&b'\r') {
-        body_start += 1;
+        line_start += line_end? + 1;
     }
-    if bytes.get(body_start) == Some(&b'\n') {
-        body_start += 1;
-    }
-    Some((end, body_start))
 }
 
 fn parse_encoding(format: &str, path: &Path) -> Result<Encoding> {

@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{GeomError, Result};
 
-/// Whether `spec` is a sequence pattern (printf `%d` or glob characters) rather than one file.
+/// Whether `spec` is a sequence pattern (printf `%d` or glob characters) rather than one file:
+/// a file that exists under that very name (`spot [v2].obj`, `mesh_50%done.obj`) is the file.
 pub fn is_pattern(spec: &str) -> bool {
-    printf_parts(spec).is_some() || spec.contains(['*', '?', '['])
+    (printf_parts(spec).is_some() || spec.contains(['*', '?', '['])) && !Path::new(spec).is_file()
 }
 
 /// The text before and after a `%d` / `%0Nd` conversion, if `spec` has exactly one.
@@ -53,9 +54,13 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         return Err(error("no files match".into()));
     }
     numbered.sort();
+    // In a printf pattern two files of one number differ only in zero padding (`f_2`,
+    // `f_0002`). A glob's names may all end in one number (`scan2_*.obj`): those keep the
+    // paths' order.
+    let printf = printf_parts(spec).is_some();
     if let Some(pair) = numbered
         .windows(2)
-        .find(|pair| pair[0].0 == pair[1].0 && pair[0].0 != u64::MAX)
+        .find(|pair| printf && pair[0].0 == pair[1].0)
     {
         return Err(error(format!(
             "{} and {} both have the frame number {}, so their order is unknown",
