@@ -258,6 +258,11 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
         );
         assert!(!target.exists(), "a failed render writes nothing");
     }
+    let jpeg = dir.path().join("view.jpg");
+    let spot = asset("meshes/spot.obj");
+    let out = meshstyle(&["render", &spot, "--out", jpeg.to_str().unwrap()]);
+    assert_fails_with(&out, "view.jpg: render writes PNG");
+    assert!(!jpeg.exists());
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
 }

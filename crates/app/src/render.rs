@@ -49,6 +49,15 @@ pub fn render_to_png(
     if !(8..=8192).contains(&size) {
         bail!("--size must be between 8 and 8192 pixels, got {size}");
     }
+    let png = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        bail!(
+            "{}: render writes PNG; give --out a .png name",
+            out.display()
+        );
+    }
     let mesh = match read_input(spec, Sampling::Keyframes)? {
         Input::Mesh(mesh) => mesh,
         Input::Sequence(sequence) => sequence

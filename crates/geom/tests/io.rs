@@ -159,6 +159,15 @@ fn binary_off_reads_like_its_text_form() {
         e.to_string()
             .contains("binary OFF: the file ends inside the faces")
     });
+    let mut padded = binary_off("OFF BINARY\n", &words);
+    padded.extend([0; 8]);
+    assert!(io::off::parse(&padded, Path::new("padded.off")).is_ok());
+    padded.extend([0, 0, 0, 3]);
+    expect_message(
+        &padded,
+        "more.off",
+        "more data after the last face (at byte",
+    );
     let last = words.len() - 2;
     words[last] = I(7);
     expect_error(&binary_off("OFF BINARY\n", &words), "range.off", |e| {
