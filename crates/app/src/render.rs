@@ -37,6 +37,24 @@ const MAX_SHEET_PIXELS: u64 = 64 * 1024 * 1024;
 /// Margin around the bounding sphere, as a fraction of its radius.
 const MARGIN: f32 = 0.05;
 
+/// The directions `framing` asks for, checked against the contact sheet's pixel limit.
+fn view_directions(framing: Framing, size: u32) -> anyhow::Result<Vec<ViewDirection>> {
+    Ok(match framing {
+        Framing::Single(direction) => vec![direction],
+        Framing::Sheet { views, seed } => {
+            let pixels = views as u64 * u64::from(size).pow(2);
+            if views == 0 || pixels > MAX_SHEET_PIXELS {
+                bail!(
+                    "--views must be at least 1, and --views × --size² at most {MAX_SHEET_PIXELS} \
+                     pixels (each view is rendered whole before the sheet is put together); got \
+                     {views} views of {size}²"
+                );
+            }
+            poisson_views(views, -90.0, 90.0, seed)?.directions
+        }
+    })
+}
+
 /// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically;
 /// returns the device that rendered it.
 pub fn render_to_png(
@@ -69,20 +87,7 @@ pub fn render_to_png(
     let opposite = opposite_across_edges(&mesh.triangles);
     let scene = Scene::of_mesh(&mesh, &opposite);
     let (centre, radius) = bounding_sphere(&mesh.positions);
-    let directions = match framing {
-        Framing::Single(direction) => vec![direction],
-        Framing::Sheet { views, seed } => {
-            let pixels = views as u64 * u64::from(size).pow(2);
-            if views == 0 || pixels > MAX_SHEET_PIXELS {
-                bail!(
-                    "--views must be at least 1, and --views × --size² at most {MAX_SHEET_PIXELS} \
-                     pixels (each view is rendered whole before the sheet is put together); got \
-                     {views} views of {size}²"
-                );
-            }
-            poisson_views(views, -90.0, 90.0, seed)?.directions
-        }
-    };
+    let directions = view_directions(framing, size)?;
     let views: Vec<View> = directions
         .iter()
         .map(|&d| View {

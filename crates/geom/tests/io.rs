@@ -6,7 +6,9 @@ use std::path::Path;
 
 use common::{TestRng, asset};
 use glam::Vec3;
-use meshstyle_geom::io::{self, Format, Input, Sampling, read_input, read_mesh, write_mesh};
+use meshstyle_geom::io::{
+    self, Format, Input, Sampling, read_input, read_mesh, sequence, write_mesh,
+};
 use meshstyle_geom::stats::MeshStats;
 use meshstyle_geom::{GeomError, Mesh, shapes};
 
@@ -559,6 +561,21 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
     assert_eq!(counts(format!("{d}/f_*.obj")), vec![3, 4, 6, 5]);
     let none = read_input(&format!("{d}/g_%04d.obj"), Sampling::Keyframes).unwrap_err();
     assert!(none.to_string().contains("no files match"), "{none}");
+    let names = |names: &[&str]| {
+        names
+            .iter()
+            .map(std::path::PathBuf::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "f_4.obj"])),
+        vec![3]
+    );
+    assert_eq!(
+        sequence::missing_numbers(&names(&["a/f_10.obj", "a/f_20.obj", "a/f_50.obj"])),
+        vec![30, 40]
+    );
+    assert!(sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "still.obj"])).is_empty());
     // A glob's names may all end in one number: they keep the paths' order.
     for stem in ["a_scan2", "b_scan2"] {
         std::fs::copy(

@@ -143,6 +143,26 @@ fn frames_of(spec: &Path) -> Result<Source> {
     })
 }
 
+/// The sequence `options.mesh`, checked before any work (every frame's surface and user mask,
+/// the outputs against the inputs), and the frame numbers its files skip.
+fn checked_source(options: &Options) -> Result<(Source, Vec<u64>)> {
+    let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
+    let source = frames_of(spec)?;
+    let format = options.format.unwrap_or(source.format);
+    check_outputs(&source, format, &options.out)?;
+    for frame in &source.frames {
+        check_surface(&frame.mesh, &frame.name)?;
+        // Each frame's mask is read when the run reaches it: a frame without one must fail
+        // now, not after the frames before it are written.
+        frame_mask(options, frame)?;
+    }
+    let missing_numbers = match source.timeline {
+        None => sequence::missing_numbers(&source.files),
+        Some(_) => Vec::new(),
+    };
+    Ok((source, missing_numbers))
+}
+
 /// Refuses a run whose outputs would overwrite one another (two frames of one name from
 /// different folders) or one of its inputs (a shot stylized into its own folder), written in
 /// `format` to `out`.
@@ -265,6 +285,8 @@ struct Loaded {
     /// the refined frames share one numbering); `None` when the topology changes, and then
     /// each frame refines by its own.
     shared_refinement: Option<SharedRefinement>,
+    /// The frame numbers the files skip ([`sequence::missing_numbers`]).
+    missing_numbers: Vec<u64>,
     /// How the first frame's vertices were welded.
     welding: Welding,
     /// How the frames were rewound for the optimisation, undone on their outputs.
@@ -280,25 +302,13 @@ impl Loaded {
         config: &Config,
         range: Option<RangeInclusive<usize>>,
     ) -> Result<Self> {
-        let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
-        let source = frames_of(spec)?;
-        check_outputs(
-            &source,
-            options.format.unwrap_or(source.format),
-            &options.out,
-        )?;
+        let (source, missing_numbers) = checked_source(options)?;
         let Source {
             frames,
             format: input_format,
             timeline,
             ..
         } = source;
-        for frame in &frames {
-            check_surface(&frame.mesh, &frame.name)?;
-            // Each frame's mask is read when the run reaches it: a frame without one must
-            // fail now, not after the frames before it are written.
-            frame_mask(options, frame)?;
-        }
         let (frames, welding) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
@@ -331,6 +341,7 @@ impl Loaded {
                 same_input_topology,
             ),
             rest: Vec::new(),
+            missing_numbers,
             welding,
             winding,
             framing,
@@ -479,6 +490,14 @@ impl Loaded {
         }
         if let Some(warning) = far_from_origin(&self.frames[0].mesh) {
             warnings.push(format!("the first frame: {warning}"));
+        }
+        if !self.missing_numbers.is_empty() {
+            let listed: Vec<String> = self.missing_numbers.iter().map(u64::to_string).collect();
+            warnings.push(format!(
+                "the frame files skip the number(s) {}: the frames on either side of a gap are \
+                 stylized as consecutive (their motion and coherency as one frame apart)",
+                listed.join(", ")
+            ));
         }
         let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
         if merged > 0 {
@@ -847,6 +866,27 @@ struct FrameInput<'a> {
     previous: Option<&'a Refined>,
 }
 
+/// Frame t − 1 refined and its output read back, where there is one, for `frame`'s
+/// coherency; an output that is not that frame's is an error.
+fn previous_frame<'f>(
+    out: &Path,
+    loaded: &Loaded,
+    frame: &FrameInput<'f>,
+) -> Result<Option<(&'f Mesh, Mesh)>> {
+    let (Some(before), Some(p)) = (frame.previous, frame.t.checked_sub(1)) else {
+        return Ok(None);
+    };
+    match loaded.read_back(out, p, before) {
+        Some(output) => Ok(Some((&before.mesh, output))),
+        None => bail!(
+            "{}: frame {p}'s output does not hold its refined triangles (another mesh, or a \
+             file cut short), and frame {}'s coherency reads it: stylize frame {p} again",
+            loaded.output(out, p).display(),
+            frame.t
+        ),
+    }
+}
+
 /// Frame t, coupled to frame t − 1's output as written (when there is one), written to its
 /// output file: its record, the stylized mesh, whether the progress stopped the run, and where
 /// it ran.
@@ -860,17 +900,7 @@ fn stylize_frame(
     let started = Instant::now();
     let t = frame.t;
     let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
-    let previous = match (frame.previous, t.checked_sub(1)) {
-        (Some(before), Some(p)) => match loaded.read_back(&options.out, p, before) {
-            Some(output) => Some((&before.mesh, output)),
-            None => bail!(
-                "{}: frame {p}'s output does not hold its refined triangles (another mesh, or \
-                 a file cut short), and frame {t}'s coherency reads it: stylize frame {p} again",
-                loaded.output(&options.out, p).display()
-            ),
-        },
-        _ => None,
-    };
+    let previous = previous_frame(&options.out, loaded, frame)?;
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
     let orientation = orientation_of(options, refined, loaded.rest.get(t).map(Vec::as_slice))

@@ -72,6 +72,31 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
     Ok(numbered.into_iter().map(|(_, p)| p).collect())
 }
 
+/// The frame numbers that `paths` (as [`resolve`] orders them) skip where their numbers step
+/// evenly elsewhere: the gaps a missing file leaves (`f_1, f_2, f_4` skip 3; `f_10, f_20, f_40`
+/// skip 30). Nothing when a name has no number.
+pub fn missing_numbers(paths: &[PathBuf]) -> Vec<u64> {
+    let numbers: Option<Vec<u64>> = paths
+        .iter()
+        .map(|p| frame_number(&p.file_name()?.to_string_lossy()))
+        .collect();
+    let Some(numbers) = numbers else {
+        return Vec::new();
+    };
+    let Some(step) = numbers
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > 0)
+        .min()
+    else {
+        return Vec::new();
+    };
+    numbers
+        .windows(2)
+        .flat_map(|w| (w[0] + step..w[1]).step_by(step as usize))
+        .collect()
+}
+
 /// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers.
 fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
     let prefix_path = Path::new(prefix);
