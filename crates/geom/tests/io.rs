@@ -569,13 +569,18 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
     };
     assert_eq!(
         sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "f_4.obj"])),
-        vec![3]
+        (1, vec![3])
     );
     assert_eq!(
         sequence::missing_numbers(&names(&["a/f_10.obj", "a/f_20.obj", "a/f_50.obj"])),
-        vec![30, 40]
+        (2, vec![30, 40])
     );
-    assert!(sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "still.obj"])).is_empty());
+    let (none, listed) = sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "still.obj"]));
+    assert_eq!((none, listed.len()), (0, 0));
+    // A vast gap is counted, not walked.
+    let far = names(&["f_1.obj", "f_2.obj", "f_999999999999.obj"]);
+    let (count, listed) = sequence::missing_numbers(&far);
+    assert_eq!((count, listed.len(), listed[0]), (999_999_999_996, 10, 3));
     // A glob's names may all end in one number: they keep the paths' order.
     for stem in ["a_scan2", "b_scan2"] {
         std::fs::copy(

@@ -145,7 +145,7 @@ fn frames_of(spec: &Path) -> Result<Source> {
 
 /// The sequence `options.mesh`, checked before any work (every frame's surface and user mask,
 /// the outputs against the inputs), and the frame numbers its files skip.
-fn checked_source(options: &Options) -> Result<(Source, Vec<u64>)> {
+fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64>))> {
     let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
     let source = frames_of(spec)?;
     let format = options.format.unwrap_or(source.format);
@@ -158,7 +158,7 @@ fn checked_source(options: &Options) -> Result<(Source, Vec<u64>)> {
     }
     let missing_numbers = match source.timeline {
         None => sequence::missing_numbers(&source.files),
-        Some(_) => Vec::new(),
+        Some(_) => (0, Vec::new()),
     };
     Ok((source, missing_numbers))
 }
@@ -285,8 +285,9 @@ struct Loaded {
     /// the refined frames share one numbering); `None` when the topology changes, and then
     /// each frame refines by its own.
     shared_refinement: Option<SharedRefinement>,
-    /// The frame numbers the files skip ([`sequence::missing_numbers`]).
-    missing_numbers: Vec<u64>,
+    /// How many frame numbers the files skip, and the first of them
+    /// ([`sequence::missing_numbers`]).
+    missing_numbers: (u64, Vec<u64>),
     /// How the first frame's vertices were welded.
     welding: Welding,
     /// How the frames were rewound for the optimisation, undone on their outputs.
@@ -491,8 +492,12 @@ impl Loaded {
         if let Some(warning) = far_from_origin(&self.frames[0].mesh) {
             warnings.push(format!("the first frame: {warning}"));
         }
-        if !self.missing_numbers.is_empty() {
-            let listed: Vec<String> = self.missing_numbers.iter().map(u64::to_string).collect();
+        let (missing, listed) = &self.missing_numbers;
+        if *missing > 0 {
+            let mut listed: Vec<String> = listed.iter().map(u64::to_string).collect();
+            if *missing > listed.len() as u64 {
+                listed.push(format!("… ({missing} in all)"));
+            }
             warnings.push(format!(
                 "the frame files skip the number(s) {}: the frames on either side of a gap are \
                  stylized as consecutive (their motion and coherency as one frame apart)",

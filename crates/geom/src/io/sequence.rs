@@ -73,15 +73,16 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// The frame numbers that `paths` (as [`resolve`] orders them) skip where their numbers step
-/// evenly elsewhere: the gaps a missing file leaves (`f_1, f_2, f_4` skip 3; `f_10, f_20, f_40`
-/// skip 30). Nothing when a name has no number.
-pub fn missing_numbers(paths: &[PathBuf]) -> Vec<u64> {
+/// evenly elsewhere, the gaps a missing file leaves (`f_1, f_2, f_4` skip 3; `f_10, f_20,
+/// f_40` skip 30): how many, and the first [`LISTED_GAPS`] of them. None when a name has no
+/// number.
+pub fn missing_numbers(paths: &[PathBuf]) -> (u64, Vec<u64>) {
     let numbers: Option<Vec<u64>> = paths
         .iter()
         .map(|p| frame_number(&p.file_name()?.to_string_lossy()))
         .collect();
     let Some(numbers) = numbers else {
-        return Vec::new();
+        return (0, Vec::new());
     };
     let Some(step) = numbers
         .windows(2)
@@ -89,13 +90,22 @@ pub fn missing_numbers(paths: &[PathBuf]) -> Vec<u64> {
         .filter(|&d| d > 0)
         .min()
     else {
-        return Vec::new();
+        return (0, Vec::new());
     };
-    numbers
+    let count = numbers
+        .windows(2)
+        .map(|w| (w[1] - w[0]).div_ceil(step).saturating_sub(1))
+        .sum();
+    let listed = numbers
         .windows(2)
         .flat_map(|w| (w[0] + step..w[1]).step_by(step as usize))
-        .collect()
+        .take(LISTED_GAPS)
+        .collect();
+    (count, listed)
 }
+
+/// How many of the missing frame numbers [`missing_numbers`] lists.
+pub const LISTED_GAPS: usize = 10;
 
 /// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers.
 fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
