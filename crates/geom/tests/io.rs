@@ -802,6 +802,12 @@ fn bad_gltf_keyframes_and_joints_are_errors_naming_the_file() {
     for (bytes, problem) in cases {
         gltf_error(&bytes, "bad_skin.gltf", Sampling::FrameRate(4.0), problem);
     }
+    // Keyframe values of a type the reader cannot take: the crate asserted on them.
+    let mut json: serde_json::Value = serde_json::from_slice(&skinned_gltf()).unwrap();
+    json["accessors"][5]["componentType"] = 5121.into();
+    let bytes = serde_json::to_vec(&json).unwrap();
+    let problem = "the keyframe values must be FLOAT VEC3, but accessor 5 is UNSIGNED_BYTE VEC3";
+    gltf_error(&bytes, "bad_skin.gltf", Sampling::Keyframes, problem);
 }
 
 /// Reads glTF `bytes` as `name`, which must fail with an error naming the file and `problem`.

@@ -41,7 +41,33 @@ pub fn check_document(
             check_type(&matrices, "inverseBindMatrices", &[F32], &[Mat4])?;
         }
     }
+    for animation in document.animations() {
+        for channel in animation.channels() {
+            check_channel(&channel).map_err(|m| {
+                format!(
+                    "animation {} channel {}: {m}",
+                    animation.index(),
+                    channel.index()
+                )
+            })?;
+        }
+    }
     Ok(())
+}
+
+/// Whether a channel's keyframe times and values have the types the reader takes (glTF 2.0
+/// §3.11: rotations and weights may be normalised integers).
+fn check_channel(channel: &gltf::animation::Channel) -> Result<(), String> {
+    use gltf::animation::Property;
+    let sampler = channel.sampler();
+    check_type(&sampler.input(), "the keyframe times", &[F32], &[Scalar])?;
+    let integers = [F32, I8, U8, I16, U16];
+    let (types, dimensions): (&[DataType], &[Dimensions]) = match channel.target().property() {
+        Property::Translation | Property::Scale => (&[F32], &[Vec3]),
+        Property::Rotation => (&integers, &[Vec4]),
+        Property::MorphTargetWeights => (&integers, &[Scalar]),
+    };
+    check_type(&sampler.output(), "the keyframe values", types, dimensions)
 }
 
 /// Whether `accessor`'s elements (and its sparse parts) lie within their buffer views.
