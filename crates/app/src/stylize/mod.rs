@@ -435,17 +435,17 @@ struct Prepared {
     winding: Winding,
 }
 
-fn prepare_input(options: &Options, input: &Mesh, config: &Config) -> Result<Prepared> {
+/// `input` (named `mesh_name` in errors) made ready to optimise.
+fn prepare_input(
+    options: &Options,
+    input: &Mesh,
+    mesh_name: &str,
+    config: &Config,
+) -> Result<Prepared> {
     let user_mask = options
         .mask
         .as_ref()
-        .map(|m| {
-            let name = options
-                .mesh
-                .as_ref()
-                .map_or("the embedded mesh".into(), |p| p.display().to_string());
-            load_mask(m, input, &name)
-        })
+        .map(|m| load_mask(m, input, mesh_name))
         .transpose()?;
     let welding = Welding::of(input);
     let welded = welding.mesh(input);
@@ -659,7 +659,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
     let format = options.format.unwrap_or(input_format);
     let (style, style_name) = load_checked_style(options, &config)?;
     let config = settle_subdivision(config, &style);
-    let prepared = prepare_input(options, &input, &config)?;
+    let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let warnings = input_warnings(&input, &prepared, &mesh_name, progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;

@@ -92,6 +92,13 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     }
 }
 
+/// Whether `rest`, what follows a body's last element, is only padding: whitespace, or in a
+/// binary body also zeros. Anything else means the header's counts are wrong.
+pub(crate) fn only_padding(rest: &[u8], binary: bool) -> bool {
+    rest.iter()
+        .all(|&b| b.is_ascii_whitespace() || (binary && b == 0))
+}
+
 /// A text file's bytes without the UTF-8 byte-order mark some editors write first.
 pub(crate) fn without_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)

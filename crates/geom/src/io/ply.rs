@@ -244,9 +244,7 @@ impl BodyReader<'_> {
     /// padding after a binary body, are allowed.)
     fn check_end(&self) -> Result<()> {
         let rest = &self.bytes[self.pos..];
-        let padding =
-            |b: &u8| b.is_ascii_whitespace() || (self.encoding != Encoding::Ascii && *b == 0);
-        if !rest.iter().all(padding) {
+        if !super::only_padding(rest, self.encoding != Encoding::Ascii) {
             return Err(GeomError::parse(
                 self.path,
                 "the body holds more data than the header's element counts declare",

@@ -38,10 +38,7 @@ pub(super) fn parse(data: &[u8], layout: Layout, path: &Path) -> Result<Mesh> {
         reader.face(vertex_count, &mut triangles)?;
     }
     // More data than the counts declare means they are wrong; zeros may pad the file.
-    if data[reader.at..]
-        .iter()
-        .any(|&b| b != 0 && !b.is_ascii_whitespace())
-    {
+    if !crate::io::only_padding(&data[reader.at..], true) {
         return Err(reader.error(format!(
             "more data after the last face (at byte {}) than the counts declare",
             reader.at
