@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use meshstyle_app::info::{InfoReport, significant};
+use meshstyle_app::interrupt;
 use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
@@ -72,7 +73,7 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Sample glTF animations at this frame rate instead of at their keyframes.
-        #[arg(long, value_name = "FPS")]
+        #[arg(long, value_name = "FPS", allow_negative_numbers = true)]
         fps: Option<f32>,
     },
 }
@@ -369,12 +370,20 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         losses.join(", "),
         volume_change(summary.volume_before, summary.volume_after)
     );
-    let held_out = &summary.held_out;
-    eprintln!(
-        "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
-         lower = closer to the style)",
-        held_out.views, held_out.input, held_out.output, held_out.ratio
-    );
+    match &summary.held_out {
+        Some(held_out) => eprintln!(
+            "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
+             lower = closer to the style)",
+            held_out.views, held_out.input, held_out.output, held_out.ratio
+        ),
+        None => eprintln!("the held-out measure is left out: the run was interrupted"),
+    }
+    if summary.stopped_early {
+        eprintln!(
+            "stopped before the last iteration: the outputs hold the state so far \
+             (report.json says \"stopped_early\": true)"
+        );
+    }
 }
 
 /// `meshstyle farm slurm`: checks the stylize options as `stylize` would, then writes the script.
@@ -517,6 +526,12 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
     for warning in &summary.warnings {
         eprintln!("warning: {warning}");
     }
+    if let Some(t) = summary.interrupted {
+        eprintln!(
+            "interrupted during frame {t}, which was not written: run the same command with \
+             --resume to go on from it"
+        );
+    }
     eprintln!(
         "wrote {} of {} frames and report.json to {} in {:.1} s on {}",
         summary.frames.len(),
@@ -569,12 +584,40 @@ mod viewer {
 
 fn main() -> ExitCode {
     keep_freed_memory();
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    handle_interrupts(matches!(cli.command, Command::Stylize(_)));
+    match run(cli) {
+        Ok(()) if interrupt::work_cut_short() => ExitCode::from(INTERRUPTED),
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {}", describe(&error));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The exit status of a process ended by SIGINT, as shells report it (128 + 2).
+const INTERRUPTED: u8 = 130;
+
+/// Ctrl-C, SIGTERM (Slurm's at a job's time limit) and SIGHUP. During `stylize` the first asks
+/// the run to stop after its current iteration and write what it has; otherwise, and at the
+/// second, the process exits at once with status 130, removing the temporary file of any write
+/// in progress (finished files are complete either way).
+fn handle_interrupts(stop_gracefully: bool) {
+    let installed = ctrlc::set_handler(move || {
+        if stop_gracefully && !interrupt::request_stop() {
+            eprintln!(
+                "\ninterrupted: stopping after this iteration and writing the result so far \
+                 (interrupt again to quit at once)"
+            );
+            return;
+        }
+        meshstyle_geom::io::remove_pending_temporaries();
+        eprintln!("\ninterrupted");
+        std::process::exit(INTERRUPTED.into());
+    });
+    if let Err(error) = installed {
+        eprintln!("warning: Ctrl-C will not stop the run cleanly: {error}");
     }
 }
 

@@ -407,7 +407,9 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (vec!["--style", "/no/style.png"], "/no/style.png"),
         (
             vec!["--style", tiny_style.to_str().unwrap()],
-            "tiny.png: too small for level 1",
+            "tiny.png: too small for level 1: the style image (12×12 px) resized to a long side \
+             of 24 px (at most 2× its own size) is 24×24, under the 32 px that VGG16's relu4 \
+             layers need; use a larger style image",
         ),
         (vec!["--preset", "huge"], "unknown preset \"huge\""),
         (
@@ -433,7 +435,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (vec!["--mask-field", "roughness"], "roughness"),
         (
             vec!["--style-scale", "0"],
-            "style_scale must be a finite number > 0, got 0",
+            "style_scale must be > 0 and at most 16, got 0",
         ),
         (
             vec!["--weights", "/no/weights.safetensors"],
@@ -1106,4 +1108,259 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
             assert!(text.contains("far.obj") && text.contains("0.45%"), "{text}");
         }
     }
+}
+
+/// A config under which a `tiny` run never finishes on its own: one level of a million
+/// iterations, and then a few of the colour stage.
+fn endless_config(dir: &Path) -> std::path::PathBuf {
+    let config = dir.join("endless.toml");
+    let level = "{ scale = 1.0, lambda = 1.0, learning_rate = 0.005, iterations = 1000000, \
+                 mask_ratio = 0.0, color_iterations = 5 }";
+    let text = format!("held_out_views = 3\nevaluation_points = 1\nlevels = [{level}]\n");
+    std::fs::write(&config, text).unwrap();
+    config
+}
+
+/// Runs `meshstyle ARGS`, sends it SIGINT `signals` times after `delay`, and waits (at most
+/// two minutes) for it to exit: its exit code and stderr.
+#[cfg(unix)]
+fn interrupted(args: &[&str], delay: std::time::Duration, signals: usize) -> (Option<i32>, String) {
+    use std::io::Read;
+    use std::time::{Duration, Instant};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    std::thread::sleep(delay);
+    for _ in 0..signals {
+        let pid = child.id().to_string();
+        let sent = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+        assert!(sent.success(), "kill -INT {pid}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("{args:?} did not stop within two minutes of SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    (status.code(), stderr)
+}
+
+/// No temporary file of an atomic write is left in `dir`.
+fn assert_no_temporaries(dir: &Path) {
+    let left: Vec<String> = std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|name| name.contains(".tmp"))
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(left.is_empty(), "temporaries left: {left:?}");
+}
+
+/// Ctrl-C stops `stylize` after the current iteration: one mesh's outputs are written for the
+/// state so far, a sequence's interrupted frame is not written (`--resume` redoes it), and the
+/// exit status is 130 either way. A second Ctrl-C ends the process at once.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_the_run_and_writes_what_it_has() {
+    use std::time::Duration;
+    let dir = tempfile::tempdir().unwrap();
+    let config = endless_config(dir.path());
+    let config = config.to_str().unwrap();
+    let out = dir.path().join("mesh");
+    let spot = asset("meshes/spot.obj");
+    let run = |mesh: &str, out: &Path, signals: usize| {
+        let owned = out.to_str().unwrap().to_string();
+        let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu", "--quiet"];
+        args.extend(["--config", config, "--mesh", mesh, "--out", &owned]);
+        // Stopped before the colour stage, whose palette matching wanted its colours.
+        args.extend(["--stages", "displacement,color"]);
+        interrupted(&args, Duration::from_secs(3), signals)
+    };
+    let (code, stderr) = run(&spot, &out, 1);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(stderr.contains("stopping after this iteration"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["stopped_early"], true);
+    assert!(
+        report["held_out"].is_null() && stderr.contains("held-out measure is left out"),
+        "not measured, to end soon: {stderr}"
+    );
+    let info = meshstyle(&["info", out.join("spot_stylized.obj").to_str().unwrap()]);
+    assert!(info.status.success(), "the result so far reads back");
+    assert!(out.join("preview.png").is_file());
+    assert_no_temporaries(&out);
+
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let sequence_out = dir.path().join("sequence");
+    let (code, stderr) = run(&frames, &sequence_out, 1);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(stderr.contains("--resume to go on from it"), "{stderr}");
+    assert!(
+        !sequence_out.join("cloth_0000.obj").exists(),
+        "an unfinished frame is not written"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sequence_out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["interrupted"], 0);
+    assert_no_temporaries(&sequence_out);
+
+    let twice = dir.path().join("twice");
+    let (code, stderr) = run(&spot, &twice, 2);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(
+        stderr.trim_end().ends_with("interrupted") && !stderr.contains("stopped before"),
+        "quit at once: {stderr}"
+    );
+    assert_no_temporaries(&twice);
+}
+
+/// A sequence's report.json is written after every frame, so a run killed outright leaves one
+/// that `--resume` checks its frames by; without any report the kept frames are warned about.
+#[cfg(unix)]
+#[test]
+fn a_killed_sequence_leaves_a_report_that_resume_checks() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let out = dir.path().join("killed");
+    let args = |extra: &[&str]| {
+        let mut args = vec!["stylize", "--mesh", &frames, "--preset", "tiny", "--quiet"];
+        args.extend(["--config", config.to_str().unwrap(), "--backend", "cpu"]);
+        args.extend(["--out", out.to_str().unwrap()]);
+        args.extend(extra.iter().copied());
+        args.into_iter().map(str::to_string).collect::<Vec<_>>()
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+        .args(args(&["--frames", "0..20"]))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !out.join("report.json").exists() {
+        assert!(
+            Instant::now() < deadline,
+            "no report.json within two minutes"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "report.json came before the run's end"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let run = |extra: &[&str]| {
+        let args = args(extra);
+        meshstyle(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    assert_fails_with(
+        &run(&["--frames", "0..1", "--resume", "--seed", "9"]),
+        "says its frames were made with another seed",
+    );
+    // Another config (quarter turns, which tiny settles on with a field anyway) and a field.
+    let turned = dir.path().join("turned.toml");
+    let quick = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(&turned, format!("{quick}orientation_rotations = 4\n")).unwrap();
+    let (turned, field) = (turned.to_str().unwrap(), "constant:1,0,0");
+    assert_fails_with(
+        &run(&[
+            "--frames",
+            "0..1",
+            "--resume",
+            "--config",
+            turned,
+            "--orientation",
+            field,
+        ]),
+        "made with another config and orientation",
+    );
+    std::fs::remove_file(out.join("report.json")).unwrap();
+    let unchecked = run(&["--frames", "0..1", "--resume", "--seed", "9"]);
+    let stderr = String::from_utf8_lossy(&unchecked.stderr);
+    assert!(
+        unchecked.status.success() && stderr.contains("no report.json to say how they were made"),
+        "{stderr}"
+    );
+}
+
+/// With a field and no orientation_rotations, tiny's small renders take quarter turns (the
+/// default K = 8's 45° copies of the style would be too small for relu4), where they used to
+/// fail the run; report.json says the K used.
+#[test]
+fn a_field_on_small_renders_takes_quarter_turns() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let out = dir.path().join("turned");
+    stylize_tiny(
+        &asset("meshes/spot.obj"),
+        &config,
+        &out,
+        &["--orientation", "constant:1,0,0"],
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["config"]["orientation_rotations"], 4);
+    assert_eq!(report["orientation"], "constant:1,0,0");
+}
+
+/// An `--orientation attribute:NAME` that a later frame lacks fails before any frame is
+/// written, naming that frame (it used to fail when the run reached it).
+#[test]
+fn a_missing_field_attribute_fails_before_the_first_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let tetrahedron = |with_field: bool| {
+        let field = if with_field {
+            "property float dir_x\nproperty float dir_y\nproperty float dir_z\n"
+        } else {
+            ""
+        };
+        let value = if with_field { " 1 0 0" } else { "" };
+        let vertices: String = ["0 0 0", "1 0 0", "0 1 0", "0 0 1"]
+            .iter()
+            .map(|p| format!("{p}{value}\n"))
+            .collect();
+        format!(
+            "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+             property float z\n{field}element face 4\nproperty list uchar int vertex_indices\n\
+             end_header\n{vertices}3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n"
+        )
+    };
+    std::fs::write(dir.path().join("t_0.ply"), tetrahedron(true)).unwrap();
+    std::fs::write(dir.path().join("t_1.ply"), tetrahedron(false)).unwrap();
+    let frames = dir.path().join("t_%d.ply");
+    let out = dir.path().join("out");
+    let output = meshstyle(&[
+        "stylize",
+        "--mesh",
+        frames.to_str().unwrap(),
+        "--preset",
+        "tiny",
+        "--backend",
+        "cpu",
+        "--orientation",
+        "attribute:dir",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails_with(&output, "t_1.ply: --orientation");
+    assert!(!out.join("t_0.ply").exists(), "no frame was written first");
 }

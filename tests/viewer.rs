@@ -77,7 +77,7 @@ fn view_screenshot_shows_the_mesh() {
 fn view_shows_a_sequence_beside_another() {
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("sequence.png");
-    let frames = asset("sequences/cloth_drape/*.obj");
+    let frames = asset("sequences/cloth_drape/cloth_*.obj");
     let output = meshstyle(
         &[
             "view",
@@ -141,4 +141,17 @@ fn no_display_is_a_clear_error() {
         !output.status.success() && stderr.contains("no display"),
         "{stderr}"
     );
+    // Built for X11 only: a Wayland session without XWayland is told so, not sent to winit.
+    let output = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+        .args(["view", &asset("meshes/spot.obj")])
+        .env_remove("DISPLAY")
+        .env("WAYLAND_DISPLAY", "wayland-0")
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("without XWayland"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
 }

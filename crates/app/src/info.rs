@@ -2,7 +2,9 @@
 
 use std::fmt::Write as _;
 
-use meshstyle_geom::io::{Input, Sampling, read_input};
+use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
+use meshstyle_geom::measure::{enclosed_volume, surface_area};
+use meshstyle_geom::mesh::Mesh;
 use meshstyle_geom::stats::MeshStats;
 
 /// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
@@ -30,12 +32,25 @@ pub struct FrameSummary {
     pub volume: f64,
 }
 
+impl FrameSummary {
+    fn of(mesh: &Mesh) -> Self {
+        Self {
+            vertices: mesh.positions.len(),
+            triangles: mesh.triangles.len(),
+            area: surface_area(mesh),
+            volume: enclosed_volume(mesh),
+        }
+    }
+}
+
 impl InfoReport {
     /// Reads `spec` (a file, a `%04d` pattern, a glob, or an animated glTF sampled with
     /// `sampling`) and computes its report.
     pub fn load(spec: &str, sampling: Sampling) -> anyhow::Result<Self> {
-        let input = read_input(spec, sampling)?;
-        Ok(match input {
+        if sequence::is_pattern(spec) {
+            return Self::of_pattern(spec);
+        }
+        Ok(match read_input(spec, sampling)? {
             Input::Mesh(mesh) => Self {
                 source: spec.to_string(),
                 stats: MeshStats::of(&mesh),
@@ -43,28 +58,35 @@ impl InfoReport {
                 constant_topology: None,
                 per_frame: None,
             },
-            Input::Sequence(sequence) => {
-                let per_frame: Vec<FrameSummary> = sequence
-                    .frames
-                    .iter()
-                    .map(|f| {
-                        let s = MeshStats::of(f);
-                        FrameSummary {
-                            vertices: s.vertices,
-                            triangles: s.triangles,
-                            area: s.area,
-                            volume: s.volume,
-                        }
-                    })
-                    .collect();
-                Self {
-                    source: spec.to_string(),
-                    stats: MeshStats::of(&sequence.frames[0]),
-                    frames: Some(sequence.frames.len()),
-                    constant_topology: Some(sequence.has_constant_topology()),
-                    per_frame: Some(per_frame),
-                }
-            }
+            Input::Sequence(sequence) => Self {
+                source: spec.to_string(),
+                stats: MeshStats::of(&sequence.frames[0]),
+                frames: Some(sequence.frames.len()),
+                constant_topology: Some(sequence.has_constant_topology()),
+                per_frame: Some(sequence.frames.iter().map(FrameSummary::of).collect()),
+            },
+        })
+    }
+
+    /// The report of a pattern's or glob's files, read one at a time, so that a long shot of a
+    /// large mesh never sits in memory at once.
+    fn of_pattern(spec: &str) -> anyhow::Result<Self> {
+        let paths = sequence::resolve(spec)?;
+        let mut previous = read_mesh(&paths[0])?;
+        let stats = MeshStats::of(&previous);
+        let (mut per_frame, mut constant_topology) = (vec![FrameSummary::of(&previous)], true);
+        for path in &paths[1..] {
+            let mesh = read_mesh(path)?;
+            constant_topology &= mesh.same_topology(&previous);
+            per_frame.push(FrameSummary::of(&mesh));
+            previous = mesh;
+        }
+        Ok(Self {
+            source: spec.to_string(),
+            stats,
+            frames: Some(paths.len()),
+            constant_topology: Some(constant_topology),
+            per_frame: Some(per_frame),
         })
     }
 

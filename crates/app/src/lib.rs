@@ -2,10 +2,12 @@
 //! differentiable operations.
 //!
 //! [`info`] (what `meshstyle info` reports), [`render`] (`meshstyle render`), [`style_image`]
-//! (style images per level) and [`stylize`] (`meshstyle stylize`: Algorithm 1 end to end).
+//! (style images per level), [`stylize`] (`meshstyle stylize`: Algorithm 1 end to end) and
+//! [`interrupt`] (a request to stop from outside).
 
 pub mod farm;
 pub mod info;
+pub mod interrupt;
 pub mod refine;
 pub mod render;
 pub mod style_image;

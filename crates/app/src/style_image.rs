@@ -23,8 +23,9 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
         let format = reader.format();
         Ok((reader.decode()?, format))
     };
-    let (image, format) =
-        read().with_context(|| format!("cannot read the style image {}", path.display()))?;
+    let (image, format) = read()
+        .map_err(|e| too_large(path, e))
+        .with_context(|| format!("cannot read the style image {}", path.display()))?;
     let linear = format == Some(image::ImageFormat::OpenExr);
     if (false, false) == (image.color().has_alpha(), linear) {
         return Ok(image.to_rgb8());
@@ -39,6 +40,21 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
         );
     }
     Ok(over_white(&rgba, linear))
+}
+
+/// A decoding error, said in the image's size where the decoder's memory limit refused it.
+fn too_large(path: &Path, error: image::ImageError) -> anyhow::Error {
+    let size = image::ImageReader::open(path)
+        .and_then(|reader| reader.with_guessed_format())
+        .ok()
+        .and_then(|reader| reader.into_dimensions().ok());
+    match (&error, size) {
+        (image::ImageError::Limits(_), Some((w, h))) => anyhow::anyhow!(
+            "it is {w}×{h} px, more than the image decoder's memory limit allows: use a smaller \
+             image (a style is resized to the render size at every level anyway)"
+        ),
+        _ => error.into(),
+    }
 }
 
 /// RGBA composited over white, in 8-bit sRGB. `linear`: OpenEXR's premultiplied linear light,
@@ -252,9 +268,16 @@ pub fn check_style_size(image: &RgbImage, size: u32, rotations: usize) -> Result
         .expect("at least one rotation");
     if sw.min(sh) < MIN_STYLE_SIDE {
         let turned = (sw, sh) != scaled;
+        let (w, h) = image.dimensions();
+        let capped = long_side == MAX_UPSCALE * w.max(h);
         bail!(
-            "the style image resized to a long side of {long_side} px is {sw}×{sh}{}, under the \
-             {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; {}",
+            "the style image ({w}×{h} px) resized to a long side of {long_side} px{} is \
+             {sw}×{sh}{}, under the {MIN_STYLE_SIDE} px that VGG16's relu4 layers need; {}",
+            if capped {
+                format!(" (at most {MAX_UPSCALE}× its own size)")
+            } else {
+                String::new()
+            },
             if turned {
                 " where rotated (the valid region of the turned image)"
             } else {
@@ -263,6 +286,8 @@ pub fn check_style_size(image: &RgbImage, size: u32, rotations: usize) -> Result
             if turned {
                 "render larger (a larger resolution or first-level scale), or keep to quarter \
                  turns, which keep the whole image (orientation_rotations = 4)"
+            } else if capped {
+                "use a larger style image"
             } else {
                 "use a larger style image or a larger first-level scale"
             }

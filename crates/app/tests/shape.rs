@@ -205,6 +205,7 @@ fn keeping_volume(mesh: &meshstyle_geom::Mesh) -> ShapeConstraints<'_> {
         ))),
         depth: None,
         shape: None,
+        user: None,
     }
 }
 
@@ -268,6 +269,50 @@ fn the_volume_constraint_holds_over_steps_that_share_a_direction() {
     }
 }
 
+/// With a user mask the positions are blended, x = x₀ + (1 − w)(M⁻¹u − x₀): the volume and
+/// depth constraints hold on them, and u stays the parameter whose blend they are (the
+/// projections used to write the blend back into u, which then shrank at every step).
+#[test]
+fn the_constraints_hold_on_positions_blended_by_a_user_mask() {
+    let (sphere, moved) = bumpy_sphere();
+    let target = signed_volume(&sphere.positions, &sphere.triangles);
+    let n = sphere.vertex_count();
+    let op = SmoothingOperator::new(combinatorial(n, &sphere.triangles).unwrap(), 1.0).unwrap();
+    let weights: Vec<f32> = (0..n).map(|i| [0.0, 0.3, 0.6, 1.0][i % 4]).collect();
+    let blend = |free: &[Vec3]| -> Vec<Vec3> {
+        free.iter()
+            .zip(&sphere.positions)
+            .zip(&weights)
+            .map(|((x, x0), w)| *x0 + (1.0 - w) * (*x - *x0))
+            .collect()
+    };
+    let mut u = op.to_param(&moved);
+    let mut x = blend(&op.from_param(&u));
+    let mut constraints = ShapeConstraints {
+        depth: Some(vec![0.04; n]),
+        user: Some(&weights),
+        ..keeping_volume(&sphere)
+    };
+    let mask = meshstyle_geom::mask::fully_kept(&weights);
+    for _ in 0..4 {
+        constraints.project(&op, &mask, &mut u, &mut x, true);
+    }
+    let error = (signed_volume(&x, &sphere.triangles) / target - 1.0).abs();
+    assert!(error < 1e-3, "volume error {error}");
+    let deepest = x
+        .iter()
+        .zip(&sphere.positions)
+        .map(|(x, x0)| x.distance(*x0))
+        .fold(0.0, f32::max);
+    assert!(deepest <= 0.04 + 1e-5, "depth {deepest}");
+    let gap = blend(&op.from_param(&u))
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    assert!(gap < 1e-4, "x is not the blend of M⁻¹u: {gap}");
+}
+
 #[test]
 fn the_depth_bound_clamps_every_vertex_to_its_ball() {
     let (sphere, moved) = bumpy_sphere();
@@ -285,6 +330,7 @@ fn the_depth_bound_clamps_every_vertex_to_its_ball() {
         volume: None,
         depth: Some(depth.clone()),
         shape: None,
+        user: None,
     };
     constraints.project(&op, &vec![0.0; n], &mut u, &mut x, true);
     for ((p, q), d) in x.iter().zip(&sphere.positions).zip(&depth) {
@@ -339,6 +385,7 @@ fn shape_bounded(amplitude: &dyn Fn(Vec3) -> f32, bound: f32) -> ((f32, f32), (f
             smoothing: &smoothing,
             bound,
         }),
+        user: None,
     };
     let mut x = displaced_sphere(&sphere, amplitude);
     let before = displacement_size(&x, &sphere.positions);

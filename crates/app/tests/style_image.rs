@@ -107,6 +107,15 @@ fn bad_style_inputs_are_clear_errors() {
     std::fs::write(&junk, b"not a png").unwrap();
     let error = load_style(&junk).unwrap_err();
     assert!(format!("{error:#}").contains("junk.png"), "{error:#}");
+    // A BMP whose header claims 30000 × 30000 px (2.7 GB decoded): its size, not the
+    // decoder's "Memory limit exceeded".
+    let huge = dir.path().join("huge.bmp");
+    std::fs::write(&huge, bmp_header(30_000, 30_000)).unwrap();
+    let error = format!("{:#}", load_style(&huge).unwrap_err());
+    assert!(
+        error.contains("huge.bmp") && error.contains("30000×30000 px") && error.contains("smaller"),
+        "{error}"
+    );
     // An image is upscaled at most twice: 12 × 12 px gives 24 × 24, too small for relu4.
     let tiny = resized(&default_style(), 12);
     let tiny = image::imageops::resize(&tiny, 12, 12, image::imageops::FilterType::Triangle);
@@ -127,6 +136,20 @@ fn bad_style_inputs_are_clear_errors() {
         rotated.contains("where rotated") && rotated.contains("orientation_rotations = 4"),
         "{rotated}"
     );
+}
+
+/// The 54 bytes of a 24-bit BMP's headers for a `width` × `height` image, without its pixels.
+fn bmp_header(width: i32, height: i32) -> Vec<u8> {
+    let mut bytes = b"BM".to_vec();
+    for word in [0u32, 0, 54, 40] {
+        bytes.extend_from_slice(&word.to_le_bytes());
+    }
+    bytes.extend_from_slice(&width.to_le_bytes());
+    bytes.extend_from_slice(&height.to_le_bytes());
+    bytes.extend_from_slice(&1u16.to_le_bytes());
+    bytes.extend_from_slice(&24u16.to_le_bytes());
+    bytes.extend_from_slice(&[0; 24]);
+    bytes
 }
 
 #[test]

@@ -69,6 +69,12 @@ fn report(out: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
 }
 
+/// The embedded default mesh, as `stylize` reads it.
+fn embedded_spot() -> Mesh {
+    meshstyle_geom::io::obj::parse(meshstyle_app::stylize::DEFAULT_MESH, Path::new("spot.obj"))
+        .unwrap()
+}
+
 fn output_mesh(summary: &Summary) -> Mesh {
     let mesh = read_mesh(&summary.mesh_path).unwrap();
     assert!(mesh.positions.iter().all(|p| p.is_finite()), "no NaN");
@@ -122,9 +128,7 @@ fn tiny_on_the_gpu_descends() {
 #[test]
 fn fully_masked_vertices_do_not_move() {
     let dir = tempfile::tempdir().unwrap();
-    let input =
-        meshstyle_geom::io::obj::parse(meshstyle_app::stylize::DEFAULT_MESH, Path::new("spot.obj"))
-            .unwrap();
+    let input = embedded_spot();
     // The front half (z > 0) keeps the input; a smooth ramp around z = 0.
     let weights: Vec<f32> = input
         .positions
@@ -151,6 +155,36 @@ fn fully_masked_vertices_do_not_move() {
     assert!(
         moved_free > 100,
         "only {moved_free} unmasked vertices moved"
+    );
+}
+
+/// A partial weight keeps a share of the change: a uniform 0.5 used to leave 0.6% of it, as
+/// the parameters were pulled halfway back at every step.
+#[test]
+fn a_partial_mask_weight_keeps_a_share_of_the_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = embedded_spot();
+    let mean_change = |mask: Option<f32>| {
+        let mut options = options(&dir.path().join(format!("{mask:?}")));
+        if let Some(w) = mask {
+            let path = dir.path().join("half.txt");
+            std::fs::write(&path, format!("{w}\n").repeat(input.positions.len())).unwrap();
+            options.mask = Some(MaskSource::File(path));
+        }
+        let output = output_mesh(&run(&options).unwrap());
+        let total: f32 = input
+            .positions
+            .iter()
+            .zip(&output.positions)
+            .map(|(p, q)| p.distance(*q))
+            .sum();
+        total / input.positions.len() as f32
+    };
+    let (free, half) = (mean_change(None), mean_change(Some(0.5)));
+    let share = half / free;
+    assert!(
+        (0.25..0.75).contains(&share),
+        "weight 0.5 kept {share} of the change"
     );
 }
 
@@ -414,6 +448,91 @@ fn every_preset_is_valid_and_configs_override_fields() {
     );
 }
 
+/// Values out of their key's range are errors naming the file and the key, before any work:
+/// they used to panic (a colour stage with no iterations), fail deep inside (a Cholesky of
+/// I + λL at shape_scale 1e10), or run on silently (a learning rate of 1e30 left the mesh as
+/// it was).
+#[test]
+fn out_of_range_config_values_are_errors_naming_the_key() {
+    let draft = preset("draft").unwrap();
+    let level = |key: &str| {
+        let mut fields = vec![
+            "scale = 1.0",
+            "lambda = 1.0",
+            "learning_rate = 0.002",
+            "iterations = 4",
+            "mask_ratio = 0.0",
+            "color_iterations = 0",
+        ];
+        let name = key.split(" = ").next().unwrap();
+        fields.retain(|f| !f.starts_with(&format!("{name} ")));
+        fields.push(key);
+        format!("levels = [{{ {} }}]\n", fields.join(", "))
+    };
+    let cases = [
+        (
+            format!("stages = [\"color\"]\n{}", level("color_iterations = 0")),
+            "stages: the color stage has no iterations (color_iterations is 0 at every level)",
+        ),
+        (
+            level("iterations = 0"),
+            "the displacement stage has no iterations",
+        ),
+        (
+            level("scale = nan"),
+            "level 1: scale must be a finite number > 0, got NaN",
+        ),
+        (
+            level("scale = -1.0"),
+            "level 1: scale must be a finite number > 0",
+        ),
+        (
+            level("lambda = 1e12"),
+            "level 1: lambda must be between 0 and 10000",
+        ),
+        (
+            level("learning_rate = 1e30"),
+            "level 1: learning_rate must be > 0 and at most 1",
+        ),
+        (
+            "style_scale = 1e9\n".into(),
+            "style_scale must be > 0 and at most 16",
+        ),
+        (
+            "shape_scale = 1e10\n".into(),
+            "shape_scale must be between 0 and 1000 pixels",
+        ),
+        (
+            "lambda_edge_pixels = 1e30\n".into(),
+            "lambda_edge_pixels must be between 0 and 1000",
+        ),
+        (
+            "color_learning_rate = 5.0\n".into(),
+            "color_learning_rate must be > 0 and at most 1",
+        ),
+        (
+            "evaluation_points = 0\n".into(),
+            "evaluation_points must be at least 1",
+        ),
+        (
+            "subdivide = -1\n".into(),
+            "subdivide: expected a whole number of Loop steps",
+        ),
+        (
+            "layers = [\"relu2_1\", \"relu3_1\", \"relu2_1\"]\n".into(),
+            "layers: relu2_1 is listed twice",
+        ),
+    ];
+    for (text, expected) in cases {
+        let error = apply_toml(&draft, &text, "r.toml").unwrap_err();
+        let error = format!("{error:#}");
+        assert!(
+            error.starts_with("r.toml") && error.contains(expected),
+            "{text}: {error}"
+        );
+    }
+}
+
 /// The TOML example in README.md is a valid config.
 #[test]
 fn the_readme_config_example_is_valid() {
@@ -481,7 +600,7 @@ fn stylize_brings_held_out_views_closer_to_the_style_and_keeps_the_volume() {
          mask_ratio = 0.0, color_iterations = 0 }]\n",
     ));
     let summary = run(&options).unwrap();
-    let held_out = summary.held_out;
+    let held_out = summary.held_out.expect("measured");
     assert_eq!(held_out.views, 8);
     assert!(
         held_out.ratio < 0.97,

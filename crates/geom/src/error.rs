@@ -28,7 +28,7 @@ pub enum GeomError {
     NonFinite {
         path: PathBuf,
         vertex: usize,
-        what: &'static str,
+        what: String,
         value: f32,
     },
     #[error("{}: the mesh has no triangles", path.display())]

@@ -120,3 +120,12 @@ pub fn pin(u: &mut [Vec3], initial: &[Vec3], weights: &[f32]) {
         }
     }
 }
+
+/// The vertices that `weights` keep entirely (weight 1) as a 0/1 mask: the ones to pin in the
+/// parametrised space, where a partial weight is applied to the result instead.
+pub fn fully_kept(weights: &[f32]) -> Vec<f32> {
+    weights
+        .iter()
+        .map(|&w| if w >= 1.0 { 1.0 } else { 0.0 })
+        .collect()
+}

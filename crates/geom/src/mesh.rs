@@ -98,7 +98,7 @@ impl Mesh {
                 return Err(GeomError::NonFinite {
                     path: source.to_path_buf(),
                     vertex,
-                    what: "attribute value",
+                    what: format!("value of its property {name:?}"),
                     value: values[vertex],
                 });
             }
@@ -153,7 +153,7 @@ fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()
             Err(GeomError::NonFinite {
                 path: source.to_path_buf(),
                 vertex,
-                what,
+                what: what.to_string(),
                 value,
             })
         }

@@ -28,6 +28,18 @@ pub enum OrientationSpec {
     Attribute(String),
 }
 
+impl std::fmt::Display for OrientationSpec {
+    /// The spec as `--orientation` spells it (directions as parsed: unit vectors).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Constant(d) => write!(f, "constant:{},{},{}", d.x, d.y, d.z),
+            Self::Around(a) => write!(f, "around:{},{},{}", a.x, a.y, a.z),
+            Self::Curl { scale, seed } => write!(f, "curl:{scale},{seed}"),
+            Self::Attribute(name) => write!(f, "attribute:{name}"),
+        }
+    }
+}
+
 impl FromStr for OrientationSpec {
     type Err = String;
 
@@ -48,7 +60,9 @@ impl FromStr for OrientationSpec {
         };
         let vector = || -> std::result::Result<Vec3, String> {
             match numbers()?.as_slice() {
-                [x, y, z] if Vec3::new(*x, *y, *z).length() > 0.0 => Ok(Vec3::new(*x, *y, *z)),
+                [x, y, z] if Vec3::new(*x, *y, *z) != Vec3::ZERO => {
+                    Ok(balanced(Vec3::new(*x, *y, *z)).normalize())
+                }
                 [_, _, _] => Err(format!("{text:?}: the direction is zero")),
                 _ => Err(format!("{text:?}: expected three numbers X,Y,Z")),
             }
@@ -57,18 +71,23 @@ impl FromStr for OrientationSpec {
             "constant" => Ok(Self::Constant(vector()?)),
             "around" => Ok(Self::Around(vector()?)),
             "curl" => match numbers()?.as_slice() {
-                [scale] if *scale > 0.0 => Ok(Self::Curl {
+                [scale] if CURL_SCALES.contains(scale) => Ok(Self::Curl {
                     scale: *scale,
                     seed: 0,
                 }),
-                [scale, seed] if *scale > 0.0 && *seed >= 0.0 && seed.fract() == 0.0 => {
+                [scale, seed]
+                    if CURL_SCALES.contains(scale) && *seed >= 0.0 && seed.fract() == 0.0 =>
+                {
                     Ok(Self::Curl {
                         scale: *scale,
                         seed: *seed as u64,
                     })
                 }
                 _ => Err(format!(
-                    "{text:?}: expected curl:SCALE[,SEED] with SCALE > 0 and a whole SEED"
+                    "{text:?}: expected curl:SCALE[,SEED] with SCALE between {} and {} (the \
+                     noise's features across, in bounding radii) and a whole SEED",
+                    CURL_SCALES.start(),
+                    CURL_SCALES.end()
                 )),
             },
             "attribute" if !rest.trim().is_empty() => Ok(Self::Attribute(rest.trim().into())),
@@ -76,6 +95,23 @@ impl FromStr for OrientationSpec {
                 "{text:?}: expected constant:X,Y,Z, around:X,Y,Z, curl:SCALE[,SEED] or attribute:NAME"
             )),
         }
+    }
+}
+
+/// The curl noise's feature sizes that `curl:SCALE` may ask for, in bounding radii: finer
+/// than a thousandth of the mesh, the noise varies within a triangle; coarser than a thousand
+/// times it, the field is one direction.
+const CURL_SCALES: std::ops::RangeInclusive<f32> = 1e-3..=1e3;
+
+/// `v` scaled so that its largest component is ±1 (zero stays zero), so that squaring its
+/// components neither overflows nor underflows: (1e20, 1e20, 1e20) has a direction, though
+/// its squared length is beyond f32.
+fn balanced(v: Vec3) -> Vec3 {
+    let largest = v.abs().max_element();
+    if largest > 0.0 && largest.is_finite() {
+        v / largest
+    } else {
+        v
     }
 }
 
@@ -113,6 +149,7 @@ pub fn orientation_field_advected(
 /// f projected onto the plane normal to `n` and normalised; zero where that is (nearly) zero
 /// against |f|.
 pub fn tangent_direction(f: Vec3, n: Vec3) -> Vec3 {
+    let f = balanced(f);
     let t = f - f.dot(n) * n;
     if t.length() > 1e-4 * f.length().max(f32::MIN_POSITIVE) {
         t.normalize()
@@ -150,8 +187,9 @@ fn bounding_sphere(positions: &[Vec3]) -> (Vec3, f32) {
     (centre, radius.max(f32::MIN_POSITIVE))
 }
 
-/// The per-vertex vectors of attributes `NAME_x`, `NAME_y`, `NAME_z`.
-fn attribute_vectors(mesh: &Mesh, name: &str) -> Result<Vec<Vec3>> {
+/// The per-vertex vectors of attributes `NAME_x`, `NAME_y`, `NAME_z`; an error naming the
+/// attributes there are where one is missing.
+pub fn attribute_vectors(mesh: &Mesh, name: &str) -> Result<Vec<Vec3>> {
     let component =
         |axis: &str| {
             mesh.attributes.get(&format!("{name}_{axis}")).ok_or_else(|| {

@@ -289,6 +289,42 @@ fn stl_facet_colours_are_read_in_both_conventions_and_written() {
     );
 }
 
+/// Attribute words an exporter left unset flag about half the facets, each with a colour of
+/// its own: not colours. Half the facets painted in two colours are.
+#[test]
+fn stl_garbage_attribute_words_are_not_colours() {
+    let red = 0x8000 | (31 << 10);
+    let strip = |word: &dyn Fn(u32) -> u16| -> Vec<([Vec3; 3], u16)> {
+        (0..2000u32)
+            .map(|i| {
+                let x = i as f32;
+                let corners = [
+                    Vec3::new(x, 0.0, 0.0),
+                    Vec3::new(x + 1.0, 0.0, 0.0),
+                    Vec3::new(x, 1.0, 0.0),
+                ];
+                (corners, word(i))
+            })
+            .collect()
+    };
+    let garbage = |i: u32| (i.wrapping_mul(2_654_435_761) >> 16) as u16;
+    let noisy = io::stl::parse(&binary_stl(b"", &strip(&garbage)), Path::new("g.stl")).unwrap();
+    assert_eq!(
+        noisy.colors, None,
+        "garbage attribute words are not colours"
+    );
+    let painted = |i: u32| match i % 4 {
+        0 => red,
+        1 => 0x8000 | 31,
+        _ => 0,
+    };
+    let painted = io::stl::parse(&binary_stl(b"", &strip(&painted)), Path::new("p2.stl")).unwrap();
+    assert!(
+        painted.colors.is_some(),
+        "a partly painted file keeps its colours"
+    );
+}
+
 #[test]
 fn gltf_and_glb_round_trip() {
     let dir = tempfile::tempdir().unwrap();
@@ -448,6 +484,11 @@ fn bad_ply_gives_clear_errors() {
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float x\nend_header\n0 0\n",
         "twice.ply", "property x is declared twice");
+    expect_message(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+          property float heat\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+          0 0 0 1\n1 0 0 nan\n0 1 0 1\n3 0 1 2\n",
+        "heat.ply", "vertex 1 has a non-finite value of its property \"heat\"");
 }
 
 #[test]
@@ -541,6 +582,28 @@ fn defects_are_reported_not_fatal() {
     assert_eq!(stats.duplicate_vertices, 1);
     assert_eq!(stats.unreferenced_vertices, 2);
     assert_eq!(stats.components, 1);
+}
+
+/// A glob that also matches a file without a frame number (a collider beside the frames) is
+/// an error naming it: it was taken in as the last frame. Unnumbered files alone keep their
+/// names' order.
+#[test]
+fn a_glob_refuses_an_unnumbered_file_among_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = shapes::icosphere(0);
+    for name in ["cloth_1.obj", "cloth_2.obj", "collider.obj"] {
+        write_mesh(&dir.path().join(name), &sphere, Format::Obj).unwrap();
+    }
+    let d = dir.path().display();
+    let error = read_input(&format!("{d}/*.obj"), Sampling::Keyframes).unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .contains("collider.obj has no frame number"),
+        "{error}"
+    );
+    assert!(read_input(&format!("{d}/cloth_*.obj"), Sampling::Keyframes).is_ok());
+    assert!(read_input(&format!("{d}/c*r.obj"), Sampling::Keyframes).is_ok());
 }
 
 #[test]

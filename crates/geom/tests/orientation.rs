@@ -112,6 +112,53 @@ fn attribute_field_reads_name_xyz_or_says_what_is_there() {
     );
 }
 
+/// A direction's length does not matter, however large or small: (1e20, 1e20, 1e20), whose
+/// squared length is beyond f32, gave an empty field; so did an attribute of 1e30.
+#[test]
+fn directions_of_any_length_give_the_same_field() {
+    let mut sphere = shapes::icosphere(2);
+    let unit = orientation_field(&sphere, &spec("constant:1,1,1")).unwrap();
+    assert!(unit.iter().any(|f| *f != Vec3::ZERO));
+    for text in ["constant:1e20,1e20,1e20", "constant:1e-30,1e-30,1e-30"] {
+        let gap = largest_gap(&orientation_field(&sphere, &spec(text)).unwrap(), &unit);
+        assert!(gap < 1e-5, "{text}: {gap}");
+    }
+    let around = orientation_field(&sphere, &spec("around:0,1,0")).unwrap();
+    let huge_axis = orientation_field(&sphere, &spec("around:0,1e20,0")).unwrap();
+    assert_eq!(around, huge_axis);
+    let n = sphere.positions.len();
+    for axis in ["x", "y", "z"] {
+        sphere
+            .attributes
+            .insert(format!("flow_{axis}"), vec![1e30; n]);
+    }
+    let from_attribute = orientation_field(&sphere, &spec("attribute:flow")).unwrap();
+    let gap = largest_gap(&from_attribute, &unit);
+    assert!(gap < 1e-5, "attribute of 1e30: {gap}");
+}
+
+/// The largest distance between two fields' vectors at one vertex.
+fn largest_gap(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max)
+}
+
+/// A spec written out reads back as itself (report.json records it so).
+#[test]
+fn specs_print_as_they_are_spelt() {
+    for text in [
+        "constant:0,1,0",
+        "around:1,0,0",
+        "curl:0.5,3",
+        "attribute:flow",
+    ] {
+        assert_eq!(spec(text).to_string(), text);
+        assert_eq!(spec(&spec(text).to_string()), spec(text));
+    }
+}
+
 #[test]
 fn bad_specs_are_errors_that_say_what_is_expected() {
     for (text, expected) in [
@@ -119,7 +166,8 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         ("constant:1,0", "three numbers"),
         ("constant:0,0,0", "zero"),
         ("around:a,b,c", "not a finite number"),
-        ("curl:-1", "SCALE > 0"),
+        ("curl:-1", "SCALE between 0.001 and 1000"),
+        ("curl:1e-30", "SCALE between 0.001 and 1000"),
         ("curl:1,2.5", "whole SEED"),
         ("attribute:", "expected constant"),
     ] {

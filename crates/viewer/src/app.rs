@@ -233,11 +233,10 @@ impl Viewer {
                         } else {
                             ""
                         };
-                        format!(
-                            "{stopped}saved {} (held-out style distance ratio {:.3})",
-                            summary.mesh_path.display(),
-                            summary.held_out.ratio
-                        )
+                        let measure = summary.held_out.map_or(String::new(), |h| {
+                            format!(" (held-out style distance ratio {:.3})", h.ratio)
+                        });
+                        format!("{stopped}saved {}{measure}", summary.mesh_path.display())
                     }));
                 }
             }

@@ -144,10 +144,15 @@ fn check_display() -> Result<()> {
     #[cfg(all(unix, not(target_os = "macos")))]
     {
         let set = |name: &str| std::env::var_os(name).is_some_and(|v| !v.is_empty());
-        if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+        if !set("DISPLAY") {
+            let session = if set("WAYLAND_DISPLAY") {
+                "this is a Wayland session without XWayland, and the viewer is built for X11"
+            } else {
+                "no display"
+            };
             bail!(
-                "no display: the viewer needs an X11 or Wayland session (DISPLAY or \
-                 WAYLAND_DISPLAY); on a headless machine run it under Xvfb, e.g. \
+                "{session}: the viewer needs an X11 display (DISPLAY; under Wayland, XWayland \
+                 provides one); on a headless machine run it under Xvfb, e.g. \
                  `xvfb-run -a meshstyle view …`"
             );
         }

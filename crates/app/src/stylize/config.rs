@@ -122,10 +122,15 @@ impl<'de> Deserialize<'de> for Subdivide {
         enum Raw {
             Times(u32),
             Text(String),
+            Other(serde::de::IgnoredAny),
         }
         match Raw::deserialize(deserializer)? {
             Raw::Times(n) => Ok(Subdivide::Times(n)),
             Raw::Text(text) => text.parse().map_err(serde::de::Error::custom),
+            Raw::Other(_) => Err(serde::de::Error::custom(
+                "expected a whole number of Loop steps (0 or more), \"auto\", \"auto:N\" or \
+                 \"auto:style\"",
+            )),
         }
     }
 }
@@ -282,6 +287,19 @@ pub const PRESETS: [&str; 10] = [
     "spot",
     "lost-soul",
 ];
+
+/// The largest λ of a level: Table 1's reach 20; beyond this the factorisation of I + λL
+/// loses the identity to rounding.
+const MAX_LAMBDA: f64 = 1e4;
+
+/// The largest style scale: the style's features 16 times as large as at 1, at about 256
+/// times the cost of the style side.
+const MAX_STYLE_SCALE: f32 = 16.0;
+
+/// The longest length in pixels `lambda_edge_pixels`, `shape_scale` and `shape_bound` may
+/// give: more than most renders are across, and short enough that the λ they imply, which
+/// grows with their square, leaves I + λL well conditioned.
+const MAX_PIXEL_LENGTH: f32 = 1000.0;
 
 /// Levels from Table 1's columns (learning rates there are × 10⁻³). Iterations grow towards the
 /// finer levels (Sec. 4: "more iterations are used when scales go finer"); the two coarsest
@@ -521,14 +539,39 @@ impl Config {
         if self.layers.is_empty() {
             bail!("layers: at least one VGG16 layer is needed");
         }
+        let repeated = (1..self.layers.len()).find(|&i| self.layers[..i].contains(&self.layers[i]));
+        if let Some(i) = repeated {
+            bail!("layers: {} is listed twice", self.layers[i]);
+        }
         self.layer_indices()?;
         if let Some(k) = self.orientation_rotations
             && !(1..=MAX_ROTATIONS).contains(&k)
         {
             bail!("orientation_rotations must be between 1 and {MAX_ROTATIONS}, got {k}");
         }
+        self.validate_stages()
+    }
+
+    /// At least one stage, each with iterations at some level (a stage with none would leave
+    /// its parameter as it was, and the colour stage has no colours to hand on).
+    fn validate_stages(&self) -> Result<()> {
         if self.stages.is_empty() {
             bail!("stages: at least one stage is needed");
+        }
+        for &stage in &self.stages {
+            if self.levels.iter().all(|level| stage.iterations(level) == 0) {
+                let (name, key) = match stage {
+                    Stage::Displacement => ("displacement", "iterations"),
+                    Stage::Color => ("color", "color_iterations"),
+                };
+                bail!(
+                    "stages: the {name} stage has no iterations ({key} is 0 at every level): \
+                     give it some, or leave it out of stages"
+                );
+            }
+        }
+        if self.evaluation_points == 0 {
+            bail!("evaluation_points must be at least 1");
         }
         Ok(())
     }
@@ -550,6 +593,13 @@ impl Config {
     /// Each level's render size, λ, learning rate and mask ratio.
     fn validate_levels(&self) -> Result<()> {
         for (l, level) in self.levels.iter().enumerate() {
+            if !(level.scale > 0.0 && level.scale.is_finite()) {
+                bail!(
+                    "level {}: scale must be a finite number > 0, got {}",
+                    l + 1,
+                    level.scale
+                );
+            }
             let size = self.render_size(l);
             if !(16..=8192).contains(&size) {
                 bail!(
@@ -557,11 +607,20 @@ impl Config {
                     l + 1
                 );
             }
-            if !(level.lambda >= 0.0 && level.lambda.is_finite()) {
-                bail!("level {}: lambda must be ≥ 0, got {}", l + 1, level.lambda);
+            if !(0.0..=MAX_LAMBDA).contains(&level.lambda) {
+                bail!(
+                    "level {}: lambda must be between 0 and {MAX_LAMBDA}, got {}",
+                    l + 1,
+                    level.lambda
+                );
             }
-            if !(level.learning_rate > 0.0 && level.learning_rate.is_finite()) {
-                bail!("level {}: learning_rate must be > 0", l + 1);
+            if !(level.learning_rate > 0.0 && level.learning_rate <= 1.0) {
+                bail!(
+                    "level {}: learning_rate must be > 0 and at most 1 (bounding-sphere radii \
+                     per step), got {}",
+                    l + 1,
+                    level.learning_rate
+                );
             }
             if !(0.0..=1.0).contains(&level.mask_ratio) {
                 bail!(
@@ -585,15 +644,15 @@ impl Config {
                 self.relief_thickness_share
             );
         }
-        if !(self.style_scale > 0.0 && self.style_scale.is_finite()) {
+        if !(self.style_scale > 0.0 && self.style_scale <= MAX_STYLE_SCALE) {
             bail!(
-                "style_scale must be a finite number > 0, got {}",
+                "style_scale must be > 0 and at most {MAX_STYLE_SCALE}, got {}",
                 self.style_scale
             );
         }
-        if !(self.color_learning_rate > 0.0 && self.color_learning_rate.is_finite()) {
+        if !(self.color_learning_rate > 0.0 && self.color_learning_rate <= 1.0) {
             bail!(
-                "color_learning_rate must be a finite number > 0, got {}",
+                "color_learning_rate must be > 0 and at most 1 (colours lie in [0, 1]), got {}",
                 self.color_learning_rate
             );
         }
@@ -606,18 +665,13 @@ impl Config {
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
             bail!("final_rate must be in (0, 1], got {}", self.final_rate);
         }
-        if !(self.lambda_edge_pixels >= 0.0 && self.lambda_edge_pixels.is_finite()) {
-            bail!(
-                "lambda_edge_pixels must be ≥ 0 pixels, got {}",
-                self.lambda_edge_pixels
-            );
-        }
         for (name, value) in [
+            ("lambda_edge_pixels", self.lambda_edge_pixels),
             ("shape_scale", self.shape_scale),
             ("shape_bound", self.shape_bound),
         ] {
-            if !(value >= 0.0 && value.is_finite()) {
-                bail!("{name} must be ≥ 0 pixels, got {value}");
+            if !(0.0..=MAX_PIXEL_LENGTH).contains(&value) {
+                bail!("{name} must be between 0 and {MAX_PIXEL_LENGTH} pixels, got {value}");
             }
         }
         Ok(())

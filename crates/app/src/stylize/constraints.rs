@@ -23,6 +23,9 @@ pub struct ShapeConstraints<'a> {
     pub depth: Option<Vec<f32>>,
     /// A bound on the displacement's smooth part, if any.
     pub shape: Option<ShapeBound<'a>>,
+    /// The user mask's weights w, if any: x = x₀ + (1 − w)(M⁻¹u − x₀), so that the
+    /// constraints hold on the positions as blended.
+    pub user: Option<&'a [f32]>,
 }
 
 impl ShapeConstraints<'_> {
@@ -31,7 +34,8 @@ impl ShapeConstraints<'_> {
     ///
     /// Shape (where `shape_due`; it costs a solve): see [`ShapeBound::apply`].
     /// Volume: see [`VolumeConstraint::project`].
-    /// Depth: x clamped to the ball of radius `depth[i]` about x₀, then u = M x.
+    /// Depth: x clamped to the ball of radius `depth[i]` about x₀ (times 1 − w under a user
+    /// mask, which bounds the unblended displacement by `depth[i]`), then u = M x.
     pub fn project(
         &mut self,
         operator: &SmoothingOperator,
@@ -44,14 +48,17 @@ impl ShapeConstraints<'_> {
             && shape_due
             && shape.apply(self.input, x)
         {
-            u.copy_from_slice(&operator.to_param(x));
+            u.copy_from_slice(&self.param_of(operator, x));
         }
         if let Some(volume) = &mut self.volume {
-            volume.project(self.triangles, operator, mask, u, x);
+            volume.project(self.triangles, operator, (mask, self.user), u, x);
         }
         if let Some(depth) = &self.depth {
             let mut clamped = false;
-            for ((x, x0), &depth) in x.iter_mut().zip(self.input).zip(depth) {
+            for (i, ((x, x0), &depth)) in x.iter_mut().zip(self.input).zip(depth).enumerate() {
+                // Bounds the unblended displacement, so that u cannot grow without bound where
+                // the blend hides it (it creased the surface beside fully kept vertices).
+                let depth = self.user.map_or(depth, |user| depth * (1.0 - user[i]));
                 let d = *x - *x0;
                 if d.length() > depth {
                     *x = *x0 + d * (depth / d.length());
@@ -59,9 +66,30 @@ impl ShapeConstraints<'_> {
                 }
             }
             if clamped {
-                u.copy_from_slice(&operator.to_param(x));
+                u.copy_from_slice(&self.param_of(operator, x));
             }
         }
+    }
+
+    /// The u of blended positions x: M x₀ + M((x − x₀)/(1 − w)), undoing the user mask's blend
+    /// where w < 1; a fully kept vertex (w = 1, pinned in u) stays at x₀.
+    fn param_of(&self, operator: &SmoothingOperator, x: &[Vec3]) -> Vec<Vec3> {
+        let Some(user) = self.user else {
+            return operator.to_param(x);
+        };
+        let free: Vec<Vec3> = x
+            .iter()
+            .zip(self.input)
+            .zip(user)
+            .map(|((x, x0), &w)| {
+                if w < 1.0 {
+                    *x0 + (*x - *x0) / (1.0 - w)
+                } else {
+                    *x0
+                }
+            })
+            .collect();
+        operator.to_param(&free)
     }
 }
 
@@ -119,15 +147,16 @@ impl VolumeConstraint {
         }
     }
 
-    /// One Newton step along the free part of ∂V/∂x in u-space, g = (1 − w) ⊙ ∂V/∂x:
-    /// u ← u + s g and x ← x + s M⁻¹g with s = (V₀ − V(x)) / (∂V/∂x · M⁻¹g). g is the gradient
+    /// One Newton step along the free part of ∂V/∂x in u-space, g = (1 − w) ⊙ ∂V/∂x
+    /// (w: the pinned parameters' `masks.0`): u ← u + s g and x ← x + s (1 − w_u) ⊙ M⁻¹g,
+    /// where w_u is the user mask's blend (`masks.1`), with s = (V₀ − V(x)) / (∂V/∂x · that). g is the gradient
     /// at the latest of every [`Self::DIRECTION_USES`] steps, or at x where the current one no
     /// longer changes the volume.
     fn project(
         &mut self,
         triangles: &[[u32; 3]],
         operator: &SmoothingOperator,
-        mask: &[f32],
+        (mask, user): (&[f32], Option<&[f32]>),
         u: &mut [Vec3],
         x: &mut [Vec3],
     ) {
@@ -151,7 +180,13 @@ impl VolumeConstraint {
                 .zip(mask)
                 .map(|(g, w)| *g * (1.0 - w))
                 .collect();
-            let in_positions = operator.solve(&in_param);
+            let mut in_positions = operator.solve(&in_param);
+            if let Some(user) = user {
+                in_positions
+                    .iter_mut()
+                    .zip(user)
+                    .for_each(|(d, w)| *d *= 1.0 - w);
+            }
             let fresh = VolumeDirection {
                 in_param,
                 in_positions,

@@ -64,6 +64,29 @@ pub enum MaskSource {
     Field(String),
 }
 
+/// The options besides the config that change a run's result, as report.json records them:
+/// the user mask, the orientation field and the feature net's weights (`None`: none, or the
+/// embedded VGG16).
+#[derive(Clone, Debug, Serialize)]
+pub struct Steering {
+    pub mask: Option<String>,
+    pub orientation: Option<String>,
+    pub weights: Option<String>,
+}
+
+impl Steering {
+    pub fn of(options: &Options) -> Self {
+        Self {
+            mask: options.mask.as_ref().map(|mask| match mask {
+                MaskSource::File(path) => format!("file {}", path.display()),
+                MaskSource::Field(name) => format!("field {name}"),
+            }),
+            orientation: options.orientation.as_ref().map(ToString::to_string),
+            weights: options.weights.as_ref().map(|p| p.display().to_string()),
+        }
+    }
+}
+
 /// Everything `meshstyle stylize` was asked.
 #[derive(Clone, Debug)]
 pub struct Options {
@@ -104,6 +127,8 @@ struct Report<'a> {
     seed: u64,
     backend: String,
     config: &'a Config,
+    #[serde(flatten)]
+    steering: Steering,
     /// The input's vertices; how many of them shared a position with another and were welded
     /// into it, and how many no triangle used (dropped); how often the welded mesh was
     /// subdivided into `vertices`.
@@ -124,9 +149,12 @@ struct Report<'a> {
     /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards.
     volume_before: f64,
     volume_after: f64,
-    held_out: HeldOut,
+    /// None when a stop request (Ctrl-C) cut the run short: the measure is left out, so that
+    /// the process ends soon.
+    held_out: Option<HeldOut>,
     levels: &'a [LevelRecord],
-    /// Whether the run was stopped before its last iteration (the viewer's stop and save).
+    /// Whether the run was stopped before its last iteration (the viewer's stop and save, or
+    /// Ctrl-C).
     stopped_early: bool,
     /// What the user was told before the run went on.
     warnings: &'a [String],
@@ -148,7 +176,8 @@ pub struct Summary {
     pub volume_after: f64,
     /// The loss on the fixed evaluation views at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
-    pub held_out: HeldOut,
+    /// None when a stop request (Ctrl-C) cut the run short.
+    pub held_out: Option<HeldOut>,
     /// Whether the run was stopped before its last iteration.
     pub stopped_early: bool,
     pub wall_seconds: f64,
@@ -392,7 +421,9 @@ struct Outcome {
     records: Vec<LevelRecord>,
     stopped: bool,
     sheet: Image,
-    held_out: HeldOut,
+    /// None when a stop request cut the optimisation short ([`crate::interrupt`]): on a slow
+    /// adapter the measure takes minutes, past a farm's grace after SIGTERM.
+    held_out: Option<HeldOut>,
 }
 
 fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
@@ -406,7 +437,8 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     let mut stylized = job.mesh.clone();
     stylized.positions = result.state.positions;
     stylized.colors = result.state.colors;
-    if job.config.palette_matching && job.config.stages.contains(&Stage::Color) {
+    let colored = result.records.iter().any(|r| r.stage == Stage::Color);
+    if job.config.palette_matching && colored {
         let colors = stylized
             .colors
             .as_ref()
@@ -414,7 +446,11 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
         stylized.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
     }
     let sheet = preview(renderer, input, &stylized)?;
-    let held_out = held_out(renderer, style_backend, job, input, &stylized)?;
+    let held_out = if crate::interrupt::work_cut_short() {
+        None
+    } else {
+        Some(held_out(renderer, style_backend, job, input, &stylized)?)
+    };
     Ok(Outcome {
         stylized,
         records: result.records,
@@ -504,17 +540,31 @@ fn orientation_of(
         .transpose()
 }
 
+/// K of quarter turns, which keep the whole style image.
+const QUARTER_TURNS: usize = 4;
+
 /// The style image of a run and its name for reports, checked large enough for every level.
-fn load_checked_style(options: &Options, config: &Config) -> Result<(RgbImage, String)> {
+/// With an orientation field and no `orientation_rotations`, a style too small for the
+/// default K's 45° turns at some level (their valid region shrinks it) takes quarter turns,
+/// which keep the whole image.
+fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImage, String)> {
     let (style, style_name) = match &options.style {
         Some(path) => (load_style(path)?, path.display().to_string()),
         None => (default_style(), "embedded great_wave.png".to_string()),
     };
-    for l in 0..config.levels.len() {
-        let rotations = config.rotations(options.orientation.is_some());
-        check_style_size(&style, config.style_size(config.render_size(l)), rotations)
-            .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
+    let guided = options.orientation.is_some();
+    let check = |config: &Config| -> Result<()> {
+        for l in 0..config.levels.len() {
+            let size = config.style_size(config.render_size(l));
+            check_style_size(&style, size, config.rotations(guided))
+                .with_context(|| format!("{style_name}: too small for level {}", l + 1))?;
+        }
+        Ok(())
+    };
+    if guided && config.orientation_rotations.is_none() && check(config).is_err() {
+        config.orientation_rotations = Some(QUARTER_TURNS);
     }
+    check(config)?;
     Ok((style, style_name))
 }
 
@@ -624,6 +674,15 @@ fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result
     Ok(mesh_path)
 }
 
+/// The warning for `lost` triangles dropped from a mesh.
+fn dropped_triangles_warning(lost: usize) -> String {
+    format!(
+        "{lost} of its triangles have two corners at one vertex (as written, or once \
+         coincident vertices are welded): they enclose nothing and are dropped, and the \
+         output does not have them"
+    )
+}
+
 /// What the user is told about the input before the run goes on, told through `progress`.
 fn input_warnings(
     input: &Mesh,
@@ -632,13 +691,7 @@ fn input_warnings(
     progress: &dyn Progress,
 ) -> Vec<String> {
     let dropped = input.triangles.len() - prepared.wound.triangles.len();
-    let dropped = (dropped > 0).then(|| {
-        format!(
-            "{dropped} of its triangles have two corners at one vertex (as written, or once \
-             coincident vertices are welded): they enclose nothing and are dropped, and the \
-             output does not have them"
-        )
-    });
+    let dropped = (dropped > 0).then(|| dropped_triangles_warning(dropped));
     let warnings: Vec<String> = far_from_origin(input)
         .into_iter()
         .chain(dropped)
@@ -654,10 +707,10 @@ fn input_warnings(
 /// stop the run early: the outputs are then those of the state so far.
 pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let started = Instant::now();
-    let config = resolve_config(options)?;
+    let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let format = options.format.unwrap_or(input_format);
-    let (style, style_name) = load_checked_style(options, &config)?;
+    let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let warnings = input_warnings(&input, &prepared, &mesh_name, progress);
@@ -693,6 +746,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         seed: options.seed,
         backend,
         config,
+        steering: Steering::of(options),
         vertices_input: input.positions.len(),
         vertices_merged: prepared.welding.merged_count(),
         vertices_unused: prepared.welding.unused_count(),

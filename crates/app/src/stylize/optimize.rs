@@ -320,6 +320,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
                 smoothing,
                 bound: config.shape_bound * self.framing.pixel(config.finest_render_size()),
             }),
+            user: self.job.user_mask,
         }
     }
 
@@ -513,7 +514,8 @@ struct Parameter<'a> {
 }
 
 impl Parameter<'_> {
-    /// x = M⁻¹ u (Eq. 3), with the user mask's vertices blended back towards the input.
+    /// x = M⁻¹ u (Eq. 3), with the user mask's vertices blended back towards the input:
+    /// x₀ + (1 − w)(M⁻¹u − x₀), so that a weight w keeps that share of the input.
     fn solve(&mut self) {
         self.x = self.operator.from_param(&self.u);
         self.pin_user();
@@ -530,7 +532,18 @@ impl Parameter<'_> {
     /// (Algorithm 1, line 13); x is solved and the shape constraints projected, the shape bound
     /// every [`SHAPE_BOUND_EVERY`] steps and at the `last`.
     fn step(&mut self, gradient: &[Vec3], m: usize, last: bool) {
-        let gradient_u = self.operator.gradient_to_param(gradient);
+        let gradient_u = match self.user_mask {
+            // Through the blend of `solve`: ∂x/∂(M⁻¹u) = 1 − w.
+            Some(user) => {
+                let free: Vec<Vec3> = gradient
+                    .iter()
+                    .zip(user)
+                    .map(|(g, w)| *g * (1.0 - w))
+                    .collect();
+                self.operator.gradient_to_param(&free)
+            }
+            None => self.operator.gradient_to_param(gradient),
+        };
         self.adam.update(
             &mut self.u,
             &gradient_u,
@@ -555,7 +568,6 @@ impl Parameter<'_> {
                 &mut self.x,
                 shape_due,
             );
-            self.pin_user();
         }
     }
 }
@@ -612,6 +624,9 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         flow = plan
             .progress
             .iteration(loss, &|| stage.with_parameter(state, &parameter.x));
+        if m + 1 < iterations && crate::interrupt::stop_here() {
+            flow = Flow::Stop;
+        }
         if (m + 1) % every == 0 || m + 1 == iterations || flow == Flow::Stop {
             evaluations.push((m + 1, evaluate(&parameter.x)?));
         }

@@ -18,7 +18,7 @@ use meshstyle_geom::io::{
     write_mesh,
 };
 use meshstyle_geom::measure::enclosed_volume;
-use meshstyle_geom::orientation::OrientationSpec;
+use meshstyle_geom::orientation::{OrientationSpec, attribute_vectors};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_geom::weld::Welding;
@@ -152,9 +152,13 @@ fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64>))> {
     check_outputs(&source, format, &options.out)?;
     for frame in &source.frames {
         check_surface(&frame.mesh, &frame.name)?;
-        // Each frame's mask is read when the run reaches it: a frame without one must fail
-        // now, not after the frames before it are written.
+        // Each frame's mask and attribute field are read when the run reaches it: a frame
+        // without them must fail now, not after the frames before it are written.
         frame_mask(options, frame)?;
+        if let Some(OrientationSpec::Attribute(name)) = &options.orientation {
+            attribute_vectors(&frame.mesh, name)
+                .with_context(|| format!("{}: --orientation", frame.name))?;
+        }
     }
     let missing_numbers = match source.timeline {
         None => sequence::missing_numbers(&source.files),
@@ -246,6 +250,9 @@ pub struct SequenceSummary {
     /// What the user should know about how the sequence was run.
     pub warnings: Vec<String>,
     pub total_frames: usize,
+    /// The frame a stop request (Ctrl-C) interrupted: not written, and the frames after it
+    /// not run.
+    pub interrupted: Option<usize>,
     pub backend: String,
     pub wall_seconds: f64,
 }
@@ -258,8 +265,12 @@ struct SequenceReport<'a> {
     seed: u64,
     backend: &'a str,
     config: &'a super::config::Config,
+    #[serde(flatten)]
+    steering: super::Steering,
     total_frames: usize,
     frames: &'a [FrameRecord],
+    /// The frame a stop request interrupted (not written), if any.
+    interrupted: Option<usize>,
     animation: Option<&'a str>,
     warnings: &'a [String],
     wall_seconds: f64,
@@ -290,6 +301,8 @@ struct Loaded {
     missing_numbers: (u64, Vec<u64>),
     /// How the first frame's vertices were welded.
     welding: Welding,
+    /// The frames that lost degenerate triangles, and how many ([`welded_frames`]).
+    dropped_triangles: Vec<(String, usize)>,
     /// How the frames were rewound for the optimisation, undone on their outputs.
     winding: ShotWinding,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
@@ -310,7 +323,7 @@ impl Loaded {
             timeline,
             ..
         } = source;
-        let (frames, welding) = welded_frames(frames);
+        let (frames, welding, dropped_triangles) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
@@ -344,6 +357,7 @@ impl Loaded {
             rest: Vec::new(),
             missing_numbers,
             welding,
+            dropped_triangles,
             winding,
             framing,
             format: options.format.unwrap_or(input_format),
@@ -504,20 +518,7 @@ impl Loaded {
                 listed.join(", ")
             ));
         }
-        let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
-        if merged > 0 {
-            warnings.push(format!(
-                "{merged} of the first frame's vertices lie where another does, to a millionth of \
-                 the mesh's size (a vertex per face corner, as triangle soups store them): they \
-                 are welded so that the surface holds together, and the outputs have the welded vertices"
-            ));
-        }
-        if unused > 0 {
-            warnings.push(format!(
-                "{unused} of the first frame's vertices are used by no triangle: they are \
-                 dropped, and the outputs do not have them"
-            ));
-        }
+        warnings.extend(self.welding_warnings());
         let size = config.finest_render_size();
         let small = match config.sequence_framing {
             SequenceFraming::Shot => {
@@ -533,6 +534,36 @@ impl Loaded {
                  may crumple them; a larger resolution or sequence_framing = \"frame\" helps",
                 small.len()
             ));
+        }
+        warnings
+    }
+
+    /// What welding the frames did to them: vertices merged or dropped in the first frame, and
+    /// degenerate triangles dropped.
+    fn welding_warnings(&self) -> Vec<String> {
+        let mut warnings = Vec::new();
+        let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
+        if merged > 0 {
+            warnings.push(format!(
+                "{merged} of the first frame's vertices lie where another does, to a millionth of \
+                 the mesh's size (a vertex per face corner, as triangle soups store them): they \
+                 are welded so that the surface holds together, and the outputs have the welded vertices"
+            ));
+        }
+        if unused > 0 {
+            warnings.push(format!(
+                "{unused} of the first frame's vertices are used by no triangle: they are \
+                 dropped, and the outputs do not have them"
+            ));
+        }
+        if let Some((name, lost)) = self.dropped_triangles.first() {
+            let others = match self.dropped_triangles.len() - 1 {
+                0 => String::new(),
+                1 => " (and 1 more frame loses some)".to_string(),
+                n => format!(" (and {n} more frames lose some)"),
+            };
+            let warning = super::dropped_triangles_warning(*lost);
+            warnings.push(format!("{name}: {warning}{others}"));
         }
         warnings
     }
@@ -560,9 +591,10 @@ fn small_frames(
 }
 
 /// The frames with their coincident vertices welded ([`Welding`]): over the whole shot when
-/// they share one topology, so that they go on sharing it, and each alone otherwise; and the
-/// first frame's welding.
-fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding) {
+/// they share one topology, so that they go on sharing it, and each alone otherwise; the
+/// first frame's welding; and the frames that lost triangles with two corners at one vertex
+/// (as written, or once welded), with how many each lost.
+fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding, Vec<(String, usize)>) {
     let (names, meshes): (Vec<String>, Vec<Mesh>) =
         frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
     let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
@@ -578,8 +610,17 @@ fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding) {
             },
             name,
         })
+        .collect::<Vec<Frame>>();
+    let dropped = welded
+        .iter()
+        .zip(&meshes)
+        .map(|(frame, input)| {
+            let lost = input.triangles.len() - frame.mesh.triangles.len();
+            (frame.name.clone(), lost)
+        })
+        .filter(|&(_, lost)| lost > 0)
         .collect();
-    (welded, first)
+    (welded, first, dropped)
 }
 
 /// How a shot's frames were rewound ([`Winding`]): once for all when they share a topology,
@@ -717,14 +758,17 @@ pub fn run_sequence(
     progress: &dyn Progress,
 ) -> Result<SequenceSummary> {
     let started = Instant::now();
-    let config = resolve_config(options)?;
-    let (style, style_name) = load_checked_style(options, &config)?;
+    let mut config = resolve_config(options)?;
+    let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
-    if resume {
-        check_resumable(options, &config, &style_name)?;
-    }
+    let unchecked = resume && check_resumable(options, &config, &style_name)?;
     let loaded = Loaded::open(options, &config, range)?;
-    let warnings = loaded.warnings(&config);
+    let mut warnings = loaded.warnings(&config);
+    warnings.extend(
+        unchecked
+            .then(|| kept_unchecked(options, &loaded))
+            .flatten(),
+    );
     for warning in &warnings {
         progress.warning(warning);
     }
@@ -737,8 +781,11 @@ pub fn run_sequence(
         loaded: &loaded,
         resume,
         progress,
+        style_name: &style_name,
+        warnings: &warnings,
+        started,
     };
-    let (records, backend) = run.frames(first, &mut pictures)?;
+    let (records, backend, interrupted) = run.frames(first, &mut pictures)?;
     let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
     pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
     let summary = SequenceSummary {
@@ -748,6 +795,7 @@ pub fn run_sequence(
             .map(|p| p.display().to_string()),
         warnings,
         total_frames: loaded.frames.len(),
+        interrupted,
         backend,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
@@ -756,16 +804,18 @@ pub fn run_sequence(
 }
 
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
-/// frames) names another style, seed or configuration: its frames would be kept beside frames
-/// made another way. Without a readable report there is nothing to compare.
-fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Result<()> {
+/// frames) names another style, seed, configuration, mask, orientation field or weights: its
+/// frames would be kept beside frames made another way. Whether there was no readable report
+/// to compare with.
+fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Result<bool> {
     let path = options.out.join("report.json");
     let Some(earlier) = std::fs::read(&path)
         .ok()
         .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
     else {
-        return Ok(());
+        return Ok(true);
     };
+    let steering = super::Steering::of(options);
     let now = [
         ("style", serde_json::json!(style_name)),
         ("seed", serde_json::json!(options.seed)),
@@ -774,6 +824,9 @@ fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Resu
             "config",
             serde_json::from_slice(&serde_json::to_vec(config)?)?,
         ),
+        ("mask", serde_json::json!(steering.mask)),
+        ("orientation", serde_json::json!(steering.orientation)),
+        ("weights", serde_json::json!(steering.weights)),
     ];
     let differing: Vec<&str> = now
         .iter()
@@ -788,7 +841,23 @@ fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Resu
             differing.join(" and ")
         );
     }
-    Ok(())
+    Ok(false)
+}
+
+/// The warning for a `--resume` into `options.out` that has frames to keep but no report to
+/// check them by.
+fn kept_unchecked(options: &Options, loaded: &Loaded) -> Option<String> {
+    let mut range = loaded.range.clone();
+    range
+        .any(|t| loaded.output(&options.out, t).is_file())
+        .then(|| {
+            format!(
+                "--resume: {} has frames but no report.json to say how they were made, so \
+                 whether they match this run's style, seed and settings is not checked: they \
+                 are kept",
+                options.out.display()
+            )
+        })
 }
 
 /// What running a sequence's frames needs.
@@ -798,17 +867,20 @@ struct FrameRun<'a> {
     loaded: &'a Loaded,
     resume: bool,
     progress: &'a dyn Progress,
+    style_name: &'a str,
+    warnings: &'a [String],
+    started: Instant,
 }
 
 impl FrameRun<'_> {
     /// The frames asked for, in order, from `first` (the first of them, refined): each kept
-    /// from an earlier run (`--resume`) or stylized, and added to `pictures`; their records and
-    /// the backend that ran them.
+    /// from an earlier run (`--resume`) or stylized, and added to `pictures`; their records,
+    /// the backend that ran them, and the frame a stop request interrupted (not written).
     fn frames(
         &self,
         first: Refined,
         pictures: &mut Pictures,
-    ) -> Result<(Vec<FrameRecord>, String)> {
+    ) -> Result<(Vec<FrameRecord>, String, Option<usize>)> {
         let (options, loaded) = (self.options, self.loaded);
         let range = loaded.range.clone();
         let (start, count) = (*range.start(), range.end() - range.start() + 1);
@@ -829,30 +901,46 @@ impl FrameRun<'_> {
                 .map(|written| {
                     resumed(&loaded.output(&options.out, t), t, &current, input, written)
                 });
-            let (record, stylized, stopped) = match kept {
-                Some((record, written)) => (record, written, false),
+            let (record, stylized) = match kept {
+                Some(kept) => kept,
                 None => {
                     let frame = FrameInput {
                         t,
                         refined: &current,
                         previous: previous.as_ref(),
                     };
-                    let (record, stylized, stopped, described) =
-                        stylize_frame(options, self.session, loaded, &frame, self.progress)?;
-                    backend = described;
-                    (record, stylized, stopped)
+                    match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
+                        Some((record, stylized, described)) => {
+                            backend = described;
+                            (record, stylized)
+                        }
+                        None => return Ok((records, backend, Some(t))),
+                    }
                 }
             };
             let sphere = loaded.sphere(&self.session.config, t);
             pictures.add(self.session, (t, sphere), input, &stylized)?;
             records.push(record);
+            self.report_so_far(&records, &backend)?;
             self.progress.frame_finished();
-            if stopped {
-                break;
-            }
             previous = Some(current);
         }
-        Ok((records, backend))
+        Ok((records, backend, None))
+    }
+
+    /// report.json for the frames done so far, written after each one, so that a run ended
+    /// outright (SIGKILL, a lost machine) leaves a report that `--resume` checks its frames by.
+    fn report_so_far(&self, records: &[FrameRecord], backend: &str) -> Result<()> {
+        let summary = SequenceSummary {
+            frames: records.to_vec(),
+            animation: None,
+            warnings: self.warnings.to_vec(),
+            total_frames: self.loaded.frames.len(),
+            interrupted: None,
+            backend: backend.to_string(),
+            wall_seconds: self.started.elapsed().as_secs_f64(),
+        };
+        write_report(self.options, self.session, self.style_name, &summary)
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.
@@ -893,15 +981,16 @@ fn previous_frame<'f>(
 }
 
 /// Frame t, coupled to frame t − 1's output as written (when there is one), written to its
-/// output file: its record, the stylized mesh, whether the progress stopped the run, and where
-/// it ran.
+/// output file: its record, the stylized mesh and where it ran. None when the run was stopped
+/// before the frame's last iteration: an unfinished frame is not written, so that `--resume`
+/// stylizes it again.
 fn stylize_frame(
     options: &Options,
     session: &Session,
     loaded: &Loaded,
     frame: &FrameInput,
     progress: &dyn Progress,
-) -> Result<(FrameRecord, Mesh, bool, String)> {
+) -> Result<Option<(FrameRecord, Mesh, String)>> {
     let started = Instant::now();
     let t = frame.t;
     let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
@@ -930,6 +1019,9 @@ fn stylize_frame(
         orientation: orientation.as_deref(),
     };
     let (outcome, backend) = session.stylize(&job, input, progress)?;
+    if outcome.stopped {
+        return Ok(None);
+    }
     let origins = &frame.refined.origins;
     let path = loaded.write_output(&options.out, t, &outcome.stylized, origins)?;
     let record = FrameRecord {
@@ -946,12 +1038,12 @@ fn stylize_frame(
             .iter()
             .map(|r| r.evaluation_change())
             .collect(),
-        held_out: Some(outcome.held_out),
+        held_out: outcome.held_out,
         volume_before,
         volume_after: enclosed_volume(&outcome.stylized),
         velocities: previous.map(|_| describe(source)),
     };
-    Ok((record, outcome.stylized, outcome.stopped, backend))
+    Ok(Some((record, outcome.stylized, backend)))
 }
 
 /// The coupling of frame `refined` to the previous frame `previous_input` and its output
@@ -1150,8 +1242,10 @@ fn write_report(
         seed: options.seed,
         backend: &summary.backend,
         config: &session.config,
+        steering: super::Steering::of(options),
         total_frames: summary.total_frames,
         frames: &summary.frames,
+        interrupted: summary.interrupted,
         animation: summary.animation.as_deref(),
         warnings: &summary.warnings,
         wall_seconds: summary.wall_seconds,
@@ -1207,10 +1301,11 @@ mod tests {
         let still = two_triangle_soup();
         let mut parting = still.clone();
         parting.positions[3].z = 0.5;
-        let (welded, first) = welded_frames(vec![
+        let (welded, first, dropped) = welded_frames(vec![
             frame("a", still.clone(), 1.0),
             frame("b", parting.clone(), 1.0),
         ]);
+        assert!(dropped.is_empty());
         assert_eq!(
             first.merged_count(),
             1,
@@ -1220,10 +1315,22 @@ mod tests {
         assert_eq!(welded[0].mesh.positions.len(), 5);
         let mut grown = parting;
         grown.triangles.push([0, 1, 5]);
-        let (welded, first) = welded_frames(vec![frame("a", still, 1.0), frame("b", grown, 1.0)]);
+        let mut sliver = still.clone();
+        sliver.triangles.push([2, 3, 0]);
+        let frames = vec![
+            frame("a", still, 1.0),
+            frame("b", grown, 1.0),
+            frame("c", sliver, 1.0),
+        ];
+        let (welded, first, dropped) = welded_frames(frames);
         assert_eq!(first.merged_count(), 2);
         assert_eq!(welded[0].mesh.positions.len(), 4);
         assert_eq!(welded[1].mesh.positions.len(), 5);
+        assert_eq!(
+            dropped,
+            vec![("c".to_string(), 1)],
+            "c's third triangle has two corners at one place once welded"
+        );
     }
 
     /// Frames of one topology are rewound by the first frame's winding, so they keep one

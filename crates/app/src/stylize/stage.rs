@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 use meshstyle_geom::Mesh;
-use meshstyle_geom::mask::{stochastic, union};
+use meshstyle_geom::mask::{fully_kept, stochastic, union};
 use meshstyle_geom::normals::vertex_normals;
 use meshstyle_gpu::SceneGradient;
 
@@ -92,7 +92,10 @@ impl Stage {
     }
 
     /// The parameters pinned at level `l` (Algorithm 1, line 5): the stochastic mask of ratio
-    /// r_ℓ united with the user mask for displacements; the user mask alone for colours.
+    /// r_ℓ united with the user mask's fully kept vertices for displacements; those alone for
+    /// colours. A partial weight w is not pinned in u: it scales the vertex's change in x by
+    /// 1 − w ([`super::optimize`]'s `Parameter::solve`), where pinning u at every step would
+    /// shrink its change geometrically (w = 0.5 kept 0.6% of it).
     pub fn mask(
         self,
         level: &Level,
@@ -105,11 +108,11 @@ impl Stage {
             Stage::Displacement => {
                 let random = stochastic(n, level.mask_ratio, seed ^ (l as u64 + 1))?;
                 match user {
-                    Some(user) => union(&[&random, user]),
+                    Some(user) => union(&[&random, &fully_kept(user)]),
                     None => random,
                 }
             }
-            Stage::Color => user.map_or(vec![0.0; n], <[f32]>::to_vec),
+            Stage::Color => user.map_or(vec![0.0; n], fully_kept),
         })
     }
 

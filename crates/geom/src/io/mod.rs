@@ -178,14 +178,79 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
         kept -= 1;
     }
     let temporary = directory.join(format!(".{}.tmp{}", &name[..kept], std::process::id()));
+    let pending = PendingTemporary::new(temporary);
     let result = (|| {
-        let mut file = std::fs::File::create(&temporary)?;
+        let mut file = std::fs::File::create(&pending.path)?;
         file.write_all(bytes)?;
         file.sync_all()?;
-        std::fs::rename(&temporary, path)
+        std::fs::rename(&pending.path, path)
     })();
     result.map_err(|e| {
-        let _ = std::fs::remove_file(&temporary);
+        let _ = std::fs::remove_file(&pending.path);
         GeomError::io(path, e)
     })
+}
+
+/// The temporary files being written now, for [`remove_pending_temporaries`].
+static PENDING_TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// A temporary file of [`write_atomically`], listed in [`PENDING_TEMPORARIES`] while it is
+/// written and until it is renamed or removed.
+struct PendingTemporary {
+    path: PathBuf,
+}
+
+impl PendingTemporary {
+    fn new(path: PathBuf) -> Self {
+        pending_temporaries().push(path.clone());
+        Self { path }
+    }
+}
+
+impl Drop for PendingTemporary {
+    fn drop(&mut self) {
+        let mut pending = pending_temporaries();
+        if let Some(i) = pending.iter().position(|p| *p == self.path) {
+            pending.swap_remove(i);
+        }
+    }
+}
+
+/// The list, even after a thread panicked while holding it (it holds only paths).
+fn pending_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    PENDING_TEMPORARIES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Removes the temporary files that writes in progress have made, for a process about to exit
+/// in the middle of one (a second Ctrl-C): the final names are untouched either way.
+pub fn remove_pending_temporaries() {
+    for path in pending_temporaries().drain(..) {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_temporary_is_listed_while_it_is_written_and_not_after() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("listed.tmp");
+        let listed = || pending_temporaries().contains(&path);
+        let pending = PendingTemporary::new(path.clone());
+        assert!(listed(), "listed while written");
+        drop(pending);
+        assert!(!listed(), "off the list once renamed or removed");
+        write_atomically(&dir.path().join("done.obj"), b"v 0 0 0\n").unwrap();
+        let name = |p: &PathBuf| p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            !pending_temporaries()
+                .iter()
+                .any(|p| name(p).starts_with(".done.obj")),
+            "a finished write leaves nothing listed"
+        );
+    }
 }

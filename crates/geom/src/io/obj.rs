@@ -73,7 +73,7 @@ impl ObjReader<'_> {
             return Err(GeomError::NonFinite {
                 path: self.path.into(),
                 vertex,
-                what: "position",
+                what: "position".into(),
                 value: *v,
             });
         }

@@ -54,6 +54,18 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         return Err(error("no files match".into()));
     }
     numbered.sort();
+    // A glob's file without a number among numbered ones is another file in the frames'
+    // folder (a collider, a rest pose), not a frame: it would be put last.
+    let unnumbered = numbered.iter().find(|(n, _)| *n == UNNUMBERED);
+    if let (Some((_, stray)), Some((first, _))) = (unnumbered, numbered.first())
+        && *first != UNNUMBERED
+    {
+        return Err(error(format!(
+            "{} has no frame number in its name, unlike the other files it matches: make the \
+             glob match the frames only (e.g. name_*.obj)",
+            stray.display()
+        )));
+    }
     // In a printf pattern two files of one number differ only in zero padding (`f_2`,
     // `f_0002`). A glob's names may all end in one number (`scan2_*.obj`): those keep the
     // paths' order.
@@ -148,6 +160,9 @@ fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
 }
 
 /// The files a glob matches, with the frame numbers of their names.
+/// The number a glob gives a file without one (sorted after all others).
+const UNNUMBERED: u64 = u64::MAX;
+
 fn glob_matches(spec: &str) -> std::result::Result<Vec<(u64, PathBuf)>, glob::PatternError> {
     Ok(glob::glob(spec)?
         .filter_map(std::result::Result::ok)
@@ -156,7 +171,7 @@ fn glob_matches(spec: &str) -> std::result::Result<Vec<(u64, PathBuf)>, glob::Pa
             let n = p
                 .file_name()
                 .and_then(|n| frame_number(&n.to_string_lossy()))
-                .unwrap_or(u64::MAX);
+                .unwrap_or(UNNUMBERED);
             (n, p)
         })
         .collect())

@@ -10,10 +10,12 @@
 //! Colours: binary STL has two de-facto conventions for a facet colour in its 16-bit attribute
 //! word, 5 bits per channel. Materialise Magics puts `COLOR=` and the part's RGBA bytes in the
 //! header; a facet whose bit 15 is clear has its own colour, red in bits 0–4, green 5–9, blue
-//! 10–14, and the others take the part's (white where the header ends before its bytes). VisCAM and SolidView set bit 15 on a facet whose
-//! colour is valid, with red in bits 10–14 and blue in bits 0–4. A file with `COLOR=` is read
-//! the first way, otherwise one with any bit 15 set the second (its other facets white). Each
-//! vertex takes the mean colour of the facets around it. Colours are written the VisCAM way,
+//! 10–14, and the others take the part's (white where the header ends before its bytes).
+//! VisCAM and SolidView set bit 15 on a facet whose colour is valid, with red in bits 10–14 and
+//! blue in bits 0–4. A file with `COLOR=` is read the first way, otherwise one with any bit 15
+//! set the second (its other facets white), unless only some facets are flagged and they have
+//! over 256 colours: such words are garbage, and the file has no colours. Each vertex takes
+//! the mean colour of the facets around it. Colours are written the VisCAM way,
 //! each facet the mean of its corners.
 
 use std::path::Path;
@@ -96,7 +98,7 @@ enum ColorConvention {
 impl ColorConvention {
     /// The convention of a file with this 80-byte `header` and these facet `attributes`, if
     /// it has colours at all.
-    fn of(header: &[u8], mut attributes: impl Iterator<Item = u16>) -> Option<Self> {
+    fn of(header: &[u8], attributes: impl Iterator<Item = u16>) -> Option<Self> {
         let tag = header
             .windows(MAGICS_COLOR.len())
             .position(|w| w == MAGICS_COLOR);
@@ -105,9 +107,7 @@ impl ColorConvention {
                 part: Vec3::new((*r).into(), (*g).into(), (*b).into()) / 255.0,
             }),
             Some(_) => Some(Self::Magics { part: Vec3::ONE }),
-            None => attributes
-                .any(|word| word & COLOR_FLAG != 0)
-                .then_some(Self::VisCam),
+            None => viscam_colored(attributes).then_some(Self::VisCam),
         }
     }
 
@@ -122,6 +122,25 @@ impl ColorConvention {
             Self::VisCam => Vec3::ONE,
         }
     }
+}
+
+/// The most distinct colours a file whose facets are only partly flagged may use and still be
+/// read as VisCAM colours.
+const PARTIAL_PALETTE: usize = 256;
+
+/// Whether attribute words are VisCAM colours: some facets flagged, and either all of them or
+/// with at most [`PARTIAL_PALETTE`] distinct colours. Words an exporter left unset (memory
+/// garbage) flag about half the facets, each with a colour of its own; painted parts use few.
+fn viscam_colored(attributes: impl Iterator<Item = u16>) -> bool {
+    let (mut flagged, mut unflagged) = (std::collections::HashSet::new(), false);
+    for word in attributes {
+        if word & COLOR_FLAG != 0 {
+            flagged.insert(word);
+        } else {
+            unflagged = true;
+        }
+    }
+    !flagged.is_empty() && (!unflagged || flagged.len() <= PARTIAL_PALETTE)
 }
 
 /// The binary STL's facet colours in [0, 1] (see the module's doc), if it has any.

@@ -1,0 +1,36 @@
+//! A request from outside the process to stop (Ctrl-C, SIGTERM, SIGHUP: the binary's signal
+//! handler makes it). The optimisation ends after its current iteration, as with the viewer's
+//! "Stop and save": a mesh's outputs are written for the state so far, and a sequence keeps its
+//! finished frames and leaves the interrupted one to `--resume`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static STOP_REQUESTED: AtomicBool = AtomicBool::new(false);
+
+/// Asks the run to stop; returns whether it had been asked already.
+pub fn request_stop() -> bool {
+    STOP_REQUESTED.swap(true, Ordering::SeqCst)
+}
+
+static WORK_CUT_SHORT: AtomicBool = AtomicBool::new(false);
+
+/// Whether the run has been asked to stop.
+pub fn stop_requested() -> bool {
+    STOP_REQUESTED.load(Ordering::SeqCst)
+}
+
+/// For the optimisation, between iterations: whether to stop here, as asked. A stop taken is
+/// recorded for [`work_cut_short`].
+pub fn stop_here() -> bool {
+    let stop = stop_requested();
+    if stop {
+        WORK_CUT_SHORT.store(true, Ordering::SeqCst);
+    }
+    stop
+}
+
+/// Whether a stop request ended an optimisation before its last iteration (a request that came
+/// after it leaves the work whole).
+pub fn work_cut_short() -> bool {
+    WORK_CUT_SHORT.load(Ordering::SeqCst)
+}
