@@ -589,6 +589,10 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) if interrupt::work_cut_short() => ExitCode::from(INTERRUPTED),
         Ok(()) => ExitCode::SUCCESS,
+        Err(error) if error.is::<interrupt::NothingDone>() => {
+            eprintln!("{error}");
+            ExitCode::from(INTERRUPTED)
+        }
         Err(error) => {
             eprintln!("error: {}", describe(&error));
             ExitCode::FAILURE
@@ -607,8 +611,8 @@ fn handle_interrupts(stop_gracefully: bool) {
     let installed = ctrlc::set_handler(move || {
         if stop_gracefully && !interrupt::request_stop() {
             eprintln!(
-                "\ninterrupted: stopping after this iteration and writing the result so far \
-                 (interrupt again to quit at once)"
+                "\ninterrupted: stopping after the current step (an iteration, or a step of \
+                 the preparation) and writing what is done (interrupt again to quit at once)"
             );
             return;
         }

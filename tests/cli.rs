@@ -1121,18 +1121,49 @@ fn endless_config(dir: &Path) -> std::path::PathBuf {
     config
 }
 
-/// Runs `meshstyle ARGS`, sends it SIGINT `signals` times after `delay`, and waits (at most
+/// When [`interrupted`] sends its signals.
+#[cfg(unix)]
+enum SignalWhen {
+    /// This long after the start.
+    After(std::time::Duration),
+    /// Once stderr has a line containing this text.
+    Line(&'static str),
+}
+
+/// Runs `meshstyle ARGS`, sends it SIGINT `signals` times `when` it should, and waits (at most
 /// two minutes) for it to exit: its exit code and stderr.
 #[cfg(unix)]
-fn interrupted(args: &[&str], delay: std::time::Duration, signals: usize) -> (Option<i32>, String) {
-    use std::io::Read;
+fn interrupted(args: &[&str], when: SignalWhen, signals: usize) -> (Option<i32>, String) {
+    use std::io::BufRead;
     use std::time::{Duration, Instant};
     let mut child = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
         .args(args)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("the binary runs");
-    std::thread::sleep(delay);
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let (lines, received) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in stderr.lines().map(Result::unwrap) {
+            all += &format!("{line}\n");
+            let _ = lines.send(line);
+        }
+        all
+    });
+    match when {
+        SignalWhen::After(delay) => std::thread::sleep(delay),
+        SignalWhen::Line(text) => loop {
+            match received.recv_timeout(Duration::from_secs(120)) {
+                Ok(line) if line.contains(text) => break,
+                Ok(_) => {}
+                Err(error) => {
+                    let _ = child.kill();
+                    panic!("{args:?}: no line with {text:?} ({error})");
+                }
+            }
+        },
+    }
     for _ in 0..signals {
         let pid = child.id().to_string();
         let sent = Command::new("kill").args(["-INT", &pid]).status().unwrap();
@@ -1150,14 +1181,7 @@ fn interrupted(args: &[&str], delay: std::time::Duration, signals: usize) -> (Op
         }
         std::thread::sleep(Duration::from_millis(100));
     };
-    let mut stderr = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
-    (status.code(), stderr)
+    (status.code(), reader.join().unwrap())
 }
 
 /// No temporary file of an atomic write is left in `dir`.
@@ -1179,7 +1203,6 @@ fn assert_no_temporaries(dir: &Path) {
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_the_run_and_writes_what_it_has() {
-    use std::time::Duration;
     let dir = tempfile::tempdir().unwrap();
     let config = endless_config(dir.path());
     let config = config.to_str().unwrap();
@@ -1187,15 +1210,18 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     let spot = asset("meshes/spot.obj");
     let run = |mesh: &str, out: &Path, signals: usize| {
         let owned = out.to_str().unwrap().to_string();
-        let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu", "--quiet"];
+        let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu"];
         args.extend(["--config", config, "--mesh", mesh, "--out", &owned]);
         // Stopped before the colour stage, whose palette matching wanted its colours.
         args.extend(["--stages", "displacement,color"]);
-        interrupted(&args, Duration::from_secs(3), signals)
+        interrupted(&args, SignalWhen::Line("displacement level 1/1"), signals)
     };
     let (code, stderr) = run(&spot, &out, 1);
     assert_eq!(code, Some(130), "{stderr}");
-    assert!(stderr.contains("stopping after this iteration"), "{stderr}");
+    assert!(
+        stderr.contains("stopping after the current step"),
+        "{stderr}"
+    );
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["stopped_early"], true);
@@ -1230,6 +1256,27 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         "quit at once: {stderr}"
     );
     assert_no_temporaries(&twice);
+}
+
+/// A stop asked for while the run is still preparing (here refining Spot to 187K vertices, which
+/// takes seconds in a debug build) ends it there, before any iteration, with nothing written.
+#[cfg(unix)]
+#[test]
+fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let spot = asset("meshes/spot.obj");
+    let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu", "--quiet"];
+    args.extend(["--subdivide", "3", "--mesh", &spot]);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let delay = std::time::Duration::from_millis(500);
+    let (code, stderr) = interrupted(&args, SignalWhen::After(delay), 1);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(stderr.contains("nothing was written"), "{stderr}");
+    let written: Vec<_> = std::fs::read_dir(&out)
+        .map(|entries| entries.map(|e| e.unwrap().file_name()).collect())
+        .unwrap_or_default();
+    assert!(written.is_empty(), "{written:?}");
 }
 
 /// A sequence's report.json is written after every frame, so a run killed outright leaves one

@@ -29,6 +29,36 @@ pub fn stop_here() -> bool {
     stop
 }
 
+/// The error of a run stopped before its first iteration: it has nothing to write.
+#[derive(Debug)]
+pub struct NothingDone;
+
+impl std::fmt::Display for NothingDone {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted before the first iteration: nothing was written")
+    }
+}
+
+impl std::error::Error for NothingDone {}
+
+/// Between the steps that prepare a run (refinement, factorisation): an error if a stop was
+/// asked for, so that a run stopped there ends at once instead of after its first iteration.
+pub fn check_before_work() -> Result<(), NothingDone> {
+    if stop_here() {
+        Err(NothingDone)
+    } else {
+        Ok(())
+    }
+}
+
+/// `result`, or None where it is [`NothingDone`].
+pub fn none_if_nothing_done<T>(result: anyhow::Result<T>) -> anyhow::Result<Option<T>> {
+    match result {
+        Err(error) if error.is::<NothingDone>() => Ok(None),
+        result => result.map(Some),
+    }
+}
+
 /// Whether a stop request ended an optimisation before its last iteration (a request that came
 /// after it leaves the work whole).
 pub fn work_cut_short() -> bool {

@@ -522,6 +522,14 @@ fn out_of_range_config_values_are_errors_naming_the_key() {
             "layers = [\"relu2_1\", \"relu3_1\", \"relu2_1\"]\n".into(),
             "layers: relu2_1 is listed twice",
         ),
+        (
+            "stages = [\"displacement\", \"color\", \"displacement\"]\n".into(),
+            "stages: displacement is listed twice",
+        ),
+        (
+            "elevation = [1.0, 2.0, 3.0]\n".into(),
+            "elevation: expected two angles [low, high] in degrees, got 3 numbers",
+        ),
     ];
     for (text, expected) in cases {
         let error = apply_toml(&draft, &text, "r.toml").unwrap_err();

@@ -376,6 +376,36 @@ fn obj_reads_vertex_colours() {
     assert_eq!(mesh.colors.unwrap(), vec![Vec3::X, Vec3::Y, Vec3::Z]);
 }
 
+/// MeshLab's RGBA vertices: alpha is read in [0, 1] like the colours and written back as a
+/// uchar beside them, not as a float property holding 0–255.
+#[test]
+fn ply_alpha_reads_as_a_unit_value_and_writes_back_as_a_byte() {
+    let ascii = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                  property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n\
+                  property uchar alpha\nelement face 1\nproperty list uchar int vertex_indices\n\
+                  end_header\n0 0 0 255 0 0 255\n1 0 0 0 255 0 51\n0 1 0 0 0 255 0\n3 0 1 2\n";
+    let mesh = io::ply::parse(ascii, Path::new("rgba.ply")).unwrap();
+    let alpha = &mesh.attributes["alpha"];
+    let expected = [1.0, 0.2, 0.0];
+    assert!(
+        alpha
+            .iter()
+            .zip(expected)
+            .all(|(a, e)| (a - e).abs() < 1e-6),
+        "{alpha:?}"
+    );
+    let bytes = io::ply::serialize(&mesh);
+    let header_end = bytes.windows(10).position(|w| w == b"end_header").unwrap();
+    let header = std::str::from_utf8(&bytes[..header_end]).unwrap();
+    assert!(
+        header.contains("property uchar blue\nproperty uchar alpha\n")
+            && !header.contains("float alpha"),
+        "{header}"
+    );
+    let back = io::ply::parse(&bytes, Path::new("back.ply")).unwrap();
+    assert_eq!(back.attributes["alpha"], mesh.attributes["alpha"]);
+}
+
 #[test]
 fn ply_ascii_and_big_endian_with_extra_elements() {
     let ascii = b"ply\nformat ascii 1.0\ncomment test\nelement vertex 3\nproperty float x\nproperty float y\n\

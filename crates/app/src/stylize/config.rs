@@ -179,6 +179,7 @@ pub struct Config {
     /// Views rendered per iteration (their losses are averaged).
     pub views_per_iteration: usize,
     /// Camera elevation range in degrees: views are Poisson-disk samples of this band.
+    #[serde(deserialize_with = "two_angles")]
     pub elevation: [f32; 2],
     /// The VGG16 layers Λ of the loss.
     pub layers: Vec<String>,
@@ -539,9 +540,8 @@ impl Config {
         if self.layers.is_empty() {
             bail!("layers: at least one VGG16 layer is needed");
         }
-        let repeated = (1..self.layers.len()).find(|&i| self.layers[..i].contains(&self.layers[i]));
-        if let Some(i) = repeated {
-            bail!("layers: {} is listed twice", self.layers[i]);
+        if let Some(layer) = first_repeated(&self.layers) {
+            bail!("layers: {layer} is listed twice");
         }
         self.layer_indices()?;
         if let Some(k) = self.orientation_rotations
@@ -558,12 +558,15 @@ impl Config {
         if self.stages.is_empty() {
             bail!("stages: at least one stage is needed");
         }
+        if let Some((name, _)) = first_repeated(&self.stages).map(|&s| stage_keys(s)) {
+            bail!(
+                "stages: {name} is listed twice (each stage runs every level once: give the \
+                 levels more iterations instead)"
+            );
+        }
         for &stage in &self.stages {
             if self.levels.iter().all(|level| stage.iterations(level) == 0) {
-                let (name, key) = match stage {
-                    Stage::Displacement => ("displacement", "iterations"),
-                    Stage::Color => ("color", "color_iterations"),
-                };
+                let (name, key) = stage_keys(stage);
                 bail!(
                     "stages: the {name} stage has no iterations ({key} is 0 at every level): \
                      give it some, or leave it out of stages"
@@ -728,4 +731,30 @@ impl Config {
     pub fn style_size(&self, render_size: u32) -> u32 {
         ((render_size as f32 * self.style_scale).round() as u32).max(1)
     }
+}
+
+/// The first item of `items` that an earlier one equals.
+fn first_repeated<T: PartialEq>(items: &[T]) -> Option<&T> {
+    (1..items.len())
+        .find(|&i| items[..i].contains(&items[i]))
+        .map(|i| &items[i])
+}
+
+/// A stage's name in `stages` and its iteration key in a level.
+fn stage_keys(stage: Stage) -> (&'static str, &'static str) {
+    match stage {
+        Stage::Displacement => ("displacement", "iterations"),
+        Stage::Color => ("color", "color_iterations"),
+    }
+}
+
+/// `[low, high]`, in degrees; any other count of numbers is an error that says so.
+fn two_angles<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<[f32; 2], D::Error> {
+    let angles = Vec::<f32>::deserialize(deserializer)?;
+    <[f32; 2]>::try_from(angles.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected two angles [low, high] in degrees, got {} numbers",
+            angles.len()
+        ))
+    })
 }

@@ -471,7 +471,8 @@ struct Prepared {
     winding: Winding,
 }
 
-/// `input` (named `mesh_name` in errors) made ready to optimise.
+/// `input` (named `mesh_name` in errors) made ready to optimise; [`crate::interrupt::NothingDone`]
+/// when a stop was asked for meanwhile.
 fn prepare_input(
     options: &Options,
     input: &Mesh,
@@ -489,8 +490,10 @@ fn prepare_input(
     let wound = winding.applied(&welded);
     let user_mask = user_mask.map(|m| welding.values(&m));
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
+    let refined = refine::refined_with_mask(&wound, refinement, None, &winding, user_mask);
+    crate::interrupt::check_before_work()?;
     Ok(Prepared {
-        refined: refine::refined_with_mask(&wound, refinement, None, &winding, user_mask),
+        refined,
         wound,
         welding,
         winding,

@@ -257,6 +257,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         let framing = job.framing.unwrap_or_else(|| Framing::of(&mesh.positions));
         let edge = mean_edge_length(mesh);
         let shape_smoothing = shape_smoothing(config, &laplacian, edge, &framing)?;
+        crate::interrupt::check_before_work()?;
         Ok(Self {
             thickness: thickness(config, mesh, &framing)?,
             renderer,
@@ -443,6 +444,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
 ) -> Result<Optimised> {
     let config = job.config;
     let plan = Plan::new(renderer, style, job, progress)?;
+    crate::interrupt::check_before_work()?;
     let mut schedule = ViewSchedule::new(views_needed(config), config.elevation, job.seed)?;
     let mut cache = LevelCache::new(config.levels.len());
     let mut state = MeshState {
@@ -456,8 +458,14 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
             if stage.iterations(level) == 0 {
                 continue;
             }
+            if crate::interrupt::stop_here() {
+                return stopped_after(state, records);
+            }
             let started = Instant::now();
             cache.prepare(&plan, l)?;
+            if crate::interrupt::stop_here() {
+                return stopped_after(state, records);
+            }
             let setup = Setup {
                 stage,
                 l,
@@ -470,11 +478,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
             state = next;
             records.push(record);
             if flow == Flow::Stop {
-                return Ok(Optimised {
-                    state,
-                    records,
-                    stopped: true,
-                });
+                return stopped_after(state, records);
             }
         }
     }
@@ -482,6 +486,19 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
         state,
         records,
         stopped: false,
+    })
+}
+
+/// The outcome of a run stopped early (by its progress, or by a stop request between levels):
+/// the state after the levels done, or an error when none was, as there is nothing to write.
+fn stopped_after(state: MeshState, records: Vec<LevelRecord>) -> Result<Optimised> {
+    if records.is_empty() {
+        return Err(crate::interrupt::NothingDone.into());
+    }
+    Ok(Optimised {
+        state,
+        records,
+        stopped: true,
     })
 }
 

@@ -108,6 +108,9 @@ impl Progress for Reporter {
         *self.label.borrow_mut() = label.to_string();
         self.total.set(iterations);
         self.done.set(0);
+        if self.mode == Mode::Lines {
+            eprintln!("{label}: {iterations} iterations");
+        }
         if self.mode == Mode::Auto {
             let bar = ProgressBar::new(iterations as u64);
             bar.set_style(

@@ -888,6 +888,9 @@ impl FrameRun<'_> {
         let mut previous = self.refined_before(start)?;
         let (mut records, mut backend) = (Vec::new(), String::new());
         for t in range {
+            if crate::interrupt::stop_here() {
+                return Ok((records, backend, Some(t)));
+            }
             self.progress.frame(t, t - start, count);
             let current = match next.take() {
                 Some(refined) => refined,
@@ -1018,10 +1021,10 @@ fn stylize_frame(
         coherency,
         orientation: orientation.as_deref(),
     };
-    let (outcome, backend) = session.stylize(&job, input, progress)?;
-    if outcome.stopped {
+    let stylized = crate::interrupt::none_if_nothing_done(session.stylize(&job, input, progress))?;
+    let Some((outcome, backend)) = stylized.filter(|(outcome, _)| !outcome.stopped) else {
         return Ok(None);
-    }
+    };
     let origins = &frame.refined.origins;
     let path = loaded.write_output(&options.out, t, &outcome.stylized, origins)?;
     let record = FrameRecord {

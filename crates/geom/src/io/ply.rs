@@ -1,7 +1,7 @@
 //! Stanford PLY, ASCII and binary (either byte order).
 //!
-//! The `vertex` element gives positions (`x y z`), colours (`red green blue`, integers scaled to
-//! [0, 1], floats taken as they are), velocities (`vx vy vz`) and every other scalar property
+//! The `vertex` element gives positions (`x y z`), colours (`red green blue` and an `alpha`
+//! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`) and every other scalar property
 //! as a named attribute; the `face` element's `vertex_indices` (or `vertex_index`) list gives
 //! polygons, fan-triangulated. Other elements are read past and ignored.
 
@@ -312,6 +312,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
     let colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
+    if let Some((ty, alpha)) = columns.get_mut(ALPHA).filter(|_| colors.is_some()) {
+        let scale = 1.0 / ty.colour_scale() as f32;
+        alpha.iter_mut().for_each(|a| *a *= scale);
+    }
     let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
     let mesh = Mesh {
         positions,
@@ -326,6 +330,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     mesh.validate(path)?;
     Ok(mesh)
 }
+
+/// The colours' fourth channel: an attribute in [0, 1] (scaled as the colours are), written
+/// back as a uchar beside them, as MeshLab writes it.
+const ALPHA: &str = "alpha";
 
 /// The vertex element's scalar properties by name: their type and values.
 type Columns = BTreeMap<String, (Scalar, Vec<f32>)>;
@@ -440,20 +448,33 @@ fn take_vec3(columns: &mut Columns, names: [&str; 3], colour: bool) -> Option<Ve
     )
 }
 
-/// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours, float
-/// velocities and every attribute as a float property, then `uchar int vertex_indices` faces.
+/// A value in [0, 1] (clamped) as a byte.
+fn unit_to_byte(c: f32) -> u8 {
+    (c.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours (and alpha),
+/// float velocities and every other attribute as a float property, then
+/// `uchar int vertex_indices` faces.
 pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     let mut header =
         String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
     header += &format!("element vertex {}\n", mesh.positions.len());
     header += "property float x\nproperty float y\nproperty float z\n";
+    let alpha = mesh.attributes.get(ALPHA).filter(|_| mesh.colors.is_some());
     if mesh.colors.is_some() {
         header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+    }
+    if alpha.is_some() {
+        header += "property uchar alpha\n";
     }
     if mesh.velocities.is_some() {
         header += "property float vx\nproperty float vy\nproperty float vz\n";
     }
-    for name in mesh.attributes.keys() {
+    let floats: Vec<_> = (mesh.attributes.iter())
+        .filter(|(name, _)| alpha.is_none() || name.as_str() != ALPHA)
+        .collect();
+    for (name, _) in &floats {
         header += &format!("property float {name}\n");
     }
     header += &format!(
@@ -469,14 +490,15 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     for i in 0..mesh.positions.len() {
         push_vec3(&mut out, mesh.positions[i]);
         if let Some(colors) = &mesh.colors {
-            for c in colors[i].to_array() {
-                out.push((c.clamp(0.0, 1.0) * 255.0).round() as u8);
-            }
+            out.extend(colors[i].to_array().map(unit_to_byte));
+        }
+        if let Some(alpha) = alpha {
+            out.push(unit_to_byte(alpha[i]));
         }
         if let Some(velocities) = &mesh.velocities {
             push_vec3(&mut out, velocities[i]);
         }
-        for values in mesh.attributes.values() {
+        for (_, values) in &floats {
             out.extend_from_slice(&values[i].to_le_bytes());
         }
     }
