@@ -81,14 +81,21 @@ pub struct Refined {
     pub mesh: Mesh,
     /// The user mask, interpolated onto the new vertices.
     pub mask: Option<Vec<f32>>,
-    /// How many Loop steps made it.
-    pub subdivisions: u32,
-    /// The input's edges the subdivision kept sharp (0 when it was not refined).
-    pub sharp_edges: usize,
-    /// How many vertices the bisection of long edges added.
-    pub bisected_vertices: usize,
+    pub record: RefinementRecord,
     /// The input triangle each triangle lies in.
     pub origins: Vec<u32>,
+}
+
+/// What a refinement did, as report.json records it (for the mesh, or for each frame).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct RefinementRecord {
+    /// How many Loop steps made the refined mesh.
+    pub subdivisions: u32,
+    /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
+    /// over 60° (0 when it was not refined).
+    pub sharp_edges: usize,
+    /// The vertices the bisection of long edges added after the subdivision (`auto` only).
+    pub vertices_bisected: usize,
 }
 
 /// What the frames of one topology share so that they refine alike (one vertex numbering):
@@ -141,9 +148,7 @@ pub fn refined_with_mask(
             origins: (0..mesh.triangles.len() as u32).collect(),
             mesh: mesh.clone(),
             mask,
-            subdivisions: 0,
-            sharp_edges: 0,
-            bisected_vertices: 0,
+            record: RefinementRecord::default(),
         };
     }
     let mut carrying = mesh.clone();
@@ -172,13 +177,15 @@ pub fn refined_with_mask(
     let (mut refined, origins) = bisected(smooth, bisection, refinement.times);
     Refined {
         mask: refined.attributes.remove(MASK_ATTRIBUTE),
-        subdivisions: refinement.times,
-        sharp_edges: if refinement.times > 0 {
-            features.crease_count()
-        } else {
-            0
+        record: RefinementRecord {
+            subdivisions: refinement.times,
+            sharp_edges: if refinement.times > 0 {
+                features.crease_count()
+            } else {
+                0
+            },
+            vertices_bisected: bisection.map_or(0, Bisection::added_vertices),
         },
-        bisected_vertices: bisection.map_or(0, Bisection::added_vertices),
         origins,
         mesh: refined,
     }

@@ -69,8 +69,8 @@ fn the_user_mask_follows_the_subdivision() {
         longest_edge: None,
     };
     let refinement = refined_with_mask(&mesh, twice, None, &Winding::of(&mesh), Some(mask.clone()));
-    assert_eq!(refinement.subdivisions, 2);
-    assert_eq!(refinement.sharp_edges, 0, "a sphere has no creases");
+    assert_eq!(refinement.record.subdivisions, 2);
+    assert_eq!(refinement.record.sharp_edges, 0, "a sphere has no creases");
     let (refined, carried) = (refinement.mesh, refinement.mask);
     let carried = carried.expect("the mask comes back");
     assert_eq!(carried.len(), refined.vertex_count());
@@ -110,7 +110,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
     assert!(mean_edge_length(&refined.mesh) <= target);
     let longest = longest_edge_length(&refined.mesh);
     assert!(longest <= LONGEST_EDGE_SHARE * target, "{longest}");
-    assert!(refined.bisected_vertices > 0);
+    assert!(refined.record.vertices_bisected > 0);
     let loop_only = Refinement {
         longest_edge: None,
         ..plan
@@ -118,7 +118,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
     let unbisected = refined_with_mask(&cube, loop_only, None, &Winding::of(&cube), None);
     assert_eq!(
         refined.mesh.positions.len(),
-        unbisected.mesh.positions.len() + refined.bisected_vertices
+        unbisected.mesh.positions.len() + refined.record.vertices_bisected
     );
     assert!((signed_volume(&refined.mesh.positions, &refined.mesh.triangles) - 1.0).abs() < 0.05);
     for (t, &origin) in refined.origins.iter().enumerate() {
@@ -142,7 +142,7 @@ fn bisected_triangles_are_wound_back_as_their_input_triangles() {
     let wound = winding.applied(&cube);
     let plan = refinement(&wound, Subdivide::Auto { edge_pixels: 2.0 }, 1.0 / 16.0).unwrap();
     let refined = refined_with_mask(&wound, plan, None, &winding, None);
-    assert!(refined.bisected_vertices > 0);
+    assert!(refined.record.vertices_bisected > 0);
     let back = Mesh {
         triangles: winding.rewound(&refined.mesh.triangles, &refined.origins),
         ..refined.mesh.clone()

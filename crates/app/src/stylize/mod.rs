@@ -43,7 +43,7 @@ use meshstyle_gpu::{
 };
 use serde::Serialize;
 
-use crate::refine::{self, Refined, Refinement};
+use crate::refine::{self, Refined, Refinement, RefinementRecord};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
     check_style_size, default_style, flat_share, load_style, resized, style_long_side, style_set,
@@ -130,20 +130,16 @@ struct Report<'a> {
     #[serde(flatten)]
     steering: Steering,
     /// The input's vertices; how many of them shared a position with another and were welded
-    /// into it, and how many no triangle used (dropped); how often the welded mesh was
-    /// subdivided into `vertices`.
+    /// into it, and how many no triangle used (dropped); `refinement` made `vertices` of the
+    /// welded mesh.
     vertices_input: usize,
     vertices_merged: usize,
     vertices_unused: usize,
     /// The input's triangles wound the other way for the optimisation, so that each patch
     /// winds one way and closed ones outwards (the output keeps the input's winding).
     triangles_rewound: usize,
-    subdivisions: u32,
-    /// The input's edges the subdivision kept sharp: boundaries, non-manifold edges and folds
-    /// over 60° (0 when it was not refined).
-    sharp_edges: usize,
-    /// The vertices the bisection of long edges added after the subdivision (`auto` only).
-    vertices_bisected: usize,
+    #[serde(flatten)]
+    refinement: RefinementRecord,
     vertices: usize,
     triangles: usize,
     /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards.
@@ -754,9 +750,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
         vertices_merged: prepared.welding.merged_count(),
         vertices_unused: prepared.welding.unused_count(),
         triangles_rewound: prepared.winding.flipped_count(),
-        subdivisions: refined.subdivisions,
-        sharp_edges: refined.sharp_edges,
-        vertices_bisected: refined.bisected_vertices,
+        refinement: refined.record,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         volume_before,

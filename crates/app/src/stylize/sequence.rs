@@ -33,7 +33,7 @@ use super::{
     HeldOut, MaskSource, Options, Session, check_surface, far_from_origin, load_checked_style,
     load_mask, orientation_of, refinement_for, resolve_config, settle_subdivision,
 };
-use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
+use crate::refine::{Refined, Refinement, RefinementRecord, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
 
 /// One input frame: where its output goes and its mesh.
@@ -227,11 +227,8 @@ pub struct FrameRecord {
     /// Kept from an earlier run (`--resume`).
     pub resumed: bool,
     pub seconds: f64,
-    /// How many Loop steps refined the frame, the input's edges they kept sharp, and the
-    /// vertices the bisection of long edges added.
-    pub subdivisions: u32,
-    pub sharp_edges: usize,
-    pub vertices_bisected: usize,
+    #[serde(flatten)]
+    pub refinement: RefinementRecord,
     pub vertices: usize,
     /// Fixed-view losses at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
@@ -1032,9 +1029,7 @@ fn stylize_frame(
         output: path.display().to_string(),
         resumed: false,
         seconds: started.elapsed().as_secs_f64(),
-        subdivisions: frame.refined.subdivisions,
-        sharp_edges: frame.refined.sharp_edges,
-        vertices_bisected: frame.refined.bisected_vertices,
+        refinement: frame.refined.record,
         vertices: refined.positions.len(),
         level_losses: outcome
             .records
@@ -1204,9 +1199,7 @@ fn resumed(
         output: path.display().to_string(),
         resumed: true,
         seconds: 0.0,
-        subdivisions: refined.subdivisions,
-        sharp_edges: refined.sharp_edges,
-        vertices_bisected: refined.bisected_vertices,
+        refinement: refined.record,
         vertices: written.positions.len(),
         level_losses: Vec::new(),
         held_out: None,
