@@ -386,13 +386,14 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
     }
 }
 
-/// `meshstyle farm slurm`: checks the stylize options as `stylize` would, then writes the script.
-fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
+/// The stylize options after `farm slurm --`, parsed as `stylize` parses them, and checked to
+/// suit a farm: no frames or resume of their own, no display.
+fn farm_stylize_options(stylize_args: &[String]) -> anyhow::Result<Box<StylizeArgs>> {
     let parsed = Cli::try_parse_from(
         ["meshstyle", "stylize"]
             .into_iter()
             .map(String::from)
-            .chain(args.stylize.iter().cloned()),
+            .chain(stylize_args.iter().cloned()),
     )
     .map_err(|e| anyhow::anyhow!("the stylize options after --: {e}"))?;
     let Command::Stylize(stylize) = parsed.command else {
@@ -406,6 +407,12 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     if stylize.view || stylize.window.screenshot.is_some() {
         anyhow::bail!("a farm task has no display: --view and --screenshot are for one machine");
     }
+    Ok(stylize)
+}
+
+/// `meshstyle farm slurm`: checks the stylize options as `stylize` would, then writes the script.
+fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
+    let stylize = farm_stylize_options(&args.stylize)?;
     let mesh = stylize
         .mesh
         .as_deref()

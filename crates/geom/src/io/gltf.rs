@@ -224,17 +224,7 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     })
     .map_err(error)?;
     let get = |buffer: gltf::Buffer| buffers.get(buffer.index()).map(|d| d.0.as_slice());
-    let mut primitives = Vec::new();
-    let mut skins: Skins = HashMap::new();
-    for node in nodes {
-        let Some(mesh) = node.mesh() else { continue };
-        if let Some(skin) = read_skin(&node, get, path)? {
-            skins.insert(node.index(), skin);
-        }
-        for primitive in mesh.primitives() {
-            primitives.extend(read_primitive(&primitive, &node, get, path)?);
-        }
-    }
+    let (primitives, skins) = read_meshes(nodes, get, path)?;
     if primitives.iter().all(|p| p.triangles.is_empty()) {
         return Err(GeomError::NoTriangles { path: path.into() });
     }
@@ -254,8 +244,10 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
         })
         .collect::<Result<Vec<_>>>()?;
     let welding = Welding::of_frames(&frames);
-    let frames: Vec<Mesh> = frames.iter().map(|f| welding.mesh(f)).collect();
-    for frame in &frames {
+    let mut frames = frames;
+    for frame in &mut frames {
+        // In place: a long animation of a large mesh is held once, not twice.
+        *frame = welding.mesh(frame);
         frame.validate(path)?;
     }
     if channels.is_empty() {
@@ -272,6 +264,29 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
         fps,
         times: Some(times),
     }))
+}
+
+/// The primitives of `nodes`' meshes, and the skins of the skinned ones by node index.
+fn read_meshes<'s, F>(
+    nodes: Vec<gltf::Node>,
+    get: F,
+    path: &Path,
+) -> Result<(Vec<Primitive>, Skins)>
+where
+    F: Copy + for<'b> Fn(gltf::Buffer<'b>) -> Option<&'s [u8]>,
+{
+    let mut primitives = Vec::new();
+    let mut skins: Skins = HashMap::new();
+    for node in nodes {
+        let Some(mesh) = node.mesh() else { continue };
+        if let Some(skin) = read_skin(&node, get, path)? {
+            skins.insert(node.index(), skin);
+        }
+        for primitive in mesh.primitives() {
+            primitives.extend(read_primitive(&primitive, &node, get, path)?);
+        }
+    }
+    Ok((primitives, skins))
 }
 
 /// A skinned node's joints and their inverse bind matrices.
