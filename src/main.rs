@@ -535,8 +535,8 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
     }
     if let Some(t) = summary.interrupted {
         eprintln!(
-            "interrupted during frame {t}, which was not written: run the same command with \
-             --resume to go on from it"
+            "stopped at frame {t}, which was not written: run the same command with --resume \
+             to go on from it"
         );
     }
     eprintln!(

@@ -1234,19 +1234,42 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     assert!(out.join("preview.png").is_file());
     assert_no_temporaries(&out);
 
+    // A sequence stopped in its first frame has finished nothing, and writes nothing.
     let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
     let sequence_out = dir.path().join("sequence");
     let (code, stderr) = run(&frames, &sequence_out, 1);
     assert_eq!(code, Some(130), "{stderr}");
-    assert!(stderr.contains("--resume to go on from it"), "{stderr}");
+    assert!(stderr.contains("nothing was written"), "{stderr}");
     assert!(
-        !sequence_out.join("cloth_0000.obj").exists(),
+        !sequence_out.join("cloth_0001.obj").exists() && !sequence_out.join("report.json").exists(),
         "an unfinished frame is not written"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(sequence_out.join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["interrupted"], 0);
     assert_no_temporaries(&sequence_out);
+
+    // Stopped as its second frame starts, it keeps the first and reports where it stopped.
+    let two = dir.path().join("two");
+    let mut args = vec![
+        "stylize",
+        "--preset",
+        "tiny",
+        "--backend",
+        "cpu",
+        "--mesh",
+        &frames,
+    ];
+    args.extend(["--frames", "0..1", "--out", two.to_str().unwrap()]);
+    let (code, stderr) = interrupted(&args, SignalWhen::Line("frame 1 (2/2)"), 1);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(
+        stderr.contains("stopped at frame 1") && stderr.contains("--resume to go on from it"),
+        "{stderr}"
+    );
+    assert!(two.join("cloth_0001.obj").is_file() && !two.join("cloth_0002.obj").exists());
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(two.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["interrupted"], 1);
+    assert_eq!(report["frames"].as_array().map(Vec::len), Some(1));
+    assert_no_temporaries(&two);
 
     let twice = dir.path().join("twice");
     let (code, stderr) = run(&spot, &twice, 2);

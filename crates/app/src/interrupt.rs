@@ -29,13 +29,14 @@ pub fn stop_here() -> bool {
     stop
 }
 
-/// The error of a run stopped before its first iteration: it has nothing to write.
+/// The error of a run stopped before its first iteration, or a sequence's before its first
+/// frame was finished: it has nothing to write.
 #[derive(Debug)]
 pub struct NothingDone;
 
 impl std::fmt::Display for NothingDone {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("interrupted before the first iteration: nothing was written")
+        f.write_str("interrupted before anything was finished: nothing was written")
     }
 }
 

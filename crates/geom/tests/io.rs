@@ -404,6 +404,21 @@ fn ply_alpha_reads_as_a_unit_value_and_writes_back_as_a_byte() {
     );
     let back = io::ply::parse(&bytes, Path::new("back.ply")).unwrap();
     assert_eq!(back.attributes["alpha"], mesh.attributes["alpha"]);
+
+    let alpha_only =
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                       property float z\nproperty uchar alpha\nelement face 1\n\
+                       property list uchar int vertex_indices\nend_header\n\
+                       0 0 0 255\n1 0 0 51\n0 1 0 0\n3 0 1 2\n";
+    let mesh = io::ply::parse(alpha_only, Path::new("alpha.ply")).unwrap();
+    assert_eq!(
+        mesh.attributes["alpha"],
+        alpha.clone(),
+        "scaled without colours too"
+    );
+    let bytes = io::ply::serialize(&mesh);
+    let back = io::ply::parse(&bytes, Path::new("back.ply")).unwrap();
+    assert_eq!(back.attributes["alpha"], mesh.attributes["alpha"]);
 }
 
 #[test]

@@ -753,8 +753,9 @@ fn two_angles<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<[f32;
     let angles = Vec::<f32>::deserialize(deserializer)?;
     <[f32; 2]>::try_from(angles.as_slice()).map_err(|_| {
         serde::de::Error::custom(format!(
-            "expected two angles [low, high] in degrees, got {} numbers",
-            angles.len()
+            "expected two angles [low, high] in degrees, got {} number{}",
+            angles.len(),
+            if angles.len() == 1 { "" } else { "s" }
         ))
     })
 }

@@ -783,6 +783,10 @@ pub fn run_sequence(
         started,
     };
     let (records, backend, interrupted) = run.frames(first, &mut pictures)?;
+    if interrupted.is_some() && records.is_empty() {
+        // An earlier run's report and pictures, where there are some, stay as they were.
+        return Err(crate::interrupt::NothingDone.into());
+    }
     let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
     pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
     let summary = SequenceSummary {
@@ -885,9 +889,6 @@ impl FrameRun<'_> {
         let mut previous = self.refined_before(start)?;
         let (mut records, mut backend) = (Vec::new(), String::new());
         for t in range {
-            if crate::interrupt::stop_here() {
-                return Ok((records, backend, Some(t)));
-            }
             self.progress.frame(t, t - start, count);
             let current = match next.take() {
                 Some(refined) => refined,
@@ -903,6 +904,7 @@ impl FrameRun<'_> {
                 });
             let (record, stylized) = match kept {
                 Some(kept) => kept,
+                None if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
                 None => {
                     let frame = FrameInput {
                         t,

@@ -312,7 +312,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
     let colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
-    if let Some((ty, alpha)) = columns.get_mut(ALPHA).filter(|_| colors.is_some()) {
+    if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
         let scale = 1.0 / ty.colour_scale() as f32;
         alpha.iter_mut().for_each(|a| *a *= scale);
     }
@@ -331,8 +331,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     Ok(mesh)
 }
 
-/// The colours' fourth channel: an attribute in [0, 1] (scaled as the colours are), written
-/// back as a uchar beside them, as MeshLab writes it.
+/// The colours' fourth channel, with or without colours: an attribute in [0, 1] (integers
+/// scaled by their type's range, as the colours are), written back as a uchar, as MeshLab
+/// writes it.
 const ALPHA: &str = "alpha";
 
 /// The vertex element's scalar properties by name: their type and values.
@@ -461,7 +462,7 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
         String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
     header += &format!("element vertex {}\n", mesh.positions.len());
     header += "property float x\nproperty float y\nproperty float z\n";
-    let alpha = mesh.attributes.get(ALPHA).filter(|_| mesh.colors.is_some());
+    let alpha = mesh.attributes.get(ALPHA);
     if mesh.colors.is_some() {
         header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
     }
@@ -472,7 +473,7 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
         header += "property float vx\nproperty float vy\nproperty float vz\n";
     }
     let floats: Vec<_> = (mesh.attributes.iter())
-        .filter(|(name, _)| alpha.is_none() || name.as_str() != ALPHA)
+        .filter(|(name, _)| name.as_str() != ALPHA)
         .collect();
     for (name, _) in &floats {
         header += &format!("property float {name}\n");
