@@ -1184,22 +1184,30 @@ fn interrupted(args: &[&str], when: SignalWhen, signals: usize) -> (Option<i32>,
     (status.code(), reader.join().unwrap())
 }
 
-/// No temporary file of an atomic write is left in `dir`.
-fn assert_no_temporaries(dir: &Path) {
-    let left: Vec<String> = std::fs::read_dir(dir)
+/// The names of the files in `dir`; none where it does not exist.
+fn files_in(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
         .map(|entries| {
             entries
                 .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-                .filter(|name| name.contains(".tmp"))
                 .collect()
         })
-        .unwrap_or_default();
+        .unwrap_or_default()
+}
+
+/// No temporary file of an atomic write is left in `dir`.
+fn assert_no_temporaries(dir: &Path) {
+    let left: Vec<String> = files_in(dir)
+        .into_iter()
+        .filter(|name| name.contains(".tmp"))
+        .collect();
     assert!(left.is_empty(), "temporaries left: {left:?}");
 }
 
 /// Ctrl-C stops `stylize` after the current iteration: one mesh's outputs are written for the
-/// state so far, a sequence's interrupted frame is not written (`--resume` redoes it), and the
-/// exit status is 130 either way. A second Ctrl-C ends the process at once.
+/// state so far; a sequence keeps its finished frames, not the one stopped at (`--resume`
+/// redoes it), and writes nothing when none was finished; the exit status is 130 either way.
+/// A second Ctrl-C ends the process at once.
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_the_run_and_writes_what_it_has() {
@@ -1296,9 +1304,7 @@ fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
     let (code, stderr) = interrupted(&args, SignalWhen::After(delay), 1);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("nothing was written"), "{stderr}");
-    let written: Vec<_> = std::fs::read_dir(&out)
-        .map(|entries| entries.map(|e| e.unwrap().file_name()).collect())
-        .unwrap_or_default();
+    let written = files_in(&out);
     assert!(written.is_empty(), "{written:?}");
 }
 
