@@ -1,9 +1,10 @@
 //! Stanford PLY, ASCII and binary (either byte order).
 //!
 //! The `vertex` element gives positions (`x y z`), colours (`red green blue` and an `alpha`
-//! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`) and every other scalar property
-//! as a named attribute; the `face` element's `vertex_indices` (or `vertex_index`) list gives
-//! polygons, fan-triangulated. Other elements are read past and ignored.
+//! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`)
+//! and every other scalar property as a named attribute; the `face` element's
+//! `vertex_indices` (or `vertex_index`) list gives polygons, fan-triangulated. Other elements
+//! are read past and ignored.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -472,7 +473,9 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     if mesh.velocities.is_some() {
         header += "property float vx\nproperty float vy\nproperty float vz\n";
     }
-    let floats: Vec<_> = (mesh.attributes.iter())
+    let floats: Vec<_> = mesh
+        .attributes
+        .iter()
         .filter(|(name, _)| name.as_str() != ALPHA)
         .collect();
     for (name, _) in &floats {
