@@ -540,13 +540,34 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
         );
     }
     eprintln!(
-        "wrote {} of {} frames and report.json to {} in {:.1} s on {}",
-        summary.frames.len(),
-        summary.total_frames,
+        "done: {}; report.json in {}; {:.1} s on {}",
+        frames_done(summary),
         options.out.display(),
         summary.wall_seconds,
         summary.backend
     );
+}
+
+/// How many of the frames asked for are done, and how many of those an earlier run made: "10
+/// of 200 frames", "7 of frames 20..29 (200 in the sequence), 3 of them kept from an earlier
+/// run".
+fn frames_done(summary: &sequence::SequenceSummary) -> String {
+    let (range, total) = (&summary.frame_range, summary.total_frames);
+    let asked = range.end() + 1 - range.start();
+    let scope = if asked == total {
+        format!("{total} frames")
+    } else {
+        format!(
+            "frames {}..{} ({total} in the sequence)",
+            range.start(),
+            range.end()
+        )
+    };
+    let done = summary.frames.len();
+    match summary.frames.iter().filter(|r| r.resumed).count() {
+        0 => format!("{done} of {scope}"),
+        kept => format!("{done} of {scope}, {kept} of them kept from an earlier run"),
+    }
 }
 
 /// The viewer, or errors saying how to get it where the binary was built without it.

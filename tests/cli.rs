@@ -448,8 +448,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
 }
 
 /// Runs a tiny `stylize` into `out` with `extra` and asserts one error line containing
-/// `expected` (its last cause once), no panic and no report written.
+/// `expected` (its last cause once), no panic, no report written and no output folder left
+/// where there was none.
 fn assert_fails_before_work(out: &Path, extra: &[&str], expected: &str) {
+    let existed = out.exists();
     let mut args = vec!["stylize", "--backend", "cpu", "--preset", "tiny", "--out"];
     args.push(out.to_str().unwrap());
     args.extend(extra.iter().copied());
@@ -472,6 +474,10 @@ fn assert_fails_before_work(out: &Path, extra: &[&str], expected: &str) {
         !out.join("report.json").exists(),
         "{extra:?} did work before failing"
     );
+    assert!(
+        existed || !out.exists(),
+        "{extra:?} left an empty output folder"
+    );
 }
 
 #[test]
@@ -492,7 +498,9 @@ fn a_resumed_sequence_equals_one_run() {
     let run = |out: &std::path::Path, extra: &[&str]| stylize_tiny(&frames, &config, out, extra);
     let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
     run(&whole, &["--frames", "0..9"]);
-    run(&parts, &["--frames", "0..4"]);
+    let first_part = run(&parts, &["--frames", "0..4"]);
+    let counted = "done: 5 of frames 0..4 (60 in the sequence)";
+    assert!(first_part.contains(counted), "{first_part}");
     // A frame cut short (its last faces lost, as by a copy that failed) is stylized again.
     let cut = parts.join("cloth_0005.obj");
     let text = std::fs::read_to_string(&cut).unwrap();
@@ -506,7 +514,9 @@ fn a_resumed_sequence_equals_one_run() {
         "says its frames were made with another seed",
     );
     let resumed = run(&parts, &["--frames", "0..9", "--resume"]);
-    assert!(resumed.contains("kept from an earlier run"), "{resumed}");
+    let counted =
+        "done: 10 of frames 0..9 (60 in the sequence), 4 of them kept from an earlier run";
+    assert!(resumed.contains(counted), "{resumed}");
     for t in 1..=10 {
         let name = format!("cloth_{t:04}.obj");
         let (a, b) = (
@@ -1295,7 +1305,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
 #[test]
 fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
+    let out = dir.path().join("new/out");
     let spot = asset("meshes/spot.obj");
     let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu", "--quiet"];
     args.extend(["--subdivide", "3", "--mesh", &spot]);
@@ -1304,8 +1314,8 @@ fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
     let (code, stderr) = interrupted(&args, SignalWhen::After(delay), 1);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("nothing was written"), "{stderr}");
-    let written = files_in(&out);
-    assert!(written.is_empty(), "{written:?}");
+    // Nor is an empty output folder left, wherever the stop came.
+    assert!(!dir.path().join("new").exists(), "{stderr}");
 }
 
 /// A sequence's report.json is written after every frame, so a run killed outright leaves one

@@ -11,6 +11,7 @@ pub mod constraints;
 pub mod evaluate;
 pub mod optimize;
 pub mod orientation;
+mod output_dir;
 pub mod palette;
 pub mod plot;
 pub mod progress;
@@ -585,28 +586,9 @@ struct Session {
     backends: Backends,
 }
 
-/// Creates `out` (and its parents) and tries a file in it before any work starts, so that an
-/// unwritable output fails at once.
-fn create_output_directory(out: &Path) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!(
-            "the output directory {} is a file, not a directory",
-            out.display()
-        );
-    }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
-    // A directory that exists but cannot be written to must fail now, not after the run.
-    let probe = out.join(format!(".meshstyle-probe{}", std::process::id()));
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("cannot write in the output directory {}", out.display()))?;
-    std::fs::remove_file(&probe)
-        .with_context(|| format!("cannot write in the output directory {}", out.display()))
-}
-
 impl Session {
     fn open(options: &Options, config: Config, style: RgbImage, mesh: &Mesh) -> Result<Self> {
-        create_output_directory(&options.out)?;
+        output_dir::create(&options.out)?;
         let weights = match &options.weights {
             Some(path) => VggWeights::load(path)?,
             None => VggWeights::embedded(),
@@ -703,8 +685,14 @@ fn input_warnings(
 }
 
 /// Runs `meshstyle stylize` followed by `progress` (the live viewer's, for one), which can
-/// stop the run early: the outputs are then those of the state so far.
+/// stop the run early: the outputs are then those of the state so far. A run that fails
+/// leaves no empty output folder.
 pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summary> {
+    output_dir::tidied_on_failure(&options.out, || stylize_mesh(options, progress))
+}
+
+/// [`run_observed`]'s work.
+fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let started = Instant::now();
     let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;

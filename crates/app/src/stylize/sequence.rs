@@ -247,6 +247,8 @@ pub struct SequenceSummary {
     /// What the user should know about how the sequence was run.
     pub warnings: Vec<String>,
     pub total_frames: usize,
+    /// The frames asked for (`--frames`; all of them by default).
+    pub frame_range: RangeInclusive<usize>,
     /// The frame a stop request (Ctrl-C) interrupted: not written, and the frames after it
     /// not run.
     pub interrupted: Option<usize>,
@@ -265,6 +267,7 @@ struct SequenceReport<'a> {
     #[serde(flatten)]
     steering: super::Steering,
     total_frames: usize,
+    frame_range: &'a RangeInclusive<usize>,
     frames: &'a [FrameRecord],
     /// The frame a stop request interrupted (not written), if any.
     interrupted: Option<usize>,
@@ -747,8 +750,21 @@ fn rest_positions(loaded: &Loaded, options: &Options) -> Result<Vec<Vec<glam::Ve
 }
 
 /// Runs `meshstyle stylize` on the sequence `options.mesh`, frames `range` (inclusive indices
-/// into the sorted sequence; all when `None`).
+/// into the sorted sequence; all when `None`). A run that fails before it has written a frame
+/// leaves no empty output folder.
 pub fn run_sequence(
+    options: &Options,
+    range: Option<RangeInclusive<usize>>,
+    resume: bool,
+    progress: &dyn Progress,
+) -> Result<SequenceSummary> {
+    super::output_dir::tidied_on_failure(&options.out, || {
+        stylize_sequence(options, range, resume, progress)
+    })
+}
+
+/// [`run_sequence`]'s work.
+fn stylize_sequence(
     options: &Options,
     range: Option<RangeInclusive<usize>>,
     resume: bool,
@@ -796,6 +812,7 @@ pub fn run_sequence(
             .map(|p| p.display().to_string()),
         warnings,
         total_frames: loaded.frames.len(),
+        frame_range: loaded.range.clone(),
         interrupted,
         backend,
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -938,6 +955,7 @@ impl FrameRun<'_> {
             animation: None,
             warnings: self.warnings.to_vec(),
             total_frames: self.loaded.frames.len(),
+            frame_range: self.loaded.range.clone(),
             interrupted: None,
             backend: backend.to_string(),
             wall_seconds: self.started.elapsed().as_secs_f64(),
@@ -1242,6 +1260,7 @@ fn write_report(
         config: &session.config,
         steering: super::Steering::of(options),
         total_frames: summary.total_frames,
+        frame_range: &summary.frame_range,
         frames: &summary.frames,
         interrupted: summary.interrupted,
         animation: summary.animation.as_deref(),

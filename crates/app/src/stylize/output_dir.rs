@@ -1,0 +1,88 @@
+//! The run's output directory: made before any work starts, so that an unwritable `--out`
+//! fails at once, and taken away again when the run fails or is stopped before it has written
+//! anything there, so that no empty folder is left behind.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+/// Creates `out` (and its parents) and tries a file in it.
+pub(super) fn create(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!(
+            "the output directory {} is a file, not a directory",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
+    // A directory that exists but cannot be written to must fail now, not after the run.
+    let probe = out.join(format!(".meshstyle-probe{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("cannot write in the output directory {}", out.display()))?;
+    std::fs::remove_file(&probe)
+        .with_context(|| format!("cannot write in the output directory {}", out.display()))
+}
+
+/// Runs `work`, which may [`create`] `out`. Where it fails, the folders of `out` that did not
+/// exist before and are still empty are removed, innermost first.
+pub(super) fn tidied_on_failure<T>(out: &Path, work: impl FnOnce() -> Result<T>) -> Result<T> {
+    let missing: Vec<PathBuf> = out
+        .ancestors()
+        .take_while(|dir| !dir.as_os_str().is_empty() && !dir.exists())
+        .map(Path::to_path_buf)
+        .collect();
+    let result = work();
+    if result.is_err() {
+        // remove_dir refuses a folder with anything in it: what the run wrote stays.
+        for dir in &missing {
+            if std::fs::remove_dir(dir).is_err() {
+                break;
+            }
+        }
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn failing(out: &Path, write: bool) -> Result<()> {
+        create(out)?;
+        if write {
+            std::fs::write(out.join("done.txt"), b"finished")?;
+        }
+        bail!("the run failed")
+    }
+
+    #[test]
+    fn a_failed_run_takes_away_the_empty_folders_it_made() {
+        let root = tempfile::tempdir().unwrap();
+        let out = root.path().join("a/b/c");
+        assert!(tidied_on_failure(&out, || failing(&out, false)).is_err());
+        assert!(!root.path().join("a").exists());
+        assert!(root.path().exists());
+    }
+
+    #[test]
+    fn a_failed_run_keeps_what_it_wrote_and_folders_that_were_there() {
+        let root = tempfile::tempdir().unwrap();
+        let out = root.path().join("a/b");
+        assert!(tidied_on_failure(&out, || failing(&out, true)).is_err());
+        assert!(out.join("done.txt").is_file());
+
+        let existing = root.path().join("existing");
+        std::fs::create_dir(&existing).unwrap();
+        assert!(tidied_on_failure(&existing, || failing(&existing, false)).is_err());
+        assert!(existing.is_dir());
+    }
+
+    #[test]
+    fn a_finished_run_keeps_its_folder_even_when_empty() {
+        let root = tempfile::tempdir().unwrap();
+        let out = root.path().join("new");
+        tidied_on_failure(&out, || create(&out)).unwrap();
+        assert!(out.is_dir());
+    }
+}
