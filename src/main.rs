@@ -200,7 +200,7 @@ struct StylizeArgs {
     /// horizontal axis follows the field; config orientation_rotations sets K (default 8).
     #[arg(long, value_name = "SPEC")]
     orientation: Option<OrientationSpec>,
-    /// No progress output.
+    /// No progress output (warnings are still printed).
     #[arg(long, short)]
     quiet: bool,
     /// For a sequence: the frames to stylize, inclusive 0-based indices into the sorted
@@ -529,9 +529,6 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
     }
     if let Some(animation) = &summary.animation {
         eprintln!("the stylized animation: {animation}");
-    }
-    for warning in &summary.warnings {
-        eprintln!("warning: {warning}");
     }
     if let Some(t) = summary.interrupted {
         eprintln!(

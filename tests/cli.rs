@@ -1094,28 +1094,45 @@ fn bisected_triangles_keep_the_input_winding() {
 }
 
 /// A mesh far from the origin beside its size (a cube moved 10⁵ away, whose 32-bit positions
-/// lie on a grid of 0.45% of it) is stylized with a warning in report.json naming the file;
-/// the same cube at the origin gets none.
+/// lie on a grid of 0.45% of it) is stylized with a warning in report.json naming the file, as
+/// is one of two cubes 10³ apart, which fill a speck of each view; the same cube at the origin
+/// gets none.
 #[test]
 fn a_mesh_far_from_the_origin_is_warned_about() {
     use meshstyle_geom::io::{Format, write_mesh};
     let dir = tempfile::tempdir().unwrap();
     let config = quick_config(dir.path());
-    for (name, offset) in [("near", 0.0), ("far", 1e5)] {
+    for (name, offset) in [("near", 0.0), ("far", 1e5), ("apart", 1e3)] {
         let mut cube = meshstyle_geom::shapes::unit_cube();
         cube.positions.iter_mut().for_each(|p| p.x += offset);
+        if name == "apart" {
+            let n = cube.positions.len() as u32;
+            let near = meshstyle_geom::shapes::unit_cube();
+            cube.positions.extend(near.positions);
+            let shifted: Vec<[u32; 3]> = near.triangles.iter().map(|t| t.map(|v| v + n)).collect();
+            cube.triangles.extend(shifted);
+        }
         let input = dir.path().join(format!("{name}.obj"));
         write_mesh(&input, &cube, Format::Obj).unwrap();
         let out = dir.path().join(name);
-        stylize_tiny(input.to_str().unwrap(), &config, &out, &[]);
+        let stderr = stylize_tiny(input.to_str().unwrap(), &config, &out, &[]);
         let report: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
         let warnings = report["warnings"].as_array().unwrap();
-        if offset == 0.0 {
-            assert!(warnings.is_empty(), "{warnings:?}");
-        } else {
-            let text = warnings[0].as_str().unwrap();
-            assert!(text.contains("far.obj") && text.contains("0.45%"), "{text}");
+        let text = warnings
+            .first()
+            .and_then(|w| w.as_str())
+            .unwrap_or_default();
+        // --quiet (as stylize_tiny runs) silences the progress, not the warnings.
+        assert_eq!(stderr.contains("warning: "), !text.is_empty(), "{stderr}");
+        assert!(stderr.contains(text), "{stderr}");
+        match name {
+            "near" => assert!(warnings.is_empty(), "{warnings:?}"),
+            "far" => assert!(text.contains("far.obj") && text.contains("0.45%"), "{text}"),
+            _ => assert!(
+                text.contains("apart.obj") && text.contains("its parts lie far apart"),
+                "{text}"
+            ),
         }
     }
 }

@@ -144,19 +144,24 @@ pub fn connected_components(
     (labels, label_of_root.len())
 }
 
-/// Indices of triangles that are degenerate: a repeated vertex index, or an area below
-/// `1e-12 · d²` with d the diagonal of the surface's bounding box (collinear corners).
+/// A triangle of area at most this share of its longest edge squared is degenerate: corners
+/// collinear to within float32 rounding, whatever the mesh's size or its parts' distance.
+const DEGENERATE_AREA_SHARE: f64 = 1e-6;
+
+/// Indices of triangles that are degenerate: a repeated vertex index, or an area at most
+/// [`DEGENERATE_AREA_SHARE`] · ℓ², ℓ the triangle's longest edge (collinear corners).
 pub fn degenerate_triangles(mesh: &Mesh) -> Vec<usize> {
-    let diagonal = crate::measure::surface_bounding_box(mesh)
-        .map_or(0.0, |(lo, hi)| (hi - lo).length_squared() as f64);
-    let threshold = 1e-12 * diagonal;
     (0..mesh.triangles.len())
         .filter(|&t| {
             let [a, b, c] = mesh.triangles[t];
+            let corners = mesh.corners(t);
+            let longest = (0..3)
+                .map(|k| f64::from(corners[k].distance_squared(corners[(k + 1) % 3])))
+                .fold(0.0, f64::max);
             a == b
                 || b == c
                 || a == c
-                || crate::measure::triangle_area(mesh.corners(t)) <= threshold
+                || crate::measure::triangle_area(corners) <= DEGENERATE_AREA_SHARE * longest
         })
         .collect()
 }

@@ -2,8 +2,8 @@
 //! STL-style exporters, or a vertex per UV or normal seam) describe a surface that holds
 //! together only by position: the Laplacian of Eq. 3 sees each triangle as a part of its own,
 //! and a displacement along the normals tears them apart. Welding merges the vertices whose
-//! positions agree to within [`TOLERANCE`] of the used vertices' bounding-box diagonal in every
-//! frame given (exporters that compute a shared vertex twice, or a UV sphere's pole written as
+//! positions agree to within [`TOLERANCE`] of the used vertices' bounding-box diagonal (at most
+//! [`EDGE_TOLERANCE`] of the median edge) in every frame given (exporters that compute a shared vertex twice, or a UV sphere's pole written as
 //! ±1.2e-16, round the copies differently), keeping the first of each with its colour and
 //! attributes (a per-face colour stored per corner gives way to one colour per
 //! vertex: a surface torn along every colour seam would be worse), and drops the triangles
@@ -36,6 +36,11 @@ const UNUSED: u32 = u32::MAX;
 /// used vertices' bounding box: some sixteen float32 steps, a thousandth of the mean edge of a
 /// million-vertex mesh.
 pub const TOLERANCE: f32 = 1e-6;
+
+/// The most the tolerance may be, as a share of the median edge: parts far apart beside their
+/// size (two copies of a model 10⁵ apart) stretch the diagonal, and a tolerance from it alone
+/// would weld distinct vertices of each part into one.
+pub const EDGE_TOLERANCE: f32 = 1e-2;
 
 impl Welding {
     /// The welding of `frames`, which share one vertex numbering: each used vertex, in order,
@@ -143,14 +148,35 @@ struct Grid {
     cells: HashMap<[i64; 3], Vec<(u32, u32)>>,
 }
 
+/// The median length of the triangles' edges (each triangle's three, shared ones counted
+/// twice), 0 for a mesh without triangles.
+fn median_edge(mesh: &Mesh) -> f32 {
+    let p = &mesh.positions;
+    let mut lengths: Vec<f32> = mesh
+        .triangles
+        .iter()
+        .flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)])
+        .map(|(a, b)| p[a as usize].distance(p[b as usize]))
+        .collect();
+    if lengths.is_empty() {
+        return 0.0;
+    }
+    let middle = lengths.len() / 2;
+    *lengths.select_nth_unstable_by(middle, f32::total_cmp).1
+}
+
 impl Grid {
     fn of(frames: &[Mesh]) -> Self {
         let diagonal = frames
             .first()
             .and_then(surface_bounding_box)
             .map_or(0.0, |(lo, hi)| (hi - lo).length());
+        let median = frames.first().map_or(0.0, median_edge);
+        let epsilon = match TOLERANCE * diagonal {
+            e if median > 0.0 => e.min(EDGE_TOLERANCE * median),
+            e => e,
+        };
         // A mesh of no size (or not finite, which validation rejects) welds exact copies only.
-        let epsilon = TOLERANCE * diagonal;
         Self {
             epsilon: if epsilon.is_finite() {
                 epsilon.max(f32::MIN_POSITIVE)
@@ -317,6 +343,23 @@ mod tests {
         let welding = Welding::of(&mesh);
         assert_eq!((welding.unused_count(), welding.merged_count()), (1, 0));
         assert_eq!(welding.mesh(&mesh), shapes::tetrahedron());
+    }
+
+    #[test]
+    fn parts_far_apart_keep_their_vertices() {
+        // Two cubes of edge 0.05, 10⁵ apart: 1e-6 of the diagonal is 0.1, twice their edge, so
+        // without the cap each cube would weld into one vertex.
+        let mut mesh = shapes::unit_cube();
+        mesh.positions.iter_mut().for_each(|p| *p *= 0.05);
+        let mut far = mesh.clone();
+        far.positions.iter_mut().for_each(|p| p.x += 1e5);
+        let n = mesh.positions.len() as u32;
+        mesh.positions.extend(far.positions);
+        let shifted = far.triangles.iter().map(|t| t.map(|v| v + n));
+        mesh.triangles.extend(shifted.collect::<Vec<_>>());
+        let welding = Welding::of(&mesh);
+        assert_eq!(welding.merged_count(), 0);
+        assert_eq!(welding.mesh(&mesh).triangles.len(), mesh.triangles.len());
     }
 
     #[test]

@@ -283,11 +283,11 @@ fn edges_and_opposites_on_non_manifold_and_degenerate_triangles() {
     assert_eq!(across[3], [None, None, None]);
 }
 
-/// The area threshold scales with the surface's own extent: a vertex that no triangle uses,
-/// far away, does not make every triangle of a unit sphere count as degenerate, and a sliver
-/// with collinear corners still does.
+/// Each triangle is judged by its own size: neither a vertex that no triangle uses far away nor
+/// a second part far away makes the triangles of a unit sphere count as degenerate, and a
+/// sliver with collinear corners still does.
 #[test]
-fn degenerate_triangles_are_judged_by_the_surface_not_by_a_stray_vertex() {
+fn degenerate_triangles_are_judged_by_their_own_size() {
     use meshstyle_geom::measure::surface_bounding_box;
     use meshstyle_geom::topology::degenerate_triangles;
     let mut sphere = shapes::icosphere(2);
@@ -302,6 +302,14 @@ fn degenerate_triangles_are_judged_by_the_surface_not_by_a_stray_vertex() {
     assert_eq!(degenerate_triangles(&sphere), vec![triangles]);
     let (lo, hi) = surface_bounding_box(&sphere).expect("triangles");
     assert!(hi.x < 2.5 && lo.x > -1.5, "{lo} {hi}");
+    let far = sphere.positions.len() as u32;
+    sphere.positions.extend([
+        Vec3::new(1e5, 0.0, 0.0),
+        Vec3::new(1e5, 1.0, 0.0),
+        Vec3::new(1e5, 0.0, 1.0),
+    ]);
+    sphere.triangles.push([far, far + 1, far + 2]);
+    assert_eq!(degenerate_triangles(&sphere), vec![triangles]);
 }
 
 #[test]

@@ -513,6 +513,33 @@ fn far_from_origin(mesh: &Mesh) -> Option<String> {
     ))
 }
 
+/// A mesh whose surface fills less than this share of the views that frame it is warned about.
+const SMALL_IN_FRAME_SHARE: f64 = 0.005;
+
+/// The share of a view that `mesh` fills, estimated as its mean projected area (a quarter of
+/// its area, Cauchy's formula, exact for a convex surface and an upper bound otherwise) over
+/// the square that frames its bounding sphere.
+fn frame_fill(mesh: &Mesh) -> f64 {
+    let framing = Framing::of(&mesh.positions);
+    let side = 2.0 * f64::from(framing.radius) * (1.0 + f64::from(views::MARGIN));
+    surface_area(mesh) / 4.0 / (side * side)
+}
+
+/// The warning for `mesh` when it fills so little of its views (Spot fills about 22%) that
+/// the renders of `size` px show it as specks: parts far apart beside their size.
+fn small_in_frame(mesh: &Mesh, size: u32) -> Option<String> {
+    let share = frame_fill(mesh);
+    (share < SMALL_IN_FRAME_SHARE).then(|| {
+        format!(
+            "it fills about {:.2e} of each view (some {:.2} of the {size}² pixels at the \
+             finest level): its parts lie far apart beside their size, so the renders show \
+             specks and the result will hardly change; stylize the parts one at a time",
+            share,
+            share * f64::from(size * size)
+        )
+    })
+}
+
 /// How `config.subdivide` refines `input`: `auto` measures its edges against a pixel of the
 /// finest level's render under `framing` (the input's own bounding sphere, or a sequence's
 /// over all its frames).
@@ -669,12 +696,15 @@ fn input_warnings(
     input: &Mesh,
     prepared: &Prepared,
     mesh_name: &str,
+    config: &Config,
     progress: &dyn Progress,
 ) -> Vec<String> {
     let dropped = input.triangles.len() - prepared.wound.triangles.len();
     let dropped = (dropped > 0).then(|| dropped_triangles_warning(dropped));
+    let small = small_in_frame(&prepared.wound, config.finest_render_size());
     let warnings: Vec<String> = far_from_origin(input)
         .into_iter()
+        .chain(small)
         .chain(dropped)
         .map(|warning| format!("{mesh_name}: {warning}"))
         .collect();
@@ -700,7 +730,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
-    let warnings = input_warnings(&input, &prepared, &mesh_name, progress);
+    let warnings = input_warnings(&input, &prepared, &mesh_name, &config, progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;

@@ -99,8 +99,8 @@ impl Progress for Reporter {
     fn warning(&self, text: &str) {
         match self.mode {
             Mode::Auto => self.bars.suspend(|| eprintln!("warning: {text}")),
-            Mode::Lines => eprintln!("warning: {text}"),
-            Mode::Quiet => {}
+            // --quiet silences progress, not what the user must know about the input.
+            Mode::Lines | Mode::Quiet => eprintln!("warning: {text}"),
         }
     }
 

@@ -31,7 +31,7 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_surface, far_from_origin, load_checked_style,
-    load_mask, orientation_of, refinement_for, resolve_config, settle_subdivision,
+    load_mask, orientation_of, refinement_for, resolve_config, settle_subdivision, small_in_frame,
 };
 use crate::refine::{Refined, Refinement, RefinementRecord, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -503,9 +503,9 @@ impl Loaded {
                     .to_string(),
             );
         }
-        if let Some(warning) = far_from_origin(&self.frames[0].mesh) {
-            warnings.push(format!("the first frame: {warning}"));
-        }
+        let size = config.finest_render_size();
+        warnings.extend(self.frames_warned(|mesh| far_from_origin(mesh)));
+        warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
         let (missing, listed) = &self.missing_numbers;
         if *missing > 0 {
             let mut listed: Vec<String> = listed.iter().map(u64::to_string).collect();
@@ -519,7 +519,6 @@ impl Loaded {
             ));
         }
         warnings.extend(self.welding_warnings());
-        let size = config.finest_render_size();
         let small = match config.sequence_framing {
             SequenceFraming::Shot => {
                 small_frames(&self.frames, self.range.clone(), &self.framing, size)
@@ -536,6 +535,20 @@ impl Loaded {
             ));
         }
         warnings
+    }
+
+    /// `warning`'s message for the first of the frames asked for that it warns about, saying
+    /// how many it warns about.
+    fn frames_warned(&self, warning: impl Fn(&Mesh) -> Option<String>) -> Option<String> {
+        let mut warned = self
+            .range
+            .clone()
+            .filter_map(|t| warning(&self.frames[t].mesh).map(|w| (t, w)));
+        let (first, message) = warned.next()?;
+        Some(match warned.count() {
+            0 => format!("frame {first}: {message}"),
+            more => format!("frame {first} and {more} more: {message}"),
+        })
     }
 
     /// What welding the frames did to them: vertices merged or dropped in the first frame, and
