@@ -504,7 +504,7 @@ impl Loaded {
             );
         }
         let size = config.finest_render_size();
-        warnings.extend(self.frames_warned(|mesh| far_from_origin(mesh)));
+        warnings.extend(self.frames_warned(far_from_origin));
         warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
         let (missing, listed) = &self.missing_numbers;
         if *missing > 0 {
