@@ -385,6 +385,9 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::write(&mask_255, "255\n0\n").unwrap();
     let many_views = dir.path().join("views.toml");
     std::fs::write(&many_views, "held_out_views = 1000000000\n").unwrap();
+    // 8192² px renders need some 200 GB on the CPU.
+    let huge = dir.path().join("huge.toml");
+    std::fs::write(&huge, "resolution = 8192\n").unwrap();
     let garbage = dir.path().join("garbage.png");
     std::fs::write(&garbage, "not a picture").unwrap();
     let spot = asset("meshes/spot.obj");
@@ -405,6 +408,11 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "s_0001.obj: the surface has no area",
         ),
         (vec!["--style", "/no/style.png"], "/no/style.png"),
+        (
+            vec!["--subdivide", "6"],
+            "subdivide: 6 times would make about 12M vertices of the mesh's 2930, more than the \
+             8M that fit in memory; at most 5 times for this mesh",
+        ),
         (
             vec!["--style", tiny_style.to_str().unwrap()],
             "tiny.png: too small for level 1: the style image (12×12 px) resized to a long side \
@@ -431,6 +439,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (
             vec!["--config", many_views.to_str().unwrap()],
             "held_out_views must be between 1 and 64, got 1000000000",
+        ),
+        (
+            vec!["--config", huge.to_str().unwrap()],
+            "renders of 8192² px need about 109.3 GB of memory on the CPU",
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
         (

@@ -18,6 +18,9 @@ use crate::stylize::config::Subdivide;
 pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
 /// The most subdivisions `--subdivide N` may ask for.
 pub const MAX_TIMES: u32 = 6;
+/// The most vertices `--subdivide N` may make (four times `auto`'s limit): beyond it the
+/// subdivision and the factorisation of I + λL outgrow a workstation's memory.
+pub const MAX_REFINED_VERTICES: usize = 4 * AUTO_VERTEX_LIMIT;
 
 /// Under `auto`, the longest edge the refinement leaves, as a multiple of the mean edge it
 /// aims at: Loop subdivision halves every edge, so on an evenly tessellated mesh hardly any
@@ -43,15 +46,38 @@ pub fn check_times(n: u32) -> Result<()> {
     Ok(())
 }
 
+/// Refuses `times` Loop steps of a mesh of `vertices` vertices where they would make more than
+/// [`MAX_REFINED_VERTICES`] (each step multiplies the vertices by about four).
+fn check_refined_size(vertices: usize, times: u32) -> Result<()> {
+    let refined = (vertices as u128) << (2 * times);
+    if refined > MAX_REFINED_VERTICES as u128 {
+        let fitting = (0..times)
+            .rev()
+            .find(|&t| ((vertices as u128) << (2 * t)) <= MAX_REFINED_VERTICES as u128)
+            .unwrap_or(0);
+        bail!(
+            "subdivide: {times} times would make about {:.0}M vertices of the mesh's {vertices}, \
+             more than the {}M that fit in memory; at most {fitting} times for this mesh",
+            refined as f64 / 1e6,
+            MAX_REFINED_VERTICES / 1_000_000
+        );
+    }
+    Ok(())
+}
+
 /// How to refine `mesh` by `rule`: N Loop steps, or (auto) the fewest steps that bring the mean
 /// edge to at most `edge_pixels` times `pixel` (halving it each time) within
 /// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that.
 pub fn refinement(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<Refinement> {
     match rule {
-        Subdivide::Times(n) => check_times(n).map(|()| Refinement {
-            times: n,
-            longest_edge: None,
-        }),
+        Subdivide::Times(n) => {
+            check_times(n)?;
+            check_refined_size(mesh.positions.len(), n)?;
+            Ok(Refinement {
+                times: n,
+                longest_edge: None,
+            })
+        }
         Subdivide::AutoForStyle => {
             bail!("subdivide: auto:style is settled for the style image before refining")
         }

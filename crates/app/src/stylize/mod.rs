@@ -290,6 +290,40 @@ pub fn check_limits(
     Ok(())
 }
 
+/// The CPU backend's memory per pixel of the finest renders and of the style image there:
+/// VGG16's activations, their gradients and the Winograd buffers (measured: 1.2 GB at 512 px,
+/// 3.5 GB at 1024 px with the Great Wave).
+const CPU_BYTES_PER_PIXEL: u64 = 1600;
+
+/// Refuses a run whose finest level would need more memory on the CPU than `available`
+/// (where known), instead of aborting when an allocation fails.
+fn check_cpu_memory(config: &Config, style: &RgbImage, available: Option<u64>) -> Result<()> {
+    let largest = config.finest_render_size();
+    let long_side = u64::from(style_long_side(style, config.style_size(largest)));
+    let (w, h) = style.dimensions();
+    let style_pixels = long_side * long_side * u64::from(w.min(h)) / u64::from(w.max(h).max(1));
+    let largest = u64::from(largest);
+    let needed = CPU_BYTES_PER_PIXEL * (largest * largest + style_pixels);
+    match available {
+        Some(available) if needed > available => bail!(
+            "renders of {largest}² px need about {:.1} GB of memory on the CPU (VGG16's \
+             activations and gradients for the render and the style image), more than the \
+             {:.1} GB available; lower resolution or the level scales",
+            needed as f64 / 1e9,
+            available as f64 / 1e9
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The memory available to a new process (MemAvailable in /proc/meminfo), where known.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kilobytes: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kilobytes * 1024)
+}
+
 /// The renderer and style backend of a run.
 enum Backends {
     Cpu(CpuRenderer, CpuStyle),
@@ -301,9 +335,13 @@ fn open_backends(
     weights: VggWeights,
     mesh: &Mesh,
     config: &Config,
+    style: &RgbImage,
 ) -> Result<Backends> {
     Ok(match choose_backend(backend)? {
-        Chosen::Cpu(renderer) => Backends::Cpu(renderer, CpuStyle::new(&weights)),
+        Chosen::Cpu(renderer) => {
+            check_cpu_memory(config, style, available_memory())?;
+            Backends::Cpu(renderer, CpuStyle::new(&weights))
+        }
         Chosen::Gpu(renderer) => {
             check_limits(&renderer.context.limits, mesh, config)?;
             let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;
@@ -592,6 +630,10 @@ fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImag
         config.orientation_rotations = Some(QUARTER_TURNS);
     }
     check(config)?;
+    if options.backend == Backend::Cpu {
+        // Before the refinement; `auto` is checked once it has chosen the CPU.
+        check_cpu_memory(config, &style, available_memory())?;
+    }
     Ok((style, style_name))
 }
 
@@ -620,7 +662,7 @@ impl Session {
             Some(path) => VggWeights::load(path)?,
             None => VggWeights::embedded(),
         };
-        let backends = open_backends(options.backend, weights, mesh, &config)?;
+        let backends = open_backends(options.backend, weights, mesh, &config, &style)?;
         Ok(Self {
             config,
             style,
