@@ -974,6 +974,22 @@ fn an_endless_gltf_timeline_is_an_error() {
     );
 }
 
+/// An animation whose frames would not fit in memory together is refused before any is posed:
+/// the cloth's 0.83 s at 100,000 fps is 83,334 frames of 3,647 vertices.
+#[test]
+fn an_animation_too_large_to_hold_is_an_error() {
+    let path = asset("gltf/cloth_morph_suzanne_rot.glb");
+    let error = match read_input(&path.display().to_string(), Sampling::FrameRate(1e5)) {
+        Ok(_) => panic!("304M posed vertices accepted"),
+        Err(error) => error.to_string(),
+    };
+    let expected = "83334 frames of its 3647 vertices would hold 304M posed vertices";
+    assert!(
+        error.contains("cloth_morph_suzanne_rot.glb") && error.contains(expected),
+        "{error}"
+    );
+}
+
 #[test]
 fn animated_glb_round_trips_frames_and_times() {
     let base = sample_mesh();

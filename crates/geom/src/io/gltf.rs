@@ -230,6 +230,7 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     }
     let channels = read_channels(document, get, path)?;
     let times = sample_times(&channels, sampling).map_err(error)?;
+    check_posed_size(&primitives, times.len()).map_err(error)?;
     let base = base_states(document);
     let frames = times
         .iter()
@@ -554,6 +555,27 @@ fn read_channel<'a>(
 /// The most frames an animation may be sampled into: a bad file's hour-long (or endless)
 /// timeline must be an error, not hours of posing.
 const MAX_FRAMES: usize = 100_000;
+
+/// The most vertices all the posed frames together may hold (some 40 bytes each with their
+/// attributes): 2,000 frames of a 41K-vertex mesh hold 82M.
+const MAX_POSED_VERTICES: usize = 250_000_000;
+
+/// Refuses an animation whose frames, each holding every primitive's vertices, would not fit
+/// in memory, before any is posed.
+fn check_posed_size(primitives: &[Primitive], frames: usize) -> std::result::Result<(), String> {
+    let vertices: usize = primitives.iter().map(|p| p.positions.len()).sum();
+    let posed = vertices as u128 * frames as u128;
+    if posed > MAX_POSED_VERTICES as u128 {
+        return Err(format!(
+            "{frames} frames of its {vertices} vertices would hold {:.0}M posed vertices, more \
+             than the {}M that fit in memory; sample it at a lower frame rate or \
+             shorten the animation",
+            posed as f64 / 1e6,
+            MAX_POSED_VERTICES / 1_000_000
+        ));
+    }
+    Ok(())
+}
 
 /// The times at which to pose the scene: `[0]` for a still scene.
 fn sample_times(channels: &[Channel], sampling: Sampling) -> std::result::Result<Vec<f32>, String> {
