@@ -1328,6 +1328,33 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     assert_no_temporaries(&twice);
 }
 
+/// A stop asked for after the last iteration skips the held-out measure (slowed here: the style
+/// at 4× with every column) and writes the finished result at once, exiting 0.
+#[cfg(unix)]
+#[test]
+fn a_stop_after_the_last_iteration_writes_without_measuring() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("slow_held_out.toml");
+    let level = "{ scale = 1.0, lambda = 1.0, learning_rate = 0.002, iterations = 1, \
+                 mask_ratio = 0.0, color_iterations = 0 }";
+    let text = format!(
+        "style_scale = 4.0\nmax_style_columns = 0\nmax_render_columns = 0\n\
+         evaluation_points = 1\nlevels = [{level}]\n"
+    );
+    std::fs::write(&config, text).unwrap();
+    let out = dir.path().join("out");
+    let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu"];
+    args.extend(["--config", config.to_str().unwrap()]);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, stderr) = interrupted(&args, SignalWhen::Line("1/1 loss"), 1);
+    assert_eq!(code, Some(0), "the work was whole: {stderr}");
+    assert!(stderr.contains("held-out measure is left out"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert!(report["held_out"].is_null() && report["stopped_early"] == false);
+    assert!(out.join("spot_stylized.obj").is_file());
+}
+
 /// A stop asked for while the run is still preparing (here refining Spot to 187K vertices, which
 /// takes seconds in a debug build) ends it there, before any iteration, with nothing written.
 #[cfg(unix)]

@@ -481,7 +481,8 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
         stylized.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
     }
     let sheet = preview(renderer, input, &stylized)?;
-    let held_out = if crate::interrupt::work_cut_short() {
+    // A stop asked for at any time, even after the last iteration, goes straight to writing.
+    let held_out = if crate::interrupt::stop_requested() {
         None
     } else {
         Some(held_out(renderer, style_backend, job, input, &stylized)?)
