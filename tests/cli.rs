@@ -623,10 +623,11 @@ fn coherency_reads_the_previous_frame_in_any_format() {
     );
 }
 
-/// A sequence's outputs may not overwrite its inputs (a shot stylized into its own folder) or
-/// one another (frames of one name from two folders, numbered or not).
+/// A run's outputs may not overwrite its inputs (a style image or mask kept in the output
+/// folder under an output's name, a shot stylized into its own folder) or one another (frames
+/// of one name from two folders, numbered or not).
 #[test]
-fn a_sequence_refuses_outputs_that_overwrite_inputs_or_each_other() {
+fn a_run_refuses_outputs_that_overwrite_inputs_or_each_other() {
     let dir = tempfile::tempdir().unwrap();
     let cloth = asset("sequences/cloth_drape/cloth_0001.obj");
     for sub in ["a", "b"] {
@@ -635,6 +636,23 @@ fn a_sequence_refuses_outputs_that_overwrite_inputs_or_each_other() {
         std::fs::copy(&cloth, dir.path().join(sub).join("still.obj")).unwrap();
     }
     std::fs::copy(&cloth, dir.path().join("a").join("f_0002.obj")).unwrap();
+    // A style image or mask kept in the output folder under an output's name.
+    let kept = dir.path().join("kept");
+    std::fs::create_dir(&kept).unwrap();
+    std::fs::copy(asset("styles/brick.png"), kept.join("preview.png")).unwrap();
+    std::fs::write(kept.join("loss.png"), "1\n".repeat(2930)).unwrap();
+    let style_copy = kept.join("preview.png");
+    assert_fails_before_work(
+        &kept,
+        &["--style", style_copy.to_str().unwrap()],
+        "preview.png: the style image would be overwritten by the run's preview.png",
+    );
+    let mask_copy = kept.join("loss.png");
+    assert_fails_before_work(
+        &kept,
+        &["--mask", mask_copy.to_str().unwrap()],
+        "loss.png: the mask would be overwritten by the run's loss.png",
+    );
     let in_place = dir.path().join("a");
     let pattern = in_place.join("f_%04d.obj");
     let before = std::fs::read(in_place.join("f_0001.obj")).unwrap();

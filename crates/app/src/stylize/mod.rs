@@ -648,6 +648,23 @@ fn settle_subdivision(mut config: Config, style: &RgbImage) -> Config {
     config
 }
 
+/// The run's input files besides the mesh, each with what it is.
+fn side_inputs(options: &Options) -> Vec<(&'static str, &Path)> {
+    let mask = match &options.mask {
+        Some(MaskSource::File(path)) => Some(path.as_path()),
+        _ => None,
+    };
+    [
+        ("style image", options.style.as_deref()),
+        ("mask", mask),
+        ("config", options.config.as_deref()),
+        ("weights", options.weights.as_deref()),
+    ]
+    .into_iter()
+    .filter_map(|(what, path)| path.map(|p| (what, p)))
+    .collect()
+}
+
 /// What every mesh of a run shares: the config, the style and the backends (opened for
 /// `mesh`'s size), with the output directory created.
 struct Session {
@@ -767,6 +784,7 @@ pub fn run_observed(options: &Options, progress: &dyn Progress) -> Result<Summar
 /// [`run_observed`]'s work.
 fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let started = Instant::now();
+    output_dir::check_inputs_kept(&options.out, side_inputs(options))?;
     let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let format = options.format.unwrap_or(input_format);

@@ -24,6 +24,31 @@ pub(super) fn create(out: &Path) -> Result<()> {
         .with_context(|| format!("cannot write in the output directory {}", out.display()))
 }
 
+/// The files a run writes into the output directory whatever its mesh.
+const FIXED_OUTPUTS: [&str; 4] = ["report.json", "preview.png", "loss.png", "preview.gif"];
+
+/// Refuses `inputs` (what each is, and its path) that the run would overwrite in `out`.
+pub(super) fn check_inputs_kept<'a>(
+    out: &Path,
+    inputs: impl IntoIterator<Item = (&'a str, &'a Path)>,
+) -> Result<()> {
+    for (what, path) in inputs {
+        let Ok(input) = path.canonicalize() else {
+            continue;
+        };
+        let written_over = FIXED_OUTPUTS
+            .into_iter()
+            .find(|name| out.join(name).canonicalize().is_ok_and(|o| o == input));
+        if let Some(name) = written_over {
+            bail!(
+                "{}: the {what} would be overwritten by the run's {name}; choose another --out",
+                path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `work`, which may [`create`] `out`. Where it fails, the folders of `out` that did not
 /// exist before and are still empty are removed, innermost first.
 pub(super) fn tidied_on_failure<T>(out: &Path, work: impl FnOnce() -> Result<T>) -> Result<T> {

@@ -784,6 +784,7 @@ fn stylize_sequence(
     progress: &dyn Progress,
 ) -> Result<SequenceSummary> {
     let started = Instant::now();
+    super::output_dir::check_inputs_kept(&options.out, super::side_inputs(options))?;
     let mut config = resolve_config(options)?;
     let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
