@@ -92,6 +92,9 @@ impl Mesh {
                 check_finite(source, what, values)?;
             }
         }
+        if let Some(colors) = &self.colors {
+            check_unit_colours(source, colors)?;
+        }
         for (name, values) in &self.attributes {
             check_length(source, name, count, values.len())?;
             if let Some(vertex) = values.iter().position(|v| !v.is_finite()) {
@@ -139,6 +142,39 @@ fn check_length(source: &Path, what: &str, expected: usize, actual: usize) -> Re
 /// The largest coordinate a mesh may have: areas and normals multiply up to four
 /// coordinates, and 32-bit floats end at about 3.4e38.
 const MAX_COORDINATE: f32 = 1e9;
+
+/// How far past [0, 1] a colour channel may lie (rounding in the writer) before it is an error.
+const COLOUR_SLACK: f32 = 1e-3;
+
+/// Colours that a writer stored on a 0–255 scale (some OBJ and float PLY exporters), brought to
+/// [0, 1]: when a channel exceeds 1 and none is negative or over 255, all are divided by 255.
+pub fn unit_colours(colors: &mut [Vec3]) {
+    let (lo, hi) = colors
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), c| {
+            (lo.min(c.min_element()), hi.max(c.max_element()))
+        });
+    if hi > 1.0 + COLOUR_SLACK && hi <= 255.0 && lo >= 0.0 {
+        colors.iter_mut().for_each(|c| *c /= 255.0);
+    }
+}
+
+/// Every colour channel in [0, 1] (within [`COLOUR_SLACK`]).
+fn check_unit_colours(source: &Path, colors: &[Vec3]) -> Result<()> {
+    let outside =
+        |c: &Vec3| c.min_element() < -COLOUR_SLACK || c.max_element() > 1.0 + COLOUR_SLACK;
+    match colors.iter().position(outside) {
+        None => Ok(()),
+        Some(vertex) => Err(GeomError::parse(
+            source,
+            format!(
+                "vertex {vertex} has the colour {:?}, outside [0, 1] (and not on a 0–255 scale \
+                 with the others)",
+                colors[vertex].to_array()
+            ),
+        )),
+    }
+}
 
 fn check_finite(source: &Path, what: &'static str, values: &[Vec3]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {

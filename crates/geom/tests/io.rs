@@ -378,6 +378,44 @@ fn obj_reads_vertex_colours() {
 
 /// MeshLab's RGBA vertices: alpha is read in [0, 1] like the colours and written back as a
 /// uchar beside them, not as a float property holding 0–255.
+/// Colours written on a 0–255 scale (as some OBJ and float PLY exporters do) read into [0, 1];
+/// colours outside both scales are an error naming the vertex.
+#[test]
+fn colours_on_a_byte_scale_read_as_unit_values() {
+    let obj = b"v 0 0 0 255 51 0\nv 1 0 0 0 0 0\nv 0 1 0 102 102 102\nf 1 2 3\n";
+    let mesh = io::obj::parse(obj, Path::new("bytes.obj")).unwrap();
+    let colors = mesh.colors.unwrap();
+    assert!(
+        (colors[0] - Vec3::new(1.0, 0.2, 0.0)).length() < 1e-6,
+        "{colors:?}"
+    );
+    assert!((colors[2] - Vec3::splat(0.4)).length() < 1e-6, "{colors:?}");
+    let ply = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                property float z\nproperty float red\nproperty float green\nproperty float blue\n\
+                element face 1\nproperty list uchar int vertex_indices\nend_header\n\
+                0 0 0 255 51 0\n1 0 0 0 0 0\n0 1 0 0 0 255\n3 0 1 2\n";
+    let mesh = io::ply::parse(ply, Path::new("floats.ply")).unwrap();
+    assert_eq!(mesh.colors.unwrap()[2], Vec3::Z);
+    for (text, vertex) in [
+        (
+            &b"v 0 0 0 300 0 0\nv 1 0 0 0 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
+            "vertex 0",
+        ),
+        (
+            &b"v 0 0 0 1 1 1\nv 1 0 0 -0.5 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
+            "vertex 1",
+        ),
+    ] {
+        let error = io::obj::parse(text, Path::new("bad.obj"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("bad.obj") && error.contains(vertex) && error.contains("outside [0, 1]"),
+            "{error}"
+        );
+    }
+}
+
 #[test]
 fn ply_alpha_reads_as_a_unit_value_and_writes_back_as_a_byte() {
     let ascii = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\

@@ -139,10 +139,12 @@ impl ObjReader<'_> {
                 "some vertices have a colour and others do not",
             ));
         }
+        let mut colors = self.colors;
+        crate::mesh::unit_colours(&mut colors);
         let mesh = Mesh {
             positions: self.positions,
             triangles: self.triangles,
-            colors: (!self.colors.is_empty()).then_some(self.colors),
+            colors: (!colors.is_empty()).then_some(colors),
             ..Mesh::default()
         };
         mesh.validate(self.path)?;

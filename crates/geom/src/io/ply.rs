@@ -312,7 +312,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     reader.check_end()?;
     let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
-    let colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
+    let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
+    if let Some(colors) = &mut colors {
+        crate::mesh::unit_colours(colors);
+    }
     if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
         let scale = 1.0 / ty.colour_scale() as f32;
         alpha.iter_mut().for_each(|a| *a *= scale);
