@@ -1167,6 +1167,36 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
     }
 }
 
+/// The result does not depend on the mesh's units: Spot scaled by 10⁶ moves as far, relative
+/// to its size, as Spot itself (AdamW's ε is in units of the bounding radius; at an absolute
+/// 1e-8 the steps of a mesh 10⁵ across were 7 times shorter, and 10⁸ across none at all).
+#[test]
+fn a_mesh_is_stylized_alike_at_any_scale() {
+    use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let spot = read_mesh(Path::new(&asset("meshes/spot.obj"))).unwrap();
+    let relative_change = |scale: f32| {
+        let mut input = spot.clone();
+        input.positions.iter_mut().for_each(|p| *p *= scale);
+        let path = dir.path().join(format!("spot_{scale}.obj"));
+        write_mesh(&path, &input, Format::Obj).unwrap();
+        let out = dir.path().join(format!("out_{scale}"));
+        stylize_tiny(path.to_str().unwrap(), &config, &out, &[]);
+        let output = read_mesh(&out.join(format!("spot_{scale}_stylized.obj"))).unwrap();
+        let moved: f32 = input
+            .positions
+            .iter()
+            .zip(&output.positions)
+            .map(|(a, b)| a.distance(*b))
+            .sum();
+        moved / input.positions.len() as f32 / scale
+    };
+    let (unit, large) = (relative_change(1.0), relative_change(1e6));
+    assert!(unit > 0.0, "the run moved nothing");
+    assert!((large / unit - 1.0).abs() < 0.05, "{large} against {unit}");
+}
+
 /// A config under which a `tiny` run never finishes on its own: one level of a million
 /// iterations, and then a few of the colour stage.
 fn endless_config(dir: &Path) -> std::path::PathBuf {

@@ -86,6 +86,19 @@ impl Mesh {
                 ),
             ));
         }
+        // The longest side, which unlike the diagonal does not underflow as it is computed.
+        let extent = crate::measure::surface_bounding_box(self)
+            .map_or(0.0, |(lo, hi)| (hi - lo).max_element());
+        if extent > 0.0 && extent < MIN_EXTENT {
+            return Err(GeomError::parse(
+                source,
+                format!(
+                    "the surface is only {extent:e} across, so small that the squares of its \
+                     triangles' areas underflow 32-bit floats: scale the mesh up (it may be in \
+                     the wrong units)"
+                ),
+            ));
+        }
         for (what, data) in [("colour", &self.colors), ("velocity", &self.velocities)] {
             if let Some(values) = data {
                 check_length(source, what, count, values.len())?;
@@ -142,6 +155,10 @@ fn check_length(source: &Path, what: &str, expected: usize, actual: usize) -> Re
 /// The largest coordinate a mesh may have: areas and normals multiply up to four
 /// coordinates, and 32-bit floats end at about 3.4e38.
 const MAX_COORDINATE: f32 = 1e9;
+
+/// The shortest longest side of its bounding box a surface may have: Spot scaled to 1.7e-8
+/// tall is stylized as at its own size, and at 1.7e-10 no longer.
+const MIN_EXTENT: f32 = 1e-8;
 
 /// How far past [0, 1] a colour channel may lie (rounding in the writer) before it is an error.
 const COLOUR_SLACK: f32 = 1e-3;

@@ -378,6 +378,23 @@ fn obj_reads_vertex_colours() {
 
 /// MeshLab's RGBA vertices: alpha is read in [0, 1] like the colours and written back as a
 /// uchar beside them, not as a float property holding 0–255.
+/// A surface so small that its areas' squares underflow 32-bit floats is an error naming it.
+#[test]
+fn a_mesh_too_small_for_float32_is_an_error() {
+    let tiny =
+        b"v 0 0 0\nv 1e-12 0 0\nv 0 1e-12 0\nv 0 0 1e-12\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    let error = io::obj::parse(tiny, Path::new("tiny.obj"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("tiny.obj") && error.contains("scale the mesh up"),
+        "{error}"
+    );
+    let small =
+        b"v 0 0 0\nv 1e-6 0 0\nv 0 1e-6 0\nv 0 0 1e-6\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    assert!(io::obj::parse(small, Path::new("small.obj")).is_ok());
+}
+
 /// Colours written on a 0–255 scale (as some OBJ and float PLY exporters do) read into [0, 1];
 /// colours outside both scales are an error naming the vertex.
 #[test]

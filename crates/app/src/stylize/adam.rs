@@ -1,5 +1,5 @@
-//! AdamW (Loshchilov & Hutter 2019; β1 = 0.9, β2 = 0.999, ε = 1e-8, as in the paper's Sec. 4),
-//! on one per-vertex 3-vector parameter.
+//! AdamW (Loshchilov & Hutter 2019; β1 = 0.9, β2 = 0.999, as in the paper's Sec. 4), on one
+//! per-vertex 3-vector parameter.
 
 use glam::Vec3;
 
@@ -11,20 +11,24 @@ pub struct AdamW {
     v: Vec<Vec3>,
     step: i32,
     uniform: bool,
+    epsilon: f32,
 }
+
+/// ε of √v̂ + ε for a parameter of unit scale (PyTorch's default, as the paper used).
+pub const EPSILON: f32 = 1e-8;
 
 impl AdamW {
     const BETA1: f32 = 0.9;
     const BETA2: f32 = 0.999;
-    const EPS: f32 = 1e-8;
 
-    /// A fresh state for `n` vertices.
-    pub fn new(n: usize, uniform: bool) -> Self {
+    /// A fresh state for `n` vertices, with `epsilon` in the gradient's units.
+    pub fn new(n: usize, uniform: bool, epsilon: f32) -> Self {
         Self {
             m: vec![Vec3::ZERO; n],
             v: vec![Vec3::ZERO; n],
             step: 0,
             uniform,
+            epsilon,
         }
     }
 
@@ -51,7 +55,7 @@ impl AdamW {
             } else {
                 self.v[i]
             };
-            let denominator = (second / c2).map(f32::sqrt) + Vec3::splat(Self::EPS);
+            let denominator = (second / c2).map(f32::sqrt) + Vec3::splat(self.epsilon);
             u[i] -= rate * (self.m[i] / c1 / denominator + decay * (u[i] - origin[i]));
         }
     }

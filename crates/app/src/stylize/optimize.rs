@@ -713,7 +713,11 @@ fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
             }),
             _ => None,
         },
-        adam: AdamW::new(n, config.uniform_adam),
+        adam: AdamW::new(
+            n,
+            config.uniform_adam,
+            stage.adam_epsilon(plan.framing.radius),
+        ),
         rate,
         decay,
     };

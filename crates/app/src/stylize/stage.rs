@@ -78,6 +78,15 @@ impl Stage {
         }
     }
 
+    /// AdamW's ε in the gradient's units: a displacement's gradient scales as 1 / the bounding
+    /// radius, so that a mesh of any size (Spot at 10⁵ or 10⁸ units) takes the same steps.
+    pub fn adam_epsilon(self, radius: f32) -> f32 {
+        match self {
+            Stage::Displacement => super::adam::EPSILON / radius,
+            Stage::Color => super::adam::EPSILON,
+        }
+    }
+
     /// Whether it moves vertices (and so keeps the shape constraints).
     pub fn moves_vertices(self) -> bool {
         self == Stage::Displacement
