@@ -62,6 +62,15 @@ pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
 /// What a mask's weights mean, for errors.
 const WEIGHTS: &str = "a mask weight: 0 moves freely, 1 keeps the input";
 
+/// `text` cut to its first 40 characters, with "…" where it was cut: a line of a whole
+/// mesh's comma-separated weights is not echoed in full.
+fn shortened(text: &str) -> String {
+    match text.char_indices().nth(40) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text.to_string(),
+    }
+}
+
 /// A user mask from a text file: one weight per line in vertex order (blank lines and `#`
 /// comments ignored), each in [0, 1]; it must have exactly `vertex_count` values.
 pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
@@ -81,8 +90,9 @@ pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
                 GeomError::parse(
                     path,
                     format!(
-                        "line {}: {value:?} is not a weight in [0, 1] ({WEIGHTS})",
-                        index + 1
+                        "line {}: {:?} is not a weight in [0, 1] ({WEIGHTS})",
+                        index + 1,
+                        shortened(value)
                     ),
                 )
             })?;

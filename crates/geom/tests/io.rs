@@ -378,6 +378,19 @@ fn obj_reads_vertex_colours() {
 
 /// MeshLab's RGBA vertices: alpha is read in [0, 1] like the colours and written back as a
 /// uchar beside them, not as a float property holding 0–255.
+/// Old Mac OS line endings (CR alone) in OBJ, and ASCII STL's keywords in capitals, read as
+/// the usual forms do.
+#[test]
+fn cr_line_endings_and_capital_stl_keywords_read() {
+    let obj = b"v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r";
+    let mesh = io::obj::parse(obj, Path::new("mac.obj")).unwrap();
+    assert_eq!((mesh.positions.len(), mesh.triangles.len()), (3, 1));
+    let stl = b"SOLID part\nFACET NORMAL 0 0 1\nOUTER LOOP\nVERTEX 0 0 0\nVERTEX 1 0 0\n\
+                VERTEX 0 1 0\nENDLOOP\nENDFACET\nENDSOLID part\n";
+    let mesh = io::stl::parse(stl, Path::new("upper.stl")).unwrap();
+    assert_eq!((mesh.positions.len(), mesh.triangles.len()), (3, 1));
+}
+
 /// A surface so small that its areas' squares underflow 32-bit floats is an error naming it.
 #[test]
 fn a_mesh_too_small_for_float32_is_an_error() {

@@ -162,6 +162,13 @@ fn user_masks_from_attributes_colours_and_text_files() {
             "{bad:?}: {error}"
         );
     }
+    // A whole mesh's weights on one comma-separated line are not echoed in full.
+    std::fs::write(&path, vec!["0.5"; 1000].join(",")).unwrap();
+    let error = mask::from_text_file(&path, 1000).unwrap_err().to_string();
+    assert!(
+        error.len() < 300 && error.contains("0.5,0.5") && error.contains('…'),
+        "{error}"
+    );
 
     let mut u = vec![Vec3::ONE; 3];
     mask::pin(&mut u, &[Vec3::ZERO; 3], &[1.0, 0.5, 0.0]);

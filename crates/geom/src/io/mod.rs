@@ -104,6 +104,16 @@ pub(crate) fn without_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
+/// A text file's lines, ended by LF or CRLF, or by CR alone in a file that has no LF (classic
+/// Mac OS line endings).
+pub(crate) fn text_lines(text: &str) -> Box<dyn Iterator<Item = &str> + '_> {
+    if text.contains('\n') {
+        Box::new(text.lines())
+    } else {
+        Box::new(text.split('\r'))
+    }
+}
+
 /// Reads one file: a mesh, or a sequence where the file is an animated glTF.
 pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
     let format = Format::from_path(path)?;

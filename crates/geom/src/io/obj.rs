@@ -24,7 +24,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         colors: Vec::new(),
         triangles: Vec::new(),
     };
-    for (line_index, raw) in text.lines().enumerate() {
+    for (line_index, raw) in super::text_lines(&text).enumerate() {
         let line = raw.split('#').next().unwrap_or("");
         let mut tokens = line.split_ascii_whitespace();
         match tokens.next() {

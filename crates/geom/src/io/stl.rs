@@ -35,10 +35,7 @@ const BINARY_FACET: usize = 50;
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let (corners, facet_colors) = match binary_facet_count(bytes) {
         Some(count) => (binary_corners(bytes, count), binary_colors(bytes, count)),
-        None if super::without_bom(bytes)
-            .trim_ascii_start()
-            .starts_with(b"solid") =>
-        {
+        None if begins_with_solid(bytes) => {
             let corners = ascii_corners(bytes, path)?;
             // Binary files often begin "solid" too: one with no ASCII facet and a wrong size
             // is a damaged binary file.
@@ -60,6 +57,13 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     });
     mesh.validate(path)?;
     Ok(mesh)
+}
+
+/// Whether the file (after a byte-order mark and blanks) begins with ASCII STL's `solid`, in
+/// any case.
+fn begins_with_solid(bytes: &[u8]) -> bool {
+    let start = super::without_bom(bytes).trim_ascii_start();
+    start.len() >= 5 && start[..5].eq_ignore_ascii_case(b"solid")
 }
 
 /// The facet count of a binary STL whose length matches it exactly.
@@ -170,11 +174,12 @@ fn ascii_corners(bytes: &[u8], path: &Path) -> Result<Vec<Vec3>> {
     let text = String::from_utf8_lossy(bytes);
     let mut corners = Vec::new();
     let mut in_facet = 0;
-    for (index, line) in text.lines().enumerate() {
+    for (index, line) in super::text_lines(&text).enumerate() {
         let error =
             |message: String| GeomError::parse(path, format!("line {}: {message}", index + 1));
         let mut tokens = line.split_ascii_whitespace();
-        match tokens.next() {
+        // Keywords in any case: some exporters write SOLID, FACET, VERTEX.
+        match tokens.next().map(str::to_ascii_lowercase).as_deref() {
             Some("vertex") => {
                 let xyz = tokens
                     .map(|t| {
