@@ -29,6 +29,7 @@ pub mod measure;
 pub mod mesh;
 pub mod normals;
 pub mod orientation;
+pub mod polygon;
 pub mod shapes;
 pub mod shepard;
 pub mod smoothing;

@@ -1,7 +1,7 @@
 //! Wavefront OBJ: `v x y z [r g b]` positions with optional vertex colours and `f` polygons.
 //!
 //! Faces are welded by position index (`f 1/4/2 …` uses vertex 1 whatever its texture or normal
-//! index), so seams in texture space never split the surface. Polygons are fan-triangulated;
+//! index), so seams in texture space never split the surface. Polygons are cut into triangles by ear clipping ([`crate::polygon`]);
 //! texture coordinates, normals, groups and materials are ignored. This is a small reader of
 //! our own rather than tobj, because tobj re-indexes vertices per group and material, which
 //! would cut the mesh apart along every material boundary.
@@ -92,7 +92,7 @@ impl ObjReader<'_> {
         Ok(())
     }
 
-    /// `f a b c …` (1-based, negative from the end, `/vt/vn` ignored), fan-triangulated.
+    /// `f a b c …` (1-based, negative from the end, `/vt/vn` ignored), cut into triangles.
     fn face(&mut self, tokens: SplitAsciiWhitespace, line: usize) -> Result<()> {
         let count = self.positions.len();
         let corners = tokens
@@ -128,7 +128,7 @@ impl ObjReader<'_> {
             ));
         }
         self.triangles
-            .extend((1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+            .extend(crate::polygon::triangulate(&self.positions, &corners));
         Ok(())
     }
 

@@ -1,6 +1,6 @@
 //! Geomview OFF (ASCII), as CGAL and many research datasets ship meshes: a keyword line, the
 //! counts `vertices faces edges`, a vertex per line (without colours, a line may hold several
-//! whole vertices) and a polygon per line (`n i₁ … iₙ`, 0-based, fan-triangulated).
+//! whole vertices) and a polygon per line (`n i₁ … iₙ`, 0-based, cut into triangles by ear clipping).
 //!
 //! The keyword's prefixes say what follows a vertex's `x y z`: `N` a normal (ignored), then `C`
 //! a colour (`r g b [a]`, integers 0–255 or floats 0–1, alpha ignored). Face colours are
@@ -40,13 +40,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     };
     let (layout, vertex_count, face_count) = reader.header()?;
     let vertices = reader.vertices(layout, vertex_count, face_count)?;
+    let positions: Vec<Vec3> = vertices.iter().map(|v| v.position).collect();
     let mut triangles = Vec::with_capacity(face_count.min(lines.len()));
     for _ in 0..face_count {
-        reader.face(vertex_count, &mut triangles)?;
+        reader.face(&positions, &mut triangles)?;
     }
     reader.check_end()?;
     let mesh = Mesh {
-        positions: vertices.iter().map(|v| v.position).collect(),
+        positions,
         triangles,
         colors: layout.colour.then(|| colours(&vertices)),
         ..Mesh::default()
@@ -225,8 +226,9 @@ impl<'a> OffReader<'a> {
         })
     }
 
-    /// A face line `n i₁ … iₙ [colour]`, fan-triangulated into `triangles`.
-    fn face(&mut self, vertex_count: usize, triangles: &mut Vec<[u32; 3]>) -> Result<()> {
+    /// A face line `n i₁ … iₙ [colour]`, cut into `triangles` ([`crate::polygon`]).
+    fn face(&mut self, positions: &[Vec3], triangles: &mut Vec<[u32; 3]>) -> Result<()> {
+        let vertex_count = positions.len();
         let (line, tokens) = self.line("the last face")?;
         let corners: usize = tokens
             .first()
@@ -242,7 +244,7 @@ impl<'a> OffReader<'a> {
                 checked_index(index, vertex_count, triangles.len(), self.path)
             })
             .collect::<Result<Vec<u32>>>()?;
-        fan(&indices, triangles);
+        triangles.extend(crate::polygon::triangulate(positions, &indices));
         Ok(())
     }
 }
@@ -297,11 +299,6 @@ fn checked_index(index: i64, vertex_count: usize, triangle: usize, path: &Path) 
         });
     }
     Ok(index as u32)
-}
-
-/// A polygon's corners fan-triangulated into `triangles` from its first corner.
-fn fan(indices: &[u32], triangles: &mut Vec<[u32; 3]>) {
-    triangles.extend((1..indices.len() - 1).map(|k| [indices[0], indices[k], indices[k + 1]]));
 }
 
 /// Serialises `mesh` as OFF text (`COFF` with float colours when it has colours). Floats are

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use super::{Layout, fan};
+use super::Layout;
 use crate::error::{GeomError, Result};
 use crate::mesh::Mesh;
 
@@ -35,7 +35,7 @@ pub(super) fn parse(data: &[u8], layout: Layout, path: &Path) -> Result<Mesh> {
     }
     let mut triangles = Vec::new();
     for _ in 0..face_count {
-        reader.face(vertex_count, &mut triangles)?;
+        reader.face(&positions, &mut triangles)?;
     }
     // More data than the counts declare means they are wrong; zeros may pad the file.
     if !crate::io::only_padding(&data[reader.at..], true) {
@@ -92,8 +92,9 @@ impl Words<'_> {
         usize::try_from(n).map_err(|_| self.error(format!("negative number {n} in {what}")))
     }
 
-    /// A face `n i₁ … iₙ k c₁ … c_k`, fan-triangulated into `triangles`.
-    fn face(&mut self, vertex_count: usize, triangles: &mut Vec<[u32; 3]>) -> Result<()> {
+    /// A face `n i₁ … iₙ k c₁ … c_k`, cut into `triangles` ([`crate::polygon`]).
+    fn face(&mut self, positions: &[Vec3], triangles: &mut Vec<[u32; 3]>) -> Result<()> {
+        let vertex_count = positions.len();
         let corners = self.count("the faces")?;
         if corners < 3 {
             return Err(self.error(format!("a face needs 3 corners or more, found {corners}")));
@@ -104,7 +105,7 @@ impl Words<'_> {
                 super::checked_index(index.into(), vertex_count, triangles.len(), self.path)
             })
             .collect::<Result<Vec<u32>>>()?;
-        fan(&indices, triangles);
+        triangles.extend(crate::polygon::triangulate(positions, &indices));
         let color_words = self.count("the faces")?;
         if color_words > MAX_FACE_COLOR_WORDS {
             return Err(self.error(format!(
