@@ -385,7 +385,21 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::write(&mask_255, "255\n0\n").unwrap();
     let many_views = dir.path().join("views.toml");
     std::fs::write(&many_views, "held_out_views = 1000000000\n").unwrap();
-    // 8192² px renders need some 200 GB on the CPU.
+    // A tetrahedron 1000 long and 0.001 wide, whose welding collapses every triangle.
+    let needle = dir.path().join("needle.obj");
+    let needle_text = "v 0 0 0\nv 1000 0 0\nv 0 0.001 0\nv 0 0 0.001\n\
+                       f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    std::fs::write(&needle, needle_text).unwrap();
+    // Two unit cubes 10³ apart: specks in every view.
+    let specks = dir.path().join("specks.obj");
+    let mut cubes = meshstyle_geom::shapes::unit_cube();
+    let far = cubes.positions.iter().map(|p| *p + glam::Vec3::X * 1e3);
+    let n = cubes.positions.len() as u32;
+    cubes.positions.extend(far.collect::<Vec<_>>());
+    let shifted: Vec<[u32; 3]> = cubes.triangles.iter().map(|t| t.map(|v| v + n)).collect();
+    cubes.triangles.extend(shifted);
+    meshstyle_geom::io::write_mesh(&specks, &cubes, meshstyle_geom::io::Format::Obj).unwrap();
+    // 8192² px renders need some 100 GB on the CPU.
     let huge = dir.path().join("huge.toml");
     std::fs::write(&huge, "resolution = 8192\n").unwrap();
     let garbage = dir.path().join("garbage.png");
@@ -408,6 +422,14 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "s_0001.obj: the surface has no area",
         ),
         (vec!["--style", "/no/style.png"], "/no/style.png"),
+        (
+            vec!["--mesh", needle.to_str().unwrap()],
+            "needle.obj: every triangle collapses once the vertices at one place",
+        ),
+        (
+            vec!["--mesh", specks.to_str().unwrap()],
+            "specks.obj: it fills about 0.01 of the 64² pixels of each view",
+        ),
         (
             vec!["--subdivide", "6"],
             "subdivide: 6 times would make about 12M vertices of the mesh's 2930, more than the \
@@ -1125,14 +1147,14 @@ fn bisected_triangles_keep_the_input_winding() {
 
 /// A mesh far from the origin beside its size (a cube moved 10⁵ away, whose 32-bit positions
 /// lie on a grid of 0.45% of it) is stylized with a warning in report.json naming the file, as
-/// is one of two cubes 10³ apart, which fill a speck of each view; the same cube at the origin
+/// is one of two cubes 25 apart, which fill 0.4% of each view; the same cube at the origin
 /// gets none.
 #[test]
 fn a_mesh_far_from_the_origin_is_warned_about() {
     use meshstyle_geom::io::{Format, write_mesh};
     let dir = tempfile::tempdir().unwrap();
     let config = quick_config(dir.path());
-    for (name, offset) in [("near", 0.0), ("far", 1e5), ("apart", 1e3)] {
+    for (name, offset) in [("near", 0.0), ("far", 1e5), ("apart", 25.0)] {
         let mut cube = meshstyle_geom::shapes::unit_cube();
         cube.positions.iter_mut().for_each(|p| p.x += offset);
         if name == "apart" {

@@ -522,6 +522,13 @@ fn prepare_input(
         .transpose()?;
     let welding = Welding::of(input);
     let welded = welding.mesh(input);
+    if welded.triangles.is_empty() {
+        bail!(
+            "{mesh_name}: every triangle collapses once the vertices at one place (within a \
+             millionth of its size) are welded: it is too thin beside its size to stylize"
+        );
+    }
+    check_not_speck(&welded, mesh_name, config.finest_render_size())?;
     let winding = Winding::of(&welded);
     let wound = winding.applied(&welded);
     let user_mask = user_mask.map(|m| welding.values(&m));
@@ -562,6 +569,25 @@ fn frame_fill(mesh: &Mesh) -> f64 {
     let framing = Framing::of(&mesh.positions);
     let side = 2.0 * f64::from(framing.radius) * (1.0 + f64::from(views::MARGIN));
     surface_area(mesh) / 4.0 / (side * side)
+}
+
+/// A mesh shown as fewer pixels than this at the finest level is refused: nothing can be
+/// carved in it, and steps in units of the views' radius would fling its vertices far (two
+/// Spots 10⁵ apart, each a speck, had vertices thrown 3,000 units).
+const MIN_SPECK_PIXELS: f64 = 4.0;
+
+/// Refuses `mesh` (`name` in the error) when it fills fewer than [`MIN_SPECK_PIXELS`] of the
+/// renders of `size` px.
+fn check_not_speck(mesh: &Mesh, name: &str, size: u32) -> Result<()> {
+    let pixels = frame_fill(mesh) * f64::from(size) * f64::from(size);
+    if pixels < MIN_SPECK_PIXELS {
+        bail!(
+            "{name}: it fills about {pixels:.2} of the {size}² pixels of each view at the \
+             finest level: its parts lie too far apart beside their size for anything to be \
+             carved; stylize the parts one at a time"
+        );
+    }
+    Ok(())
 }
 
 /// The warning for `mesh` when it fills so little of its views (Spot fills about 22%) that

@@ -30,8 +30,9 @@ use super::config::{Config, SequenceFraming};
 use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
-    HeldOut, MaskSource, Options, Session, check_surface, far_from_origin, load_checked_style,
-    load_mask, orientation_of, refinement_for, resolve_config, settle_subdivision, small_in_frame,
+    HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
+    load_checked_style, load_mask, orientation_of, refinement_for, resolve_config,
+    settle_subdivision, small_in_frame,
 };
 use crate::refine::{Refined, Refinement, RefinementRecord, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -537,6 +538,14 @@ impl Loaded {
         warnings
     }
 
+    /// Refuses a sequence with a frame asked for that fills a speck of its views
+    /// ([`check_not_speck`]).
+    fn check_not_specks(&self, size: u32) -> Result<()> {
+        self.range
+            .clone()
+            .try_for_each(|t| check_not_speck(&self.frames[t].mesh, &format!("frame {t}"), size))
+    }
+
     /// `warning`'s message for the first of the frames asked for that it warns about, saying
     /// how many it warns about.
     fn frames_warned(&self, warning: impl Fn(&Mesh) -> Option<String>) -> Option<String> {
@@ -790,6 +799,7 @@ fn stylize_sequence(
     let config = settle_subdivision(config, &style);
     let unchecked = resume && check_resumable(options, &config, &style_name)?;
     let loaded = Loaded::open(options, &config, range)?;
+    loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = loaded.warnings(&config);
     warnings.extend(
         unchecked
