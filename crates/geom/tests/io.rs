@@ -1224,7 +1224,11 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
         assert_eq!(mesh.colors.unwrap()[0], Vec3::X, "normalized {normalized}");
     }
     type Edit = fn(&mut serde_json::Value);
-    let cases: [(Edit, &str); 6] = [
+    let cases: [(Edit, &str); 7] = [
+        (
+            |j| j["accessors"][1]["count"] = 11.into(),
+            "a triangle list has 11 corners, not a whole number of triangles",
+        ),
         (
             |j| j["bufferViews"][0]["byteStride"] = 4.into(),
             "byte stride of 4",

@@ -471,6 +471,16 @@ where
             count,
         });
     }
+    if mode == Mode::Triangles && !indices.len().is_multiple_of(3) {
+        return Err(GeomError::parse(
+            path,
+            format!(
+                "a triangle list has {} corners, not a whole number of triangles (its last \
+                 would be lost)",
+                indices.len()
+            ),
+        ));
+    }
     Ok(Some(match mode {
         Mode::Triangles => indices
             .chunks_exact(3)
