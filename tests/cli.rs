@@ -392,12 +392,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::write(&needle, needle_text).unwrap();
     // Two unit cubes 10³ apart: specks in every view.
     let specks = dir.path().join("specks.obj");
-    let mut cubes = meshstyle_geom::shapes::unit_cube();
-    let far = cubes.positions.iter().map(|p| *p + glam::Vec3::X * 1e3);
-    let n = cubes.positions.len() as u32;
-    cubes.positions.extend(far.collect::<Vec<_>>());
-    let shifted: Vec<[u32; 3]> = cubes.triangles.iter().map(|t| t.map(|v| v + n)).collect();
-    cubes.triangles.extend(shifted);
+    let cubes = two_unit_cubes(1e3);
     meshstyle_geom::io::write_mesh(&specks, &cubes, meshstyle_geom::io::Format::Obj).unwrap();
     // 8192² px renders need some 100 GB on the CPU.
     let huge = dir.path().join("huge.toml");
@@ -1155,15 +1150,13 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
     let dir = tempfile::tempdir().unwrap();
     let config = quick_config(dir.path());
     for (name, offset) in [("near", 0.0), ("far", 1e5), ("apart", 25.0)] {
-        let mut cube = meshstyle_geom::shapes::unit_cube();
-        cube.positions.iter_mut().for_each(|p| p.x += offset);
-        if name == "apart" {
-            let n = cube.positions.len() as u32;
-            let near = meshstyle_geom::shapes::unit_cube();
-            cube.positions.extend(near.positions);
-            let shifted: Vec<[u32; 3]> = near.triangles.iter().map(|t| t.map(|v| v + n)).collect();
-            cube.triangles.extend(shifted);
-        }
+        let cube = if name == "apart" {
+            two_unit_cubes(offset)
+        } else {
+            let mut cube = meshstyle_geom::shapes::unit_cube();
+            cube.positions.iter_mut().for_each(|p| p.x += offset);
+            cube
+        };
         let input = dir.path().join(format!("{name}.obj"));
         write_mesh(&input, &cube, Format::Obj).unwrap();
         let out = dir.path().join(name);
@@ -1217,6 +1210,21 @@ fn a_mesh_is_stylized_alike_at_any_scale() {
     let (unit, large) = (relative_change(1.0), relative_change(1e6));
     assert!(unit > 0.0, "the run moved nothing");
     assert!((large / unit - 1.0).abs() < 0.05, "{large} against {unit}");
+}
+
+/// The unit cube and a copy of it `apart` units along x, as one mesh.
+fn two_unit_cubes(apart: f32) -> meshstyle_geom::Mesh {
+    let mut cubes = meshstyle_geom::shapes::unit_cube();
+    let n = cubes.positions.len() as u32;
+    let far: Vec<glam::Vec3> = cubes
+        .positions
+        .iter()
+        .map(|p| *p + glam::Vec3::X * apart)
+        .collect();
+    let shifted: Vec<[u32; 3]> = cubes.triangles.iter().map(|t| t.map(|v| v + n)).collect();
+    cubes.positions.extend(far);
+    cubes.triangles.extend(shifted);
+    cubes
 }
 
 /// A config under which a `tiny` run never finishes on its own: one level of a million
