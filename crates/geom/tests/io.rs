@@ -575,6 +575,83 @@ fn bad_obj_gives_clear_errors() {
     );
 }
 
+/// An ASCII PLY of the unit square's four corners (z = 0) with `elements` after the vertex
+/// element's header lines, or before them where `first`, and `body` after the vertices' lines.
+fn square_ply(elements: &str, body: &str, first: bool) -> Vec<u8> {
+    let vertex = "element vertex 4\nproperty float x\nproperty float y\nproperty float z\n";
+    let vertices = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n";
+    let (header, data) = if first {
+        (format!("{elements}{vertex}"), format!("{body}{vertices}"))
+    } else {
+        (format!("{vertex}{elements}"), format!("{vertices}{body}"))
+    };
+    format!("ply\nformat ascii 1.0\n{header}end_header\n{data}").into_bytes()
+}
+
+#[test]
+fn ply_faces_may_come_before_the_vertices() {
+    let face = "element face 1\nproperty list uchar int vertex_indices\n";
+    let before = io::ply::parse(
+        &square_ply(face, "4 0 1 2 3\n", true),
+        Path::new("first.ply"),
+    )
+    .expect("a face element before the vertex element is valid PLY");
+    let after = io::ply::parse(
+        &square_ply(face, "4 0 1 2 3\n", false),
+        Path::new("last.ply"),
+    )
+    .expect("the usual order");
+    assert_eq!(before.positions, after.positions);
+    assert_eq!(before.triangles, after.triangles);
+    assert_eq!(before.triangles.len(), 2);
+}
+
+#[test]
+fn ply_triangle_strips_read_as_triangles_wound_alike() {
+    let strips = "element tristrips 1\nproperty list int int vertex_indices\n";
+    // The square as the strip 0 1 3 2, then a restart and a strip of one repeated corner.
+    let mesh = io::ply::parse(
+        &square_ply(strips, "7 0 1 3 2 -1 2 2\n", false),
+        Path::new("strips.ply"),
+    )
+    .expect("a tristrips element reads");
+    assert_eq!(mesh.triangles, vec![[0, 1, 3], [3, 1, 2]]);
+    let area: f32 = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+            (b - a).cross(c - a).z / 2.0
+        })
+        .sum();
+    assert!(
+        (area - 1.0).abs() < 1e-6,
+        "signed area {area}: both triangles face +z"
+    );
+}
+
+#[test]
+fn concave_ply_faces_are_cut_without_overlap() {
+    // An L of three unit squares, as one hexagon starting next to its reflex corner (1, 1): a
+    // fan from there covers part of the missing square.
+    let ply = b"ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n\
+        element face 1\nproperty list uchar int vertex_indices\nend_header\n\
+        1 1 0\n1 2 0\n0 2 0\n0 0 0\n2 0 0\n2 1 0\n6 1 2 3 4 5 0\n";
+    let mesh = io::ply::parse(ply, Path::new("l.ply")).expect("an L-shaped face reads");
+    let unsigned: f32 = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+            (b - a).cross(c - a).length() / 2.0
+        })
+        .sum();
+    assert!(
+        (unsigned - 3.0).abs() < 1e-5,
+        "the L's triangles cover {unsigned}, not 3"
+    );
+}
+
 #[test]
 fn bad_ply_gives_clear_errors() {
     expect_message(
@@ -584,8 +661,15 @@ fn bad_ply_gives_clear_errors() {
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
         "range.ply",
-        |e| matches!(e, GeomError::IndexOutOfRange { index: 7, .. }),
+        |e| {
+            e.to_string()
+                .contains("face 0 refers to vertex 7, but there are only 3 vertices")
+        },
     );
+    expect_message(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement tristrips 1\n\
+          property list int int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2 3\n",
+        "strip_range.ply", "tristrips entry 0 refers to vertex 3, but there are only 3 vertices");
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n",

@@ -3,8 +3,9 @@
 //! The `vertex` element gives positions (`x y z`), colours (`red green blue` and an `alpha`
 //! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`)
 //! and every other scalar property as a named attribute; the `face` element's
-//! `vertex_indices` (or `vertex_index`) list gives polygons, fan-triangulated. Other elements
-//! are read past and ignored.
+//! `vertex_indices` (or `vertex_index`) list gives polygons, cut into triangles by
+//! [`crate::polygon::triangulate`], and a `tristrips` element's lists give triangle strips.
+//! The elements may come in any order; others are read past and ignored.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -308,10 +309,11 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         encoding: header.encoding,
         path,
     };
-    let (mut columns, triangles) = read_body(&header, &mut reader)?;
+    let (mut columns, faces) = read_body(&header, &mut reader)?;
     reader.check_end()?;
     let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
+    let triangles = faces.triangles(&positions);
     let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
     if let Some(colors) = &mut colors {
         crate::mesh::unit_colours(colors);
@@ -343,19 +345,70 @@ const ALPHA: &str = "alpha";
 /// The vertex element's scalar properties by name: their type and values.
 type Columns = BTreeMap<String, (Scalar, Vec<f32>)>;
 
-/// Every element's entries in order: the vertex element's scalar properties as columns and
-/// the face element's vertex index lists, fan-triangulated; everything else is read past.
-fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Vec<[u32; 3]>)> {
+/// The polygons of a PLY body: the `face` element's vertex index lists, and the `tristrips`
+/// element's strips (−1 ends a strip), each index checked against the vertex count.
+#[derive(Default)]
+struct Faces {
+    /// Every polygon's corners, one after another.
+    corners: Vec<u32>,
+    /// Where each polygon's corners end in `corners`.
+    ends: Vec<usize>,
+    /// Triangles read off the strips, wound as the strips alternate.
+    strip_triangles: Vec<[u32; 3]>,
+}
+
+impl Faces {
+    /// The triangles of every polygon ([`crate::polygon::triangulate`]: a fan for a convex one,
+    /// ear clipping for a concave one), then those of the strips.
+    fn triangles(&self, positions: &[Vec3]) -> Vec<[u32; 3]> {
+        let mut triangles = Vec::with_capacity(self.ends.len() + self.strip_triangles.len());
+        let mut start = 0;
+        for &end in &self.ends {
+            let corners = &self.corners[start..end];
+            if corners.len() == 3 {
+                triangles.push([corners[0], corners[1], corners[2]]);
+            } else {
+                triangles.extend(crate::polygon::triangulate(positions, corners));
+            }
+            start = end;
+        }
+        triangles.extend_from_slice(&self.strip_triangles);
+        triangles
+    }
+}
+
+/// The triangles of one triangle strip v₀ v₁ v₂ …: (vᵢ, vᵢ₊₁, vᵢ₊₂), every second one turned
+/// over so that all are wound alike; those with a repeated corner (strips are stitched
+/// together with them) are left out.
+fn strip_triangles(strip: &[u32], out: &mut Vec<[u32; 3]>) {
+    for (i, w) in strip.windows(3).enumerate() {
+        let triangle = if i % 2 == 0 {
+            [w[0], w[1], w[2]]
+        } else {
+            [w[1], w[0], w[2]]
+        };
+        if triangle[0] != triangle[1] && triangle[1] != triangle[2] && triangle[0] != triangle[2] {
+            out.push(triangle);
+        }
+    }
+}
+
+/// Every element's entries in order: the vertex element's scalar properties as columns, the
+/// face element's vertex index lists and the tristrips element's strips; everything else is
+/// read past. The elements may come in any order.
+fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces)> {
     // No element can have more entries than the body has bytes: cap allocations by that.
     let body_bytes = reader.bytes.len();
+    let vertex_count = header
+        .elements
+        .iter()
+        .find(|e| e.name == "vertex")
+        .map_or(0, |e| e.count);
     let mut columns = Columns::new();
-    let mut vertex_count = 0;
-    let mut triangles = Vec::new();
+    let mut faces = Faces::default();
     for element in &header.elements {
         let is_vertex = element.name == "vertex";
-        let is_face = element.name == "face";
         if is_vertex {
-            vertex_count = element.count;
             for property in &element.properties {
                 if let Property::Scalar { name, ty } = property {
                     let values = Vec::with_capacity(element.count.min(body_bytes));
@@ -363,7 +416,7 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Vec<[
                 }
             }
         }
-        for face_index in 0..element.count {
+        for entry in 0..element.count {
             for property in &element.properties {
                 match property {
                     Property::Scalar { name, ty } => {
@@ -374,61 +427,91 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Vec<[
                     }
                     Property::List { name, count, item } => {
                         let n = reader.read_count(*count)?;
-                        if is_face && (name == "vertex_indices" || name == "vertex_index") {
-                            let face = (face_index, triangles.len());
-                            let corners = read_corners(reader, n, *item, vertex_count, face)?;
-                            triangles.extend(
-                                (1..n - 1).map(|k| [corners[0], corners[k], corners[k + 1]]),
-                            );
-                        } else {
-                            for _ in 0..n {
-                                reader.read(*item)?;
-                            }
+                        let indices = name == "vertex_indices" || name == "vertex_index";
+                        let list = ListRead {
+                            n,
+                            item: *item,
+                            vertex_count,
+                            entry,
+                        };
+                        match element.name.as_str() {
+                            "face" if indices => read_face(reader, list, &mut faces)?,
+                            "tristrips" if indices => read_strip(reader, list, &mut faces)?,
+                            _ => (0..n).try_for_each(|_| reader.read(*item).map(drop))?,
                         }
                     }
                 }
             }
         }
     }
-    Ok((columns, triangles))
+    Ok((columns, faces))
 }
 
-/// A face's `n` vertex indices of type `item`, each checked to be a whole number below
-/// `vertex_count`, and at least 3 of them; `face` is (the face's index, the triangles so far)
-/// for errors.
-fn read_corners(
-    reader: &mut BodyReader,
+/// One vertex index list to read: its length and item type, the vertex count its indices must
+/// stay below, and its entry's index in its element (for errors).
+#[derive(Clone, Copy)]
+struct ListRead {
     n: usize,
     item: Scalar,
     vertex_count: usize,
-    (face_index, triangle): (usize, usize),
-) -> Result<Vec<u32>> {
-    let mut corners = Vec::with_capacity(n.min(reader.bytes.len()));
-    for _ in 0..n {
-        let v = reader.read(item)?;
-        if v.fract() != 0.0 {
-            return Err(GeomError::parse(
-                reader.path,
-                format!("face {face_index} has the vertex index {v}, not a whole number"),
-            ));
-        }
-        if v < 0.0 || v >= vertex_count as f64 {
-            return Err(GeomError::IndexOutOfRange {
-                path: reader.path.into(),
-                triangle,
-                index: v as i64,
-                count: vertex_count,
-            });
-        }
-        corners.push(v as u32);
+    entry: usize,
+}
+
+/// A face's vertex indices (at least 3) appended to `faces` as one polygon.
+fn read_face(reader: &mut BodyReader, list: ListRead, faces: &mut Faces) -> Result<()> {
+    for _ in 0..list.n {
+        let v = reader.read(list.item)?;
+        faces.corners.push(checked_index(reader, v, list, "face")?);
     }
-    if n < 3 {
+    if list.n < 3 {
         return Err(GeomError::parse(
             reader.path,
-            format!("face {face_index} has {n} corners; a face needs at least 3"),
+            format!(
+                "face {} has {} corners; a face needs at least 3",
+                list.entry, list.n
+            ),
         ));
     }
-    Ok(corners)
+    faces.ends.push(faces.corners.len());
+    Ok(())
+}
+
+/// A tristrips entry's indices, −1 ending one strip and starting the next, as triangles.
+fn read_strip(reader: &mut BodyReader, list: ListRead, faces: &mut Faces) -> Result<()> {
+    let mut strip = Vec::new();
+    for _ in 0..list.n {
+        let v = reader.read(list.item)?;
+        if v == -1.0 {
+            strip_triangles(&strip, &mut faces.strip_triangles);
+            strip.clear();
+        } else {
+            strip.push(checked_index(reader, v, list, "tristrips entry")?);
+        }
+    }
+    strip_triangles(&strip, &mut faces.strip_triangles);
+    Ok(())
+}
+
+/// `v`, read from an entry of `what` ("face"), as a vertex index: a whole number below the
+/// vertex count.
+fn checked_index(reader: &BodyReader, v: f64, list: ListRead, what: &str) -> Result<u32> {
+    let entry = list.entry;
+    if v.fract() != 0.0 {
+        return Err(GeomError::parse(
+            reader.path,
+            format!("{what} {entry} has the vertex index {v}, not a whole number"),
+        ));
+    }
+    if v < 0.0 || v >= list.vertex_count as f64 {
+        return Err(GeomError::parse(
+            reader.path,
+            format!(
+                "{what} {entry} refers to vertex {v}, but there are only {} vertices",
+                list.vertex_count
+            ),
+        ));
+    }
+    Ok(v as u32)
 }
 
 /// The three columns `names` as vectors (removed from `columns`), scaled to [0, 1] by their
