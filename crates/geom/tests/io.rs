@@ -1349,6 +1349,85 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
     }
 }
 
+/// A base64 data URI of `floats`, little-endian, for a buffer a test adds to a glTF.
+fn float_buffer_uri(floats: &[f32]) -> String {
+    use base64::Engine as _;
+    let bytes: Vec<u8> = floats.iter().flat_map(|f| f.to_le_bytes()).collect();
+    format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(bytes)
+    )
+}
+
+/// Node transforms that cannot pose a mesh are errors naming the node or keyframe: a zero
+/// quaternion (it gave NaN positions when animated), a zero scale along an axis in a still
+/// scene (it gave "no triangles", or a flat sheet). A rotation slightly off unit is normalised
+/// (glTF 2.0 §3.5.3), rather than scaling the mesh.
+#[test]
+fn gltf_transforms_that_cannot_pose_a_mesh_are_errors_naming_the_node() {
+    let path = Path::new("tetra.gltf");
+    let still = |bytes: &[u8]| match io::gltf::parse(bytes, path, Sampling::Keyframes).unwrap() {
+        io::gltf::GltfContent::Still(mesh) => mesh,
+        _ => panic!("a still mesh"),
+    };
+    // A half turn about z, its quaternion twice unit length.
+    let turned = still(&tetrahedron_gltf(|j| {
+        j["nodes"][0]["rotation"] = serde_json::json!([0.0, 0.0, 2.0, 0.0])
+    }));
+    let x = turned.positions.iter().find(|p| p.x.abs() > 0.5).unwrap();
+    assert!((*x - Vec3::new(-1.0, 0.0, 0.0)).length() < 1e-6, "{x}");
+    type Edit = fn(&mut serde_json::Value);
+    let zero_keys: Edit = |j| {
+        j["buffers"].as_array_mut().unwrap().push(serde_json::json!(
+            {"byteLength": 40, "uri": float_buffer_uri(&[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])}
+        ));
+        let views = j["bufferViews"].as_array_mut().unwrap();
+        views.push(serde_json::json!({"buffer": 1, "byteOffset": 0, "byteLength": 8}));
+        views.push(serde_json::json!({"buffer": 1, "byteOffset": 8, "byteLength": 32}));
+        let accessors = j["accessors"].as_array_mut().unwrap();
+        accessors.push(serde_json::json!(
+            {"bufferView": 3, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0], "max": [1.0]}
+        ));
+        accessors.push(
+            serde_json::json!({"bufferView": 4, "componentType": 5126, "count": 2, "type": "VEC4"}),
+        );
+        j["animations"] = serde_json::json!([{
+            "samplers": [{"input": 2, "output": 3}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}]
+        }]);
+    };
+    let cases: [(Edit, &str); 4] = [
+        (
+            |j| j["nodes"][0]["rotation"] = serde_json::json!([0.0, 0.0, 0.0, 0.0]),
+            "node 0: its rotation (0, 0, 0, 0) is not a unit quaternion",
+        ),
+        (
+            |j| j["nodes"][0]["scale"] = serde_json::json!([1.0, 1.0, 0.0]),
+            "node 0's transform (its scale is (1, 1, 0), with its parents') flattens its mesh",
+        ),
+        (
+            |j| {
+                j["nodes"] =
+                    serde_json::json!([{"children": [1], "scale": [0.0, 0.0, 0.0]}, {"mesh": 0}]);
+                j["scenes"][0]["nodes"] = serde_json::json!([0]);
+            },
+            "node 1's transform (its scale is (1, 1, 1), with its parents') flattens its mesh",
+        ),
+        (
+            zero_keys,
+            "animation 0 channel 0: keyframe 1: its rotation (0, 0, 0, 0) is not a unit quaternion",
+        ),
+    ];
+    for (edit, problem) in cases {
+        gltf_error(
+            &tetrahedron_gltf(edit),
+            "tetra.gltf",
+            Sampling::Keyframes,
+            problem,
+        );
+    }
+}
+
 /// Text readers: a UTF-8 byte-order mark is skipped (it used to hide the first OBJ vertex and
 /// shift every face onto the wrong vertices); "end_header" in a PLY comment does not end the
 /// header; a binary PLY may end in zero padding.

@@ -232,6 +232,9 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
     let times = sample_times(&channels, sampling).map_err(error)?;
     check_posed_size(&primitives, times.len()).map_err(error)?;
     let base = base_states(document);
+    if channels.is_empty() {
+        check_still_transforms(&primitives, &base, &parent).map_err(error)?;
+    }
     let frames = times
         .iter()
         .map(|&t| {
@@ -306,7 +309,8 @@ fn base_states(document: &gltf::Document) -> Vec<NodeState> {
                 .unwrap_or_default();
             NodeState {
                 translation: Vec3::from(t),
-                rotation: Quat::from_array(r),
+                // Checked non-zero (`gltf_check::check_rotation`); exporters round off unit.
+                rotation: Quat::from_array(r).normalize(),
                 scale: Vec3::from(s),
                 weights,
             }
@@ -552,6 +556,18 @@ fn read_channel<'a>(
     if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
         return Err(bad("keyframe times are not increasing"));
     }
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(bad("a keyframe value is not finite"));
+    }
+    if channel.target().property() == Property::Rotation {
+        // A cubic spline's keys are (in-tangent, value, out-tangent): only values are rotations.
+        let value = usize::from(per_key == 3);
+        for (key, chunk) in values.chunks_exact(width * per_key).enumerate() {
+            let q = &chunk[value * width..(value + 1) * width];
+            super::gltf_check::check_rotation([q[0], q[1], q[2], q[3]])
+                .map_err(|m| bad(&format!("keyframe {key}: {m}")))?;
+        }
+    }
     Ok(Some(Channel {
         node: channel.target().node().index(),
         property: channel.target().property(),
@@ -674,6 +690,29 @@ fn pose(
     mesh.colors = with_colors.then_some(colors);
     mesh.attributes = attributes.into_mesh_attributes();
     Ok(mesh)
+}
+
+/// Refuses a still scene where a node's transform (with its ancestors') flattens its mesh:
+/// a zero scale along an axis leaves no solid shape to stylize. An animation may scale a node
+/// to zero for a while (to hide it), so only still scenes are checked.
+fn check_still_transforms(
+    primitives: &[Primitive],
+    state: &[NodeState],
+    parent: &[Option<usize>],
+) -> std::result::Result<(), String> {
+    for primitive in primitives {
+        let m = global_matrix(state, parent, primitive.node).as_dmat4();
+        // In f64: a legitimately tiny mesh's determinant does not underflow to zero.
+        if m.determinant() == 0.0 {
+            let [x, y, z] = state[primitive.node].scale.to_array();
+            return Err(format!(
+                "node {}'s transform (its scale is ({x}, {y}, {z}), with its parents') flattens \
+                 its mesh to zero thickness along an axis",
+                primitive.node
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The node's global transform: its local matrix under its ancestors' (glTF 2.0 §3.5.3).

@@ -29,6 +29,10 @@ pub fn check_document(
     for accessor in document.accessors() {
         check_bounds(&accessor)?;
     }
+    for node in document.nodes() {
+        let (_, rotation, _) = node.transform().decomposed();
+        check_rotation(rotation).map_err(|m| format!("node {}: {m}", node.index()))?;
+    }
     for node in nodes {
         if let Some(mesh) = node.mesh() {
             for primitive in mesh.primitives() {
@@ -53,6 +57,20 @@ pub fn check_document(
         }
     }
     Ok(())
+}
+
+/// Whether `q` (x, y, z, w) can be a rotation once normalised: finite and not zero (glTF 2.0
+/// §3.5.3 asks for a unit quaternion; zero has no direction to normalise to).
+pub fn check_rotation(q: [f32; 4]) -> Result<(), String> {
+    let norm = q.iter().map(|c| c * c).sum::<f32>().sqrt();
+    if norm.is_finite() && norm > 0.0 {
+        Ok(())
+    } else {
+        let [x, y, z, w] = q;
+        Err(format!(
+            "its rotation ({x}, {y}, {z}, {w}) is not a unit quaternion"
+        ))
+    }
 }
 
 /// Whether a channel's keyframe times and values have the types the reader takes (glTF 2.0
