@@ -1182,6 +1182,39 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
     }
 }
 
+/// An output format that has no place for the input's attributes says so before the run
+/// (they were dropped silently); PLY keeps them, and is not warned about.
+#[test]
+fn attributes_the_output_format_cannot_hold_are_warned_about() {
+    use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let mut cube = meshstyle_geom::shapes::unit_cube();
+    let heat = (0..cube.vertex_count()).map(|i| i as f32 / 8.0).collect();
+    cube.attributes.insert("heat".into(), heat);
+    let input = dir.path().join("cube.ply");
+    write_mesh(&input, &cube, Format::Ply).unwrap();
+    for (format, warned) in [("obj", true), ("ply", false)] {
+        let out = dir.path().join(format);
+        let stderr = stylize_tiny(
+            input.to_str().unwrap(),
+            &config,
+            &out,
+            &["--format", format],
+        );
+        let warning = "cube.ply: the output format, OBJ, has no place for its heat";
+        assert_eq!(stderr.contains(warning), warned, "{format}: {stderr}");
+        if format == "ply" {
+            let written = read_mesh(&out.join("cube_stylized.ply")).unwrap();
+            assert!(
+                written.attributes.contains_key("heat"),
+                "{:?}",
+                written.attributes.keys()
+            );
+        }
+    }
+}
+
 /// The result does not depend on the mesh's units: Spot scaled by 10⁶ moves as far, relative
 /// to its size, as Spot itself (AdamW's ε is in units of the bounding radius; at an absolute
 /// 1e-8 the steps of a mesh 10⁵ across were 7 times shorter, and 10⁸ across none at all).

@@ -325,20 +325,34 @@ fn stl_garbage_attribute_words_are_not_colours() {
     );
 }
 
+/// glTF keeps positions, triangles, colours and every attribute (as custom `_NAME` ones: a
+/// scalar, and a triple `dir_x dir_y dir_z` as one vector); only the velocities are left out,
+/// as `Format::unwritten` says.
 #[test]
 fn gltf_and_glb_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let mut mesh = sample_mesh();
-    mesh.velocities = None;
-    mesh.attributes.clear();
+    let mut rng = TestRng(11);
+    for axis in ["x", "y", "z"] {
+        let values = (0..mesh.vertex_count()).map(|_| rng.next_f32()).collect();
+        mesh.attributes.insert(format!("dir_{axis}"), values);
+    }
     for format in [Format::Gltf, Format::Glb] {
+        assert_eq!(format.unwritten(&mesh), ["velocities"], "{format:?}");
         let path = dir.path().join(format!("m.{}", format.extension()));
         write_mesh(&path, &mesh, format).unwrap();
         let back = read_mesh(&path).unwrap();
         assert_eq!(back.positions, mesh.positions, "{format:?}");
         assert_eq!(back.triangles, mesh.triangles, "{format:?}");
         assert_eq!(back.colors, mesh.colors, "{format:?}");
+        assert_eq!(back.attributes, mesh.attributes, "{format:?}");
+        assert_eq!(back.velocities, None, "{format:?}");
     }
+    for format in [Format::Obj, Format::Off, Format::Stl] {
+        let names = ["velocities", "dir_x", "dir_y", "dir_z", "mask"];
+        assert_eq!(format.unwritten(&mesh), names, "{format:?}");
+    }
+    assert!(Format::Ply.unwritten(&mesh).is_empty());
 }
 
 #[test]

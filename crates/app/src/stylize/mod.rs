@@ -777,11 +777,25 @@ fn dropped_triangles_warning(lost: usize) -> String {
     )
 }
 
-/// What the user is told about the input before the run goes on, told through `progress`.
+/// The warning for what of `mesh` the output `format` cannot hold ([`Format::unwritten`]).
+fn unwritten_warning(mesh: &Mesh, format: Format) -> Option<String> {
+    let unwritten = format.unwritten(mesh);
+    (!unwritten.is_empty()).then(|| {
+        format!(
+            "the output format, {}, has no place for its {}: the output leaves them out \
+             (--format ply keeps them)",
+            format.extension().to_ascii_uppercase(),
+            unwritten.join(", ")
+        )
+    })
+}
+
+/// What the user is told about the input before the run goes on, told through `progress`;
+/// `format` is the output's.
 fn input_warnings(
     input: &Mesh,
     prepared: &Prepared,
-    mesh_name: &str,
+    (mesh_name, format): (&str, Format),
     config: &Config,
     progress: &dyn Progress,
 ) -> Vec<String> {
@@ -792,6 +806,7 @@ fn input_warnings(
         .into_iter()
         .chain(small)
         .chain(dropped)
+        .chain(unwritten_warning(input, format))
         .map(|warning| format!("{mesh_name}: {warning}"))
         .collect();
     warnings
@@ -817,7 +832,8 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
-    let warnings = input_warnings(&input, &prepared, &mesh_name, &config, progress);
+    let named = (mesh_name.as_str(), format);
+    let warnings = input_warnings(&input, &prepared, named, &config, progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;

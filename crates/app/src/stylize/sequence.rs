@@ -520,6 +520,7 @@ impl Loaded {
             ));
         }
         warnings.extend(self.welding_warnings());
+        warnings.extend(self.frames_warned(|mesh| super::unwritten_warning(mesh, self.format)));
         let small = match config.sequence_framing {
             SequenceFraming::Shot => {
                 small_frames(&self.frames, self.range.clone(), &self.framing, size)

@@ -1,5 +1,6 @@
-//! Writing glTF 2.0: one still mesh (positions, area-weighted normals, `COLOR_0`, indices) as
-//! `.gltf` with an embedded buffer or as `.glb`, and a vertex-animated sequence as `.glb`.
+//! Writing glTF 2.0: one still mesh (positions, area-weighted normals, `COLOR_0`, indices, and
+//! its other attributes as custom `_NAME` ones) as `.gltf` with an embedded buffer or as
+//! `.glb`, and a vertex-animated sequence as `.glb`.
 //!
 //! glTF animates node transforms and morph-target weights, not vertices, so a sequence of
 //! frames with one topology is stored as morph targets: frame 0 is the base mesh, frame k ≥ 1
@@ -64,7 +65,7 @@ impl Buffers {
         self.push(&bytes, Some(ARRAY_BUFFER), accessor)
     }
 
-    /// Float scalars (animation inputs and outputs), with their bounds when `bounds`.
+    /// Float scalars (animation inputs and outputs, custom attributes), with their bounds when `bounds`.
     fn scalars(&mut self, values: &[f32], bounds: bool) -> usize {
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut accessor = json!({"componentType": FLOAT, "count": values.len(), "type": "SCALAR"});
@@ -98,8 +99,33 @@ impl Buffers {
         if let Some(colors) = &mesh.colors {
             attributes["COLOR_0"] = self.vec3s(colors, false).into();
         }
+        for (name, accessor) in self.custom_attributes(mesh) {
+            attributes[format!("_{name}")] = accessor.into();
+        }
         json!({"attributes": attributes, "indices": self.indices(&mesh.triangles),
                "mode": TRIANGLES})
+    }
+
+    /// `mesh`'s other attributes as custom ones (glTF 2.0 §3.7.2.1), the way the reader takes
+    /// them back: each triple `NAME_x NAME_y NAME_z` as a VEC3 `NAME` (a direction, which a
+    /// reader turns with its node), every other attribute as a SCALAR; (name, accessor) pairs.
+    fn custom_attributes(&mut self, mesh: &Mesh) -> Vec<(String, usize)> {
+        let attributes = &mesh.attributes;
+        let component = |name: &str, axis: &str| attributes.get(&format!("{name}_{axis}"));
+        let mut written = Vec::new();
+        for (name, values) in attributes {
+            if let Some(stem) = name.strip_suffix("_x")
+                && let (Some(y), Some(z)) = (component(stem, "y"), component(stem, "z"))
+            {
+                let vectors: Vec<Vec3> = (0..values.len())
+                    .map(|i| Vec3::new(values[i], y[i], z[i]))
+                    .collect();
+                written.push((stem.to_string(), self.vec3s(&vectors, false)));
+            } else if !is_vector_component(name, |n| attributes.contains_key(n)) {
+                written.push((name.clone(), self.scalars(values, false)));
+            }
+        }
+        written
     }
 }
 
@@ -179,6 +205,15 @@ fn check_animation(frames: &[Mesh], times: &[f32]) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// Whether `name` is the `_y` or `_z` of a triple `NAME_x NAME_y NAME_z` of attributes that
+/// `has` names, written as one vector.
+fn is_vector_component(name: &str, has: impl Fn(&str) -> bool) -> bool {
+    ["_y", "_z"].iter().any(|axis| {
+        name.strip_suffix(axis)
+            .is_some_and(|stem| ["x", "y", "z"].iter().all(|a| has(&format!("{stem}_{a}"))))
+    })
 }
 
 fn difference(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {

@@ -58,6 +58,19 @@ impl Format {
         }
     }
 
+    /// What of `mesh` this format does not write: its velocities and attributes, by name,
+    /// where the format has no place for them (PLY writes everything; glTF all but the
+    /// velocities, the attributes as custom `_NAME` ones).
+    pub fn unwritten(self, mesh: &Mesh) -> Vec<String> {
+        let velocities = mesh.velocities.as_ref().map(|_| "velocities".to_string());
+        let attributes = mesh.attributes.keys().cloned();
+        match self {
+            Self::Ply => Vec::new(),
+            Self::Gltf | Self::Glb => velocities.into_iter().collect(),
+            Self::Obj | Self::Off | Self::Stl => velocities.into_iter().chain(attributes).collect(),
+        }
+    }
+
     /// The usual file extension.
     pub fn extension(self) -> &'static str {
         match self {
