@@ -143,6 +143,7 @@ fn bad_input_fails_with_a_message_naming_the_file() {
         ("/no/such/file.obj", "/no/such/file.obj"),
         ("mesh.3ds", "unsupported mesh format"),
         ("/no/such/dir/frame_%04d.obj", "/no/such/dir"),
+        ("/", "/: a folder, not a mesh file"),
     ] {
         let out = meshstyle(&["info", spec]);
         assert!(!out.status.success(), "{spec} should fail");
@@ -406,6 +407,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     std::fs::copy(&spot, dir.path().join("s_0000.obj")).unwrap();
     let point_mesh = dir.path().join("s_0001.obj");
     let frames = dir.path().join("s_%04d.obj");
+    let folder = dir.path().to_str().unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
         (
@@ -468,8 +470,14 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
         (
             vec!["--weights", "/no/weights.safetensors"],
-            "/no/weights.safetensors",
+            "cannot read the VGG16 weights /no/weights.safetensors",
         ),
+        // A folder where a file belongs says which file it should be.
+        (
+            vec!["--mesh", folder],
+            "a folder, not a mesh file; name the frames of a sequence in it by a pattern",
+        ),
+        (vec!["--mask", folder], "cannot read the mask file"),
     ];
     for (extra, expected) in cases {
         assert_fails_before_work(&out, &extra, expected);

@@ -74,7 +74,8 @@ fn shortened(text: &str) -> String {
 /// A user mask from a text file: one weight per line in vertex order (blank lines and `#`
 /// comments ignored), each in [0, 1]; it must have exactly `vertex_count` values.
 pub fn from_text_file(path: &Path, vertex_count: usize) -> Result<Vec<f32>> {
-    let bytes = std::fs::read(path).map_err(|e| GeomError::io(path, e))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| GeomError::parse(path, format!("cannot read the mask file: {e}")))?;
     let text = String::from_utf8_lossy(crate::io::without_bom(&bytes));
     let mut weights = Vec::with_capacity(vertex_count);
     for (index, line) in text.lines().enumerate() {

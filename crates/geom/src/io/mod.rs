@@ -129,6 +129,13 @@ pub(crate) fn text_lines(text: &str) -> Box<dyn Iterator<Item = &str> + '_> {
 
 /// Reads one file: a mesh, or a sequence where the file is an animated glTF.
 pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
+    if path.is_dir() {
+        return Err(GeomError::parse(
+            path,
+            "a folder, not a mesh file; name the frames of a sequence in it by a pattern \
+             (DIR/*.obj, DIR/frame_%04d.ply)",
+        ));
+    }
     let format = Format::from_path(path)?;
     let bytes = read_bytes(path)?;
     Ok(match format {

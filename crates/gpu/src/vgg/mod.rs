@@ -49,7 +49,7 @@ pub enum WeightsError {
         source_name: String,
         message: String,
     },
-    #[error("{}: {source}", path.display())]
+    #[error("cannot read the VGG16 weights {}: {source}", path.display())]
     Io {
         path: std::path::PathBuf,
         source: std::io::Error,
