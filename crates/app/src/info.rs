@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 
 use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
-use meshstyle_geom::measure::{enclosed_volume, surface_area};
+use meshstyle_geom::measure::{closed_volume, surface_area};
 use meshstyle_geom::mesh::Mesh;
 use meshstyle_geom::stats::MeshStats;
 
@@ -29,7 +29,8 @@ pub struct FrameSummary {
     pub vertices: usize,
     pub triangles: usize,
     pub area: f64,
-    pub volume: f64,
+    /// `None` for an open surface ([`MeshStats::volume`]).
+    pub volume: Option<f64>,
 }
 
 impl FrameSummary {
@@ -38,7 +39,7 @@ impl FrameSummary {
             vertices: mesh.positions.len(),
             triangles: mesh.triangles.len(),
             area: surface_area(mesh),
-            volume: enclosed_volume(mesh),
+            volume: closed_volume(mesh),
         }
     }
 }
@@ -128,7 +129,11 @@ impl InfoReport {
         line("bbox min", v3(s.bbox_min));
         line("bbox max", v3(s.bbox_max));
         line("area", significant(s.area));
-        line("volume", significant(s.volume));
+        let volume = s.volume.map_or_else(
+            || "none (an open surface: what it would hold depends on where it lies)".into(),
+            significant,
+        );
+        line("volume", volume);
         if let Some(frames) = &self.per_frame {
             let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| {
                 (lo.min(f.vertices), hi.max(f.vertices))

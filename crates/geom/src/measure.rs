@@ -74,6 +74,15 @@ pub fn enclosed_volume(mesh: &Mesh) -> f64 {
     signed_volume(&mesh.positions, &mesh.triangles)
 }
 
+/// [`enclosed_volume`] of a closed surface; `None` where some edge has one triangle, and the
+/// sum depends on where the surface lies (a unit square gives 0 at z = 0, 1/3 at z = 1).
+pub fn closed_volume(mesh: &Mesh) -> Option<f64> {
+    let open = crate::topology::edges(&mesh.triangles)
+        .iter()
+        .any(|e| e.is_boundary());
+    (!open).then(|| enclosed_volume(mesh))
+}
+
 /// [`enclosed_volume`] of `positions` with `triangles`.
 pub fn signed_volume(positions: &[Vec3], triangles: &[[u32; 3]]) -> f64 {
     let centre = working_centre(positions);

@@ -1,6 +1,6 @@
 //! The summary `meshstyle info` prints: counts, defects and measures of one mesh.
 
-use crate::measure::{bounding_box, enclosed_volume, surface_area};
+use crate::measure::{bounding_box, closed_volume, surface_area};
 use crate::mesh::Mesh;
 use crate::topology::{connected_components, degenerate_triangles, duplicate_vertex_count, edges};
 
@@ -24,8 +24,9 @@ pub struct MeshStats {
     pub bbox_min: [f32; 3],
     pub bbox_max: [f32; 3],
     pub area: f64,
-    /// Signed enclosed volume (divergence theorem); meaningful for closed surfaces.
-    pub volume: f64,
+    /// Signed enclosed volume (divergence theorem); `None` for an open surface
+    /// ([`closed_volume`]).
+    pub volume: Option<f64>,
 }
 
 impl MeshStats {
@@ -46,7 +47,7 @@ impl MeshStats {
             bbox_min: lo.to_array(),
             bbox_max: hi.to_array(),
             area: surface_area(mesh),
-            volume: enclosed_volume(mesh),
+            volume: closed_volume(mesh),
         }
     }
 }

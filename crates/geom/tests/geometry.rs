@@ -329,9 +329,37 @@ fn torus_is_closed_outward_and_has_the_right_volume() {
     let expected = 2.0 * std::f64::consts::PI.powi(2) * 0.09;
     // The inscribed polygonal torus falls short by O(1/n²): 0.2% here.
     assert!(
-        (stats.volume - expected).abs() / expected < 5e-3,
-        "volume {}",
+        (stats.volume.unwrap() - expected).abs() / expected < 5e-3,
+        "volume {:?}",
         stats.volume
+    );
+}
+
+/// An open surface has no volume to report: the divergence-theorem sum of a unit square
+/// depends on where it lies (0 at z = 0, 1/3 at z = 1); a closed one's does not.
+#[test]
+fn only_a_closed_surface_has_a_volume() {
+    use meshstyle_geom::stats::MeshStats;
+    let square = |z: f32| Mesh {
+        positions: vec![
+            Vec3::new(0.0, 0.0, z),
+            Vec3::new(1.0, 0.0, z),
+            Vec3::new(1.0, 1.0, z),
+            Vec3::new(0.0, 1.0, z),
+        ],
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+        ..Mesh::default()
+    };
+    for z in [0.0, 1.0] {
+        assert_eq!(MeshStats::of(&square(z)).volume, None, "z = {z}");
+    }
+    let mut cube = shapes::unit_cube();
+    let volume = MeshStats::of(&cube).volume.unwrap();
+    cube.positions.iter_mut().for_each(|p| p.z += 5.0);
+    let moved = MeshStats::of(&cube).volume.unwrap();
+    assert!(
+        (volume - 1.0).abs() < 1e-9 && (moved - 1.0).abs() < 1e-6,
+        "{volume} {moved}"
     );
 }
 

@@ -910,7 +910,7 @@ fn real_files_have_the_documented_counts() {
             (1, 0, 0),
             "{file}"
         );
-        assert!(stats.volume > 0.0, "{file} is outward oriented");
+        assert!(stats.volume.unwrap() > 0.0, "{file} is outward oriented");
     }
     let cloth = load_sequence(
         &asset("sequences/cloth_drape/cloth_%04d.obj")
