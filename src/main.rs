@@ -609,6 +609,7 @@ mod viewer {
 
 fn main() -> ExitCode {
     keep_freed_memory();
+    give_drivers_a_runtime_dir();
     let cli = Cli::parse();
     handle_interrupts(matches!(cli.command, Command::Stylize(_)));
     match run(cli) {
@@ -665,6 +666,36 @@ fn keep_freed_memory() {
 
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn keep_freed_memory() {}
+
+/// Mesa's Vulkan driver looks for a Wayland display in `$XDG_RUNTIME_DIR`; where the variable
+/// is unset or not an absolute path (no login session: CI, Slurm nodes, containers, cron),
+/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice
+/// before meshstyle says anything. Such a process gets a folder of its own instead,
+/// `$TMPDIR/meshstyle-runtime-UID`, private as the XDG base directory specification asks
+/// (owned by the user, mode 0700, not a link): no display is found in it, quietly. A folder of
+/// that name that is not private is left alone, and so is the message.
+#[cfg(unix)]
+fn give_drivers_a_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    let set =
+        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_absolute());
+    if set {
+        return;
+    }
+    // SAFETY: getuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::getuid() };
+    let dir = std::env::temp_dir().join(format!("meshstyle-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    let private = std::fs::symlink_metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.mode() & 0o777 == 0o700);
+    if private && dir.is_absolute() {
+        // SAFETY: runs first in main, before any other thread starts.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
+#[cfg(not(unix))]
+fn give_drivers_a_runtime_dir() {}
 
 /// An error and its causes on one line, outermost first, leaving out a cause whose text the
 /// message before it already says (libraries often repeat their source in their own message).

@@ -156,6 +156,50 @@ fn bad_input_fails_with_a_message_naming_the_file() {
     }
 }
 
+/// Without a login session (no XDG_RUNTIME_DIR) the GPU backend opens without the driver's
+/// "XDG_RUNTIME_DIR is invalid" lines: the process gets a private folder of its own under
+/// $TMPDIR (mode 0700).
+#[test]
+fn the_gpu_backend_opens_quietly_without_a_login_session() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("spot.png");
+    let spot = asset("meshes/spot.obj");
+    let args = [
+        "render",
+        &spot,
+        "--out",
+        png.to_str().unwrap(),
+        "--size",
+        "32",
+    ];
+    let output = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+        .args(args)
+        .args(["--backend", "gpu"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env("TMPDIR", dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        output.status.success(),
+        "needs a wgpu adapter (scripts/test installs lavapipe): {stderr}"
+    );
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
+    let runtime = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("meshstyle-runtime-")
+        })
+        .expect("a runtime folder under TMPDIR");
+    let mode = std::fs::metadata(&runtime).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o700, "{}", runtime.display());
+}
+
 /// Renders spot from (−30°, 15°) at 48² with `backend` into `out`, which must succeed.
 fn render_spot_view(out: &std::path::Path, backend: &str) {
     let spot = asset("meshes/spot.obj");
