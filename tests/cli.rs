@@ -1596,7 +1596,7 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
             "--orientation",
             field,
         ]),
-        "made with another config and orientation",
+        "made with another config (orientation_rotations) and orientation",
     );
     std::fs::remove_file(out.join("report.json")).unwrap();
     let unchecked = run(&["--frames", "0..1", "--resume", "--seed", "9"]);
@@ -1604,6 +1604,28 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
     assert!(
         unchecked.status.success() && stderr.contains("no report.json to say how they were made"),
         "{stderr}"
+    );
+    // A style file rewritten in place with other pixels is another style, though its path is
+    // the same; a report.json that is not a report is refused, not taken for a missing one.
+    let style = dir.path().join("style.png");
+    std::fs::copy(asset("styles/gravel.png"), &style).unwrap();
+    let style = style.to_str().unwrap();
+    assert!(
+        run(&["--frames", "0..0", "--style", style, "--seed", "9"])
+            .status
+            .success()
+    );
+    std::fs::copy(asset("styles/brick.png"), style).unwrap();
+    assert_fails_with(
+        &run(&[
+            "--frames", "0..1", "--resume", "--style", style, "--seed", "9",
+        ]),
+        "made with another style image (the file at that path holds other pixels)",
+    );
+    std::fs::write(out.join("report.json"), "{not json").unwrap();
+    assert_fails_with(
+        &run(&["--frames", "0..1", "--resume", "--seed", "9"]),
+        "report.json is not a report of meshstyle's",
     );
 }
 

@@ -261,6 +261,8 @@ pub struct SequenceSummary {
 struct SequenceReport<'a> {
     mesh: String,
     style: String,
+    /// [`pixels_digest`] of the style image.
+    style_pixels: String,
     preset: &'a str,
     seed: u64,
     backend: &'a str,
@@ -798,7 +800,7 @@ fn stylize_sequence(
     let mut config = resolve_config(options)?;
     let (style, style_name) = load_checked_style(options, &mut config)?;
     let config = settle_subdivision(config, &style);
-    let unchecked = resume && check_resumable(options, &config, &style_name)?;
+    let unchecked = resume && check_resumable(options, &config, (&style_name, &style))?;
     let loaded = Loaded::open(options, &config, range)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = loaded.warnings(&config);
@@ -847,20 +849,34 @@ fn stylize_sequence(
 }
 
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
-/// frames) names another style, seed, configuration, mask, orientation field or weights: its
-/// frames would be kept beside frames made another way. Whether there was no readable report
-/// to compare with.
-fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Result<bool> {
+/// frames) names another style (path or pixels), seed, configuration, mask, orientation field
+/// or weights: its frames would be kept beside frames made another way. A report.json that is
+/// not a report is refused too. Whether there was no report to compare with.
+fn check_resumable(
+    options: &Options,
+    config: &Config,
+    style: (&str, &image::RgbImage),
+) -> Result<bool> {
     let path = options.out.join("report.json");
-    let Some(earlier) = std::fs::read(&path)
-        .ok()
-        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
-    else {
-        return Ok(true);
+    let bytes = match std::fs::read(&path) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(true),
+        Err(e) => bail!("--resume: cannot read {}: {e}", path.display()),
     };
+    let earlier = serde_json::from_slice::<serde_json::Value>(&bytes)
+        .ok()
+        .filter(serde_json::Value::is_object)
+        .with_context(|| {
+            format!(
+                "--resume: {} is not a report of meshstyle's; remove it (the frames are then \
+                 kept unchecked) or give another --out",
+                path.display()
+            )
+        })?;
     let steering = super::Steering::of(options);
     let now = [
-        ("style", serde_json::json!(style_name)),
+        ("style", serde_json::json!(style.0)),
+        ("style_pixels", serde_json::json!(pixels_digest(style.1))),
         ("seed", serde_json::json!(options.seed)),
         // Through text, as the report was written: a float's JSON value differs from its text's.
         (
@@ -871,10 +887,10 @@ fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Resu
         ("orientation", serde_json::json!(steering.orientation)),
         ("weights", serde_json::json!(steering.weights)),
     ];
-    let differing: Vec<&str> = now
+    let differing: Vec<String> = now
         .iter()
         .filter(|(key, value)| earlier.get(key) != Some(value))
-        .map(|(key, _)| *key)
+        .map(|(key, value)| differing_setting(key, value, earlier.get(key)))
         .collect();
     if !differing.is_empty() {
         bail!(
@@ -885,6 +901,42 @@ fn check_resumable(options: &Options, config: &Config, style_name: &str) -> Resu
         );
     }
     Ok(false)
+}
+
+/// A setting of report.json's that differs from this run's, as the refusal names it: the
+/// config with the keys that differ.
+fn differing_setting(
+    key: &str,
+    now: &serde_json::Value,
+    earlier: Option<&serde_json::Value>,
+) -> String {
+    match (
+        key,
+        now.as_object(),
+        earlier.and_then(serde_json::Value::as_object),
+    ) {
+        ("style_pixels", ..) => "style image (the file at that path holds other pixels)".into(),
+        ("config", Some(now), Some(earlier)) => {
+            let keys: Vec<&str> = now
+                .iter()
+                .filter(|(k, v)| earlier.get(*k) != Some(*v))
+                .map(|(k, _)| k.as_str())
+                .collect();
+            format!("config ({})", keys.join(", "))
+        }
+        _ => key.to_string(),
+    }
+}
+
+/// A digest of `image`'s size and pixels (64-bit FNV-1a, in hex), by which `--resume` tells a
+/// style file rewritten in place from the one the frames were made with.
+fn pixels_digest(image: &image::RgbImage) -> String {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let size = [image.width(), image.height()].map(u32::to_le_bytes);
+    let bytes = size.iter().flatten().chain(image.as_raw().iter());
+    let hash = bytes.fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME));
+    format!("{hash:016x}")
 }
 
 /// The warning for a `--resume` into `options.out` that has frames to keep but no report to
@@ -1279,6 +1331,7 @@ fn write_report(
             .as_ref()
             .map_or(String::new(), |p| p.display().to_string()),
         style: style_name.to_string(),
+        style_pixels: pixels_digest(&session.style),
         preset: &options.preset,
         seed: options.seed,
         backend: &summary.backend,
