@@ -415,11 +415,14 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     let stylize = farm_stylize_options(&args.stylize)?;
     let mesh = stylize
         .mesh
-        .as_deref()
+        .clone()
         .filter(|m| sequence::is_sequence(m))
         .ok_or_else(|| {
             anyhow::anyhow!("farm runs a sequence: give --mesh PATTERN, a glob or an animated glTF")
         })?;
+    let mesh = mesh.as_path();
+    let out = stylize.out.clone();
+    stylize::check_settings(&stylize.into_options()).context("the stylize options after --")?;
     let count = sequence::frame_count(mesh)?;
     let frames = args.frames.unwrap_or(0..=count - 1);
     if *frames.end() >= count {
@@ -431,7 +434,7 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         );
     }
     let binary = std::env::current_exe().context("the meshstyle binary's path")?;
-    let out = std::path::absolute(&stylize.out).context("the output directory")?;
+    let out = std::path::absolute(&out).context("the output directory")?;
     // Slurm opens each task's log there before the task runs.
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let workdir = std::env::current_dir().context("the working directory")?;

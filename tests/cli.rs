@@ -1097,6 +1097,25 @@ fn farm_slurm_checks_its_arguments() {
         "a job name is one non-empty line",
     );
     assert_fails_with(&farm(&[], &["--view"]), "a farm task has no display");
+    // Settings every task would fail on are refused before the script is written.
+    for (stylize, expected) in [
+        (
+            ["--style", "/no/style.png"],
+            "cannot read the style image /no/style.png",
+        ),
+        (
+            ["--config", "/no/c.toml"],
+            "cannot read the config file /no/c.toml",
+        ),
+        (["--preset", "huge"], "unknown preset \"huge\""),
+    ] {
+        let refused = farm(&[], &stylize);
+        assert!(refused.stdout.is_empty(), "no script for {stylize:?}");
+        assert_fails_with(
+            &refused,
+            &format!("the stylize options after --: {expected}"),
+        );
+    }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("shot 100%x");
     let script = farm(&[], &["--out", out.to_str().unwrap()]);

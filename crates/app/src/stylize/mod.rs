@@ -657,11 +657,34 @@ fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImag
         config.orientation_rotations = Some(QUARTER_TURNS);
     }
     check(config)?;
+    Ok((style, style_name))
+}
+
+/// [`load_checked_style`], and with `--backend cpu` the renders' memory checked too, before
+/// the refinement (`auto` is checked once it has chosen the CPU).
+fn load_style_for_run(options: &Options, config: &mut Config) -> Result<(RgbImage, String)> {
+    let (style, style_name) = load_checked_style(options, config)?;
     if options.backend == Backend::Cpu {
-        // Before the refinement; `auto` is checked once it has chosen the CPU.
         check_cpu_memory(config, &style, available_memory())?;
     }
     Ok((style, style_name))
+}
+
+/// What a run refuses in its settings before any work, checked without running it: the
+/// config (preset, file and options), the style image against every level, the weights and
+/// the mask file. For `farm`, whose tasks would each fail on them; the memory a task needs is
+/// its node's to judge, not the submitting machine's.
+pub fn check_settings(options: &Options) -> Result<()> {
+    let mut config = resolve_config(options)?;
+    load_checked_style(options, &mut config)?;
+    if let Some(path) = &options.weights {
+        VggWeights::load(path)?;
+    }
+    if let Some(MaskSource::File(path)) = &options.mask {
+        std::fs::metadata(path)
+            .with_context(|| format!("cannot read the mask file {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// `config` with `subdivide = "auto:style"` settled for `style` as the finest level sees it.
@@ -829,7 +852,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let format = options.format.unwrap_or(input_format);
-    let (style, style_name) = load_checked_style(options, &mut config)?;
+    let (style, style_name) = load_style_for_run(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let named = (mesh_name.as_str(), format);

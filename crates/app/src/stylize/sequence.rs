@@ -31,7 +31,7 @@ use super::optimize::{Coherency, Job, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
-    load_checked_style, load_mask, orientation_of, refinement_for, resolve_config,
+    load_mask, load_style_for_run, orientation_of, refinement_for, resolve_config,
     settle_subdivision, small_in_frame,
 };
 use crate::refine::{Refined, Refinement, RefinementRecord, SharedRefinement, refined_with_mask};
@@ -798,7 +798,7 @@ fn stylize_sequence(
     let started = Instant::now();
     super::output_dir::check_inputs_kept(&options.out, super::side_inputs(options))?;
     let mut config = resolve_config(options)?;
-    let (style, style_name) = load_checked_style(options, &mut config)?;
+    let (style, style_name) = load_style_for_run(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let unchecked = resume && check_resumable(options, &config, (&style_name, &style))?;
     let loaded = Loaded::open(options, &config, range)?;
