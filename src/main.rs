@@ -112,11 +112,17 @@ struct SlurmArgs {
 struct WindowArgs {
     /// Save the window's image to this PNG after `--after` frames (for a live stylization,
     /// after the run) and close.
-    #[arg(long, value_name = "PNG")]
+    #[arg(long, value_name = "PNG", value_parser = png_path)]
     screenshot: Option<PathBuf>,
     /// Frames to draw before the screenshot.
     #[arg(long, value_name = "N", default_value_t = 3, requires = "screenshot")]
     after: u32,
+}
+
+/// A `--screenshot` path, which must be a `.png` name.
+fn png_path(text: &str) -> Result<PathBuf, String> {
+    let path = PathBuf::from(text);
+    meshstyle_app::render::check_png_name(&path).map(|()| path)
 }
 
 /// `meshstyle view` arguments.
@@ -372,9 +378,13 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
     );
     match &summary.held_out {
         Some(held_out) => eprintln!(
-            "style distance on {} held-out views: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
+            "style distance on {} held-out view{}: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
              lower = closer to the style)",
-            held_out.views, held_out.input, held_out.output, held_out.ratio
+            held_out.views,
+            if held_out.views == 1 { "" } else { "s" },
+            held_out.input,
+            held_out.output,
+            held_out.ratio
         ),
         None => eprintln!("the held-out measure is left out: the run was interrupted"),
     }
@@ -623,7 +633,7 @@ fn main() -> ExitCode {
             ExitCode::from(INTERRUPTED)
         }
         Err(error) => {
-            eprintln!("error: {}", describe(&error));
+            eprintln!("error: {}", meshstyle_app::describe_error(&error));
             ExitCode::FAILURE
         }
     }
@@ -699,38 +709,3 @@ fn give_drivers_a_runtime_dir() {
 
 #[cfg(not(unix))]
 fn give_drivers_a_runtime_dir() {}
-
-/// An error and its causes on one line, outermost first, leaving out a cause whose text the
-/// message before it already says (libraries often repeat their source in their own message).
-fn describe(error: &anyhow::Error) -> String {
-    let mut parts: Vec<String> = Vec::new();
-    for cause in error.chain() {
-        let text = cause.to_string();
-        if !parts
-            .last()
-            .is_some_and(|previous| previous.contains(&text))
-        {
-            parts.push(text);
-        }
-    }
-    parts.join(": ")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::describe;
-
-    #[test]
-    fn a_cause_the_message_already_says_is_not_repeated() {
-        let io = std::io::Error::other("Invalid PNG signature.");
-        let error = anyhow::Error::new(io)
-            .context("Format error decoding Png: Invalid PNG signature.")
-            .context("cannot read the style image bad.png");
-        assert_eq!(
-            describe(&error),
-            "cannot read the style image bad.png: Format error decoding Png: Invalid PNG signature."
-        );
-        let plain = anyhow::anyhow!("disk full").context("writing out.obj");
-        assert_eq!(describe(&plain), "writing out.obj: disk full");
-    }
-}

@@ -306,7 +306,10 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
     let jpeg = dir.path().join("view.jpg");
     let spot = asset("meshes/spot.obj");
     let out = meshstyle(&["render", &spot, "--out", jpeg.to_str().unwrap()]);
-    assert_fails_with(&out, "view.jpg: render writes PNG");
+    assert_fails_with(
+        &out,
+        "view.jpg: the picture is written as PNG; give --out a .png name",
+    );
     assert!(!jpeg.exists());
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
@@ -1650,7 +1653,7 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
 
 /// With a field and no orientation_rotations, tiny's small renders take quarter turns (the
 /// default K = 8's 45° copies of the style would be too small for relu4), where they used to
-/// fail the run; report.json says the K used.
+/// fail the run; report.json says the K used, chosen or not.
 #[test]
 fn a_field_on_small_renders_takes_quarter_turns() {
     let dir = tempfile::tempdir().unwrap();
@@ -1666,6 +1669,14 @@ fn a_field_on_small_renders_takes_quarter_turns() {
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["config"]["orientation_rotations"], 4);
     assert_eq!(report["orientation"], "constant:1,0,0");
+    // With the style at twice the render size the default K = 8 fits, and is said too (the
+    // report said null).
+    let out = dir.path().join("eighths");
+    let extra = ["--orientation", "constant:1,0,0", "--style-scale", "2"];
+    stylize_tiny(&asset("meshes/spot.obj"), &config, &out, &extra);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["config"]["orientation_rotations"], 8);
 }
 
 /// An `--orientation attribute:NAME` that a later frame lacks fails before any frame is

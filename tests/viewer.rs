@@ -72,6 +72,30 @@ fn view_screenshot_shows_the_mesh() {
     );
 }
 
+/// A screenshot's name must be a PNG's, as render's --out must (it wrote PNG data under a
+/// .jpg name); one that cannot be written is said once (the OS error came twice).
+#[test]
+fn screenshot_paths_are_checked_and_their_errors_said_once() {
+    let spot = asset("meshes/spot.obj");
+    let jpg = meshstyle(&["view", &spot, "--screenshot", "shot.jpg"], false);
+    let stderr = String::from_utf8_lossy(&jpg.stderr);
+    assert!(
+        !jpg.status.success() && stderr.contains("shot.jpg: the picture is written as PNG"),
+        "{stderr}"
+    );
+    let unwritable = meshstyle(
+        &["view", &spot, "--screenshot", "/no/such/dir/shot.png"],
+        true,
+    );
+    let stderr = String::from_utf8_lossy(&unwritable.stderr);
+    assert!(!unwritable.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+}
+
 /// A sequence (a glob) gets its timeline, compared with itself side by side.
 #[test]
 fn view_shows_a_sequence_beside_another() {

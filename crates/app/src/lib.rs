@@ -12,3 +12,38 @@ pub mod refine;
 pub mod render;
 pub mod style_image;
 pub mod stylize;
+
+/// An error and its causes on one line, outermost first, leaving out a cause whose text the
+/// message before it already says (libraries often repeat their source in their own message).
+pub fn describe_error(error: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if !parts
+            .last()
+            .is_some_and(|previous| previous.contains(&text))
+        {
+            parts.push(text);
+        }
+    }
+    parts.join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe_error as describe;
+
+    #[test]
+    fn a_cause_the_message_already_says_is_not_repeated() {
+        let io = std::io::Error::other("Invalid PNG signature.");
+        let error = anyhow::Error::new(io)
+            .context("Format error decoding Png: Invalid PNG signature.")
+            .context("cannot read the style image bad.png");
+        assert_eq!(
+            describe(&error),
+            "cannot read the style image bad.png: Format error decoding Png: Invalid PNG signature."
+        );
+        let plain = anyhow::anyhow!("disk full").context("writing out.obj");
+        assert_eq!(describe(&plain), "writing out.obj: disk full");
+    }
+}

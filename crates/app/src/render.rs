@@ -67,15 +67,7 @@ pub fn render_to_png(
     if !(8..=8192).contains(&size) {
         bail!("--size must be between 8 and 8192 pixels, got {size}");
     }
-    let png = out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if !png {
-        bail!(
-            "{}: render writes PNG; give --out a .png name",
-            out.display()
-        );
-    }
+    check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
     let mesh = match read_input(spec, Sampling::Keyframes)? {
         Input::Mesh(mesh) => mesh,
         Input::Sequence(sequence) => sequence
@@ -163,6 +155,18 @@ pub fn grid(images: &[Image], columns: usize, background: Vec3) -> Image {
         }
     }
     sheet
+}
+
+/// Refuses a picture's path whose name does not end in `.png` (the file written is PNG).
+pub fn check_png_name(path: &Path) -> Result<(), String> {
+    let png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if png {
+        Ok(())
+    } else {
+        Err(format!("{}: the picture is written as PNG", path.display()))
+    }
 }
 
 /// Encodes an image as 8-bit RGB PNG (values clamped to [0, 1]) and writes it atomically.

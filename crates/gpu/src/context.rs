@@ -22,7 +22,8 @@ pub enum GpuError {
     #[error("cannot open a device on {adapter}: {message}")]
     Device { adapter: String, message: String },
     #[error(
-        "{what} needs {needed} bytes, more than the adapter's {limit} limit of {available} bytes"
+        "{what} needs {needed} bytes, more than the adapter's {limit} limit of {available} \
+         bytes: use smaller renders, or the CPU backend (--backend cpu)"
     )]
     TooLarge {
         what: String,

@@ -52,7 +52,7 @@ impl Screenshot {
         self.requested = true;
         let (path, saved, repaint) = (self.path.clone(), Arc::clone(&self.saved), ctx.clone());
         ctx.request_screenshot(move |image| {
-            let result = write_png(&path, &image).map_err(|e| format!("{e:#}"));
+            let result = write_png(&path, &image).map_err(|e| meshstyle_app::describe_error(&e));
             *saved.lock().expect("not poisoned") = Some(result);
             repaint.request_repaint();
         });

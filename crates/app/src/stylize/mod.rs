@@ -657,6 +657,10 @@ fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImag
         config.orientation_rotations = Some(QUARTER_TURNS);
     }
     check(config)?;
+    if guided {
+        // report.json's config says the K the run used, chosen or not.
+        config.orientation_rotations = Some(config.rotations(true));
+    }
     Ok((style, style_name))
 }
 
