@@ -1289,6 +1289,34 @@ fn attributes_the_output_format_cannot_hold_are_warned_about() {
     }
 }
 
+/// A style_scale under what the style image can be used at says so (0.1, 0.25 and 0.5 gave
+/// byte-identical meshes, silently); at 1 there is no warning (the near cube of
+/// `a_mesh_far_from_the_origin_is_warned_about`).
+#[test]
+fn a_style_scale_the_style_cannot_take_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let out = dir.path().join("small");
+    let stderr = stylize_tiny(
+        &asset("meshes/spot.obj"),
+        &config,
+        &out,
+        &["--style-scale", "0.1"],
+    );
+    let warning = "style_scale 0.1 asks for the style image at a long side of 6 px at the \
+                   finest level; it is used at 48 px";
+    assert!(stderr.contains(warning), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let warnings = report["warnings"].as_array().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains(warning)),
+        "{warnings:?}"
+    );
+}
+
 /// The result does not depend on the mesh's units: Spot scaled by 10⁶ moves as far, relative
 /// to its size, as Spot itself (AdamW's ε is in units of the bounding radius; at an absolute
 /// 1e-8 the steps of a mesh 10⁵ across were 7 times shorter, and 10⁸ across none at all).

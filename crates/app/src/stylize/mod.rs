@@ -47,7 +47,8 @@ use serde::Serialize;
 use crate::refine::{self, Refined, Refinement, RefinementRecord};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
-    check_style_size, default_style, flat_share, load_style, resized, style_long_side, style_set,
+    MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style, resized,
+    style_long_side, style_set,
 };
 use config::{Config, LossChoice, Stage, Subdivide, apply_file, preset};
 use optimize::{Job, LevelRecord, Progress, optimise};
@@ -817,13 +818,34 @@ fn unwritten_warning(mesh: &Mesh, format: Format) -> Option<String> {
     })
 }
 
+/// The warning for a style size at the finest level that the style image cannot be used at:
+/// under the least that keeps its short side at [`MIN_STYLE_SIDE`] px (smaller `style_scale`
+/// values all give that), or over [`MAX_UPSCALE`]× its own size.
+pub(crate) fn style_size_warning(config: &Config, style: &RgbImage) -> Option<String> {
+    let asked = config.style_size(config.finest_render_size());
+    let used = style_long_side(style, asked);
+    let why = match used.cmp(&asked) {
+        std::cmp::Ordering::Equal => return None,
+        std::cmp::Ordering::Greater => format!(
+            "the least that keeps its short side at {MIN_STYLE_SIDE} px for VGG16's relu4 \
+             layers: a smaller style_scale gives the same result"
+        ),
+        std::cmp::Ordering::Less => format!("at most {MAX_UPSCALE}× its own size"),
+    };
+    Some(format!(
+        "style_scale {} asks for the style image at a long side of {asked} px at the finest \
+         level; it is used at {used} px, {why}",
+        config.style_scale
+    ))
+}
+
 /// What the user is told about the input before the run goes on, told through `progress`;
 /// `format` is the output's.
 fn input_warnings(
     input: &Mesh,
     prepared: &Prepared,
     (mesh_name, format): (&str, Format),
-    config: &Config,
+    (config, style): (&Config, &RgbImage),
     progress: &dyn Progress,
 ) -> Vec<String> {
     let dropped = input.triangles.len() - prepared.wound.triangles.len();
@@ -835,6 +857,7 @@ fn input_warnings(
         .chain(dropped)
         .chain(unwritten_warning(input, format))
         .map(|warning| format!("{mesh_name}: {warning}"))
+        .chain(style_size_warning(config, style))
         .collect();
     warnings
         .iter()
@@ -860,7 +883,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let named = (mesh_name.as_str(), format);
-    let warnings = input_warnings(&input, &prepared, named, &config, progress);
+    let warnings = input_warnings(&input, &prepared, named, (&config, &style), progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;

@@ -804,6 +804,7 @@ fn stylize_sequence(
     let loaded = Loaded::open(options, &config, range)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = loaded.warnings(&config);
+    warnings.extend(super::style_size_warning(&config, &style));
     warnings.extend(
         unchecked
             .then(|| kept_unchecked(options, &loaded))
