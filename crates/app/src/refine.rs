@@ -16,8 +16,10 @@ use crate::stylize::config::Subdivide;
 
 /// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
 pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
-/// The most subdivisions `--subdivide N` may ask for.
-pub const MAX_TIMES: u32 = 6;
+/// The most subdivisions `--subdivide N` may ask for, whatever the mesh: a tetrahedron's 4
+/// vertices times 4¹⁰ is 4M. Each mesh's own limit is [`MAX_REFINED_VERTICES`]'s (bob's 250
+/// vertices were refused 7 steps, 4M vertices, under a fixed limit of 6).
+pub const MAX_TIMES: u32 = 10;
 /// The most vertices `--subdivide N` may make (four times `auto`'s limit): beyond it the
 /// subdivision and the factorisation of I + λL outgrow a workstation's memory.
 pub const MAX_REFINED_VERTICES: usize = 4 * AUTO_VERTEX_LIMIT;

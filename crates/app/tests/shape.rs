@@ -42,6 +42,19 @@ fn auto_subdivision_stops_at_a_pixel() {
     assert_eq!(subdivisions(&mesh, Subdivide::Times(2), 1.0).unwrap(), 2);
     let error = subdivisions(&mesh, Subdivide::Times(MAX_TIMES + 1), 1.0).unwrap_err();
     assert!(error.to_string().contains("subdivide"), "{error}");
+    // A small mesh may take as many steps as fit its refined size: a tetrahedron 10 (4M
+    // vertices), the icosphere's 42 vertices 8 (2.8M) but not 9 (11M).
+    let tetrahedron = shapes::tetrahedron();
+    assert_eq!(
+        subdivisions(&tetrahedron, Subdivide::Times(MAX_TIMES), 1.0).unwrap(),
+        10
+    );
+    assert_eq!(subdivisions(&mesh, Subdivide::Times(8), 1.0).unwrap(), 8);
+    let error = subdivisions(&mesh, Subdivide::Times(9), 1.0).unwrap_err();
+    assert!(
+        error.to_string().contains("at most 8 times for this mesh"),
+        "{error}"
+    );
 }
 
 #[test]
