@@ -455,6 +455,23 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     let point_mesh = dir.path().join("s_0001.obj");
     let frames = dir.path().join("s_%04d.obj");
     let folder = dir.path().to_str().unwrap();
+    // A field that is zero at every vertex, and a level that pins every vertex.
+    let mut unturned = meshstyle_geom::shapes::icosphere(2);
+    for axis in ["dir_x", "dir_y", "dir_z"] {
+        unturned
+            .attributes
+            .insert(axis.into(), vec![0.0; unturned.vertex_count()]);
+    }
+    let unturned_path = dir.path().join("unturned.ply");
+    meshstyle_geom::io::write_mesh(&unturned_path, &unturned, meshstyle_geom::io::Format::Ply)
+        .unwrap();
+    let pinned = dir.path().join("pinned.toml");
+    std::fs::write(
+        &pinned,
+        "[[levels]]\nscale = 1.0\nlambda = 1.0\nlearning_rate = 0.01\niterations = 2\n\
+         mask_ratio = 1.0\ncolor_iterations = 0\n",
+    )
+    .unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
         (
@@ -525,6 +542,20 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             "a folder, not a mesh file; name the frames of a sequence in it by a pattern",
         ),
         (vec!["--mask", folder], "cannot read the mask file"),
+        (
+            vec![
+                "--mesh",
+                unturned_path.to_str().unwrap(),
+                "--orientation",
+                "attribute:dir",
+            ],
+            "--orientation attribute:dir: the field has no direction along the surface at any \
+             vertex",
+        ),
+        (
+            vec!["--config", pinned.to_str().unwrap()],
+            "level 1: mask_ratio must be in [0, 1) (at 1 every vertex is pinned",
+        ),
     ];
     for (extra, expected) in cases {
         assert_fails_before_work(&out, &extra, expected);

@@ -625,9 +625,10 @@ impl Config {
                     level.learning_rate
                 );
             }
-            if !(0.0..=1.0).contains(&level.mask_ratio) {
+            if !(0.0..1.0).contains(&level.mask_ratio) {
                 bail!(
-                    "level {}: mask_ratio must be in [0, 1], got {}",
+                    "level {}: mask_ratio must be in [0, 1) (at 1 every vertex is pinned and the \
+                     level moves nothing), got {}",
                     l + 1,
                     level.mask_ratio
                 );

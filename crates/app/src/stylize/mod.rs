@@ -627,8 +627,16 @@ fn orientation_of(
         .orientation
         .as_ref()
         .map(|spec| {
-            orientation_field_advected(mesh, spec, rest.unwrap_or(&mesh.positions))
-                .context("--orientation")
+            let field = orientation_field_advected(mesh, spec, rest.unwrap_or(&mesh.positions))
+                .context("--orientation")?;
+            if field.iter().all(|d| *d == Vec3::ZERO) {
+                bail!(
+                    "--orientation {spec}: the field has no direction along the surface at any \
+                     vertex (zero, or along the normals everywhere): there is nothing to orient \
+                     the style by"
+                );
+            }
+            Ok(field)
         })
         .transpose()
 }
