@@ -656,6 +656,7 @@ fn handle_interrupts(stop_gracefully: bool) {
             return;
         }
         meshstyle_geom::io::remove_pending_temporaries();
+        stylize::remove_new_empty_folders();
         eprintln!("\ninterrupted");
         std::process::exit(INTERRUPTED.into());
     });

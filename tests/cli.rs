@@ -1490,7 +1490,7 @@ fn assert_no_temporaries(dir: &Path) {
 /// Ctrl-C stops `stylize` after the current iteration: one mesh's outputs are written for the
 /// state so far; a sequence keeps its finished frames, not the one stopped at (`--resume`
 /// redoes it), and writes nothing when none was finished; the exit status is 130 either way.
-/// A second Ctrl-C ends the process at once.
+/// A second Ctrl-C ends the process at once, leaving no empty output folder.
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_the_run_and_writes_what_it_has() {
@@ -1569,7 +1569,10 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         stderr.trim_end().ends_with("interrupted") && !stderr.contains("stopped before"),
         "quit at once: {stderr}"
     );
+    // Quit at once before anything was written, it leaves no temporary file, nor the empty
+    // output folder it made.
     assert_no_temporaries(&twice);
+    assert!(!twice.exists(), "{stderr}");
 }
 
 /// A stop asked for after the last iteration skips the held-out measure (slowed here: the style

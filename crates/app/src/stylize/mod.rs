@@ -12,6 +12,7 @@ pub mod evaluate;
 pub mod optimize;
 pub mod orientation;
 mod output_dir;
+pub use output_dir::remove_new_empty_folders;
 pub mod palette;
 pub mod plot;
 pub mod progress;

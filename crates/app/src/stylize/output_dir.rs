@@ -3,6 +3,7 @@
 //! anything there, so that no empty folder is left behind.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use anyhow::{Context, Result, bail};
 
@@ -49,6 +50,11 @@ pub(super) fn check_inputs_kept<'a>(
     Ok(())
 }
 
+/// The folders that the run in progress may make for its outputs and that did not exist
+/// before, innermost first: removed where they are still empty when the run fails, or when the
+/// process quits at once (a second Ctrl-C, [`remove_new_empty_folders`]).
+static NEW_FOLDERS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
 /// Runs `work`, which may [`create`] `out`. Where it fails, the folders of `out` that did not
 /// exist before and are still empty are removed, innermost first.
 pub(super) fn tidied_on_failure<T>(out: &Path, work: impl FnOnce() -> Result<T>) -> Result<T> {
@@ -57,16 +63,28 @@ pub(super) fn tidied_on_failure<T>(out: &Path, work: impl FnOnce() -> Result<T>)
         .take_while(|dir| !dir.as_os_str().is_empty() && !dir.exists())
         .map(Path::to_path_buf)
         .collect();
+    *NEW_FOLDERS.lock().unwrap_or_else(|e| e.into_inner()) = missing;
     let result = work();
     if result.is_err() {
-        // remove_dir refuses a folder with anything in it: what the run wrote stays.
-        for dir in &missing {
-            if std::fs::remove_dir(dir).is_err() {
-                break;
-            }
+        remove_new_empty_folders();
+    }
+    NEW_FOLDERS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clear();
+    result
+}
+
+/// Removes the folders the run in progress made for its outputs where they are still empty,
+/// innermost first: a process that quits at once leaves no empty output folder either.
+pub fn remove_new_empty_folders() {
+    let folders = NEW_FOLDERS.lock().unwrap_or_else(|e| e.into_inner());
+    // remove_dir refuses a folder with anything in it: what the run wrote stays.
+    for dir in folders.iter() {
+        if std::fs::remove_dir(dir).is_err() {
+            break;
         }
     }
-    result
 }
 
 #[cfg(test)]
