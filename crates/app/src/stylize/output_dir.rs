@@ -50,10 +50,10 @@ pub(super) fn check_inputs_kept<'a>(
     Ok(())
 }
 
-/// The folders that the run in progress may make for its outputs and that did not exist
-/// before, innermost first: removed where they are still empty when the run fails, or when the
-/// process quits at once (a second Ctrl-C, [`remove_new_empty_folders`]).
-static NEW_FOLDERS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// For each run in progress, the folders it may make for its outputs that did not exist
+/// before, innermost first: removed where they are still empty when the process quits at once
+/// (a second Ctrl-C, [`remove_new_empty_folders`]).
+static NEW_FOLDERS: Mutex<Vec<Vec<PathBuf>>> = Mutex::new(Vec::new());
 
 /// Runs `work`, which may [`create`] `out`. Where it fails, the folders of `out` that did not
 /// exist before and are still empty are removed, innermost first.
@@ -63,28 +63,39 @@ pub(super) fn tidied_on_failure<T>(out: &Path, work: impl FnOnce() -> Result<T>)
         .take_while(|dir| !dir.as_os_str().is_empty() && !dir.exists())
         .map(Path::to_path_buf)
         .collect();
-    *NEW_FOLDERS.lock().unwrap_or_else(|e| e.into_inner()) = missing;
+    new_folders().push(missing.clone());
     let result = work();
     if result.is_err() {
-        remove_new_empty_folders();
+        remove_empty(&missing);
     }
-    NEW_FOLDERS
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .clear();
+    let mut registered = new_folders();
+    if let Some(k) = registered.iter().position(|folders| *folders == missing) {
+        registered.swap_remove(k);
+    }
     result
 }
 
-/// Removes the folders the run in progress made for its outputs where they are still empty,
-/// innermost first: a process that quits at once leaves no empty output folder either.
-pub fn remove_new_empty_folders() {
-    let folders = NEW_FOLDERS.lock().unwrap_or_else(|e| e.into_inner());
-    // remove_dir refuses a folder with anything in it: what the run wrote stays.
-    for dir in folders.iter() {
+/// [`NEW_FOLDERS`], locked (a panic elsewhere while it was held leaves it usable).
+fn new_folders() -> std::sync::MutexGuard<'static, Vec<Vec<PathBuf>>> {
+    NEW_FOLDERS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Removes `folders`, innermost first, while they are empty: `remove_dir` refuses a folder
+/// with anything in it, so what a run wrote stays.
+fn remove_empty(folders: &[PathBuf]) {
+    for dir in folders {
         if std::fs::remove_dir(dir).is_err() {
             break;
         }
     }
+}
+
+/// Removes the folders the runs in progress made for their outputs where they are still empty:
+/// a process that quits at once leaves no empty output folder either.
+pub fn remove_new_empty_folders() {
+    new_folders()
+        .iter()
+        .for_each(|folders| remove_empty(folders));
 }
 
 #[cfg(test)]
