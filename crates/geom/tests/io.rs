@@ -602,19 +602,27 @@ fn square_ply(elements: &str, body: &str, first: bool) -> Vec<u8> {
     format!("ply\nformat ascii 1.0\n{header}end_header\n{data}").into_bytes()
 }
 
+/// [`square_ply`] read, which must succeed.
+fn read_square(elements: &str, body: &str, first: bool) -> Mesh {
+    let ply = square_ply(elements, body, first);
+    io::ply::parse(&ply, Path::new("square.ply")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Each triangle's area vector, (b − a) × (c − a) / 2: its length the area, its direction the
+/// normal its winding gives.
+fn area_vectors(mesh: &Mesh) -> impl Iterator<Item = Vec3> + '_ {
+    mesh.triangles.iter().map(|t| {
+        let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+        (b - a).cross(c - a) / 2.0
+    })
+}
+
 #[test]
 fn ply_faces_may_come_before_the_vertices() {
     let face = "element face 1\nproperty list uchar int vertex_indices\n";
-    let before = io::ply::parse(
-        &square_ply(face, "4 0 1 2 3\n", true),
-        Path::new("first.ply"),
-    )
-    .expect("a face element before the vertex element is valid PLY");
-    let after = io::ply::parse(
-        &square_ply(face, "4 0 1 2 3\n", false),
-        Path::new("last.ply"),
-    )
-    .expect("the usual order");
+    // Valid PLY either way.
+    let before = read_square(face, "4 0 1 2 3\n", true);
+    let after = read_square(face, "4 0 1 2 3\n", false);
     assert_eq!(before.positions, after.positions);
     assert_eq!(before.triangles, after.triangles);
     assert_eq!(before.triangles.len(), 2);
@@ -624,20 +632,9 @@ fn ply_faces_may_come_before_the_vertices() {
 fn ply_triangle_strips_read_as_triangles_wound_alike() {
     let strips = "element tristrips 1\nproperty list int int vertex_indices\n";
     // The square as the strip 0 1 3 2, then a restart and a strip of one repeated corner.
-    let mesh = io::ply::parse(
-        &square_ply(strips, "7 0 1 3 2 -1 2 2\n", false),
-        Path::new("strips.ply"),
-    )
-    .expect("a tristrips element reads");
+    let mesh = read_square(strips, "7 0 1 3 2 -1 2 2\n", false);
     assert_eq!(mesh.triangles, vec![[0, 1, 3], [3, 1, 2]]);
-    let area: f32 = mesh
-        .triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
-            (b - a).cross(c - a).z / 2.0
-        })
-        .sum();
+    let area: f32 = area_vectors(&mesh).map(|a| a.z).sum();
     assert!(
         (area - 1.0).abs() < 1e-6,
         "signed area {area}: both triangles face +z"
@@ -652,14 +649,7 @@ fn concave_ply_faces_are_cut_without_overlap() {
         element face 1\nproperty list uchar int vertex_indices\nend_header\n\
         1 1 0\n1 2 0\n0 2 0\n0 0 0\n2 0 0\n2 1 0\n6 1 2 3 4 5 0\n";
     let mesh = io::ply::parse(ply, Path::new("l.ply")).expect("an L-shaped face reads");
-    let unsigned: f32 = mesh
-        .triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
-            (b - a).cross(c - a).length() / 2.0
-        })
-        .sum();
+    let unsigned: f32 = area_vectors(&mesh).map(Vec3::length).sum();
     assert!(
         (unsigned - 3.0).abs() < 1e-5,
         "the L's triangles cover {unsigned}, not 3"
@@ -1290,6 +1280,21 @@ fn tetrahedron_gltf(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
     serde_json::to_vec(&json).unwrap()
 }
 
+/// An edit of [`tetrahedron_gltf`]'s document.
+type GltfEdit = fn(&mut serde_json::Value);
+
+/// Each edit of the tetrahedron's glTF is an error naming the file and saying its problem.
+fn assert_tetrahedron_errors(cases: &[(GltfEdit, &str)]) {
+    for &(edit, problem) in cases {
+        gltf_error(
+            &tetrahedron_gltf(edit),
+            "tetra.gltf",
+            Sampling::Keyframes,
+            problem,
+        );
+    }
+}
+
 /// Accessors out of their views, views out of their buffers and attributes of types their
 /// semantics do not allow are errors naming the problem: the gltf crate's readers panicked on
 /// some (a printed panic before the error) and read others as a primitive without indices.
@@ -1321,8 +1326,7 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
         let mesh = still(&tetrahedron_gltf(colour(normalized)));
         assert_eq!(mesh.colors.unwrap()[0], Vec3::X, "normalized {normalized}");
     }
-    type Edit = fn(&mut serde_json::Value);
-    let cases: [(Edit, &str); 7] = [
+    let cases: [(GltfEdit, &str); 7] = [
         (
             |j| j["accessors"][1]["count"] = 11.into(),
             "a triangle list has 11 corners, not a whole number of triangles",
@@ -1353,14 +1357,7 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
             "accessor 0: its elements lie beyond",
         ),
     ];
-    for (edit, problem) in cases {
-        gltf_error(
-            &tetrahedron_gltf(edit),
-            "tetra.gltf",
-            Sampling::Keyframes,
-            problem,
-        );
-    }
+    assert_tetrahedron_errors(&cases);
 }
 
 /// A base64 data URI of `floats`, little-endian, for a buffer a test adds to a glTF.
@@ -1390,8 +1387,7 @@ fn gltf_transforms_that_cannot_pose_a_mesh_are_errors_naming_the_node() {
     }));
     let x = turned.positions.iter().find(|p| p.x.abs() > 0.5).unwrap();
     assert!((*x - Vec3::new(-1.0, 0.0, 0.0)).length() < 1e-6, "{x}");
-    type Edit = fn(&mut serde_json::Value);
-    let zero_keys: Edit = |j| {
+    let zero_keys: GltfEdit = |j| {
         j["buffers"].as_array_mut().unwrap().push(serde_json::json!(
             {"byteLength": 40, "uri": float_buffer_uri(&[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])}
         ));
@@ -1410,7 +1406,7 @@ fn gltf_transforms_that_cannot_pose_a_mesh_are_errors_naming_the_node() {
             "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}]
         }]);
     };
-    let cases: [(Edit, &str); 4] = [
+    let cases: [(GltfEdit, &str); 4] = [
         (
             |j| j["nodes"][0]["rotation"] = serde_json::json!([0.0, 0.0, 0.0, 0.0]),
             "node 0: its rotation (0, 0, 0, 0) is not a unit quaternion",
@@ -1432,14 +1428,7 @@ fn gltf_transforms_that_cannot_pose_a_mesh_are_errors_naming_the_node() {
             "animation 0 channel 0: keyframe 1: its rotation (0, 0, 0, 0) is not a unit quaternion",
         ),
     ];
-    for (edit, problem) in cases {
-        gltf_error(
-            &tetrahedron_gltf(edit),
-            "tetra.gltf",
-            Sampling::Keyframes,
-            problem,
-        );
-    }
+    assert_tetrahedron_errors(&cases);
 }
 
 /// Text readers: a UTF-8 byte-order mark is skipped (it used to hide the first OBJ vertex and
