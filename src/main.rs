@@ -295,6 +295,17 @@ fn run_info(file: &str, json: bool, fps: Option<f32>) -> anyhow::Result<()> {
         None => Sampling::Keyframes,
     };
     let report = InfoReport::load(file, sampling)?;
+    let what = if meshstyle_geom::io::sequence::is_pattern(file) {
+        Some("a pattern of frame files")
+    } else {
+        report.frames.is_none().then_some("a still mesh")
+    };
+    if let (Some(_), Some(what)) = (fps, what) {
+        eprintln!(
+            "warning: --fps samples an animated glTF's timeline; {file} is {what}, whose frames \
+             are as they are: --fps is not used"
+        );
+    }
     if json {
         println!("{}", report.to_json());
     } else {

@@ -137,6 +137,26 @@ fn info_text_output_is_readable() {
     );
 }
 
+/// `info --fps` on what has no animation to sample says that it is not used (it was ignored
+/// silently); on an animated glTF it is used, without the warning.
+#[test]
+fn info_says_when_fps_is_not_used() {
+    let still = meshstyle(&["info", &asset("meshes/spot.obj"), "--fps", "24"]);
+    let stderr = String::from_utf8_lossy(&still.stderr);
+    assert!(still.status.success(), "{stderr}");
+    assert!(
+        stderr
+            .contains("spot.obj is a still mesh, whose frames are as they are: --fps is not used"),
+        "{stderr}"
+    );
+    let animated = meshstyle(&["info", &asset("gltf/AnimatedMorphCube.gltf"), "--fps", "4"]);
+    let stderr = String::from_utf8_lossy(&animated.stderr);
+    assert!(
+        animated.status.success() && !stderr.contains("--fps is not used"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn bad_input_fails_with_a_message_naming_the_file() {
     for (spec, expected) in [
