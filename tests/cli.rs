@@ -485,6 +485,13 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
     let unturned_path = dir.path().join("unturned.ply");
     meshstyle_geom::io::write_mesh(&unturned_path, &unturned, meshstyle_geom::io::Format::Ply)
         .unwrap();
+    let negative = dir.path().join("negative.toml");
+    std::fs::write(
+        &negative,
+        "[[levels]]\nscale = 1.0\nlambda = 1.0\nlearning_rate = 0.01\niterations = -3\n\
+         mask_ratio = 0.0\ncolor_iterations = 0\n",
+    )
+    .unwrap();
     let pinned = dir.path().join("pinned.toml");
     std::fs::write(
         &pinned,
@@ -571,6 +578,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             ],
             "--orientation attribute:dir: the field has no direction along the surface at any \
              vertex",
+        ),
+        (
+            vec!["--config", negative.to_str().unwrap()],
+            "negative.toml: level 1: iterations: invalid value: integer `-3`, expected usize",
         ),
         (
             vec!["--config", pinned.to_str().unwrap()],

@@ -435,7 +435,10 @@ fn every_preset_is_valid_and_configs_override_fields() {
     let nested = "levels = [{ scale = 1.0, lambda = \"x\", learning_rate = 0.01, iterations = 5, \
                   mask_ratio = 0.0, color_iterations = 0 }]\n";
     let wrong = apply_toml(&spot, nested, "z.toml").unwrap_err().to_string();
-    assert!(wrong.starts_with("z.toml: levels: invalid type"), "{wrong}");
+    assert!(
+        wrong.starts_with("z.toml: level 1: lambda: invalid type"),
+        "{wrong}"
+    );
     let shot = apply_toml(&spot, "sequence_framing = \"shot\"\n", "s.toml").unwrap();
     assert_eq!(shot.sequence_framing, SequenceFraming::Shot);
     assert_eq!(spot.sequence_framing, SequenceFraming::Frame);

@@ -496,11 +496,39 @@ fn with_overrides(base: &toml::Table, overrides: &toml::Table) -> Result<Config,
 }
 
 /// The first key of `overrides` that fails on `base` alone, to name in the error (the merged
-/// table has no line numbers to point at).
+/// table has no line numbers to point at); within `levels`, the level and its key.
 fn failing_key(base: &toml::Table, overrides: &toml::Table) -> Option<String> {
     overrides.iter().find_map(|(key, value)| {
         let single = toml::Table::from_iter([(key.clone(), value.clone())]);
-        with_overrides(base, &single).is_err().then(|| key.clone())
+        with_overrides(base, &single).is_err().then(|| {
+            match value {
+                toml::Value::Array(levels) if key == "levels" => failing_level_key(levels),
+                _ => None,
+            }
+            .unwrap_or_else(|| key.clone())
+        })
+    })
+}
+
+/// "level N: KEY" for the first key of the first level in `levels` whose value no level can
+/// take: each key's value is tried alone in a valid level.
+fn failing_level_key(levels: &[toml::Value]) -> Option<String> {
+    let valid = Level {
+        scale: 1.0,
+        lambda: 1.0,
+        learning_rate: 0.01,
+        iterations: 1,
+        mask_ratio: 0.0,
+        color_iterations: 0,
+    };
+    let valid = toml::Table::try_from(valid).ok()?;
+    levels.iter().enumerate().find_map(|(l, level)| {
+        level.as_table()?.iter().find_map(|(key, value)| {
+            let mut tried = valid.clone();
+            tried.insert(key.clone(), value.clone());
+            let fails = Level::deserialize(toml::Value::Table(tried)).is_err();
+            fails.then(|| format!("level {}: {key}", l + 1))
+        })
     })
 }
 
