@@ -1,6 +1,6 @@
 //! The summary `meshstyle info` prints: counts, defects and measures of one mesh.
 
-use crate::measure::{bounding_box, closed_volume, surface_area};
+use crate::measure::{bounding_box, enclosed_volume, surface_area};
 use crate::mesh::Mesh;
 use crate::topology::{connected_components, degenerate_triangles, duplicate_vertex_count, edges};
 
@@ -24,8 +24,8 @@ pub struct MeshStats {
     pub bbox_min: [f32; 3],
     pub bbox_max: [f32; 3],
     pub area: f64,
-    /// Signed enclosed volume (divergence theorem); `None` for an open surface
-    /// ([`closed_volume`]).
+    /// Signed enclosed volume (divergence theorem); `None` for an open surface, as
+    /// [`crate::measure::closed_volume`] gives it.
     pub volume: Option<f64>,
 }
 
@@ -35,11 +35,12 @@ impl MeshStats {
         let edges = edges(&mesh.triangles);
         let (labels, components) = connected_components(mesh.vertex_count(), &mesh.triangles);
         let (lo, hi) = bounding_box(&mesh.positions).unwrap_or_default();
+        let boundary_edges = edges.iter().filter(|e| e.is_boundary()).count();
         Self {
             vertices: mesh.vertex_count(),
             triangles: mesh.triangles.len(),
             components,
-            boundary_edges: edges.iter().filter(|e| e.is_boundary()).count(),
+            boundary_edges,
             non_manifold_edges: edges.iter().filter(|e| e.is_non_manifold()).count(),
             degenerate_triangles: degenerate_triangles(mesh).len(),
             duplicate_vertices: duplicate_vertex_count(&mesh.positions),
@@ -47,7 +48,8 @@ impl MeshStats {
             bbox_min: lo.to_array(),
             bbox_max: hi.to_array(),
             area: surface_area(mesh),
-            volume: closed_volume(mesh),
+            // The edges are counted above: `closed_volume` would list them again.
+            volume: (boundary_edges == 0).then(|| enclosed_volume(mesh)),
         }
     }
 }

@@ -798,9 +798,13 @@ fn stylize_sequence(
     let started = Instant::now();
     super::output_dir::check_inputs_kept(&options.out, super::side_inputs(options))?;
     let mut config = resolve_config(options)?;
-    let (style, style_name) = load_style_for_run(options, &mut config)?;
+    let (style, name) = load_style_for_run(options, &mut config)?;
+    let style_name = StyleName {
+        pixels: pixels_digest(&style),
+        name,
+    };
     let config = settle_subdivision(config, &style);
-    let unchecked = resume && check_resumable(options, &config, (&style_name, &style))?;
+    let unchecked = resume && check_resumable(options, &config, &style_name)?;
     let loaded = Loaded::open(options, &config, range)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = loaded.warnings(&config);
@@ -853,11 +857,7 @@ fn stylize_sequence(
 /// frames) names another style (path or pixels), seed, configuration, mask, orientation field
 /// or weights: its frames would be kept beside frames made another way. A report.json that is
 /// not a report is refused too. Whether there was no report to compare with.
-fn check_resumable(
-    options: &Options,
-    config: &Config,
-    style: (&str, &image::RgbImage),
-) -> Result<bool> {
+fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Result<bool> {
     let path = options.out.join("report.json");
     let bytes = match std::fs::read(&path) {
         Ok(bytes) => bytes,
@@ -876,8 +876,8 @@ fn check_resumable(
         })?;
     let steering = super::Steering::of(options);
     let now = [
-        ("style", serde_json::json!(style.0)),
-        ("style_pixels", serde_json::json!(pixels_digest(style.1))),
+        ("style", serde_json::json!(style.name)),
+        ("style_pixels", serde_json::json!(style.pixels)),
         ("seed", serde_json::json!(options.seed)),
         // Through text, as the report was written: a float's JSON value differs from its text's.
         (
@@ -929,6 +929,12 @@ fn differing_setting(
     }
 }
 
+/// How report.json names a run's style: its path (or "embedded …") and [`pixels_digest`].
+struct StyleName {
+    name: String,
+    pixels: String,
+}
+
 /// A digest of `image`'s size and pixels (64-bit FNV-1a, in hex), by which `--resume` tells a
 /// style file rewritten in place from the one the frames were made with.
 fn pixels_digest(image: &image::RgbImage) -> String {
@@ -963,7 +969,7 @@ struct FrameRun<'a> {
     loaded: &'a Loaded,
     resume: bool,
     progress: &'a dyn Progress,
-    style_name: &'a str,
+    style_name: &'a StyleName,
     warnings: &'a [String],
     started: Instant,
 }
@@ -1323,7 +1329,7 @@ fn describe(source: VelocitySource) -> String {
 fn write_report(
     options: &Options,
     session: &Session,
-    style_name: &str,
+    style_name: &StyleName,
     summary: &SequenceSummary,
 ) -> Result<()> {
     let report = SequenceReport {
@@ -1331,8 +1337,8 @@ fn write_report(
             .mesh
             .as_ref()
             .map_or(String::new(), |p| p.display().to_string()),
-        style: style_name.to_string(),
-        style_pixels: pixels_digest(&session.style),
+        style: style_name.name.clone(),
+        style_pixels: style_name.pixels.clone(),
         preset: &options.preset,
         seed: options.seed,
         backend: &summary.backend,
