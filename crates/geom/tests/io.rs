@@ -326,7 +326,8 @@ fn stl_garbage_attribute_words_are_not_colours() {
 }
 
 /// glTF keeps positions, triangles, colours and every attribute (as custom `_NAME` ones: a
-/// scalar, and a triple `dir_x dir_y dir_z` as one vector); only the velocities are left out,
+/// scalar, a triple `dir_x dir_y dir_z` as one vector, and a triple beside a scalar of its
+/// stem's name as three scalars); only the velocities are left out,
 /// as `Format::unwritten` says.
 #[test]
 fn gltf_and_glb_round_trip() {
@@ -336,6 +337,11 @@ fn gltf_and_glb_round_trip() {
     for axis in ["x", "y", "z"] {
         let values = (0..mesh.vertex_count()).map(|_| rng.next_f32()).collect();
         mesh.attributes.insert(format!("dir_{axis}"), values);
+    }
+    // A triple beside a scalar of its stem's name: both kept (one `_pull` would hold only one).
+    for axis in ["", "_x", "_y", "_z"] {
+        let values = (0..mesh.vertex_count()).map(|_| rng.next_f32()).collect();
+        mesh.attributes.insert(format!("pull{axis}"), values);
     }
     for format in [Format::Gltf, Format::Glb] {
         assert_eq!(format.unwritten(&mesh), ["velocities"], "{format:?}");
@@ -349,7 +355,17 @@ fn gltf_and_glb_round_trip() {
         assert_eq!(back.velocities, None, "{format:?}");
     }
     for format in [Format::Obj, Format::Off, Format::Stl] {
-        let names = ["velocities", "dir_x", "dir_y", "dir_z", "mask"];
+        let names = [
+            "velocities",
+            "dir_x",
+            "dir_y",
+            "dir_z",
+            "mask",
+            "pull",
+            "pull_x",
+            "pull_y",
+            "pull_z",
+        ];
         assert_eq!(format.unwritten(&mesh), names, "{format:?}");
     }
     assert!(Format::Ply.unwritten(&mesh).is_empty());

@@ -108,7 +108,8 @@ impl Buffers {
 
     /// `mesh`'s other attributes as custom ones (glTF 2.0 §3.7.2.1), the way the reader takes
     /// them back: each triple `NAME_x NAME_y NAME_z` as a VEC3 `NAME` (a direction, which a
-    /// reader turns with its node), every other attribute as a SCALAR; (name, accessor) pairs.
+    /// reader turns with its node) unless an attribute `NAME` exists too, every other attribute
+    /// as a SCALAR; (name, accessor) pairs.
     fn custom_attributes(&mut self, mesh: &Mesh) -> Vec<(String, usize)> {
         let attributes = &mesh.attributes;
         let component = |name: &str, axis: &str| attributes.get(&format!("{name}_{axis}"));
@@ -116,12 +117,15 @@ impl Buffers {
         for (name, values) in attributes {
             if let Some(stem) = name.strip_suffix("_x")
                 && let (Some(y), Some(z)) = (component(stem, "y"), component(stem, "z"))
+                && !attributes.contains_key(stem)
             {
                 let vectors: Vec<Vec3> = (0..values.len())
                     .map(|i| Vec3::new(values[i], y[i], z[i]))
                     .collect();
                 written.push((stem.to_string(), self.vec3s(&vectors, false)));
             } else if !is_vector_component(name, |n| attributes.contains_key(n)) {
+                // A triple beside a scalar of its stem's name stays three scalars: one `_NAME`
+                // each.
                 written.push((name.clone(), self.scalars(values, false)));
             }
         }
@@ -208,11 +212,12 @@ fn check_animation(frames: &[Mesh], times: &[f32]) -> Result<()> {
 }
 
 /// Whether `name` is the `_y` or `_z` of a triple `NAME_x NAME_y NAME_z` of attributes that
-/// `has` names, written as one vector.
+/// `has` names, written as one vector (where no attribute `NAME` takes that name).
 fn is_vector_component(name: &str, has: impl Fn(&str) -> bool) -> bool {
     ["_y", "_z"].iter().any(|axis| {
-        name.strip_suffix(axis)
-            .is_some_and(|stem| ["x", "y", "z"].iter().all(|a| has(&format!("{stem}_{a}"))))
+        name.strip_suffix(axis).is_some_and(|stem| {
+            !has(stem) && ["x", "y", "z"].iter().all(|a| has(&format!("{stem}_{a}")))
+        })
     })
 }
 
