@@ -329,7 +329,15 @@ fn run_stylize_sequence(args: StylizeArgs) -> anyhow::Result<()> {
 /// `meshstyle stylize` on one mesh, followed live in the viewer with `--view`.
 fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
     if args.frames.is_some() || args.resume {
-        anyhow::bail!("--frames and --resume are for sequences (a pattern, glob or animated glTF)");
+        anyhow::bail!(
+            "--frames and --resume are for sequences (a pattern, glob or animated glTF); {} is \
+             one still mesh",
+            args.mesh
+                .as_deref()
+                .map_or("the embedded spot.obj".into(), |path| path
+                    .display()
+                    .to_string())
+        );
     }
     let live = args.view.then(|| args.window.clone());
     if live.is_none() && args.window.screenshot.is_some() {
@@ -364,7 +372,7 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
     let losses: Vec<String> = summary
         .level_losses
         .iter()
-        .map(|(a, b)| format!("{a:.4} → {b:.4}"))
+        .map(|(a, b)| format!("{} → {}", significant(*a), significant(*b)))
         .collect();
     let welded = match (summary.vertices_merged, summary.vertices_unused) {
         (0, 0) => String::new(),

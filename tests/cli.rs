@@ -552,7 +552,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
         (
             vec!["--config", huge.to_str().unwrap()],
-            "renders of 8192² px need about 109.3 GB of memory on the CPU",
+            "level 2's renders of 8192² px (resolution 8192 × scale 1) need about 109.3 GB",
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
         (
@@ -663,6 +663,14 @@ fn a_resumed_sequence_equals_one_run() {
     let counted =
         "done: 10 of frames 0..9 (60 in the sequence), 4 of them kept from an earlier run";
     assert!(resumed.contains(counted), "{resumed}");
+    let uncoupled = "without temporal coherency";
+    assert!(!first_part.contains(uncoupled) && !resumed.contains(uncoupled));
+    // A run that starts past frame 0 with no output of the frame before it says so.
+    let alone = run(&dir.path().join("alone"), &["--frames", "3..3"]);
+    assert!(
+        alone.contains("frame 3 is stylized without temporal coherency: frame 2's output"),
+        "{alone}"
+    );
     for t in 1..=10 {
         let name = format!("cloth_{t:04}.obj");
         let (a, b) = (
@@ -812,7 +820,10 @@ fn sequence_flags_are_checked() {
     let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "5..70", "--quiet"]);
     assert_fails_with(&out, "frames 0..59");
     let out = meshstyle(&["stylize", "--frames", "0..2"]);
-    assert_fails_with(&out, "for sequences");
+    assert_fails_with(&out, "embedded spot.obj is one still mesh");
+    let spot = asset("meshes/spot.obj");
+    let out = meshstyle(&["stylize", "--mesh", &spot, "--resume"]);
+    assert_fails_with(&out, &format!("{spot} is one still mesh"));
     let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "3..1"]);
     assert_fails_with(&out, "after the last");
 }

@@ -178,4 +178,12 @@ fn no_display_is_a_clear_error() {
         "{stderr}"
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
+    // The files are read first: a missing mesh is named, display or not.
+    let missing = std::env::temp_dir().join("meshstyle-no-such-mesh.obj");
+    let output = meshstyle(&["view", missing.to_str().unwrap()], false);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("meshstyle-no-such-mesh.obj"),
+        "{stderr}"
+    );
 }

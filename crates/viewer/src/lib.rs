@@ -40,7 +40,6 @@ pub fn view(
     compare: Option<&str>,
     window: &Window,
 ) -> Result<()> {
-    check_display()?;
     let mut frames = Frames::open(mesh)?;
     let compare_spec = compare;
     let mut compare = compare.map(Frames::open).transpose()?;
@@ -57,6 +56,8 @@ pub fn view(
         .map(load_style)
         .transpose()?
         .map(|s| to_color_image(&s));
+    // The files first: a missing mesh is named whether or not there is a display.
+    check_display()?;
     let viewer = Viewer::new(panes, &framed, style)
         .with_frames(frames, compare)
         .with_screenshot(screenshot(window));

@@ -95,7 +95,10 @@ impl std::str::FromStr for Subdivide {
                 Some(Ok(edge_pixels)) if edge_pixels.is_finite() && edge_pixels > 0.0 => {
                     Ok(Subdivide::Auto { edge_pixels })
                 }
-                Some(_) => Err(expected()),
+                Some(Ok(_)) => Err(format!(
+                    "auto:PIXELS needs a mean edge length in pixels above 0, got {text:?}"
+                )),
+                Some(Err(_)) => Err(expected()),
                 None => text.parse().map(Subdivide::Times).map_err(|_| expected()),
             },
         }
@@ -735,10 +738,14 @@ impl Config {
 
     /// The largest render size of the levels, in pixels.
     pub fn finest_render_size(&self) -> u32 {
+        self.finest_level().map_or(0, |l| self.render_size(l))
+    }
+
+    /// The level with the largest renders (the first of equals), if there is a level.
+    pub fn finest_level(&self) -> Option<usize> {
         (0..self.levels.len())
-            .map(|l| self.render_size(l))
-            .max()
-            .unwrap_or(0)
+            .rev()
+            .max_by_key(|&l| self.render_size(l))
     }
 
     /// The step-size factor at iteration m of n: ½(1 + cos(πm/(n − 1))) blended from 1 down to

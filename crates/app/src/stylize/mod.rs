@@ -307,13 +307,20 @@ fn check_cpu_memory(config: &Config, style: &RgbImage, available: Option<u64>) -
     let largest = u64::from(largest);
     let needed = CPU_BYTES_PER_PIXEL * (largest * largest + style_pixels);
     match available {
-        Some(available) if needed > available => bail!(
-            "renders of {largest}² px need about {:.1} GB of memory on the CPU (VGG16's \
-             activations and gradients for the render and the style image), more than the \
-             {:.1} GB available; lower resolution or the level scales",
-            needed as f64 / 1e9,
-            available as f64 / 1e9
-        ),
+        Some(available) if needed > available => {
+            let level = config.finest_level().expect("a level renders");
+            bail!(
+                "level {}'s renders of {largest}² px (resolution {} × scale {}) need about \
+                 {:.1} GB of memory on the CPU (VGG16's activations and gradients for the \
+                 render and the style image), more than the {:.1} GB available; lower \
+                 resolution or the level scales",
+                level + 1,
+                config.resolution,
+                config.levels[level].scale,
+                needed as f64 / 1e9,
+                available as f64 / 1e9
+            )
+        }
         _ => Ok(()),
     }
 }

@@ -9,6 +9,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use super::optimize::{Flow, Progress};
 use super::stage::MeshState;
+use crate::info::significant;
 
 /// How progress is shown.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -135,14 +136,18 @@ impl Progress for Reporter {
         match self.mode {
             Mode::Auto => {
                 if let Some(bar) = self.bar.borrow().as_ref() {
-                    bar.set_message(format!("{loss:.4}"));
+                    bar.set_message(significant(loss));
                     bar.inc(1);
                 }
             }
             Mode::Lines => {
                 let total = self.total.get();
                 if done == total || done.is_multiple_of(total.div_ceil(10).max(1)) {
-                    eprintln!("{}: {done}/{total} loss {loss:.4}", self.label.borrow());
+                    eprintln!(
+                        "{}: {done}/{total} loss {}",
+                        self.label.borrow(),
+                        significant(loss)
+                    );
                 }
             }
             Mode::Quiet => {}
@@ -158,9 +163,9 @@ impl Progress for Reporter {
                 return;
             }
             bar.finish_with_message(format!(
-                "{:.4} (from {:.4})",
-                self.last.get(),
-                self.first.get()
+                "{} (from {})",
+                significant(self.last.get()),
+                significant(self.first.get())
             ));
         }
     }

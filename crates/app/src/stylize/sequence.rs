@@ -814,6 +814,7 @@ fn stylize_sequence(
             .then(|| kept_unchecked(options, &loaded))
             .flatten(),
     );
+    warnings.extend(uncoupled_start(options, &loaded, &config, resume));
     for warning in &warnings {
         progress.warning(warning);
     }
@@ -960,6 +961,27 @@ fn kept_unchecked(options: &Options, loaded: &Loaded) -> Option<String> {
                 options.out.display()
             )
         })
+}
+
+/// The warning for a run whose first frame t > 0 is stylized without temporal coherency,
+/// because frame t − 1 has no output in `options.out` to couple it to (Eq. 5–6).
+fn uncoupled_start(
+    options: &Options,
+    loaded: &Loaded,
+    config: &Config,
+    resume: bool,
+) -> Option<String> {
+    let start = *loaded.range.start();
+    let previous = start.checked_sub(1)?;
+    let kept = resume && loaded.output(&options.out, start).is_file();
+    let missing = !loaded.output(&options.out, previous).is_file();
+    (config.temporal_alpha > 0.0 && missing && !kept).then(|| {
+        format!(
+            "frame {start} is stylized without temporal coherency: frame {previous}'s output, \
+             {}, is not there to couple it to; stylize from frame {previous} for a coherent shot",
+            loaded.output(&options.out, previous).display()
+        )
+    })
 }
 
 /// What running a sequence's frames needs.
