@@ -13,6 +13,7 @@ use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::{self, MaskSource, Options, sequence};
+use meshstyle_app::{errln, out, outln};
 use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::io::Format;
 use meshstyle_geom::io::Sampling;
@@ -274,7 +275,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => Framing::Single(ViewDirection::new(azimuth, elevation)),
             };
             let device = render_to_png(&file, &out, size, framing, backend)?;
-            eprintln!("wrote {} (rendered on {device})", out.display());
+            errln!("wrote {} (rendered on {device})", out.display());
             Ok(())
         }
         Command::Farm(FarmCommand::Slurm(args)) => write_slurm_script(args),
@@ -301,15 +302,15 @@ fn run_info(file: &str, json: bool, fps: Option<f32>) -> anyhow::Result<()> {
         report.frames.is_none().then_some("a still mesh")
     };
     if let (Some(_), Some(what)) = (fps, what) {
-        eprintln!(
+        errln!(
             "warning: --fps samples an animated glTF's timeline; {file} is {what}, whose frames \
              are as they are: --fps is not used"
         );
     }
     if json {
-        println!("{}", report.to_json());
+        outln!("{}", report.to_json());
     } else {
-        print!("{}", report.to_text());
+        out!("{}", report.to_text());
     }
     Ok(())
 }
@@ -383,7 +384,7 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
              dropped)"
         ),
     };
-    eprintln!(
+    errln!(
         "wrote {} and report.json, preview.png, loss.png to {} in {:.1} s on {}; {} → {} \
          vertices{welded}; loss per level {}; {}",
         summary.mesh_path.display(),
@@ -396,7 +397,7 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
         volume_change(summary.volume_before, summary.volume_after)
     );
     match &summary.held_out {
-        Some(held_out) => eprintln!(
+        Some(held_out) => errln!(
             "style distance on {} held-out view{}: {:.4} → {:.4}, ratio {:.3} (1 = unchanged, \
              lower = closer to the style)",
             held_out.views,
@@ -405,10 +406,10 @@ fn print_summary(options: &Options, summary: &stylize::Summary) {
             held_out.output,
             held_out.ratio
         ),
-        None => eprintln!("the held-out measure is left out: the run was interrupted"),
+        None => errln!("the held-out measure is left out: the run was interrupted"),
     }
     if summary.stopped_early {
-        eprintln!(
+        errln!(
             "stopped before the last iteration: the outputs hold the state so far \
              (report.json says \"stopped_early\": true)"
         );
@@ -479,13 +480,13 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     match &args.script {
         Some(path) => {
             meshstyle_geom::io::write_atomically(path, script.as_bytes())?;
-            eprintln!(
+            errln!(
                 "wrote {}: submit it with `sbatch {}`",
                 path.display(),
                 path.display()
             );
         }
-        None => print!("{script}"),
+        None => out!("{script}"),
     }
     Ok(())
 }
@@ -547,28 +548,30 @@ fn print_sequence_summary(options: &Options, summary: &sequence::SequenceSummary
                 format!("held-out ratio {:.3}", h.ratio)
             });
         let volume = volume_change(record.volume_before, record.volume_after);
-        eprintln!(
+        errln!(
             "frame {}: {} ({:.1} s, {held_out}, {volume})",
-            record.frame, record.output, record.seconds
+            record.frame,
+            record.output,
+            record.seconds
         );
         if let Some(velocities) = record
             .velocities
             .as_deref()
             .filter(|v| v.starts_with("none"))
         {
-            eprintln!("warning: frame {}: velocities {velocities}", record.frame);
+            errln!("warning: frame {}: velocities {velocities}", record.frame);
         }
     }
     if let Some(animation) = &summary.animation {
-        eprintln!("the stylized animation: {animation}");
+        errln!("the stylized animation: {animation}");
     }
     if let Some(t) = summary.interrupted {
-        eprintln!(
+        errln!(
             "stopped at frame {t}, which was not written: run the same command with --resume \
              to go on from it"
         );
     }
-    eprintln!(
+    errln!(
         "done: {}; report.json in {}; {:.1} s on {}",
         frames_done(summary),
         options.out.display(),
@@ -648,11 +651,11 @@ fn main() -> ExitCode {
         Ok(()) if interrupt::work_cut_short() => ExitCode::from(INTERRUPTED),
         Ok(()) => ExitCode::SUCCESS,
         Err(error) if error.is::<interrupt::NothingDone>() => {
-            eprintln!("{error}");
+            errln!("{error}");
             ExitCode::from(INTERRUPTED)
         }
         Err(error) => {
-            eprintln!("error: {}", meshstyle_app::describe_error(&error));
+            errln!("error: {}", meshstyle_app::describe_error(&error));
             ExitCode::FAILURE
         }
     }
@@ -668,7 +671,7 @@ const INTERRUPTED: u8 = 130;
 fn handle_interrupts(stop_gracefully: bool) {
     let installed = ctrlc::set_handler(move || {
         if stop_gracefully && !interrupt::request_stop() {
-            eprintln!(
+            errln!(
                 "\ninterrupted: stopping after the current step (an iteration, or a step of \
                  the preparation) and writing what is done (interrupt again to quit at once)"
             );
@@ -676,11 +679,11 @@ fn handle_interrupts(stop_gracefully: bool) {
         }
         meshstyle_geom::io::remove_pending_temporaries();
         stylize::remove_new_empty_folders();
-        eprintln!("\ninterrupted");
+        errln!("\ninterrupted");
         std::process::exit(INTERRUPTED.into());
     });
     if let Err(error) = installed {
-        eprintln!("warning: Ctrl-C will not stop the run cleanly: {error}");
+        errln!("warning: Ctrl-C will not stop the run cleanly: {error}");
     }
 }
 

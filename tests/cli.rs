@@ -1825,3 +1825,51 @@ fn a_missing_field_attribute_fails_before_the_first_frame() {
     assert_fails_with(&output, "t_1.ply: --orientation");
     assert!(!out.join("t_0.ply").exists(), "no frame was written first");
 }
+
+/// A reader that has gone (`meshstyle info … | head`, `stylize 2>&1 | head -1`) does not make
+/// the binary panic, and a run still writes its outputs and succeeds.
+#[test]
+fn closed_pipes_neither_panic_nor_lose_a_run() {
+    use std::process::Stdio;
+    let spawn = |args: &[&str], closed_stdout: bool| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
+            .args(args)
+            .stdout(if closed_stdout {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the binary runs");
+        // Close the read ends at once: every write to them fails with a broken pipe.
+        drop(child.stdout.take());
+        drop(child.stderr.take());
+        child.wait().expect("the binary ends")
+    };
+    let spot = asset("meshes/spot.obj");
+    let status = spawn(&["info", &spot, "--json"], true);
+    assert!(status.success(), "info to a closed pipe: {status}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let config = quick_config(dir.path());
+    let args = [
+        "stylize",
+        "--mesh",
+        &spot,
+        "--preset",
+        "tiny",
+        "--backend",
+        "cpu",
+    ];
+    let mut args = args.to_vec();
+    args.extend([
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let status = spawn(&args, true);
+    assert!(status.success(), "stylize to closed pipes: {status}");
+    assert!(out.join("spot_stylized.obj").is_file() && out.join("report.json").is_file());
+}

@@ -13,6 +13,35 @@ pub mod render;
 pub mod style_image;
 pub mod stylize;
 
+/// `print!` to stdout, ignoring a write error: a reader that has gone (`meshstyle info … |
+/// head`) must not turn into a panic, nor stop a run whose files are still to be written.
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `println!` that ignores a write error, as [`out!`].
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `eprintln!` that ignores a write error: progress and messages to a closed pipe
+/// (`meshstyle stylize 2>&1 | head -1`) are lost, the run and its outputs are not.
+#[macro_export]
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 /// An error and its causes on one line, outermost first, leaving out a cause whose text the
 /// message before it already says (libraries often repeat their source in their own message).
 pub fn describe_error(error: &anyhow::Error) -> String {

@@ -9,6 +9,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use super::optimize::{Flow, Progress};
 use super::stage::MeshState;
+use crate::errln;
 use crate::info::significant;
 
 /// How progress is shown.
@@ -83,7 +84,7 @@ impl Progress for Reporter {
                 bar.set_position(done as u64);
                 bar.set_message(format!("frame {frame}"));
             }
-            Mode::Lines => eprintln!("frame {frame} ({}/{count})", done + 1),
+            Mode::Lines => errln!("frame {frame} ({}/{count})", done + 1),
             Mode::Quiet => {}
         }
     }
@@ -99,9 +100,9 @@ impl Progress for Reporter {
 
     fn warning(&self, text: &str) {
         match self.mode {
-            Mode::Auto => self.bars.suspend(|| eprintln!("warning: {text}")),
+            Mode::Auto => self.bars.suspend(|| errln!("warning: {text}")),
             // --quiet silences progress, not what the user must know about the input.
-            Mode::Lines | Mode::Quiet => eprintln!("warning: {text}"),
+            Mode::Lines | Mode::Quiet => errln!("warning: {text}"),
         }
     }
 
@@ -110,7 +111,7 @@ impl Progress for Reporter {
         self.total.set(iterations);
         self.done.set(0);
         if self.mode == Mode::Lines {
-            eprintln!("{label}: {iterations} iterations");
+            errln!("{label}: {iterations} iterations");
         }
         if self.mode == Mode::Auto {
             let bar = ProgressBar::new(iterations as u64);
@@ -143,7 +144,7 @@ impl Progress for Reporter {
             Mode::Lines => {
                 let total = self.total.get();
                 if done == total || done.is_multiple_of(total.div_ceil(10).max(1)) {
-                    eprintln!(
+                    errln!(
                         "{}: {done}/{total} loss {}",
                         self.label.borrow(),
                         significant(loss)
