@@ -140,21 +140,35 @@ fn fully_masked_vertices_do_not_move() {
     std::fs::write(&mask, text).unwrap();
     let mut options = options(&dir.path().join("out"));
     options.mask = Some(MaskSource::File(mask));
+    // Colours too, through the palette matching after the colour stage.
+    options.stages = Some(vec![Stage::Displacement, Stage::Color]);
     let output = output_mesh(&run(&options).unwrap());
-    let mut moved_free = 0;
-    for ((p, q), w) in input.positions.iter().zip(&output.positions).zip(&weights) {
+    let colors = output
+        .colors
+        .as_ref()
+        .expect("the colour stage writes colours");
+    let (mut moved_free, mut recoloured_free) = (0, 0);
+    for (v, w) in weights.iter().enumerate() {
+        let (p, q) = (input.positions[v], output.positions[v]);
+        let grey = glam::Vec3::splat(0.8);
         if *w == 1.0 {
             assert!(
-                (*p - *q).length() < 1e-6,
+                (p - q).length() < 1e-6,
                 "a pinned vertex moved from {p} to {q}"
             );
-        } else if *w == 0.0 && (*p - *q).length() > 1e-4 {
-            moved_free += 1;
+            assert!(
+                (colors[v] - grey).abs().max_element() < 1e-3,
+                "a pinned vertex's colour became {}",
+                colors[v]
+            );
+        } else if *w == 0.0 {
+            moved_free += usize::from((p - q).length() > 1e-4);
+            recoloured_free += usize::from((colors[v] - grey).abs().max_element() > 1e-2);
         }
     }
     assert!(
-        moved_free > 100,
-        "only {moved_free} unmasked vertices moved"
+        moved_free > 100 && recoloured_free > 100,
+        "only {moved_free} unmasked vertices moved and {recoloured_free} recoloured"
     );
 }
 

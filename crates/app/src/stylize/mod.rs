@@ -487,7 +487,13 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
             .colors
             .as_ref()
             .expect("the colour stage sets colours");
-        stylized.colors = Some(palette::match_palette(colors, &palette_of(job.style)));
+        let original = Stage::Color.original(job.mesh, Material::default().base_color);
+        stylized.colors = Some(palette::match_palette_masked(
+            colors,
+            &original,
+            job.user_mask,
+            &palette_of(job.style),
+        ));
     }
     let sheet = preview(renderer, input, &stylized)?;
     // A stop asked for at any time, even after the last iteration, goes straight to writing.

@@ -145,6 +145,30 @@ pub fn match_palette(colors: &[Vec3], palette: &[Vec3]) -> Vec<Vec3> {
         .collect()
 }
 
+/// [`match_palette`] where a user mask leaves the colours free: the moments are those of the
+/// vertices of weight w < 1, and each result is w · its input colour + (1 − w) · its matched
+/// colour, so that a weight of 1 keeps the input colour, as in the colour stage itself (Sec. 3.5).
+pub fn match_palette_masked(
+    colors: &[Vec3],
+    original: &[Vec3],
+    mask: Option<&[f32]>,
+    palette: &[Vec3],
+) -> Vec<Vec3> {
+    let Some(mask) = mask else {
+        return match_palette(colors, palette);
+    };
+    let free: Vec<usize> = (0..colors.len()).filter(|&v| mask[v] < 1.0).collect();
+    let mut result = original.to_vec();
+    if free.is_empty() {
+        return result;
+    }
+    let chosen: Vec<Vec3> = free.iter().map(|&v| colors[v]).collect();
+    for (&v, matched) in free.iter().zip(match_palette(&chosen, palette)) {
+        result[v] = original[v].lerp(matched, 1.0 - mask[v]);
+    }
+    result
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
