@@ -121,6 +121,14 @@ fn tiny_on_the_gpu_descends() {
         panic!("{e:#}\nRun the tests with scripts/test: it installs a software adapter")
     });
     assert!(!summary.backend.starts_with("CPU"), "{}", summary.backend);
+    // A software adapter (lavapipe here, Cpu in its description) is warned about.
+    let report = report(&dir.path().join("out"));
+    let warned = report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.as_str().unwrap().contains("runs on a software adapter"));
+    assert_eq!(warned, summary.backend.ends_with(", Cpu)"), "{report}");
     check_levels_descend(&summary);
     assert_eq!(output_mesh(&summary).positions.len(), 2930);
 }

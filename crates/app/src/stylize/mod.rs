@@ -764,6 +764,22 @@ impl Session {
         })
     }
 
+    /// A warning where the GPU backend runs on a software adapter (lavapipe, llvmpipe), which
+    /// `--backend gpu` takes where there is no other: far slower than the CPU backend.
+    fn adapter_warning(&self) -> Option<String> {
+        let Backends::Gpu(renderer, _) = &self.backends else {
+            return None;
+        };
+        renderer.context.is_software().then(|| {
+            format!(
+                "the GPU backend runs on a software adapter, {}, which is far slower than \
+                 --backend cpu (VGG16's convolutions 25–50× or more); --backend auto takes \
+                 the CPU in its place",
+                renderer.context.describe()
+            )
+        })
+    }
+
     /// `mesh` from `view`, on the session's renderer.
     fn render(&self, mesh: &Mesh, view: View) -> Result<Image> {
         let mut images = match &self.backends {
@@ -905,11 +921,15 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let named = (mesh_name.as_str(), format);
-    let warnings = input_warnings(&input, &prepared, named, (&config, &style), progress);
+    let mut warnings = input_warnings(&input, &prepared, named, (&config, &style), progress);
     let (wound, refined) = (&prepared.wound, prepared.refined);
     let mesh = refined.mesh;
     let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, &mesh)?;
+    if let Some(warning) = session.adapter_warning() {
+        progress.warning(&warning);
+        warnings.push(warning);
+    }
     let config = &session.config;
     let volume_before = enclosed_volume(wound);
     let job = Job {
