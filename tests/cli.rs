@@ -1376,9 +1376,25 @@ fn a_style_scale_the_style_cannot_take_is_warned_about() {
         &out,
         &["--style-scale", "0.1"],
     );
-    let warning = "style_scale 0.1 asks for the style image at a long side of 6 px at the \
-                   finest level; it is used at 48 px";
+    let warning = "style_scale 0.1 × the finest level's 64 px asks for the style image at a \
+                   long side of 6 px; it is used at 48 px, the least that keeps its short side \
+                   at 32 px for VGG16's relu4 layers: a smaller style_scale gives the same";
     assert!(stderr.contains(warning), "{stderr}");
+    // An image too narrow for the renders' size at style_scale 1 is told its shape is why.
+    let strip = dir.path().join("strip.png");
+    image::RgbImage::from_fn(400, 16, |x, _| image::Rgb([(x % 256) as u8, 90, 200]))
+        .save(&strip)
+        .unwrap();
+    let narrow = stylize_tiny(
+        &asset("meshes/spot.obj"),
+        &config,
+        &dir.path().join("narrow"),
+        &["--style", strip.to_str().unwrap()],
+    );
+    assert!(
+        narrow.contains("it is used at 800 px, the least that keeps the short side of so narrow an image (400×16)"),
+        "{narrow}"
+    );
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let warnings = report["warnings"].as_array().unwrap();

@@ -860,10 +860,19 @@ fn unwritten_warning(mesh: &Mesh, format: Format) -> Option<String> {
 /// under the least that keeps its short side at [`MIN_STYLE_SIDE`] px (smaller `style_scale`
 /// values all give that), or over [`MAX_UPSCALE`]× its own size.
 pub(crate) fn style_size_warning(config: &Config, style: &RgbImage) -> Option<String> {
-    let asked = config.style_size(config.finest_render_size());
+    let render = config.finest_render_size();
+    let asked = config.style_size(render);
     let used = style_long_side(style, asked);
+    let (w, h) = style.dimensions();
     let why = match used.cmp(&asked) {
         std::cmp::Ordering::Equal => return None,
+        // So narrow that even the render size would not keep the short side: the image's
+        // shape, not style_scale, sets the size (and the time, as its square).
+        std::cmp::Ordering::Greater if style_long_side(style, render) > render => format!(
+            "the least that keeps the short side of so narrow an image ({w}×{h}) at \
+             {MIN_STYLE_SIDE} px for VGG16's relu4 layers; the loss's time grows as its \
+             square: a squarer crop of the image runs faster"
+        ),
         std::cmp::Ordering::Greater => format!(
             "the least that keeps its short side at {MIN_STYLE_SIDE} px for VGG16's relu4 \
              layers: a smaller style_scale gives the same result"
@@ -871,8 +880,8 @@ pub(crate) fn style_size_warning(config: &Config, style: &RgbImage) -> Option<St
         std::cmp::Ordering::Less => format!("at most {MAX_UPSCALE}× its own size"),
     };
     Some(format!(
-        "style_scale {} asks for the style image at a long side of {asked} px at the finest \
-         level; it is used at {used} px, {why}",
+        "style_scale {} × the finest level's {render} px asks for the style image at a long \
+         side of {asked} px; it is used at {used} px, {why}",
         config.style_scale
     ))
 }
