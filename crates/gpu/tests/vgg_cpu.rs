@@ -95,3 +95,71 @@ fn input_gradients_match_every_vgg_fixture() {
         );
     }
 }
+
+/// The embedded weights with `change` applied to each tensor's values (by name), serialised
+/// again as safetensors.
+fn rewritten_weights(change: impl Fn(&str, &mut [f32])) -> Vec<u8> {
+    use meshstyle_gpu::vgg::DEFAULT_WEIGHTS;
+    use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+    let tensors = SafeTensors::deserialize(DEFAULT_WEIGHTS).unwrap();
+    let tensors: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| {
+            let mut values: Vec<f32> = view
+                .data()
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+                .collect();
+            change(&name, &mut values);
+            let bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+            (name, view.shape().to_vec(), bytes)
+        })
+        .collect();
+    let views = tensors.iter().map(|(name, shape, bytes)| {
+        let view = TensorView::new(Dtype::F32, shape.clone(), bytes).unwrap();
+        (name.clone(), view)
+    });
+    safetensors::serialize(views, None).unwrap()
+}
+
+/// Weights no trained VGG16 has, and a file cut short, are refused naming the problem (a
+/// kernel of zeros or one scaled by 1e30 ran with a loss no render changed; a cut file was
+/// "incomplete metadata, file not fully covered").
+#[test]
+fn untrained_or_cut_weights_are_refused_naming_the_problem() {
+    let message = |bytes: &[u8]| {
+        VggWeights::from_safetensors(bytes, "w.safetensors")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let unchanged = rewritten_weights(|_, _| {});
+    assert!(VggWeights::from_safetensors(&unchanged, "w").is_ok());
+    let zeros = rewritten_weights(|name, v| {
+        if name == "conv2_1.weight" {
+            v.fill(0.0);
+        }
+    });
+    assert!(
+        message(&zeros).contains("conv2_1.weight is all zeros"),
+        "{}",
+        message(&zeros)
+    );
+    let scaled = rewritten_weights(|name, v| {
+        if name == "conv1_1.weight" {
+            v.iter_mut().for_each(|w| *w *= 1e30);
+        }
+    });
+    assert!(
+        message(&scaled).contains("conv1_1.weight has values up to"),
+        "{}",
+        message(&scaled)
+    );
+    let cut = &unchanged[..unchanged.len() - 1000];
+    assert!(
+        message(cut).contains("the file is cut short"),
+        "{}",
+        message(cut)
+    );
+}

@@ -95,8 +95,16 @@ impl VggWeights {
             source_name: source_name.to_string(),
             message,
         };
-        let tensors = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| invalid(format!("not a safetensors file: {e}")))?;
+        let tensors = safetensors::SafeTensors::deserialize(bytes).map_err(|e| {
+            invalid(match e {
+                safetensors::SafeTensorError::MetadataIncompleteBuffer => format!(
+                    "its tensors do not end where the file ends ({} bytes): the file is cut \
+                     short, or has bytes after its last tensor",
+                    bytes.len()
+                ),
+                other => format!("not a safetensors file: {other}"),
+            })
+        })?;
         let read = |name: &str, shape: &[usize]| -> Result<Vec<f32>, WeightsError> {
             let view = tensors
                 .tensor(name)
@@ -121,6 +129,7 @@ impl VggWeights {
             if values.iter().any(|v| !v.is_finite()) {
                 return Err(invalid(format!("tensor {name} has non-finite values")));
             }
+            check_trained(name, &values).map_err(invalid)?;
             Ok(values)
         };
         let convolutions = CONVOLUTIONS
@@ -139,6 +148,30 @@ impl VggWeights {
             .collect::<Result<Vec<_>, WeightsError>>()?;
         Ok(Self { convolutions })
     }
+}
+
+/// The largest |value| a weight or bias may have: VGG16's largest is 2.06 (conv1_1's bias),
+/// and values a thousand times that (a file scaled or corrupted) give features that overflow
+/// f32 within the network, or a loss that no render changes.
+const MAX_WEIGHT: f32 = 1e3;
+
+/// Refuses a tensor no trained network has: a kernel of zeros (its layer's features are its
+/// biases whatever the image, so the style loss cannot change) or values beyond
+/// [`MAX_WEIGHT`].
+fn check_trained(name: &str, values: &[f32]) -> Result<(), String> {
+    let largest = values.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    if largest == 0.0 && name.ends_with(".weight") {
+        return Err(format!(
+            "tensor {name} is all zeros: its layer would give the same features for any image"
+        ));
+    }
+    if largest > MAX_WEIGHT {
+        return Err(format!(
+            "tensor {name} has values up to {largest:e}, beyond a trained VGG16's (at most \
+             {MAX_WEIGHT:e}; its own are under 3)"
+        ));
+    }
+    Ok(())
 }
 
 /// Values from which [`FeatureMap::zeros`] clears in parallel, and the share of one task.
