@@ -1889,3 +1889,40 @@ fn closed_pipes_neither_panic_nor_lose_a_run() {
     assert!(status.success(), "stylize to closed pipes: {status}");
     assert!(out.join("spot_stylized.obj").is_file() && out.join("report.json").is_file());
 }
+
+/// A sequence warns about the frames it runs, not the others: frame 1 of two cubes has a
+/// triangle with a repeated corner, which a run of frame 0 alone does not mention (it did,
+/// naming a frame the run never wrote).
+#[test]
+fn a_sequence_warns_only_about_the_frames_asked_for() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    for t in 0..2 {
+        let mut cube = meshstyle_geom::shapes::unit_cube();
+        if t == 1 {
+            cube.triangles.push([0, 0, 1]);
+        }
+        write_mesh(
+            &dir.path().join(format!("cube_{t}.ply")),
+            &cube,
+            Format::Ply,
+        )
+        .unwrap();
+    }
+    let frames = dir.path().join("cube_%d.ply");
+    let frames = frames.to_str().unwrap();
+    let run = |range: &str| {
+        stylize_tiny(
+            frames,
+            &config,
+            &dir.path().join(range),
+            &["--frames", range],
+        )
+    };
+    let dropped = "cube_1.ply: 1 of its triangles";
+    let first = run("0..0");
+    assert!(!first.contains(dropped), "{first}");
+    let second = run("1..1");
+    assert!(second.contains(dropped), "{second}");
+}

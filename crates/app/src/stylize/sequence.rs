@@ -304,8 +304,9 @@ struct Loaded {
     missing_numbers: (u64, Vec<u64>),
     /// How the first frame's vertices were welded.
     welding: Welding,
-    /// The frames that lost degenerate triangles, and how many ([`welded_frames`]).
-    dropped_triangles: Vec<(String, usize)>,
+    /// The frames that lost degenerate triangles (index, name) and how many
+    /// ([`welded_frames`]).
+    dropped_triangles: Vec<(usize, String, usize)>,
     /// How the frames were rewound for the optimisation, undone on their outputs.
     winding: ShotWinding,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
@@ -581,8 +582,13 @@ impl Loaded {
                  dropped, and the outputs do not have them"
             ));
         }
-        if let Some((name, lost)) = self.dropped_triangles.first() {
-            let others = match self.dropped_triangles.len() - 1 {
+        let dropped: Vec<&(usize, String, usize)> = self
+            .dropped_triangles
+            .iter()
+            .filter(|(t, _, _)| self.range.contains(t))
+            .collect();
+        if let Some((_, name, lost)) = dropped.first() {
+            let others = match dropped.len() - 1 {
                 0 => String::new(),
                 1 => " (and 1 more frame loses some)".to_string(),
                 n => format!(" (and {n} more frames lose some)"),
@@ -619,7 +625,7 @@ fn small_frames(
 /// they share one topology, so that they go on sharing it, and each alone otherwise; the
 /// first frame's welding; and the frames that lost triangles with two corners at one vertex
 /// (as written, or once welded), with how many each lost.
-fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding, Vec<(String, usize)>) {
+fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding, Vec<(usize, String, usize)>) {
     let (names, meshes): (Vec<String>, Vec<Mesh>) =
         frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
     let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
@@ -639,11 +645,12 @@ fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding, Vec<(String, usize
     let dropped = welded
         .iter()
         .zip(&meshes)
-        .map(|(frame, input)| {
+        .enumerate()
+        .map(|(t, (frame, input))| {
             let lost = input.triangles.len() - frame.mesh.triangles.len();
-            (frame.name.clone(), lost)
+            (t, frame.name.clone(), lost)
         })
-        .filter(|&(_, lost)| lost > 0)
+        .filter(|&(_, _, lost)| lost > 0)
         .collect();
     (welded, first, dropped)
 }
