@@ -125,14 +125,19 @@ impl InfoReport {
         line("degenerate triangles", s.degenerate_triangles.to_string());
         line("duplicate vertices", s.duplicate_vertices.to_string());
         line("unreferenced vertices", s.unreferenced_vertices.to_string());
+        line("misoriented triangles", s.misoriented_triangles.to_string());
         let v3 = |v: [f32; 3]| format!("({:.6}, {:.6}, {:.6})", v[0], v[1], v[2]);
         line("bbox min", v3(s.bbox_min));
         line("bbox max", v3(s.bbox_max));
         line("area", significant(s.area));
-        let volume = s.volume.map_or_else(
-            || "none (an open surface: what it would hold depends on where it lies)".into(),
-            significant,
-        );
+        let volume = match s.volume {
+            None => "none (an open surface: what it would hold depends on where it lies)".into(),
+            Some(v) if s.misoriented_triangles > 0 => format!(
+                "{} (the signed sum over triangles as they are wound; see misoriented triangles)",
+                significant(v)
+            ),
+            Some(v) => significant(v),
+        };
         line("volume", volume);
         if let Some(frames) = &self.per_frame {
             let (lo, hi) = frames.iter().fold((usize::MAX, 0), |(lo, hi), f| {

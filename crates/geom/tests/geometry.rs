@@ -380,3 +380,18 @@ fn coordinate_spacing_grows_with_the_distance_from_the_origin() {
     );
     assert_eq!(coordinate_spacing_share(&Mesh::default()), None);
 }
+
+/// `info` counts the triangles wound against the rest: none on the cube, one where a face's
+/// triangle is turned over, all twelve where the whole cube is wound inwards.
+#[test]
+fn misoriented_triangles_are_counted() {
+    use meshstyle_geom::stats::MeshStats;
+    let cube = shapes::unit_cube();
+    assert_eq!(MeshStats::of(&cube).misoriented_triangles, 0);
+    let mut one = cube.clone();
+    one.triangles[3].swap(1, 2);
+    assert_eq!(MeshStats::of(&one).misoriented_triangles, 1);
+    let mut inwards = cube.clone();
+    inwards.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    assert_eq!(MeshStats::of(&inwards).misoriented_triangles, 12);
+}
