@@ -204,7 +204,8 @@ struct StylizeArgs {
     /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the
     /// mesh's centre), curl:SCALE[,SEED] (curl noise, features SCALE × the mesh's radius) or
     /// attribute:NAME (a per-vertex vector: PLY NAME_x NAME_y NAME_z, glTF _NAME). The style's
-    /// horizontal axis follows the field; config orientation_rotations sets K (default 8).
+    /// horizontal axis follows the field; config orientation_rotations sets K (default 8, or 4
+    /// where the style's 45° copies would be too small for relu4, as at tiny's 64 px).
     #[arg(long, value_name = "SPEC")]
     orientation: Option<OrientationSpec>,
     /// No progress output (warnings are still printed).
