@@ -125,6 +125,20 @@ impl Welding {
         sums.into_iter().map(|(sum, n)| sum / n as f32).collect()
     }
 
+    /// Per-vertex weights of the input's numbering, each welded vertex the largest of those
+    /// merged into it: a user mask's protection (1 keeps the input) on any copy of a vertex
+    /// protects the vertex, whichever copy comes first in the file.
+    pub fn largest(&self, values: &[f32]) -> Vec<f32> {
+        let mut largest = vec![f32::NEG_INFINITY; self.kept.len()];
+        for (&welded, &value) in self.merged_into.iter().zip(values) {
+            if welded != UNUSED {
+                let slot = &mut largest[welded as usize];
+                *slot = slot.max(value);
+            }
+        }
+        largest
+    }
+
     /// Per-vertex `values` of the input's numbering, at the kept vertices.
     pub fn values(&self, values: &[f32]) -> Vec<f32> {
         self.kept.iter().map(|&v| values[v as usize]).collect()
@@ -236,6 +250,20 @@ mod tests {
             .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
             .collect();
         Mesh::new(positions, triangles)
+    }
+
+    /// A welded vertex takes the largest weight of its copies, in whichever order they come.
+    #[test]
+    fn welded_weights_take_the_largest_copy() {
+        let soup = soup(&shapes::icosphere(1));
+        let welding = Welding::of(&soup);
+        let ramp: Vec<f32> = (0..soup.positions.len()).map(|i| i as f32).collect();
+        for (v, &w) in welding.largest(&ramp).iter().enumerate() {
+            let copies = (0..soup.positions.len()).filter(|&i| welding.merged_into[i] == v as u32);
+            assert_eq!(w, copies.max().unwrap() as f32);
+        }
+        // The first copy of each (what `values` keeps) is the smallest of the ramp.
+        assert!(welding.values(&ramp) < welding.largest(&ramp));
     }
 
     #[test]

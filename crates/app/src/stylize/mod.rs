@@ -546,7 +546,7 @@ fn prepare_input(
     check_not_speck(&welded, mesh_name, config.finest_render_size())?;
     let winding = Winding::of(&welded);
     let wound = winding.applied(&welded);
-    let user_mask = user_mask.map(|m| welding.values(&m));
+    let user_mask = user_mask.map(|m| welding.largest(&m));
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
     let refined = refine::refined_with_mask(&wound, refinement, None, &winding, user_mask);
     crate::interrupt::check_before_work()?;
