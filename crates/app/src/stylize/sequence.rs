@@ -1463,7 +1463,7 @@ mod tests {
         assert_eq!(welded[1].mesh.positions.len(), 5);
         assert_eq!(
             dropped,
-            vec![("c".to_string(), 1)],
+            vec![(2, "c".to_string(), 1)],
             "c's third triangle has two corners at one place once welded"
         );
     }
