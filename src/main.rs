@@ -293,7 +293,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn run_info(file: &str, json: bool, fps: Option<f32>) -> anyhow::Result<()> {
     let sampling = match fps {
         Some(fps) if fps.is_finite() && fps > 0.0 => Sampling::FrameRate(fps),
-        Some(fps) => anyhow::bail!("--fps must be a positive number, got {fps}"),
+        Some(fps) => {
+            anyhow::bail!("--fps must be a positive, finite number of frames per second, got {fps}")
+        }
         None => Sampling::Keyframes,
     };
     let report = InfoReport::load(file, sampling)?;

@@ -149,6 +149,16 @@ fn info_says_when_fps_is_not_used() {
             .contains("spot.obj is a still mesh, whose frames are as they are: --fps is not used"),
         "{stderr}"
     );
+    let huge = meshstyle(&[
+        "info",
+        &asset("gltf/AnimatedMorphCube.gltf"),
+        "--fps",
+        "1e300",
+    ]);
+    assert_fails_with(
+        &huge,
+        "a positive, finite number of frames per second, got inf",
+    );
     let animated = meshstyle(&["info", &asset("gltf/AnimatedMorphCube.gltf"), "--fps", "4"]);
     let stderr = String::from_utf8_lossy(&animated.stderr);
     assert!(

@@ -54,7 +54,11 @@ impl FromStr for OrientationSpec {
                         .parse::<f32>()
                         .ok()
                         .filter(|x| x.is_finite())
-                        .ok_or_else(|| format!("{text:?}: {v:?} is not a finite number"))
+                        .ok_or_else(|| {
+                            format!(
+                                "{text:?}: {v:?} is not a finite 32-bit number (within ±3.4e38)"
+                            )
+                        })
                 })
                 .collect()
         };
@@ -190,25 +194,51 @@ fn bounding_sphere(positions: &[Vec3]) -> (Vec3, f32) {
 /// The per-vertex vectors of attributes `NAME_x`, `NAME_y`, `NAME_z`; an error naming the
 /// attributes there are where one is missing.
 pub fn attribute_vectors(mesh: &Mesh, name: &str) -> Result<Vec<Vec3>> {
-    let component =
-        |axis: &str| {
-            mesh.attributes.get(&format!("{name}_{axis}")).ok_or_else(|| {
-            let available: Vec<&str> = mesh.attributes.keys().map(String::as_str).collect();
-            GeomError::InvalidArgument(format!(
-                "the mesh has no per-vertex vector {name:?} for an orientation field: it needs \
-                 {name}_x, {name}_y and {name}_z (available: {})",
-                if available.is_empty() {
-                    "none".to_string()
-                } else {
-                    available.join(", ")
-                }
-            ))
-        })
-        };
-    let (x, y, z) = (component("x")?, component("y")?, component("z")?);
+    let component = |axis: &str| mesh.attributes.get(&format!("{name}_{axis}"));
+    let (Some(x), Some(y), Some(z)) = (component("x"), component("y"), component("z")) else {
+        return Err(GeomError::InvalidArgument(format!(
+            "the mesh has no per-vertex vector {name:?} for an orientation field: it needs \
+             {name}_x, {name}_y and {name}_z ({})",
+            available_vectors(mesh)
+        )));
+    };
     Ok((0..mesh.positions.len())
         .map(|v| Vec3::new(x[v], y[v], z[v]))
         .collect())
+}
+
+/// The vectors a mesh's attributes hold (each NAME with NAME_x, NAME_y and NAME_z) and its
+/// other attributes, for an error message.
+fn available_vectors(mesh: &Mesh) -> String {
+    let has = |key: String| mesh.attributes.contains_key(&key);
+    let mut vectors: Vec<&str> = mesh
+        .attributes
+        .keys()
+        .filter_map(|key| key.strip_suffix("_x"))
+        .filter(|stem| has(format!("{stem}_y")) && has(format!("{stem}_z")))
+        .collect();
+    vectors.sort_unstable();
+    let in_vector = |key: &str| {
+        ["_x", "_y", "_z"]
+            .iter()
+            .any(|axis| key.strip_suffix(axis).is_some_and(|s| vectors.contains(&s)))
+    };
+    let mut others: Vec<&str> = mesh
+        .attributes
+        .keys()
+        .map(String::as_str)
+        .filter(|key| !in_vector(key))
+        .collect();
+    others.sort_unstable();
+    let list = |names: &[&str]| match names {
+        [] => "none".to_string(),
+        names => names.join(", "),
+    };
+    format!(
+        "vectors there: {}; other attributes: {}",
+        list(&vectors),
+        list(&others)
+    )
 }
 
 /// Curl noise: the curl of a potential ψ whose three components are independent smooth

@@ -386,7 +386,13 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
     // A write into a missing directory fails with the path named, and creates nothing.
     let bad = dir.path().join("missing/out.obj");
     let error = write_mesh(&bad, &shapes::unit_cube(), Format::Obj).unwrap_err();
-    assert!(error.to_string().contains("missing/out.obj"), "{error}");
+    assert!(
+        error
+            .to_string()
+            .contains("missing/out.obj: cannot write it: the folder")
+            && error.to_string().contains("does not exist"),
+        "{error}"
+    );
 }
 
 #[test]

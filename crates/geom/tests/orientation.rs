@@ -107,7 +107,7 @@ fn attribute_field_reads_name_xyz_or_says_what_is_there() {
     assert_eq!(from_attribute, constant);
     let error = orientation_field(&sphere, &spec("attribute:wind")).unwrap_err();
     assert!(
-        error.to_string().contains("wind_x") && error.to_string().contains("flow_x"),
+        error.to_string().contains("wind_x") && error.to_string().contains("vectors there: flow"),
         "{error}"
     );
 }
@@ -165,7 +165,11 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         ("sideways", "expected constant"),
         ("constant:1,0", "three numbers"),
         ("constant:0,0,0", "zero"),
-        ("around:a,b,c", "not a finite number"),
+        ("around:a,b,c", "not a finite 32-bit number"),
+        (
+            "constant:1e40,0,0",
+            "\"1e40\" is not a finite 32-bit number (within ±3.4e38)",
+        ),
         ("curl:-1", "SCALE between 0.001 and 1000"),
         ("curl:1e-30", "SCALE between 0.001 and 1000"),
         ("curl:1,2.5", "whole SEED"),
@@ -174,6 +178,22 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         let error = text.parse::<OrientationSpec>().unwrap_err();
         assert!(error.contains(expected), "{text}: {error}");
     }
+}
+
+/// A missing attribute vector names the vectors the mesh has, and its other attributes.
+#[test]
+fn a_missing_attribute_vector_names_the_vectors_there_are() {
+    let mut mesh = shapes::tetrahedron();
+    for name in ["dir_x", "dir_y", "dir_z", "w_x", "roughness"] {
+        mesh.attributes.insert(name.into(), vec![1.0; 4]);
+    }
+    let error = orientation_field(&mesh, &spec("attribute:w"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("(vectors there: dir; other attributes: roughness, w_x)"),
+        "{error}"
+    );
 }
 
 #[test]

@@ -217,6 +217,13 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&pending.path);
+        if !directory.is_dir() {
+            return GeomError::InvalidArgument(format!(
+                "{}: cannot write it: the folder {} does not exist",
+                path.display(),
+                directory.display()
+            ));
+        }
         GeomError::io(path, e)
     })
 }
