@@ -140,6 +140,24 @@ fn scaled_size((w, h): (u32, u32), long_side: u32) -> (u32, u32) {
     (size(w), size(h))
 }
 
+/// How many times the largest long side any level uses a style image is kept at: a larger
+/// image is reduced to that once, and each level resizes the reduction. Lanczos-3 from 8× the
+/// size differs from resizing the original by rounding (the Great Wave's 665 px are under 8× any
+/// preset's style sizes, so it is never reduced).
+pub const KEPT_OVERSAMPLING: u32 = 8;
+
+/// `image` reduced once to [`KEPT_OVERSAMPLING`] × `largest` on its long side where it is
+/// larger (a 20000² image was resized from full size at every level, 17 s each); as it is
+/// otherwise.
+pub fn reduced_for_levels(image: RgbImage, largest: u32) -> RgbImage {
+    let kept = largest.saturating_mul(KEPT_OVERSAMPLING);
+    if image.width().max(image.height()) > kept {
+        resized(&image, kept)
+    } else {
+        image
+    }
+}
+
 /// The image resized (Lanczos-3, aspect kept) so that its longer side is `long_side` pixels.
 pub fn resized(image: &RgbImage, long_side: u32) -> RgbImage {
     let (w, h) = scaled_size(image.dimensions(), long_side);

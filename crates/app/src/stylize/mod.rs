@@ -48,8 +48,8 @@ use serde::Serialize;
 use crate::refine::{self, Refined, Refinement, RefinementRecord};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
-    MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style, resized,
-    style_long_side, style_set,
+    MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style,
+    reduced_for_levels, resized, style_long_side, style_set,
 };
 use config::{Config, LossChoice, Stage, Subdivide, apply_file, preset};
 use optimize::{Job, LevelRecord, Progress, optimise};
@@ -684,7 +684,11 @@ fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImag
         // report.json's config says the K the run used, chosen or not.
         config.orientation_rotations = Some(config.rotations(true));
     }
-    Ok((style, style_name))
+    let largest = (0..config.levels.len())
+        .map(|l| style_long_side(&style, config.style_size(config.render_size(l))))
+        .max()
+        .unwrap_or(0);
+    Ok((reduced_for_levels(style, largest), style_name))
 }
 
 /// [`load_checked_style`], and with `--backend cpu` the renders' memory checked too, before
