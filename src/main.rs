@@ -74,7 +74,7 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Sample glTF animations at this frame rate instead of at their keyframes.
-        #[arg(long, value_name = "FPS", allow_negative_numbers = true)]
+        #[arg(long, value_name = "FPS", allow_negative_numbers = true, value_parser = parse_fps)]
         fps: Option<f32>,
     },
 }
@@ -218,6 +218,10 @@ struct StylizeArgs {
     /// For a sequence: keep frames whose output already exists and reads back whole.
     #[arg(long)]
     resume: bool,
+    /// For an animated glTF: its frames at this frame rate (t = 0, 1/FPS, …) instead of at
+    /// its keyframes.
+    #[arg(long, value_name = "FPS", allow_negative_numbers = true, value_parser = parse_fps)]
+    fps: Option<f32>,
     /// Follow the run in the viewer: the mesh as it changes, the loss curve, pause, resume,
     /// stop and save.
     #[arg(long)]
@@ -249,6 +253,7 @@ impl StylizeArgs {
             style_scale: self.style_scale,
             palette_matching: !self.no_palette_matching,
             orientation: self.orientation,
+            sampling: sampling(self.fps),
             progress: if self.quiet { Mode::Quiet } else { Mode::Auto },
         }
     }
@@ -291,13 +296,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// `meshstyle info FILE [--json] [--fps F]`.
 fn run_info(file: &str, json: bool, fps: Option<f32>) -> anyhow::Result<()> {
-    let sampling = match fps {
-        Some(fps) if fps.is_finite() && fps > 0.0 => Sampling::FrameRate(fps),
-        Some(fps) => {
-            anyhow::bail!("--fps must be a positive, finite number of frames per second, got {fps}")
-        }
-        None => Sampling::Keyframes,
-    };
+    let sampling = sampling(fps);
     let report = InfoReport::load(file, sampling)?;
     let what = if meshstyle_geom::io::sequence::is_pattern(file) {
         Some("a pattern of frame files")
@@ -323,6 +322,15 @@ fn run_stylize_sequence(args: StylizeArgs) -> anyhow::Result<()> {
     if args.view {
         anyhow::bail!("--view follows one mesh; view a sequence's outputs with `meshstyle view`");
     }
+    if let (Some(_), Some(mesh)) = (args.fps, &args.mesh)
+        && meshstyle_geom::io::sequence::is_pattern(&mesh.to_string_lossy())
+    {
+        anyhow::bail!(
+            "--fps samples an animated glTF's timeline; {} names files, whose frames are as \
+             they are",
+            mesh.display()
+        );
+    }
     let (frames, resume) = (args.frames.clone(), args.resume);
     let options = args.into_options();
     let summary = sequence::run_sequence(&options, frames, resume, &progress_of(&options))?;
@@ -332,15 +340,24 @@ fn run_stylize_sequence(args: StylizeArgs) -> anyhow::Result<()> {
 
 /// `meshstyle stylize` on one mesh, followed live in the viewer with `--view`.
 fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
+    let mesh = || {
+        args.mesh
+            .as_deref()
+            .map_or("the embedded spot.obj".into(), |path| {
+                path.display().to_string()
+            })
+    };
+    if args.fps.is_some() {
+        anyhow::bail!(
+            "--fps samples an animated glTF's timeline; {} is one still mesh",
+            mesh()
+        );
+    }
     if args.frames.is_some() || args.resume {
         anyhow::bail!(
             "--frames and --resume are for sequences (a pattern, glob or animated glTF); {} is \
              one still mesh",
-            args.mesh
-                .as_deref()
-                .map_or("the embedded spot.obj".into(), |path| path
-                    .display()
-                    .to_string())
+            mesh()
         );
     }
     let live = args.view.then(|| args.window.clone());
@@ -455,8 +472,9 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         })?;
     let mesh = mesh.as_path();
     let out = stylize.out.clone();
-    stylize::check_settings(&stylize.into_options()).context("the stylize options after --")?;
-    let count = sequence::frame_count(mesh)?;
+    let options = stylize.into_options();
+    stylize::check_settings(&options).context("the stylize options after --")?;
+    let count = sequence::frame_count(mesh, options.sampling)?;
     let frames = args.frames.unwrap_or(0..=count - 1);
     if *frames.end() >= count {
         anyhow::bail!(
@@ -520,6 +538,25 @@ fn parse_elevation(text: &str) -> Result<f32, String> {
             "{text}: an elevation lies within -90 to 90 degrees"
         )),
     }
+}
+
+/// `--fps F`: a positive, finite number of frames per second.
+fn parse_fps(text: &str) -> Result<f32, String> {
+    let fps: f32 = text
+        .parse()
+        .map_err(|_| format!("expected a number of frames per second, got {text:?}"))?;
+    if fps.is_finite() && fps > 0.0 {
+        Ok(fps)
+    } else {
+        Err(format!(
+            "--fps must be a positive, finite number of frames per second, got {fps}"
+        ))
+    }
+}
+
+/// An animated glTF's frames at `--fps`, or at its keyframes without it.
+fn sampling(fps: Option<f32>) -> Sampling {
+    fps.map_or(Sampling::Keyframes, Sampling::FrameRate)
 }
 
 /// `A..B` (inclusive frame indices).

@@ -1936,3 +1936,32 @@ fn a_sequence_warns_only_about_the_frames_asked_for() {
     let second = run("1..1");
     assert!(second.contains(dropped), "{second}");
 }
+
+/// `stylize --fps` samples an animated glTF at that rate (AnimatedMorphCube: 127 keyframes, 9
+/// frames at 2 fps), report.json records it, a resume at another rate is refused, and a
+/// still mesh or a pattern of files refuses it.
+#[test]
+fn an_animated_gltf_is_stylized_at_a_frame_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let cube = asset("gltf/AnimatedMorphCube.gltf");
+    let out = dir.path().join("out");
+    let stderr = stylize_tiny(&cube, &config, &out, &["--fps", "2", "--frames", "0..1"]);
+    assert!(
+        stderr.contains("done: 2 of frames 0..1 (9 in the sequence)"),
+        "{stderr}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["fps"], 2.0);
+    let mut other_rate = vec!["stylize", "--mesh", &cube, "--preset", "tiny", "--fps", "3"];
+    other_rate.extend(["--config", config.to_str().unwrap(), "--backend", "cpu"]);
+    other_rate.extend(["--resume", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_fails_with(&meshstyle(&other_rate), "made with another fps");
+    let spot = asset("meshes/spot.obj");
+    let still = meshstyle(&["stylize", "--mesh", &spot, "--fps", "2"]);
+    assert_fails_with(&still, "is one still mesh");
+    let files = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let pattern = meshstyle(&["stylize", "--mesh", &files, "--fps", "2"]);
+    assert_fails_with(&pattern, "names files, whose frames are as they are");
+}

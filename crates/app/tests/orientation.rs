@@ -10,7 +10,7 @@ use meshstyle_app::stylize::progress::Mode;
 use meshstyle_app::stylize::views::Framing;
 use meshstyle_app::stylize::{Options, run};
 use meshstyle_geom::camera::ViewDirection;
-use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+use meshstyle_geom::io::{Format, Sampling, read_mesh, write_mesh};
 use meshstyle_geom::orientation::OrientationSpec;
 use meshstyle_geom::{Mesh, shapes};
 use meshstyle_gpu::{Material, Scene, cpu};
@@ -86,6 +86,7 @@ fn stylize_sphere(dir: &Path, orientation: &str, budget: &Budget) -> (Mesh, Mesh
         style_scale: None,
         palette_matching: true,
         orientation: Some(orientation.parse::<OrientationSpec>().unwrap()),
+        sampling: Sampling::Keyframes,
         progress: Mode::Quiet,
     };
     let summary = run(&options).unwrap_or_else(|e| {

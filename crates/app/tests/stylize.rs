@@ -18,7 +18,7 @@ use meshstyle_app::stylize::views::Framing;
 use meshstyle_app::stylize::{
     MaskSource, Options, Summary, check_limits, load_mesh, run, run_observed,
 };
-use meshstyle_geom::io::{Format, read_mesh, write_mesh};
+use meshstyle_geom::io::{Format, Sampling, read_mesh, write_mesh};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::subdivision::{SharpFeatures, mean_edge_length};
 use meshstyle_geom::weld::Welding;
@@ -43,6 +43,7 @@ fn options(out: &Path) -> Options {
         style_scale: None,
         palette_matching: true,
         orientation: None,
+        sampling: Sampling::Keyframes,
         progress: Mode::Quiet,
     }
 }

@@ -75,6 +75,9 @@ pub struct Steering {
     pub mask: Option<String>,
     pub orientation: Option<String>,
     pub weights: Option<String>,
+    /// The frame rate an animated glTF was sampled at (`--fps`); `None`: its keyframes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f32>,
 }
 
 impl Steering {
@@ -86,6 +89,10 @@ impl Steering {
             }),
             orientation: options.orientation.as_ref().map(ToString::to_string),
             weights: options.weights.as_ref().map(|p| p.display().to_string()),
+            fps: match options.sampling {
+                Sampling::Keyframes => None,
+                Sampling::FrameRate(fps) => Some(fps),
+            },
         }
     }
 }
@@ -117,6 +124,8 @@ pub struct Options {
     pub palette_matching: bool,
     /// The orientation field that steers the style's direction (Sec. 3.3).
     pub orientation: Option<OrientationSpec>,
+    /// When an animated glTF's frames are taken: at its keyframes, or at a frame rate.
+    pub sampling: Sampling,
     pub progress: progress::Mode,
 }
 

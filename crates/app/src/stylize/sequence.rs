@@ -55,13 +55,13 @@ pub fn is_sequence(spec: &Path) -> bool {
             ))
 }
 
-/// How many frames the sequence `spec` has.
-pub fn frame_count(spec: &Path) -> Result<usize> {
+/// How many frames the sequence `spec` has, an animated glTF's sampled as `sampling` says.
+pub fn frame_count(spec: &Path, sampling: Sampling) -> Result<usize> {
     let text = spec.to_string_lossy();
     if sequence::is_pattern(&text) {
         return Ok(sequence::resolve(&text)?.len());
     }
-    match read_input(&text, Sampling::Keyframes)? {
+    match read_input(&text, sampling)? {
         Input::Sequence(sequence) => Ok(sequence.frames.len()),
         Input::Mesh(_) => bail!("{text}: one static mesh, not a sequence"),
     }
@@ -94,8 +94,8 @@ struct Source {
     files: Vec<PathBuf>,
 }
 
-/// The frames of `spec`.
-fn frames_of(spec: &Path) -> Result<Source> {
+/// The frames of `spec`, an animated glTF's sampled as `sampling` says.
+fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
     let text = spec.to_string_lossy();
     if sequence::is_pattern(&text) {
         let paths = sequence::resolve(&text)?;
@@ -116,7 +116,7 @@ fn frames_of(spec: &Path) -> Result<Source> {
             files: paths,
         });
     }
-    let Input::Sequence(sequence) = read_input(&text, Sampling::Keyframes)? else {
+    let Input::Sequence(sequence) = read_input(&text, sampling)? else {
         bail!("{text}: one static mesh, not a sequence");
     };
     let format = Format::from_path(spec)?;
@@ -148,7 +148,7 @@ fn frames_of(spec: &Path) -> Result<Source> {
 /// the outputs against the inputs), and the frame numbers its files skip.
 fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64>))> {
     let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
-    let source = frames_of(spec)?;
+    let source = frames_of(spec, options.sampling)?;
     let format = options.format.unwrap_or(source.format);
     check_outputs(&source, format, &options.out)?;
     for frame in &source.frames {
@@ -899,10 +899,13 @@ fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Res
         ("mask", serde_json::json!(steering.mask)),
         ("orientation", serde_json::json!(steering.orientation)),
         ("weights", serde_json::json!(steering.weights)),
+        ("fps", serde_json::json!(steering.fps)),
     ];
+    // A key an earlier report lacks was unset then (reports before `fps` have none).
+    let unset = serde_json::Value::Null;
     let differing: Vec<String> = now
         .iter()
-        .filter(|(key, value)| earlier.get(key) != Some(value))
+        .filter(|(key, value)| earlier.get(key).unwrap_or(&unset) != value)
         .map(|(key, value)| differing_setting(key, value, earlier.get(key)))
         .collect();
     if !differing.is_empty() {
