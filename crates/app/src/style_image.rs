@@ -142,15 +142,18 @@ fn scaled_size((w, h): (u32, u32), long_side: u32) -> (u32, u32) {
 
 /// How many times the largest long side any level uses a style image is kept at: a larger
 /// image is reduced to that once, and each level resizes the reduction. Lanczos-3 from 8× the
-/// size differs from resizing the original by rounding (the Great Wave's 665 px are under 8× any
-/// preset's style sizes, so it is never reduced).
+/// size differs from resizing the original by rounding.
 pub const KEPT_OVERSAMPLING: u32 = 8;
 
-/// `image` reduced once to [`KEPT_OVERSAMPLING`] × `largest` on its long side where it is
-/// larger (a 20000² image was resized from full size at every level, 17 s each); as it is
-/// otherwise.
+/// The long side under which a style image is never reduced, whatever the levels use: the
+/// Great Wave's 665 px and other ordinary images are resized from their own pixels, as ever.
+pub const KEPT_AT_LEAST: u32 = 2048;
+
+/// `image` reduced once to [`KEPT_OVERSAMPLING`] × `largest` (at least [`KEPT_AT_LEAST`]) on
+/// its long side where it is larger (a 20000² image was resized from full size at every level,
+/// 17 s each); as it is otherwise.
 pub fn reduced_for_levels(image: RgbImage, largest: u32) -> RgbImage {
-    let kept = largest.saturating_mul(KEPT_OVERSAMPLING);
+    let kept = largest.saturating_mul(KEPT_OVERSAMPLING).max(KEPT_AT_LEAST);
     if image.width().max(image.height()) > kept {
         resized(&image, kept)
     } else {

@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use meshstyle_app::style_image::{
-    FLAT_WINDOW, KEPT_OVERSAMPLING, default_style, flat_share, load_style, reduced_for_levels,
-    resized, rotate_valid, style_set, to_feature_map,
+    FLAT_WINDOW, KEPT_AT_LEAST, KEPT_OVERSAMPLING, default_style, flat_share, load_style,
+    reduced_for_levels, resized, rotate_valid, style_set, to_feature_map,
 };
 use meshstyle_app::stylize::config::{apply_toml, preset};
 use meshstyle_gpu::style::rotate90;
@@ -24,19 +24,28 @@ fn the_default_style_resizes_keeping_its_aspect() {
 }
 
 /// A style image far larger than any level uses is reduced once, to KEPT_OVERSAMPLING × the
-/// largest level's size, and each level's style from it is as from the original (within a
-/// level of rounding); the Great Wave at draft's sizes is kept as it is.
+/// largest level's size (at least KEPT_AT_LEAST), and each level's style from it is as from
+/// the original (within a level of rounding); the Great Wave at every preset's sizes (tiny's
+/// 64 px too) is kept as it is.
 #[test]
 fn huge_style_images_are_reduced_once_for_the_levels() {
     let wave = default_style();
-    assert_eq!(reduced_for_levels(wave.clone(), 128), wave);
-    let huge = resized(&wave, 4000);
-    let reduced = reduced_for_levels(huge.clone(), 100);
+    for largest in [32, 64, 128] {
+        assert_eq!(
+            reduced_for_levels(wave.clone(), largest),
+            wave,
+            "{largest} px"
+        );
+    }
+    let huge = resized(&wave, 8000);
+    let reduced = reduced_for_levels(huge.clone(), 300);
     assert_eq!(
         reduced.width().max(reduced.height()),
-        100 * KEPT_OVERSAMPLING
+        300 * KEPT_OVERSAMPLING
     );
-    let (direct, through) = (resized(&huge, 100), resized(&reduced, 100));
+    let floor = reduced_for_levels(huge.clone(), 100);
+    assert_eq!(floor.width().max(floor.height()), KEPT_AT_LEAST);
+    let (direct, through) = (resized(&huge, 300), resized(&reduced, 300));
     assert_eq!(direct.dimensions(), through.dimensions());
     let largest = direct
         .as_raw()

@@ -693,11 +693,7 @@ fn load_checked_style(options: &Options, config: &mut Config) -> Result<(RgbImag
         // report.json's config says the K the run used, chosen or not.
         config.orientation_rotations = Some(config.rotations(true));
     }
-    let largest = (0..config.levels.len())
-        .map(|l| style_long_side(&style, config.style_size(config.render_size(l))))
-        .max()
-        .unwrap_or(0);
-    Ok((reduced_for_levels(style, largest), style_name))
+    Ok((style, style_name))
 }
 
 /// [`load_checked_style`], and with `--backend cpu` the renders' memory checked too, before
@@ -763,8 +759,15 @@ struct Session {
 }
 
 impl Session {
+    /// The session of a run; a style image far larger than its levels use is reduced once
+    /// here ([`reduced_for_levels`]), after every check and message has seen it as it is.
     fn open(options: &Options, config: Config, style: RgbImage, mesh: &Mesh) -> Result<Self> {
         output_dir::create(&options.out)?;
+        let largest = (0..config.levels.len())
+            .map(|l| style_long_side(&style, config.style_size(config.render_size(l))))
+            .max()
+            .unwrap_or(0);
+        let style = reduced_for_levels(style, largest);
         let weights = match &options.weights {
             Some(path) => VggWeights::load(path)?,
             None => VggWeights::embedded(),
