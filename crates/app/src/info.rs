@@ -153,7 +153,8 @@ impl InfoReport {
 /// "0.0062000"), in scientific notation beyond ("4.1888e-12"), so that a mesh in small or
 /// large units shows its area and volume rather than "0.0000".
 pub fn significant(x: f64) -> String {
-    let magnitude = x.abs();
+    // Rounded to five digits first: 9.99996 has the magnitude of 10.000.
+    let magnitude: f64 = format!("{:.4e}", x.abs()).parse().unwrap_or(f64::NAN);
     if magnitude == 0.0 || !magnitude.is_finite() {
         format!("{x}")
     } else if (1e-3..1e6).contains(&magnitude) {
@@ -173,6 +174,8 @@ mod tests {
         assert_eq!(significant(4.158970072), "4.1590");
         assert_eq!(significant(-0.00620004), "-0.0062000");
         assert_eq!(significant(-0.000620004), "-6.2000e-4");
+        assert_eq!(significant(9.99996), "10.000");
+        assert_eq!(significant(999999.7), "1.0000e6");
         assert_eq!(significant(123456.7), "123457");
         assert_eq!(significant(4.18879e-12), "4.1888e-12");
         assert_eq!(significant(-4_637_184_354.5), "-4.6372e9");

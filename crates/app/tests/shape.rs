@@ -186,9 +186,12 @@ fn subdivide_reads_from_toml_as_a_number_or_auto() {
         let bad = apply_toml(&draft, &format!("subdivide = {text:?}\n"), "c.toml").unwrap_err();
         assert!(format!("{bad:#}").contains("c.toml"), "{text}: {bad:#}");
     }
-    for text in ["auto:0", "auto:-1"] {
+    for text in ["auto:0", "auto:-1", "auto:inf"] {
         let message = text.parse::<Subdivide>().unwrap_err();
-        assert!(message.contains("above 0"), "{text}: {message}");
+        assert!(
+            message.contains("finite mean edge length in pixels above 0"),
+            "{text}: {message}"
+        );
     }
 }
 

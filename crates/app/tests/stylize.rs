@@ -130,6 +130,8 @@ fn tiny_on_the_gpu_descends() {
         .iter()
         .any(|w| w.as_str().unwrap().contains("runs on a software adapter"));
     assert_eq!(warned, summary.backend.ends_with(", Cpu)"), "{report}");
+    // Mesa's software adapters (lavapipe and llvmpipe name their device llvmpipe) are that.
+    assert!(warned || !summary.backend.contains("llvmpipe"), "{report}");
     check_levels_descend(&summary);
     assert_eq!(output_mesh(&summary).positions.len(), 2930);
 }

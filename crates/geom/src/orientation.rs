@@ -49,16 +49,12 @@ impl FromStr for OrientationSpec {
         })?;
         let numbers = || -> std::result::Result<Vec<f32>, String> {
             rest.split(',')
-                .map(|v| {
-                    v.trim()
-                        .parse::<f32>()
-                        .ok()
-                        .filter(|x| x.is_finite())
-                        .ok_or_else(|| {
-                            format!(
-                                "{text:?}: {v:?} is not a finite 32-bit number (within ±3.4e38)"
-                            )
-                        })
+                .map(|v| match v.trim().parse::<f32>() {
+                    Ok(x) if x.is_finite() => Ok(x),
+                    Ok(_) => Err(format!(
+                        "{text:?}: {v:?} is not a finite 32-bit number (within ±3.4e38)"
+                    )),
+                    Err(_) => Err(format!("{text:?}: {v:?} is not a number")),
                 })
                 .collect()
         };

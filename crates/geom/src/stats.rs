@@ -3,6 +3,7 @@
 use crate::measure::{bounding_box, enclosed_volume, surface_area};
 use crate::mesh::Mesh;
 use crate::topology::{connected_components, degenerate_triangles, duplicate_vertex_count, edges};
+use crate::weld::Welding;
 use crate::winding::Winding;
 
 /// Counts, defects and integral measures of a mesh.
@@ -22,8 +23,9 @@ pub struct MeshStats {
     pub duplicate_vertices: usize,
     /// Vertices no triangle uses.
     pub unreferenced_vertices: usize,
-    /// Triangles wound against their neighbours, or in a closed part wound inwards: those
-    /// [`Winding::of`] turns over (as `stylize` does before optimising).
+    /// Triangles wound against their neighbours, or in a closed part wound inwards, once the
+    /// vertices at one place are welded: those `stylize` turns over before optimising
+    /// ([`Welding`], then [`Winding::of`]).
     pub misoriented_triangles: usize,
     pub bbox_min: [f32; 3],
     pub bbox_max: [f32; 3],
@@ -49,7 +51,7 @@ impl MeshStats {
             degenerate_triangles: degenerate_triangles(mesh).len(),
             duplicate_vertices: duplicate_vertex_count(&mesh.positions),
             unreferenced_vertices: labels.iter().filter(|l| l.is_none()).count(),
-            misoriented_triangles: Winding::of(mesh).flipped_count(),
+            misoriented_triangles: Winding::of(&Welding::of(mesh).mesh(mesh)).flipped_count(),
             bbox_min: lo.to_array(),
             bbox_max: hi.to_array(),
             area: surface_area(mesh),

@@ -252,18 +252,26 @@ mod tests {
         Mesh::new(positions, triangles)
     }
 
-    /// A welded vertex takes the largest weight of its copies, in whichever order they come.
+    /// A welded vertex takes the largest weight of its copies, in whichever order they come
+    /// (a weight falling, then rising, along the file: neither the first nor the last copy).
     #[test]
     fn welded_weights_take_the_largest_copy() {
         let soup = soup(&shapes::icosphere(1));
         let welding = Welding::of(&soup);
-        let ramp: Vec<f32> = (0..soup.positions.len()).map(|i| i as f32).collect();
-        for (v, &w) in welding.largest(&ramp).iter().enumerate() {
-            let copies = (0..soup.positions.len()).filter(|&i| welding.merged_into[i] == v as u32);
-            assert_eq!(w, copies.max().unwrap() as f32);
+        let n = soup.positions.len();
+        let weights: Vec<f32> = (0..n).map(|i| (i as f32 - n as f32 / 2.0).abs()).collect();
+        let largest = welding.largest(&weights);
+        for (v, &w) in largest.iter().enumerate() {
+            let copies = (0..n).filter(|&i| welding.merged_into[i] == v as u32);
+            let expected = copies.map(|i| weights[i]).fold(f32::MIN, f32::max);
+            assert_eq!(w, expected, "vertex {v}");
         }
-        // The first copy of each (what `values` keeps) is the smallest of the ramp.
-        assert!(welding.values(&ramp) < welding.largest(&ramp));
+        let first = welding.values(&weights);
+        assert!(first.iter().zip(&largest).all(|(f, l)| f <= l));
+        assert!(
+            first.iter().zip(&largest).any(|(f, l)| f < l),
+            "the first copy is not it"
+        );
     }
 
     #[test]

@@ -394,4 +394,13 @@ fn misoriented_triangles_are_counted() {
     let mut inwards = cube.clone();
     inwards.triangles.iter_mut().for_each(|t| t.swap(1, 2));
     assert_eq!(MeshStats::of(&inwards).misoriented_triangles, 12);
+    // Counted on the welded surface, as stylize sees it: a soup with one face turned over.
+    let soup = Mesh::new(
+        one.triangles
+            .iter()
+            .flat_map(|t| t.map(|v| one.positions[v as usize]))
+            .collect(),
+        (0..12u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect(),
+    );
+    assert_eq!(MeshStats::of(&soup).misoriented_triangles, 1);
 }

@@ -389,8 +389,16 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
     assert!(
         error
             .to_string()
-            .contains("missing/out.obj: cannot write it: the folder")
-            && error.to_string().contains("does not exist"),
+            .contains("missing/out.obj: cannot write it: ")
+            && error.to_string().ends_with("missing does not exist"),
+        "{error}"
+    );
+    // Into a "folder" that is a file: said so.
+    let file = dir.path().join("plain");
+    std::fs::write(&file, "").unwrap();
+    let error = write_mesh(&file.join("out.obj"), &shapes::unit_cube(), Format::Obj).unwrap_err();
+    assert!(
+        error.to_string().ends_with("plain is a file, not a folder"),
         "{error}"
     );
 }

@@ -165,7 +165,7 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         ("sideways", "expected constant"),
         ("constant:1,0", "three numbers"),
         ("constant:0,0,0", "zero"),
-        ("around:a,b,c", "not a finite 32-bit number"),
+        ("around:a,b,c", "\"a\" is not a number"),
         (
             "constant:1e40,0,0",
             "\"1e40\" is not a finite 32-bit number (within ±3.4e38)",

@@ -96,7 +96,7 @@ impl std::str::FromStr for Subdivide {
                     Ok(Subdivide::Auto { edge_pixels })
                 }
                 Some(Ok(_)) => Err(format!(
-                    "auto:PIXELS needs a mean edge length in pixels above 0, got {text:?}"
+                    "auto:PIXELS needs a finite mean edge length in pixels above 0, got {text:?}"
                 )),
                 Some(Err(_)) => Err(expected()),
                 None => text.parse().map(Subdivide::Times).map_err(|_| expected()),

@@ -217,14 +217,16 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&pending.path);
-        if !directory.is_dir() {
-            return GeomError::InvalidArgument(format!(
-                "{}: cannot write it: the folder {} does not exist",
-                path.display(),
-                directory.display()
-            ));
-        }
-        GeomError::io(path, e)
+        let folder = match std::fs::metadata(&directory) {
+            Err(missing) if missing.kind() == std::io::ErrorKind::NotFound => "does not exist",
+            Ok(meta) if !meta.is_dir() => "is a file, not a folder",
+            _ => return GeomError::io(path, e),
+        };
+        GeomError::InvalidArgument(format!(
+            "{}: cannot write it: {} {folder}",
+            path.display(),
+            directory.display()
+        ))
     })
 }
 

@@ -151,13 +151,13 @@ impl VggWeights {
 }
 
 /// The largest |value| a weight or bias may have: VGG16's largest is 2.06 (conv1_1's bias),
-/// and values a thousand times that (a file scaled or corrupted) give features that overflow
+/// and values hundreds of times that (a file scaled or corrupted) give features that overflow
 /// f32 within the network, or a loss that no render changes.
 const MAX_WEIGHT: f32 = 1e3;
 
-/// Refuses a tensor no trained network has: a kernel of zeros (its layer's features are its
-/// biases whatever the image, so the style loss cannot change) or values beyond
-/// [`MAX_WEIGHT`].
+/// Refuses a tensor no trained network has: a kernel of exact zeros (its layer's features are
+/// its biases whatever the image, so the style loss cannot change) or values beyond
+/// [`MAX_WEIGHT`]. Kernels that are merely tiny pass.
 fn check_trained(name: &str, values: &[f32]) -> Result<(), String> {
     let largest = values.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     if largest == 0.0 && name.ends_with(".weight") {
@@ -167,8 +167,8 @@ fn check_trained(name: &str, values: &[f32]) -> Result<(), String> {
     }
     if largest > MAX_WEIGHT {
         return Err(format!(
-            "tensor {name} has values up to {largest:e}, beyond a trained VGG16's (at most \
-             {MAX_WEIGHT:e}; its own are under 3)"
+            "tensor {name} has values up to {largest:e}, beyond the {MAX_WEIGHT:e} allowed (a \
+             trained VGG16's are under 3)"
         ));
     }
     Ok(())
