@@ -62,16 +62,22 @@ pub fn srgb(lab: Vec3) -> Vec3 {
         .clamp(Vec3::ZERO, Vec3::ONE)
 }
 
-/// Mean and covariance of points.
-fn moments(points: &[Vec3]) -> (Vec3, Mat3) {
-    let n = points.len().max(1) as f32;
-    let mean = points.iter().copied().sum::<Vec3>() / n;
+/// Mean and covariance of points, each of weight `weight(i)`.
+fn moments(points: &[Vec3], weight: impl Fn(usize) -> f32) -> (Vec3, Mat3) {
+    let total = (0..points.len()).map(&weight).sum::<f32>();
+    let total = if total > 0.0 { total } else { 1.0 };
+    let mean = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| *p * weight(i))
+        .sum::<Vec3>()
+        / total;
     let mut covariance = Mat3::ZERO;
-    for p in points {
+    for (i, p) in points.iter().enumerate() {
         let d = *p - mean;
-        covariance += Mat3::from_cols(d * d.x, d * d.y, d * d.z);
+        covariance += Mat3::from_cols(d * d.x, d * d.y, d * d.z) * weight(i);
     }
-    (mean, covariance * (1.0 / n))
+    (mean, covariance * (1.0 / total))
 }
 
 /// Eigenvalues and eigenvectors (columns) of a symmetric 3 × 3 matrix by cyclic Jacobi
@@ -123,10 +129,11 @@ fn matrix_power(matrix: Mat3, power: f32) -> Mat3 {
     vectors * Mat3::from_diagonal(scaled) * vectors.transpose()
 }
 
-/// The affine map of `points` that gives them the mean and covariance of `target`.
-fn match_moments(points: &[Vec3], target: &[Vec3]) -> Vec<Vec3> {
-    let (mean_s, cov_s) = moments(points);
-    let (mean_t, cov_t) = moments(target);
+/// The affine map of `points` that gives them, weighted by `weight`, the mean and covariance
+/// of `target`.
+fn match_moments(points: &[Vec3], weight: impl Fn(usize) -> f32, target: &[Vec3]) -> Vec<Vec3> {
+    let (mean_s, cov_s) = moments(points, weight);
+    let (mean_t, cov_t) = moments(target, |_| 1.0);
     let transform = matrix_power(cov_t, 0.5) * matrix_power(cov_s, -0.5);
     points
         .iter()
@@ -137,17 +144,27 @@ fn match_moments(points: &[Vec3], target: &[Vec3]) -> Vec<Vec3> {
 /// Maps `colors` so that their Oklab mean and covariance become those of `palette` (up to the
 /// clamp to the sRGB gamut).
 pub fn match_palette(colors: &[Vec3], palette: &[Vec3]) -> Vec<Vec3> {
+    match_weighted_palette(colors, |_| 1.0, palette)
+}
+
+/// [`match_palette`] with the mean and covariance of `colors` weighted by `weight`.
+fn match_weighted_palette(
+    colors: &[Vec3],
+    weight: impl Fn(usize) -> f32,
+    palette: &[Vec3],
+) -> Vec<Vec3> {
     let source: Vec<Vec3> = colors.iter().map(|&c| oklab(c)).collect();
     let target: Vec<Vec3> = palette.iter().map(|&c| oklab(c)).collect();
-    match_moments(&source, &target)
+    match_moments(&source, weight, &target)
         .into_iter()
         .map(srgb)
         .collect()
 }
 
-/// [`match_palette`] where a user mask leaves the colours free: the moments are those of the
-/// vertices of weight w < 1, and each result is w · its input colour + (1 − w) · its matched
-/// colour, so that a weight of 1 keeps the input colour, as in the colour stage itself (Sec. 3.5).
+/// [`match_palette`] where a user mask leaves the colours free. The colour stage gives
+/// x = x₀ + (1 − w)(c − x₀) (Sec. 3.5); the free colours c of the vertices with w < 1 are
+/// matched, their moments weighted by 1 − w, and blended back the same way, so that a weight
+/// of 1 keeps the input colour and a vertex nearly pinned weighs as little as it moved.
 pub fn match_palette_masked(
     colors: &[Vec3],
     original: &[Vec3],
@@ -159,11 +176,15 @@ pub fn match_palette_masked(
     };
     let free: Vec<usize> = (0..colors.len()).filter(|&v| mask[v] < 1.0).collect();
     let mut result = original.to_vec();
-    if free.is_empty() {
-        return result;
-    }
-    let chosen: Vec<Vec3> = free.iter().map(|&v| colors[v]).collect();
-    for (&v, matched) in free.iter().zip(match_palette(&chosen, palette)) {
+    let unblended: Vec<Vec3> = free
+        .iter()
+        .map(|&v| {
+            let c = original[v] + (colors[v] - original[v]) / (1.0 - mask[v]);
+            c.clamp(Vec3::ZERO, Vec3::ONE)
+        })
+        .collect();
+    let matched = match_weighted_palette(&unblended, |i| 1.0 - mask[free[i]], palette);
+    for (&v, matched) in free.iter().zip(matched) {
         result[v] = original[v].lerp(matched, 1.0 - mask[v]);
     }
     result
@@ -209,23 +230,90 @@ mod tests {
             })
             .collect();
         let lab = |cs: &[Vec3]| cs.iter().map(|&c| oklab(c)).collect::<Vec<_>>();
-        let matched = match_moments(&lab(&colors), &lab(&palette));
-        let (mean_m, cov_m) = moments(&matched);
-        let (mean_p, cov_p) = moments(&lab(&palette));
-        assert!(
-            (mean_m - mean_p).abs().max_element() < 1e-5,
-            "{mean_m} vs {mean_p}"
-        );
-        let error = (cov_m - cov_p)
-            .abs()
-            .to_cols_array()
-            .into_iter()
-            .fold(0.0, f32::max);
-        let scale = cov_p.abs().to_cols_array().into_iter().fold(0.0, f32::max);
-        assert!(error < 1e-3 * scale, "covariance error {error} of {scale}");
+        let uniform = |_| 1.0;
+        // Weighted moments match too: a ramp of weights, half of them 0.
+        let ramp = |i: usize| (i as f32 / 100.0 - 1.0).max(0.0);
+        for weight in [&uniform as &dyn Fn(usize) -> f32, &ramp] {
+            let matched = match_moments(&lab(&colors), weight, &lab(&palette));
+            let (mean_m, cov_m) = moments(&matched, weight);
+            let (mean_p, cov_p) = moments(&lab(&palette), uniform);
+            assert!(
+                (mean_m - mean_p).abs().max_element() < 1e-5,
+                "{mean_m} vs {mean_p}"
+            );
+            let error = (cov_m - cov_p)
+                .abs()
+                .to_cols_array()
+                .into_iter()
+                .fold(0.0, f32::max);
+            let scale = cov_p.abs().to_cols_array().into_iter().fold(0.0, f32::max);
+            assert!(error < 1e-3 * scale, "covariance error {error} of {scale}");
+        }
+        let (mean_p, _) = moments(&lab(&palette), uniform);
         // Through sRGB, the gamut clamp moves the mean a little.
-        let (mean_rgb, _) = moments(&lab(&match_palette(&colors, &palette)));
+        let (mean_rgb, _) = moments(&lab(&match_palette(&colors, &palette)), uniform);
         assert!((mean_rgb - mean_p).abs().max_element() < 6e-3);
+    }
+
+    /// Under a mask the free colours are matched and blended back: a uniform weight w moves
+    /// each colour (1 − w) of the way the unmasked matching moves it, and 1 keeps it.
+    #[test]
+    fn masked_matching_blends_back_by_the_weight() {
+        let original = vec![Vec3::splat(0.8); 50];
+        let free: Vec<Vec3> = (0..50)
+            .map(|i| Vec3::new(0.3 + 0.01 * i as f32, 0.5, 0.6 - 0.005 * i as f32))
+            .collect();
+        let palette: Vec<Vec3> = (0..40)
+            .map(|i| Vec3::new(0.2 + 0.01 * i as f32, 0.4, 0.3))
+            .collect();
+        let unmasked = match_palette(&free, &palette);
+        for w in [0.0f32, 0.5, 1.0] {
+            let blended: Vec<Vec3> = free.iter().map(|&c| original[0].lerp(c, 1.0 - w)).collect();
+            let mask = vec![w; 50];
+            let result = match_palette_masked(&blended, &original, Some(&mask), &palette);
+            for (r, m) in result.iter().zip(&unmasked) {
+                let expected = original[0].lerp(*m, 1.0 - w);
+                // The colours' spread is nearly flat in two directions, so rounding in the
+                // blend is amplified by the inverse root of their covariance.
+                assert!(
+                    (*r - expected).abs().max_element() < 1e-3,
+                    "w {w}: {r} vs {expected}"
+                );
+            }
+        }
+    }
+
+    /// With uneven weights the free colours, unblended, take the palette's mean at the weight
+    /// each moved by: a vertex nearly pinned weighs little (taking the blended colours'
+    /// moments instead drew the mean towards the input's).
+    #[test]
+    fn masked_matching_weighs_each_colour_by_how_free_it_is() {
+        let original = vec![Vec3::splat(0.8); 60];
+        let mask: Vec<f32> = (0..60)
+            .map(|i| if i % 2 == 0 { 0.0 } else { 0.9 })
+            .collect();
+        let free: Vec<Vec3> = (0..60)
+            .map(|i| Vec3::new(0.3 + 0.005 * i as f32, 0.45 + 0.1 * (i as f32).sin(), 0.5))
+            .collect();
+        let blended: Vec<Vec3> = (0..60)
+            .map(|v| original[v].lerp(free[v], 1.0 - mask[v]))
+            .collect();
+        let palette: Vec<Vec3> = (0..40)
+            .map(|i| Vec3::new(0.3 + 0.01 * i as f32, 0.35, 0.25 + 0.1 * (i as f32).cos()))
+            .collect();
+        let result = match_palette_masked(&blended, &original, Some(&mask), &palette);
+        let unblended: Vec<Vec3> = (0..60)
+            .map(|v| oklab(original[v] + (result[v] - original[v]) / (1.0 - mask[v])))
+            .collect();
+        let (mean, _) = moments(&unblended, |v| 1.0 - mask[v]);
+        let (target, _) = moments(
+            &palette.iter().map(|&c| oklab(c)).collect::<Vec<_>>(),
+            |_| 1.0,
+        );
+        assert!(
+            (mean - target).abs().max_element() < 2e-3,
+            "{mean} vs {target}"
+        );
     }
 
     #[test]
