@@ -1900,9 +1900,10 @@ fn closed_pipes_neither_panic_nor_lose_a_run() {
     assert!(out.join("spot_stylized.obj").is_file() && out.join("report.json").is_file());
 }
 
-/// A sequence warns about the frames it runs, not the others: frame 1 of two cubes has a
-/// triangle with a repeated corner, which a run of frame 0 alone does not mention (it did,
-/// naming a frame the run never wrote).
+/// A sequence warns about the frames it runs, not the others: of two cubes, frame 0 has a
+/// vertex no triangle uses and frame 1 a triangle with a repeated corner, and each run of one
+/// frame names only its own (they named a frame the run never wrote, or called frame 0's
+/// welding the shot's).
 #[test]
 fn a_sequence_warns_only_about_the_frames_asked_for() {
     use meshstyle_geom::io::{Format, write_mesh};
@@ -1910,7 +1911,9 @@ fn a_sequence_warns_only_about_the_frames_asked_for() {
     let config = quick_config(dir.path());
     for t in 0..2 {
         let mut cube = meshstyle_geom::shapes::unit_cube();
-        if t == 1 {
+        if t == 0 {
+            cube.positions.push(glam::Vec3::splat(0.5));
+        } else {
             cube.triangles.push([0, 0, 1]);
         }
         write_mesh(
@@ -1931,10 +1934,17 @@ fn a_sequence_warns_only_about_the_frames_asked_for() {
         )
     };
     let dropped = "cube_1.ply: 1 of its triangles";
+    let unused = "cube_0.ply: 1 of its vertices are used by no triangle";
     let first = run("0..0");
-    assert!(!first.contains(dropped), "{first}");
+    assert!(
+        !first.contains(dropped) && first.contains(unused),
+        "{first}"
+    );
     let second = run("1..1");
-    assert!(second.contains(dropped), "{second}");
+    assert!(
+        second.contains(dropped) && !second.contains("used by no triangle"),
+        "{second}"
+    );
 }
 
 /// `stylize --fps` samples an animated glTF at that rate (AnimatedMorphCube: 127 keyframes, 9

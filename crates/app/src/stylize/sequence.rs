@@ -302,11 +302,8 @@ struct Loaded {
     /// How many frame numbers the files skip, and the first of them
     /// ([`sequence::missing_numbers`]).
     missing_numbers: (u64, Vec<u64>),
-    /// How the first frame's vertices were welded.
-    welding: Welding,
-    /// The frames that lost degenerate triangles (index, name) and how many
-    /// ([`welded_frames`]).
-    dropped_triangles: Vec<(usize, String, usize)>,
+    /// What welding did to each frame ([`welded_frames`]).
+    welds: Vec<FrameWeld>,
     /// How the frames were rewound for the optimisation, undone on their outputs.
     winding: ShotWinding,
     /// For curl-noise orientation, where each frame's vertices were in the first frame
@@ -327,7 +324,7 @@ impl Loaded {
             timeline,
             ..
         } = source;
-        let (frames, welding, dropped_triangles) = welded_frames(frames);
+        let (frames, welds) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
@@ -360,8 +357,7 @@ impl Loaded {
             ),
             rest: Vec::new(),
             missing_numbers,
-            welding,
-            dropped_triangles,
+            welds,
             winding,
             framing,
             format: options.format.unwrap_or(input_format),
@@ -564,39 +560,52 @@ impl Loaded {
         })
     }
 
-    /// What welding the frames did to them: vertices merged or dropped in the first frame, and
-    /// degenerate triangles dropped.
+    /// What welding did to the frames asked for: vertices merged, vertices no triangle uses
+    /// and degenerate triangles dropped, each said of the first such frame and counted over
+    /// the others.
     fn welding_warnings(&self) -> Vec<String> {
-        let mut warnings = Vec::new();
-        let (merged, unused) = (self.welding.merged_count(), self.welding.unused_count());
-        if merged > 0 {
-            warnings.push(format!(
-                "{merged} of the first frame's vertices lie where another does, to a millionth of \
-                 the mesh's size (a vertex per face corner, as triangle soups store them): they \
-                 are welded so that the surface holds together, and the outputs have the welded vertices"
-            ));
-        }
-        if unused > 0 {
-            warnings.push(format!(
-                "{unused} of the first frame's vertices are used by no triangle: they are \
-                 dropped, and the outputs do not have them"
-            ));
-        }
-        let dropped: Vec<&(usize, String, usize)> = self
-            .dropped_triangles
-            .iter()
-            .filter(|(t, _, _)| self.range.contains(t))
-            .collect();
-        if let Some((_, name, lost)) = dropped.first() {
-            let others = match dropped.len() - 1 {
-                0 => String::new(),
-                1 => " (and 1 more frame loses some)".to_string(),
-                n => format!(" (and {n} more frames lose some)"),
-            };
-            let warning = super::dropped_triangles_warning(*lost);
-            warnings.push(format!("{name}: {warning}{others}"));
-        }
-        warnings
+        let merged = |lost: usize| {
+            format!(
+                "{lost} of its vertices lie where another does, to a millionth of the mesh's \
+                 size (a vertex per face corner, as triangle soups store them): they are welded \
+                 so that the surface holds together, and the output has the welded vertices"
+            )
+        };
+        let unused = |lost: usize| {
+            format!(
+                "{lost} of its vertices are used by no triangle: they are dropped, and the \
+                 output does not have them"
+            )
+        };
+        [
+            self.frames_welded(|w| w.merged, merged),
+            self.frames_welded(|w| w.unused, unused),
+            self.frames_welded(|w| w.triangles, super::dropped_triangles_warning),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
+
+    /// `message` of the first frame asked for whose `count` is not 0, naming it, and how many
+    /// more frames asked for have some.
+    fn frames_welded(
+        &self,
+        count: impl Fn(&FrameWeld) -> usize,
+        message: impl Fn(usize) -> String,
+    ) -> Option<String> {
+        let mut welded = self
+            .range
+            .clone()
+            .map(|t| &self.welds[t])
+            .filter(|w| count(w) > 0);
+        let first = welded.next()?;
+        let others = match welded.count() {
+            0 => String::new(),
+            1 => " (and 1 more frame)".to_string(),
+            n => format!(" (and {n} more frames)"),
+        };
+        Some(format!("{}: {}{others}", first.name, message(count(first))))
     }
 }
 
@@ -621,38 +630,47 @@ fn small_frames(
         .collect()
 }
 
+/// What welding did to one frame: its input's name, its vertices merged into another at the
+/// same place, those no triangle used, and its triangles dropped with two corners at one
+/// vertex (as written, or once welded).
+#[derive(Clone, Debug, PartialEq)]
+struct FrameWeld {
+    name: String,
+    merged: usize,
+    unused: usize,
+    triangles: usize,
+}
+
 /// The frames with their coincident vertices welded ([`Welding`]): over the whole shot when
-/// they share one topology, so that they go on sharing it, and each alone otherwise; the
-/// first frame's welding; and the frames that lost triangles with two corners at one vertex
-/// (as written, or once welded), with how many each lost.
-fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Welding, Vec<(usize, String, usize)>) {
+/// they share one topology, so that they go on sharing it, and each alone otherwise; and what
+/// welding did to each.
+fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Vec<FrameWeld>) {
     let (names, meshes): (Vec<String>, Vec<Mesh>) =
         frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
     let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
     let shot = one_topology.then(|| Welding::of_frames(&meshes));
-    let first = shot.clone().unwrap_or_else(|| Welding::of(&meshes[0]));
-    let welded = names
+    names
         .into_iter()
         .zip(&meshes)
-        .map(|(name, mesh)| Frame {
-            mesh: match &shot {
-                Some(welding) => welding.mesh(mesh),
-                None => Welding::of(mesh).mesh(mesh),
-            },
-            name,
+        .map(|(name, input)| {
+            let own;
+            let welding = match &shot {
+                Some(welding) => welding,
+                None => {
+                    own = Welding::of(input);
+                    &own
+                }
+            };
+            let mesh = welding.mesh(input);
+            let weld = FrameWeld {
+                name: name.clone(),
+                merged: welding.merged_count(),
+                unused: welding.unused_count(),
+                triangles: input.triangles.len() - mesh.triangles.len(),
+            };
+            (Frame { name, mesh }, weld)
         })
-        .collect::<Vec<Frame>>();
-    let dropped = welded
-        .iter()
-        .zip(&meshes)
-        .enumerate()
-        .map(|(t, (frame, input))| {
-            let lost = input.triangles.len() - frame.mesh.triangles.len();
-            (t, frame.name.clone(), lost)
-        })
-        .filter(|&(_, _, lost)| lost > 0)
-        .collect();
-    (welded, first, dropped)
+        .unzip()
 }
 
 /// How a shot's frames were rewound ([`Winding`]): once for all when they share a topology,
@@ -1439,14 +1457,13 @@ mod tests {
         let still = two_triangle_soup();
         let mut parting = still.clone();
         parting.positions[3].z = 0.5;
-        let (welded, first, dropped) = welded_frames(vec![
+        let (welded, welds) = welded_frames(vec![
             frame("a", still.clone(), 1.0),
             frame("b", parting.clone(), 1.0),
         ]);
-        assert!(dropped.is_empty());
-        assert_eq!(
-            first.merged_count(),
-            1,
+        assert!(welds.iter().all(|w| w.triangles == 0));
+        assert!(
+            welds.iter().all(|w| w.merged == 1),
             "only b's twin at x stays together in both frames"
         );
         assert!(welded[0].mesh.same_topology(&welded[1].mesh));
@@ -1460,15 +1477,16 @@ mod tests {
             frame("b", grown, 1.0),
             frame("c", sliver, 1.0),
         ];
-        let (welded, first, dropped) = welded_frames(frames);
-        assert_eq!(first.merged_count(), 2);
+        let (welded, welds) = welded_frames(frames);
         assert_eq!(welded[0].mesh.positions.len(), 4);
         assert_eq!(welded[1].mesh.positions.len(), 5);
-        assert_eq!(
-            dropped,
-            vec![(2, "c".to_string(), 1)],
-            "c's third triangle has two corners at one place once welded"
-        );
+        let counts: Vec<(&str, usize, usize)> = welds
+            .iter()
+            .map(|w| (w.name.as_str(), w.merged, w.triangles))
+            .collect();
+        // Each frame welds alone: a and c merge their two twins, b (one parted) one; c's
+        // third triangle has two corners at one place once welded.
+        assert_eq!(counts, vec![("a", 2, 0), ("b", 1, 0), ("c", 2, 1)]);
     }
 
     /// Frames of one topology are rewound by the first frame's winding, so they keep one
