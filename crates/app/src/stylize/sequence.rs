@@ -996,7 +996,9 @@ fn kept_unchecked(options: &Options, loaded: &Loaded) -> Option<String> {
 }
 
 /// The warning for a run whose first frame t > 0 is stylized without temporal coherency,
-/// because frame t − 1 has no output in `options.out` to couple it to (Eq. 5–6).
+/// because frame t − 1 has no output in `options.out` to couple it to (Eq. 5–6). With
+/// `--resume`, a first frame whose output is there is taken as kept (the run checks that it
+/// reads back only when it reaches it).
 fn uncoupled_start(
     options: &Options,
     loaded: &Loaded,
@@ -1006,12 +1008,12 @@ fn uncoupled_start(
     let start = *loaded.range.start();
     let previous = start.checked_sub(1)?;
     let kept = resume && loaded.output(&options.out, start).is_file();
-    let missing = !loaded.output(&options.out, previous).is_file();
-    (config.temporal_alpha > 0.0 && missing && !kept).then(|| {
+    let before = loaded.output(&options.out, previous);
+    (config.temporal_alpha > 0.0 && !before.is_file() && !kept).then(|| {
         format!(
             "frame {start} is stylized without temporal coherency: frame {previous}'s output, \
              {}, is not there to couple it to; stylize from frame {previous} for a coherent shot",
-            loaded.output(&options.out, previous).display()
+            before.display()
         )
     })
 }
