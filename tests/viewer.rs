@@ -90,10 +90,11 @@ fn screenshot_paths_are_checked_and_their_errors_said_once() {
     let stderr = String::from_utf8_lossy(&unwritable.stderr);
     assert!(!unwritable.status.success(), "{stderr}");
     assert_eq!(
-        stderr.matches("No such file or directory").count(),
+        stderr.matches("/no/such/dir does not exist").count(),
         1,
         "{stderr}"
     );
+    assert!(!stderr.contains("No such file or directory"), "{stderr}");
 }
 
 /// A sequence (a glob) gets its timeline, compared with itself side by side.
