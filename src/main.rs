@@ -343,7 +343,7 @@ fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
     let mesh = || {
         args.mesh
             .as_deref()
-            .map_or("the embedded spot.obj".into(), |path| {
+            .map_or(format!("the {}", stylize::EMBEDDED_MESH_NAME), |path| {
                 path.display().to_string()
             })
     };

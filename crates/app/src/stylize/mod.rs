@@ -214,11 +214,14 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     Ok(config)
 }
 
+/// How reports and messages name the embedded Spot, the mesh of a run without `--mesh`.
+pub const EMBEDDED_MESH_NAME: &str = "embedded spot.obj";
+
 /// The mesh of a run (the embedded Spot when `None`), its name for reports and its format.
 pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
     let Some(path) = path else {
         let mesh = meshstyle_geom::io::obj::parse(DEFAULT_MESH, Path::new("spot.obj"))?;
-        return Ok((mesh, "embedded spot.obj".into(), Format::Obj));
+        return Ok((mesh, EMBEDDED_MESH_NAME.into(), Format::Obj));
     };
     let spec = path.to_string_lossy();
     let mesh = match read_input(&spec, Sampling::Keyframes)? {
