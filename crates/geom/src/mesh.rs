@@ -71,6 +71,12 @@ impl Mesh {
                 });
             }
         }
+        self.check_coordinates(source)?;
+        self.check_vertex_data(source)
+    }
+
+    /// Finite positions within ±10⁹, on a surface not so small that its areas underflow.
+    fn check_coordinates(&self, source: &Path) -> Result<()> {
         check_finite(source, "position", &self.positions)?;
         if let Some(vertex) = self
             .positions
@@ -99,6 +105,12 @@ impl Mesh {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Colours, velocities and scalar attributes: one finite value per vertex, colours in [0, 1].
+    fn check_vertex_data(&self, source: &Path) -> Result<()> {
+        let count = self.positions.len();
         for (what, data) in [("colour", &self.colors), ("velocity", &self.velocities)] {
             if let Some(values) = data {
                 check_length(source, what, count, values.len())?;
