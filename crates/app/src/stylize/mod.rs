@@ -950,28 +950,23 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let named = (mesh_name.as_str(), format);
     let mut warnings = input_warnings(&input, &prepared, named, (&config, &style), progress);
-    let (wound, refined) = (&prepared.wound, prepared.refined);
-    let mesh = refined.mesh;
-    let orientation = orientation_of(options, &mesh, None).with_context(|| mesh_name.clone())?;
-    let session = Session::open(options, config, style, &mesh)?;
+    let (wound, refined) = (&prepared.wound, &prepared.refined);
+    let mesh = &refined.mesh;
+    let orientation = orientation_of(options, mesh, None).with_context(|| mesh_name.clone())?;
+    let session = Session::open(options, config, style, mesh)?;
     if let Some(warning) = session.adapter_warning() {
         progress.warning(&warning);
         warnings.push(warning);
     }
     let config = &session.config;
     let volume_before = enclosed_volume(wound);
-    let job = Job {
-        mesh: &mesh,
-        style: &session.style,
-        config,
-        user_mask: refined.mask.as_deref(),
-        seed: options.seed,
-        mask_seed: options.seed,
-        input_volume: volume_before,
-        framing: None,
-        coherency: None,
-        orientation: orientation.as_deref(),
-    };
+    let job = still_job(
+        options,
+        &session,
+        refined,
+        volume_before,
+        orientation.as_deref(),
+    );
     let (mut outcome, backend) = session.stylize(&job, wound, progress)?;
     let volume_after = enclosed_volume(&outcome.stylized);
     outcome.stylized.triangles = prepared
@@ -1005,6 +1000,29 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
     write_atomically(&options.out.join("report.json"), &json)?;
     Ok(report.summary(mesh_path))
+}
+
+/// A still mesh's optimisation: `refined` under its own framing and the user mask, with no
+/// temporal coherency, its stochastic masks seeded as its views, keeping `input_volume`.
+fn still_job<'a>(
+    options: &Options,
+    session: &'a Session,
+    refined: &'a Refined,
+    input_volume: f64,
+    orientation: Option<&'a [Vec3]>,
+) -> Job<'a> {
+    Job {
+        mesh: &refined.mesh,
+        style: &session.style,
+        config: &session.config,
+        user_mask: refined.mask.as_deref(),
+        seed: options.seed,
+        mask_seed: options.seed,
+        input_volume,
+        framing: None,
+        coherency: None,
+        orientation,
+    }
 }
 
 impl Report<'_> {

@@ -824,22 +824,15 @@ fn stylize_sequence(
     super::output_dir::check_inputs_kept(&options.out, super::side_inputs(options))?;
     let mut config = resolve_config(options)?;
     let (style, name) = load_style_for_run(options, &mut config)?;
-    let style_name = StyleName {
-        pixels: pixels_digest(&style),
-        name,
-    };
+    let style_name = StyleName::of(name, &style);
     let config = settle_subdivision(config, &style);
     let unchecked = resume && check_resumable(options, &config, &style_name)?;
     let loaded = Loaded::open(options, &config, range)?;
     loaded.check_not_specks(config.finest_render_size())?;
-    let mut warnings = loaded.warnings(&config);
-    warnings.extend(super::style_size_warning(&config, &style));
-    warnings.extend(
-        unchecked
-            .then(|| kept_unchecked(options, &loaded))
-            .flatten(),
-    );
-    warnings.extend(uncoupled_start(options, &loaded, &config, resume));
+    let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);
+    if unchecked {
+        warnings.extend(kept_unchecked(options, &loaded));
+    }
     for warning in &warnings {
         progress.warning(warning);
     }
@@ -881,6 +874,20 @@ fn stylize_sequence(
     };
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
+}
+
+/// What the run warns about before its first frame: the frames' welding and sizes, the style's
+/// size, and a start past frame 0 that runs without the frame before it.
+fn warnings_before_the_run(
+    options: &Options,
+    loaded: &Loaded,
+    (config, style): (&Config, &image::RgbImage),
+    resume: bool,
+) -> Vec<String> {
+    let mut warnings = loaded.warnings(config);
+    warnings.extend(super::style_size_warning(config, style));
+    warnings.extend(uncoupled_start(options, loaded, config, resume));
+    warnings
 }
 
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
@@ -966,6 +973,15 @@ fn differing_setting(
 struct StyleName {
     name: String,
     pixels: String,
+}
+
+impl StyleName {
+    fn of(name: String, image: &image::RgbImage) -> Self {
+        Self {
+            pixels: pixels_digest(image),
+            name,
+        }
+    }
 }
 
 /// A digest of `image`'s size and pixels (64-bit FNV-1a, in hex), by which `--resume` tells a
