@@ -14,17 +14,19 @@ use meshstyle_gpu::CpuRenderer;
 use meshstyle_gpu::cpu::style::CpuStyle;
 use meshstyle_gpu::vgg::VggWeights;
 
-fn config() -> Config {
+/// `levels` levels at 48 px, λ 0.5 then 2, 0.5, …
+fn config(levels: usize) -> Config {
+    let level = |l: usize| Level {
+        scale: 1.0,
+        lambda: if l % 2 == 0 { 0.5 } else { 2.0 },
+        learning_rate: 0.004,
+        iterations: 12,
+        mask_ratio: 0.0,
+        color_iterations: 0,
+    };
     Config {
         resolution: 48,
-        levels: vec![Level {
-            scale: 1.0,
-            lambda: 0.5,
-            learning_rate: 0.004,
-            iterations: 12,
-            mask_ratio: 0.0,
-            color_iterations: 0,
-        }],
+        levels: (0..levels).map(level).collect(),
         keep_volume: false,
         relief_depth: 0.0,
         evaluation_points: 1,
@@ -32,10 +34,15 @@ fn config() -> Config {
     }
 }
 
-/// The stylized positions of `mesh` with views and masks of `seed`, after `previous` (input,
-/// stylized) when given.
-fn stylize(mesh: &Mesh, seed: u64, previous: Option<(&Mesh, &[Vec3])>, alpha: f32) -> Vec<Vec3> {
-    let (config, style) = (config(), default_style());
+/// The stylized positions of `mesh` with views and masks of `seed` over `levels` levels, after
+/// `previous` (input, stylized) when given.
+fn stylize(
+    mesh: &Mesh,
+    (seed, levels): (u64, usize),
+    previous: Option<(&Mesh, &[Vec3])>,
+    alpha: f32,
+) -> Vec<Vec3> {
+    let (config, style) = (config(levels), default_style());
     let velocities = vec![Vec3::ZERO; mesh.positions.len()];
     let job = Job {
         mesh,
@@ -73,29 +80,34 @@ fn max_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
         .fold(0.0, f32::max)
 }
 
+/// At every level, not only the first: the blend is of the displacement from the frame's input
+/// (Eq. 5), so a later level does not add the previous frame's displacement to its own start's.
 #[test]
 fn full_coherency_on_a_still_frame_reproduces_the_previous_result() {
     let mesh = shapes::icosphere(3);
-    let first = stylize(&mesh, 3, None, 0.0);
-    let moved = max_distance(&first, &mesh.positions);
-    assert!(moved > 1e-3, "the first frame moved by {moved}");
-    // Other views: on its own the second frame comes out differently.
-    let uncoupled = stylize(&mesh, 4, None, 0.0);
-    let apart = max_distance(&uncoupled, &first);
-    assert!(
-        apart > 0.2 * moved,
-        "other views give another result ({apart})"
-    );
-    let followed = stylize(&mesh, 4, Some((&mesh, &first)), 1.0);
-    let error = max_distance(&followed, &first);
-    assert!(
-        error < 0.02 * moved,
-        "γ ≈ 1: {error} from the previous result (moved {moved}, uncoupled {apart})"
-    );
-    let alone = stylize(&mesh, 4, Some((&mesh, &first)), 0.0);
-    let error = max_distance(&alone, &uncoupled);
-    assert!(
-        error < 1e-4,
-        "α = 0 is the frame alone: {error} from the uncoupled run"
-    );
+    for levels in [1, 2] {
+        let first = stylize(&mesh, (3, levels), None, 0.0);
+        let moved = max_distance(&first, &mesh.positions);
+        assert!(moved > 1e-3, "the first frame moved by {moved}");
+        // Other views: on its own the second frame comes out differently.
+        let uncoupled = stylize(&mesh, (4, levels), None, 0.0);
+        let apart = max_distance(&uncoupled, &first);
+        assert!(
+            apart > 0.2 * moved,
+            "other views give another result ({apart})"
+        );
+        let followed = stylize(&mesh, (4, levels), Some((&mesh, &first)), 1.0);
+        let error = max_distance(&followed, &first);
+        assert!(
+            error < 0.02 * moved,
+            "{levels} levels, γ ≈ 1: {error} from the previous result (moved {moved}, \
+             uncoupled {apart})"
+        );
+        let alone = stylize(&mesh, (4, levels), Some((&mesh, &first)), 0.0);
+        let error = max_distance(&alone, &uncoupled);
+        assert!(
+            error < 1e-4,
+            "α = 0 is the frame alone: {error} from the uncoupled run"
+        );
+    }
 }

@@ -188,8 +188,10 @@ impl Coherency {
     }
 }
 
-/// A level's coherency: the transported displacement and the blending schedule.
+/// A level's coherency: the frame's input u_in = M_ℓ x_t, the transported displacement and the
+/// blending schedule.
 struct Blend<'a> {
+    input: Vec<Vec3>,
     towards: Vec<Vec3>,
     coherency: &'a Coherency,
 }
@@ -545,7 +547,8 @@ impl Parameter<'_> {
     }
 
     /// Iteration m's AdamW step on u with M⁻¹ g (Eq. 4); temporal coherency blends the
-    /// displacement d = u − u₀ towards the previous frame's (Eq. 5); the mask pins u
+    /// displacement from the frame's input, d = u − u_in, towards the previous frame's (Eq. 5:
+    /// at every level, not only from the level's start); the mask pins u
     /// (Algorithm 1, line 13); x is solved and the shape constraints projected, the shape bound
     /// every [`SHAPE_BOUND_EVERY`] steps and at the `last`.
     fn step(&mut self, gradient: &[Vec3], m: usize, last: bool) {
@@ -570,8 +573,8 @@ impl Parameter<'_> {
         );
         if let Some(blend) = &self.blend {
             let gamma = blend.coherency.weight(m);
-            for ((u, origin), towards) in self.u.iter_mut().zip(&self.origin).zip(&blend.towards) {
-                *u = *origin + (1.0 - gamma) * (*u - *origin) + gamma * *towards;
+            for ((u, input), towards) in self.u.iter_mut().zip(&blend.input).zip(&blend.towards) {
+                *u = *input + (1.0 - gamma) * (*u - *input) + gamma * *towards;
             }
         }
         pin(&mut self.u, &self.origin, &self.mask);
@@ -708,6 +711,7 @@ fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         blend: match (&job.coherency, stage.moves_vertices()) {
             (Some(coherency), true) => Some(Blend {
+                input: setup.operator.to_param(&job.mesh.positions),
                 towards: coherency.transported(setup.operator.lambda()),
                 coherency,
             }),
