@@ -132,6 +132,28 @@ pub fn pin(u: &mut [Vec3], initial: &[Vec3], weights: &[f32]) {
     }
 }
 
+/// The smallest free share 1 − w whose blend [`unpin`] undoes: below it the division would
+/// magnify rounding (a weight of 0.999999 turns a 10⁻⁷ error into 10% of the value), and the
+/// vertex keeps its input value, as under w = 1.
+pub const UNPIN_FREE_AT_LEAST: f32 = 1e-3;
+
+/// Undoes [`pin`]: u₀ + (u − u₀)/(1 − w), the values whose pinning gives `u`; u₀ where the
+/// weight keeps all or nearly all of it (1 − w below [`UNPIN_FREE_AT_LEAST`]).
+pub fn unpin(u: &[Vec3], initial: &[Vec3], weights: &[f32]) -> Vec<Vec3> {
+    u.iter()
+        .zip(initial)
+        .zip(weights)
+        .map(|((&u, &u0), &w)| {
+            let free = 1.0 - w;
+            if free >= UNPIN_FREE_AT_LEAST {
+                u0 + (u - u0) / free
+            } else {
+                u0
+            }
+        })
+        .collect()
+}
+
 /// The vertices that `weights` keep entirely (weight 1) as a 0/1 mask: the ones to pin in the
 /// parametrised space, where a partial weight is applied to the result instead.
 pub fn fully_kept(weights: &[f32]) -> Vec<f32> {

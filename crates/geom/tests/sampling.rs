@@ -121,6 +121,25 @@ fn stochastic_masks_have_the_exact_ratio_and_are_seeded() {
     assert!(u.iter().filter(|&&w| w == 1.0).count() >= 200);
 }
 
+/// unpin undoes pin where a share is free, and gives the initial value where (nearly) none is.
+#[test]
+fn unpin_undoes_pin() {
+    let initial = vec![Vec3::new(1.0, 2.0, 3.0); 5];
+    let free = vec![Vec3::new(-4.0, 0.5, 7.0); 5];
+    let weights = [0.0, 0.5, 0.99, 1.0 - mask::UNPIN_FREE_AT_LEAST / 2.0, 1.0];
+    let mut pinned = free.clone();
+    mask::pin(&mut pinned, &initial, &weights);
+    let undone = mask::unpin(&pinned, &initial, &weights);
+    for (i, (u, f)) in undone.iter().zip(&free).enumerate() {
+        let expected = if i < 3 { *f } else { initial[i] };
+        assert!(
+            (*u - expected).length() < 1e-3,
+            "weight {}: {u} for {expected}",
+            weights[i]
+        );
+    }
+}
+
 #[test]
 fn user_masks_from_attributes_colours_and_text_files() {
     let mut mesh = shapes::tetrahedron();

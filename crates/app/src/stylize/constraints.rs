@@ -9,6 +9,7 @@
 //! over-constrain.
 
 use glam::Vec3;
+use meshstyle_geom::mask::unpin;
 use meshstyle_geom::measure::{signed_volume, volume_gradient};
 use meshstyle_geom::smoothing::SmoothingOperator;
 
@@ -71,25 +72,13 @@ impl ShapeConstraints<'_> {
         }
     }
 
-    /// The u of blended positions x: M x₀ + M((x − x₀)/(1 − w)), undoing the user mask's blend
-    /// where w < 1; a fully kept vertex (w = 1, pinned in u) stays at x₀.
+    /// The u of blended positions x: M applied to x with the user mask's blend undone
+    /// ([`unpin`]), so that a fully kept vertex (w = 1, pinned in u) stays at x₀.
     fn param_of(&self, operator: &SmoothingOperator, x: &[Vec3]) -> Vec<Vec3> {
-        let Some(user) = self.user else {
-            return operator.to_param(x);
-        };
-        let free: Vec<Vec3> = x
-            .iter()
-            .zip(self.input)
-            .zip(user)
-            .map(|((x, x0), &w)| {
-                if w < 1.0 {
-                    *x0 + (*x - *x0) / (1.0 - w)
-                } else {
-                    *x0
-                }
-            })
-            .collect();
-        operator.to_param(&free)
+        match self.user {
+            Some(user) => operator.to_param(&unpin(x, self.input, user)),
+            None => operator.to_param(x),
+        }
     }
 }
 

@@ -19,7 +19,7 @@ use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
-use meshstyle_geom::mask::pin;
+use meshstyle_geom::mask::{pin, unpin};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, smoothing_product};
 use meshstyle_geom::subdivision::mean_edge_length;
@@ -697,15 +697,21 @@ fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
     let (job, config) = (plan.job, plan.job.config);
     let (stage, level) = (setup.stage, setup.level);
     let n = job.mesh.positions.len();
+    let original = stage.original(job.mesh, plan.material.base_color);
+    // The earlier level's result with the user mask's blend undone, which `solve` applies once.
     let initial = stage.parameter(state, plan.material.base_color);
-    let origin = setup.operator.to_param(&initial);
+    let free = match job.user_mask {
+        Some(user) => unpin(&initial, &original, user),
+        None => initial,
+    };
+    let origin = setup.operator.to_param(&free);
     let (rate, decay) = stage.step(level, config, plan.framing.radius);
     let mut parameter = Parameter {
         operator: setup.operator,
         u: origin.clone(),
         x: Vec::new(),
         origin,
-        original: stage.original(job.mesh, plan.material.base_color),
+        original,
         mask: stage.mask(level, setup.l, job.user_mask, n, job.mask_seed)?,
         user_mask: job.user_mask,
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
