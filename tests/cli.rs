@@ -1418,20 +1418,27 @@ fn a_style_scale_the_style_cannot_take_is_warned_about() {
 
 /// The result does not depend on the mesh's units: Spot scaled by 10⁶ moves as far, relative
 /// to its size, as Spot itself (AdamW's ε is in units of the bounding radius; at an absolute
-/// 1e-8 the steps of a mesh 10⁵ across were 7 times shorter, and 10⁸ across none at all).
+/// 1e-8 the steps of a mesh 10⁵ across were 7 times shorter, and 10⁸ across none at all), with
+/// a weight decay too (it shrank a step's displacement by lr · radius · decay, and diverged).
 #[test]
 fn a_mesh_is_stylized_alike_at_any_scale() {
     use meshstyle_geom::io::{Format, read_mesh, write_mesh};
     let dir = tempfile::tempdir().unwrap();
-    let config = quick_config(dir.path());
+    let plain = quick_config(dir.path());
+    let decayed = dir.path().join("decayed.toml");
+    std::fs::write(
+        &decayed,
+        "held_out_views = 3\nevaluation_points = 1\nweight_decay = 20.0\n",
+    )
+    .unwrap();
     let spot = read_mesh(Path::new(&asset("meshes/spot.obj"))).unwrap();
-    let relative_change = |scale: f32| {
+    let relative_change = |scale: f32, config: &Path| {
         let mut input = spot.clone();
         input.positions.iter_mut().for_each(|p| *p *= scale);
         let path = dir.path().join(format!("spot_{scale}.obj"));
         write_mesh(&path, &input, Format::Obj).unwrap();
         let out = dir.path().join(format!("out_{scale}"));
-        stylize_tiny(path.to_str().unwrap(), &config, &out, &[]);
+        stylize_tiny(path.to_str().unwrap(), config, &out, &[]);
         let output = read_mesh(&out.join(format!("spot_{scale}_stylized.obj"))).unwrap();
         let moved: f32 = input
             .positions
@@ -1441,9 +1448,23 @@ fn a_mesh_is_stylized_alike_at_any_scale() {
             .sum();
         moved / input.positions.len() as f32 / scale
     };
-    let (unit, large) = (relative_change(1.0), relative_change(1e6));
-    assert!(unit > 0.0, "the run moved nothing");
-    assert!((large / unit - 1.0).abs() < 0.05, "{large} against {unit}");
+    let mut unit_changes = Vec::new();
+    for config in [&plain, &decayed] {
+        let (unit, large) = (relative_change(1.0, config), relative_change(1e6, config));
+        assert!(unit > 0.0, "the run moved nothing");
+        assert!(
+            (large / unit - 1.0).abs() < 0.05,
+            "{}: {large} against {unit}",
+            config.display()
+        );
+        unit_changes.push(unit);
+    }
+    assert!(
+        unit_changes[1] < 0.9 * unit_changes[0],
+        "the weight decay kept {} of {}",
+        unit_changes[1],
+        unit_changes[0]
+    );
 }
 
 /// The unit cube and a copy of it `apart` units along x, as one mesh.

@@ -188,10 +188,8 @@ impl Coherency {
     }
 }
 
-/// A level's coherency: the frame's input u_in = M_ℓ x_t, the transported displacement and the
-/// blending schedule.
+/// A level's coherency: the transported displacement and the blending schedule.
 struct Blend<'a> {
-    input: Vec<Vec3>,
     towards: Vec<Vec3>,
     coherency: &'a Coherency,
 }
@@ -523,6 +521,9 @@ struct Parameter<'a> {
     origin: Vec<Vec3>,
     /// The input's values, which the user mask pins x to.
     original: Vec<Vec3>,
+    /// Their parameter u_in = M x_in, from which the weight decay and the coherency blend
+    /// measure the displacement.
+    original_param: Vec<Vec3>,
     mask: Vec<f32>,
     user_mask: Option<&'a [f32]>,
     constraints: Option<ShapeConstraints<'a>>,
@@ -567,13 +568,14 @@ impl Parameter<'_> {
         self.adam.update(
             &mut self.u,
             &gradient_u,
-            &self.origin,
+            &self.original_param,
             self.rate,
             self.decay,
         );
         if let Some(blend) = &self.blend {
             let gamma = blend.coherency.weight(m);
-            for ((u, input), towards) in self.u.iter_mut().zip(&blend.input).zip(&blend.towards) {
+            let inputs = self.original_param.iter();
+            for ((u, input), towards) in self.u.iter_mut().zip(inputs).zip(&blend.towards) {
                 *u = *input + (1.0 - gamma) * (*u - *input) + gamma * *towards;
             }
         }
@@ -711,13 +713,13 @@ fn level_parameter<'a, R: DifferentiableRenderer, S: StyleBackend>(
         u: origin.clone(),
         x: Vec::new(),
         origin,
+        original_param: setup.operator.to_param(&original),
         original,
         mask: stage.mask(level, setup.l, job.user_mask, n, job.mask_seed)?,
         user_mask: job.user_mask,
         constraints: stage.moves_vertices().then(|| plan.constraints(size)),
         blend: match (&job.coherency, stage.moves_vertices()) {
             (Some(coherency), true) => Some(Blend {
-                input: setup.operator.to_param(&job.mesh.positions),
                 towards: coherency.transported(setup.operator.lambda()),
                 coherency,
             }),

@@ -70,10 +70,11 @@ impl Stage {
         }
     }
 
-    /// AdamW's step size and weight decay: displacements in units of the bounding radius.
+    /// AdamW's step size and weight decay: displacements in units of the bounding radius, so
+    /// that a step shrinks the displacement by `learning_rate · weight_decay` at any size.
     pub fn step(self, level: &Level, config: &Config, radius: f32) -> (f32, f32) {
         match self {
-            Stage::Displacement => (level.learning_rate * radius, config.weight_decay),
+            Stage::Displacement => (level.learning_rate * radius, config.weight_decay / radius),
             Stage::Color => (config.color_learning_rate, 0.0),
         }
     }
