@@ -556,3 +556,39 @@ fn antialias_vjp_matches_finite_differences_with_the_raster_fixed() {
     }
     assert!(checked > 5, "silhouette vertices checked: {checked}");
 }
+
+/// The gradient of many views is the same on any number of threads: the views' parts are
+/// added in view order (a parallel reduce grouped them as the work was split, so the sums'
+/// rounding, and then the run, changed with the thread count and the scheduling).
+#[test]
+fn the_gradient_of_many_views_does_not_depend_on_the_thread_count() {
+    let mesh = jittered_sphere(2, 9);
+    let opposite = opposite_across_edges(&mesh.triangles);
+    let scene = Scene::of_mesh(&mesh, &opposite);
+    let material = Material::default();
+    let directions: Vec<(f32, f32)> = (0..9)
+        .map(|k| (40.0 * k as f32, 10.0 - 5.0 * k as f32))
+        .collect();
+    let views = views_of(&mesh, 24, &directions);
+    let grads: Vec<Image> = (0..views.len())
+        .map(|k| weights(24, 40 + k as u64))
+        .collect();
+    let gradient_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let rendered = cpu::render(&scene, &views, &material);
+            cpu::backward(&scene, &views, &material, &rendered, &grads).positions
+        })
+    };
+    let one = gradient_on(1);
+    assert!(one.iter().any(|g| g.length() > 0.0), "no gradient");
+    for threads in [2, 3, 5] {
+        assert!(
+            gradient_on(threads) == one,
+            "{threads} threads give another gradient than one"
+        );
+    }
+}

@@ -171,28 +171,28 @@ pub fn backward(
 ) -> SceneGradient {
     let n = scene.positions.len();
     let normals = vertex_normals(scene.positions, scene.triangles);
-    let (grad_positions, grad_normals, grad_colors) = views
-        .par_iter()
-        .zip(rendered)
-        .zip(grad_images)
-        .map(|((view, rendered), grad)| {
-            backward_view(scene, &normals, view, material, rendered, grad)
-        })
-        .reduce(
-            || {
-                (
-                    vec![Vec3::ZERO; n],
-                    vec![Vec3::ZERO; n],
-                    vec![Vec3::ZERO; n],
-                )
-            },
-            |mut a, b| {
-                for (x, y) in [(&mut a.0, &b.0), (&mut a.1, &b.1), (&mut a.2, &b.2)] {
-                    x.iter_mut().zip(y).for_each(|(x, y)| *x += *y);
-                }
-                a
-            },
-        );
+    // The views run in parallel a thread's worth at a time and are added in view order, so the
+    // sum does not depend on how rayon splits the work (a `reduce` groups it as it goes).
+    let mut sums = [
+        vec![Vec3::ZERO; n],
+        vec![Vec3::ZERO; n],
+        vec![Vec3::ZERO; n],
+    ];
+    let inputs: Vec<_> = views.iter().zip(rendered).zip(grad_images).collect();
+    for batch in inputs.chunks(rayon::current_num_threads().max(1)) {
+        let parts: Vec<_> = batch
+            .par_iter()
+            .map(|((view, rendered), grad)| {
+                backward_view(scene, &normals, view, material, rendered, grad)
+            })
+            .collect();
+        for (positions, normals, colors) in parts {
+            for (sum, part) in sums.iter_mut().zip([positions, normals, colors]) {
+                sum.iter_mut().zip(part).for_each(|(s, p)| *s += p);
+            }
+        }
+    }
+    let [grad_positions, grad_normals, grad_colors] = sums;
     let through_normals = vertex_normals_vjp(scene.positions, scene.triangles, &grad_normals);
     SceneGradient {
         positions: grad_positions
