@@ -519,6 +519,14 @@ fn out_of_range_config_values_are_errors_naming_the_key() {
             "level 1: lambda must be between 0 and 10000",
         ),
         (
+            level("iterations = 1000000000000"),
+            "level 1: iterations must be at most 1000000, got 1000000000000",
+        ),
+        (
+            level("color_iterations = 2000000"),
+            "level 1: color_iterations must be at most 1000000",
+        ),
+        (
             level("learning_rate = 1e30"),
             "level 1: learning_rate must be > 0 and at most 1",
         ),

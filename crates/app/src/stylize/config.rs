@@ -292,9 +292,14 @@ pub const PRESETS: [&str; 10] = [
     "lost-soul",
 ];
 
-/// The largest λ of a level: Table 1's reach 20; beyond this the factorisation of I + λL
-/// loses the identity to rounding.
+/// The largest λ of a level: Table 1's reach 20. The solves keep their accuracy well beyond
+/// (M⁻¹(M x) returns x to 3·10⁻⁷ of the radius at 10⁴ and 9·10⁻⁵ at 10⁷ with the f32 factor,
+/// on Spot refined once), so a dense mesh's λ scaled past this (`lambda_edge_pixels`) is kept.
 const MAX_LAMBDA: f64 = 1e4;
+
+/// The most iterations a level's stage may take: a million, over a day at draft's speed. More
+/// would only exhaust the memory that the level's views and losses take.
+const MAX_ITERATIONS: usize = 1_000_000;
 
 /// The largest style scale: the style's features 16 times as large as at 1, at about 256
 /// times the cost of the style side.
@@ -655,6 +660,17 @@ impl Config {
                     l + 1,
                     level.learning_rate
                 );
+            }
+            for (key, count) in [
+                ("iterations", level.iterations),
+                ("color_iterations", level.color_iterations),
+            ] {
+                if count > MAX_ITERATIONS {
+                    bail!(
+                        "level {}: {key} must be at most {MAX_ITERATIONS}, got {count}",
+                        l + 1
+                    );
+                }
             }
             if !(0.0..1.0).contains(&level.mask_ratio) {
                 bail!(
