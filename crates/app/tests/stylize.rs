@@ -402,6 +402,13 @@ fn the_colour_stage_matches_the_style_palette() {
     let mut options = options(&dir.path().join("out"));
     options.stages = Some(vec![Stage::Color]);
     let output = output_mesh(&run(&options).unwrap());
+    // report.json gives the rate the colour levels ran at, not the displacement's.
+    let tiny = preset("tiny").unwrap();
+    for level in report(&options.out)["levels"].as_array().unwrap() {
+        assert_eq!(level["stage"], "color");
+        let rate = level["learning_rate"].as_f64().unwrap() as f32;
+        assert_eq!(rate, tiny.color_learning_rate, "{level}");
+    }
     let colors = output.colors.expect("the colour stage writes colours");
     let mean = |cs: &mut dyn Iterator<Item = glam::Vec3>| {
         let (sum, n) = cs.fold((glam::Vec3::ZERO, 0), |(s, n), c| (s + oklab(c), n + 1));

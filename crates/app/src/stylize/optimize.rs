@@ -658,18 +658,24 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     }
     plan.progress.finish();
     let next = stage.with_parameter(state, &parameter.x);
-    let record = LevelRecord::of(setup, size, losses, evaluations, setup_seconds);
+    let record = LevelRecord::of(
+        setup,
+        plan.job.config,
+        size,
+        (losses, evaluations),
+        setup_seconds,
+    );
     Ok((next, record, flow))
 }
 
 impl LevelRecord {
-    /// The record of `setup`'s level at render `size`, with every iteration's loss and the
-    /// evaluations, timed from the level's start (its setup took `setup_seconds`).
+    /// The record of `setup`'s level of `config` at render `size`, with every iteration's loss
+    /// and the evaluations, timed from the level's start (its setup took `setup_seconds`).
     fn of<T>(
         setup: &Setup<T>,
+        config: &Config,
         size: u32,
-        losses: Vec<f64>,
-        evaluations: Vec<(usize, f64)>,
+        (losses, evaluations): (Vec<f64>, Vec<(usize, f64)>),
         setup_seconds: f64,
     ) -> Self {
         let (stage, level) = (setup.stage, setup.level);
@@ -678,7 +684,7 @@ impl LevelRecord {
             level: setup.l + 1,
             render_size: size,
             lambda: setup.operator.lambda(),
-            learning_rate: level.learning_rate,
+            learning_rate: stage.learning_rate(level, config),
             mask_ratio: stage.mask_ratio(level),
             losses,
             evaluations,

@@ -73,9 +73,19 @@ impl Stage {
     /// AdamW's step size and weight decay: displacements in units of the bounding radius, so
     /// that a step shrinks the displacement by `learning_rate · weight_decay` at any size.
     pub fn step(self, level: &Level, config: &Config, radius: f32) -> (f32, f32) {
+        let rate = self.learning_rate(level, config);
         match self {
-            Stage::Displacement => (level.learning_rate * radius, config.weight_decay / radius),
-            Stage::Color => (config.color_learning_rate, 0.0),
+            Stage::Displacement => (rate * radius, config.weight_decay / radius),
+            Stage::Color => (rate, 0.0),
+        }
+    }
+
+    /// The learning rate as configured: the level's (bounding radii per step) for the
+    /// displacement, `color_learning_rate` for the colours.
+    pub fn learning_rate(self, level: &Level, config: &Config) -> f32 {
+        match self {
+            Stage::Displacement => level.learning_rate,
+            Stage::Color => config.color_learning_rate,
         }
     }
 
