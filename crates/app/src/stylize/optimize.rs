@@ -18,6 +18,7 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
+use meshstyle_geom::camera::ViewDirection;
 use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
 use meshstyle_geom::mask::{pin, unpin};
 use meshstyle_geom::shepard::ShepardInterpolator;
@@ -36,7 +37,7 @@ use super::constraints::{ShapeBound, ShapeConstraints, VolumeConstraint};
 use super::evaluate::{Weighting, mean_loss, view_losses};
 use super::orientation::OrientationGuide;
 use super::stage::MeshState;
-use super::views::{Framing, ViewSchedule};
+use super::views::{Framing, ViewSchedule, evaluation_directions};
 use crate::style_image::style_set;
 
 /// Follows the optimisation: a progress bar, plain lines, nothing, or the live viewer, which
@@ -229,6 +230,8 @@ struct Plan<'a, R, S> {
     orientation: Option<OrientationGuide>,
     /// The optimised mesh's mean edge length (after any refinement).
     edge: f32,
+    /// The directions of every level's evaluation views ([`evaluation_directions`]).
+    evaluation: Vec<ViewDirection>,
 }
 
 /// What each level builds once and the stages share: M = I + λ_ℓ L (one symbolic analysis for
@@ -277,6 +280,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
                 .orientation
                 .map(|field| OrientationGuide::new(field.to_vec(), config.rotations(true))),
             edge,
+            evaluation: evaluation_directions(EVALUATION_VIEWS, config.elevation, job.seed)?,
         })
     }
 
@@ -619,7 +623,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         config.levels.len()
     );
     let iterations = stage.iterations(level);
-    let evaluation_views = plan.framing.views(&schedule.peek(EVALUATION_VIEWS), size);
+    let evaluation_views = plan.framing.views(&plan.evaluation, size);
     let evaluate = |x: &[Vec3]| {
         plan.loss_of(
             setup.target,

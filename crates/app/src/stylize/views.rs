@@ -79,6 +79,21 @@ impl ViewSchedule {
     }
 }
 
+/// Mixed into the run's seed for [`evaluation_directions`].
+const EVALUATION_SEED: u64 = 0x6576_616c_7561_7465;
+
+/// `count` fixed directions on which every level measures its loss over its course (the thick
+/// line of loss.png): Poisson-disk directions within the run's `elevation` range, of their own
+/// seed, so that no iteration trains on them (the schedule's first views, which they were, gave
+/// the first steps their loss to lower).
+pub fn evaluation_directions(
+    count: usize,
+    elevation: [f32; 2],
+    seed: u64,
+) -> Result<Vec<ViewDirection>> {
+    Ok(poisson_views(count, elevation[0], elevation[1], seed ^ EVALUATION_SEED)?.directions)
+}
+
 /// `count` directions evenly spaced in azimuth, offset by half a step from 0°, at elevations
 /// alternating between +20° and −10°: a fixed set for measuring and showing results, which a
 /// run's random Poisson directions never coincide with.
@@ -90,4 +105,28 @@ pub fn fixed_directions(count: usize) -> Vec<ViewDirection> {
             ViewDirection::new(azimuth, elevation)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// No iteration trains on an evaluation view: they are not among the schedule's
+    /// directions, and lie within the run's elevations.
+    #[test]
+    fn evaluation_views_are_not_the_schedules() {
+        for seed in 0..4 {
+            let elevation = [-10.0, 40.0];
+            let evaluation = evaluation_directions(4, elevation, seed).unwrap();
+            let schedule = ViewSchedule::new(700, elevation, seed).unwrap();
+            for d in &evaluation {
+                assert!(
+                    !schedule.peek(700).contains(d),
+                    "seed {seed}: {d:?} is trained on"
+                );
+                let el = d.elevation;
+                assert!((-10.0..=40.0).contains(&el), "elevation {el}");
+            }
+        }
+    }
 }
