@@ -44,7 +44,7 @@ enum Command {
         #[arg(long, value_name = "PNG")]
         out: PathBuf,
         /// Image width and height of each view, in pixels.
-        #[arg(long, default_value_t = 512)]
+        #[arg(long, default_value_t = 512, allow_negative_numbers = true)]
         size: u32,
         /// Azimuth of the view in degrees (0 looks from +Z, 90 from +X; Y is up).
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_degrees)]
@@ -53,7 +53,7 @@ enum Command {
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_elevation)]
         elevation: f32,
         /// Render a contact sheet of this many Poisson-disk views instead of one view.
-        #[arg(long, value_name = "N", conflicts_with_all = ["azimuth", "elevation"])]
+        #[arg(long, value_name = "N", allow_negative_numbers = true, conflicts_with_all = ["azimuth", "elevation"])]
         views: Option<usize>,
         /// Seed of the Poisson views.
         #[arg(long, default_value_t = 0)]
@@ -91,10 +91,10 @@ enum FarmCommand {
 #[derive(clap::Args, Debug)]
 struct SlurmArgs {
     /// Frames per array task (at least 1).
-    #[arg(long, value_name = "N", default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_name = "N", default_value_t = 10, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..))]
     chunk: u32,
     /// The frames to stylize (`A..B`, inclusive; default all).
-    #[arg(long, value_name = "A..B", value_parser = parse_frames)]
+    #[arg(long, value_name = "A..B", allow_hyphen_values = true, value_parser = parse_frames)]
     frames: Option<RangeInclusive<usize>>,
     /// Where to write the script (default: standard output).
     #[arg(long, value_name = "FILE")]
@@ -161,7 +161,7 @@ struct StylizeArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Seed of the views, masks and subsampling.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Which implementation runs.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
@@ -193,12 +193,16 @@ struct StylizeArgs {
     /// a pixel at the finest level, `auto:N` at most N pixels, or `auto:style` 2 pixels for a
     /// textured style and 4 for one with flat regions (default: the preset's; draft's is
     /// auto:style).
-    #[arg(long, value_name = "N|auto|auto:N|auto:style")]
+    #[arg(
+        long,
+        value_name = "N|auto|auto:N|auto:style",
+        allow_negative_numbers = true
+    )]
     subdivide: Option<Subdivide>,
     /// The size of the style's features on the surface: the style image is resized to this ×
     /// the render size at every level (config style_scale; default 1, and 2 carves them twice
     /// as large).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     style_scale: Option<f32>,
     /// An orientation field that steers the direction of the style's patterns (Sec. 3.3):
     /// constant:X,Y,Z (a world direction), around:X,Y,Z (circles about that axis through the
@@ -213,7 +217,7 @@ struct StylizeArgs {
     quiet: bool,
     /// For a sequence: the frames to stylize, inclusive 0-based indices into the sorted
     /// sequence (`A..B`; default all).
-    #[arg(long, value_name = "A..B", value_parser = parse_frames)]
+    #[arg(long, value_name = "A..B", allow_hyphen_values = true, value_parser = parse_frames)]
     frames: Option<RangeInclusive<usize>>,
     /// For a sequence: keep frames whose output already exists and reads back whole.
     #[arg(long)]

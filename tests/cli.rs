@@ -509,8 +509,26 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
          mask_ratio = 1.0\ncolor_iterations = 0\n",
     )
     .unwrap();
+    // One part, a rod 2000 long and 1 across: a thread in every view.
+    let rod = dir.path().join("rod.obj");
+    let mut rod_mesh = meshstyle_geom::shapes::icosphere(2);
+    rod_mesh
+        .positions
+        .iter_mut()
+        .for_each(|p| *p *= glam::Vec3::new(1000.0, 0.5, 0.5));
+    meshstyle_geom::io::write_mesh(&rod, &rod_mesh, meshstyle_geom::io::Format::Obj).unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--mesh", "/no/mesh.obj"], "/no/mesh.obj"),
+        (
+            vec!["--mesh", rod.to_str().unwrap()],
+            "rod.obj: it fills about 1.12 of the 64² pixels of each view at the finest level: \
+             it is too thin beside its length",
+        ),
+        // Negative numbers reach their own checks (clap took them for flags).
+        (
+            vec!["--style-scale", "-1"],
+            "style_scale must be > 0 and at most 16, got -1",
+        ),
         (
             vec!["--mesh", point_mesh.to_str().unwrap()],
             "s_0001.obj: the surface has no area",
@@ -836,6 +854,11 @@ fn sequence_flags_are_checked() {
     assert_fails_with(&out, &format!("{spot} is one still mesh"));
     let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "3..1"]);
     assert_fails_with(&out, "after the last");
+    // A negative number reaches the flag's own parser (clap took it for a flag).
+    let out = meshstyle(&["stylize", "--mesh", &frames, "--frames", "-1..2"]);
+    assert_fails_with(&out, "\"-1\" is not a frame index");
+    let out = meshstyle(&["stylize", "--subdivide", "-1"]);
+    assert_fails_with(&out, "expected a number of times");
 }
 
 /// A sequence warns before its first frame when a frame is small in the shot's views (a
@@ -1332,7 +1355,7 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
             "near" => assert!(warnings.is_empty(), "{warnings:?}"),
             "far" => assert!(text.contains("far.obj") && text.contains("0.45%"), "{text}"),
             _ => assert!(
-                text.contains("apart.obj") && text.contains("its parts lie far apart"),
+                text.contains("apart.obj") && text.contains("its parts lie too far apart"),
                 "{text}"
             ),
         }

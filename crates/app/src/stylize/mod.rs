@@ -33,7 +33,7 @@ use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, 
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::{coordinate_spacing_share, enclosed_volume, surface_area};
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
-use meshstyle_geom::topology::opposite_across_edges;
+use meshstyle_geom::topology::{connected_components, opposite_across_edges};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
 use meshstyle_gpu::cpu::style::CpuStyle;
@@ -610,11 +610,23 @@ fn check_not_speck(mesh: &Mesh, name: &str, size: u32) -> Result<()> {
     if pixels < MIN_SPECK_PIXELS {
         bail!(
             "{name}: it fills about {pixels:.2} of the {size}² pixels of each view at the \
-             finest level: its parts lie too far apart beside their size for anything to be \
-             carved; stylize the parts one at a time"
+             finest level: {}",
+            why_small_in_frame(mesh)
         );
     }
     Ok(())
+}
+
+/// Why a mesh fills little of the views that frame its bounding sphere, and what to do: parts
+/// far apart beside their size, or one part too thin beside its length.
+fn why_small_in_frame(mesh: &Mesh) -> &'static str {
+    let (_, parts) = connected_components(mesh.positions.len(), &mesh.triangles);
+    if parts > 1 {
+        "its parts lie too far apart beside their size for anything to be carved; stylize the \
+         parts one at a time"
+    } else {
+        "it is too thin beside its length for anything to be carved at this resolution"
+    }
 }
 
 /// The warning for `mesh` when it fills so little of its views (Spot fills about 22%) that
@@ -624,10 +636,11 @@ fn small_in_frame(mesh: &Mesh, size: u32) -> Option<String> {
     (share < SMALL_IN_FRAME_SHARE).then(|| {
         format!(
             "it fills about {:.2e} of each view (some {:.2} of the {size}² pixels at the \
-             finest level): its parts lie far apart beside their size, so the renders show \
-             specks and the result will hardly change; stylize the parts one at a time",
+             finest level), so the renders show specks or threads and the result will hardly \
+             change: {}",
             share,
-            share * f64::from(size * size)
+            share * f64::from(size * size),
+            why_small_in_frame(mesh)
         )
     })
 }
