@@ -784,6 +784,36 @@ fn bad_gltf_gives_clear_errors() {
     expect_error(b"not json", "junk.glb", |e| {
         matches!(e, GeomError::Parse { .. })
     });
+    // A buffer file that is not there is named, its URI decoded.
+    let buffer =
+        br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":12,"uri":"gone%20away.bin"}]}"#;
+    expect_message(
+        buffer,
+        "buffer.gltf",
+        "its buffer gone away.bin does not exist",
+    );
+    // The gltf crate's own "invalid glTF" is said once, without its trailing ';'.
+    let dangling =
+        br#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":3}]}"#;
+    expect_error(dangling, "dangling.gltf", |e| {
+        let text = e.to_string();
+        text.ends_with("invalid glTF: nodes[0].mesh: Index out of bounds")
+            && !text.contains("invalid glTF: invalid glTF")
+    });
+}
+
+/// A .gltf file that starts with a UTF-8 byte-order mark reads as without one, as the other
+/// text formats do.
+#[test]
+fn a_gltf_with_a_byte_order_mark_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bom.gltf");
+    let sphere = shapes::icosphere(1);
+    write_mesh(&path, &sphere, Format::Gltf).unwrap();
+    let text = std::fs::read(&path).unwrap();
+    std::fs::write(&path, [b"\xEF\xBB\xBF".as_slice(), &text].concat()).unwrap();
+    let mesh = read_mesh(&path).unwrap();
+    assert_eq!(mesh.positions.len(), sphere.positions.len());
 }
 
 #[test]

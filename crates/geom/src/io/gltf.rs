@@ -210,11 +210,63 @@ pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfConten
     })
 }
 
+/// The gltf crate's error as a sentence: its validation errors start with "invalid glTF"
+/// themselves and end with a stray ';'.
+fn invalid(e: &gltf::Error) -> String {
+    let text = e.to_string();
+    let text = text.trim_end().trim_end_matches(';');
+    if text.starts_with("invalid glTF") {
+        text.to_string()
+    } else {
+        format!("invalid glTF: {text}")
+    }
+}
+
+/// The first external buffer of `document` (beside `path`) whose file is not there.
+fn missing_buffer(document: &gltf::Document, path: &Path) -> Option<std::path::PathBuf> {
+    let folder = path.parent().unwrap_or(Path::new(""));
+    document.buffers().find_map(|buffer| match buffer.source() {
+        gltf::buffer::Source::Uri(uri) if !uri.starts_with("data:") => {
+            let file = folder.join(percent_decoded(uri));
+            (!file.exists()).then_some(file)
+        }
+        _ => None,
+    })
+}
+
+/// `uri` with its %XX escapes decoded (a relative URI's file name, e.g. `my%20mesh.bin`).
+fn percent_decoded(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let hex = bytes
+            .get(i + 1..i + 3)
+            .and_then(|h| std::str::from_utf8(h).ok());
+        match (bytes[i], hex.and_then(|h| u8::from_str_radix(h, 16).ok())) {
+            (b'%', Some(byte)) => {
+                out.push(byte);
+                i += 3;
+            }
+            (byte, _) => {
+                out.push(byte);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
 fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
     let error = |m: String| GeomError::parse(path, m);
-    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| error(format!("invalid glTF: {e}")))?;
-    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
-        .map_err(|e| error(format!("cannot load buffers: {e}")))?;
+    let gltf = gltf::Gltf::from_slice(super::without_bom(bytes)).map_err(|e| error(invalid(&e)))?;
+    let buffers =
+        gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone()).map_err(|e| {
+            match missing_buffer(&gltf.document, path) {
+                Some(file) => error(format!("its buffer {} does not exist", file.display())),
+                None => error(format!("cannot load buffers: {e}")),
+            }
+        })?;
     let document = &gltf.document;
     // The hierarchy is checked first: the scene's nodes are collected by walking it.
     let parent = node_parents(document).map_err(error)?;
