@@ -716,6 +716,14 @@ fn bad_ply_gives_clear_errors() {
         b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float x\nend_header\n0 0\n",
         "twice.ply", "property x is declared twice");
     expect_message(
+        b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nelement vertex 1\nproperty float y\nend_header\n0\n0\n",
+        "elements.ply", "element vertex is declared twice");
+    expect_message(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+          property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+          0 0 0 10\n1 0 0 300\n0 1 0 10\n3 0 1 2\n",
+        "uchar.ply", "\"300\" is not a whole number within uchar's 0..=255");
+    expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
           property float heat\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
           0 0 0 1\n1 0 0 nan\n0 1 0 1\n3 0 1 2\n",

@@ -58,6 +58,19 @@ impl Scalar {
         }
     }
 
+    /// An integer type's name and range of values; `None` for the float types.
+    fn integer_range(self) -> Option<(&'static str, f64, f64)> {
+        Some(match self {
+            Self::I8 => ("char", i8::MIN.into(), i8::MAX.into()),
+            Self::U8 => ("uchar", 0.0, u8::MAX.into()),
+            Self::I16 => ("short", i16::MIN.into(), i16::MAX.into()),
+            Self::U16 => ("ushort", 0.0, u16::MAX.into()),
+            Self::I32 => ("int", i32::MIN.into(), i32::MAX.into()),
+            Self::U32 => ("uint", 0.0, u32::MAX.into()),
+            Self::F32 | Self::F64 => return None,
+        })
+    }
+
     /// The value that maps to 1.0 when this type stores a colour channel.
     fn colour_scale(self) -> f64 {
         match self {
@@ -121,6 +134,9 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
         let tokens: Vec<&str> = line.split_ascii_whitespace().collect();
         match tokens.as_slice() {
             ["format", format, _version] => encoding = Some(parse_encoding(format, path)?),
+            ["element", name, _] if elements.iter().any(|e| e.name == *name) => {
+                return Err(error(format!("element {name} is declared twice")));
+            }
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
                 count: count
@@ -259,9 +275,20 @@ impl BodyReader<'_> {
         if self.encoding == Encoding::Ascii {
             let path = self.path;
             let token = self.next_token()?;
-            return token
+            let value = token
                 .parse::<f64>()
-                .map_err(|_| GeomError::parse(path, format!("invalid number {token:?}")));
+                .map_err(|_| GeomError::parse(path, format!("invalid number {token:?}")))?;
+            // A value its type cannot hold would be misread (a uchar colour of 300 made every
+            // colour 0–255 and then divided them by 255 again).
+            if let Some((name, low, high)) = ty.integer_range()
+                && !(value.fract() == 0.0 && (low..=high).contains(&value))
+            {
+                return Err(GeomError::parse(
+                    path,
+                    format!("{token:?} is not a whole number within {name}'s {low}..={high}"),
+                ));
+            }
+            return Ok(value);
         }
         let size = ty.size();
         let raw = self
