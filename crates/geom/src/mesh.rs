@@ -176,14 +176,18 @@ const MIN_EXTENT: f32 = 1e-8;
 const COLOUR_SLACK: f32 = 1e-3;
 
 /// Colours that a writer stored on a 0–255 scale (some OBJ and float PLY exporters), brought to
-/// [0, 1]: when a channel exceeds 1 and none is negative or over 255, all are divided by 255.
+/// [0, 1]: when a channel exceeds 1 and every channel is a whole number in 0–255, all are
+/// divided by 255. A fractional channel over 1 (1.01 beside 0.237) is on neither scale, and
+/// [`Mesh::validate`] names it: dividing all by 255 turned such a mesh black.
 pub fn unit_colours(colors: &mut [Vec3]) {
-    let (lo, hi) = colors
+    let hi = colors
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), c| {
-            (lo.min(c.min_element()), hi.max(c.max_element()))
-        });
-    if hi > 1.0 + COLOUR_SLACK && hi <= 255.0 && lo >= 0.0 {
+        .fold(f32::NEG_INFINITY, |hi, c| hi.max(c.max_element()));
+    let bytes = colors
+        .iter()
+        .flat_map(|c| c.to_array())
+        .all(|v| (0.0..=255.0).contains(&v) && (v - v.round()).abs() <= COLOUR_SLACK);
+    if hi > 1.0 + COLOUR_SLACK && bytes {
         colors.iter_mut().for_each(|c| *c /= 255.0);
     }
 }
@@ -197,8 +201,8 @@ fn check_unit_colours(source: &Path, colors: &[Vec3]) -> Result<()> {
         Some(vertex) => Err(GeomError::parse(
             source,
             format!(
-                "vertex {vertex} has the colour {:?}, outside [0, 1] (and not on a 0–255 scale \
-                 with the others)",
+                "vertex {vertex} has the colour {:?}, outside [0, 1] (and not a whole number in \
+                 0–255 with the others)",
                 colors[vertex].to_array()
             ),
         )),

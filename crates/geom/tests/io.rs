@@ -452,8 +452,8 @@ fn a_mesh_too_small_for_float32_is_an_error() {
     assert!(io::obj::parse(small, Path::new("small.obj")).is_ok());
 }
 
-/// Colours written on a 0–255 scale (as some OBJ and float PLY exporters do) read into [0, 1];
-/// colours outside both scales are an error naming the vertex.
+/// Colours written on a 0–255 scale, whole numbers (as some OBJ and float PLY exporters do),
+/// read into [0, 1]; colours outside both scales are an error naming the vertex.
 #[test]
 fn colours_on_a_byte_scale_read_as_unit_values() {
     let obj = b"v 0 0 0 255 51 0\nv 1 0 0 0 0 0\nv 0 1 0 102 102 102\nf 1 2 3\n";
@@ -477,6 +477,12 @@ fn colours_on_a_byte_scale_read_as_unit_values() {
         ),
         (
             &b"v 0 0 0 1 1 1\nv 1 0 0 -0.5 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
+            "vertex 1",
+        ),
+        // A fractional channel just over 1 is on neither scale (every colour was divided by
+        // 255, turning the mesh black).
+        (
+            &b"v 0 0 0 0.2 0.9 0.5\nv 1 0 0 1.01 0.3 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
             "vertex 1",
         ),
     ] {
