@@ -496,6 +496,40 @@ fn colours_on_a_byte_scale_read_as_unit_values() {
     }
 }
 
+/// A PLY's normals are not carried as attributes: written back beside moved positions they
+/// showed the input's shading. The writer gives the surface's own, area-weighted.
+#[test]
+fn ply_normals_are_dropped_on_reading_and_written_from_the_positions() {
+    let text = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+                 property float z\nproperty float nx\nproperty float ny\nproperty float nz\n\
+                 element face 4\nproperty list uchar int vertex_indices\nend_header\n\
+                 0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n0 0 1 0 0 1\n\
+                 3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+    let mesh = io::ply::parse(text, Path::new("normals.ply")).unwrap();
+    assert!(mesh.attributes.is_empty(), "{:?}", mesh.attributes.keys());
+    let bytes = io::ply::serialize(&mesh);
+    let body = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .map(|p| p + 11)
+        .unwrap();
+    let header = String::from_utf8_lossy(&bytes[..body]);
+    assert!(
+        header
+            .contains("property float x\nproperty float y\nproperty float z\nproperty float nx\n")
+    );
+    let expected = meshstyle_geom::normals::vertex_normals(&mesh.positions, &mesh.triangles);
+    for (v, n) in expected.iter().enumerate() {
+        let at = |k: usize| {
+            let o = body + v * 24 + 12 + 4 * k;
+            f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap())
+        };
+        assert_eq!(Vec3::new(at(0), at(1), at(2)), *n, "vertex {v}");
+    }
+    // The corner at the origin faces away from the other three.
+    assert!(expected[0].dot(Vec3::ONE) < -0.9, "{}", expected[0]);
+}
+
 #[test]
 fn ply_alpha_reads_as_a_unit_value_and_writes_back_as_a_byte() {
     let ascii = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\

@@ -2,7 +2,8 @@
 //!
 //! The `vertex` element gives positions (`x y z`), colours (`red green blue` and an `alpha`
 //! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`)
-//! and every other scalar property as a named attribute; the `face` element's
+//! and every other scalar property as a named attribute, except normals (`nx ny nz`): they
+//! follow from the positions, so they are dropped on reading and written afresh; the `face` element's
 //! `vertex_indices` (or `vertex_index`) list gives polygons, cut into triangles by
 //! [`crate::polygon::triangulate`], and a `tristrips` element's lists give triangle strips.
 //! The elements may come in any order; others are read past and ignored.
@@ -350,6 +351,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         alpha.iter_mut().for_each(|a| *a *= scale);
     }
     let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
+    // The input's normals would be written back beside moved positions (viewers that shade by
+    // them showed the input's shading); `serialize` writes the surface's own.
+    take_vec3(&mut columns, ["nx", "ny", "nz"], false);
     let mesh = Mesh {
         positions,
         triangles,
@@ -568,14 +572,16 @@ fn unit_to_byte(c: f32) -> u8 {
     (c.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
-/// Serialises `mesh` as binary little-endian PLY: float positions, uchar colours (and alpha),
-/// float velocities and every other attribute as a float property, then
-/// `uchar int vertex_indices` faces.
+/// Serialises `mesh` as binary little-endian PLY: float positions and area-weighted unit
+/// normals, uchar colours (and alpha), float velocities and every other attribute as a float
+/// property, then `uchar int vertex_indices` faces.
 pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     let mut header =
         String::from("ply\nformat binary_little_endian 1.0\ncomment written by meshstyle\n");
     header += &format!("element vertex {}\n", mesh.positions.len());
     header += "property float x\nproperty float y\nproperty float z\n";
+    header += "property float nx\nproperty float ny\nproperty float nz\n";
+    let normals = crate::normals::vertex_normals(&mesh.positions, &mesh.triangles);
     let alpha = mesh.attributes.get(ALPHA);
     if mesh.colors.is_some() {
         header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
@@ -606,6 +612,7 @@ pub fn serialize(mesh: &Mesh) -> Vec<u8> {
     };
     for i in 0..mesh.positions.len() {
         push_vec3(&mut out, mesh.positions[i]);
+        push_vec3(&mut out, normals[i]);
         if let Some(colors) = &mesh.colors {
             out.extend(colors[i].to_array().map(unit_to_byte));
         }
