@@ -1395,6 +1395,39 @@ fn attributes_the_output_format_cannot_hold_are_warned_about() {
     }
 }
 
+/// A textured model's UVs and materials, which no output keeps, are warned about before the
+/// run (they were dropped silently), and a plain mesh is not.
+#[test]
+fn texture_coordinates_and_materials_are_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = quick_config(dir.path());
+    let spot = std::fs::read_to_string(asset("meshes/spot.obj")).unwrap();
+    let textured = dir.path().join("textured.obj");
+    std::fs::write(
+        &textured,
+        format!("mtllib spot.mtl\nvt 0.5 0.5\nusemtl skin\n{spot}"),
+    )
+    .unwrap();
+    let warning = "its texture coordinates and materials are not kept";
+    let stderr = stylize_tiny(
+        textured.to_str().unwrap(),
+        &config,
+        &dir.path().join("a"),
+        &[],
+    );
+    assert!(
+        stderr.contains(&format!("textured.obj: {warning}")),
+        "{stderr}"
+    );
+    let stderr = stylize_tiny(
+        &asset("meshes/spot.obj"),
+        &config,
+        &dir.path().join("b"),
+        &[],
+    );
+    assert!(!stderr.contains(warning), "{stderr}");
+}
+
 /// A style_scale under what the style image can be used at says so (0.1, 0.25 and 0.5 gave
 /// byte-identical meshes, silently); at 1 there is no warning (the near cube of
 /// `a_mesh_far_from_the_origin_is_warned_about`).

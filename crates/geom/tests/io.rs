@@ -850,6 +850,26 @@ fn bad_gltf_gives_clear_errors() {
     });
 }
 
+/// What no reader keeps is found without reading the mesh: the animated cube's material, an
+/// OBJ's `vt` lines and materials, nothing in a plain OBJ or a file that is not there.
+#[test]
+fn unkept_data_is_found() {
+    assert_eq!(
+        io::unkept_data(Path::new(&asset("gltf/AnimatedMorphCube.gltf"))),
+        vec!["materials"]
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("uv.obj");
+    std::fs::write(&obj, "v 0 0 0\nvt 0 1\n  usemtl red\nf 1 1 1\n").unwrap();
+    assert_eq!(
+        io::unkept_data(&obj),
+        vec!["texture coordinates", "materials"]
+    );
+    std::fs::write(&obj, "v 0 0 0\nvtx 1\nf 1 1 1\n").unwrap();
+    assert!(io::unkept_data(&obj).is_empty());
+    assert!(io::unkept_data(Path::new("/no/such.gltf")).is_empty());
+}
+
 /// A .gltf file that starts with a UTF-8 byte-order mark reads as without one, as the other
 /// text formats do.
 #[test]

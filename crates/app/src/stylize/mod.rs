@@ -29,7 +29,9 @@ use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::ViewDirection;
-use meshstyle_geom::io::{Format, Input, Sampling, read_input, write_atomically, write_mesh};
+use meshstyle_geom::io::{
+    Format, Input, Sampling, read_input, unkept_data, write_atomically, write_mesh,
+};
 use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::{coordinate_spacing_share, enclosed_volume, surface_area};
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
@@ -577,6 +579,19 @@ const COORDINATE_SPACING_WARNING: f64 = 1e-4;
 
 /// The warning for `mesh` when it lies so far from the origin beside its size that its
 /// 32-bit positions cannot hold fine relief.
+/// The warning for what the file at `source` holds that the output will not
+/// ([`unkept_data`]): a textured model's UVs and materials.
+pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
+    let unkept = unkept_data(source);
+    (!unkept.is_empty()).then(|| {
+        format!(
+            "its {} are not kept: the surface is welded by position and written with vertex \
+             colours only",
+            unkept.join(" and ")
+        )
+    })
+}
+
 fn far_from_origin(mesh: &Mesh) -> Option<String> {
     let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
     Some(format!(
@@ -921,7 +936,7 @@ pub(crate) fn style_size_warning(config: &Config, style: &RgbImage) -> Option<St
 /// What the user is told about the input before the run goes on, told through `progress`;
 /// `format` is the output's.
 fn input_warnings(
-    input: &Mesh,
+    (input, source): (&Mesh, Option<&Path>),
     prepared: &Prepared,
     (mesh_name, format): (&str, Format),
     (config, style): (&Config, &RgbImage),
@@ -930,8 +945,10 @@ fn input_warnings(
     let dropped = input.triangles.len() - prepared.wound.triangles.len();
     let dropped = (dropped > 0).then(|| dropped_triangles_warning(dropped));
     let small = small_in_frame(&prepared.wound, config.finest_render_size());
-    let warnings: Vec<String> = far_from_origin(input)
+    let warnings: Vec<String> = source
+        .and_then(unkept_warning)
         .into_iter()
+        .chain(far_from_origin(input))
         .chain(small)
         .chain(dropped)
         .chain(unwritten_warning(input, format))
@@ -962,7 +979,8 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;
     let named = (mesh_name.as_str(), format);
-    let mut warnings = input_warnings(&input, &prepared, named, (&config, &style), progress);
+    let source = (&input, options.mesh.as_deref());
+    let mut warnings = input_warnings(source, &prepared, named, (&config, &style), progress);
     let (wound, refined) = (&prepared.wound, &prepared.refined);
     let mesh = &refined.mesh;
     let orientation = orientation_of(options, mesh, None).with_context(|| mesh_name.clone())?;

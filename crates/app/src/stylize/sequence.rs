@@ -32,7 +32,7 @@ use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
     load_mask, load_style_for_run, orientation_of, refinement_for, resolve_config,
-    settle_subdivision, small_in_frame,
+    settle_subdivision, small_in_frame, unkept_warning,
 };
 use crate::refine::{Refined, Refinement, RefinementRecord, SharedRefinement, refined_with_mask};
 use crate::render::{grid, write_png};
@@ -309,6 +309,8 @@ struct Loaded {
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
+    /// What the first input file holds that no output keeps ([`unkept_warning`]).
+    unkept: Option<String>,
 }
 
 impl Loaded {
@@ -322,7 +324,7 @@ impl Loaded {
             frames,
             format: input_format,
             timeline,
-            ..
+            files,
         } = source;
         let (frames, welds) = welded_frames(frames);
         let (frames, winding) = wound_frames(frames);
@@ -365,6 +367,9 @@ impl Loaded {
             refinements,
             range,
             timeline,
+            unkept: files
+                .first()
+                .and_then(|file| Some(format!("{}: {}", file.display(), unkept_warning(file)?))),
         };
         if matches!(options.orientation, Some(OrientationSpec::Curl { .. })) {
             loaded.rest = rest_positions(&loaded, options)?;
@@ -504,6 +509,7 @@ impl Loaded {
             );
         }
         let size = config.finest_render_size();
+        warnings.extend(self.unkept.clone());
         warnings.extend(self.frames_warned(far_from_origin));
         warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
         let (missing, listed) = &self.missing_numbers;

@@ -105,6 +105,53 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     }
 }
 
+/// What the file at `path` holds that no reader keeps: an OBJ's texture coordinates (`vt`) and
+/// materials (`mtllib`, `usemtl`), a glTF's texture coordinates (`TEXCOORD_n`) and materials.
+/// The surface is welded by position and written with vertex colours, so they cannot follow
+/// it; a file that cannot be read says nothing here (reading it names the problem).
+pub fn unkept_data(path: &Path) -> Vec<&'static str> {
+    let Ok(bytes) = std::fs::read(path) else {
+        return Vec::new();
+    };
+    let mut found = Vec::new();
+    match Format::from_path(path) {
+        Ok(Format::Obj) => {
+            let text = String::from_utf8_lossy(without_bom(&bytes));
+            let starts = |word: &str| {
+                text_lines(&text).any(|l| {
+                    let l = l.trim_start();
+                    l.strip_prefix(word)
+                        .is_some_and(|rest| rest.starts_with([' ', '\t']))
+                })
+            };
+            if starts("vt") {
+                found.push("texture coordinates");
+            }
+            if starts("usemtl") || starts("mtllib") {
+                found.push("materials");
+            }
+        }
+        Ok(Format::Gltf | Format::Glb) => {
+            let Ok(gltf) = ::gltf::Gltf::from_slice(without_bom(&bytes)) else {
+                return found;
+            };
+            let primitives: Vec<_> = gltf.meshes().flat_map(|m| m.primitives()).collect();
+            let uv = |p: &::gltf::Primitive| {
+                p.attributes()
+                    .any(|(s, _)| matches!(s, ::gltf::Semantic::TexCoords(_)))
+            };
+            if primitives.iter().any(uv) {
+                found.push("texture coordinates");
+            }
+            if gltf.materials().next().is_some() {
+                found.push("materials");
+            }
+        }
+        _ => {}
+    }
+    found
+}
+
 /// Whether `rest`, what follows a body's last element, is only padding: whitespace, or in a
 /// binary body also zeros. Anything else means the header's counts are wrong.
 pub(crate) fn only_padding(rest: &[u8], binary: bool) -> bool {
