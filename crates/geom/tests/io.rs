@@ -989,6 +989,12 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
         twice.to_string().contains("both have the frame number 2"),
         "{twice}"
     );
+    // So do a glob's: it took both, in the paths' order.
+    let twice = read_input(&format!("{d}/f_*.obj"), Sampling::Keyframes).unwrap_err();
+    assert!(
+        twice.to_string().contains("f_02.obj and") && twice.to_string().contains("f_2.obj both"),
+        "{twice}"
+    );
     // A file whose own name holds pattern characters is that file.
     for name in ["spot [v2].obj", "done_50%d.obj", "star*.obj"] {
         let path = dir.path().join(name);

@@ -26,13 +26,32 @@ fn printf_parts(spec: &str) -> Option<(&str, &str)> {
     (!after.contains('%')).then_some((&spec[..start], after))
 }
 
-/// The frame number of a file name: its last run of ASCII digits.
-fn frame_number(name: &str) -> Option<u64> {
+/// Where a file name's frame number lies: its last run of ASCII digits.
+fn frame_digits(name: &str) -> Option<std::ops::Range<usize>> {
     let end = name.rfind(|c: char| c.is_ascii_digit())? + 1;
     let start = name[..end]
         .rfind(|c: char| !c.is_ascii_digit())
         .map_or(0, |i| i + 1);
-    name[start..end].parse().ok()
+    Some(start..end)
+}
+
+/// The frame number of a file name: its last run of ASCII digits.
+fn frame_number(name: &str) -> Option<u64> {
+    name[frame_digits(name)?].parse().ok()
+}
+
+/// Whether two paths of one frame number differ only in its zero padding (`f_2.obj`,
+/// `f_02.obj`), so that nothing orders them.
+fn differ_in_padding_only(a: &Path, b: &Path) -> bool {
+    let stripped = |p: &Path| {
+        let name = p.file_name()?.to_string_lossy().into_owned();
+        let digits = frame_digits(&name)?;
+        Some((
+            p.parent().map(Path::to_path_buf),
+            name[..digits.start].to_string() + &name[digits.end..],
+        ))
+    };
+    stripped(a).is_some_and(|s| Some(s) == stripped(b))
 }
 
 /// The existing files of a sequence pattern or glob, sorted by frame number.
@@ -67,13 +86,14 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         )));
     }
     // In a printf pattern two files of one number differ only in zero padding (`f_2`,
-    // `f_0002`). A glob's names may all end in one number (`scan2_*.obj`): those keep the
-    // paths' order.
+    // `f_0002`), and so may a glob's (`f_*.obj`). A glob's names may also all end in one
+    // number (`scan2_*.obj`): those keep the paths' order.
     let printf = printf_parts(spec).is_some();
-    if let Some(pair) = numbered
-        .windows(2)
-        .find(|pair| printf && pair[0].0 == pair[1].0)
-    {
+    if let Some(pair) = numbered.windows(2).find(|pair| {
+        pair[0].0 == pair[1].0
+            && pair[0].0 != UNNUMBERED
+            && (printf || differ_in_padding_only(&pair[0].1, &pair[1].1))
+    }) {
         return Err(error(format!(
             "{} and {} both have the frame number {}, so their order is unknown",
             pair[0].1.display(),
