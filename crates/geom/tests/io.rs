@@ -816,9 +816,15 @@ fn bad_stl_gives_clear_errors() {
         |e| e.to_string().contains("line 7") && e.to_string().contains("3 vertices"),
     );
     expect_error(
-        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 nan 0\nvertex 0 1 0\nendloop\nendfacet\n",
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 nan 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid x\n",
         "nan.stl",
         |e| matches!(e, GeomError::NonFinite { vertex: 1, .. }),
+    );
+    // Cut between two facets, it read as a smaller mesh.
+    expect_message(
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n",
+        "cut.stl",
+        "the file ends without \"endsolid\": it may be cut short",
     );
 }
 

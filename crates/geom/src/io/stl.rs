@@ -173,7 +173,7 @@ fn color_attribute(color: Vec3) -> u16 {
 fn ascii_corners(bytes: &[u8], path: &Path) -> Result<Vec<Vec3>> {
     let text = String::from_utf8_lossy(bytes);
     let mut corners = Vec::new();
-    let mut in_facet = 0;
+    let (mut in_facet, mut ended) = (0, false);
     for (index, line) in super::text_lines(&text).enumerate() {
         let error =
             |message: String| GeomError::parse(path, format!("line {}: {message}", index + 1));
@@ -200,11 +200,19 @@ fn ascii_corners(bytes: &[u8], path: &Path) -> Result<Vec<Vec3>> {
                 return Err(error(format!("a facet needs 3 vertices, found {in_facet}")));
             }
             Some("endfacet") => in_facet = 0,
+            Some("endsolid") => ended = true,
             _ => {}
         }
     }
     if in_facet != 0 {
         return Err(GeomError::parse(path, "the file ends inside a facet"));
+    }
+    // A file cut between two facets reads as a smaller mesh; only endsolid says it is whole.
+    if !ended && !corners.is_empty() {
+        return Err(GeomError::parse(
+            path,
+            "the file ends without \"endsolid\": it may be cut short",
+        ));
     }
     Ok(corners)
 }
