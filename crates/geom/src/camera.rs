@@ -66,6 +66,11 @@ pub struct OrthoCamera {
     pub half_depth: f32,
 }
 
+/// How far the view volume reaches in depth each way, in radii of the framed sphere: relief
+/// that grows past the sphere towards the camera (a preset without a relief bound) is still
+/// drawn, where at the image's margin of 5% the GPU clipped it and the CPU did not.
+pub const DEPTH_REACH: f32 = 4.0;
+
 impl OrthoCamera {
     /// A camera looking at a sphere (`centre`, `radius`) from `view`, with the sphere filling
     /// the image up to a relative `margin` (0.1 leaves 10% of the half-width free on each side).
@@ -85,7 +90,7 @@ impl OrthoCamera {
             right,
             up,
             half_extent: radius * (1.0 + margin),
-            half_depth: radius * (1.0 + margin),
+            half_depth: radius * DEPTH_REACH,
         }
     }
 

@@ -6,7 +6,7 @@
 mod common;
 
 use glam::Vec3;
-use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere};
+use meshstyle_geom::camera::{DEPTH_REACH, OrthoCamera, ViewDirection, bounding_sphere};
 use meshstyle_geom::{Mesh, io, shapes};
 use meshstyle_gpu::GpuContext;
 use meshstyle_gpu::View;
@@ -134,6 +134,47 @@ fn gpu_occlusion_and_empty_views() {
         .rasterize(&context, &mesh.positions, &[], &v)
         .unwrap();
     assert!(no_triangles.triangle.iter().all(|&t| t == BACKGROUND));
+}
+
+/// Relief grown past the framed sphere towards the camera (a preset without a relief bound) is
+/// drawn by both backends alike: the view volume reaches [`DEPTH_REACH`] radii in depth, where
+/// at the image's 5% margin the GPU clipped a part 1.5 radii out and the CPU drew it.
+#[test]
+fn relief_past_the_framed_sphere_is_drawn_by_both_backends() {
+    let context = context();
+    let rasterizer = GpuRasterizer::new(&context);
+    let mut mesh = shapes::icosphere(2);
+    let mut front = shapes::icosphere(1);
+    front
+        .positions
+        .iter_mut()
+        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, 1.6));
+    let (offset, first_front) = (mesh.vertex_count() as u32, mesh.triangles.len() as u32);
+    mesh.positions.extend(front.positions);
+    mesh.triangles
+        .extend(front.triangles.iter().map(|t| t.map(|v| v + offset)));
+    // Framed as the unit sphere was, before the relief grew out of it.
+    let v = View {
+        camera: OrthoCamera::framing(ViewDirection::new(0.0, 0.0), Vec3::ZERO, 1.0, 0.05),
+        size: 32,
+    };
+    assert!(DEPTH_REACH >= 2.0);
+    let centre = v.camera.project(Vec3::new(0.0, 0.0, 1.9), 32);
+    let p = centre.y as usize * 32 + centre.x as usize;
+    let gpu = rasterizer
+        .rasterize(&context, &mesh.positions, &mesh.triangles, &v)
+        .unwrap();
+    let screen = rasterize::screen_vertices(&mesh.positions, &v.camera, v.size);
+    let cpu = rasterize::rasterize(&screen, &mesh.triangles, v.size);
+    assert!(
+        gpu.triangle[p] >= first_front,
+        "the GPU clipped the front part"
+    );
+    assert!(
+        cpu.triangle[p] >= first_front,
+        "the CPU lost the front part"
+    );
+    assert!(compare(&context, &rasterizer, &mesh, &v) <= 8);
 }
 
 #[test]

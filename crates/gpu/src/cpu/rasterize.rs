@@ -73,7 +73,8 @@ pub fn rasterize(screen: &[Vec3], triangles: &[[u32; 3]], size: u32) -> Raster {
                     };
                     let z = w[0] * a.z + w[1] * b.z + w[2] * c.z;
                     let x = x as usize;
-                    if z < depths[x] || (z == depths[x] && t < ids[x]) {
+                    // The view volume's depth is [0, 1], as the GPU clips it.
+                    if z >= 0.0 && (z < depths[x] || (z == depths[x] && t < ids[x])) {
                         depths[x] = z;
                         ids[x] = t;
                     }
