@@ -60,6 +60,7 @@ fn stylize(
                 previous_stylized,
                 &mesh.positions,
                 &velocities,
+                config.laplacian,
                 alpha,
                 1_000_000,
             )

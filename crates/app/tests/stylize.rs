@@ -104,6 +104,22 @@ fn tiny_on_the_cpu_descends_and_is_reproducible() {
     );
 }
 
+/// The cotangent Laplacian (config `laplacian`) runs and descends as the combinatorial does, to
+/// another result, and report.json records it.
+#[test]
+fn the_cotangent_laplacian_descends_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("cot.toml");
+    std::fs::write(&config, "laplacian = \"cotangent\"\n").unwrap();
+    let mut options = options(&dir.path().join("cot"));
+    options.config = Some(config);
+    let summary = run(&options).unwrap();
+    check_levels_descend(&summary);
+    assert_eq!(report(&options.out)["config"]["laplacian"], "cotangent");
+    let combinatorial = run(&self::options(&dir.path().join("comb"))).unwrap();
+    assert_ne!(output_mesh(&summary), output_mesh(&combinatorial));
+}
+
 #[test]
 fn tiny_on_the_gpu_descends() {
     let dir = tempfile::tempdir().unwrap();

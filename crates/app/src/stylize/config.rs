@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use meshstyle_geom::laplacian::LaplacianKind;
 use serde::{Deserialize, Serialize};
 
 use crate::style_image::MAX_ROTATIONS;
@@ -187,6 +188,10 @@ pub struct Config {
     /// The VGG16 layers Λ of the loss.
     pub layers: Vec<String>,
     pub loss: LossChoice,
+    /// The discrete Laplacian L of M = I + λL (Eq. 3): the paper's combinatorial D − A, or the
+    /// cotangent Laplace–Beltrami operator, whose weights follow the triangles' shapes (Sec. 4
+    /// found little difference between the two).
+    pub laplacian: LaplacianKind,
     /// K, the rotated copies of the style image in the style set, turned by 2πk/K (Sec. 3.3;
     /// 1 to 36). Unset: 8 with an orientation field (as in Fig. 6), 1 without. With a field,
     /// each pixel weighs the copies by how well their direction matches the field; without
@@ -394,6 +399,7 @@ fn base(resolution: u32, levels: Vec<Level>) -> Config {
         elevation: [-30.0, 60.0],
         layers: ["relu2_1", "relu3_1", "relu4_1"].map(String::from).to_vec(),
         loss: LossChoice::Nn,
+        laplacian: LaplacianKind::Combinatorial,
         orientation_rotations: None,
         style_scale: 1.0,
         max_style_columns: 16_384,

@@ -19,7 +19,7 @@ use glam::Vec3;
 use image::RgbImage;
 use meshstyle_geom::Mesh;
 use meshstyle_geom::camera::ViewDirection;
-use meshstyle_geom::laplacian::{SparseMatrix, combinatorial};
+use meshstyle_geom::laplacian::{self, LaplacianKind, SparseMatrix};
 use meshstyle_geom::mask::{pin, unpin};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::smoothing::{SmoothingOperator, smoothing_product};
@@ -140,13 +140,15 @@ pub struct Coherency {
 }
 
 impl Coherency {
-    /// From frame t − 1 (`previous` input and `previous_stylized` positions, its own topology)
-    /// to this frame's vertices `positions`, moving with `velocities` (units per frame).
+    /// From frame t − 1 (`previous` input and `previous_stylized` positions, its own topology,
+    /// and the run's `kind` of Laplacian) to this frame's vertices `positions`, moving with
+    /// `velocities` (units per frame).
     pub fn new(
         previous: &Mesh,
         previous_stylized: &[Vec3],
         positions: &[Vec3],
         velocities: &[Vec3],
+        kind: LaplacianKind,
         alpha: f32,
         period: usize,
     ) -> Result<Self> {
@@ -155,7 +157,7 @@ impl Coherency {
             .zip(&previous.positions)
             .map(|(a, b)| *a - *b)
             .collect();
-        let laplacian = combinatorial(previous.positions.len(), &previous.triangles)?;
+        let laplacian = laplacian::build(kind, &previous.positions, &previous.triangles)?;
         let smoothed = smoothing_product(&laplacian, 1.0, &displacement);
         let laplacian_part: Vec<Vec3> = smoothed
             .iter()
@@ -256,7 +258,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         };
         let subsample = config.subsample(job.seed);
         let mesh = job.mesh;
-        let laplacian = combinatorial(mesh.positions.len(), &mesh.triangles)?;
+        let laplacian = laplacian::build(config.laplacian, &mesh.positions, &mesh.triangles)?;
         let framing = job.framing.unwrap_or_else(|| Framing::of(&mesh.positions));
         let edge = mean_edge_length(mesh);
         let shape_smoothing = shape_smoothing(config, &laplacian, edge, &framing)?;

@@ -1243,6 +1243,7 @@ fn frame_coherency(
         &previous_output.positions,
         &refined.positions,
         velocity,
+        config.laplacian,
         config.temporal_alpha,
         config.temporal_period,
     )?;
