@@ -12,7 +12,7 @@ use crate::cpu::lanes::{LANES, has_avx2};
 use crate::cpu::vgg::{self, CpuVgg};
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
-    Subsample, neighbour_loss, render_columns,
+    Subsample, gram_difference, neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -263,8 +263,7 @@ pub fn gram_layer(target: &LayerTarget, features: &FeatureMap) -> LayerLoss {
         1.0 / n as f32,
         Par::rayon(0),
     );
-    let difference: Vec<f32> = gram.iter().zip(&target.gram).map(|(g, s)| g - s).collect();
-    let loss = difference.iter().map(|d| (*d as f64).powi(2)).sum::<f64>() / (c * c) as f64;
+    let (difference, loss) = gram_difference(&gram, &target.gram);
     let mut gradient = FeatureMap::zeros(c, features.height, features.width);
     // ∂/∂F (row-major C×N) = k D F: as column-major N×C, Fᵀ-view · Dᵀ (D is symmetric).
     faer::linalg::matmul::matmul(
@@ -371,8 +370,7 @@ fn layer_losses(
         value.cosines.push(loss.cosines);
         grads.push((layer.layer, loss.gradient));
     }
-    value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
-    (value, grads)
+    (value.averaged(), grads)
 }
 
 /// The style losses on the CPU.

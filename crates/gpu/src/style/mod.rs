@@ -210,6 +210,26 @@ pub struct LossValue {
     pub cosines: Vec<Vec<Vec<f32>>>,
 }
 
+impl LossValue {
+    /// `per_layer`'s mean as the total L (Eq. 2's mean over Λ).
+    pub fn averaged(mut self) -> Self {
+        self.total = self.per_layer.iter().sum::<f64>() / self.per_layer.len().max(1) as f64;
+        self
+    }
+}
+
+/// A layer's Gram loss from its Gram matrix G and the style's S (both C×C): the difference
+/// D = G − S, which the gradient 4 D F / (C² N) takes, and ‖D‖² / C².
+pub fn gram_difference(gram: &[f32], style: &[f32]) -> (Vec<f32>, f64) {
+    let difference: Vec<f32> = gram.iter().zip(style).map(|(g, s)| g - s).collect();
+    let loss = difference
+        .iter()
+        .map(|d| f64::from(*d).powi(2))
+        .sum::<f64>()
+        / gram.len() as f64;
+    (difference, loss)
+}
+
 /// The position of a layer name in [`LAYERS`], or an error naming it.
 pub fn layer_index(name: &str) -> Result<usize, String> {
     LAYERS.iter().position(|l| *l == name).ok_or_else(|| {

@@ -15,8 +15,8 @@ use super::uniforms::{ProductUniform, StyleUniform};
 use super::vgg::{GpuMap, GpuTape, GpuVgg};
 use crate::context::{GpuContext, GpuError};
 use crate::style::{
-    LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, neighbour_loss,
-    render_columns,
+    LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, gram_difference,
+    neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -132,8 +132,7 @@ impl GpuStyle {
             value.per_layer.push(loss);
             grads.push((layer.layer, gradient));
         }
-        value.total = value.per_layer.iter().sum::<f64>() / layers as f64;
-        Ok((value, grads))
+        Ok((value.averaged(), grads))
     }
 
     /// Compiles the kernels on `context`'s device and uploads `weights`.
@@ -441,8 +440,7 @@ impl GpuStyle {
             &gram,
         );
         let gram = fetch_floats(context, encoder, &gram, c * c)?;
-        let difference: Vec<f32> = gram.iter().zip(&layer.gram).map(|(g, s)| g - s).collect();
-        let loss = difference.iter().map(|d| (*d as f64).powi(2)).sum::<f64>() / (c * c) as f64;
+        let (difference, loss) = gram_difference(&gram, &layer.gram);
         let difference = storage(context, "gram difference", &float_words(&difference))?;
         let gradient = output(context, "gram gradient", c * n)?;
         let mut encoder = self.encoder();
