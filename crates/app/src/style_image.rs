@@ -16,7 +16,7 @@ pub const DEFAULT_STYLE: &[u8] = include_bytes!("../../../assets/styles/great_wa
 /// WebP and TIFF hold display-encoded (sRGB) values and are taken as they are; OpenEXR holds
 /// scene-linear ones, which are clamped to [0, 1] and sRGB-encoded, as VGG16 saw its images.
 /// Transparent pixels are composited over white, the renders' background (EXR's colours are
-/// premultiplied by their alpha, the others' are not).
+/// premultiplied by their alpha, the others' are not). A greyscale EXR's `Y` is grey RGB.
 pub fn load_style(path: &Path) -> Result<RgbImage> {
     let read = || -> image::ImageResult<(image::DynamicImage, Option<image::ImageFormat>)> {
         let reader = image::ImageReader::open(path)?.with_guessed_format()?;
@@ -24,6 +24,7 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
         Ok((reader.decode()?, format))
     };
     let (image, format) = read()
+        .or_else(|e| greyscale_exr(path).ok_or(e))
         .map_err(|e| too_large(path, e))
         .with_context(|| format!("cannot read the style image {}", path.display()))?;
     let linear = format == Some(image::ImageFormat::OpenExr);
@@ -40,6 +41,28 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
         );
     }
     Ok(over_white(&rgba, linear))
+}
+
+/// An OpenEXR of luminance `Y` (and alpha `A`) as RGBA, which `image`'s decoder refuses for
+/// want of R, G and B channels; `None` where the file is no such image.
+fn greyscale_exr(path: &Path) -> Option<(image::DynamicImage, Option<image::ImageFormat>)> {
+    let exr = exr::prelude::read_first_flat_layer_from_file(path).ok()?;
+    let layer = &exr.layer_data;
+    let channel = |name: &str| {
+        let found = layer.channel_data.list.iter().find(|c| c.name.eq(name))?;
+        Some(found.sample_data.values_as_f32().collect::<Vec<f32>>())
+    };
+    let luminance = channel("Y")?;
+    let alpha = channel("A");
+    let (width, height) = (layer.size.width() as u32, layer.size.height() as u32);
+    let pixels: Vec<f32> = (0..luminance.len())
+        .flat_map(|i| {
+            let y = luminance[i];
+            [y, y, y, alpha.as_ref().map_or(1.0, |a| a[i])]
+        })
+        .collect();
+    let rgba = image::Rgba32FImage::from_raw(width, height, pixels)?;
+    Some((rgba.into(), Some(image::ImageFormat::OpenExr)))
 }
 
 /// A decoding error, said in the image's size where the decoder's memory limit refused it.

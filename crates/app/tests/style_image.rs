@@ -129,6 +129,31 @@ fn an_exr_style_is_linear_light_encoded_as_srgb() {
     assert!(largest <= 1, "differs by {largest}");
 }
 
+/// A greyscale OpenEXR (one luminance channel, Y) reads as the same grey in R, G and B, as an
+/// RGB one does: image's decoder refused it for want of R, G and B.
+#[test]
+fn a_greyscale_exr_style_reads_as_grey() {
+    use exr::prelude::{AnyChannel, AnyChannels, FlatSamples, Image, WritableImage};
+    let dir = tempfile::tempdir().unwrap();
+    let (width, height) = (40usize, 36usize);
+    let values: Vec<f32> = (0..width * height)
+        .map(|i| (i % width) as f32 / width as f32)
+        .collect();
+    let channels =
+        AnyChannels::sort(vec![AnyChannel::new("Y", FlatSamples::F32(values.clone()))].into());
+    let grey = dir.path().join("grey.exr");
+    Image::from_channels((width, height), channels)
+        .write()
+        .to_file(&grey)
+        .unwrap();
+    let rgb = image::Rgb32FImage::from_fn(width as u32, height as u32, |x, y| {
+        image::Rgb([values[y as usize * width + x as usize]; 3])
+    });
+    let colour = dir.path().join("rgb.exr");
+    rgb.save(&colour).unwrap();
+    assert_eq!(load_style(&grey).unwrap(), load_style(&colour).unwrap());
+}
+
 #[test]
 fn bad_style_inputs_are_clear_errors() {
     let missing = load_style(Path::new("/no/style.png")).unwrap_err();
