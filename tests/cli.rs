@@ -127,6 +127,40 @@ fn info_on_sequences_reports_frames_and_topology() {
     );
 }
 
+/// `info` on a pattern names the later frames' defects and files and the frame numbers the files
+/// skip (it gave frame 0's counts alone, and no gaps).
+#[test]
+fn info_on_a_sequence_names_later_frames_defects_and_gaps() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = meshstyle_geom::shapes::icosphere(1);
+    let mut fin = sphere.clone();
+    // A third triangle on the edge of the first: one non-manifold edge.
+    let [a, b, _] = fin.triangles[0];
+    fin.positions.push(glam::Vec3::new(3.0, 3.0, 3.0));
+    fin.triangles.push([a, b, fin.positions.len() as u32 - 1]);
+    for (t, mesh) in [(0, &sphere), (1, &fin), (3, &sphere)] {
+        write_mesh(&dir.path().join(format!("f_{t}.obj")), mesh, Format::Obj).unwrap();
+    }
+    let pattern = dir.path().join("f_%d.obj");
+    let pattern = pattern.to_str().unwrap();
+    let text = String::from_utf8(meshstyle(&["info", pattern]).stdout).unwrap();
+    assert!(
+        text.contains("frames with defects    frame 1: 1 non-manifold edge\n"),
+        "{text}"
+    );
+    assert!(text.contains("missing frame numbers  2\n"), "{text}");
+    let json = info_json(pattern);
+    assert_eq!(json["non_manifold_edges"], 0, "frame 0's");
+    let second = &json["per_frame"][1];
+    assert_eq!(second["non_manifold_edges"], 1);
+    assert!(
+        second["file"].as_str().unwrap().ends_with("f_1.obj"),
+        "{second}"
+    );
+    assert_eq!(json["missing_numbers"], serde_json::json!([1, [2]]));
+}
+
 #[test]
 fn info_text_output_is_readable() {
     let out = meshstyle(&["info", &asset("meshes/spot.obj")]);

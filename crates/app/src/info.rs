@@ -3,7 +3,6 @@
 use std::fmt::Write as _;
 
 use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
-use meshstyle_geom::measure::{closed_volume, surface_area};
 use meshstyle_geom::mesh::Mesh;
 use meshstyle_geom::stats::MeshStats;
 
@@ -21,28 +20,61 @@ pub struct InfoReport {
     pub constant_topology: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub per_frame: Option<Vec<FrameSummary>>,
+    /// For a pattern's or glob's files: the frame numbers they skip where their numbers step
+    /// evenly elsewhere (the first few, [`sequence::missing_numbers`]), and how many in all.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missing_numbers: Option<(u64, Vec<u64>)>,
 }
 
-/// One frame of a sequence in brief.
+/// One frame of a sequence in brief: its file (for a pattern's or glob's), size, area, volume
+/// and the defects [`MeshStats`] counts.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct FrameSummary {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
     pub vertices: usize,
     pub triangles: usize,
     pub area: f64,
     /// `None` for an open surface ([`MeshStats::volume`]).
     pub volume: Option<f64>,
+    pub non_manifold_edges: usize,
+    pub degenerate_triangles: usize,
+    pub misoriented_triangles: usize,
 }
 
 impl FrameSummary {
-    fn of(mesh: &Mesh) -> Self {
+    fn of(mesh: &Mesh, file: Option<String>) -> Self {
+        let stats = MeshStats::of(mesh);
         Self {
-            vertices: mesh.positions.len(),
-            triangles: mesh.triangles.len(),
-            area: surface_area(mesh),
-            volume: closed_volume(mesh),
+            file,
+            vertices: stats.vertices,
+            triangles: stats.triangles,
+            area: stats.area,
+            volume: stats.volume,
+            non_manifold_edges: stats.non_manifold_edges,
+            degenerate_triangles: stats.degenerate_triangles,
+            misoriented_triangles: stats.misoriented_triangles,
         }
     }
+
+    /// The frame's defects in words ("3 non-manifold edges, 1 degenerate triangle"), if any.
+    fn defects(&self) -> Option<String> {
+        let counted = [
+            (self.non_manifold_edges, "non-manifold edge"),
+            (self.degenerate_triangles, "degenerate triangle"),
+            (self.misoriented_triangles, "misoriented triangle"),
+        ];
+        let said: Vec<String> = counted
+            .iter()
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, what)| format!("{n} {what}{}", if *n == 1 { "" } else { "s" }))
+            .collect();
+        (!said.is_empty()).then(|| said.join(", "))
+    }
 }
+
+/// The most frames with defects `info`'s text names.
+const LISTED_DEFECTIVE_FRAMES: usize = 5;
 
 impl InfoReport {
     /// Reads `spec` (a file, a `%04d` pattern, a glob, or an animated glTF sampled with
@@ -58,13 +90,21 @@ impl InfoReport {
                 frames: None,
                 constant_topology: None,
                 per_frame: None,
+                missing_numbers: None,
             },
             Input::Sequence(sequence) => Self {
                 source: spec.to_string(),
                 stats: MeshStats::of(&sequence.frames[0]),
                 frames: Some(sequence.frames.len()),
                 constant_topology: Some(sequence.has_constant_topology()),
-                per_frame: Some(sequence.frames.iter().map(FrameSummary::of).collect()),
+                per_frame: Some(
+                    sequence
+                        .frames
+                        .iter()
+                        .map(|mesh| FrameSummary::of(mesh, None))
+                        .collect(),
+                ),
+                missing_numbers: None,
             },
         })
     }
@@ -73,13 +113,15 @@ impl InfoReport {
     /// large mesh never sits in memory at once.
     fn of_pattern(spec: &str) -> anyhow::Result<Self> {
         let paths = sequence::resolve(spec)?;
+        let file = |t: usize| Some(paths[t].display().to_string());
         let mut previous = read_mesh(&paths[0])?;
         let stats = MeshStats::of(&previous);
-        let (mut per_frame, mut constant_topology) = (vec![FrameSummary::of(&previous)], true);
-        for path in &paths[1..] {
+        let mut per_frame = vec![FrameSummary::of(&previous, file(0))];
+        let mut constant_topology = true;
+        for (t, path) in paths.iter().enumerate().skip(1) {
             let mesh = read_mesh(path)?;
             constant_topology &= mesh.same_topology(&previous);
-            per_frame.push(FrameSummary::of(&mesh));
+            per_frame.push(FrameSummary::of(&mesh, file(t)));
             previous = mesh;
         }
         Ok(Self {
@@ -88,6 +130,7 @@ impl InfoReport {
             frames: Some(paths.len()),
             constant_topology: Some(constant_topology),
             per_frame: Some(per_frame),
+            missing_numbers: Some(sequence::missing_numbers(&paths)),
         })
     }
 
@@ -144,6 +187,23 @@ impl InfoReport {
                 (lo.min(f.vertices), hi.max(f.vertices))
             });
             line("vertices over frames", format!("{lo} – {hi}"));
+            let defective: Vec<String> = (frames.iter().enumerate())
+                .filter_map(|(t, f)| Some(format!("frame {t}: {}", f.defects()?)))
+                .collect();
+            if !defective.is_empty() {
+                let mut said = defective[..defective.len().min(LISTED_DEFECTIVE_FRAMES)].join("; ");
+                if defective.len() > LISTED_DEFECTIVE_FRAMES {
+                    let _ = write!(said, "; … ({} frames in all)", defective.len());
+                }
+                line("frames with defects", said);
+            }
+        }
+        if let Some((missing, listed)) = self.missing_numbers.as_ref().filter(|m| m.0 > 0) {
+            let mut said: Vec<String> = listed.iter().map(u64::to_string).collect();
+            if *missing > listed.len() as u64 {
+                said.push(format!("… ({missing} in all)"));
+            }
+            line("missing frame numbers", said.join(", "));
         }
         out
     }
