@@ -627,16 +627,17 @@ fn expect_message(bytes: &[u8], name: &str, text: &str) {
 
 #[test]
 fn bad_obj_gives_clear_errors() {
-    expect_error(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "range.obj", |e| {
-        matches!(
-            e,
-            GeomError::IndexOutOfRange {
-                index: 4,
-                count: 3,
-                ..
-            }
-        )
-    });
+    expect_message(
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n",
+        "range.obj",
+        "line 4: the face refers to vertex 4, but 3 vertices come before it",
+    );
+    // A face before its vertices is told so by its line, not as an empty mesh.
+    expect_message(
+        b"f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n",
+        "early.obj",
+        "line 1: the face refers to vertex 1, but 0 vertices come before it",
+    );
     expect_error(b"v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "nan.obj", |e| {
         matches!(e, GeomError::NonFinite { vertex: 1, .. })
     });

@@ -111,12 +111,15 @@ impl ObjReader<'_> {
                     index - 1
                 };
                 if resolved < 0 || resolved >= count as i64 {
-                    return Err(GeomError::IndexOutOfRange {
-                        path: self.path.into(),
-                        triangle: self.triangles.len(),
-                        index,
-                        count,
-                    });
+                    // OBJ's indices count the `v` lines before the face, from 1 (or back from it).
+                    let before = match count {
+                        1 => "1 vertex comes".to_string(),
+                        n => format!("{n} vertices come"),
+                    };
+                    return Err(self.error(
+                        line,
+                        format!("the face refers to vertex {index}, but {before} before it"),
+                    ));
                 }
                 Ok(resolved as u32)
             })
