@@ -596,7 +596,8 @@ fn far_from_origin(mesh: &Mesh) -> Option<String> {
     let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
     Some(format!(
         "its coordinates are large beside its size: as 32-bit floats its vertices lie on a \
-         grid of {:.2}% of its size, too coarse for fine relief; move it near the origin first",
+         grid of {:.2}% of its size, too coarse for fine relief or for its volume to be kept; move it \
+         near the origin first",
         100.0 * share
     ))
 }
