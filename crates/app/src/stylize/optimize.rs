@@ -185,7 +185,8 @@ impl Coherency {
             .collect()
     }
 
-    /// γ_μ(α) at iteration m.
+    /// γ_μ(α) at iteration m, counted from 0: the level's first step blends with weight α
+    /// (Algorithm 1 counts from 1, whose first step has α(1 − 1/μ); μ is hundreds of steps).
     fn weight(&self, m: usize) -> f32 {
         (self.alpha * (1.0 - m as f32 / self.period.max(1) as f32)).max(0.0)
     }
