@@ -18,7 +18,7 @@ use meshstyle_gpu::vgg::VggWeights;
 fn config(levels: usize) -> Config {
     let level = |l: usize| Level {
         scale: 1.0,
-        lambda: if l % 2 == 0 { 0.5 } else { 2.0 },
+        lambda: if l.is_multiple_of(2) { 0.5 } else { 2.0 },
         learning_rate: 0.004,
         iterations: 12,
         mask_ratio: 0.0,

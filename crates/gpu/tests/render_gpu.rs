@@ -158,7 +158,7 @@ fn relief_past_the_framed_sphere_is_drawn_by_both_backends() {
         camera: OrthoCamera::framing(ViewDirection::new(0.0, 0.0), Vec3::ZERO, 1.0, 0.05),
         size: 32,
     };
-    assert!(DEPTH_REACH >= 2.0);
+    const { assert!(DEPTH_REACH >= 2.0) };
     let centre = v.camera.project(Vec3::new(0.0, 0.0, 1.9), 32);
     let p = centre.y as usize * 32 + centre.x as usize;
     let gpu = rasterizer
