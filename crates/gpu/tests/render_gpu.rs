@@ -97,21 +97,27 @@ fn gpu_triangle_ids_match_the_cpu_except_at_ties() {
     }
 }
 
+/// The unit sphere and a sphere of radius 0.3 at z = `front` before it, as one mesh, with the
+/// front sphere's first triangle.
+fn sphere_with_one_in_front(front: f32) -> (Mesh, u32) {
+    let mut mesh = shapes::icosphere(2);
+    let mut small = shapes::icosphere(1);
+    small
+        .positions
+        .iter_mut()
+        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, front));
+    let (offset, first_front) = (mesh.vertex_count() as u32, mesh.triangles.len() as u32);
+    mesh.positions.extend(small.positions);
+    mesh.triangles
+        .extend(small.triangles.iter().map(|t| t.map(|v| v + offset)));
+    (mesh, first_front)
+}
+
 #[test]
 fn gpu_occlusion_and_empty_views() {
     let context = context();
     let rasterizer = GpuRasterizer::new(&context);
-    let mut mesh = shapes::icosphere(2);
-    let mut front = shapes::icosphere(1);
-    front
-        .positions
-        .iter_mut()
-        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, 1.5));
-    let offset = mesh.vertex_count() as u32;
-    let first_front = mesh.triangles.len() as u32;
-    mesh.positions.extend(front.positions);
-    mesh.triangles
-        .extend(front.triangles.iter().map(|t| t.map(|v| v + offset)));
+    let (mesh, first_front) = sphere_with_one_in_front(1.5);
     let v = view(&mesh, 0.0, 0.0, 32);
     let raster = rasterizer
         .rasterize(&context, &mesh.positions, &mesh.triangles, &v)
@@ -143,16 +149,7 @@ fn gpu_occlusion_and_empty_views() {
 fn relief_past_the_framed_sphere_is_drawn_by_both_backends() {
     let context = context();
     let rasterizer = GpuRasterizer::new(&context);
-    let mut mesh = shapes::icosphere(2);
-    let mut front = shapes::icosphere(1);
-    front
-        .positions
-        .iter_mut()
-        .for_each(|p| *p = *p * 0.3 + Vec3::new(0.0, 0.0, 1.6));
-    let (offset, first_front) = (mesh.vertex_count() as u32, mesh.triangles.len() as u32);
-    mesh.positions.extend(front.positions);
-    mesh.triangles
-        .extend(front.triangles.iter().map(|t| t.map(|v| v + offset)));
+    let (mesh, first_front) = sphere_with_one_in_front(1.6);
     // Framed as the unit sphere was, before the relief grew out of it.
     let v = View {
         camera: OrthoCamera::framing(ViewDirection::new(0.0, 0.0), Vec3::ZERO, 1.0, 0.05),
