@@ -6,7 +6,7 @@
 use glam::Vec3;
 use meshstyle_app::style_image::default_style;
 use meshstyle_app::stylize::config::{Config, Level, preset};
-use meshstyle_app::stylize::optimize::{Coherency, Job, optimise};
+use meshstyle_app::stylize::optimize::{Coherency, Job, PreviousFrame, optimise};
 use meshstyle_app::stylize::progress::{Mode, Reporter};
 use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::{Mesh, shapes};
@@ -34,37 +34,36 @@ fn config(levels: usize) -> Config {
     }
 }
 
-/// The stylized positions of `mesh` with views and masks of `seed` over `levels` levels, after
-/// `previous` (input, stylized) when given.
-fn stylize(
-    mesh: &Mesh,
-    (seed, levels): (u64, usize),
-    previous: Option<(&Mesh, &[Vec3])>,
-    alpha: f32,
-) -> Vec<Vec3> {
-    let (config, style) = (config(levels), default_style());
+/// What a run is: its seed (views and masks), its levels and the user mask of every frame.
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    seed: u64,
+    levels: usize,
+    user_mask: Option<&'a [f32]>,
+}
+
+/// The stylized positions of `mesh` under `run`, after `previous` (input, stylized) when given.
+fn stylize(mesh: &Mesh, run: Run, previous: Option<(&Mesh, &[Vec3])>, alpha: f32) -> Vec<Vec3> {
+    let (config, style) = (config(run.levels), default_style());
     let velocities = vec![Vec3::ZERO; mesh.positions.len()];
     let job = Job {
         mesh,
         style: &style,
         config: &config,
-        user_mask: None,
-        seed,
-        mask_seed: seed,
+        user_mask: run.user_mask,
+        seed: run.seed,
+        mask_seed: run.seed,
         input_volume: enclosed_volume(mesh),
         framing: None,
         orientation: None,
-        coherency: previous.map(|(previous, previous_stylized)| {
-            Coherency::new(
-                previous,
-                previous_stylized,
-                &mesh.positions,
-                &velocities,
-                config.laplacian,
-                alpha,
-                1_000_000,
-            )
-            .unwrap()
+        coherency: previous.map(|(input, stylized)| {
+            let previous = PreviousFrame {
+                input,
+                stylized,
+                user_mask: run.user_mask,
+            };
+            let (kind, period) = (config.laplacian, 1_000_000);
+            Coherency::new(previous, &mesh.positions, &velocities, kind, alpha, period).unwrap()
         }),
     };
     let backend = CpuStyle::new(&VggWeights::embedded());
@@ -81,30 +80,39 @@ fn max_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// At every level, not only the first: the blend is of the displacement from the frame's input
-/// (Eq. 5), so a later level does not add the previous frame's displacement to its own start's.
+/// At every level, not only the first, and under a user mask: the blend is of the displacement
+/// from the frame's input (Eq. 5), so a later level does not add the previous frame's
+/// displacement to its own start's, and the previous frame's displacement is taken with the
+/// mask's blend undone, so that this frame's blend applies it once (it halved under w = 0.5).
 #[test]
 fn full_coherency_on_a_still_frame_reproduces_the_previous_result() {
     let mesh = shapes::icosphere(3);
-    for levels in [1, 2] {
-        let first = stylize(&mesh, (3, levels), None, 0.0);
+    let half = vec![0.5; mesh.positions.len()];
+    for (levels, user_mask) in [(1, None), (2, None), (2, Some(half.as_slice()))] {
+        let run = |seed| Run {
+            seed,
+            levels,
+            user_mask,
+        };
+        let first = stylize(&mesh, run(3), None, 0.0);
         let moved = max_distance(&first, &mesh.positions);
         assert!(moved > 1e-3, "the first frame moved by {moved}");
         // Other views: on its own the second frame comes out differently.
-        let uncoupled = stylize(&mesh, (4, levels), None, 0.0);
+        let uncoupled = stylize(&mesh, run(4), None, 0.0);
         let apart = max_distance(&uncoupled, &first);
         assert!(
             apart > 0.2 * moved,
             "other views give another result ({apart})"
         );
-        let followed = stylize(&mesh, (4, levels), Some((&mesh, &first)), 1.0);
+        let followed = stylize(&mesh, run(4), Some((&mesh, &first)), 1.0);
         let error = max_distance(&followed, &first);
+        let masked = user_mask.is_some();
         assert!(
             error < 0.02 * moved,
-            "{levels} levels, γ ≈ 1: {error} from the previous result (moved {moved}, \
-             uncoupled {apart})"
+            "{levels} levels (masked: {masked}), γ ≈ 1: {error} from the previous result (moved \
+             {moved}, uncoupled {apart})"
         );
-        let alone = stylize(&mesh, (4, levels), Some((&mesh, &first)), 0.0);
+        let alone = stylize(&mesh, run(4), Some((&mesh, &first)), 0.0);
         let error = max_distance(&alone, &uncoupled);
         assert!(
             error < 1e-4,

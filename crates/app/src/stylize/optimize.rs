@@ -139,20 +139,37 @@ pub struct Coherency {
     pub period: usize,
 }
 
+/// Frame t − 1 as coherency reads it: its input (its own topology), its stylized positions and
+/// the user mask they were blended by.
+pub struct PreviousFrame<'a> {
+    pub input: &'a Mesh,
+    pub stylized: &'a [Vec3],
+    pub user_mask: Option<&'a [f32]>,
+}
+
 impl Coherency {
-    /// From frame t − 1 (`previous` input and `previous_stylized` positions, its own topology,
-    /// and the run's `kind` of Laplacian) to this frame's vertices `positions`, moving with
-    /// `velocities` (units per frame).
+    /// From frame t − 1 (`previous`, with the run's `kind` of Laplacian) to this frame's
+    /// vertices `positions`, moving with `velocities` (units per frame). Its displacement is
+    /// taken with the user mask's blend undone ([`unpin`]), as the parameters hold it: this
+    /// frame's blend applies the mask once.
     pub fn new(
-        previous: &Mesh,
-        previous_stylized: &[Vec3],
+        previous: PreviousFrame,
         positions: &[Vec3],
         velocities: &[Vec3],
         kind: LaplacianKind,
         alpha: f32,
         period: usize,
     ) -> Result<Self> {
-        let displacement: Vec<Vec3> = previous_stylized
+        let PreviousFrame {
+            input: previous,
+            stylized,
+            user_mask,
+        } = previous;
+        let stylized = match user_mask {
+            Some(weights) => unpin(stylized, &previous.positions, weights),
+            None => stylized.to_vec(),
+        };
+        let displacement: Vec<Vec3> = stylized
             .iter()
             .zip(&previous.positions)
             .map(|(a, b)| *a - *b)

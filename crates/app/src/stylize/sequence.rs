@@ -27,7 +27,7 @@ use meshstyle_gpu::{Image, Material};
 use serde::Serialize;
 
 use super::config::{Config, SequenceFraming};
-use super::optimize::{Coherency, Job, Progress};
+use super::optimize::{Coherency, Job, PreviousFrame, Progress};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
@@ -1147,12 +1147,12 @@ fn previous_frame<'f>(
     out: &Path,
     loaded: &Loaded,
     frame: &FrameInput<'f>,
-) -> Result<Option<(&'f Mesh, Mesh)>> {
+) -> Result<Option<(&'f Refined, Mesh)>> {
     let (Some(before), Some(p)) = (frame.previous, frame.t.checked_sub(1)) else {
         return Ok(None);
     };
     match loaded.read_back(out, p, before) {
-        Some(output) => Ok(Some((&before.mesh, output))),
+        Some(output) => Ok(Some((before, output))),
         None => bail!(
             "{}: frame {p}'s output does not hold its refined triangles (another mesh, or a \
              file cut short), and frame {}'s coherency reads it: stylize frame {p} again",
@@ -1177,13 +1177,13 @@ fn stylize_frame(
     let t = frame.t;
     let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
     let previous = previous_frame(&options.out, loaded, frame)?;
-    let (velocity, source) = velocities(refined, previous.as_ref().map(|(m, _)| *m));
+    let (velocity, source) = velocities(refined, previous.as_ref().map(|(r, _)| &r.mesh));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
     let orientation = orientation_of(options, refined, loaded.rest.get(t).map(Vec::as_slice))
         .with_context(|| loaded.frames[t].name.clone())?;
     let coherency = match &previous {
-        Some((mesh, stylized)) => {
-            frame_coherency(&session.config, mesh, stylized, refined, &velocity)?
+        Some((before, stylized)) => {
+            frame_coherency(&session.config, before, stylized, refined, &velocity)?
         }
         None => None,
     };
@@ -1226,11 +1226,12 @@ fn stylize_frame(
     Ok(Some((record, outcome.stylized, backend)))
 }
 
-/// The coupling of frame `refined` to the previous frame `previous_input` and its output
-/// `previous_output` (Eq. 5–6), moved by `velocity`; none when `temporal_alpha` is 0.
+/// The coupling of frame `refined` to the previous frame `previous` (refined, with its user
+/// mask) and its output `previous_output` (Eq. 5–6), moved by `velocity`; none when
+/// `temporal_alpha` is 0.
 fn frame_coherency(
     config: &Config,
-    previous_input: &Mesh,
+    previous: &Refined,
     previous_output: &Mesh,
     refined: &Mesh,
     velocity: &[glam::Vec3],
@@ -1238,9 +1239,13 @@ fn frame_coherency(
     if config.temporal_alpha <= 0.0 {
         return Ok(None);
     }
+    let previous = PreviousFrame {
+        input: &previous.mesh,
+        stylized: &previous_output.positions,
+        user_mask: previous.mask.as_deref(),
+    };
     let coherency = Coherency::new(
-        previous_input,
-        &previous_output.positions,
+        previous,
         &refined.positions,
         velocity,
         config.laplacian,
