@@ -3,7 +3,7 @@
 
 use glam::{Vec2, Vec3};
 use meshstyle_app::stylize::views::{Framing, MARGIN};
-use meshstyle_geom::camera::{OrthoCamera, ViewDirection};
+use meshstyle_geom::camera::{DEPTH_REACH, OrthoCamera, ViewDirection};
 use meshstyle_gpu::View;
 
 /// Azimuth and elevation in degrees, a zoom factor (1 frames the sphere) and a pan in units
@@ -36,8 +36,9 @@ impl Orbit {
         let mut camera = OrthoCamera::framing(direction, framing.centre, radius, MARGIN);
         let shift: Vec3 = framing.radius * (self.pan.x * camera.right + self.pan.y * camera.up);
         camera.target -= shift;
-        // Keep the whole sphere inside the depth range whatever the zoom.
-        camera.half_depth = framing.radius * (1.0 + MARGIN);
+        // The depth range the optimisation's views have, whatever the zoom: relief grown past
+        // the sphere, or a larger mesh beside it, stays drawn.
+        camera.half_depth = framing.radius * DEPTH_REACH;
         View { camera, size }
     }
 
@@ -56,5 +57,30 @@ impl Orbit {
     /// Zooming by a factor (scroll), within 0.2× to 20×.
     pub fn scale(&mut self, factor: f32) {
         self.zoom = (self.zoom * factor).clamp(0.2, 20.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point 1.5 radii out of the framed sphere towards the camera lies within the depth
+    /// range at any zoom (the CPU raster, which the viewer draws with, keeps depth in [0, 1]).
+    #[test]
+    fn relief_past_the_sphere_stays_within_the_depth_range() {
+        let framing = Framing {
+            centre: Vec3::new(1.0, 2.0, 3.0),
+            radius: 2.0,
+        };
+        for zoom in [0.5, 1.0, 4.0] {
+            let orbit = Orbit {
+                zoom,
+                ..Orbit::default()
+            };
+            let view = orbit.view(framing, 64);
+            let near = framing.centre + view.camera.direction * (1.5 * framing.radius);
+            let depth = view.camera.project(near, 64).z;
+            assert!((0.0..=1.0).contains(&depth), "zoom {zoom}: depth {depth}");
+        }
     }
 }
