@@ -550,6 +550,13 @@ fn out_of_range_config_values_are_errors_naming_the_key() {
             "level 1: color_iterations must be at most 1000000",
         ),
         (
+            format!(
+                "views_per_iteration = 64\n{}",
+                level("iterations = 1000000")
+            ),
+            "the run would take 64000000 views",
+        ),
+        (
             level("learning_rate = 1e30"),
             "level 1: learning_rate must be > 0 and at most 1",
         ),

@@ -306,6 +306,10 @@ const MAX_LAMBDA: f64 = 1e4;
 /// would only exhaust the memory that the level's views and losses take.
 const MAX_ITERATIONS: usize = 1_000_000;
 
+/// The most views a run may take in all ([`Config::views_needed`]): they are Poisson-sampled
+/// before it starts, and a schedule of 64 views × a million iterations hung there.
+const MAX_SCHEDULED_VIEWS: usize = 2_000_000;
+
 /// The largest style scale: the style's features 16 times as large as at 1, at about 256
 /// times the cost of the style side.
 const MAX_STYLE_SCALE: f32 = 16.0;
@@ -631,8 +635,24 @@ impl Config {
                 bail!("{name} must be between 1 and {MAX_VIEW_COUNT}, got {count}");
             }
         }
+        let views = self.views_needed();
+        if views > MAX_SCHEDULED_VIEWS {
+            bail!(
+                "the run would take {views} views (every stage's iterations at every level × \
+                 views_per_iteration), more than the {MAX_SCHEDULED_VIEWS} that are sampled \
+                 before it starts"
+            );
+        }
         let [low, high] = self.elevation;
         Ok(meshstyle_geom::camera::check_elevation_range(low, high)?)
+    }
+
+    /// The views every stage and level take, which the run samples before it starts.
+    pub fn views_needed(&self) -> usize {
+        let iterations: usize = (self.stages.iter())
+            .flat_map(|stage| self.levels.iter().map(|l| stage.iterations(l)))
+            .sum();
+        iterations * self.views_per_iteration
     }
 
     /// Each level's render size, λ, learning rate and mask ratio.

@@ -449,16 +449,6 @@ fn shape_smoothing(
     Ok(Some(SmoothingOperator::new(laplacian.clone(), lambda)?))
 }
 
-/// The views needed by every stage and level.
-fn views_needed(config: &Config) -> usize {
-    let iterations: usize = config
-        .stages
-        .iter()
-        .flat_map(|stage| config.levels.iter().map(|l| stage.iterations(l)))
-        .sum();
-    iterations * config.views_per_iteration
-}
-
 /// Runs every stage of `job.config` with `renderer` and `style`, reporting to `progress`.
 pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
     renderer: &R,
@@ -469,7 +459,7 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
     let config = job.config;
     let plan = Plan::new(renderer, style, job, progress)?;
     crate::interrupt::check_before_work()?;
-    let mut schedule = ViewSchedule::new(views_needed(config), config.elevation, job.seed)?;
+    let mut schedule = ViewSchedule::new(config.views_needed(), config.elevation, job.seed)?;
     let mut cache = LevelCache::new(config.levels.len());
     let mut state = MeshState {
         positions: job.mesh.positions.clone(),
