@@ -307,7 +307,7 @@ const MAX_LAMBDA: f64 = 1e4;
 const MAX_ITERATIONS: usize = 1_000_000;
 
 /// The most views a run may take in all ([`Config::views_needed`]): they are Poisson-sampled
-/// before it starts, and a schedule of 64 views × a million iterations hung there.
+/// before it starts: 64 views × a million iterations would be 64M directions.
 const MAX_SCHEDULED_VIEWS: usize = 2_000_000;
 
 /// The largest style scale: the style's features 16 times as large as at 1, at about 256
