@@ -24,7 +24,11 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
         Ok((reader.decode()?, format))
     };
     let (image, format) = read()
-        .or_else(|e| greyscale_exr(path).ok_or(e))
+        .or_else(|e| match e {
+            // Only an OpenEXR that the decoder refused for want of R, G and B.
+            image::ImageError::Decoding(_) => greyscale_exr(path).ok_or(e),
+            e => Err(e),
+        })
         .map_err(|e| too_large(path, e))
         .with_context(|| format!("cannot read the style image {}", path.display()))?;
     let linear = format == Some(image::ImageFormat::OpenExr);
@@ -43,17 +47,38 @@ pub fn load_style(path: &Path) -> Result<RgbImage> {
     Ok(over_white(&rgba, linear))
 }
 
+/// The most pixels a greyscale OpenEXR style may have: `image`'s decoder, which refuses it,
+/// would have held it to its memory limit, and the `exr` crate reads it whole.
+const MAX_GREYSCALE_EXR_PIXELS: usize = 1 << 26;
+
 /// An OpenEXR of luminance `Y` (and alpha `A`) as RGBA, which `image`'s decoder refuses for
-/// want of R, G and B channels; `None` where the file is no such image.
+/// want of R, G and B channels; `None` where the file is no such image (no `Y`, chroma `RY` `BY`
+/// beside it, channels of other sizes, or more than [`MAX_GREYSCALE_EXR_PIXELS`]).
 fn greyscale_exr(path: &Path) -> Option<(image::DynamicImage, Option<image::ImageFormat>)> {
+    let meta = exr::meta::MetaData::read_from_file(path, false).ok()?;
+    let header = meta.headers.first()?;
+    let names: Vec<String> = (header.channels.list.iter())
+        .map(|c| c.name.to_string())
+        .collect();
+    let pixels = header.layer_size.area();
+    if !names.iter().any(|n| n == "Y")
+        || names.iter().any(|n| n == "RY" || n == "BY")
+        || pixels > MAX_GREYSCALE_EXR_PIXELS
+    {
+        return None;
+    }
     let exr = exr::prelude::read_first_flat_layer_from_file(path).ok()?;
     let layer = &exr.layer_data;
     let channel = |name: &str| {
         let found = layer.channel_data.list.iter().find(|c| c.name.eq(name))?;
-        Some(found.sample_data.values_as_f32().collect::<Vec<f32>>())
+        let values: Vec<f32> = found.sample_data.values_as_f32().collect();
+        (values.len() == pixels).then_some(values)
     };
     let luminance = channel("Y")?;
-    let alpha = channel("A");
+    let alpha = match names.iter().any(|n| n == "A") {
+        true => Some(channel("A")?),
+        false => None,
+    };
     let (width, height) = (layer.size.width() as u32, layer.size.height() as u32);
     let pixels: Vec<f32> = (0..luminance.len())
         .flat_map(|i| {

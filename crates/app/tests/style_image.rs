@@ -152,6 +152,19 @@ fn a_greyscale_exr_style_reads_as_grey() {
     let colour = dir.path().join("rgb.exr");
     rgb.save(&colour).unwrap();
     assert_eq!(load_style(&grey).unwrap(), load_style(&colour).unwrap());
+    // Luminance with chroma beside it is not a grey image: the decoder's refusal stands.
+    let chroma = dir.path().join("chroma.exr");
+    let channel = |name: &str| AnyChannel::new(name, FlatSamples::F32(values.clone()));
+    let channels = AnyChannels::sort(vec![channel("BY"), channel("RY"), channel("Y")].into());
+    Image::from_channels((width, height), channels)
+        .write()
+        .to_file(&chroma)
+        .unwrap();
+    let error = format!("{:#}", load_style(&chroma).unwrap_err());
+    assert!(
+        error.contains("cannot read the style image") && error.contains("chroma.exr"),
+        "{error}"
+    );
 }
 
 #[test]
