@@ -175,19 +175,25 @@ const MIN_EXTENT: f32 = 1e-8;
 /// How far past [0, 1] a colour channel may lie (rounding in the writer) before it is an error.
 const COLOUR_SLACK: f32 = 1e-3;
 
+/// Up to this, a largest channel over 1 is ambiguous: a unit colour a writer overshot (1.01)
+/// or a dark byte colour (2 of 255).
+const AMBIGUOUS_BYTE_SCALE: f32 = 2.0;
+
 /// Colours that a writer stored on a 0–255 scale (some OBJ and float PLY exporters), brought to
-/// [0, 1]: when a channel exceeds 1 and every channel is a whole number in 0–255, all are
-/// divided by 255. A fractional channel over 1 (1.01 beside 0.237) is on neither scale, and
-/// [`Mesh::validate`] names it: dividing all by 255 turned such a mesh black.
+/// [0, 1]: when every channel lies in 0–255 and the largest exceeds 2, or exceeds 1 with every
+/// channel a whole number, all are divided by 255. A fractional channel just over 1 (1.01
+/// beside 0.237) is on neither scale, and [`Mesh::validate`] names it: dividing all by 255
+/// turned such a mesh black.
 pub fn unit_colours(colors: &mut [Vec3]) {
-    let hi = colors
-        .iter()
-        .fold(f32::NEG_INFINITY, |hi, c| hi.max(c.max_element()));
-    let bytes = colors
-        .iter()
-        .flat_map(|c| c.to_array())
-        .all(|v| (0.0..=255.0).contains(&v) && (v - v.round()).abs() <= COLOUR_SLACK);
-    if hi > 1.0 + COLOUR_SLACK && bytes {
+    let values = || colors.iter().flat_map(|c| c.to_array());
+    let (lo, hi) = values().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let whole = values().all(|v| (v - v.round()).abs() <= COLOUR_SLACK);
+    let bytes = lo >= 0.0
+        && hi <= 255.0
+        && (hi > AMBIGUOUS_BYTE_SCALE || (hi > 1.0 + COLOUR_SLACK && whole));
+    if bytes {
         colors.iter_mut().for_each(|c| *c /= 255.0);
     }
 }

@@ -470,6 +470,16 @@ fn colours_on_a_byte_scale_read_as_unit_values() {
                 0 0 0 255 51 0\n1 0 0 0 0 0\n0 1 0 0 0 255\n3 0 1 2\n";
     let mesh = io::ply::parse(ply, Path::new("floats.ply")).unwrap();
     assert_eq!(mesh.colors.unwrap()[2], Vec3::Z);
+    // Fractional byte colours, as float exporters write them, are bytes too.
+    let fractional = b"v 0 0 0 127.5 51 0\nv 1 0 0 0 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n";
+    let colors = io::obj::parse(fractional, Path::new("fractional.obj"))
+        .unwrap()
+        .colors
+        .unwrap();
+    assert!(
+        (colors[0] - Vec3::new(0.5, 0.2, 0.0)).length() < 1e-6,
+        "{colors:?}"
+    );
     for (text, vertex) in [
         (
             &b"v 0 0 0 300 0 0\nv 1 0 0 0 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
@@ -507,6 +517,10 @@ fn ply_normals_are_dropped_on_reading_and_written_from_the_positions() {
                  3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
     let mesh = io::ply::parse(text, Path::new("normals.ply")).unwrap();
     assert!(mesh.attributes.is_empty(), "{:?}", mesh.attributes.keys());
+    // PCL's names for them too.
+    let pcl = String::from_utf8_lossy(text).replace("property float n", "property float normal_");
+    let pcl = io::ply::parse(pcl.as_bytes(), Path::new("pcl.ply")).unwrap();
+    assert!(pcl.attributes.is_empty(), "{:?}", pcl.attributes.keys());
     let bytes = io::ply::serialize(&mesh);
     let body = bytes
         .windows(11)
@@ -826,6 +840,13 @@ fn bad_stl_gives_clear_errors() {
         b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n",
         "cut.stl",
         "the file ends without \"endsolid\": it may be cut short",
+    );
+    // So is a second solid cut short after a whole first one.
+    let facet = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n";
+    expect_message(
+        format!("solid a\n{facet}endsolid a\nsolid b\n{facet}").as_bytes(),
+        "second.stl",
+        "the file ends without \"endsolid\"",
     );
 }
 

@@ -2,7 +2,8 @@
 //!
 //! The `vertex` element gives positions (`x y z`), colours (`red green blue` and an `alpha`
 //! attribute, integers scaled to [0, 1], floats taken as they are), velocities (`vx vy vz`)
-//! and every other scalar property as a named attribute, except normals (`nx ny nz`): they
+//! and every other scalar property as a named attribute, except normals (`nx ny nz`, or PCL's
+//! `normal_x normal_y normal_z`): they
 //! follow from the positions, so they are dropped on reading and written afresh; the `face` element's
 //! `vertex_indices` (or `vertex_index`) list gives polygons, cut into triangles by
 //! [`crate::polygon::triangulate`], and a `tristrips` element's lists give triangle strips.
@@ -353,7 +354,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
     // The input's normals would be written back beside moved positions (viewers that shade by
     // them showed the input's shading); `serialize` writes the surface's own.
-    take_vec3(&mut columns, ["nx", "ny", "nz"], false);
+    for names in [["nx", "ny", "nz"], ["normal_x", "normal_y", "normal_z"]] {
+        take_vec3(&mut columns, names, false);
+    }
     let mesh = Mesh {
         positions,
         triangles,

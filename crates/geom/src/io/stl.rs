@@ -200,6 +200,8 @@ fn ascii_corners(bytes: &[u8], path: &Path) -> Result<Vec<Vec3>> {
                 return Err(error(format!("a facet needs 3 vertices, found {in_facet}")));
             }
             Some("endfacet") => in_facet = 0,
+            // A file may hold several solids; each must be closed.
+            Some("solid") => ended = false,
             Some("endsolid") => ended = true,
             _ => {}
         }
