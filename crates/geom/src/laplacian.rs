@@ -44,10 +44,15 @@ pub fn combinatorial(vertex_count: usize, triangles: &[[u32; 3]]) -> Result<Spar
     from_triplets(vertex_count, &triplets)
 }
 
+/// The largest |cot θ| a corner contributes: that of 1°. A sliver's corner of 10⁻⁷ rad would
+/// weigh 10⁷, and M = I + λL would lose its conditioning to one bad triangle.
+const MAX_COTANGENT: f64 = 57.289_961_630_759_42;
+
 /// The cotangent Laplacian of the surface `positions`, `triangles`.
 ///
-/// Each triangle corner with angle θ adds ½ cot θ to the weight of the opposite edge. Corners
-/// of degenerate triangles (cot undefined) contribute nothing.
+/// Each triangle corner with angle θ adds ½ cot θ to the weight of the opposite edge, with
+/// |cot θ| at most [`MAX_COTANGENT`]. Corners of degenerate triangles (cot undefined)
+/// contribute nothing.
 pub fn cotangent(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<SparseMatrix> {
     let n = positions.len();
     let mut triplets = Vec::with_capacity(triangles.len() * 12);
@@ -66,7 +71,7 @@ pub fn cotangent(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<SparseMat
             if sine <= f64::EPSILON * u.length() * v.length() || i == j {
                 continue;
             }
-            let w = 0.5 * u.dot(v) / sine;
+            let w = 0.5 * (u.dot(v) / sine).clamp(-MAX_COTANGENT, MAX_COTANGENT);
             triplets.extend([
                 Triplet::new(i, j, -w),
                 Triplet::new(j, i, -w),

@@ -82,6 +82,20 @@ fn laplacians_are_symmetric_with_zero_row_sums() {
         "½ Σ xᵀLx = {} vs area {area}",
         0.5 * dirichlet
     );
+    // A sliver's corner of 10⁻⁷ rad weighs as one of 1° (½ cot 1° ≈ 28.6), not 5·10⁶.
+    let sliver = [
+        Vec3::ZERO,
+        Vec3::X,
+        Vec3::new(0.5, 1e-7, 0.0),
+        Vec3::new(0.5, 0.5, 1.0),
+    ];
+    let faces = [[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]];
+    let l = laplacian::build(LaplacianKind::Cotangent, &sliver, &faces).unwrap();
+    let largest = (0..4)
+        .flat_map(|i| (0..4).map(move |j| (i, j)))
+        .map(|(i, j)| dense_entry(&l, i, j).abs())
+        .fold(0.0, f64::max);
+    assert!(largest < 200.0, "a sliver's weight {largest}");
 }
 
 /// ‖M x − b‖ / ‖b‖ for the operator's solve of M x = b, computed in f64.
