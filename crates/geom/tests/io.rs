@@ -895,6 +895,9 @@ fn unkept_data_is_found() {
     );
     std::fs::write(&obj, "v 0 0 0\nvtx 1\nf 1 1 1\n").unwrap();
     assert!(io::unkept_data(&obj).is_empty());
+    // A material library that no face uses assigns nothing.
+    std::fs::write(&obj, "mtllib a.mtl\nv 0 0 0\nf 1 1 1\n").unwrap();
+    assert!(io::unkept_data(&obj).is_empty());
     assert!(io::unkept_data(Path::new("/no/such.gltf")).is_empty());
 }
 

@@ -106,7 +106,8 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 }
 
 /// What the file at `path` holds that no reader keeps: an OBJ's texture coordinates (`vt`) and
-/// materials (`mtllib`, `usemtl`), a glTF's texture coordinates (`TEXCOORD_n`) and materials.
+/// materials (`usemtl`), a glTF's texture coordinates (`TEXCOORD_n`) and its primitives'
+/// materials.
 /// The surface is welded by position and written with vertex colours, so they cannot follow
 /// it; a file that cannot be read says nothing here (reading it names the problem).
 pub fn unkept_data(path: &Path) -> Vec<&'static str> {
@@ -127,7 +128,8 @@ pub fn unkept_data(path: &Path) -> Vec<&'static str> {
             if starts("vt") {
                 found.push("texture coordinates");
             }
-            if starts("usemtl") || starts("mtllib") {
+            // A library alone (`mtllib`) assigns nothing; `usemtl` gives faces a material.
+            if starts("usemtl") {
                 found.push("materials");
             }
         }
@@ -143,7 +145,8 @@ pub fn unkept_data(path: &Path) -> Vec<&'static str> {
             if primitives.iter().any(uv) {
                 found.push("texture coordinates");
             }
-            if gltf.materials().next().is_some() {
+            // Only a material that a primitive uses: a document may list others.
+            if primitives.iter().any(|p| p.material().index().is_some()) {
                 found.push("materials");
             }
         }
