@@ -778,6 +778,17 @@ fn bad_ply_gives_clear_errors() {
           property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
           0 0 0 10\n1 0 0 300\n0 1 0 10\n3 0 1 2\n",
         "uchar.ply", "\"300\" is not a whole number within uchar's 0..=255");
+    // Where nothing keeps the value (a face's flag), it is read past.
+    let flagged = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                    property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
+                    property uchar flags\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 300\n";
+    assert_eq!(
+        io::ply::parse(flagged, Path::new("flags.ply"))
+            .unwrap()
+            .triangles
+            .len(),
+        1
+    );
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
           property float heat\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\

@@ -273,13 +273,29 @@ impl BodyReader<'_> {
         Ok(())
     }
 
+    /// A value that nothing keeps (another element's, or a list that is not a face's): read
+    /// past, so that a value its type cannot hold there does no harm.
+    fn skip(&mut self, ty: Scalar) -> Result<()> {
+        match self.encoding {
+            Encoding::Ascii => self.ascii_number().map(drop),
+            _ => self.read(ty).map(drop),
+        }
+    }
+
+    /// The next ASCII token as a number.
+    fn ascii_number(&mut self) -> Result<(f64, &str)> {
+        let path = self.path;
+        let token = self.next_token()?;
+        let value = token
+            .parse::<f64>()
+            .map_err(|_| GeomError::parse(path, format!("invalid number {token:?}")))?;
+        Ok((value, token))
+    }
+
     fn read(&mut self, ty: Scalar) -> Result<f64> {
         if self.encoding == Encoding::Ascii {
             let path = self.path;
-            let token = self.next_token()?;
-            let value = token
-                .parse::<f64>()
-                .map_err(|_| GeomError::parse(path, format!("invalid number {token:?}")))?;
+            let (value, token) = self.ascii_number()?;
             // A value its type cannot hold would be misread (a uchar colour of 300 made every
             // colour 0–255 and then divided them by 255 again).
             if let Some((name, low, high)) = ty.integer_range()
@@ -454,9 +470,9 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
             for property in &element.properties {
                 match property {
                     Property::Scalar { name, ty } => {
-                        let value = reader.read(*ty)?;
-                        if let Some((_, column)) = columns.get_mut(name).filter(|_| is_vertex) {
-                            column.push(value as f32);
+                        match columns.get_mut(name).filter(|_| is_vertex) {
+                            Some((_, column)) => column.push(reader.read(*ty)? as f32),
+                            None => reader.skip(*ty)?,
                         }
                     }
                     Property::List { name, count, item } => {
@@ -471,7 +487,7 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
                         match element.name.as_str() {
                             "face" if indices => read_face(reader, list, &mut faces)?,
                             "tristrips" if indices => read_strip(reader, list, &mut faces)?,
-                            _ => (0..n).try_for_each(|_| reader.read(*item).map(drop))?,
+                            _ => (0..n).try_for_each(|_| reader.skip(*item))?,
                         }
                     }
                 }
