@@ -146,7 +146,7 @@ fn info_on_a_sequence_names_later_frames_defects_and_gaps() {
     let pattern = pattern.to_str().unwrap();
     let text = String::from_utf8(meshstyle(&["info", pattern]).stdout).unwrap();
     assert!(
-        text.contains("frames with defects    frame 1: 1 non-manifold edge\n"),
+        text.contains("frames with defects    f_1.obj: 1 non-manifold edge\n"),
         "{text}"
     );
     assert!(text.contains("missing frame numbers  2\n"), "{text}");

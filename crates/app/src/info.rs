@@ -187,26 +187,44 @@ impl InfoReport {
                 (lo.min(f.vertices), hi.max(f.vertices))
             });
             line("vertices over frames", format!("{lo} – {hi}"));
-            let defective: Vec<String> = (frames.iter().enumerate())
-                .filter_map(|(t, f)| Some(format!("frame {t}: {}", f.defects()?)))
-                .collect();
-            if !defective.is_empty() {
-                let mut said = defective[..defective.len().min(LISTED_DEFECTIVE_FRAMES)].join("; ");
-                if defective.len() > LISTED_DEFECTIVE_FRAMES {
-                    let _ = write!(said, "; … ({} frames in all)", defective.len());
-                }
+            if let Some(said) = defective_frames(frames) {
                 line("frames with defects", said);
             }
         }
         if let Some((missing, listed)) = self.missing_numbers.as_ref().filter(|m| m.0 > 0) {
-            let mut said: Vec<String> = listed.iter().map(u64::to_string).collect();
-            if *missing > listed.len() as u64 {
-                said.push(format!("… ({missing} in all)"));
-            }
-            line("missing frame numbers", said.join(", "));
+            line(
+                "missing frame numbers",
+                sequence::listed_numbers(*missing, listed),
+            );
         }
         out
     }
+}
+
+/// The first [`LISTED_DEFECTIVE_FRAMES`] frames with defects, each named by its file (or its
+/// index, for an animated glTF's), and how many there are in all; `None` when none has any.
+fn defective_frames(frames: &[FrameSummary]) -> Option<String> {
+    let defective: Vec<String> = (frames.iter().enumerate())
+        .filter_map(|(t, f)| {
+            let name = f.file.as_deref().map_or(format!("frame {t}"), file_name);
+            Some(format!("{name}: {}", f.defects()?))
+        })
+        .collect();
+    if defective.is_empty() {
+        return None;
+    }
+    let mut said = defective[..defective.len().min(LISTED_DEFECTIVE_FRAMES)].join("; ");
+    if defective.len() > LISTED_DEFECTIVE_FRAMES {
+        let _ = write!(said, "; … ({} frames in all)", defective.len());
+    }
+    Some(said)
+}
+
+/// The last component of `path`.
+fn file_name(path: &str) -> String {
+    std::path::Path::new(path)
+        .file_name()
+        .map_or(path.into(), |n| n.to_string_lossy().into_owned())
 }
 
 /// `x` to five significant digits: in fixed point from 0.001 to a million ("4.1590",

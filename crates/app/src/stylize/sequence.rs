@@ -514,14 +514,10 @@ impl Loaded {
         warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
         let (missing, listed) = &self.missing_numbers;
         if *missing > 0 {
-            let mut listed: Vec<String> = listed.iter().map(u64::to_string).collect();
-            if *missing > listed.len() as u64 {
-                listed.push(format!("… ({missing} in all)"));
-            }
             warnings.push(format!(
                 "the frame files skip the number(s) {}: the frames on either side of a gap are \
                  stylized as consecutive (their motion and coherency as one frame apart)",
-                listed.join(", ")
+                sequence::listed_numbers(*missing, listed)
             ));
         }
         warnings.extend(self.welding_warnings());

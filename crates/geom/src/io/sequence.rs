@@ -104,6 +104,16 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
     Ok(numbered.into_iter().map(|(_, p)| p).collect())
 }
 
+/// [`missing_numbers`]' result in words: "2, 4, 5" or, where more are missing than listed,
+/// "3, 4, … (12 in all)".
+pub fn listed_numbers(missing: u64, listed: &[u64]) -> String {
+    let mut said: Vec<String> = listed.iter().map(u64::to_string).collect();
+    if missing > listed.len() as u64 {
+        said.push(format!("… ({missing} in all)"));
+    }
+    said.join(", ")
+}
+
 /// The frame numbers that `paths` (as [`resolve`] orders them) skip where their numbers step
 /// evenly elsewhere, the gaps a missing file leaves (`f_1, f_2, f_4` skip 3; `f_10, f_20,
 /// f_40` skip 30): how many, and the first [`LISTED_GAPS`] of them. None when a name has no
