@@ -56,7 +56,7 @@ enum Command {
         #[arg(long, value_name = "N", allow_negative_numbers = true, conflicts_with_all = ["azimuth", "elevation"])]
         views: Option<usize>,
         /// Seed of the Poisson views.
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
         seed: u64,
         /// Which implementation renders.
         #[arg(long, value_enum, default_value_t = Backend::Auto)]
@@ -116,7 +116,13 @@ struct WindowArgs {
     #[arg(long, value_name = "PNG", value_parser = png_path)]
     screenshot: Option<PathBuf>,
     /// Frames to draw before the screenshot.
-    #[arg(long, value_name = "N", default_value_t = 3, requires = "screenshot")]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 3,
+        allow_negative_numbers = true,
+        requires = "screenshot"
+    )]
     after: u32,
 }
 

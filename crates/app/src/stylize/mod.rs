@@ -577,8 +577,6 @@ fn prepare_input(
 /// hundredth of a pixel at 128 px, a tenth at 1,500 px.
 const COORDINATE_SPACING_WARNING: f64 = 1e-4;
 
-/// The warning for `mesh` when it lies so far from the origin beside its size that its
-/// 32-bit positions cannot hold fine relief.
 /// The warning for what the file at `source` holds that the output will not
 /// ([`unkept_data`]): a textured model's UVs and materials.
 pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
@@ -592,6 +590,8 @@ pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
     })
 }
 
+/// The warning for `mesh` when it lies so far from the origin beside its size that its
+/// 32-bit positions cannot hold fine relief.
 fn far_from_origin(mesh: &Mesh) -> Option<String> {
     let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
     Some(format!(
@@ -812,20 +812,23 @@ impl Session {
         })
     }
 
-    /// A warning where the GPU backend runs on a software adapter (lavapipe, llvmpipe), which
-    /// `--backend gpu` takes where there is no other: far slower than the CPU backend.
-    fn adapter_warning(&self) -> Option<String> {
+    /// A warning, said to `progress` and returned for the report, where the GPU backend runs
+    /// on a software adapter (lavapipe, llvmpipe), which `--backend gpu` takes where there is
+    /// no other: far slower than the CPU backend.
+    fn adapter_warning(&self, progress: &dyn Progress) -> Option<String> {
         let Backends::Gpu(renderer, _) = &self.backends else {
             return None;
         };
-        renderer.context.is_software().then(|| {
+        let warning = renderer.context.is_software().then(|| {
             format!(
                 "the GPU backend runs on a software adapter, {}, which is far slower than \
                  --backend cpu (VGG16's convolutions 25–50× or more); --backend auto takes \
                  the CPU in its place",
                 renderer.context.describe()
             )
-        })
+        })?;
+        progress.warning(&warning);
+        Some(warning)
     }
 
     /// `mesh` from `view`, on the session's renderer.
@@ -986,10 +989,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let mesh = &refined.mesh;
     let orientation = orientation_of(options, mesh, None).with_context(|| mesh_name.clone())?;
     let session = Session::open(options, config, style, mesh)?;
-    if let Some(warning) = session.adapter_warning() {
-        progress.warning(&warning);
-        warnings.push(warning);
-    }
+    warnings.extend(session.adapter_warning(progress));
     let config = &session.config;
     let volume_before = enclosed_volume(wound);
     let job = still_job(
@@ -1029,8 +1029,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
         warnings: &warnings,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
-    let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
-    write_atomically(&options.out.join("report.json"), &json)?;
+    report.write(&options.out)?;
     Ok(report.summary(mesh_path))
 }
 
@@ -1058,6 +1057,12 @@ fn still_job<'a>(
 }
 
 impl Report<'_> {
+    /// Writes the report as `out`/report.json, atomically.
+    fn write(&self, out: &Path) -> Result<()> {
+        let json = serde_json::to_vec_pretty(self).context("serialising report.json")?;
+        Ok(write_atomically(&out.join("report.json"), &json)?)
+    }
+
     /// What the run's caller is told, with the stylized mesh at `mesh_path`.
     fn summary(self, mesh_path: PathBuf) -> Summary {
         Summary {

@@ -526,6 +526,14 @@ struct Setup<'a, T> {
     started: Instant,
 }
 
+impl<T> Setup<'_, T> {
+    /// The level's name in progress lines and errors: "displacement level 2/2 (128²)".
+    fn label(&self, levels: usize, size: u32) -> String {
+        let stage = self.stage.label();
+        format!("{stage} level {}/{levels} ({size}²)", self.l + 1)
+    }
+}
+
 /// The optimisation variable of a level: u = M x with x = M⁻¹ u kept solved, its AdamW state,
 /// what it is pinned to and the shape constraints it keeps.
 struct Parameter<'a> {
@@ -626,12 +634,7 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
     let size = config.render_size(setup.l);
     let (mut parameter, rate) = level_parameter(plan, setup, state, size)?;
     let setup_seconds = setup.started.elapsed().as_secs_f64();
-    let label = format!(
-        "{} level {}/{} ({size}²)",
-        stage.label(),
-        setup.l + 1,
-        config.levels.len()
-    );
+    let label = setup.label(config.levels.len(), size);
     let iterations = stage.iterations(level);
     let evaluation_views = plan.framing.views(&plan.evaluation, size);
     let evaluate = |x: &[Vec3]| {

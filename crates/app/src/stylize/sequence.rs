@@ -840,10 +840,7 @@ fn stylize_sequence(
     }
     let first = loaded.refine(options, *loaded.range.start())?;
     let session = Session::open(options, config, style, &first.mesh)?;
-    if let Some(warning) = session.adapter_warning() {
-        progress.warning(&warning);
-        warnings.push(warning);
-    }
+    warnings.extend(session.adapter_warning(progress));
     let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
     let run = FrameRun {
         options,

@@ -84,8 +84,9 @@ const EVALUATION_SEED: u64 = 0x6576_616c_7561_7465;
 
 /// `count` fixed directions on which every level measures its loss over its course (the thick
 /// line of loss.png): Poisson-disk directions within the run's `elevation` range, of their own
-/// seed, so that no iteration trains on them (the schedule's first views, which they were, gave
-/// the first steps their loss to lower).
+/// seed, so that none is a view an iteration steps on (they were the schedule's first views, so
+/// the first steps lowered exactly the loss that measured them). With hundreds of iterations
+/// some training view still lies within a few degrees of each.
 pub fn evaluation_directions(
     count: usize,
     elevation: [f32; 2],

@@ -222,6 +222,18 @@ fn invalid(e: &gltf::Error) -> String {
     }
 }
 
+/// The buffers of `gltf` (read from `path`): its binary chunk and the files beside it, a
+/// missing one named.
+fn load_buffers(gltf: &gltf::Gltf, path: &Path) -> Result<Vec<gltf::buffer::Data>> {
+    gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone()).map_err(|e| {
+        let message = match missing_buffer(&gltf.document, path) {
+            Some(file) => format!("its buffer {} does not exist", file.display()),
+            None => format!("cannot load buffers: {e}"),
+        };
+        GeomError::parse(path, message)
+    })
+}
+
 /// The first external buffer of `document` (beside `path`) whose file is not there.
 fn missing_buffer(document: &gltf::Document, path: &Path) -> Option<std::path::PathBuf> {
     let folder = path.parent().unwrap_or(Path::new(""));
@@ -260,13 +272,7 @@ fn percent_decoded(uri: &str) -> String {
 fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
     let error = |m: String| GeomError::parse(path, m);
     let gltf = gltf::Gltf::from_slice(super::without_bom(bytes)).map_err(|e| error(invalid(&e)))?;
-    let buffers =
-        gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone()).map_err(|e| {
-            match missing_buffer(&gltf.document, path) {
-                Some(file) => error(format!("its buffer {} does not exist", file.display())),
-                None => error(format!("cannot load buffers: {e}")),
-            }
-        })?;
+    let buffers = load_buffers(&gltf, path)?;
     let document = &gltf.document;
     // The hierarchy is checked first: the scene's nodes are collected by walking it.
     let parent = node_parents(document).map_err(error)?;
