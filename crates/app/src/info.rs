@@ -3,7 +3,6 @@
 use std::fmt::Write as _;
 
 use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
-use meshstyle_geom::mesh::Mesh;
 use meshstyle_geom::stats::MeshStats;
 
 /// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
@@ -43,8 +42,7 @@ pub struct FrameSummary {
 }
 
 impl FrameSummary {
-    fn of(mesh: &Mesh, file: Option<String>) -> Self {
-        let stats = MeshStats::of(mesh);
+    fn of(stats: &MeshStats, file: Option<String>) -> Self {
         Self {
             file,
             vertices: stats.vertices,
@@ -92,20 +90,17 @@ impl InfoReport {
                 per_frame: None,
                 missing_numbers: None,
             },
-            Input::Sequence(sequence) => Self {
-                source: spec.to_string(),
-                stats: MeshStats::of(&sequence.frames[0]),
-                frames: Some(sequence.frames.len()),
-                constant_topology: Some(sequence.has_constant_topology()),
-                per_frame: Some(
-                    sequence
-                        .frames
-                        .iter()
-                        .map(|mesh| FrameSummary::of(mesh, None))
-                        .collect(),
-                ),
-                missing_numbers: None,
-            },
+            Input::Sequence(sequence) => {
+                let stats: Vec<MeshStats> = sequence.frames.iter().map(MeshStats::of).collect();
+                Self {
+                    source: spec.to_string(),
+                    stats: stats[0].clone(),
+                    frames: Some(sequence.frames.len()),
+                    constant_topology: Some(sequence.has_constant_topology()),
+                    per_frame: Some(stats.iter().map(|s| FrameSummary::of(s, None)).collect()),
+                    missing_numbers: None,
+                }
+            }
         })
     }
 
@@ -116,12 +111,12 @@ impl InfoReport {
         let file = |t: usize| Some(paths[t].display().to_string());
         let mut previous = read_mesh(&paths[0])?;
         let stats = MeshStats::of(&previous);
-        let mut per_frame = vec![FrameSummary::of(&previous, file(0))];
+        let mut per_frame = vec![FrameSummary::of(&stats, file(0))];
         let mut constant_topology = true;
         for (t, path) in paths.iter().enumerate().skip(1) {
             let mesh = read_mesh(path)?;
             constant_topology &= mesh.same_topology(&previous);
-            per_frame.push(FrameSummary::of(&mesh, file(t)));
+            per_frame.push(FrameSummary::of(&MeshStats::of(&mesh), file(t)));
             previous = mesh;
         }
         Ok(Self {
