@@ -626,11 +626,11 @@ fn the_readme_config_example_is_valid() {
 #[test]
 fn work_beyond_the_adapters_limits_is_refused() {
     let mut limits = meshstyle_gpu::wgpu::Limits::downlevel_defaults();
-    let mesh = shapes::icosphere(3);
+    let triangles = shapes::icosphere(3).triangles.len();
     let config = preset("tiny").unwrap();
-    check_limits(&limits, &mesh, &config).unwrap();
+    check_limits(&limits, triangles, &config).unwrap();
     limits.max_storage_buffer_binding_size = 1000;
-    let error = check_limits(&limits, &mesh, &config)
+    let error = check_limits(&limits, triangles, &config)
         .unwrap_err()
         .to_string();
     assert!(
@@ -639,17 +639,17 @@ fn work_beyond_the_adapters_limits_is_refused() {
     );
     // 64 px renders' relu1 takes 1 MiB; the style at twice their size takes 4 MiB.
     limits.max_storage_buffer_binding_size = 2 << 20;
-    check_limits(&limits, &mesh, &config).unwrap();
+    check_limits(&limits, triangles, &config).unwrap();
     let scaled = Config {
         style_scale: 2.0,
         ..config.clone()
     };
-    let error = check_limits(&limits, &mesh, &scaled)
+    let error = check_limits(&limits, triangles, &scaled)
         .unwrap_err()
         .to_string();
     assert!(error.contains("of the style image (style_scale"), "{error}");
     limits.max_texture_dimension_2d = 32;
-    let error = check_limits(&limits, &mesh, &config)
+    let error = check_limits(&limits, triangles, &config)
         .unwrap_err()
         .to_string();
     assert!(error.contains("max_texture_dimension_2d of 32"), "{error}");

@@ -108,7 +108,8 @@ impl Mesh {
         Ok(())
     }
 
-    /// Colours, velocities and scalar attributes: one finite value per vertex, colours in [0, 1].
+    /// Colours and velocities: one finite value per vertex, colours in [0, 1]; scalar
+    /// attributes: one value per vertex.
     fn check_vertex_data(&self, source: &Path) -> Result<()> {
         let count = self.positions.len();
         for (what, data) in [("colour", &self.colors), ("velocity", &self.velocities)] {
@@ -120,16 +121,10 @@ impl Mesh {
         if let Some(colors) = &self.colors {
             check_unit_colours(source, colors)?;
         }
+        // An attribute's values are checked where one is used (a mask, an orientation
+        // field): a scanner's NaN confidence need not make the mesh unreadable.
         for (name, values) in &self.attributes {
             check_length(source, name, count, values.len())?;
-            if let Some(vertex) = values.iter().position(|v| !v.is_finite()) {
-                return Err(GeomError::NonFinite {
-                    path: source.to_path_buf(),
-                    vertex,
-                    what: format!("value of its property {name:?}"),
-                    value: values[vertex],
-                });
-            }
         }
         Ok(())
     }

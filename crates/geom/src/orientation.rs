@@ -198,9 +198,16 @@ pub fn attribute_vectors(mesh: &Mesh, name: &str) -> Result<Vec<Vec3>> {
             available_vectors(mesh)
         )));
     };
-    Ok((0..mesh.positions.len())
+    let vectors: Vec<Vec3> = (0..mesh.positions.len())
         .map(|v| Vec3::new(x[v], y[v], z[v]))
-        .collect())
+        .collect();
+    match vectors.iter().position(|v| !v.is_finite()) {
+        Some(vertex) => Err(GeomError::InvalidArgument(format!(
+            "the orientation vector {name:?} is not finite at vertex {vertex} ({})",
+            vectors[vertex]
+        ))),
+        None => Ok(vectors),
+    }
 }
 
 /// The vectors a mesh's attributes hold (each NAME with NAME_x, NAME_y and NAME_z) and its

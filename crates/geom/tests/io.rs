@@ -789,11 +789,16 @@ fn bad_ply_gives_clear_errors() {
             .len(),
         1
     );
-    expect_message(
-        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
-          property float heat\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
-          0 0 0 1\n1 0 0 nan\n0 1 0 1\n3 0 1 2\n",
-        "heat.ply", "vertex 1 has a non-finite value of its property \"heat\"");
+    // A NaN in an extra property (a scanner's confidence) leaves the mesh readable; a mask
+    // made from it is refused at the vertex.
+    let heat = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                 property float z\nproperty float heat\nelement face 1\n\
+                 property list uchar int vertex_indices\nend_header\n\
+                 0 0 0 1\n1 0 0 nan\n0 1 0 1\n3 0 1 2\n";
+    let mesh = io::ply::parse(heat, Path::new("heat.ply")).unwrap();
+    assert!(mesh.attributes["heat"][1].is_nan());
+    let error = meshstyle_geom::mask::from_mesh(&mesh, "heat").unwrap_err();
+    assert!(error.to_string().contains("NaN at vertex 1"), "{error}");
 }
 
 #[test]

@@ -112,6 +112,25 @@ fn attribute_field_reads_name_xyz_or_says_what_is_there() {
     );
 }
 
+/// A mesh whose attribute holds a NaN reads (the attribute may be unused), and the field made
+/// from it is refused at the vertex.
+#[test]
+fn a_non_finite_attribute_vector_is_refused_where_it_is_used() {
+    let mut sphere = shapes::icosphere(1);
+    let n = sphere.positions.len();
+    for axis in ["x", "y", "z"] {
+        sphere
+            .attributes
+            .insert(format!("flow_{axis}"), vec![1.0; n]);
+    }
+    sphere.attributes.get_mut("flow_y").unwrap()[5] = f32::NAN;
+    let error = orientation_field(&sphere, &spec("attribute:flow")).unwrap_err();
+    assert!(
+        error.to_string().contains("not finite at vertex 5"),
+        "{error}"
+    );
+}
+
 /// A direction's length does not matter, however large or small: (1e20, 1e20, 1e20), whose
 /// squared length is beyond f32, gave an empty field; so did an attribute of 1e30.
 #[test]

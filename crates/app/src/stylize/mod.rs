@@ -266,11 +266,11 @@ fn load_mask(source: &MaskSource, mesh: &Mesh, mesh_name: &str) -> Result<Vec<f3
 }
 
 /// Refuses work an adapter with `limits` cannot hold, before it starts: renders larger than
-/// its largest texture, or a mesh or VGG16 activation (of a render, or of the style image at
-/// `style_scale` × the render size) larger than one storage binding.
+/// its largest texture, or a mesh of `triangles` or a VGG16 activation (of a render, or of the
+/// style image at `style_scale` × the render size) larger than one storage binding.
 pub fn check_limits(
     limits: &meshstyle_gpu::wgpu::Limits,
-    mesh: &Mesh,
+    triangles: usize,
     config: &Config,
 ) -> Result<()> {
     let largest = config.finest_render_size();
@@ -285,7 +285,7 @@ pub fn check_limits(
     for (what, bytes) in [
         (
             "the mesh's triangle vertices",
-            mesh.triangles.len() as u64 * 36,
+            triangles as u64 * 36,
         ),
         (
             "VGG16's relu1 activations",
@@ -356,7 +356,6 @@ enum Backends {
 fn open_backends(
     backend: Backend,
     weights: VggWeights,
-    mesh: &Mesh,
     config: &Config,
     style: &RgbImage,
 ) -> Result<Backends> {
@@ -366,7 +365,7 @@ fn open_backends(
             Backends::Cpu(renderer, CpuStyle::new(&weights))
         }
         Chosen::Gpu(renderer) => {
-            check_limits(&renderer.context.limits, mesh, config)?;
+            check_limits(&renderer.context.limits, 0, config)?;
             let style = GpuStyle::new(Arc::clone(&renderer.context), &weights)?;
             Backends::Gpu(renderer, Box::new(style))
         }
@@ -793,7 +792,7 @@ struct Session {
 impl Session {
     /// The session of a run; a style image far larger than its levels use is reduced once
     /// here ([`reduced_for_levels`]), after every check and message has seen it as it is.
-    fn open(options: &Options, config: Config, style: RgbImage, mesh: &Mesh) -> Result<Self> {
+    fn open(options: &Options, config: Config, style: RgbImage) -> Result<Self> {
         output_dir::create(&options.out)?;
         let largest = (0..config.levels.len())
             .map(|l| style_long_side(&style, config.style_size(config.render_size(l))))
@@ -804,7 +803,7 @@ impl Session {
             Some(path) => VggWeights::load(path)?,
             None => VggWeights::embedded(),
         };
-        let backends = open_backends(options.backend, weights, mesh, &config, &style)?;
+        let backends = open_backends(options.backend, weights, &config, &style)?;
         Ok(Self {
             config,
             style,
@@ -831,6 +830,17 @@ impl Session {
         Some(warning)
     }
 
+    /// Refuses a mesh of `triangles` that the session's adapter cannot hold
+    /// ([`check_limits`]); the CPU backend holds any.
+    fn check_fits(&self, triangles: usize) -> Result<()> {
+        match &self.backends {
+            Backends::Cpu(..) => Ok(()),
+            Backends::Gpu(renderer, _) => {
+                check_limits(&renderer.context.limits, triangles, &self.config)
+            }
+        }
+    }
+
     /// `mesh` from `view`, on the session's renderer.
     fn render(&self, mesh: &Mesh, view: View) -> Result<Image> {
         let mut images = match &self.backends {
@@ -847,6 +857,7 @@ impl Session {
         input: &Mesh,
         progress: &dyn Progress,
     ) -> Result<(Outcome, String)> {
+        self.check_fits(job.mesh.triangles.len())?;
         Ok(match &self.backends {
             Backends::Cpu(renderer, style) => (
                 run_with(renderer, style, job, input, progress)?,
@@ -988,7 +999,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let (wound, refined) = (&prepared.wound, &prepared.refined);
     let mesh = &refined.mesh;
     let orientation = orientation_of(options, mesh, None).with_context(|| mesh_name.clone())?;
-    let session = Session::open(options, config, style, mesh)?;
+    let session = Session::open(options, config, style)?;
     warnings.extend(session.adapter_warning(progress));
     let config = &session.config;
     let volume_before = enclosed_volume(wound);

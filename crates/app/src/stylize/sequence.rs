@@ -839,7 +839,12 @@ fn stylize_sequence(
         progress.warning(warning);
     }
     let first = loaded.refine(options, *loaded.range.start())?;
-    let session = Session::open(options, config, style, &first.mesh)?;
+    let session = Session::open(options, config, style)?;
+    session.check_fits(most_triangles_refined(
+        &loaded.frames,
+        &loaded.refinements,
+        loaded.range.clone(),
+    ))?;
     warnings.extend(session.adapter_warning(progress));
     let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
     let run = FrameRun {
@@ -873,6 +878,19 @@ fn stylize_sequence(
     };
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
+}
+
+/// The most triangles one of `frames` in `range` has after its Loop steps, each of which
+/// quarters every triangle (under `auto`, the bisection of long edges adds more).
+fn most_triangles_refined(
+    frames: &[Frame],
+    refinements: &[Refinement],
+    range: RangeInclusive<usize>,
+) -> usize {
+    range
+        .map(|t| frames[t].mesh.triangles.len() << (2 * refinements[t].times))
+        .max()
+        .unwrap_or(0)
 }
 
 /// What the run warns about before its first frame: the frames' welding and sizes, the style's
@@ -1440,6 +1458,23 @@ mod tests {
     use crate::stylize::config::{Subdivide, preset};
     use meshstyle_geom::shapes;
     use meshstyle_geom::subdivision::SharpFeatures;
+
+    /// A shot is sized for the GPU by its largest refined frame in the range, not its first.
+    #[test]
+    fn the_largest_refined_frame_in_the_range_sizes_the_shot() {
+        let frames = [
+            frame("small", shapes::icosphere(1), 1.0),
+            frame("large", shapes::icosphere(3), 1.0),
+            frame("outside", shapes::icosphere(4), 1.0),
+        ];
+        let refinements = [1, 1, 0].map(|times| Refinement {
+            times,
+            longest_edge: None,
+        });
+        let most = most_triangles_refined(&frames, &refinements, 0..=1);
+        assert_eq!(most, frames[1].mesh.triangles.len() * 4);
+        assert_eq!(most_triangles_refined(&frames, &refinements, 0..=0), 80 * 4);
+    }
 
     /// Each frame's Loop step count.
     fn shot_counts(
