@@ -6,24 +6,50 @@
 
 use glam::{Vec2, Vec3};
 
-/// The triangles of the polygon `corners` (indices into `positions`), wound as it is: the fan
-/// from the first corner for a convex polygon, ear clipping in the plane of its Newell normal
-/// for a concave one, and the fan again where that fails (a polygon with no area, or one that
-/// crosses itself).
+/// The triangles of the polygon `corners` (indices into `positions`), wound as it is: a fan
+/// for a convex polygon, from the first corner whose fan has no triangle of zero area (a
+/// corner on a side's line, as T-junction repairs leave, gives one from the corners beside
+/// it), ear clipping in the plane of its Newell normal for a concave one, and the fan from
+/// the first corner where that fails (a polygon with no area, or one that crosses itself).
 pub fn triangulate(positions: &[Vec3], corners: &[u32]) -> Vec<[u32; 3]> {
-    let fan = || (1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]);
-    if corners.len() <= 3 {
-        return fan().collect();
+    let n = corners.len();
+    let fan = |apex: usize| {
+        (1..n - 1)
+            .map(|j| [apex, apex + j, apex + j + 1].map(|k| corners[k % n]))
+            .collect()
+    };
+    if n <= 3 {
+        return fan(0);
     }
     let points: Vec<Vec3> = corners.iter().map(|&c| positions[c as usize]).collect();
-    let concave = planar(&points).filter(|flat| !convex(flat));
-    match concave.and_then(|flat| ears(&flat)) {
+    let Some(flat) = planar(&points) else {
+        return fan(0);
+    };
+    if convex(&flat) {
+        return fan(fan_apex(&flat));
+    }
+    match ears(&flat) {
         Some(triangles) => triangles
             .into_iter()
             .map(|t| t.map(|k| corners[k]))
             .collect(),
-        None => fan().collect(),
+        None => fan(0),
     }
+}
+
+/// The first corner of the convex, counter-clockwise polygon `points` whose fan's triangles
+/// all have area; the first corner where none has (each side holding two corners or more
+/// between its ends).
+fn fan_apex(points: &[Vec2]) -> usize {
+    let n = points.len();
+    (0..n)
+        .find(|&apex| {
+            (1..n - 1).all(|j| {
+                let [a, b, c] = [apex, apex + j, apex + j + 1].map(|k| points[k % n]);
+                (b - a).perp_dot(c - a) > 0.0
+            })
+        })
+        .unwrap_or(0)
 }
 
 /// The points in the plane of their Newell normal (Newell 1972: Σ (pᵢ − pᵢ₊₁) × (pᵢ + pᵢ₊₁)),
@@ -124,6 +150,18 @@ mod tests {
         let square = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
         let triangles = triangulate(&square, &[0, 1, 2, 3]);
         assert!((area(&square, &triangles) - 1.0).abs() < 1e-6);
+        // A corner on the bottom side: the fan from corner 0 would hold [0, 1, 2], of no
+        // area; the fan from corner 1 covers the square with three triangles of area.
+        let notched = [
+            Vec3::ZERO,
+            Vec3::new(0.5, 0.0, 0.0),
+            Vec3::X,
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::Y,
+        ];
+        let triangles = triangulate(&notched, &[0, 1, 2, 3, 4]);
+        assert_eq!(triangles, vec![[1, 2, 3], [1, 3, 4], [1, 4, 0]]);
+        assert!((area(&notched, &triangles) - 1.0).abs() < 1e-6);
         let line = [Vec3::ZERO, Vec3::X, 2.0 * Vec3::X, 3.0 * Vec3::X];
         assert_eq!(
             triangulate(&line, &[0, 1, 2, 3]),
