@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Context, bail};
 use glam::Vec3;
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere, poisson_views};
-use meshstyle_geom::io::{Input, Sampling, read_input, write_atomically};
+use meshstyle_geom::io::{Sampling, read_first_frame, write_atomically};
 use meshstyle_geom::topology::opposite_across_edges;
 use meshstyle_gpu::{
     CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
@@ -68,14 +68,7 @@ pub fn render_to_png(
         bail!("--size must be between 8 and 8192 pixels, got {size}");
     }
     check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
-    let mesh = match read_input(spec, Sampling::Keyframes)? {
-        Input::Mesh(mesh) => mesh,
-        Input::Sequence(sequence) => sequence
-            .frames
-            .into_iter()
-            .next()
-            .context("empty sequence")?,
-    };
+    let mesh = read_first_frame(spec, Sampling::Keyframes)?;
     let opposite = opposite_across_edges(&mesh.triangles);
     let scene = Scene::of_mesh(&mesh, &opposite);
     let (centre, radius) = bounding_sphere(&mesh.positions);

@@ -7,7 +7,7 @@ use std::path::Path;
 use common::{TestRng, asset};
 use glam::Vec3;
 use meshstyle_geom::io::{
-    self, Format, Input, Sampling, read_input, read_mesh, sequence, write_mesh,
+    self, Format, Input, Sampling, read_first_frame, read_input, read_mesh, sequence, write_mesh,
 };
 use meshstyle_geom::stats::MeshStats;
 use meshstyle_geom::{GeomError, Mesh, shapes};
@@ -980,6 +980,25 @@ fn a_glob_refuses_an_unnumbered_file_among_frames() {
     );
     assert!(read_input(&format!("{d}/cloth_*.obj"), Sampling::Keyframes).is_ok());
     assert!(read_input(&format!("{d}/c*r.obj"), Sampling::Keyframes).is_ok());
+}
+
+/// `render` takes a sequence's first frame without reading the others: a broken later
+/// frame does not stop it.
+#[test]
+fn the_first_frame_is_read_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = shapes::icosphere(1);
+    write_mesh(&dir.path().join("f_2.obj"), &sphere, Format::Obj).unwrap();
+    std::fs::write(dir.path().join("f_3.obj"), "v 0 0 nan\nf 1 1 1\n").unwrap();
+    let d = dir.path().display();
+    for spec in [format!("{d}/f_%d.obj"), format!("{d}/f_*.obj")] {
+        assert!(read_input(&spec, Sampling::Keyframes).is_err());
+        let first = read_first_frame(&spec, Sampling::Keyframes).unwrap();
+        assert_eq!(first.vertex_count(), sphere.vertex_count());
+    }
+    let file = dir.path().join("f_2.obj");
+    let alone = read_first_frame(&file.display().to_string(), Sampling::Keyframes).unwrap();
+    assert_eq!(alone.triangles, sphere.triangles);
 }
 
 #[test]

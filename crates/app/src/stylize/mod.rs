@@ -283,10 +283,7 @@ pub fn check_limits(
     }
     let binding = limits.max_storage_buffer_binding_size;
     for (what, bytes) in [
-        (
-            "the mesh's triangle vertices",
-            triangles as u64 * 36,
-        ),
+        ("the mesh's triangle vertices", triangles as u64 * 36),
         (
             "VGG16's relu1 activations",
             64 * 4 * (largest as u64).pow(2),

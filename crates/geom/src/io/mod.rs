@@ -217,6 +217,23 @@ pub fn read_input(spec: &str, sampling: Sampling) -> Result<Input> {
     read_file(Path::new(spec), sampling)
 }
 
+/// The mesh `spec` names: the file's, or the first frame of a pattern, glob or animated
+/// glTF, without reading a pattern's other files.
+pub fn read_first_frame(spec: &str, sampling: Sampling) -> Result<Mesh> {
+    if sequence::is_pattern(spec) {
+        let paths = sequence::resolve(spec)?;
+        return read_mesh(&paths[0]);
+    }
+    match read_file(Path::new(spec), sampling)? {
+        Input::Mesh(mesh) => Ok(mesh),
+        Input::Sequence(sequence) => sequence
+            .frames
+            .into_iter()
+            .next()
+            .ok_or_else(|| GeomError::parse(spec, "the animation has no frames")),
+    }
+}
+
 /// Writes `mesh` to `path` in `format`, atomically.
 pub fn write_mesh(path: &Path, mesh: &Mesh, format: Format) -> Result<()> {
     let bytes = match format {
