@@ -94,6 +94,31 @@ struct Source {
     files: Vec<PathBuf>,
 }
 
+/// What the outputs of a sequence read from `files` will not keep: what the first file holds
+/// that no output does ([`unkept_warning`]), and, where the files mix formats and `--format`
+/// does not choose, that every output is written in the first one's (`format`).
+fn file_warnings(files: &[PathBuf], format: Format, chosen: Option<Format>) -> Vec<String> {
+    let unkept = files
+        .first()
+        .and_then(|file| Some(format!("{}: {}", file.display(), unkept_warning(file)?)));
+    let other = files.iter().find_map(|file| {
+        let other = Format::from_path(file).ok().filter(|&f| f != format)?;
+        Some((file, other))
+    });
+    let mixed = other.filter(|_| chosen.is_none()).map(|(file, other)| {
+        format!(
+            "the frame files mix formats ({} is .{}, {} .{}): every output is written as \
+             .{}, the first frame's (--format chooses another)",
+            files[0].display(),
+            format.extension(),
+            file.display(),
+            other.extension(),
+            format.extension()
+        )
+    });
+    unkept.into_iter().chain(mixed).collect()
+}
+
 /// The frames of `spec`, an animated glTF's sampled as `sampling` says.
 fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
     let text = spec.to_string_lossy();
@@ -309,8 +334,8 @@ struct Loaded {
     /// For curl-noise orientation, where each frame's vertices were in the first frame
     /// ([`rest_positions`]), up to the last frame asked for; empty otherwise.
     rest: Vec<Vec<glam::Vec3>>,
-    /// What the first input file holds that no output keeps ([`unkept_warning`]).
-    unkept: Option<String>,
+    /// What the input files' formats lose or change in the outputs ([`file_warnings`]).
+    file_warnings: Vec<String>,
 }
 
 impl Loaded {
@@ -367,9 +392,7 @@ impl Loaded {
             refinements,
             range,
             timeline,
-            unkept: files
-                .first()
-                .and_then(|file| Some(format!("{}: {}", file.display(), unkept_warning(file)?))),
+            file_warnings: file_warnings(&files, input_format, options.format),
         };
         if matches!(options.orientation, Some(OrientationSpec::Curl { .. })) {
             loaded.rest = rest_positions(&loaded, options)?;
@@ -509,7 +532,7 @@ impl Loaded {
             );
         }
         let size = config.finest_render_size();
-        warnings.extend(self.unkept.clone());
+        warnings.extend(self.file_warnings.iter().cloned());
         warnings.extend(self.frames_warned(far_from_origin));
         warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
         let (missing, listed) = &self.missing_numbers;
@@ -1474,6 +1497,22 @@ mod tests {
         let most = most_triangles_refined(&frames, &refinements, 0..=1);
         assert_eq!(most, frames[1].mesh.triangles.len() * 4);
         assert_eq!(most_triangles_refined(&frames, &refinements, 0..=0), 80 * 4);
+    }
+
+    /// Files of several formats are warned about, naming one of each, unless `--format`
+    /// chooses the outputs' format.
+    #[test]
+    fn frame_files_of_mixed_formats_are_warned_about() {
+        let files = ["f_1.obj", "f_2.obj", "f_3.ply"].map(PathBuf::from);
+        let warnings = file_warnings(&files, Format::Obj, None);
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(
+            warnings[0].contains("f_1.obj is .obj, f_3.ply .ply")
+                && warnings[0].contains("written as .obj"),
+            "{warnings:?}"
+        );
+        assert!(file_warnings(&files, Format::Obj, Some(Format::Ply)).is_empty());
+        assert!(file_warnings(&files[..2], Format::Obj, None).is_empty());
     }
 
     /// Each frame's Loop step count.
