@@ -384,17 +384,19 @@ fn run_stylize(args: StylizeArgs) -> anyhow::Result<()> {
 }
 
 /// The enclosed volume's change, "volume 1.2 → 1.3 (+8.3%)", or a note that there is none to
-/// change (an open surface such as a plane, whose signed volume is zero).
-fn volume_change(before: f64, after: f64) -> String {
-    if before != 0.0 {
-        let percent = 100.0 * (after / before - 1.0);
-        format!(
-            "volume {} → {} ({percent:+.1}%)",
-            significant(before),
-            significant(after)
-        )
-    } else {
-        "no enclosed volume".to_string()
+/// change (an open surface, or a closed one of no volume such as a double-sided sheet).
+fn volume_change(before: Option<f64>, after: Option<f64>) -> String {
+    match (before, after) {
+        (Some(before), Some(after)) if before != 0.0 => {
+            let percent = 100.0 * (after / before - 1.0);
+            format!(
+                "volume {} → {} ({percent:+.1}%)",
+                significant(before),
+                significant(after)
+            )
+        }
+        (None, _) | (_, None) => "no enclosed volume (an open surface)".to_string(),
+        _ => "no enclosed volume".to_string(),
     }
 }
 

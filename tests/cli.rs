@@ -380,13 +380,14 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
 }
 
 /// An open sheet encloses no volume: the closing line says so instead of a change of
-/// "+inf%" (the embedded default's line, above, gives the percentage).
+/// "+inf%" (the embedded default's line, above, gives the percentage), and report.json gives
+/// none, as `info` does. The sheet lies off the origin, where its signed volume is not zero.
 #[test]
 fn stylize_an_open_sheet_says_it_has_no_enclosed_volume() {
     let dir = tempfile::tempdir().unwrap();
     let n = 12u32;
     let positions = (0..(n + 1) * (n + 1))
-        .map(|i| glam::Vec3::new((i % (n + 1)) as f32, 0.0, (i / (n + 1)) as f32))
+        .map(|i| glam::Vec3::new((i % (n + 1)) as f32, 3.0, (i / (n + 1)) as f32))
         .collect();
     let triangles = (0..n * n)
         .flat_map(|c| {
@@ -404,8 +405,14 @@ fn stylize_an_open_sheet_says_it_has_no_enclosed_volume() {
         &dir.path().join("out"),
         &[],
     );
-    assert!(stderr.contains("no enclosed volume"), "{stderr}");
+    assert!(
+        stderr.contains("no enclosed volume (an open surface)"),
+        "{stderr}"
+    );
     assert!(!stderr.contains("inf"), "{stderr}");
+    let report = std::fs::read_to_string(dir.path().join("out/report.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert!(report["volume_before"].is_null(), "{report}");
 }
 
 /// The embedded default (Spot and the Great Wave) end to end through the binary, on the tiny

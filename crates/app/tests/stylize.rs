@@ -372,7 +372,7 @@ fn stochastic_masks_conserve_volume_on_a_thin_mesh() {
         let config =
             format!("keep_volume = false\nrelief_thickness_share = 0.0\nlevels = [{levels}]\n");
         let summary = run_with_config(dir.path(), &path, name, &config);
-        (summary.volume_after - volume).abs() / volume
+        (summary.volume_after.unwrap() - volume).abs() / volume
     };
     let (masked, free) = (change(0.6, "masked"), change(0.0, "free"));
     assert!(
@@ -683,7 +683,7 @@ fn stylize_brings_held_out_views_closer_to_the_style_and_keeps_the_volume() {
         held_out.output,
         held_out.ratio
     );
-    let change = (summary.volume_after / summary.volume_before - 1.0).abs();
+    let change = (summary.volume_after.unwrap() / summary.volume_before.unwrap() - 1.0).abs();
     assert!(change < 0.02, "volume changed by {change}");
     let report = report(&dir.path().join("out"));
     assert!((report["held_out"]["ratio"].as_f64().unwrap() - held_out.ratio).abs() < 1e-12);

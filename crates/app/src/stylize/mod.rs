@@ -33,7 +33,9 @@ use meshstyle_geom::io::{
     Format, Input, Sampling, read_input, unkept_data, write_atomically, write_mesh,
 };
 use meshstyle_geom::mask::{from_mesh, from_text_file};
-use meshstyle_geom::measure::{coordinate_spacing_share, enclosed_volume, surface_area};
+use meshstyle_geom::measure::{
+    closed_volume, coordinate_spacing_share, enclosed_volume, surface_area,
+};
 use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
 use meshstyle_geom::topology::{connected_components, opposite_across_edges};
 use meshstyle_geom::weld::Welding;
@@ -156,9 +158,10 @@ struct Report<'a> {
     refinement: RefinementRecord,
     vertices: usize,
     triangles: usize,
-    /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards.
-    volume_before: f64,
-    volume_after: f64,
+    /// Enclosed volumes of the input and the stylized mesh, wound consistently outwards;
+    /// `None` for an open surface, as `info` gives it ([`closed_volume`]).
+    volume_before: Option<f64>,
+    volume_after: Option<f64>,
     /// None when a stop request (Ctrl-C) cut the run short: the measure is left out, so that
     /// the process ends soon.
     held_out: Option<HeldOut>,
@@ -182,8 +185,9 @@ pub struct Summary {
     pub vertices_merged: usize,
     pub vertices_unused: usize,
     pub vertices: usize,
-    pub volume_before: f64,
-    pub volume_after: f64,
+    /// `None` for an open surface ([`closed_volume`]).
+    pub volume_before: Option<f64>,
+    pub volume_after: Option<f64>,
     /// The loss on the fixed evaluation views at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
     /// None when a stop request (Ctrl-C) cut the run short.
@@ -999,16 +1003,15 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let session = Session::open(options, config, style)?;
     warnings.extend(session.adapter_warning(progress));
     let config = &session.config;
-    let volume_before = enclosed_volume(wound);
     let job = still_job(
         options,
         &session,
         refined,
-        volume_before,
+        enclosed_volume(wound),
         orientation.as_deref(),
     );
     let (mut outcome, backend) = session.stylize(&job, wound, progress)?;
-    let volume_after = enclosed_volume(&outcome.stylized);
+    let (volume_before, volume_after) = (closed_volume(wound), closed_volume(&outcome.stylized));
     outcome.stylized.triangles = prepared
         .winding
         .rewound(&outcome.stylized.triangles, &refined.origins);

@@ -17,7 +17,7 @@ use meshstyle_geom::io::{
     Format, Input, Sampling, read_input, read_mesh, sequence, write_animation, write_atomically,
     write_mesh,
 };
-use meshstyle_geom::measure::enclosed_volume;
+use meshstyle_geom::measure::{closed_volume, enclosed_volume};
 use meshstyle_geom::orientation::{OrientationSpec, attribute_vectors};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
@@ -259,8 +259,9 @@ pub struct FrameRecord {
     /// Fixed-view losses at the start and end of each level.
     pub level_losses: Vec<(f64, f64)>,
     pub held_out: Option<HeldOut>,
-    pub volume_before: f64,
-    pub volume_after: f64,
+    /// `None` for an open surface ([`closed_volume`]).
+    pub volume_before: Option<f64>,
+    pub volume_after: Option<f64>,
     /// Where the coherency's velocities came from (none for the run's first frame).
     pub velocities: Option<String>,
 }
@@ -1221,7 +1222,6 @@ fn stylize_frame(
         }
         None => None,
     };
-    let volume_before = enclosed_volume(input);
     let job = Job {
         mesh: refined,
         style: &session.style,
@@ -1229,7 +1229,7 @@ fn stylize_frame(
         user_mask: frame.refined.mask.as_deref(),
         seed: options.seed.wrapping_add(t as u64),
         mask_seed: loaded.mask_seed(&session.config, options.seed, t),
-        input_volume: volume_before,
+        input_volume: enclosed_volume(input),
         framing: Some(loaded.sphere(&session.config, t)),
         coherency,
         orientation: orientation.as_deref(),
@@ -1253,8 +1253,8 @@ fn stylize_frame(
             .map(|r| r.evaluation_change())
             .collect(),
         held_out: outcome.held_out,
-        volume_before,
-        volume_after: enclosed_volume(&outcome.stylized),
+        volume_before: closed_volume(input),
+        volume_after: closed_volume(&outcome.stylized),
         velocities: previous.map(|_| describe(source)),
     };
     Ok(Some((record, outcome.stylized, backend)))
@@ -1425,8 +1425,8 @@ fn resumed(
         vertices: written.positions.len(),
         level_losses: Vec::new(),
         held_out: None,
-        volume_before: enclosed_volume(input),
-        volume_after: enclosed_volume(&written),
+        volume_before: closed_volume(input),
+        volume_after: closed_volume(&written),
         velocities: None,
     };
     (record, written)
