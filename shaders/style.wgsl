@@ -1,6 +1,7 @@
-// The neural-neighbour loss's element-wise parts (DESIGN.md "Neural-neighbour style loss"):
-// centring the evaluated render columns with the style mean, their norms, and the gradient
-// with the nearest neighbours held fixed. Every entry point uses the same bindings.
+// The style losses' element-wise parts (DESIGN.md "Neural-neighbour style loss"): centring the
+// evaluated render columns with the style mean, their norms, and the gradient with the nearest
+// neighbours held fixed; and the pixel-weighted features of the Gram loss. Every entry point
+// uses the same bindings.
 
 struct Params {
     channels: u32,        // C
@@ -83,4 +84,15 @@ fn nn_gradient(@builtin(global_invocation_id) id: vec3<u32>) {
         sum += w * (second[c * params.style_columns + j] - along * f);
     }
     result[c * params.columns + third[q]] = -params.scale * inverse * sum;
+}
+
+// F W, the features with each column scaled by its pixel's weight (the weighted Gram matrix's
+// factor): `first` = F (C × N), `second` = w (N), `result` = F W (C × N).
+@compute @workgroup_size(256, 1, 1)
+fn weigh_columns(@builtin(global_invocation_id) id: vec3<u32>) {
+    let e = linear_index(id);
+    if e >= params.channels * params.columns {
+        return;
+    }
+    result[e] = first[e] * second[e % params.columns];
 }

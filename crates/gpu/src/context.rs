@@ -31,6 +31,16 @@ pub enum GpuError {
         limit: &'static str,
         available: u64,
     },
+    #[error(
+        "{what} needs {needed} workgroups along one axis, more than the adapter's \
+         max_compute_workgroups_per_dimension of {available}: use smaller renders, or the CPU \
+         backend (--backend cpu)"
+    )]
+    TooManyWorkgroups {
+        what: String,
+        needed: u32,
+        available: u32,
+    },
     #[error("GPU readback failed: {0}")]
     Readback(String),
     /// Inputs that do not fit together (a caller's mistake, reported instead of a panic).

@@ -94,7 +94,13 @@ fn random_map(channels: usize, height: usize, width: usize, seed: u64) -> Featur
 #[test]
 fn layer_losses_match_central_differences_in_feature_space() {
     let style = random_map(16, 9, 7, 20);
-    for kind in [LossKind::NeuralNeighbour, LossKind::Gram] {
+    let mut rng = Pcg64::seed_from_u64(23);
+    let pixel_weights: Vec<f32> = (0..30).map(|_| rng.random_range(0.0f32..1.0)).collect();
+    for (kind, weighted) in [
+        (LossKind::NeuralNeighbour, false),
+        (LossKind::Gram, false),
+        (LossKind::Gram, true),
+    ] {
         let target = StyleTarget::new(
             kind,
             &[4],
@@ -106,7 +112,7 @@ fn layer_losses_match_central_differences_in_feature_space() {
         let features = random_map(16, 5, 6, 21);
         let rows: Vec<usize> = (0..30).collect();
         let evaluate = |map: &FeatureMap| match kind {
-            LossKind::Gram => gram_layer(layer, map),
+            LossKind::Gram => gram_layer(layer, map, weighted.then_some(&pixel_weights[..])),
             LossKind::NeuralNeighbour => neural_neighbour_layer(layer, map, None, &rows),
         };
         let base = evaluate(&features);
@@ -137,7 +143,7 @@ fn layer_losses_match_central_differences_in_feature_space() {
                 .sum();
             assert!(
                 (numeric - analytic).abs() <= 1e-3 * analytic.abs(),
-                "{kind:?}: numeric {numeric}, analytic {analytic}"
+                "{kind:?} (weighted: {weighted}): numeric {numeric}, analytic {analytic}"
             );
         }
     }
@@ -169,7 +175,57 @@ fn gram_gradient_matches_central_differences() {
         &[0],
         Subsample::default(),
     );
-    check_pixel_derivatives(&weights, &target, &noise_image(16, 16, 4), None, 1e-2);
+    let image = noise_image(16, 16, 4);
+    check_pixel_derivatives(&weights, &target, &image, None, 1e-2);
+    let coverage = random_pixel_weights(1, 16, 16, 5);
+    check_pixel_derivatives(&weights, &target, &image, Some(&coverage), 1e-2);
+}
+
+/// The weighted Gram matrix counts each pixel as its weight: under weights of 0 and 1 the loss
+/// and gradient are those of the kept columns alone (the Gram matrix does not see where a
+/// column lies), the dropped columns get no gradient, and scaling every weight changes nothing.
+#[test]
+fn the_weighted_gram_loss_counts_each_pixel_as_its_weight() {
+    let target = StyleTarget::new(
+        LossKind::Gram,
+        &[4],
+        &[vec![random_map(16, 9, 7, 30)]],
+        &[0],
+        Subsample::default(),
+    );
+    let layer = &target.layers[0];
+    let features = random_map(16, 5, 6, 31);
+    let n = features.pixels();
+    let mut rng = Pcg64::seed_from_u64(32);
+    let mask: Vec<f32> = (0..n).map(|_| f32::from(rng.random_bool(0.5))).collect();
+    let kept_columns: Vec<usize> = (0..n).filter(|&i| mask[i] == 1.0).collect();
+    let kept = FeatureMap {
+        channels: 16,
+        height: 1,
+        width: kept_columns.len(),
+        data: (0..16)
+            .flat_map(|c| kept_columns.iter().map(move |&i| (c, i)))
+            .map(|(c, i)| features.data[c * n + i])
+            .collect(),
+    };
+    let masked = gram_layer(layer, &features, Some(&mask));
+    let alone = gram_layer(layer, &kept, None);
+    assert!((masked.loss - alone.loss).abs() <= 1e-5 * alone.loss);
+    for c in 0..16 {
+        for i in 0..n {
+            let g = masked.gradient.data[c * n + i];
+            match kept_columns.iter().position(|&k| k == i) {
+                Some(at) => {
+                    let expected = alone.gradient.data[c * kept.width + at];
+                    assert!((g - expected).abs() <= 1e-5 * expected.abs().max(1e-3));
+                }
+                None => assert_eq!(g, 0.0, "a dropped column's gradient"),
+            }
+        }
+    }
+    let tripled: Vec<f32> = mask.iter().map(|w| 3.0 * w).collect();
+    let scaled = gram_layer(layer, &features, Some(&tripled));
+    assert!((scaled.loss - masked.loss).abs() <= 1e-5 * masked.loss);
 }
 
 /// Odd sizes: every pool floors (37 × 29 → 18 × 14 → 9 × 7 → 4 × 3); the dropped last row and

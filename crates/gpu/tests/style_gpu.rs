@@ -113,7 +113,7 @@ fn gpu_matches_cpu_on_weighted_rotations_at_an_odd_size() {
             .target(kind, &layers, &rotations, &groups, subsample)
             .unwrap();
         assert_eq!(gpu_target.target.layers.len(), cpu_target.layers.len());
-        let weights = (kind == LossKind::NeuralNeighbour).then_some(&pixel_weights);
+        let weights = Some(&pixel_weights);
         let (gpu_value, gpu_gradient) = gpu.loss(&gpu_target, &image, weights, 9).unwrap();
         let (cpu_value, cpu_gradient) = cpu.loss(&cpu_target, &image, weights, 9).unwrap();
         for (layer, (g, c)) in gpu_value

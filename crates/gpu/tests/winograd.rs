@@ -96,6 +96,38 @@ fn winograd_matches_direct_convolution_at_odd_and_even_sizes() {
     }
 }
 
+/// Convolutions of several sizes started from a parallel loop, more of them than threads: a
+/// thread that waits inside one convolution's parallel transforms may be handed another
+/// convolution, and each must still equal its result alone. (Scheduling decides whether that
+/// happens: with the scratch borrowed across the transforms, this failed in 2 of 4 runs.)
+#[test]
+fn convolutions_inside_a_parallel_loop_match_their_results_alone() {
+    use rayon::prelude::*;
+    let (c, o) = (16, 16);
+    let kernels = WinogradKernels::new(&random(o * c * 9, 7), c, o);
+    let inputs: Vec<FeatureMap> = (0..64)
+        .map(|s| {
+            let size = 16 * (1 + s as usize % 5);
+            random_map(c, size, size, 300 + s)
+        })
+        .collect();
+    let alone: Vec<FeatureMap> = inputs
+        .iter()
+        .map(|x| convolve(x, None, &kernels, Epilogue::Identity))
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    let together: Vec<FeatureMap> = pool.install(|| {
+        inputs
+            .par_iter()
+            .map(|x| convolve(x, None, &kernels, Epilogue::Identity))
+            .collect()
+    });
+    assert_eq!(together, alone);
+}
+
 /// The input gradient by its definition, scattering each output's gradient to its 3×3
 /// window: ∂/∂x[c, p + (i − 1, j − 1)] += w[o, c, i, j] g[o, p], in f64.
 fn direct_input_gradient(

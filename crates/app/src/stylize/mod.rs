@@ -217,6 +217,13 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     }
     config.palette_matching &= options.palette_matching;
     config.validate()?;
+    if options.orientation.is_some() && config.loss == LossChoice::Gram {
+        bail!(
+            "--orientation needs the neural-neighbour loss: the Gram loss (loss = \"gram\") \
+             compares whole-image statistics and has no per-pixel matches for a field to \
+             steer (Sec. 3.3)"
+        );
+    }
     Ok(config)
 }
 

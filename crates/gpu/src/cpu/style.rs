@@ -12,7 +12,8 @@ use crate::cpu::lanes::{LANES, has_avx2};
 use crate::cpu::vgg::{self, CpuVgg};
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
-    Subsample, gram_difference, neighbour_loss, render_columns,
+    Subsample, gram_difference, gram_pixel_weights, gram_weight_total, neighbour_loss,
+    render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -244,34 +245,48 @@ impl Matched<'_> {
     }
 }
 
-/// The Gram loss of one layer: Σ (G(F) − G(S))² / C² with G(F) = F Fᵀ / N, and its gradient
-/// 4 (G(F) − G(S)) F / (C² N).
-pub fn gram_layer(target: &LayerTarget, features: &FeatureMap) -> LayerLoss {
+/// The Gram loss of one layer: Σ (G(F) − G(S))² / C² with G(F) = F W Fᵀ / Σ w, W = diag(w)
+/// the pixels' `weights` on the layer's grid (all 1 without: F Fᵀ / N), and its gradient
+/// 4 (G(F) − G(S)) F W / (C² Σ w).
+pub fn gram_layer(
+    target: &LayerTarget,
+    features: &FeatureMap,
+    weights: Option<&[f32]>,
+) -> LayerLoss {
     let (c, n) = (features.channels, features.pixels());
     assert_eq!(
         c, target.channels,
         "channels of the render and the style differ"
     );
-    // Row-major C×N is column-major N×C: G = Fᵀᵀ F … as (N×C)ᵀ (N×C).
+    let weighted = weights.map(|w| {
+        assert_eq!(w.len(), n, "one weight per pixel");
+        let mut data = features.data.clone();
+        data.par_chunks_mut(n.max(1))
+            .for_each(|row| row.iter_mut().zip(w).for_each(|(v, w)| *v *= w));
+        data
+    });
+    let total = gram_weight_total(weights, n);
+    // Row-major C×N is column-major N×C: G = (N×C F W)ᵀ (N×C F).
     let f = MatRef::from_column_major_slice(&features.data, n, c);
+    let fw = MatRef::from_column_major_slice(weighted.as_deref().unwrap_or(&features.data), n, c);
     let mut gram = vec![0.0f32; c * c];
     faer::linalg::matmul::matmul(
         MatMut::from_column_major_slice_mut(&mut gram, c, c),
         Accum::Replace,
-        f.transpose(),
+        fw.transpose(),
         f,
-        1.0 / n as f32,
+        1.0 / total,
         Par::rayon(0),
     );
     let (difference, loss) = gram_difference(&gram, &target.gram);
     let mut gradient = FeatureMap::zeros(c, features.height, features.width);
-    // ∂/∂F (row-major C×N) = k D F: as column-major N×C, Fᵀ-view · Dᵀ (D is symmetric).
+    // ∂/∂F (row-major C×N) = k D F W: as column-major N×C, (F W)ᵀ-view · Dᵀ (D is symmetric).
     faer::linalg::matmul::matmul(
         MatMut::from_column_major_slice_mut(&mut gradient.data, n, c),
         Accum::Replace,
-        f,
+        fw,
         MatRef::from_column_major_slice(&difference, c, c),
-        4.0 / (c * c * n) as f32,
+        4.0 / ((c * c) as f32 * total),
         Par::rayon(0),
     );
     LayerLoss {
@@ -292,7 +307,11 @@ pub fn layer_loss(
 ) -> LayerLoss {
     let layer = &target.layers[position];
     match target.kind {
-        LossKind::Gram => gram_layer(layer, features),
+        LossKind::Gram => gram_layer(
+            layer,
+            features,
+            gram_pixel_weights(weights, layer.layer).as_deref(),
+        ),
         LossKind::NeuralNeighbour => {
             let rows = render_columns(features.pixels(), target.subsample, layer.layer, seed);
             let weights = weights.map(|w| w.at_layer(layer.layer));

@@ -212,15 +212,19 @@ pub fn convolve(
     assert_eq!(x.channels, kernels.in_channels, "input channels");
     let grid = TileGrid::of(x.height, x.width);
     let tiles = grid.tiles();
-    SCRATCH.with_borrow_mut(|scratch| {
-        let (v, m) = scratch.take(
-            x.channels * POINTS * tiles,
-            kernels.out_channels * POINTS * tiles,
-        );
-        transform_input(x, mask, grid, v);
-        multiply(v, kernels, tiles, m);
-        transform_output(m, kernels.out_channels, grid, epilogue)
-    })
+    // Taken out of the cell rather than borrowed: while the parallel loops below wait, rayon
+    // may run another convolution on this thread, which then finds the cell empty and
+    // allocates, instead of finding it borrowed.
+    let mut scratch = SCRATCH.take();
+    let (v, m) = scratch.slices(
+        x.channels * POINTS * tiles,
+        kernels.out_channels * POINTS * tiles,
+    );
+    transform_input(x, mask, grid, v);
+    multiply(v, kernels, tiles, m);
+    let out = transform_output(m, kernels.out_channels, grid, epilogue);
+    SCRATCH.set(scratch);
+    out
 }
 
 /// The transformed input and the products, kept per calling thread between convolutions:
@@ -233,7 +237,7 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn take(&mut self, v_len: usize, m_len: usize) -> (&mut [f32], &mut [f32]) {
+    fn slices(&mut self, v_len: usize, m_len: usize) -> (&mut [f32], &mut [f32]) {
         for (buffer, len) in [(&mut self.v, v_len), (&mut self.m, m_len)] {
             if buffer.len() < len {
                 buffer.resize(len, 0.0);

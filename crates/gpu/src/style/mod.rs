@@ -24,7 +24,8 @@ pub const COSINE_EPS: f32 = 1e-8;
 pub enum LossKind {
     /// mean_i (1 − cos(F̃_i, S̃_{j*(i)})) with j* the cosine nearest neighbour (Eq. 2).
     NeuralNeighbour,
-    /// Σ (G(F) − G(S))² / C² with G(F) = F Fᵀ / N.
+    /// Σ (G(F) − G(S))² / C² with G(F) = F W Fᵀ / Σ w, W = diag(w) the pixel weights (F Fᵀ / N
+    /// without weights).
     Gram,
 }
 
@@ -111,7 +112,8 @@ pub fn rotate90(map: &FeatureMap, k: usize) -> FeatureMap {
 /// Σ_k w_ik · (1 − cos(F̃_i, S̃_{k, j*_k(i)})), each group searched on its own, and the layer's
 /// loss their mean over the pixels. The orientation stage of Sec. 3.3 supplies weights
 /// normalised over k ([`PixelWeights::normalised`]); with one group they weigh pixels, e.g. a
-/// coverage mask that leaves the background out of the loss.
+/// coverage mask that leaves the background out of the loss. The Gram loss has no matches to
+/// steer: it weighs pixel i by Σ_k w_ik ([`gram_pixel_weights`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PixelWeights {
     pub groups: usize,
@@ -219,7 +221,7 @@ impl LossValue {
 }
 
 /// A layer's Gram loss from its Gram matrix G and the style's S (both C×C): the difference
-/// D = G − S, which the gradient 4 D F / (C² N) takes, and ‖D‖² / C².
+/// D = G − S, which the gradient 4 D F W / (C² Σ w) takes, and ‖D‖² / C².
 pub fn gram_difference(gram: &[f32], style: &[f32]) -> (Vec<f32>, f64) {
     let difference: Vec<f32> = gram.iter().zip(style).map(|(g, s)| g - s).collect();
     let loss = difference
@@ -228,6 +230,26 @@ pub fn gram_difference(gram: &[f32], style: &[f32]) -> (Vec<f32>, f64) {
         .sum::<f64>()
         / gram.len() as f64;
     (difference, loss)
+}
+
+/// The Gram loss's weight of each pixel on `layer`'s grid: its weights summed over the rotation
+/// groups (the coverage, for weights normalised over the groups); `None` weighs every pixel 1.
+pub fn gram_pixel_weights(weights: Option<&PixelWeights>, layer: usize) -> Option<Vec<f32>> {
+    let weights = weights?.at_layer(layer);
+    let n = weights.height * weights.width;
+    Some(
+        (0..n)
+            .map(|i| (0..weights.groups).map(|k| weights.data[k * n + i]).sum())
+            .collect(),
+    )
+}
+
+/// Σ w, the weighted Gram matrix's normaliser in G(F) = F W Fᵀ / Σ w (W = diag(w); N without
+/// weights), kept above zero: with no weight anywhere G(F) = 0 and the gradient vanishes.
+pub fn gram_weight_total(weights: Option<&[f32]>, pixels: usize) -> f32 {
+    weights
+        .map_or(pixels as f32, |w| w.iter().sum())
+        .max(f32::MIN_POSITIVE)
 }
 
 /// The position of a layer name in [`LAYERS`], or an error naming it.

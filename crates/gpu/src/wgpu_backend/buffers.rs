@@ -134,6 +134,7 @@ pub fn linear_groups(count: usize) -> ([u32; 3], u32) {
 /// shader.
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
+    label: String,
 }
 
 impl Kernel {
@@ -155,7 +156,10 @@ impl Kernel {
                 compilation_options: Default::default(),
                 cache: None,
             });
-        Self { pipeline }
+        Self {
+            pipeline,
+            label: label.to_string(),
+        }
     }
 
     /// Records one dispatch over a `size`×`size` image in 8×8 workgroups, with `(binding,
@@ -167,19 +171,29 @@ impl Kernel {
         encoder: &mut wgpu::CommandEncoder,
         bindings: &[(u32, &wgpu::Buffer)],
         size: u32,
-    ) {
+    ) -> Result<(), GpuError> {
         let groups = size.div_ceil(8);
-        self.dispatch(context, encoder, bindings, [groups, groups, 1]);
+        self.dispatch(context, encoder, bindings, [groups, groups, 1])
     }
 
-    /// Records one dispatch of `groups` workgroups with `(binding, buffer)` pairs of group 0.
+    /// Records one dispatch of `groups` workgroups with `(binding, buffer)` pairs of group 0;
+    /// an error where a count exceeds the adapter's `max_compute_workgroups_per_dimension`
+    /// (wgpu would panic).
     pub fn dispatch(
         &self,
         context: &GpuContext,
         encoder: &mut wgpu::CommandEncoder,
         bindings: &[(u32, &wgpu::Buffer)],
         groups: [u32; 3],
-    ) {
+    ) -> Result<(), GpuError> {
+        let available = context.limits.max_compute_workgroups_per_dimension;
+        if let Some(&needed) = groups.iter().find(|&&g| g > available) {
+            return Err(GpuError::TooManyWorkgroups {
+                what: format!("the {} kernel ({groups:?} workgroups)", self.label),
+                needed,
+                available,
+            });
+        }
         let layout = self.pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = bindings
             .iter()
@@ -199,5 +213,6 @@ impl Kernel {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &bind_group, &[]);
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+        Ok(())
     }
 }

@@ -217,7 +217,7 @@ impl GpuRenderer {
                 (interpolate::INTERPOLATED, target),
             ]);
             self.interpolate
-                .dispatch_image(context, &mut encoder, &bindings, view.size);
+                .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         }
         let bindings = [
             (common::CAMERA, &b.camera),
@@ -228,14 +228,14 @@ impl GpuRenderer {
             (shade::COLOURS, &shaded),
         ];
         self.shade
-            .dispatch_image(context, &mut encoder, &bindings, view.size);
+            .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let mut bindings = b.edges();
         bindings.extend([
             (antialias::SHADED, &shaded),
             (antialias::ANTIALIASED, &image),
         ]);
         self.antialias
-            .dispatch_image(context, &mut encoder, &bindings, view.size);
+            .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let shaded_words = fetch(context, encoder, &shaded, 3 * pixels)?;
         let image_words = fetch(
             context,
@@ -287,7 +287,7 @@ impl GpuRenderer {
             (interpolate::INTERPOLATED, &interpolated),
         ]);
         self.interpolate
-            .dispatch_image(context, &mut encoder, &bindings, view.size);
+            .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let words = fetch(context, encoder, &interpolated, 3 * pixels)?;
         Ok(words_to_vec3(&words)
             .into_iter()
@@ -325,7 +325,7 @@ impl GpuRenderer {
             (backward::GRADIENTS, &gradients),
         ]);
         self.antialias_backward
-            .dispatch_image(context, &mut encoder, &bindings, view.size);
+            .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let mut bindings = b.geometry();
         bindings.extend([
             (backward::GRAD_SHADED, &grad_shaded),
@@ -335,7 +335,7 @@ impl GpuRenderer {
             (backward::BACKWARD, &parameters),
         ]);
         self.shade_backward
-            .dispatch_image(context, &mut encoder, &bindings, view.size);
+            .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let words = fetch(context, encoder, &gradients, 8 * n)?;
         let value = |i: usize| f32::from_bits(words[i]);
         let grad_screen: Vec<Vec2> = (0..n)

@@ -16,7 +16,7 @@ use super::vgg::{GpuMap, GpuTape, GpuVgg};
 use crate::context::{GpuContext, GpuError};
 use crate::style::{
     LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, gram_difference,
-    neighbour_loss, render_columns,
+    gram_pixel_weights, gram_weight_total, neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -36,6 +36,7 @@ pub struct GpuStyle {
     centre: Kernel,
     norms: Kernel,
     nn_gradient: Kernel,
+    weigh_columns: Kernel,
 }
 
 /// One layer's neural-neighbour loss, its matches and its gradient buffer (C × N).
@@ -126,7 +127,7 @@ impl GpuStyle {
                 LossKind::Gram => {
                     value.indices.push(Vec::new());
                     value.cosines.push(Vec::new());
-                    self.gram_layer(target, position, features, layers)?
+                    self.gram_layer(target, position, features, pixel_weights, layers)?
                 }
             };
             value.per_layer.push(loss);
@@ -145,13 +146,19 @@ impl GpuStyle {
             centre: kernel(STYLE, "centre"),
             norms: kernel(STYLE, "norms"),
             nn_gradient: kernel(STYLE, "nn_gradient"),
+            weigh_columns: kernel(STYLE, "weigh_columns"),
             vgg,
             context,
         })
     }
 
     /// Records out (m × n, row-major) = α A B.
-    fn record_matmul(&self, encoder: &mut wgpu::CommandEncoder, p: &Product, out: &wgpu::Buffer) {
+    fn record_matmul(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        p: &Product,
+        out: &wgpu::Buffer,
+    ) -> Result<(), GpuError> {
         let uniform = uniform(&self.context, "product", &p.uniform((0, 0), p.n));
         let groups = [p.n.div_ceil(64) as u32, p.m.div_ceil(64) as u32, 1];
         self.matmul.dispatch(
@@ -159,7 +166,7 @@ impl GpuStyle {
             encoder,
             &[(PRODUCT, &uniform), (A, p.a.0), (B, p.b.0), (OUT, out)],
             groups,
-        );
+        )
     }
 
     /// Records, per row of A B, the largest entry among `columns` and its column.
@@ -170,7 +177,7 @@ impl GpuStyle {
         columns: (usize, usize),
         best: &wgpu::Buffer,
         best_index: &wgpu::Buffer,
-    ) {
+    ) -> Result<(), GpuError> {
         let uniform = uniform(&self.context, "product", &p.uniform(columns, 1));
         let groups = [p.m.div_ceil(64) as u32, 1, 1];
         self.row_argmax.dispatch(
@@ -184,7 +191,7 @@ impl GpuStyle {
                 (BEST_INDEX, best_index),
             ],
             groups,
-        );
+        )
     }
 
     /// The cosine nearest-neighbour search alone (for benchmarks and tests): for each column of
@@ -212,7 +219,7 @@ impl GpuStyle {
             alpha: 1.0,
         };
         let mut encoder = self.encoder();
-        self.record_argmax(&mut encoder, &product, (0, m), &best, &best_index);
+        self.record_argmax(&mut encoder, &product, (0, m), &best, &best_index)?;
         context.queue.submit([encoder.finish()]);
         let dots = fetch_floats(context, self.encoder(), &best, n)?;
         Ok((fetch(context, self.encoder(), &best_index, n)?, dots))
@@ -313,7 +320,7 @@ impl GpuStyle {
             (THIRD, &columns.rows_buffer),
             (RESULT, &columns.centred),
         ];
-        self.centre.dispatch(context, encoder, &bindings, groups);
+        self.centre.dispatch(context, encoder, &bindings, groups)?;
         let (groups, groups_x) = linear_groups(r);
         let uniform = self.style_uniform(target, position, features, r, groups_x, 0.0);
         let bindings = [
@@ -321,7 +328,7 @@ impl GpuStyle {
             (FIRST, &columns.centred),
             (RESULT, &columns.norms),
         ];
-        self.norms.dispatch(context, encoder, &bindings, groups);
+        self.norms.dispatch(context, encoder, &bindings, groups)?;
         Ok(columns)
     }
 
@@ -352,7 +359,7 @@ impl GpuStyle {
             let best = output(context, "nn best", r)?;
             let best_index = output(context, "nn index", r)?;
             let range = (range.start, range.end);
-            self.record_argmax(&mut encoder, &product, range, &best, &best_index);
+            self.record_argmax(&mut encoder, &product, range, &best, &best_index)?;
             results.push((best, best_index));
         }
         context.queue.submit([encoder.finish()]);
@@ -408,37 +415,45 @@ impl GpuStyle {
         ];
         let mut encoder = self.encoder();
         self.nn_gradient
-            .dispatch(context, &mut encoder, &bindings, groups);
+            .dispatch(context, &mut encoder, &bindings, groups)?;
         context.queue.submit([encoder.finish()]);
         Ok(gradient)
     }
 
-    /// One layer's Gram loss and its gradient buffer (C × N): G = F Fᵀ / N on the device, the
-    /// loss and D = G − G(S) on the CPU, then ∂L/∂F = 4 D F / (C² N) on the device.
+    /// One layer's Gram loss and its gradient buffer (C × N): F W (the pixels' weights) and
+    /// G = F W Fᵀ / Σ w on the device, the loss and D = G − G(S) on the CPU, then
+    /// ∂L/∂F = 4 D F W / (C² Σ w) on the device.
     fn gram_layer(
         &self,
         target: &GpuTarget,
         position: usize,
         features: &GpuMap,
+        weights: Option<&PixelWeights>,
         layers: usize,
     ) -> Result<(f64, wgpu::Buffer), GpuError> {
         let context = &*self.context;
         let layer = &target.target.layers[position];
         let (c, n) = (features.channels, features.pixels());
-        let gram = output(context, "gram", c * c)?;
+        let weights = gram_pixel_weights(weights, layer.layer);
+        let total = gram_weight_total(weights.as_deref(), n);
         let mut encoder = self.encoder();
+        let weighted = weights
+            .map(|w| self.record_weighing(&mut encoder, target, position, features, &w))
+            .transpose()?;
+        let fw = weighted.as_ref().unwrap_or(&features.buffer);
+        let gram = output(context, "gram", c * c)?;
         self.record_matmul(
             &mut encoder,
             &Product {
                 m: c,
                 n: c,
                 k: n,
-                a: (&features.buffer, n, 1),
+                a: (fw, n, 1),
                 b: (&features.buffer, 1, n),
-                alpha: 1.0 / n as f32,
+                alpha: 1.0 / total,
             },
             &gram,
-        );
+        )?;
         let gram = fetch_floats(context, encoder, &gram, c * c)?;
         let (difference, loss) = gram_difference(&gram, &layer.gram);
         let difference = storage(context, "gram difference", &float_words(&difference))?;
@@ -451,13 +466,42 @@ impl GpuStyle {
                 n,
                 k: c,
                 a: (&difference, c, 1),
-                b: (&features.buffer, n, 1),
-                alpha: 4.0 / ((c * c * n) as f32 * layers as f32),
+                b: (fw, n, 1),
+                alpha: 4.0 / ((c * c) as f32 * total * layers as f32),
             },
             &gradient,
-        );
+        )?;
         context.queue.submit([encoder.finish()]);
         Ok((loss, gradient))
+    }
+
+    /// Records F W: `features` with each column scaled by its pixel's weight in `weights`.
+    fn record_weighing(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &GpuTarget,
+        position: usize,
+        features: &GpuMap,
+        weights: &[f32],
+    ) -> Result<wgpu::Buffer, GpuError> {
+        let context = &*self.context;
+        let (c, n) = (features.channels, features.pixels());
+        let weights = storage(context, "gram pixel weights", &float_words(weights))?;
+        let weighted = output(context, "weighted features", c * n)?;
+        let (groups, groups_x) = linear_groups(c * n);
+        let uniform = self.style_uniform(target, position, features, 0, groups_x, 0.0);
+        self.weigh_columns.dispatch(
+            context,
+            encoder,
+            &[
+                (PARAMS, &uniform),
+                (FIRST, &features.buffer),
+                (SECOND, &weights),
+                (RESULT, &weighted),
+            ],
+            groups,
+        )?;
+        Ok(weighted)
     }
 }
 

@@ -171,7 +171,7 @@ impl GpuVgg {
         bias: &wgpu::Buffer,
         y: &GpuMap,
         relu: bool,
-    ) {
+    ) -> Result<(), GpuError> {
         let (kernel, slice_pixels, groups) = if x.pixels() < TILE * TILE {
             let slice_pixels = x.pixels().next_power_of_two();
             let channels_per_group = WORKGROUP / slice_pixels * SMALL_OUT;
@@ -205,7 +205,7 @@ impl GpuVgg {
                 (RESULT, &y.buffer),
             ],
             groups,
-        );
+        )
     }
 
     /// Records an element-wise kernel over `count` elements.
@@ -217,7 +217,7 @@ impl GpuVgg {
         count: usize,
         first: &wgpu::Buffer,
         result: &wgpu::Buffer,
-    ) {
+    ) -> Result<(), GpuError> {
         let (groups, groups_x) = linear_groups(count);
         let uniform = params(
             context,
@@ -232,7 +232,7 @@ impl GpuVgg {
             encoder,
             &[(PARAMS, &uniform), (FIRST, first), (RESULT, result)],
             groups,
-        );
+        )
     }
 
     /// Records a max-pool kernel (forward or backward) over `x`'s pooled grid.
@@ -245,7 +245,7 @@ impl GpuVgg {
         x: &GpuMap,
         second: Option<&wgpu::Buffer>,
         result: &wgpu::Buffer,
-    ) {
+    ) -> Result<(), GpuError> {
         let uniform = params(context, x.shape_uniform());
         let groups = [
             (x.width / 2).div_ceil(8).max(1) as u32,
@@ -256,7 +256,7 @@ impl GpuVgg {
         if let Some(second) = second {
             bindings.push((SECOND, second));
         }
-        kernel.dispatch(context, encoder, &bindings, groups);
+        kernel.dispatch(context, encoder, &bindings, groups)
     }
 
     /// The forward pass of an RGB [0, 1] image (CHW) up to layer `deepest`, kept on the device.
@@ -278,7 +278,7 @@ impl GpuVgg {
             h * w,
             &input,
             &x.buffer,
-        );
+        )?;
         let mut tape = GpuTape {
             outputs: Vec::new(),
         };
@@ -292,7 +292,7 @@ impl GpuVgg {
                 &conv.bias,
                 &y,
                 true,
-            );
+            )?;
             x = if pool_after(index) {
                 let pooled = GpuMap::zeros(
                     context,
@@ -306,7 +306,7 @@ impl GpuVgg {
                     &y,
                     None,
                     &pooled.buffer,
-                );
+                )?;
                 pooled
             } else {
                 y.clone()
@@ -348,7 +348,7 @@ impl GpuVgg {
             n,
             &grad_x.buffer,
             &rgb.buffer,
-        );
+        )?;
         Ok(FeatureMap {
             channels: 3,
             height: rgb.height,
@@ -381,7 +381,7 @@ impl GpuVgg {
                 y.len(),
                 direct,
                 &g.buffer,
-            );
+            )?;
         }
         self.record_linear(
             context,
@@ -390,7 +390,7 @@ impl GpuVgg {
             y.len(),
             &y.buffer,
             &g.buffer,
-        );
+        )?;
         Ok(g)
     }
 
@@ -406,7 +406,7 @@ impl GpuVgg {
         let conv = &self.convolutions[index];
         let shape = [conv.in_channels, g.height, g.width];
         let dx = GpuMap::zeros(context, "vgg grad input", shape)?;
-        self.record_conv(context, encoder, g, &conv.flipped, &conv.bias, &dx, false);
+        self.record_conv(context, encoder, g, &conv.flipped, &conv.bias, &dx, false)?;
         Ok(dx)
     }
 
@@ -429,7 +429,7 @@ impl GpuVgg {
             before,
             Some(&dx.buffer),
             &routed.buffer,
-        );
+        )?;
         Ok(routed)
     }
 
