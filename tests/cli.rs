@@ -625,6 +625,10 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
         (
+            vec!["--loss", "gram", "--orientation", "constant:1,0,0"],
+            "--orientation needs the neural-neighbour loss",
+        ),
+        (
             vec!["--style-scale", "0"],
             "style_scale must be > 0 and at most 16, got 0",
         ),

@@ -70,32 +70,42 @@ impl FromStr for OrientationSpec {
         match kind {
             "constant" => Ok(Self::Constant(vector()?)),
             "around" => Ok(Self::Around(vector()?)),
-            "curl" => match numbers()?.as_slice() {
-                [scale] if CURL_SCALES.contains(scale) => Ok(Self::Curl {
-                    scale: *scale,
-                    seed: 0,
-                }),
-                [scale, seed]
-                    if CURL_SCALES.contains(scale) && *seed >= 0.0 && seed.fract() == 0.0 =>
-                {
-                    Ok(Self::Curl {
-                        scale: *scale,
-                        seed: *seed as u64,
-                    })
-                }
-                _ => Err(format!(
-                    "{text:?}: expected curl:SCALE[,SEED] with SCALE between {} and {} (the \
-                     noise's features across, in bounding radii) and a whole SEED",
-                    CURL_SCALES.start(),
-                    CURL_SCALES.end()
-                )),
-            },
+            "curl" => curl_spec(text, rest),
             "attribute" if !rest.trim().is_empty() => Ok(Self::Attribute(rest.trim().into())),
             _ => Err(format!(
                 "{text:?}: expected constant:X,Y,Z, around:X,Y,Z, curl:SCALE[,SEED] or attribute:NAME"
             )),
         }
     }
+}
+
+/// `curl:SCALE[,SEED]` from its `rest` after the colon (`text` the whole spec, for errors): the
+/// seed is read as a whole 64-bit number, so that every seed is its own noise.
+fn curl_spec(text: &str, rest: &str) -> std::result::Result<OrientationSpec, String> {
+    let expected = || {
+        format!(
+            "{text:?}: expected curl:SCALE[,SEED] with SCALE between {} and {} (the noise's \
+             features across, in bounding radii) and a whole SEED from 0 to {}",
+            CURL_SCALES.start(),
+            CURL_SCALES.end(),
+            u64::MAX
+        )
+    };
+    let (scale, seed) = match rest.split_once(',') {
+        Some((scale, seed)) => (scale, Some(seed)),
+        None => (rest, None),
+    };
+    let scale = scale
+        .trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|s| CURL_SCALES.contains(s))
+        .ok_or_else(expected)?;
+    let seed = match seed {
+        Some(seed) => seed.trim().parse::<u64>().map_err(|_| expected())?,
+        None => 0,
+    };
+    Ok(OrientationSpec::Curl { scale, seed })
 }
 
 /// The curl noise's feature sizes that `curl:SCALE` may ask for, in bounding radii: finer
@@ -117,7 +127,27 @@ fn balanced(v: Vec3) -> Vec3 {
 
 /// The orientation field of `spec` on `mesh`: unit tangent vectors, zero where it vanishes.
 pub fn orientation_field(mesh: &Mesh, spec: &OrientationSpec) -> Result<Vec<Vec3>> {
-    orientation_field_advected(mesh, spec, &mesh.positions)
+    orientation_field_advected(mesh, spec, RestFrame::of(&mesh.positions))
+}
+
+/// Where a frame's vertices were in the first frame of its shot, and the radius that sizes
+/// curl noise: the first frame's bounding radius, the same for every frame, so that the
+/// noise keeps its scale when the carried rest positions change extent.
+#[derive(Clone, Copy, Debug)]
+pub struct RestFrame<'a> {
+    pub positions: &'a [Vec3],
+    pub radius: f32,
+}
+
+impl<'a> RestFrame<'a> {
+    /// `positions` at rest, sized by their own bounding radius (a single mesh, or a shot's
+    /// first frame).
+    pub fn of(positions: &'a [Vec3]) -> Self {
+        Self {
+            positions,
+            radius: crate::camera::bounding_sphere(positions).1,
+        }
+    }
 }
 
 /// [`orientation_field`] on a frame of a sequence, with curl noise carried along by the motion
@@ -128,13 +158,13 @@ pub fn orientation_field(mesh: &Mesh, spec: &OrientationSpec) -> Result<Vec<Vec3
 pub fn orientation_field_advected(
     mesh: &Mesh,
     spec: &OrientationSpec,
-    rest: &[Vec3],
+    rest: RestFrame,
 ) -> Result<Vec<Vec3>> {
-    if rest.len() != mesh.positions.len() {
+    if rest.positions.len() != mesh.positions.len() {
         return Err(GeomError::LengthMismatch {
             what: "rest positions of an orientation field".into(),
             expected: mesh.positions.len(),
-            actual: rest.len(),
+            actual: rest.positions.len(),
         });
     }
     let raw = raw_field(mesh, spec, rest)?;
@@ -158,33 +188,23 @@ pub fn tangent_direction(f: Vec3, n: Vec3) -> Vec3 {
     }
 }
 
-fn raw_field(mesh: &Mesh, spec: &OrientationSpec, rest: &[Vec3]) -> Result<Vec<Vec3>> {
+fn raw_field(mesh: &Mesh, spec: &OrientationSpec, rest: RestFrame) -> Result<Vec<Vec3>> {
     let n = mesh.positions.len();
-    let (centre, _) = bounding_sphere(&mesh.positions);
     Ok(match spec {
         OrientationSpec::Constant(d) => vec![*d; n],
-        OrientationSpec::Around(axis) => mesh
-            .positions
-            .iter()
-            .map(|p| axis.normalize().cross(*p - centre))
-            .collect(),
+        OrientationSpec::Around(axis) => {
+            let (centre, _) = crate::camera::bounding_sphere(&mesh.positions);
+            mesh.positions
+                .iter()
+                .map(|p| axis.normalize().cross(*p - centre))
+                .collect()
+        }
         OrientationSpec::Curl { scale, seed } => {
-            let noise = CurlNoise::new(*seed, scale * bounding_sphere(rest).1);
-            rest.iter().map(|p| noise.at(*p)).collect()
+            let noise = CurlNoise::new(*seed, scale * rest.radius.max(f32::MIN_POSITIVE));
+            rest.positions.iter().map(|p| noise.at(*p)).collect()
         }
         OrientationSpec::Attribute(name) => attribute_vectors(mesh, name)?,
     })
-}
-
-/// The bounding box's centre and the largest distance of a vertex from it.
-fn bounding_sphere(positions: &[Vec3]) -> (Vec3, f32) {
-    let (lo, hi) = crate::measure::bounding_box(positions).unwrap_or((Vec3::ZERO, Vec3::ZERO));
-    let centre = 0.5 * (lo + hi);
-    let radius = positions
-        .iter()
-        .map(|p| p.distance(centre))
-        .fold(0.0f32, f32::max);
-    (centre, radius.max(f32::MIN_POSITIVE))
 }
 
 /// The per-vertex vectors of attributes `NAME_x`, `NAME_y`, `NAME_z`; an error naming the

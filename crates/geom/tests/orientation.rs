@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 use meshstyle_geom::normals::vertex_normals;
-use meshstyle_geom::orientation::{CurlNoise, OrientationSpec, orientation_field};
+use meshstyle_geom::orientation::{CurlNoise, OrientationSpec, RestFrame, orientation_field};
 use meshstyle_geom::shapes;
 
 fn spec(text: &str) -> OrientationSpec {
@@ -192,6 +192,8 @@ fn bad_specs_are_errors_that_say_what_is_expected() {
         ("curl:-1", "SCALE between 0.001 and 1000"),
         ("curl:1e-30", "SCALE between 0.001 and 1000"),
         ("curl:1,2.5", "whole SEED"),
+        ("curl:1,-1", "whole SEED"),
+        ("curl:1,2,3", "whole SEED"),
         ("attribute:", "expected constant"),
     ] {
         let error = text.parse::<OrientationSpec>().unwrap_err();
@@ -225,7 +227,8 @@ fn advected_curl_noise_moves_with_the_surface() {
     }
     let curl = spec("curl:0.5,2");
     let at_rest = orientation_field(&still, &curl).unwrap();
-    let carried = orientation_field_advected(&moved, &curl, &still.positions).unwrap();
+    let carried =
+        orientation_field_advected(&moved, &curl, RestFrame::of(&still.positions)).unwrap();
     let largest_difference = |a: &[Vec3], b: &[Vec3]| {
         a.iter()
             .zip(b)
@@ -242,6 +245,37 @@ fn advected_curl_noise_moves_with_the_surface() {
         largest_difference(&fixed, &at_rest) > 0.5,
         "a world-fixed noise differs where the surface moved to"
     );
-    let error = orientation_field_advected(&moved, &curl, &still.positions[1..]).unwrap_err();
+    let error = orientation_field_advected(&moved, &curl, RestFrame::of(&still.positions[1..]))
+        .unwrap_err();
     assert!(error.to_string().contains("rest positions"), "{error}");
+}
+
+/// A shot's curl noise keeps the first frame's scale: where the carried rest positions reach
+/// further (one vertex carried far out), the field elsewhere stays as it was.
+#[test]
+fn curl_noise_keeps_the_first_frames_scale() {
+    use meshstyle_geom::orientation::orientation_field_advected;
+    let sphere = shapes::icosphere(3);
+    let curl = spec("curl:0.5,2");
+    let first = RestFrame::of(&sphere.positions);
+    let at_rest = orientation_field_advected(&sphere, &curl, first).unwrap();
+    let mut carried = sphere.positions.clone();
+    carried[0] *= 3.0;
+    let later = RestFrame {
+        positions: &carried,
+        radius: first.radius,
+    };
+    let field = orientation_field_advected(&sphere, &curl, later).unwrap();
+    assert_eq!(field[1..], at_rest[1..], "the other vertices' directions");
+    assert_ne!(field[0], at_rest[0], "the carried vertex samples elsewhere");
+}
+
+/// Every 64-bit seed is its own noise: 2²⁴ and 2²⁴ + 1 (one float apart) differ.
+#[test]
+fn curl_seeds_are_whole_64_bit_numbers() {
+    let sphere = shapes::icosphere(2);
+    let field = |text: &str| orientation_field(&sphere, &spec(text)).unwrap();
+    assert_ne!(field("curl:0.5,16777216"), field("curl:0.5,16777217"));
+    let largest = format!("curl:0.5,{}", u64::MAX);
+    assert_eq!(spec(&largest).to_string(), largest);
 }

@@ -160,3 +160,21 @@ fn gpu_nearest_neighbours_match_the_cpu_search() {
         assert!((g - c).abs() <= 1e-4 * c.abs().max(1.0), "{g} vs {c}");
     }
 }
+
+/// A search over more render columns than one axis of workgroups can cover (64 rows each) is
+/// refused with the limit's name, instead of wgpu's panic.
+#[test]
+fn a_search_past_the_workgroup_limit_is_an_error() {
+    let gpu = GpuStyle::new(context(), &VggWeights::embedded()).unwrap();
+    let limit = gpu.context.limits.max_compute_workgroups_per_dimension as usize;
+    let n = 64 * limit + 1;
+    let error = gpu
+        .nearest_neighbours(&vec![1.0; n], n, &[1.0], 1)
+        .unwrap_err();
+    let message = error.to_string();
+    assert!(
+        message.contains("max_compute_workgroups_per_dimension")
+            && message.contains(&format!("needs {} workgroups", limit + 1)),
+        "{message}"
+    );
+}

@@ -36,7 +36,7 @@ use meshstyle_geom::mask::{from_mesh, from_text_file};
 use meshstyle_geom::measure::{
     closed_volume, coordinate_spacing_share, enclosed_volume, surface_area,
 };
-use meshstyle_geom::orientation::{OrientationSpec, orientation_field_advected};
+use meshstyle_geom::orientation::{OrientationSpec, RestFrame, orientation_field_advected};
 use meshstyle_geom::topology::{connected_components, opposite_across_edges};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
@@ -679,18 +679,18 @@ fn refinement_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<Re
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were
 /// interpolated onto its vertices), if any.
 /// On a sequence's frame, `rest` gives where its vertices were in the first frame, which curl
-/// noise is sampled at so that it moves with the surface.
+/// noise is sampled at so that it moves with the surface, and the first frame's radius.
 fn orientation_of(
     options: &Options,
     mesh: &Mesh,
-    rest: Option<&[Vec3]>,
+    rest: Option<RestFrame>,
 ) -> Result<Option<Vec<Vec3>>> {
     options
         .orientation
         .as_ref()
         .map(|spec| {
-            let field = orientation_field_advected(mesh, spec, rest.unwrap_or(&mesh.positions))
-                .context("--orientation")?;
+            let rest = rest.unwrap_or_else(|| RestFrame::of(&mesh.positions));
+            let field = orientation_field_advected(mesh, spec, rest).context("--orientation")?;
             if field.iter().all(|d| *d == Vec3::ZERO) {
                 bail!(
                     "--orientation {spec}: the field has no direction along the surface at any \

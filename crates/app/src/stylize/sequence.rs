@@ -18,7 +18,7 @@ use meshstyle_geom::io::{
     write_mesh,
 };
 use meshstyle_geom::measure::{closed_volume, enclosed_volume};
-use meshstyle_geom::orientation::{OrientationSpec, attribute_vectors};
+use meshstyle_geom::orientation::{OrientationSpec, RestFrame, attribute_vectors};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
 use meshstyle_geom::weld::Welding;
@@ -399,6 +399,16 @@ impl Loaded {
             loaded.rest = rest_positions(&loaded, options)?;
         }
         Ok(loaded)
+    }
+
+    /// Frame t's rest positions for curl noise, sized by the first frame's bounding radius
+    /// (the same for the whole shot); `None` without them.
+    fn rest_frame(&self, t: usize) -> Option<RestFrame<'_>> {
+        let first = self.rest.first()?;
+        Some(RestFrame {
+            positions: self.rest.get(t)?,
+            radius: RestFrame::of(first).radius,
+        })
     }
 
     /// Frame t refined as the config asks, with its user mask.
@@ -1214,7 +1224,7 @@ fn stylize_frame(
     let previous = previous_frame(&options.out, loaded, frame)?;
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(r, _)| &r.mesh));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
-    let orientation = orientation_of(options, refined, loaded.rest.get(t).map(Vec::as_slice))
+    let orientation = orientation_of(options, refined, loaded.rest_frame(t))
         .with_context(|| loaded.frames[t].name.clone())?;
     let coherency = match &previous {
         Some((before, stylized)) => {
