@@ -178,3 +178,55 @@ fn a_search_past_the_workgroup_limit_is_an_error() {
         "{message}"
     );
 }
+
+/// Style inputs and renders a target cannot be built or measured from are errors naming the
+/// problem on both backends (the CPU indexed past the end, the GPU dispatched garbage).
+#[test]
+fn unusable_style_inputs_are_errors_on_both_backends() {
+    let weights = VggWeights::embedded();
+    let gpu = GpuStyle::new(context(), &weights).unwrap();
+    let cpu = CpuStyle::new(&weights);
+    let image = noise_image(16, 16, 1);
+    let two_channels = FeatureMap::zeros(2, 16, 16);
+    let nn = LossKind::NeuralNeighbour;
+    let cases: [(&[usize], Vec<FeatureMap>, &[usize], &str); 6] = [
+        (&[0], vec![], &[], "0 style images in 0 rotation groups"),
+        (&[], vec![image.clone()], &[0], "no VGG16 layers"),
+        (&[10], vec![image.clone()], &[0], "past VGG16's 10 layers"),
+        (
+            &[0],
+            vec![image.clone(), image.clone()],
+            &[0, 2],
+            "rotation group 1 has no style image",
+        ),
+        (&[0], vec![two_channels], &[0], "it takes RGB"),
+        (
+            &[7],
+            vec![noise_image(4, 4, 2)],
+            &[0],
+            "style image 0 is 4×4 px: relu4_1 needs at least 8×8",
+        ),
+    ];
+    for (layers, images, groups, expected) in &cases {
+        let subsample = Subsample::default();
+        let cpu_error = cpu
+            .target(nn, layers, images, groups, subsample)
+            .unwrap_err();
+        let gpu_error = gpu
+            .target(nn, layers, images, groups, subsample)
+            .err()
+            .unwrap();
+        for error in [cpu_error.to_string(), gpu_error.to_string()] {
+            assert!(error.contains(expected), "{error}");
+        }
+    }
+    let small = noise_image(6, 6, 3);
+    let expected = "the render is 6×6 px: relu4_1 needs at least 8×8";
+    let cpu_target = cpu.target(nn, &[7], &[image.clone()], &[0], Subsample::default());
+    let cpu_error = cpu.loss(&cpu_target.unwrap(), &small, None, 0).unwrap_err();
+    let gpu_target = gpu.target(nn, &[7], &[image], &[0], Subsample::default());
+    let gpu_error = gpu.loss_value(&gpu_target.ok().unwrap(), &small, None, 0);
+    for error in [cpu_error.to_string(), gpu_error.unwrap_err().to_string()] {
+        assert!(error.contains(expected), "{error}");
+    }
+}

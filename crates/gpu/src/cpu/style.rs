@@ -12,8 +12,8 @@ use crate::cpu::lanes::{LANES, has_avx2};
 use crate::cpu::vgg::{self, CpuVgg};
 use crate::style::{
     COSINE_EPS, LayerTarget, LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget,
-    Subsample, gram_difference, gram_pixel_weights, gram_weight_total, neighbour_loss,
-    render_columns,
+    Subsample, check_style_inputs, gram_difference, gram_pixel_weights, gram_weight_total,
+    neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -416,6 +416,7 @@ impl StyleBackend for CpuStyle {
         groups: &[usize],
         subsample: Subsample,
     ) -> Result<StyleTarget, GpuError> {
+        check_style_inputs(layers, images, groups)?;
         Ok(style_target(
             &self.net, kind, layers, images, groups, subsample,
         ))
@@ -428,7 +429,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
-        target.check_weights(rgb, pixel_weights)?;
+        target.check_render(rgb, pixel_weights)?;
         Ok(style_loss(&self.net, target, rgb, pixel_weights, seed))
     }
 
@@ -439,7 +440,7 @@ impl StyleBackend for CpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<LossValue, GpuError> {
-        target.check_weights(rgb, pixel_weights)?;
+        target.check_render(rgb, pixel_weights)?;
         Ok(style_value(&self.net, target, rgb, pixel_weights, seed))
     }
 

@@ -296,13 +296,15 @@ impl StyleTarget {
         self.layers.first().map_or(0, |l| l.groups.len())
     }
 
-    /// Checks that `weights` fit a render `rgb` against this target: one plane per rotation
-    /// group (or one for all), of the render's size.
-    pub fn check_weights(
+    /// Checks that a render `rgb` and its `weights` fit this target: an RGB image large
+    /// enough for the deepest layer ([`check_rgb`]), and one weight plane per rotation group
+    /// (or one for all), of the render's size.
+    pub fn check_render(
         &self,
         rgb: &FeatureMap,
         weights: Option<&PixelWeights>,
     ) -> Result<(), crate::GpuError> {
+        check_rgb(rgb, self.deepest(), "the render")?;
         let Some(w) = weights else { return Ok(()) };
         if w.groups != self.groups() || (w.height, w.width) != (rgb.height, rgb.width) {
             return Err(crate::GpuError::Mismatch(format!(
@@ -323,6 +325,69 @@ impl StyleTarget {
     pub fn deepest(&self) -> usize {
         self.layers.iter().map(|l| l.layer).max().unwrap_or(0)
     }
+}
+
+/// Refuses style inputs a target cannot be built from: no layers or one past relu4_3, no
+/// images, a group per image missing, a rotation group with no image (groups are numbered 0 to
+/// K − 1), or an image [`check_rgb`] refuses.
+pub fn check_style_inputs(
+    layers: &[usize],
+    images: &[FeatureMap],
+    groups: &[usize],
+) -> Result<(), crate::GpuError> {
+    let mismatch = |message: String| Err(crate::GpuError::Mismatch(message));
+    if layers.is_empty() {
+        return mismatch("the style loss has no VGG16 layers".into());
+    }
+    if let Some(&layer) = layers.iter().find(|&&l| l >= LAYERS.len()) {
+        return mismatch(format!(
+            "layer position {layer} is past VGG16's {} layers",
+            LAYERS.len()
+        ));
+    }
+    if images.is_empty() || groups.len() != images.len() {
+        return mismatch(format!(
+            "{} style images in {} rotation groups: it takes at least one image, each with \
+             its group",
+            images.len(),
+            groups.len()
+        ));
+    }
+    let count = groups.iter().max().map_or(0, |g| g + 1);
+    if let Some(empty) = (0..count).find(|g| !groups.contains(g)) {
+        return mismatch(format!(
+            "rotation group {empty} has no style image (groups are numbered 0 to K − 1)"
+        ));
+    }
+    let deepest = layers.iter().copied().max().unwrap_or(0);
+    for (i, image) in images.iter().enumerate() {
+        check_rgb(image, deepest, &format!("style image {i}"))?;
+    }
+    Ok(())
+}
+
+/// Refuses an image VGG16 cannot take to layer `deepest` (`what` names it): not three
+/// channels of `height × width` values, or smaller than one pixel after the pools before
+/// `deepest`.
+pub fn check_rgb(image: &FeatureMap, deepest: usize, what: &str) -> Result<(), crate::GpuError> {
+    let side = 1usize << (0..deepest).filter(|&i| crate::vgg::pool_after(i)).count();
+    if image.channels != 3 || image.data.len() != 3 * image.pixels() {
+        return Err(crate::GpuError::Mismatch(format!(
+            "{what} has {} channels and {} values for {}×{} pixels: it takes RGB (3 values a \
+             pixel)",
+            image.channels,
+            image.data.len(),
+            image.width,
+            image.height
+        )));
+    }
+    if image.height < side || image.width < side {
+        return Err(crate::GpuError::Mismatch(format!(
+            "{what} is {}×{} px: {} needs at least {side}×{side}",
+            image.width, image.height, LAYERS[deepest]
+        )));
+    }
+    Ok(())
 }
 
 /// One layer's target over the union of the style images' `maps`: the union's mean μ, and

@@ -15,8 +15,8 @@ use super::uniforms::{ProductUniform, StyleUniform};
 use super::vgg::{GpuMap, GpuTape, GpuVgg};
 use crate::context::{GpuContext, GpuError};
 use crate::style::{
-    LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, gram_difference,
-    gram_pixel_weights, gram_weight_total, neighbour_loss, render_columns,
+    LossKind, LossValue, PixelWeights, StyleBackend, StyleTarget, Subsample, check_style_inputs,
+    gram_difference, gram_pixel_weights, gram_weight_total, neighbour_loss, render_columns,
 };
 use crate::vgg::{FeatureMap, VggWeights};
 
@@ -516,6 +516,7 @@ impl StyleBackend for GpuStyle {
         groups: &[usize],
         subsample: Subsample,
     ) -> Result<GpuTarget, GpuError> {
+        check_style_inputs(layers, images, groups)?;
         let features = images
             .iter()
             .map(|image| self.vgg.features(&self.context, image, layers))
@@ -545,7 +546,7 @@ impl StyleBackend for GpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<(LossValue, FeatureMap), GpuError> {
-        target.target.check_weights(rgb, pixel_weights)?;
+        target.target.check_render(rgb, pixel_weights)?;
         let tape = self
             .vgg
             .forward(&self.context, rgb, target.target.deepest())?;
@@ -561,7 +562,7 @@ impl StyleBackend for GpuStyle {
         pixel_weights: Option<&PixelWeights>,
         seed: u64,
     ) -> Result<LossValue, GpuError> {
-        target.target.check_weights(rgb, pixel_weights)?;
+        target.target.check_render(rgb, pixel_weights)?;
         let tape = self
             .vgg
             .forward(&self.context, rgb, target.target.deepest())?;
