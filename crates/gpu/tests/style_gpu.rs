@@ -189,7 +189,9 @@ fn unusable_style_inputs_are_errors_on_both_backends() {
     let image = noise_image(16, 16, 1);
     let two_channels = FeatureMap::zeros(2, 16, 16);
     let nn = LossKind::NeuralNeighbour;
-    let cases: [(&[usize], Vec<FeatureMap>, &[usize], &str); 6] = [
+    // (layers, images, groups, the error)
+    type Case<'a> = (&'a [usize], Vec<FeatureMap>, &'a [usize], &'a str);
+    let cases: [Case; 6] = [
         (&[0], vec![], &[], "0 style images in 0 rotation groups"),
         (&[], vec![image.clone()], &[0], "no VGG16 layers"),
         (&[10], vec![image.clone()], &[0], "past VGG16's 10 layers"),
@@ -222,7 +224,13 @@ fn unusable_style_inputs_are_errors_on_both_backends() {
     }
     let small = noise_image(6, 6, 3);
     let expected = "the render is 6×6 px: relu4_1 needs at least 8×8";
-    let cpu_target = cpu.target(nn, &[7], &[image.clone()], &[0], Subsample::default());
+    let cpu_target = cpu.target(
+        nn,
+        &[7],
+        std::slice::from_ref(&image),
+        &[0],
+        Subsample::default(),
+    );
     let cpu_error = cpu.loss(&cpu_target.unwrap(), &small, None, 0).unwrap_err();
     let gpu_target = gpu.target(nn, &[7], &[image], &[0], Subsample::default());
     let gpu_error = gpu.loss_value(&gpu_target.ok().unwrap(), &small, None, 0);
