@@ -260,8 +260,7 @@ fn weighted_rotation_groups_at_an_odd_size_match_central_differences() {
     check_pixel_derivatives(&weights, &target, &image, Some(&pixel_weights), 3e-3);
 }
 
-/// With one group, weights of 1 give the plain loss and weights of 3 three times it; normalising
-/// over groups gives 1 everywhere.
+/// With one group, weights of 1 give the plain loss and weights of 3 three times it.
 #[test]
 fn uniform_pixel_weights_give_the_plain_loss() {
     let weights = CpuVgg::new(&VggWeights::embedded());
@@ -280,8 +279,10 @@ fn uniform_pixel_weights_give_the_plain_loss() {
         width: 16,
         data: vec![3.0; 256],
     };
-    let ones = threes.normalised();
-    assert!(ones.data.iter().all(|&w| w == 1.0));
+    let ones = PixelWeights {
+        data: vec![1.0; 256],
+        ..threes.clone()
+    };
     let plain = style_loss(&weights, &target, &image, None, 0);
     let weighted = style_loss(&weights, &target, &image, Some(&ones), 0);
     assert!((plain.0.total - weighted.0.total).abs() < 1e-6 * plain.0.total);

@@ -47,12 +47,14 @@ impl OrientationGuide {
     pub fn weights(&self, screen: &[Vec2], coverage: Option<&[bool]>, size: u32) -> PixelWeights {
         let (k, n) = (self.rotations, screen.len());
         let mut data = vec![0.0; k * n];
+        let mut pixel = vec![0.0; k];
         for (i, s) in screen.iter().enumerate() {
             if coverage.is_some_and(|c| !c[i]) {
                 continue;
             }
-            for (group, w) in self.pixel(*s).into_iter().enumerate() {
-                data[group * n + i] = w;
+            self.pixel(*s, &mut pixel);
+            for (group, w) in pixel.iter().enumerate() {
+                data[group * n + i] = *w;
             }
         }
         PixelWeights {
@@ -63,29 +65,30 @@ impl OrientationGuide {
         }
     }
 
-    /// The normalised weights of one pixel with projected field `s` (y down).
-    fn pixel(&self, s: Vec2) -> Vec<f32> {
+    /// The normalised weights of one pixel with projected field `s` (y down), one per group
+    /// into `weights`.
+    fn pixel(&self, s: Vec2, weights: &mut [f32]) {
         let k = self.rotations;
         let uniform = 1.0 / k as f32;
         let preference = (s.length() / FULL_PREFERENCE_LENGTH).min(1.0);
         if preference <= 0.0 {
-            return vec![uniform; k];
+            weights.fill(uniform);
+            return;
         }
         let phi = (-s.y).atan2(s.x);
-        let raw: Vec<f32> = (0..k)
-            .map(|j| {
-                let theta = std::f32::consts::TAU * j as f32 / k as f32;
-                (phi - theta).cos().max(0.0).powf(self.sharpness)
-            })
-            .collect();
-        let total: f32 = raw.iter().sum();
+        for (j, w) in weights.iter_mut().enumerate() {
+            let theta = std::f32::consts::TAU * j as f32 / k as f32;
+            *w = (phi - theta).cos().max(0.0).powf(self.sharpness);
+        }
+        let total: f32 = weights.iter().sum();
         if total <= 1e-6 {
             // No rotation within 90° of the field (K ≤ 2): none is preferred.
-            return vec![uniform; k];
+            weights.fill(uniform);
+            return;
         }
-        raw.iter()
-            .map(|w| preference * w / total + (1.0 - preference) * uniform)
-            .collect()
+        for w in weights.iter_mut() {
+            *w = preference * *w / total + (1.0 - preference) * uniform;
+        }
     }
 }
 

@@ -110,8 +110,8 @@ pub fn rotate90(map: &FeatureMap, k: usize) -> FeatureMap {
 
 /// Per-pixel weights over K rotation groups: the loss of render pixel i is
 /// Σ_k w_ik · (1 − cos(F̃_i, S̃_{k, j*_k(i)})), each group searched on its own, and the layer's
-/// loss their mean over the pixels. The orientation stage of Sec. 3.3 supplies weights
-/// normalised over k ([`PixelWeights::normalised`]); with one group they weigh pixels, e.g. a
+/// loss their mean over the pixels. The orientation stage of Sec. 3.3 supplies weights that
+/// sum to 1 over k at each pixel it covers; with one group they weigh pixels, e.g. a
 /// coverage mask that leaves the background out of the loss. The Gram loss has no matches to
 /// steer: it weighs pixel i by Σ_k w_ik ([`gram_pixel_weights`]).
 #[derive(Clone, Debug, PartialEq)]
@@ -124,26 +124,6 @@ pub struct PixelWeights {
 }
 
 impl PixelWeights {
-    /// The weights normalised over the groups per pixel; a pixel whose weights are all zero
-    /// weighs the groups equally.
-    pub fn normalised(&self) -> Self {
-        let n = self.height * self.width;
-        let mut out = self.clone();
-        for i in 0..n {
-            let total: f32 = (0..self.groups)
-                .map(|k| self.data[k * n + i].max(0.0))
-                .sum();
-            for k in 0..self.groups {
-                out.data[k * n + i] = if total > 0.0 {
-                    self.data[k * n + i].max(0.0) / total
-                } else {
-                    1.0 / self.groups as f32
-                };
-            }
-        }
-        out
-    }
-
     /// The weights on a layer's grid: halved (2×2 box mean, floor, as VGG's max-pool) for each
     /// pool before `layer`.
     pub fn at_layer(&self, layer: usize) -> Self {
