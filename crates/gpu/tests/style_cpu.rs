@@ -357,3 +357,26 @@ fn rotations_follow_numpy_rot90() {
     assert_eq!(rotate90(&map, 3).data, vec![4.0, 1.0, 5.0, 2.0, 6.0, 3.0]);
     assert_eq!(rotate90(&rotate90(&map, 1), 3), map);
 }
+
+/// `max_style_columns` bounds the columns of all rotation groups together: three groups of 100
+/// under a budget of 200 keep 66 each (each share rounded up would keep 201).
+#[test]
+fn the_style_column_budget_holds_across_rotation_groups() {
+    let features: Vec<Vec<FeatureMap>> = (0..3)
+        .map(|i| vec![random_map(4, 10, 10, 40 + i)])
+        .collect();
+    let subsample = Subsample {
+        max_style_columns: Some(200),
+        ..Subsample::default()
+    };
+    let target = StyleTarget::new(
+        LossKind::NeuralNeighbour,
+        &[0],
+        &features,
+        &[0, 1, 2],
+        subsample,
+    );
+    let layer = &target.layers[0];
+    assert_eq!(layer.columns, 198);
+    assert_eq!(layer.groups, [0..66, 66..132, 132..198]);
+}

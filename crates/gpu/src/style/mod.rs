@@ -32,7 +32,8 @@ pub enum LossKind {
 /// Seeded subsampling of feature columns, for large images.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Subsample {
-    /// Keep at most this many style columns per layer (the union over all style images).
+    /// Keep at most this many style columns per layer (the union over all style images; each
+    /// rotation group its share, and at least one).
     pub max_style_columns: Option<usize>,
     /// Evaluate the loss on at most this many render columns per layer.
     pub max_render_columns: Option<usize>,
@@ -397,16 +398,12 @@ fn layer_target(
         };
     }
     let total: usize = maps.iter().map(|m| m.pixels()).sum();
-    // Columns kept per group, subsampled in proportion to the group's size.
-    let fraction = subsample
-        .max_style_columns
-        .map_or(1.0, |m| (m as f64 / total as f64).min(1.0));
     let mut normalised_columns: Vec<Vec<f32>> = Vec::new();
     let mut ranges = Vec::with_capacity(group_count);
     for group in 0..group_count {
         let start = normalised_columns.len();
         let columns = group_columns(maps, groups, group);
-        let keep = ((columns.len() as f64 * fraction).round() as usize).max(1);
+        let keep = kept_columns(columns.len(), total, subsample.max_style_columns);
         let seed = subsample.seed ^ (stream << 32) ^ group as u64;
         for index in subsample_indices(columns.len(), Some(keep), seed) {
             let (image, j) = columns[index];
@@ -429,6 +426,18 @@ fn layer_target(
         columns,
         groups: ranges,
         gram: Vec::new(),
+    }
+}
+
+/// How many of a group's `columns` (of `total` in all groups) to keep under a budget of
+/// `most`: the group's share, rounded down, and at least one, so that the groups together keep
+/// at most `most` (unless there are more groups than that).
+fn kept_columns(columns: usize, total: usize, most: Option<usize>) -> usize {
+    match most {
+        Some(most) if most < total => {
+            ((columns as u128 * most as u128 / total as u128) as usize).max(1)
+        }
+        _ => columns,
     }
 }
 

@@ -147,9 +147,9 @@ mod tests {
     use super::*;
     use crate::wgpu_backend::shaders::*;
 
-    /// The size and member count naga lays out for WGSL struct `name` in `sources` (joined
+    /// The size and member offsets naga lays out for WGSL struct `name` in `sources` (joined
     /// as the kernels join them).
-    fn wgsl_layout(sources: &[&str], name: &str) -> (usize, usize) {
+    fn wgsl_layout(sources: &[&str], name: &str) -> (usize, Vec<usize>) {
         let module = naga::front::wgsl::parse_str(&sources.join("\n")).expect("WGSL parses");
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).expect("WGSL lays out");
@@ -161,48 +161,64 @@ mod tests {
         let naga::TypeInner::Struct { members, .. } = &ty.inner else {
             panic!("{name} is not a struct");
         };
-        (layouter[handle].size as usize, members.len())
+        let offsets = members.iter().map(|m| m.offset as usize).collect();
+        (layouter[handle].size as usize, offsets)
     }
 
-    /// Each Rust struct has the byte size of its WGSL struct, and one field per member.
+    /// The size and field offsets of a Rust struct, fields in declaration order.
+    macro_rules! rust_layout {
+        ($ty:ty; $($field:ident),+) => {
+            (size_of::<$ty>(), vec![$(std::mem::offset_of!($ty, $field)),+])
+        };
+    }
+
+    /// Each Rust struct has the byte size of its WGSL struct, and its fields lie at the WGSL
+    /// members' offsets, one to one.
     #[test]
     fn every_uniform_struct_matches_its_wgsl_struct() {
         let backward = [COMMON, ANTIALIAS_PAIRS, ATOMICS_EXCHANGE, RENDER_BACKWARD];
         let cases = [
             (
+                "Camera",
                 wgsl_layout(&[COMMON], "Camera"),
-                size_of::<CameraUniform>(),
-                2,
+                rust_layout!(CameraUniform; view_projection, size),
             ),
             (
+                "Uniforms",
                 wgsl_layout(&[RASTERIZE], "Uniforms"),
-                size_of::<RasterUniform>(),
-                1,
+                rust_layout!(RasterUniform; view_projection),
             ),
             (
+                "Shading",
                 wgsl_layout(&[COMMON, SHADE], "Shading"),
-                size_of::<ShadingUniform>(),
-                3,
+                rust_layout!(ShadingUniform; towards_camera, background, specular),
             ),
             (
+                "Backward",
                 wgsl_layout(&backward, "Backward"),
-                size_of::<BackwardUniform>(),
-                3,
+                rust_layout!(BackwardUniform; counts, towards_camera, material),
             ),
-            (wgsl_layout(&[VGG], "Params"), size_of::<VggUniform>(), 8),
             (
+                "Params (VGG)",
+                wgsl_layout(&[VGG], "Params"),
+                rust_layout!(VggUniform; channels, out_channels, height, width, relu, count,
+                    groups_x, slice_pixels),
+            ),
+            (
+                "Product",
                 wgsl_layout(&[MATMUL], "Product"),
-                size_of::<ProductUniform>(),
-                12,
+                rust_layout!(ProductUniform; m, n, k, a_row, a_col, b_row, b_col, alpha,
+                    column_start, column_end, out_row, _pad),
             ),
             (
+                "Params (style)",
                 wgsl_layout(&[STYLE], "Params"),
-                size_of::<StyleUniform>(),
-                8,
+                rust_layout!(StyleUniform; channels, rows, columns, style_columns, groups,
+                    groups_x, scale, _pad),
             ),
         ];
-        for ((wgsl_size, wgsl_members), rust_size, rust_fields) in cases {
-            assert_eq!((wgsl_size, wgsl_members), (rust_size, rust_fields));
+        for (name, wgsl, rust) in cases {
+            assert_eq!(wgsl, rust, "{name}: (size, offsets) in WGSL and in Rust");
         }
     }
 }
