@@ -21,25 +21,17 @@ pub enum GpuError {
     MissingCapability { adapter: String, missing: String },
     #[error("cannot open a device on {adapter}: {message}")]
     Device { adapter: String, message: String },
+    /// Work past one of the adapter's limits, in the limit's `unit` (bytes, px, workgroups).
     #[error(
-        "{what} needs {needed} bytes, more than the adapter's {limit} limit of {available} \
-         bytes: use smaller renders, or the CPU backend (--backend cpu)"
+        "{what} needs {needed} {unit}, more than the adapter's {limit} of {available} {unit}: \
+         use smaller renders, or the CPU backend (--backend cpu)"
     )]
     TooLarge {
         what: String,
         needed: u64,
         limit: &'static str,
         available: u64,
-    },
-    #[error(
-        "{what} needs {needed} workgroups along one axis, more than the adapter's \
-         max_compute_workgroups_per_dimension of {available}: use smaller renders, or the CPU \
-         backend (--backend cpu)"
-    )]
-    TooManyWorkgroups {
-        what: String,
-        needed: u32,
-        available: u32,
+        unit: &'static str,
     },
     #[error("GPU readback failed: {0}")]
     Readback(String),
@@ -157,6 +149,7 @@ impl GpuContext {
                 needed: bytes,
                 limit: "max_storage_buffer_binding_size",
                 available,
+                unit: "bytes",
             });
         }
         Ok(())

@@ -188,8 +188,12 @@ fn gpu_rejects_views_larger_than_the_adapter_allows() {
             &view(&mesh, 0.0, 0.0, too_big),
         )
         .unwrap_err();
+    let limit = too_big - 1;
     assert!(
-        error.to_string().contains("max_texture_dimension_2d"),
+        error.to_string().contains(&format!(
+            "a {too_big}×{too_big} view needs {too_big} px, more than the adapter's \
+             max_texture_dimension_2d of {limit} px"
+        )),
         "{error}"
     );
 }

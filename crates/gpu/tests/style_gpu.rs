@@ -174,7 +174,7 @@ fn a_search_past_the_workgroup_limit_is_an_error() {
     let message = error.to_string();
     assert!(
         message.contains("max_compute_workgroups_per_dimension")
-            && message.contains(&format!("needs {} workgroups", limit + 1)),
+            && message.contains(&format!("needs {} workgroups along one axis", limit + 1)),
         "{message}"
     );
 }

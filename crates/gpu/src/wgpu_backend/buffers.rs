@@ -188,10 +188,12 @@ impl Kernel {
     ) -> Result<(), GpuError> {
         let available = context.limits.max_compute_workgroups_per_dimension;
         if let Some(&needed) = groups.iter().find(|&&g| g > available) {
-            return Err(GpuError::TooManyWorkgroups {
-                what: format!("the {} kernel ({groups:?} workgroups)", self.label),
-                needed,
-                available,
+            return Err(GpuError::TooLarge {
+                what: format!("the {} kernel's dispatch {groups:?}", self.label),
+                needed: needed.into(),
+                limit: "max_compute_workgroups_per_dimension",
+                available: available.into(),
+                unit: "workgroups along one axis",
             });
         }
         let layout = self.pipeline.get_bind_group_layout(0);

@@ -116,9 +116,21 @@ impl GpuRasterizer {
         if size > max_texture {
             return Err(GpuError::TooLarge {
                 what: format!("a {size}×{size} view"),
-                needed: size as u64,
+                needed: size.into(),
                 limit: "max_texture_dimension_2d",
-                available: max_texture as u64,
+                available: max_texture.into(),
+                unit: "px",
+            });
+        }
+        let readback = u64::from(RasterTargets::row_bytes_of(size)) * u64::from(size);
+        let max_buffer = context.limits.max_buffer_size;
+        if readback > max_buffer {
+            return Err(GpuError::TooLarge {
+                what: format!("reading back a {size}×{size} view"),
+                needed: readback,
+                limit: "max_buffer_size",
+                available: max_buffer,
+                unit: "bytes",
             });
         }
         let (bind_group, corners) = self.bind_group(context, positions, triangles, view)?;
@@ -274,7 +286,12 @@ impl RasterTargets {
 
     /// Bytes per row of a texture copy: padded to 256.
     fn row_bytes(&self) -> u32 {
-        (self.extent.width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+        Self::row_bytes_of(self.extent.width)
+    }
+
+    /// The bytes of a `width`-texel row of 32-bit texels, padded for a texture copy.
+    fn row_bytes_of(width: u32) -> u32 {
+        (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
     }
 
@@ -285,7 +302,7 @@ impl RasterTargets {
         encoder: &mut wgpu::CommandEncoder,
     ) -> [wgpu::Buffer; 2] {
         let (row_bytes, rows) = (self.row_bytes(), self.extent.height);
-        let bytes = (row_bytes * rows) as u64;
+        let bytes = u64::from(row_bytes) * u64::from(rows);
         let buffers = [
             readback(context, "ids readback", bytes),
             readback(context, "depth readback", bytes),

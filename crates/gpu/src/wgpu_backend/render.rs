@@ -201,7 +201,7 @@ impl GpuRenderer {
         let raster = self
             .rasterizer
             .rasterize(context, scene.positions, scene.triangles, view)?;
-        let pixels = (view.size * view.size) as usize;
+        let pixels = view.size as usize * view.size as usize;
         let b = ViewBuffers::upload(context, scene, view, material, &raster)?;
         let pixel_normals = output(context, "pixel normals", 3 * pixels)?;
         let pixel_albedo = output(context, "pixel albedo", 3 * pixels)?;
@@ -275,7 +275,7 @@ impl GpuRenderer {
         view: &View,
         raster: &Raster,
     ) -> Result<Vec<Vec2>, GpuError> {
-        let pixels = (view.size * view.size) as usize;
+        let pixels = view.size as usize * view.size as usize;
         // The shading inputs of the upload go unused here; they cost one pass over the vertices.
         let b = ViewBuffers::upload(context, scene, view, &Material::default(), raster)?;
         let values = storage(context, "vector field", &vec3_words(field))?;
@@ -307,7 +307,7 @@ impl GpuRenderer {
         grad: &Image,
     ) -> Result<SceneGradient, GpuError> {
         let n = scene.positions.len();
-        let pixels = (view.size * view.size) as usize;
+        let pixels = view.size as usize * view.size as usize;
         let b = ViewBuffers::upload(context, scene, view, material, &rendered.raster)?;
         let shaded = storage(context, "shaded colours", &vec3_words(&rendered.shaded))?;
         let grad_image = storage(context, "image gradient", &vec3_words(&grad.pixels))?;
