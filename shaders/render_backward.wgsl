@@ -107,6 +107,68 @@ fn d_right(u: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(-u.y, u.x);
 }
 
+// ∂f/∂albedo and ∂f/∂m of the shading (shade_vjp), from ∂f/∂colour `g` at the interpolated
+// normal `m` and albedo.
+struct ShadeGradient {
+    albedo: vec3<f32>,
+    m: vec3<f32>,
+}
+
+fn shade_vjp(g: vec3<f32>, m: vec3<f32>, albedo: vec3<f32>) -> ShadeGradient {
+    let ambient = backward.towards_camera.w;
+    let diffuse = backward.material.x;
+    let specular = backward.material.y;
+    let shininess = backward.material.z;
+    let d = backward.towards_camera.xyz;
+    let length_m = length(m);
+    var n = vec3<f32>(0.0);
+    if length_m > 0.0 {
+        n = m / length_m;
+    }
+    let raw = dot(n, d);
+    let cosine = abs(raw);
+    var grad = ShadeGradient(g * (ambient + diffuse * cosine), vec3<f32>(0.0));
+    if raw != 0.0 && length_m > 0.0 {
+        let slope = specular * shininess * pow(cosine, shininess - 1.0);
+        let grad_cosine = diffuse * dot(g, albedo) + slope * (g.x + g.y + g.z);
+        let grad_n = d * (grad_cosine * sign(raw));
+        grad.m = (grad_n - n * dot(n, grad_n)) / length_m;
+    }
+    return grad;
+}
+
+// The interpolation's VJP into the vertices: b_k ∂f/∂m to corner k's normal and, with
+// colours, b_k ∂f/∂albedo to its colour.
+fn add_interpolation_vjp(corners: vec3<u32>, b: vec3<f32>, grad: ShadeGradient) {
+    let count = backward.counts.x;
+    for (var k = 0u; k < 3u; k++) {
+        let gn = b[k] * grad.m;
+        add_gradient(2u * count + 3u * corners[k], gn.x);
+        add_gradient(2u * count + 3u * corners[k] + 1u, gn.y);
+        add_gradient(2u * count + 3u * corners[k] + 2u, gn.z);
+        if backward.counts.y == 1u {
+            let gc = b[k] * grad.albedo;
+            add_gradient(5u * count + 3u * corners[k], gc.x);
+            add_gradient(5u * count + 3u * corners[k] + 1u, gc.y);
+            add_gradient(5u * count + 3u * corners[k] + 2u, gc.z);
+        }
+    }
+}
+
+// The barycentrics' VJP (barycentrics_vjp): ∂f/∂b at `centre` into the corners' screen
+// positions s0, s1, s2.
+fn add_barycentric_vjp(v: vec3<u32>, s0: vec2<f32>, s1: vec2<f32>, s2: vec2<f32>, centre: vec2<f32>, b: vec3<f32>, grad_b: vec3<f32>) {
+    let d0 = s0 - centre;
+    let d1 = s1 - centre;
+    let d2 = s2 - centre;
+    let area = cross2(d1, d2) + cross2(d2, d0) + cross2(d0, d1);
+    let mean = dot(b, grad_b);
+    let gw = (grad_b - vec3<f32>(mean)) / area;
+    add_screen_gradient(v.x, gw.y * d_right(d2) + gw.z * d_left(d1));
+    add_screen_gradient(v.y, gw.x * d_left(d2) + gw.z * d_right(d0));
+    add_screen_gradient(v.z, gw.x * d_right(d1) + gw.y * d_left(d0));
+}
+
 // Stages 3 and 2 backward, per covered pixel.
 @compute @workgroup_size(8, 8)
 fn shade_backward_main(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -132,57 +194,11 @@ fn shade_backward_main(@builtin(global_invocation_id) id: vec3<u32>) {
     let c0 = load_vertex(1u, v.x);
     let c1 = load_vertex(1u, v.y);
     let c2 = load_vertex(1u, v.z);
-    let m = b.x * n0 + b.y * n1 + b.z * n2;
-    let albedo = b.x * c0 + b.y * c1 + b.z * c2;
-    // Shading VJP (shade_vjp).
-    let ambient = backward.towards_camera.w;
-    let diffuse = backward.material.x;
-    let specular = backward.material.y;
-    let shininess = backward.material.z;
-    let d = backward.towards_camera.xyz;
-    let length_m = length(m);
-    var n = vec3<f32>(0.0);
-    if length_m > 0.0 {
-        n = m / length_m;
+    let grad = shade_vjp(g, b.x * n0 + b.y * n1 + b.z * n2, b.x * c0 + b.y * c1 + b.z * c2);
+    add_interpolation_vjp(v, b, grad);
+    var grad_b = vec3<f32>(dot(grad.m, n0), dot(grad.m, n1), dot(grad.m, n2));
+    if backward.counts.y == 1u {
+        grad_b += vec3<f32>(dot(grad.albedo, c0), dot(grad.albedo, c1), dot(grad.albedo, c2));
     }
-    let raw = dot(n, d);
-    let cosine = abs(raw);
-    let grad_albedo = g * (ambient + diffuse * cosine);
-    var grad_m = vec3<f32>(0.0);
-    if raw != 0.0 && length_m > 0.0 {
-        let slope = specular * shininess * pow(cosine, shininess - 1.0);
-        let grad_cosine = diffuse * dot(g, albedo) + slope * (g.x + g.y + g.z);
-        let grad_n = d * (grad_cosine * sign(raw));
-        grad_m = (grad_n - n * dot(n, grad_n)) / length_m;
-    }
-    // Interpolation VJP: into vertex normals and colours, and the barycentrics.
-    let has_colors = backward.counts.y == 1u;
-    let count = backward.counts.x;
-    var grad_b = vec3<f32>(dot(grad_m, n0), dot(grad_m, n1), dot(grad_m, n2));
-    if has_colors {
-        grad_b += vec3<f32>(dot(grad_albedo, c0), dot(grad_albedo, c1), dot(grad_albedo, c2));
-    }
-    let corners = array<u32, 3>(v.x, v.y, v.z);
-    for (var k = 0u; k < 3u; k++) {
-        let gn = b[k] * grad_m;
-        add_gradient(2u * count + 3u * corners[k], gn.x);
-        add_gradient(2u * count + 3u * corners[k] + 1u, gn.y);
-        add_gradient(2u * count + 3u * corners[k] + 2u, gn.z);
-        if has_colors {
-            let gc = b[k] * grad_albedo;
-            add_gradient(5u * count + 3u * corners[k], gc.x);
-            add_gradient(5u * count + 3u * corners[k] + 1u, gc.y);
-            add_gradient(5u * count + 3u * corners[k] + 2u, gc.z);
-        }
-    }
-    // Barycentric VJP (barycentrics_vjp).
-    let d0 = s0 - centre;
-    let d1 = s1 - centre;
-    let d2 = s2 - centre;
-    let area = cross2(d1, d2) + cross2(d2, d0) + cross2(d0, d1);
-    let mean = dot(b, grad_b);
-    let gw = (grad_b - vec3<f32>(mean)) / area;
-    add_screen_gradient(v.x, gw.y * d_right(d2) + gw.z * d_left(d1));
-    add_screen_gradient(v.y, gw.x * d_left(d2) + gw.z * d_right(d0));
-    add_screen_gradient(v.z, gw.x * d_right(d1) + gw.y * d_left(d0));
+    add_barycentric_vjp(v, s0, s1, s2, centre, b, grad_b);
 }
