@@ -895,7 +895,8 @@ fn bad_gltf_gives_clear_errors() {
 }
 
 /// What no reader keeps is found without reading the mesh: the animated cube's material, an
-/// OBJ's `vt` lines and materials, nothing in a plain OBJ or a file that is not there.
+/// OBJ's `vt` lines and materials, a PLY's per-face texture coordinates, face colours and
+/// edges, nothing in a plain OBJ or PLY or a file that is not there.
 #[test]
 fn unkept_data_is_found() {
     assert_eq!(
@@ -915,6 +916,29 @@ fn unkept_data_is_found() {
     std::fs::write(&obj, "mtllib a.mtl\nv 0 0 0\nf 1 1 1\n").unwrap();
     assert!(io::unkept_data(&obj).is_empty());
     assert!(io::unkept_data(Path::new("/no/such.gltf")).is_empty());
+    // A PLY keeps its vertex scalars and face indices; the rest of it is read past.
+    let ply = dir.path().join("faces.ply");
+    let header = |lines: &str| {
+        format!(
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+             property float z\nproperty float s\n{lines}end_header\n"
+        )
+    };
+    let plain = "element face 1\nproperty list uchar int vertex_indices\n";
+    std::fs::write(&ply, header(plain)).unwrap();
+    assert!(io::unkept_data(&ply).is_empty());
+    let rich = "element face 1\nproperty list uchar int vertex_indices\n\
+                property list uchar float texcoord\nproperty uchar red\n\
+                element edge 2\nproperty int vertex1\nproperty int vertex2\n";
+    std::fs::write(&ply, header(rich)).unwrap();
+    assert_eq!(
+        io::unkept_data(&ply),
+        vec![
+            "per-face texture coordinates",
+            "per-face properties",
+            "elements other than vertices and faces"
+        ]
+    );
 }
 
 /// A .gltf file that starts with a UTF-8 byte-order mark reads as without one, as the other

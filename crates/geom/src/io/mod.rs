@@ -107,7 +107,7 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 
 /// What the file at `path` holds that no reader keeps: an OBJ's texture coordinates (`vt`) and
 /// materials (`usemtl`), a glTF's texture coordinates (`TEXCOORD_n`) and its primitives'
-/// materials.
+/// materials, a PLY's per-face properties and other elements ([`ply::unkept`]).
 /// The surface is welded by position and written with vertex colours, so they cannot follow
 /// it; a file that cannot be read says nothing here (reading it names the problem).
 pub fn unkept_data(path: &Path) -> Vec<&'static str> {
@@ -150,6 +150,7 @@ pub fn unkept_data(path: &Path) -> Vec<&'static str> {
                 found.push("materials");
             }
         }
+        Ok(Format::Ply) => found = ply::unkept(&bytes, path),
         _ => {}
     }
     found

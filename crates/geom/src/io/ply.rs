@@ -477,7 +477,7 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
                     }
                     Property::List { name, count, item } => {
                         let n = reader.read_count(*count)?;
-                        let indices = name == "vertex_indices" || name == "vertex_index";
+                        let indices = is_index_list(name);
                         let list = ListRead {
                             n,
                             item: *item,
@@ -495,6 +495,44 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
         }
     }
     Ok((columns, faces))
+}
+
+/// Whether a list property of a face or strip is its vertex indices.
+fn is_index_list(name: &str) -> bool {
+    name == "vertex_indices" || name == "vertex_index"
+}
+
+/// What a PLY file holds that [`parse`] reads past: per-face texture coordinates (`texcoord`),
+/// other properties of faces or strips (colours, normals, flags), list properties of the
+/// vertices, and elements besides vertices, faces and strips (edges, materials). A file whose
+/// header cannot be read gives none (reading it names the problem).
+pub(crate) fn unkept(bytes: &[u8], path: &Path) -> Vec<&'static str> {
+    let Ok(header) = parse_header(bytes, path) else {
+        return Vec::new();
+    };
+    let mut found = Vec::new();
+    let mut note = |what: &'static str| {
+        if !found.contains(&what) {
+            found.push(what);
+        }
+    };
+    for element in header.elements.iter().filter(|e| e.count > 0) {
+        for property in &element.properties {
+            let list = matches!(property, Property::List { .. });
+            match (element.name.as_str(), property.name()) {
+                ("vertex", _) if list => note("per-vertex lists"),
+                ("vertex", _) => {}
+                ("face" | "tristrips", name) if list && is_index_list(name) => {}
+                ("face", "texcoord") => note("per-face texture coordinates"),
+                ("face" | "tristrips", _) => note("per-face properties"),
+                _ => {}
+            }
+        }
+        if !matches!(element.name.as_str(), "vertex" | "face" | "tristrips") {
+            note("elements other than vertices and faces");
+        }
+    }
+    found
 }
 
 /// One vertex index list to read: its length and item type, the vertex count its indices must
