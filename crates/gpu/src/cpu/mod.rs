@@ -88,6 +88,7 @@ fn render_view(scene: &Scene, normals: &[Vec3], view: &View, material: &Material
     let raster = rasterize::rasterize(&screen, scene.triangles, view.size);
     let towards_camera = view.camera.direction;
     let shaded: Vec<Vec3> = (0..size * size)
+        .into_par_iter()
         .map(|p| {
             let t = raster.triangle[p];
             if t == BACKGROUND {
@@ -148,6 +149,7 @@ fn field_on_raster(
 ) -> Vec<Vec2> {
     let size = view.size as usize;
     (0..size * size)
+        .into_par_iter()
         .map(|p| match raster.triangle[p] {
             BACKGROUND => Vec2::ZERO,
             t => {
