@@ -777,6 +777,59 @@ fn a_resumed_sequence_equals_one_run() {
     );
     assert_eq!(records[5]["resumed"], false);
     assert_eq!(records[5]["velocities"], "first-order differences");
+    // A chunk run before the one ahead of it (a farm task that failed) makes frame 3 without
+    // coherency; resumed once frame 2 exists, frame 3 is made again, coupled, as in one run.
+    let gap = dir.path().join("gap");
+    run(&gap, &["--frames", "0..1"]);
+    run(&gap, &["--frames", "3..3", "--resume"]);
+    let mended = run(&gap, &["--frames", "0..3", "--resume"]);
+    assert!(mended.contains("2 of them kept"), "{mended}");
+    for name in ["cloth_0003.obj", "cloth_0004.obj"] {
+        let (a, b) = (
+            std::fs::read(whole.join(name)).unwrap(),
+            std::fs::read(gap.join(name)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{name} differs between the whole run and the mended one"
+        );
+    }
+    // A first frame whose input changed at the same path is made again, and so is the frame
+    // coupled to its output.
+    let inputs = dir.path().join("inputs");
+    std::fs::create_dir(&inputs).unwrap();
+    for name in ["cloth_0001.obj", "cloth_0002.obj"] {
+        let from = std::path::Path::new(&frames).with_file_name(name);
+        std::fs::copy(from, inputs.join(name)).unwrap();
+    }
+    let copied = inputs.join("cloth_%04d.obj");
+    let copied = copied.to_str().unwrap();
+    let changed = dir.path().join("changed");
+    stylize_tiny(copied, &config, &changed, &["--frames", "0..1"]);
+    let first = inputs.join("cloth_0001.obj");
+    let text = std::fs::read_to_string(&first).unwrap();
+    let mut moved_one = false;
+    let lines: Vec<String> = text
+        .lines()
+        .map(|line| match line.strip_prefix("v ") {
+            Some(rest) if !moved_one => {
+                moved_one = true;
+                let xyz: Vec<f32> = rest
+                    .split_whitespace()
+                    .map(|v| v.parse().unwrap())
+                    .collect();
+                format!("v {} {} {}", xyz[0], xyz[1] + 0.01, xyz[2])
+            }
+            _ => line.to_string(),
+        })
+        .collect();
+    std::fs::write(&first, lines.join("\n")).unwrap();
+    stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    for t in 0..2 {
+        assert_eq!(report["frames"][t]["resumed"], false, "frame {t}");
+    }
 }
 
 /// A frame's coherency reads the previous frame's output back whatever its format: STL's
@@ -1812,7 +1865,7 @@ fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
 }
 
 /// A sequence's report.json is written after every frame, so a run killed outright leaves one
-/// that `--resume` checks its frames by; without any report the kept frames are warned about.
+/// that `--resume` checks its settings by; without it, each frame's stamp checks the frame.
 #[cfg(unix)]
 #[test]
 fn a_killed_sequence_leaves_a_report_that_resume_checks() {
@@ -1872,12 +1925,16 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
         ]),
         "made with another config (orientation_rotations) and orientation",
     );
+    // Without the report each frame's stamp still says how it was made: the frames of seed 0
+    // are stylized again under seed 9, not kept.
     std::fs::remove_file(out.join("report.json")).unwrap();
-    let unchecked = run(&["--frames", "0..1", "--resume", "--seed", "9"]);
-    let stderr = String::from_utf8_lossy(&unchecked.stderr);
-    assert!(
-        unchecked.status.success() && stderr.contains("no report.json to say how they were made"),
-        "{stderr}"
+    let restamped = run(&["--frames", "0..1", "--resume", "--seed", "9"]);
+    assert!(restamped.status.success());
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(
+        report["frames"][0]["resumed"], false,
+        "frame 0, made with seed 0"
     );
     // A style file rewritten in place with other pixels is another style, though its path is
     // the same; a report.json that is not a report is refused, not taken for a missing one.

@@ -18,6 +18,7 @@ pub mod plot;
 pub mod progress;
 pub mod sequence;
 pub mod stage;
+mod stamp;
 pub mod views;
 
 use std::path::{Path, PathBuf};

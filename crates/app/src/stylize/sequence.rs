@@ -2,9 +2,10 @@
 //! own input with the same levels, coupled to the previous frame's result by temporal
 //! coherency, each seen from cameras framing its own bounding sphere (or, with
 //! `sequence_framing = "shot"`, the whole sequence's). Each frame is
-//! written, atomically, as soon as it is done, under its input's file name; `--resume` keeps
-//! frames already written, and frame t's coherency is recomputed from frame t − 1's output as
-//! written, so a resumed run equals a run in one go.
+//! written, atomically, as soon as it is done, under its input's file name, with its stamp
+//! ([`super::stamp`]); `--resume` keeps frames already written whose stamps match this run's,
+//! and frame t's coherency is recomputed from frame t − 1's output as written, so a resumed
+//! run equals a run in one go.
 
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
@@ -28,6 +29,7 @@ use serde::Serialize;
 
 use super::config::{Config, SequenceFraming};
 use super::optimize::{Coherency, Job, PreviousFrame, Progress};
+use super::stamp::{Digest, FrameStamp, file_digest, input_digest};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
@@ -862,13 +864,13 @@ fn stylize_sequence(
     let (style, name) = load_style_for_run(options, &mut config)?;
     let style_name = StyleName::of(name, &style);
     let config = settle_subdivision(config, &style);
-    let unchecked = resume && check_resumable(options, &config, &style_name)?;
+    if resume {
+        check_resumable(options, &config, &style_name)?;
+    }
+    let settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
     let loaded = Loaded::open(options, &config, range)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);
-    if unchecked {
-        warnings.extend(kept_unchecked(options, &loaded));
-    }
     for warning in &warnings {
         progress.warning(warning);
     }
@@ -888,6 +890,7 @@ fn stylize_sequence(
         resume,
         progress,
         style_name: &style_name,
+        settings: &settings,
         warnings: &warnings,
         started,
     };
@@ -944,12 +947,12 @@ fn warnings_before_the_run(
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
 /// frames) names another style (path or pixels), seed, configuration, mask, orientation field
 /// or weights: its frames would be kept beside frames made another way. A report.json that is
-/// not a report is refused too. Whether there was no report to compare with.
-fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Result<bool> {
+/// not a report is refused too. Without one, each frame's stamp still checks it.
+fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Result<()> {
     let path = options.out.join("report.json");
     let bytes = match std::fs::read(&path) {
         Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => bail!("--resume: cannot read {}: {e}", path.display()),
     };
     let earlier = serde_json::from_slice::<serde_json::Value>(&bytes)
@@ -957,29 +960,13 @@ fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Res
         .filter(serde_json::Value::is_object)
         .with_context(|| {
             format!(
-                "--resume: {} is not a report of meshstyle's; remove it (the frames are then \
-                 kept unchecked) or give another --out",
+                "--resume: {} is not a report of meshstyle's; remove it or give another --out",
                 path.display()
             )
         })?;
-    let steering = super::Steering::of(options);
-    let now = [
-        ("style", serde_json::json!(style.name)),
-        ("style_pixels", serde_json::json!(style.pixels)),
-        ("seed", serde_json::json!(options.seed)),
-        // Through text, as the report was written: a float's JSON value differs from its text's.
-        (
-            "config",
-            serde_json::from_slice(&serde_json::to_vec(config)?)?,
-        ),
-        ("mask", serde_json::json!(steering.mask)),
-        ("orientation", serde_json::json!(steering.orientation)),
-        ("weights", serde_json::json!(steering.weights)),
-        ("fps", serde_json::json!(steering.fps)),
-    ];
     // A key an earlier report lacks was unset then (reports before `fps` have none).
     let unset = serde_json::Value::Null;
-    let differing: Vec<String> = now
+    let differing: Vec<String> = resume_settings(options, config, style)?
         .iter()
         .filter(|(key, value)| earlier.get(key).unwrap_or(&unset) != value)
         .map(|(key, value)| differing_setting(key, value, earlier.get(key)))
@@ -992,7 +979,30 @@ fn check_resumable(options: &Options, config: &Config, style: &StyleName) -> Res
             differing.join(" and ")
         );
     }
-    Ok(false)
+    Ok(())
+}
+
+/// The settings report.json records that a frame's output depends on, as it records them.
+fn resume_settings(
+    options: &Options,
+    config: &Config,
+    style: &StyleName,
+) -> Result<Vec<(&'static str, serde_json::Value)>> {
+    let steering = super::Steering::of(options);
+    Ok(vec![
+        ("style", serde_json::json!(style.name)),
+        ("style_pixels", serde_json::json!(style.pixels)),
+        ("seed", serde_json::json!(options.seed)),
+        // Through text, as the report was written: a float's JSON value differs from its text's.
+        (
+            "config",
+            serde_json::from_slice(&serde_json::to_vec(config)?)?,
+        ),
+        ("mask", serde_json::json!(steering.mask)),
+        ("orientation", serde_json::json!(steering.orientation)),
+        ("weights", serde_json::json!(steering.weights)),
+        ("fps", serde_json::json!(steering.fps)),
+    ])
 }
 
 /// A setting of report.json's that differs from this run's, as the refusal names it: the
@@ -1046,22 +1056,6 @@ fn pixels_digest(image: &image::RgbImage) -> String {
     format!("{hash:016x}")
 }
 
-/// The warning for a `--resume` into `options.out` that has frames to keep but no report to
-/// check them by.
-fn kept_unchecked(options: &Options, loaded: &Loaded) -> Option<String> {
-    let mut range = loaded.range.clone();
-    range
-        .any(|t| loaded.output(&options.out, t).is_file())
-        .then(|| {
-            format!(
-                "--resume: {} has frames but no report.json to say how they were made, so \
-                 whether they match this run's style, seed and settings is not checked: they \
-                 are kept",
-                options.out.display()
-            )
-        })
-}
-
 /// The warning for a run whose first frame t > 0 is stylized without temporal coherency,
 /// because frame t − 1 has no output in `options.out` to couple it to (Eq. 5–6). With
 /// `--resume`, a first frame whose output is there is taken as kept (the run checks that it
@@ -1093,6 +1087,8 @@ struct FrameRun<'a> {
     resume: bool,
     progress: &'a dyn Progress,
     style_name: &'a StyleName,
+    /// The settings frames depend on ([`resume_settings`]), for their stamps.
+    settings: &'a [u8],
     warnings: &'a [String],
     started: Instant,
 }
@@ -1119,13 +1115,13 @@ impl FrameRun<'_> {
                 None => loaded.refine(options, t)?,
             };
             let input = &loaded.frames[t].mesh;
+            let (output, stamp) = (loaded.output(&options.out, t), self.stamp(t, &current));
             let kept = self
                 .resume
-                .then(|| loaded.read_back(&options.out, t, &current))
+                .then(|| FrameStamp::read(&output).filter(|s| *s == stamp))
                 .flatten()
-                .map(|written| {
-                    resumed(&loaded.output(&options.out, t), t, &current, input, written)
-                });
+                .and_then(|_| loaded.read_back(&options.out, t, &current))
+                .map(|written| resumed(&output, t, &current, input, written));
             let (record, stylized) = match kept {
                 Some(kept) => kept,
                 None if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
@@ -1137,6 +1133,7 @@ impl FrameRun<'_> {
                     };
                     match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
                         Some((record, stylized, described)) => {
+                            stamp.write(&output)?;
                             backend = described;
                             (record, stylized)
                         }
@@ -1168,6 +1165,26 @@ impl FrameRun<'_> {
             wall_seconds: self.started.elapsed().as_secs_f64(),
         };
         write_report(self.options, self.session, self.style_name, &summary)
+    }
+
+    /// The stamp frame t's output has when this run makes it from `refined`: its input, the
+    /// settings with its framing, and the output of frame t − 1 it is coupled to, if any.
+    fn stamp(&self, t: usize, refined: &Refined) -> FrameStamp {
+        let config = &self.session.config;
+        let sphere = self.loaded.sphere(config, t);
+        let settings = Digest::default()
+            .bytes(self.settings)
+            .vectors(&[sphere.centre])
+            .floats(&[sphere.radius]);
+        let coupled_to = t
+            .checked_sub(1)
+            .filter(|_| config.temporal_alpha > 0.0)
+            .and_then(|p| file_digest(&self.loaded.output(&self.options.out, p)));
+        FrameStamp {
+            input: input_digest(refined),
+            settings: settings.hex(),
+            coupled_to,
+        }
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.

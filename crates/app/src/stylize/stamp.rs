@@ -1,0 +1,158 @@
+//! A sequence frame's stamp (`--resume`): digests of what its output was made from, written
+//! beside the outputs in `.meshstyle/` once the frame is written. A resumed run keeps an
+//! output only where the stamp says it would make the same one again: the same refined input
+//! (positions, triangles, per-vertex data, user mask), the same settings and framing, and the
+//! same coupling (Eq. 5–6): to the same output of frame t − 1, or to none in both runs.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use meshstyle_geom::io::write_atomically;
+use serde::{Deserialize, Serialize};
+
+use crate::refine::Refined;
+
+/// The folder of the stamps, inside the output directory.
+pub const STAMP_FOLDER: &str = ".meshstyle";
+
+/// What one frame's output was made from, as digests ([`Digest`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FrameStamp {
+    /// The refined input frame ([`input_digest`]).
+    pub input: String,
+    /// The settings report.json records and the frame's framing.
+    pub settings: String,
+    /// The output file of frame t − 1 the frame was coupled to; `None` when it was not.
+    pub coupled_to: Option<String>,
+}
+
+impl FrameStamp {
+    /// Where the stamp of the frame written to `output` lies.
+    fn path(output: &Path) -> PathBuf {
+        let folder = output.parent().unwrap_or(Path::new(".")).join(STAMP_FOLDER);
+        let name = output.file_name().unwrap_or_default().to_string_lossy();
+        folder.join(format!("{name}.json"))
+    }
+
+    /// The stamp of the frame written to `output`, where it has a readable one.
+    pub fn read(output: &Path) -> Option<Self> {
+        serde_json::from_slice(&std::fs::read(Self::path(output)).ok()?).ok()
+    }
+
+    /// Writes the stamp of the frame written to `output`, atomically.
+    pub fn write(&self, output: &Path) -> Result<()> {
+        let path = Self::path(output);
+        let folder = path.parent().expect("a stamp lies in its folder");
+        std::fs::create_dir_all(folder)
+            .with_context(|| format!("cannot create {}", folder.display()))?;
+        write_atomically(&path, &serde_json::to_vec_pretty(self)?)?;
+        Ok(())
+    }
+}
+
+/// FNV-1a (64 bits) over what it is fed, in order: a stable digest that tells whether inputs
+/// changed (not a defence against forgery).
+#[derive(Clone, Copy, Debug)]
+pub struct Digest(u64);
+
+impl Default for Digest {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Digest {
+    pub fn bytes(mut self, bytes: &[u8]) -> Self {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+        self
+    }
+
+    /// A count, so that the values after it cannot be taken for part of what came before.
+    pub fn count(self, n: usize) -> Self {
+        self.bytes(&(n as u64).to_le_bytes())
+    }
+
+    /// The values' bits, after their count.
+    pub fn floats(self, values: &[f32]) -> Self {
+        values
+            .iter()
+            .fold(self.count(values.len()), |d, v| d.bytes(&v.to_le_bytes()))
+    }
+
+    /// The vectors' components' bits, after their count.
+    pub fn vectors(self, values: &[glam::Vec3]) -> Self {
+        values.iter().fold(self.count(values.len()), |d, v| {
+            d.bytes(&v.x.to_le_bytes())
+                .bytes(&v.y.to_le_bytes())
+                .bytes(&v.z.to_le_bytes())
+        })
+    }
+
+    pub fn hex(self) -> String {
+        format!("{:016x}", self.0)
+    }
+}
+
+/// The digest of a refined frame: positions, triangles, colours, velocities, every attribute
+/// by name, and the user mask.
+pub fn input_digest(refined: &Refined) -> String {
+    let mesh = &refined.mesh;
+    let corners: Vec<u8> = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let optional = |d: Digest, values: Option<&Vec<glam::Vec3>>| match values {
+        Some(values) => d.count(1).vectors(values),
+        None => d.count(0),
+    };
+    let mut digest = Digest::default()
+        .vectors(&mesh.positions)
+        .count(mesh.triangles.len())
+        .bytes(&corners);
+    digest = optional(digest, mesh.colors.as_ref());
+    digest = optional(digest, mesh.velocities.as_ref());
+    for (name, values) in &mesh.attributes {
+        digest = digest
+            .count(name.len())
+            .bytes(name.as_bytes())
+            .floats(values);
+    }
+    match &refined.mask {
+        Some(mask) => digest.count(1).floats(mask),
+        None => digest.count(0),
+    }
+    .hex()
+}
+
+/// The digest of the file at `path`'s bytes, where it can be read.
+pub fn file_digest(path: &Path) -> Option<String> {
+    Some(Digest::default().bytes(&std::fs::read(path).ok()?).hex())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Digest;
+
+    /// The digest is FNV-1a's: its published value for "a", and a change of one bit or of where
+    /// a run of values ends changes it.
+    #[test]
+    fn the_digest_is_fnv1a_and_sees_every_change() {
+        assert_eq!(Digest::default().bytes(b"a").hex(), "af63dc4c8601ec8c");
+        let base = Digest::default().floats(&[1.0, 2.0]).floats(&[3.0]).hex();
+        assert_ne!(
+            base,
+            Digest::default().floats(&[1.0]).floats(&[2.0, 3.0]).hex()
+        );
+        assert_ne!(
+            base,
+            Digest::default()
+                .floats(&[1.0, f32::from_bits(2f32.to_bits() ^ 1)])
+                .floats(&[3.0])
+                .hex()
+        );
+    }
+}
