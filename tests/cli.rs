@@ -832,6 +832,25 @@ fn a_resumed_sequence_equals_one_run() {
     }
 }
 
+/// Without temporal coherency (`temporal_alpha = 0`) a frame does not read the frame before
+/// it, so an unreadable output there is no error (it stopped the run).
+#[test]
+fn an_uncoupled_frame_does_not_read_the_frame_before() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("uncoupled.toml");
+    std::fs::write(
+        &config,
+        "held_out_views = 3\nevaluation_points = 1\ntemporal_alpha = 0.0\n",
+    )
+    .unwrap();
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let out = dir.path().join("out");
+    stylize_tiny(&frames, &config, &out, &["--frames", "0..0"]);
+    std::fs::write(out.join("cloth_0001.obj"), "v 0 0 0\n").unwrap();
+    let next = stylize_tiny(&frames, &config, &out, &["--frames", "1..1"]);
+    assert!(!next.contains("without temporal coherency"), "{next}");
+}
+
 /// A frame's coherency reads the previous frame's output back whatever its format: STL's
 /// reader welds the corners in the order it meets them, which renumbered the vertices, so the
 /// carried displacement landed on the wrong ones (frame 1 moved 0.065 against 0.0185). A
@@ -1140,7 +1159,8 @@ fn fixed_mask_pins_the_same_vertices_in_every_frame() {
 }
 
 /// An animated glTF gives, besides a file per frame, one animated GLB with the input's
-/// keyframe times whose frames are the per-frame outputs; only once every frame exists.
+/// keyframe times whose frames are the per-frame outputs; only once every frame exists, made
+/// with the same settings.
 #[test]
 fn an_animated_gltf_gives_an_animated_glb() {
     use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh};
@@ -1174,6 +1194,11 @@ fn an_animated_gltf_gives_an_animated_glb() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["animation"], animation.display().to_string());
+    // Frame 0 made again with another seed sits beside frames of the earlier seed: no
+    // animation mixes them.
+    std::fs::remove_file(&animation).unwrap();
+    run(&["--frames", "0..0", "--seed", "3"]);
+    assert!(!animation.exists(), "frames 1..10 were made with seed 0");
 }
 
 /// A 6-frame shot's farm script (chunks of 2) writing to `farm`, and the same frames stylized

@@ -510,16 +510,25 @@ impl Loaded {
         }
     }
 
-    /// For an animated glTF, once every frame's output exists (the last chunk of a farm run
-    /// completes it), the stylized animation as one GLB with the input's timing.
-    fn write_animation(&self, out: &Path) -> Result<Option<PathBuf>> {
+    /// For an animated glTF, once every frame's output exists and was made with this run's
+    /// settings (`made_here(t, output)`: the last chunk of a farm run completes it), the
+    /// stylized animation as one GLB with the input's timing.
+    fn write_animation(
+        &self,
+        out: &Path,
+        made_here: impl Fn(usize, &Path) -> bool,
+    ) -> Result<Option<PathBuf>> {
         let Some(timeline) = &self.timeline else {
             return Ok(None);
         };
         let paths: Vec<PathBuf> = (0..self.frames.len())
             .map(|t| self.output(out, t))
             .collect();
-        if !paths.iter().all(|p| p.is_file()) {
+        if !paths
+            .iter()
+            .enumerate()
+            .all(|(t, p)| p.is_file() && made_here(t, p))
+        {
             return Ok(None);
         }
         let frames = paths
@@ -904,7 +913,7 @@ fn stylize_sequence(
     let summary = SequenceSummary {
         frames: records,
         animation: loaded
-            .write_animation(&options.out)?
+            .write_animation(&options.out, |t, output| run.made_here(t, output))?
             .map(|p| p.display().to_string()),
         warnings,
         total_frames: loaded.frames.len(),
@@ -1170,21 +1179,31 @@ impl FrameRun<'_> {
     /// The stamp frame t's output has when this run makes it from `refined`: its input, the
     /// settings with its framing, and the output of frame t − 1 it is coupled to, if any.
     fn stamp(&self, t: usize, refined: &Refined) -> FrameStamp {
-        let config = &self.session.config;
-        let sphere = self.loaded.sphere(config, t);
-        let settings = Digest::default()
-            .bytes(self.settings)
-            .vectors(&[sphere.centre])
-            .floats(&[sphere.radius]);
         let coupled_to = t
             .checked_sub(1)
-            .filter(|_| config.temporal_alpha > 0.0)
+            .filter(|_| self.session.config.temporal_alpha > 0.0)
             .and_then(|p| file_digest(&self.loaded.output(&self.options.out, p)));
         FrameStamp {
             input: input_digest(refined),
-            settings: settings.hex(),
+            settings: self.frame_settings(t),
             coupled_to,
         }
+    }
+
+    /// The digest of the settings and frame t's framing, as its stamp records them.
+    fn frame_settings(&self, t: usize) -> String {
+        let sphere = self.loaded.sphere(&self.session.config, t);
+        Digest::default()
+            .bytes(self.settings)
+            .vectors(&[sphere.centre])
+            .floats(&[sphere.radius])
+            .hex()
+    }
+
+    /// Whether frame t's `output` was made with this run's settings and framing, by its stamp
+    /// (a frame outside this run's range may be an earlier run's).
+    fn made_here(&self, t: usize, output: &Path) -> bool {
+        FrameStamp::read(output).is_some_and(|s| s.settings == self.frame_settings(t))
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.
@@ -1238,7 +1257,11 @@ fn stylize_frame(
     let started = Instant::now();
     let t = frame.t;
     let (refined, input) = (&frame.refined.mesh, &loaded.frames[t].mesh);
-    let previous = previous_frame(&options.out, loaded, frame)?;
+    // Without coherency frame t − 1's output is not read (an unreadable one is no error).
+    let previous = match session.config.temporal_alpha > 0.0 {
+        true => previous_frame(&options.out, loaded, frame)?,
+        false => None,
+    };
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(r, _)| &r.mesh));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
     let orientation = orientation_of(options, refined, loaded.rest_frame(t))
