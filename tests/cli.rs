@@ -832,6 +832,36 @@ fn a_resumed_sequence_equals_one_run() {
     }
 }
 
+/// Velocities per second (24 times the motion from frame to frame) are warned about before
+/// the run: the transport takes them per frame, so it would trace back 24 frames' worth.
+#[test]
+fn velocities_per_second_are_warned_about() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = meshstyle_geom::shapes::icosphere(2);
+    let step = glam::Vec3::new(0.0, 0.01, 0.0);
+    for (t, scale) in [(1, 0.0), (2, 1.0)] {
+        let mut frame = sphere.clone();
+        frame.positions.iter_mut().for_each(|p| *p += scale * step);
+        frame.velocities = Some(vec![24.0 * step; sphere.positions.len()]);
+        write_mesh(
+            &dir.path().join(format!("ball_{t}.ply")),
+            &frame,
+            Format::Ply,
+        )
+        .unwrap();
+    }
+    let frames = dir.path().join("ball_%d.ply");
+    let config = quick_config(dir.path());
+    let out = dir.path().join("out");
+    let stderr = stylize_tiny(frames.to_str().unwrap(), &config, &out, &[]);
+    assert!(
+        stderr
+            .contains("the frames' velocity attribute is 24.000× their motion from frame to frame"),
+        "{stderr}"
+    );
+}
+
 /// Without temporal coherency (`temporal_alpha = 0`) a frame does not read the frame before
 /// it, so an unreadable output there is no error (it stopped the run).
 #[test]

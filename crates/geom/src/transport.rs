@@ -48,6 +48,33 @@ pub fn velocities(frame: &Mesh, previous: Option<&Mesh>) -> (Vec<Vec3>, Velocity
     }
 }
 
+/// How many times the motion from `previous` to `frame` (same topology) `frame`'s velocity
+/// attribute is: the median over the moving vertices of |v| / |x_t − x_{t−1}|, about 1 for
+/// velocities per frame and the frame rate for velocities per second. `None` without an
+/// attribute or shared topology, or where no vertex moves.
+pub fn velocity_scale(frame: &Mesh, previous: &Mesh) -> Option<f32> {
+    let velocities = frame.velocities.as_ref()?;
+    if !previous.same_topology(frame) {
+        return None;
+    }
+    let mut ratios: Vec<f32> = frame
+        .positions
+        .iter()
+        .zip(&previous.positions)
+        .zip(velocities)
+        .filter_map(|((x, x_prev), v)| {
+            let moved = x.distance(*x_prev);
+            (moved > 0.0).then(|| v.length() / moved)
+        })
+        .filter(|r| r.is_finite())
+        .collect();
+    if ratios.is_empty() {
+        return None;
+    }
+    let middle = ratios.len() / 2;
+    Some(*ratios.select_nth_unstable_by(middle, f32::total_cmp).1)
+}
+
 /// Transports `previous_values` (defined on `previous_positions`) to the vertices
 /// `positions` moving with `velocities`: the value at x is the previous field at x − u·dt.
 pub fn semi_lagrangian<T>(

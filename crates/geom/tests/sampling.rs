@@ -7,7 +7,7 @@ use glam::Vec3;
 use meshstyle_geom::camera::{OrthoCamera, ViewDirection, bounding_sphere, poisson_views};
 use meshstyle_geom::mask;
 use meshstyle_geom::shepard::ShepardInterpolator;
-use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
+use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities, velocity_scale};
 use meshstyle_geom::{Mesh, shapes};
 
 fn angle_degrees(a: ViewDirection, b: ViewDirection) -> f32 {
@@ -279,4 +279,35 @@ fn transport_under_uniform_velocity_is_the_shifted_field() {
         VelocitySource::Unavailable
     );
     assert!(semi_lagrangian(&shepard, &previous_values, &resampled, &u[..3], 1.0).is_err());
+}
+
+/// The velocity attribute against the motion between frames: 1 for velocities per frame, 24
+/// for per-second ones at 24 fps, whichever way each vertex moves; nothing to say without an
+/// attribute, with other topology, or where nothing moved.
+#[test]
+fn velocity_scale_compares_the_attribute_with_the_motion() {
+    let previous = shapes::icosphere(2);
+    let motion: Vec<Vec3> = previous
+        .positions
+        .iter()
+        .map(|p| Vec3::new(0.01 * p.y, -0.02, 0.005 * p.x))
+        .collect();
+    let moved: Vec<Vec3> = previous
+        .positions
+        .iter()
+        .zip(&motion)
+        .map(|(p, m)| *p + *m)
+        .collect();
+    let mut frame = Mesh::new(moved, previous.triangles.clone());
+    assert_eq!(velocity_scale(&frame, &previous), None, "no attribute");
+    for scale in [1.0, 24.0] {
+        frame.velocities = Some(motion.iter().map(|m| *m * scale).collect());
+        let found = velocity_scale(&frame, &previous).unwrap();
+        assert!((found - scale).abs() < 1e-3 * scale, "{found} for {scale}");
+    }
+    let mut still = previous.clone();
+    still.velocities = Some(motion.clone());
+    assert_eq!(velocity_scale(&still, &previous), None, "nothing moved");
+    let other = shapes::icosphere(1);
+    assert_eq!(velocity_scale(&frame, &other), None, "other topology");
 }

@@ -21,7 +21,7 @@ use meshstyle_geom::io::{
 use meshstyle_geom::measure::{closed_volume, enclosed_volume};
 use meshstyle_geom::orientation::{OrientationSpec, RestFrame, attribute_vectors};
 use meshstyle_geom::shepard::ShepardInterpolator;
-use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities};
+use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities, velocity_scale};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
 use meshstyle_gpu::{Image, Material};
@@ -540,6 +540,29 @@ impl Loaded {
         Ok(Some(path))
     }
 
+    /// The warning for velocity attributes that do not move the frames as far as they move
+    /// from one to the next ([`velocity_scale`]'s median over the frames in the range is off 1
+    /// by more than a factor of 2): a simulator's per-second velocities, which the transport
+    /// would take as per frame.
+    fn velocity_scale_warning(&self) -> Option<String> {
+        let first = (*self.range.start()).max(1);
+        let mut scales: Vec<f32> = (first..=*self.range.end())
+            .filter_map(|t| velocity_scale(&self.frames[t].mesh, &self.frames[t - 1].mesh))
+            .collect();
+        if scales.is_empty() {
+            return None;
+        }
+        let middle = scales.len() / 2;
+        let scale = *scales.select_nth_unstable_by(middle, f32::total_cmp).1;
+        (!(0.5..=2.0).contains(&scale)).then(|| {
+            format!(
+                "the frames' velocity attribute is {scale:.3}× their motion from frame to frame \
+                 (the median over the vertices): the transport takes velocities in units per \
+                 frame, so per-second ones (Houdini's v) need dividing by the frame rate first"
+            )
+        })
+    }
+
     /// What the user should know about how this sequence is run.
     fn warnings(&self, config: &Config) -> Vec<String> {
         let mut warnings = Vec::new();
@@ -566,6 +589,7 @@ impl Loaded {
             ));
         }
         warnings.extend(self.welding_warnings());
+        warnings.extend(self.velocity_scale_warning());
         warnings.extend(self.frames_warned(|mesh| super::unwritten_warning(mesh, self.format)));
         let small = match config.sequence_framing {
             SequenceFraming::Shot => {
