@@ -543,6 +543,8 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
          mask_ratio = 0.0\ncolor_iterations = 0\n",
     )
     .unwrap();
+    let one_turn = dir.path().join("one_turn.toml");
+    std::fs::write(&one_turn, "orientation_rotations = 1\n").unwrap();
     let pinned = dir.path().join("pinned.toml");
     std::fs::write(
         &pinned,
@@ -627,6 +629,15 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (
             vec!["--loss", "gram", "--orientation", "constant:1,0,0"],
             "--orientation needs the neural-neighbour loss",
+        ),
+        (
+            vec![
+                "--config",
+                one_turn.to_str().unwrap(),
+                "--orientation",
+                "around:0,1,0",
+            ],
+            "--orientation needs orientation_rotations of at least 2",
         ),
         (
             vec!["--style-scale", "0"],
@@ -806,30 +817,53 @@ fn a_resumed_sequence_equals_one_run() {
     let copied = copied.to_str().unwrap();
     let changed = dir.path().join("changed");
     stylize_tiny(copied, &config, &changed, &["--frames", "0..1"]);
-    let first = inputs.join("cloth_0001.obj");
-    let text = std::fs::read_to_string(&first).unwrap();
-    let mut moved_one = false;
-    let lines: Vec<String> = text
-        .lines()
-        .map(|line| match line.strip_prefix("v ") {
-            Some(rest) if !moved_one => {
-                moved_one = true;
-                let xyz: Vec<f32> = rest
-                    .split_whitespace()
-                    .map(|v| v.parse().unwrap())
-                    .collect();
-                format!("v {} {} {}", xyz[0], xyz[1] + 0.01, xyz[2])
-            }
-            _ => line.to_string(),
-        })
-        .collect();
-    std::fs::write(&first, lines.join("\n")).unwrap();
+    // Moves an OBJ's first vertex up by 0.01.
+    let nudge = |path: &std::path::Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut moved_one = false;
+        let lines: Vec<String> = text
+            .lines()
+            .map(|line| match line.strip_prefix("v ") {
+                Some(rest) if !moved_one => {
+                    moved_one = true;
+                    let xyz: Vec<f32> = rest
+                        .split_whitespace()
+                        .map(|v| v.parse().unwrap())
+                        .collect();
+                    format!("v {} {} {}", xyz[0], xyz[1] + 0.01, xyz[2])
+                }
+                _ => line.to_string(),
+            })
+            .collect();
+        std::fs::write(path, lines.join("\n")).unwrap();
+    };
+    nudge(&inputs.join("cloth_0001.obj"));
     stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
     for t in 0..2 {
         assert_eq!(report["frames"][t]["resumed"], false, "frame {t}");
     }
+    // All kept: the report repeats their held-out measures and the backend that made them.
+    stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["frames"][1]["resumed"], true);
+    assert!(
+        report["frames"][1]["held_out"]["ratio"].is_number(),
+        "{report}"
+    );
+    assert!(
+        report["backend"].as_str().unwrap().starts_with("CPU"),
+        "{report}"
+    );
+    // A frame outside the range changed: the shot's framing, refinement and masks may depend on
+    // it, so frame 0 is made again.
+    nudge(&inputs.join("cloth_0002.obj"));
+    stylize_tiny(copied, &config, &changed, &["--frames", "0..0", "--resume"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["frames"][0]["resumed"], false, "the shot changed");
 }
 
 /// Velocities per second (24 times the motion from frame to frame) are warned about before
@@ -879,6 +913,19 @@ fn an_uncoupled_frame_does_not_read_the_frame_before() {
     std::fs::write(out.join("cloth_0001.obj"), "v 0 0 0\n").unwrap();
     let next = stylize_tiny(&frames, &config, &out, &["--frames", "1..1"]);
     assert!(!next.contains("without temporal coherency"), "{next}");
+    // A file where the stamps' folder goes is refused before any frame is made.
+    let blocked = dir.path().join("blocked");
+    std::fs::create_dir(&blocked).unwrap();
+    std::fs::write(blocked.join(".meshstyle"), "").unwrap();
+    let mut args = vec![
+        "stylize", "--mesh", &frames, "--preset", "tiny", "--frames", "0..0",
+    ];
+    args.extend(["--out", blocked.to_str().unwrap()]);
+    assert_fails_with(&meshstyle(&args), ".meshstyle is not a folder");
+    assert!(
+        !blocked.join("cloth_0001.obj").exists(),
+        "no frame was made"
+    );
 }
 
 /// A frame's coherency reads the previous frame's output back whatever its format: STL's
@@ -1513,6 +1560,24 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
             ),
         }
     }
+    // So far out that its 32-bit grid is over half its size, no view renders it: refused
+    // (it ran, moved its vertices by noise and measured a distance ratio of NaN).
+    let mut cube = meshstyle_geom::shapes::unit_cube();
+    cube.positions.iter_mut().for_each(|p| p.x += 1e7);
+    let input = dir.path().join("farther.obj");
+    write_mesh(&input, &cube, Format::Obj).unwrap();
+    let args = [
+        "stylize",
+        "--mesh",
+        input.to_str().unwrap(),
+        "--preset",
+        "tiny",
+    ];
+    assert_fails_with(
+        &meshstyle(&args),
+        "farther.obj: its coordinates are so large beside its size that as 32-bit floats its \
+         vertices lie on a grid of 57.7% of its size",
+    );
 }
 
 /// An output format that has no place for the input's attributes says so before the run

@@ -218,6 +218,12 @@ pub fn resolve_config(options: &Options) -> Result<Config> {
     }
     config.palette_matching &= options.palette_matching;
     config.validate()?;
+    if options.orientation.is_some() && config.orientation_rotations == Some(1) {
+        bail!(
+            "--orientation needs orientation_rotations of at least 2: with one copy of the \
+             style there is no rotation for the field to choose (Sec. 3.3)"
+        );
+    }
     if options.orientation.is_some() && config.loss == LossChoice::Gram {
         bail!(
             "--orientation needs the neural-neighbour loss: the Gram loss (loss = \"gram\") \
@@ -250,13 +256,26 @@ pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
     Ok((mesh, spec.into_owned(), Format::from_path(path)?))
 }
 
-/// Checks that `mesh` (read from `name`) has a surface to stylize: at least 4 vertices, and
-/// triangles of some area (every one degenerate leaves no size to frame it by).
+/// Checks that `mesh` (read from `name`) has a surface to stylize: at least 4 vertices,
+/// triangles of some area (every one degenerate leaves no size to frame it by), and
+/// positions that 32-bit floats hold finer than [`COORDINATE_SPACING_REFUSAL`] of its size.
 pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
-    if mesh.positions.len() < 4 {
+    let count = mesh.positions.len();
+    if count < 4 {
+        let (noun, verb) = if count == 1 {
+            ("vertex", "is")
+        } else {
+            ("vertices", "are")
+        };
+        bail!("{name}: {count} {noun} {verb} too few to stylize");
+    }
+    if let Some(share) = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_REFUSAL)
+    {
         bail!(
-            "{name}: {} vertices are too few to stylize",
-            mesh.positions.len()
+            "{name}: its coordinates are so large beside its size that as 32-bit floats its \
+             vertices lie on a grid of {:.1}% of its size: no view could render it faithfully \
+             nor relief be carved; move it near the origin first",
+            100.0 * share
         );
     }
     let area = surface_area(mesh);
@@ -429,7 +448,7 @@ fn palette_of(style: &RgbImage) -> Vec<Vec3> {
 const HELD_OUT_MAX_SIZE: u32 = 256;
 
 /// The held-out measure of a result (see [`evaluate::held_out_distance`]).
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, serde::Deserialize)]
 pub struct HeldOut {
     pub views: usize,
     pub size: u32,
@@ -597,6 +616,10 @@ pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
         )
     })
 }
+
+/// The share of a mesh's size over which its 32-bit coordinate grid refuses a run: a
+/// hundredth is over a pixel at 128 px, coarser than draft's relief bound.
+const COORDINATE_SPACING_REFUSAL: f64 = 1e-2;
 
 /// The warning for `mesh` when it lies so far from the origin beside its size that its
 /// 32-bit positions cannot hold fine relief.

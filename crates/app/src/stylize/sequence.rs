@@ -29,7 +29,7 @@ use serde::Serialize;
 
 use super::config::{Config, SequenceFraming};
 use super::optimize::{Coherency, Job, PreviousFrame, Progress};
-use super::stamp::{Digest, FrameStamp, file_digest, input_digest};
+use super::stamp::{Digest, FrameStamp, MadeFrom, file_digest, input_digest};
 use super::views::Framing;
 use super::{
     HeldOut, MaskSource, Options, Session, check_not_speck, check_surface, far_from_origin,
@@ -401,6 +401,17 @@ impl Loaded {
             loaded.rest = rest_positions(&loaded, options)?;
         }
         Ok(loaded)
+    }
+
+    /// The digest of every input frame of the shot, as welded and wound: a frame's framing,
+    /// refinement and masks may depend on the others.
+    fn shot_digest(&self) -> String {
+        self.frames
+            .iter()
+            .fold(Digest::default().count(self.frames.len()), |d, f| {
+                d.mesh(&f.mesh)
+            })
+            .hex()
     }
 
     /// Frame t's rest positions for curl noise, sized by the first frame's bounding radius
@@ -893,6 +904,7 @@ fn stylize_sequence(
 ) -> Result<SequenceSummary> {
     let started = Instant::now();
     super::output_dir::check_inputs_kept(&options.out, super::side_inputs(options))?;
+    super::stamp::check_folder(&options.out)?;
     let mut config = resolve_config(options)?;
     let (style, name) = load_style_for_run(options, &mut config)?;
     let style_name = StyleName::of(name, &style);
@@ -900,8 +912,9 @@ fn stylize_sequence(
     if resume {
         check_resumable(options, &config, &style_name)?;
     }
-    let settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
     let loaded = Loaded::open(options, &config, range)?;
+    let mut settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
+    settings.extend(loaded.shot_digest().as_bytes());
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);
     for warning in &warnings {
@@ -1148,13 +1161,23 @@ impl FrameRun<'_> {
                 None => loaded.refine(options, t)?,
             };
             let input = &loaded.frames[t].mesh;
-            let (output, stamp) = (loaded.output(&options.out, t), self.stamp(t, &current));
+            let (output, made_from) = (loaded.output(&options.out, t), self.made_from(t, &current));
             let kept = self
                 .resume
-                .then(|| FrameStamp::read(&output).filter(|s| *s == stamp))
+                .then(|| FrameStamp::read(&output).filter(|s| s.made_from == made_from))
                 .flatten()
-                .and_then(|_| loaded.read_back(&options.out, t, &current))
-                .map(|written| resumed(&output, t, &current, input, written));
+                .and_then(|stamp| {
+                    let written = loaded.read_back(&options.out, t, &current)?;
+                    if backend.is_empty() {
+                        backend.clone_from(&stamp.backend);
+                    }
+                    Some(resumed(
+                        &output,
+                        (t, &current, input),
+                        written,
+                        stamp.held_out,
+                    ))
+                });
             let (record, stylized) = match kept {
                 Some(kept) => kept,
                 None if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
@@ -1166,6 +1189,11 @@ impl FrameRun<'_> {
                     };
                     match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
                         Some((record, stylized, described)) => {
+                            let stamp = FrameStamp {
+                                made_from,
+                                held_out: record.held_out,
+                                backend: described.clone(),
+                            };
                             stamp.write(&output)?;
                             backend = described;
                             (record, stylized)
@@ -1200,14 +1228,14 @@ impl FrameRun<'_> {
         write_report(self.options, self.session, self.style_name, &summary)
     }
 
-    /// The stamp frame t's output has when this run makes it from `refined`: its input, the
-    /// settings with its framing, and the output of frame t − 1 it is coupled to, if any.
-    fn stamp(&self, t: usize, refined: &Refined) -> FrameStamp {
+    /// What frame t's output is made from when this run makes it from `refined`: its input,
+    /// the settings with its framing, and the output of frame t − 1 it is coupled to, if any.
+    fn made_from(&self, t: usize, refined: &Refined) -> MadeFrom {
         let coupled_to = t
             .checked_sub(1)
             .filter(|_| self.session.config.temporal_alpha > 0.0)
             .and_then(|p| file_digest(&self.loaded.output(&self.options.out, p)));
-        FrameStamp {
+        MadeFrom {
             input: input_digest(refined),
             settings: self.frame_settings(t),
             coupled_to,
@@ -1227,7 +1255,7 @@ impl FrameRun<'_> {
     /// Whether frame t's `output` was made with this run's settings and framing, by its stamp
     /// (a frame outside this run's range may be an earlier run's).
     fn made_here(&self, t: usize, output: &Path) -> bool {
-        FrameStamp::read(output).is_some_and(|s| s.settings == self.frame_settings(t))
+        FrameStamp::read(output).is_some_and(|s| s.made_from.settings == self.frame_settings(t))
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.
@@ -1485,10 +1513,9 @@ fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
 /// Frame t's record, kept from an earlier run, for its `written` output read back at `path`.
 fn resumed(
     path: &Path,
-    t: usize,
-    refined: &Refined,
-    input: &Mesh,
+    (t, refined, input): (usize, &Refined, &Mesh),
     written: Mesh,
+    held_out: Option<HeldOut>,
 ) -> (FrameRecord, Mesh) {
     let record = FrameRecord {
         frame: t,
@@ -1498,7 +1525,7 @@ fn resumed(
         refinement: refined.record,
         vertices: written.positions.len(),
         level_losses: Vec::new(),
-        held_out: None,
+        held_out,
         volume_before: closed_volume(input),
         volume_after: closed_volume(&written),
         velocities: None,

@@ -10,20 +10,48 @@ use anyhow::{Context, Result};
 use meshstyle_geom::io::write_atomically;
 use serde::{Deserialize, Serialize};
 
+use meshstyle_geom::Mesh;
+
+use super::HeldOut;
 use crate::refine::Refined;
 
 /// The folder of the stamps, inside the output directory.
 pub const STAMP_FOLDER: &str = ".meshstyle";
 
-/// What one frame's output was made from, as digests ([`Digest`]).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// One frame's output: what it was made from, and what a resumed run's report repeats of it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FrameStamp {
+    pub made_from: MadeFrom,
+    /// The held-out measure of the frame, when it was made.
+    pub held_out: Option<HeldOut>,
+    /// The backend that made it.
+    pub backend: String,
+}
+
+/// What a frame's output was made from, as digests ([`Digest`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MadeFrom {
     /// The refined input frame ([`input_digest`]).
     pub input: String,
-    /// The settings report.json records and the frame's framing.
+    /// The settings report.json records, the whole shot's input frames (which its framing,
+    /// refinement and masks may depend on) and the frame's framing.
     pub settings: String,
     /// The output file of frame t − 1 the frame was coupled to; `None` when it was not.
     pub coupled_to: Option<String>,
+}
+
+/// Refuses an output directory whose stamp folder is not a folder (before any frame is made,
+/// rather than after the first).
+pub fn check_folder(out: &Path) -> Result<()> {
+    let folder = out.join(STAMP_FOLDER);
+    if folder.exists() && !folder.is_dir() {
+        anyhow::bail!(
+            "{} is not a folder: it is where the frames' stamps go (what --resume checks them \
+             by); remove it or give another --out",
+            folder.display()
+        );
+    }
+    Ok(())
 }
 
 impl FrameStamp {
@@ -95,37 +123,43 @@ impl Digest {
     }
 }
 
-/// The digest of a refined frame: positions, triangles, colours, velocities, every attribute
-/// by name, and the user mask.
+/// The digest of a refined frame: its mesh ([`Digest::mesh`]) and the user mask.
 pub fn input_digest(refined: &Refined) -> String {
-    let mesh = &refined.mesh;
-    let corners: Vec<u8> = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
-    let optional = |d: Digest, values: Option<&Vec<glam::Vec3>>| match values {
-        Some(values) => d.count(1).vectors(values),
-        None => d.count(0),
-    };
-    let mut digest = Digest::default()
-        .vectors(&mesh.positions)
-        .count(mesh.triangles.len())
-        .bytes(&corners);
-    digest = optional(digest, mesh.colors.as_ref());
-    digest = optional(digest, mesh.velocities.as_ref());
-    for (name, values) in &mesh.attributes {
-        digest = digest
-            .count(name.len())
-            .bytes(name.as_bytes())
-            .floats(values);
-    }
+    let digest = Digest::default().mesh(&refined.mesh);
     match &refined.mask {
         Some(mask) => digest.count(1).floats(mask),
         None => digest.count(0),
     }
     .hex()
+}
+
+impl Digest {
+    /// `mesh`'s positions, triangles, colours, velocities and every attribute by name.
+    pub fn mesh(self, mesh: &Mesh) -> Self {
+        let corners: Vec<u8> = mesh
+            .triangles
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let optional = |d: Self, values: Option<&Vec<glam::Vec3>>| match values {
+            Some(values) => d.count(1).vectors(values),
+            None => d.count(0),
+        };
+        let mut digest = self
+            .vectors(&mesh.positions)
+            .count(mesh.triangles.len())
+            .bytes(&corners);
+        digest = optional(digest, mesh.colors.as_ref());
+        digest = optional(digest, mesh.velocities.as_ref());
+        for (name, values) in &mesh.attributes {
+            digest = digest
+                .count(name.len())
+                .bytes(name.as_bytes())
+                .floats(values);
+        }
+        digest
+    }
 }
 
 /// The digest of the file at `path`'s bytes, where it can be read.
