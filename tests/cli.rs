@@ -857,6 +857,13 @@ fn a_resumed_sequence_equals_one_run() {
         report["backend"].as_str().unwrap().starts_with("CPU"),
         "{report}"
     );
+    // An output edited by hand is not the one its stamp names: made again.
+    nudge(&changed.join("cloth_0002.obj"));
+    stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["frames"][0]["resumed"], true);
+    assert_eq!(report["frames"][1]["resumed"], false, "the edited output");
     // A frame outside the range changed: the shot's framing, refinement and masks may depend on
     // it, so frame 0 is made again.
     nudge(&inputs.join("cloth_0002.obj"));
@@ -911,8 +918,14 @@ fn an_uncoupled_frame_does_not_read_the_frame_before() {
     let out = dir.path().join("out");
     stylize_tiny(&frames, &config, &out, &["--frames", "0..0"]);
     std::fs::write(out.join("cloth_0001.obj"), "v 0 0 0\n").unwrap();
-    let next = stylize_tiny(&frames, &config, &out, &["--frames", "1..1"]);
-    assert!(!next.contains("without temporal coherency"), "{next}");
+    stylize_tiny(&frames, &config, &out, &["--frames", "1..1"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["frames"][0]["frame"], 1);
+    assert!(
+        report["frames"][0]["velocities"].is_null(),
+        "no previous frame was read"
+    );
     // A file where the stamps' folder goes is refused before any frame is made.
     let blocked = dir.path().join("blocked");
     std::fs::create_dir(&blocked).unwrap();
@@ -1251,8 +1264,13 @@ fn an_animated_gltf_gives_an_animated_glb() {
     let out = dir.path().join("out");
     let run = |frames: &[&str]| stylize_tiny(&input, &config, &out, frames);
     let animation = out.join("cloth_morph_suzanne_rot.glb");
+    // Frames 5..10 first (frame 5 without coherency), then 0..4: every frame exists with
+    // this run's settings, but frame 5 is not coupled to frame 4's output, so no animation
+    // until a resume makes 5..10 again.
+    run(&["--frames", "5..10"]);
+    assert!(!animation.exists(), "frames 0..4 are still missing");
     run(&["--frames", "0..4"]);
-    assert!(!animation.exists(), "frames 5..10 are still missing");
+    assert!(!animation.exists(), "frame 5 is not coupled to frame 4");
     run(&["--resume"]);
     let (source, result) = (sequence(&input), sequence(animation.to_str().unwrap()));
     assert_eq!(result.times, source.times, "the input's timing");

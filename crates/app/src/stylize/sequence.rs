@@ -915,6 +915,10 @@ fn stylize_sequence(
     let loaded = Loaded::open(options, &config, range)?;
     let mut settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
     settings.extend(loaded.shot_digest().as_bytes());
+    // The weights by their bytes too: a file replaced at the same path is other weights.
+    if let Some(weights) = &options.weights {
+        settings.extend(file_digest(weights).unwrap_or_default().as_bytes());
+    }
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);
     for warning in &warnings {
@@ -1104,8 +1108,8 @@ fn pixels_digest(image: &image::RgbImage) -> String {
 
 /// The warning for a run whose first frame t > 0 is stylized without temporal coherency,
 /// because frame t − 1 has no output in `options.out` to couple it to (Eq. 5–6). With
-/// `--resume`, a first frame whose output is there is taken as kept (the run checks that it
-/// reads back only when it reaches it).
+/// `--resume`, a first frame whose stamp says it was made uncoupled is taken as kept (the run
+/// checks the rest of the stamp, and that it reads back, only when it reaches it).
 fn uncoupled_start(
     options: &Options,
     loaded: &Loaded,
@@ -1114,7 +1118,10 @@ fn uncoupled_start(
 ) -> Option<String> {
     let start = *loaded.range.start();
     let previous = start.checked_sub(1)?;
-    let kept = resume && loaded.output(&options.out, start).is_file();
+    // Kept only where its stamp says it was made uncoupled too.
+    let kept = resume
+        && FrameStamp::read(&loaded.output(&options.out, start))
+            .is_some_and(|s| s.made_from.coupled_to.is_none());
     let before = loaded.output(&options.out, previous);
     (config.temporal_alpha > 0.0 && !before.is_file() && !kept).then(|| {
         format!(
@@ -1189,12 +1196,8 @@ impl FrameRun<'_> {
                     };
                     match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
                         Some((record, stylized, described)) => {
-                            let stamp = FrameStamp {
-                                made_from,
-                                held_out: record.held_out,
-                                backend: described.clone(),
-                            };
-                            stamp.write(&output)?;
+                            FrameStamp::of(&output, made_from, record.held_out, &described)?
+                                .write(&output)?;
                             backend = described;
                             (record, stylized)
                         }
@@ -1231,14 +1234,10 @@ impl FrameRun<'_> {
     /// What frame t's output is made from when this run makes it from `refined`: its input,
     /// the settings with its framing, and the output of frame t − 1 it is coupled to, if any.
     fn made_from(&self, t: usize, refined: &Refined) -> MadeFrom {
-        let coupled_to = t
-            .checked_sub(1)
-            .filter(|_| self.session.config.temporal_alpha > 0.0)
-            .and_then(|p| file_digest(&self.loaded.output(&self.options.out, p)));
         MadeFrom {
             input: input_digest(refined),
             settings: self.frame_settings(t),
-            coupled_to,
+            coupled_to: self.coupled_to(t),
         }
     }
 
@@ -1252,10 +1251,23 @@ impl FrameRun<'_> {
             .hex()
     }
 
-    /// Whether frame t's `output` was made with this run's settings and framing, by its stamp
-    /// (a frame outside this run's range may be an earlier run's).
+    /// Whether frame t's `output` is what this run would make, by its stamp (a frame outside
+    /// this run's range may be an earlier run's): the same settings, shot and framing, and
+    /// coupled to frame t − 1's output as it is now. (Its own refined input is covered by the
+    /// shot's digest, except a mask file changed in place.)
     fn made_here(&self, t: usize, output: &Path) -> bool {
-        FrameStamp::read(output).is_some_and(|s| s.made_from.settings == self.frame_settings(t))
+        FrameStamp::read(output).is_some_and(|s| {
+            s.made_from.settings == self.frame_settings(t)
+                && s.made_from.coupled_to == self.coupled_to(t)
+        })
+    }
+
+    /// The digest of frame t − 1's output, which frame t is coupled to (Eq. 5–6); `None`
+    /// without coherency or without that output.
+    fn coupled_to(&self, t: usize) -> Option<String> {
+        t.checked_sub(1)
+            .filter(|_| self.session.config.temporal_alpha > 0.0)
+            .and_then(|p| file_digest(&self.loaded.output(&self.options.out, p)))
     }
 
     /// Frame t − 1 refined, where its output exists for frame t's coherency to read.

@@ -22,6 +22,8 @@ pub const STAMP_FOLDER: &str = ".meshstyle";
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FrameStamp {
     pub made_from: MadeFrom,
+    /// The output file's digest, as written: a file replaced since is not the one stamped.
+    pub output: String,
     /// The held-out measure of the frame, when it was made.
     pub held_out: Option<HeldOut>,
     /// The backend that made it.
@@ -62,9 +64,30 @@ impl FrameStamp {
         folder.join(format!("{name}.json"))
     }
 
-    /// The stamp of the frame written to `output`, where it has a readable one.
+    /// The stamp of the frame written to `output`, where it has a readable one that names
+    /// that file as it is now.
     pub fn read(output: &Path) -> Option<Self> {
-        serde_json::from_slice(&std::fs::read(Self::path(output)).ok()?).ok()
+        let stamp: Self = serde_json::from_slice(&std::fs::read(Self::path(output)).ok()?).ok()?;
+        (file_digest(output)? == stamp.output).then_some(stamp)
+    }
+
+    /// The stamp of the frame just written to `output`, made from `made_from` (a held-out
+    /// measure that is not finite is left out: JSON cannot hold it).
+    pub fn of(
+        output: &Path,
+        made_from: MadeFrom,
+        held_out: Option<HeldOut>,
+        backend: &str,
+    ) -> Result<Self> {
+        let output = file_digest(output)
+            .with_context(|| format!("cannot read back {}", output.display()))?;
+        let finite = |h: &HeldOut| [h.input, h.output, h.ratio].iter().all(|v| v.is_finite());
+        Ok(Self {
+            made_from,
+            output,
+            held_out: held_out.filter(finite),
+            backend: backend.to_string(),
+        })
     }
 
     /// Writes the stamp of the frame written to `output`, atomically.
