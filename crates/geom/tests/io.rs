@@ -1085,6 +1085,15 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
         twice.to_string().contains("f_02.obj and") && twice.to_string().contains("f_2.obj both"),
         "{twice}"
     );
+    // And where the extensions differ too: one frame in two formats.
+    std::fs::remove_file(dir.path().join("f_02.obj")).unwrap();
+    std::fs::copy(dir.path().join("f_2.obj"), dir.path().join("f_02.off")).unwrap();
+    let twice = read_input(&format!("{d}/f_*"), Sampling::Keyframes).unwrap_err();
+    assert!(
+        twice.to_string().contains("f_02.off and") && twice.to_string().contains("f_2.obj both"),
+        "{twice}"
+    );
+    std::fs::remove_file(dir.path().join("f_02.off")).unwrap();
     // A file whose own name holds pattern characters is that file.
     for name in ["spot [v2].obj", "done_50%d.obj", "star*.obj"] {
         let path = dir.path().join(name);

@@ -40,11 +40,11 @@ fn frame_number(name: &str) -> Option<u64> {
     name[frame_digits(name)?].parse().ok()
 }
 
-/// Whether two paths of one frame number differ only in its zero padding (`f_2.obj`,
-/// `f_02.obj`), so that nothing orders them.
+/// Whether two paths of one frame number differ only in its zero padding or in their
+/// extensions (`f_2.obj`, `f_02.obj`, `f_2.ply`), so that nothing orders them.
 fn differ_in_padding_only(a: &Path, b: &Path) -> bool {
     let stripped = |p: &Path| {
-        let name = p.file_name()?.to_string_lossy().into_owned();
+        let name = p.file_stem()?.to_string_lossy().into_owned();
         let digits = frame_digits(&name)?;
         Some((
             p.parent().map(Path::to_path_buf),
@@ -86,7 +86,8 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         )));
     }
     // In a printf pattern two files of one number differ only in zero padding (`f_2`,
-    // `f_0002`), and so may a glob's (`f_*.obj`). A glob's names may also all end in one
+    // `f_0002`), and so may a glob's (`f_*.obj`), or in their extensions (`f_*`). A glob's
+    // names may also all end in one
     // number (`scan2_*.obj`): those keep the paths' order.
     let printf = printf_parts(spec).is_some();
     if let Some(pair) = numbered.windows(2).find(|pair| {
