@@ -123,3 +123,10 @@ pub fn volume_gradient(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> 
     });
     gradient.iter().map(|g| g.as_vec3()).collect()
 }
+
+/// The median of `values` (the upper one of an even count, reordering them), or `None` when
+/// there are none.
+pub fn median(values: &mut [f32]) -> Option<f32> {
+    let middle = values.len() / 2;
+    (!values.is_empty()).then(|| *values.select_nth_unstable_by(middle, f32::total_cmp).1)
+}

@@ -68,11 +68,7 @@ pub fn velocity_scale(frame: &Mesh, previous: &Mesh) -> Option<f32> {
         })
         .filter(|r| r.is_finite())
         .collect();
-    if ratios.is_empty() {
-        return None;
-    }
-    let middle = ratios.len() / 2;
-    Some(*ratios.select_nth_unstable_by(middle, f32::total_cmp).1)
+    crate::measure::median(&mut ratios)
 }
 
 /// Transports `previous_values` (defined on `previous_positions`) to the vertices

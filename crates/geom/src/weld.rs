@@ -172,11 +172,7 @@ fn median_edge(mesh: &Mesh) -> f32 {
         .flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)])
         .map(|(a, b)| p[a as usize].distance(p[b as usize]))
         .collect();
-    if lengths.is_empty() {
-        return 0.0;
-    }
-    let middle = lengths.len() / 2;
-    *lengths.select_nth_unstable_by(middle, f32::total_cmp).1
+    crate::measure::median(&mut lengths).unwrap_or(0.0)
 }
 
 impl Grid {

@@ -18,7 +18,7 @@ use meshstyle_geom::io::{
     Format, Input, Sampling, read_input, read_mesh, sequence, write_animation, write_atomically,
     write_mesh,
 };
-use meshstyle_geom::measure::{closed_volume, enclosed_volume};
+use meshstyle_geom::measure::{closed_volume, enclosed_volume, median};
 use meshstyle_geom::orientation::{OrientationSpec, RestFrame, attribute_vectors};
 use meshstyle_geom::shepard::ShepardInterpolator;
 use meshstyle_geom::transport::{VelocitySource, semi_lagrangian, velocities, velocity_scale};
@@ -560,11 +560,7 @@ impl Loaded {
         let mut scales: Vec<f32> = (first..=*self.range.end())
             .filter_map(|t| velocity_scale(&self.frames[t].mesh, &self.frames[t - 1].mesh))
             .collect();
-        if scales.is_empty() {
-            return None;
-        }
-        let middle = scales.len() / 2;
-        let scale = *scales.select_nth_unstable_by(middle, f32::total_cmp).1;
+        let scale = median(&mut scales)?;
         (!(0.5..=2.0).contains(&scale)).then(|| {
             format!(
                 "the frames' velocity attribute is {scale:.3}× their motion from frame to frame \
