@@ -30,6 +30,13 @@ fn quick_config(dir: &std::path::Path) -> std::path::PathBuf {
     config
 }
 
+/// `dir`'s report.json.
+fn read_report(dir: &std::path::Path) -> serde_json::Value {
+    let path = dir.join("report.json");
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap()
+}
+
 /// `stylize --mesh MESH --preset tiny --config CONFIG --backend cpu --quiet --out OUT EXTRA…`,
 /// which must succeed; its stderr.
 fn stylize_tiny(
@@ -440,8 +447,7 @@ fn stylize_the_embedded_default_writes_all_four_outputs() {
         "{stderr}"
     );
     assert_stylize_outputs(&out, "spot_stylized.ply", &stderr);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["vertices"], 2930);
     assert_eq!(report["levels"].as_array().unwrap().len(), 2);
     assert_eq!(report["levels"][0]["losses"].as_array().unwrap().len(), 8);
@@ -468,8 +474,7 @@ fn stylize_reads_stl_and_writes_off() {
     let result = meshstyle_geom::io::read_mesh(&out.join("spot_stylized.off")).unwrap();
     assert_eq!(result.positions.len(), 2930);
     assert_eq!(result.triangles.len(), 5856);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(
         report["vertices_input"], 2930,
         "STL's corners are welded as read"
@@ -777,8 +782,7 @@ fn a_resumed_sequence_equals_one_run() {
         let gif = std::fs::read(dir.join("preview.gif")).unwrap();
         assert!(gif.starts_with(b"GIF89a"), "an animated GIF");
     }
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(parts.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&parts);
     let records = report["frames"].as_array().unwrap();
     assert_eq!(records.len(), 10);
     assert_eq!(records[3]["resumed"], true);
@@ -786,7 +790,13 @@ fn a_resumed_sequence_equals_one_run() {
         records[4]["resumed"], false,
         "the cut frame is stylized again"
     );
+    assert_eq!(records[4]["made_again"], "output_changed");
     assert_eq!(records[5]["resumed"], false);
+    assert_eq!(
+        records[5]["made_again"],
+        serde_json::Value::Null,
+        "made the first time"
+    );
     assert_eq!(records[5]["velocities"], "first-order differences");
     // A chunk run before the one ahead of it (a farm task that failed) makes frame 3 without
     // coherency; resumed once frame 2 exists, frame 3 is made again, coupled, as in one run.
@@ -795,6 +805,8 @@ fn a_resumed_sequence_equals_one_run() {
     run(&gap, &["--frames", "3..3", "--resume"]);
     let mended = run(&gap, &["--frames", "0..3", "--resume"]);
     assert!(mended.contains("2 of them kept"), "{mended}");
+    let report = read_report(&gap);
+    assert_eq!(report["frames"][3]["made_again"], "made_uncoupled");
     for name in ["cloth_0003.obj", "cloth_0004.obj"] {
         let (a, b) = (
             std::fs::read(whole.join(name)).unwrap(),
@@ -839,15 +851,16 @@ fn a_resumed_sequence_equals_one_run() {
     };
     nudge(&inputs.join("cloth_0001.obj"));
     stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&changed);
     for t in 0..2 {
         assert_eq!(report["frames"][t]["resumed"], false, "frame {t}");
     }
+    // Frame 1's own input is unchanged, but the shot it belongs to is not.
+    assert_eq!(report["frames"][0]["made_again"], "input_changed");
+    assert_eq!(report["frames"][1]["made_again"], "settings_changed");
     // All kept: the report repeats their held-out measures and the backend that made them.
     stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&changed);
     assert_eq!(report["frames"][1]["resumed"], true);
     assert!(
         report["frames"][1]["held_out"]["ratio"].is_number(),
@@ -860,17 +873,17 @@ fn a_resumed_sequence_equals_one_run() {
     // An output edited by hand is not the one its stamp names: made again.
     nudge(&changed.join("cloth_0002.obj"));
     stylize_tiny(copied, &config, &changed, &["--frames", "0..1", "--resume"]);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&changed);
     assert_eq!(report["frames"][0]["resumed"], true);
     assert_eq!(report["frames"][1]["resumed"], false, "the edited output");
+    assert_eq!(report["frames"][1]["made_again"], "output_changed");
     // A frame outside the range changed: the shot's framing, refinement and masks may depend on
     // it, so frame 0 is made again.
     nudge(&inputs.join("cloth_0002.obj"));
     stylize_tiny(copied, &config, &changed, &["--frames", "0..0", "--resume"]);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(changed.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&changed);
     assert_eq!(report["frames"][0]["resumed"], false, "the shot changed");
+    assert_eq!(report["frames"][0]["made_again"], "settings_changed");
 }
 
 /// Velocities per second (24 times the motion from frame to frame) are warned about before
@@ -919,8 +932,7 @@ fn an_uncoupled_frame_does_not_read_the_frame_before() {
     stylize_tiny(&frames, &config, &out, &["--frames", "0..0"]);
     std::fs::write(out.join("cloth_0001.obj"), "v 0 0 0\n").unwrap();
     stylize_tiny(&frames, &config, &out, &["--frames", "1..1"]);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["frames"][0]["frame"], 1);
     assert!(
         report["frames"][0]["velocities"].is_null(),
@@ -1101,8 +1113,7 @@ fn a_sequence_warns_before_it_starts_and_reports_each_frames_refinement() {
         ]);
         let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
         assert!(output.status.success(), "{stderr}");
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let report = read_report(&out);
         (stderr, report)
     };
     // Under one rig for the shot, the half-size frame is small in the views.
@@ -1286,8 +1297,7 @@ fn an_animated_gltf_gives_an_animated_glb() {
             .fold(0.0f32, f32::max);
         assert!(worst < 1e-5, "frame {t} differs by {worst}");
     }
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["animation"], animation.display().to_string());
     // Frame 0 made again with another seed sits beside frames of the earlier seed: no
     // animation mixes them.
@@ -1398,8 +1408,7 @@ fn farm_slurm_chunks_equal_one_run() {
         );
     }
     shot.assert_farm_equals_whole();
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(shot.whole.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&shot.whole);
     // The cloth's 41 × 41 grid, subdivided once: 81 × 81 vertices.
     assert_eq!(report["frames"][0]["vertices"], 6561);
     let bad = meshstyle(&["farm", "slurm", "--", "--mesh", &asset("meshes/spot.obj")]);
@@ -1515,8 +1524,7 @@ fn bisected_triangles_keep_the_input_winding() {
         &out,
         &["--subdivide", "auto:2"],
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert!(
         report["vertices_bisected"].as_u64().unwrap() > 0,
         "{report}"
@@ -1559,8 +1567,7 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
         write_mesh(&input, &cube, Format::Obj).unwrap();
         let out = dir.path().join(name);
         let stderr = stylize_tiny(input.to_str().unwrap(), &config, &out, &[]);
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let report = read_report(&out);
         let warnings = report["warnings"].as_array().unwrap();
         let text = warnings
             .first()
@@ -1697,8 +1704,7 @@ fn a_style_scale_the_style_cannot_take_is_warned_about() {
         narrow.contains("it is used at 800 px, the least that keeps the short side of so narrow an image (400×16)"),
         "{narrow}"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     let warnings = report["warnings"].as_array().unwrap();
     assert!(
         warnings
@@ -1894,8 +1900,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         stderr.contains("stopping after the current step"),
         "{stderr}"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["stopped_early"], true);
     assert!(
         report["held_out"].is_null() && stderr.contains("held-out measure is left out"),
@@ -1937,8 +1942,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         "{stderr}"
     );
     assert!(two.join("cloth_0001.obj").is_file() && !two.join("cloth_0002.obj").exists());
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(two.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&two);
     assert_eq!(report["interrupted"], 1);
     assert_eq!(report["frames"].as_array().map(Vec::len), Some(1));
     assert_no_temporaries(&two);
@@ -1977,8 +1981,7 @@ fn a_stop_after_the_last_iteration_writes_without_measuring() {
     let (code, stderr) = interrupted(&args, SignalWhen::Line("1/1 loss"), 1);
     assert_eq!(code, Some(0), "the work was whole: {stderr}");
     assert!(stderr.contains("held-out measure is left out"), "{stderr}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert!(report["held_out"].is_null() && report["stopped_early"] == false);
     assert!(out.join("spot_stylized.obj").is_file());
 }
@@ -2066,14 +2069,22 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
     // Without the report each frame's stamp still says how it was made: the frames of seed 0
     // are stylized again under seed 9, not kept.
     std::fs::remove_file(out.join("report.json")).unwrap();
-    let restamped = run(&["--frames", "0..1", "--resume", "--seed", "9"]);
+    // Without --quiet, the run says why it makes each frame again.
+    let mut loud = args(&["--frames", "0..1", "--resume", "--seed", "9"]);
+    loud.retain(|arg| arg != "--quiet");
+    let restamped = meshstyle(&loud.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(restamped.status.success());
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let said = String::from_utf8_lossy(&restamped.stderr);
+    assert!(
+        said.contains("frame 0 is made again: the settings, the shot's input frames"),
+        "{said}"
+    );
+    let report = read_report(&out);
     assert_eq!(
         report["frames"][0]["resumed"], false,
         "frame 0, made with seed 0"
     );
+    assert_eq!(report["frames"][0]["made_again"], "settings_changed");
     // A style file rewritten in place with other pixels is another style, though its path is
     // the same; a report.json that is not a report is refused, not taken for a missing one.
     let style = dir.path().join("style.png");
@@ -2112,8 +2123,7 @@ fn a_field_on_small_renders_takes_quarter_turns() {
         &out,
         &["--orientation", "constant:1,0,0"],
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["config"]["orientation_rotations"], 4);
     assert_eq!(report["orientation"], "constant:1,0,0");
     // With the style at twice the render size the default K = 8 fits, and is said too (the
@@ -2121,8 +2131,7 @@ fn a_field_on_small_renders_takes_quarter_turns() {
     let out = dir.path().join("eighths");
     let extra = ["--orientation", "constant:1,0,0", "--style-scale", "2"];
     stylize_tiny(&asset("meshes/spot.obj"), &config, &out, &extra);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["config"]["orientation_rotations"], 8);
 }
 
@@ -2278,8 +2287,7 @@ fn an_animated_gltf_is_stylized_at_a_frame_rate() {
         stderr.contains("done: 2 of frames 0..1 (9 in the sequence)"),
         "{stderr}"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = read_report(&out);
     assert_eq!(report["fps"], 2.0);
     let mut other_rate = vec!["stylize", "--mesh", &cube, "--preset", "tiny", "--fps", "3"];
     other_rate.extend(["--config", config.to_str().unwrap(), "--backend", "cpu"]);

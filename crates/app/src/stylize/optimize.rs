@@ -49,6 +49,9 @@ pub trait Progress {
     fn frame_finished(&self) {}
     /// Something the user should know before the run goes on (it is also in the report).
     fn warning(&self, _text: &str) {}
+    /// Something worth saying about the run that is not a warning (a frame made again, and
+    /// why).
+    fn note(&self, _text: &str) {}
     /// The optimisation starts on `mesh` (the input after refinement).
     fn input(&self, _mesh: &Mesh) {}
     /// A level of a stage starts.

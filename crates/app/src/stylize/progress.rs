@@ -106,6 +106,14 @@ impl Progress for Reporter {
         }
     }
 
+    fn note(&self, text: &str) {
+        match self.mode {
+            Mode::Auto => self.bars.suspend(|| errln!("{text}")),
+            Mode::Lines => errln!("{text}"),
+            Mode::Quiet => {}
+        }
+    }
+
     fn start(&self, label: &str, iterations: usize) {
         *self.label.borrow_mut() = label.to_string();
         self.total.set(iterations);

@@ -67,8 +67,37 @@ impl FrameStamp {
     /// The stamp of the frame written to `output`, where it has a readable one that names
     /// that file as it is now.
     pub fn read(output: &Path) -> Option<Self> {
-        let stamp: Self = serde_json::from_slice(&std::fs::read(Self::path(output)).ok()?).ok()?;
-        (file_digest(output)? == stamp.output).then_some(stamp)
+        Self::stamped(output).ok()
+    }
+
+    /// [`FrameStamp::read`], or why there is none to go by.
+    fn stamped(output: &Path) -> Result<Self, Remade> {
+        let stamp: Self = std::fs::read(Self::path(output))
+            .ok()
+            .and_then(|bytes| serde_json::from_slice(&bytes).ok())
+            .ok_or(Remade::NoStamp)?;
+        match file_digest(output) == Some(stamp.output.clone()) {
+            true => Ok(stamp),
+            false => Err(Remade::OutputChanged),
+        }
+    }
+
+    /// The stamp of the frame written to `output`, where a run that makes it from `made_from`
+    /// keeps it; otherwise why it makes the frame again.
+    pub fn keeping(output: &Path, made_from: &MadeFrom) -> Result<Self, Remade> {
+        let stamp = Self::stamped(output)?;
+        let earlier = &stamp.made_from;
+        if earlier.input != made_from.input {
+            Err(Remade::InputChanged)
+        } else if earlier.settings != made_from.settings {
+            Err(Remade::SettingsChanged)
+        } else if earlier.coupled_to.is_none() && made_from.coupled_to.is_some() {
+            Err(Remade::MadeUncoupled)
+        } else if earlier.coupled_to != made_from.coupled_to {
+            Err(Remade::CoupledToAnother)
+        } else {
+            Ok(stamp)
+        }
     }
 
     /// The stamp of the frame just written to `output`, made from `made_from` (a held-out
@@ -98,6 +127,47 @@ impl FrameStamp {
             .with_context(|| format!("cannot create {}", folder.display()))?;
         write_atomically(&path, &serde_json::to_vec_pretty(self)?)?;
         Ok(())
+    }
+}
+
+/// Why a resumed run makes a frame again whose output is there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Remade {
+    /// No readable stamp beside the output.
+    NoStamp,
+    /// The output is not the file its stamp names.
+    OutputChanged,
+    InputChanged,
+    SettingsChanged,
+    /// Made without frame t − 1's output, which is there now.
+    MadeUncoupled,
+    /// Coupled to another output of frame t − 1 than the one there now.
+    CoupledToAnother,
+    /// The output does not hold the refined frame's triangles.
+    NotThisFrame,
+}
+
+impl Remade {
+    /// Why, as the run says it.
+    pub fn reason(self) -> &'static str {
+        match self {
+            Self::NoStamp => {
+                "its output has no stamp of how it was made (an output from elsewhere, or a run \
+                 stopped between the two)"
+            }
+            Self::OutputChanged => "its output changed after it was made (replaced or edited)",
+            Self::InputChanged => "its input frame or its mask changed",
+            Self::SettingsChanged => "the settings, the shot's input frames or its framing changed",
+            Self::MadeUncoupled => {
+                "it was made without the previous frame's output (temporal coherency), which is \
+                 there now"
+            }
+            Self::CoupledToAnother => {
+                "the previous frame's output is not the one it was coupled to"
+            }
+            Self::NotThisFrame => "its output does not hold this frame's refined triangles",
+        }
     }
 }
 

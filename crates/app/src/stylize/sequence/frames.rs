@@ -12,7 +12,7 @@ use meshstyle_geom::transport::{VelocitySource, velocities};
 use crate::refine::Refined;
 use crate::stylize::config::Config;
 use crate::stylize::optimize::{Coherency, Job, PreviousFrame, Progress};
-use crate::stylize::stamp::{Digest, FrameStamp, MadeFrom, file_digest, input_digest};
+use crate::stylize::stamp::{Digest, FrameStamp, MadeFrom, Remade, file_digest, input_digest};
 use crate::stylize::{Options, Session, orientation_of};
 
 use super::pictures::Pictures;
@@ -57,37 +57,36 @@ impl FrameRun<'_> {
             };
             let input = &loaded.frames[t].mesh;
             let (output, made_from) = (loaded.output(&options.out, t), self.made_from(t, &current));
-            let kept = self
-                .resume
-                .then(|| FrameStamp::read(&output).filter(|s| s.made_from == made_from))
-                .flatten()
-                .and_then(|stamp| {
-                    let written = loaded.read_back(&options.out, t, &current)?;
+            let (record, stylized) = match self.kept(t, &output, &made_from, &current) {
+                Ok((kept, stamp)) => {
                     if backend.is_empty() {
-                        backend.clone_from(&stamp.backend);
+                        backend = stamp.backend;
                     }
-                    Some(resumed(
-                        &output,
-                        (t, &current, input),
-                        written,
-                        stamp.held_out,
-                    ))
-                });
-            let (record, stylized) = match kept {
-                Some(kept) => kept,
-                None if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
-                None => {
+                    kept
+                }
+                Err(_) if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
+                Err(why) => {
                     let frame = FrameInput {
                         t,
                         refined: &current,
                         previous: previous.as_ref(),
                     };
+                    if let Some(why) = why {
+                        self.progress
+                            .note(&format!("frame {t} is made again: {}", why.reason()));
+                    }
                     match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
                         Some((record, stylized, described)) => {
                             FrameStamp::of(&output, made_from, record.held_out, &described)?
                                 .write(&output)?;
                             backend = described;
-                            (record, stylized)
+                            (
+                                FrameRecord {
+                                    made_again: why,
+                                    ..record
+                                },
+                                stylized,
+                            )
                         }
                         None => return Ok((records, backend, Some(t))),
                     }
@@ -101,6 +100,27 @@ impl FrameRun<'_> {
             previous = Some(current);
         }
         Ok((records, backend, None))
+    }
+
+    /// Frame t's record and output kept from an earlier run (`--resume`), with its stamp,
+    /// where its `output` was made from `made_from` and holds the `refined` frame; otherwise
+    /// why it is made again (`None`: not resuming, or no output yet).
+    fn kept(
+        &self,
+        t: usize,
+        output: &Path,
+        made_from: &MadeFrom,
+        refined: &Refined,
+    ) -> Result<((FrameRecord, Mesh), FrameStamp), Option<Remade>> {
+        if !self.resume || !output.is_file() {
+            return Err(None);
+        }
+        let stamp = FrameStamp::keeping(output, made_from)?;
+        let written =
+            (self.loaded.read_back(&self.options.out, t, refined)).ok_or(Remade::NotThisFrame)?;
+        let input = &self.loaded.frames[t].mesh;
+        let kept = resumed(output, (t, refined, input), written, stamp.held_out);
+        Ok((kept, stamp))
     }
 
     /// report.json for the frames done so far, written after each one, so that a run ended
@@ -258,6 +278,7 @@ fn stylize_frame(
         volume_before: closed_volume(input),
         volume_after: closed_volume(&outcome.stylized),
         velocities: previous.map(|_| describe(source)),
+        made_again: None,
     };
     Ok(Some((record, outcome.stylized, backend)))
 }

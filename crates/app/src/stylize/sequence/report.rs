@@ -10,6 +10,7 @@ use crate::refine::RefinementRecord;
 use crate::stylize::{HeldOut, Options, Session};
 
 use super::resume::StyleName;
+use crate::stylize::stamp::Remade;
 
 /// What one frame did, in report.json.
 #[derive(Clone, Debug, Serialize)]
@@ -30,6 +31,8 @@ pub struct FrameRecord {
     pub volume_after: Option<f64>,
     /// Where the coherency's velocities came from (none for the run's first frame).
     pub velocities: Option<String>,
+    /// Why `--resume` made the frame again although its output was there.
+    pub made_again: Option<Remade>,
 }
 
 /// What a sequence run produced.

@@ -171,6 +171,7 @@ pub(super) fn resumed(
         volume_before: closed_volume(input),
         volume_after: closed_volume(&written),
         velocities: None,
+        made_again: None,
     };
     (record, written)
 }
