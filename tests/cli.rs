@@ -1113,7 +1113,7 @@ fn a_sequence_warns_before_it_starts_and_reports_each_frames_refinement() {
         ]);
         let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
         assert!(output.status.success(), "{stderr}");
-        let report = read_report(&out);
+        let report = read_report(out);
         (stderr, report)
     };
     // Under one rig for the shot, the half-size frame is small in the views.
