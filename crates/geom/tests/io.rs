@@ -773,6 +773,19 @@ fn bad_ply_gives_clear_errors() {
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nelement vertex 1\nproperty float y\nend_header\n0\n0\n",
         "elements.ply", "element vertex is declared twice");
+    // A version after 1.0 may lay its body out otherwise: refused, not guessed at.
+    expect_message(
+        b"ply\nformat ascii 2.0\nelement vertex 1\nproperty float x\nend_header\n0\n",
+        "later.ply",
+        "PLY version \"2.0\": only 1.0 is read",
+    );
+    let ply = b"ply\nformat ascii 1\nelement vertex 3\nproperty float x\nproperty float y\n\
+                property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
+                end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    assert!(
+        io::ply::parse(ply, Path::new("one.ply")).is_ok(),
+        "\"1\" is 1.0"
+    );
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
           property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\

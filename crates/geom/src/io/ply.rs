@@ -135,7 +135,7 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     for line in lines {
         let tokens: Vec<&str> = line.split_ascii_whitespace().collect();
         match tokens.as_slice() {
-            ["format", format, _version] => encoding = Some(parse_encoding(format, path)?),
+            ["format", format, version] => encoding = Some(parse_encoding(format, version, path)?),
             ["element", name, _] if elements.iter().any(|e| e.name == *name) => {
                 return Err(error(format!("element {name} is declared twice")));
             }
@@ -189,14 +189,25 @@ fn header_end(bytes: &[u8]) -> Option<(usize, usize)> {
     }
 }
 
-fn parse_encoding(format: &str, path: &Path) -> Result<Encoding> {
-    match format {
-        "ascii" => Ok(Encoding::Ascii),
-        "binary_little_endian" => Ok(Encoding::LittleEndian),
-        "binary_big_endian" => Ok(Encoding::BigEndian),
-        other => Err(GeomError::parse(
+/// The body's encoding from the `format` line; PLY 1.0 is the only version there is (a later
+/// one may lay its body out otherwise, so it is refused, not guessed at).
+fn parse_encoding(format: &str, version: &str, path: &Path) -> Result<Encoding> {
+    let encoding = match format {
+        "ascii" => Encoding::Ascii,
+        "binary_little_endian" => Encoding::LittleEndian,
+        "binary_big_endian" => Encoding::BigEndian,
+        other => {
+            return Err(GeomError::parse(
+                path,
+                format!("unknown PLY format {other:?}"),
+            ));
+        }
+    };
+    match version.parse::<f64>() {
+        Ok(v) if v == 1.0 => Ok(encoding),
+        _ => Err(GeomError::parse(
             path,
-            format!("unknown PLY format {other:?}"),
+            format!("PLY version {version:?}: only 1.0 is read"),
         )),
     }
 }
