@@ -1056,6 +1056,24 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
     assert_eq!(counts(format!("{d}/f_*.obj")), vec![3, 4, 6, 5]);
     let none = read_input(&format!("{d}/g_%04d.obj"), Sampling::Keyframes).unwrap_err();
     assert!(none.to_string().contains("no files match"), "{none}");
+    // %02d writes 1 as 01: f_1.obj is not its file, and taking f_10.obj alone would drop it.
+    let padded = read_input(&format!("{d}/f_%02d.obj"), Sampling::Keyframes).unwrap_err();
+    let said = padded.to_string();
+    assert!(
+        said.contains("has its number padded otherwise than the pattern's %02d")
+            && !said.contains("f_10.obj"),
+        "{said}"
+    );
+    for spec in ["f_%s.obj", "f_%3i.obj"] {
+        let unknown = read_input(&format!("{d}/{spec}"), Sampling::Keyframes).unwrap_err();
+        let conversion = &spec[2..spec.len() - 4];
+        assert!(
+            unknown
+                .to_string()
+                .contains(&format!("{conversion} is not a frame number's conversion")),
+            "{unknown}"
+        );
+    }
     let names = |names: &[&str]| {
         names
             .iter()

@@ -187,6 +187,12 @@ pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
              (DIR/*.obj, DIR/frame_%04d.ply)",
         ));
     }
+    if let Some(message) = sequence::unknown_conversion(&path.to_string_lossy()) {
+        return Err(GeomError::Sequence {
+            pattern: path.display().to_string(),
+            message,
+        });
+    }
     let format = Format::from_path(path)?;
     let bytes = read_bytes(path)?;
     Ok(match format {

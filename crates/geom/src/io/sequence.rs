@@ -14,16 +14,62 @@ pub fn is_pattern(spec: &str) -> bool {
     (printf_parts(spec).is_some() || spec.contains(['*', '?', '['])) && !Path::new(spec).is_file()
 }
 
-/// The text before and after a `%d` / `%0Nd` conversion, if `spec` has exactly one.
-fn printf_parts(spec: &str) -> Option<(&str, &str)> {
+/// A printf pattern's one integer conversion: the text before and after it, and the digits
+/// `%0Nd` pads the number to (0 for `%d` and `%Nd`, which take any number of digits).
+struct Printf<'a> {
+    prefix: &'a str,
+    suffix: &'a str,
+    padding: usize,
+}
+
+impl Printf<'_> {
+    /// Whether printf would write `number`'s digits as `digits` (`%04d`: 0012 and 12345, not 012
+    /// nor 00012).
+    fn writes(&self, digits: &str) -> bool {
+        self.padding == 0
+            || digits.len() == self.padding
+            || (digits.len() > self.padding && !digits.starts_with('0'))
+    }
+}
+
+/// `spec`'s `%d` / `%0Nd` conversion, if it has exactly one.
+fn printf_parts(spec: &str) -> Option<Printf<'_>> {
     let start = spec.find('%')?;
     let rest = &spec[start + 1..];
     let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
     if rest.as_bytes().get(digits) != Some(&b'd') {
         return None;
     }
-    let after = &rest[digits + 1..];
-    (!after.contains('%')).then_some((&spec[..start], after))
+    let suffix = &rest[digits + 1..];
+    let padding = match rest.starts_with('0') {
+        true => rest[..digits].parse().unwrap_or(0),
+        false => 0,
+    };
+    (!suffix.contains('%')).then_some(Printf {
+        prefix: &spec[..start],
+        suffix,
+        padding,
+    })
+}
+
+/// A printf conversion in `spec` that is not a frame number's (`%s`, `%i`, `%x`), where no file
+/// has that very name: what to tell a user who meant a pattern.
+pub fn unknown_conversion(spec: &str) -> Option<String> {
+    if Path::new(spec).exists() || printf_parts(spec).is_some() {
+        return None;
+    }
+    let start = spec.find('%')?;
+    let rest = &spec[start + 1..];
+    let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
+    let letter = rest[digits..]
+        .chars()
+        .next()
+        .filter(char::is_ascii_alphabetic)?;
+    Some(format!(
+        "%{}{letter} is not a frame number's conversion: a pattern takes one %d or %0Nd \
+         (cloth_%04d.obj), or a glob (cloth_*.obj)",
+        &rest[..digits]
+    ))
 }
 
 /// Where a file name's frame number lies: its last run of ASCII digits.
@@ -61,12 +107,22 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         message,
     };
     let mut numbered = match printf_parts(spec) {
-        Some((_, suffix)) if suffix.contains('/') => {
+        Some(printf) if printf.suffix.contains('/') => {
             return Err(error(
                 "the frame number must be in the file name, not a directory".into(),
             ));
         }
-        Some((prefix, suffix)) => printf_matches(prefix, suffix)?,
+        Some(printf) => printf_matches(&printf).map_err(|e| match e {
+            PaddingMismatch::Other(path) => error(format!(
+                "{} has its number padded otherwise than the pattern's %0{}d writes it ({} \
+                 digits, more only without leading zeros): rename the files to one padding, or \
+                 give the pattern theirs",
+                path.display(),
+                printf.padding,
+                printf.padding
+            )),
+            PaddingMismatch::Io(e) => e,
+        })?,
         None => glob_matches(spec).map_err(|e| error(format!("invalid glob: {e}")))?,
     };
     if numbered.is_empty() {
@@ -150,10 +206,20 @@ pub fn missing_numbers(paths: &[PathBuf]) -> (u64, Vec<u64>) {
 /// How many of the missing frame numbers [`missing_numbers`] lists.
 pub const LISTED_GAPS: usize = 10;
 
-/// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers.
-fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
-    let prefix_path = Path::new(prefix);
-    let (directory, name_prefix) = if prefix.ends_with('/') {
+/// Why a printf pattern's files cannot be listed.
+enum PaddingMismatch {
+    /// This file has the pattern's prefix and suffix around a number padded otherwise than
+    /// the pattern writes it (`f_1.obj` for `f_%02d.obj`): frames of either padding are the
+    /// user's, and taking some of them would drop the others silently.
+    Other(PathBuf),
+    Io(GeomError),
+}
+
+/// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers; each must
+/// have its digits as printf writes them ([`Printf::writes`]).
+fn printf_matches(printf: &Printf) -> std::result::Result<Vec<(u64, PathBuf)>, PaddingMismatch> {
+    let prefix_path = Path::new(printf.prefix);
+    let (directory, name_prefix) = if printf.prefix.ends_with('/') {
         (prefix_path.to_path_buf(), String::new())
     } else {
         (
@@ -172,28 +238,36 @@ fn printf_matches(prefix: &str, suffix: &str) -> Result<Vec<(u64, PathBuf)>> {
     } else {
         &directory
     };
-    let entries = std::fs::read_dir(listing_dir).map_err(|e| GeomError::io(listing_dir, e))?;
-    let mut found = Vec::new();
-    for entry in entries {
-        let entry = entry.map_err(|e| GeomError::io(listing_dir, e))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
+    let io = |e| PaddingMismatch::Io(GeomError::io(listing_dir, e));
+    let (mut found, mut padded_otherwise) = (Vec::new(), None);
+    for entry in std::fs::read_dir(listing_dir).map_err(io)? {
+        let name = entry
+            .map_err(io)?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
         let Some(middle) = name
             .strip_prefix(name_prefix.as_str())
-            .and_then(|rest| rest.strip_suffix(suffix))
+            .and_then(|rest| rest.strip_suffix(printf.suffix))
+            .filter(|m| !m.is_empty() && m.bytes().all(|b| b.is_ascii_digit()))
         else {
             continue;
         };
-        if !middle.is_empty() && middle.bytes().all(|b| b.is_ascii_digit()) {
-            found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name)));
+        match printf.writes(middle) {
+            true => found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name))),
+            false => padded_otherwise = Some(directory.join(&name)),
         }
     }
-    Ok(found)
+    match padded_otherwise {
+        Some(path) => Err(PaddingMismatch::Other(path)),
+        None => Ok(found),
+    }
 }
 
-/// The files a glob matches, with the frame numbers of their names.
 /// The number a glob gives a file without one (sorted after all others).
 const UNNUMBERED: u64 = u64::MAX;
 
+/// The files a glob matches, with the frame numbers of their names.
 fn glob_matches(spec: &str) -> std::result::Result<Vec<(u64, PathBuf)>, glob::PatternError> {
     Ok(glob::glob(spec)?
         .filter_map(std::result::Result::ok)
@@ -206,4 +280,32 @@ fn glob_matches(spec: &str) -> std::result::Result<Vec<(u64, PathBuf)>, glob::Pa
             (n, p)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::printf_parts;
+
+    /// `%0Nd` takes the digits printf writes: N of them, or more without a leading zero;
+    /// `%d` and `%Nd` take any.
+    #[test]
+    fn a_padded_conversion_takes_the_digits_printf_writes() {
+        let padded = printf_parts("f_%04d.obj").unwrap();
+        assert_eq!(
+            (padded.prefix, padded.suffix, padded.padding),
+            ("f_", ".obj", 4)
+        );
+        let taken = ["0001", "0012", "9999", "12345"].map(|d| padded.writes(d));
+        assert_eq!(taken, [true; 4]);
+        let refused = ["1", "012", "00012", "01234"].map(|d| padded.writes(d));
+        assert_eq!(refused, [false; 4]);
+        for spec in ["f_%d.obj", "f_%4d.obj", "f_%0d.obj"] {
+            let any = printf_parts(spec).unwrap();
+            assert!(
+                ["1", "0001", "00012"].iter().all(|d| any.writes(d)),
+                "{spec}"
+            );
+        }
+        assert!(printf_parts("f_%s.obj").is_none() && printf_parts("f_%d_%d.obj").is_none());
+    }
 }
