@@ -204,7 +204,7 @@ fn parse_encoding(format: &str, version: &str, path: &Path) -> Result<Encoding> 
         }
     };
     match version.parse::<f64>() {
-        Ok(v) if v == 1.0 => Ok(encoding),
+        Ok(1.0) => Ok(encoding),
         _ => Err(GeomError::parse(
             path,
             format!("PLY version {version:?}: only 1.0 is read"),
