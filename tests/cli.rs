@@ -2161,21 +2161,20 @@ fn a_missing_field_attribute_fails_before_the_first_frame() {
     std::fs::write(dir.path().join("t_1.ply"), tetrahedron(false)).unwrap();
     let frames = dir.path().join("t_%d.ply");
     let out = dir.path().join("out");
-    let output = meshstyle(&[
-        "stylize",
-        "--mesh",
-        frames.to_str().unwrap(),
-        "--preset",
-        "tiny",
-        "--backend",
-        "cpu",
-        "--orientation",
-        "attribute:dir",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_fails_with(&output, "t_1.ply: --orientation");
+    let run = |steering: [&str; 2]| {
+        let mut args = vec!["stylize", "--mesh", frames.to_str().unwrap()];
+        args.extend(["--preset", "tiny", "--backend", "cpu"]);
+        args.extend(steering);
+        meshstyle(&[&args[..], &["--out", out.to_str().unwrap()]].concat())
+    };
+    // The frame is named by its file, folder and all.
+    let file = dir.path().join("t_1.ply");
+    let output = run(["--orientation", "attribute:dir"]);
+    assert_fails_with(&output, &format!("{}: --orientation", file.display()));
     assert!(!out.join("t_0.ply").exists(), "no frame was written first");
+    let output = run(["--mask-field", "dir_x"]);
+    assert_fails_with(&output, &format!("{}", file.display()));
+    assert_fails_with(&output, "dir_x");
 }
 
 /// A reader that has gone (`meshstyle info … | head`, `stylize 2>&1 | head -1`) does not make

@@ -143,7 +143,7 @@ impl Loaded {
     /// Frame t refined as the config asks, with its user mask.
     pub(super) fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
         let frame = &self.frames[t];
-        let mask = frame_mask(options, frame)?;
+        let mask = frame_mask(options, &frame.mesh, &frame.name)?;
         Ok(refined_with_mask(
             &frame.mesh,
             self.refinements[t],

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use meshstyle_geom::Mesh;
 use meshstyle_geom::io::{Format, Input, Sampling, read_input, read_mesh, sequence};
 use meshstyle_geom::orientation::{OrientationSpec, attribute_vectors};
 
@@ -36,6 +37,21 @@ pub(super) struct Source {
     pub(super) format: Format,
     pub(super) timeline: Option<Timeline>,
     pub(super) files: Vec<PathBuf>,
+}
+
+impl Source {
+    /// Frame t's file as messages name it: its path, or an animated glTF's frame by its
+    /// output's name.
+    fn file_of(&self, t: usize) -> String {
+        match self
+            .files
+            .get(t)
+            .filter(|_| self.files.len() == self.frames.len())
+        {
+            Some(file) => file.display().to_string(),
+            None => self.frames[t].name.clone(),
+        }
+    }
 }
 
 /// What the outputs of a sequence read from `files` will not keep: what the first file holds
@@ -124,14 +140,15 @@ pub(super) fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64
     let source = frames_of(spec, options.sampling)?;
     let format = options.format.unwrap_or(source.format);
     check_outputs(&source, format, &options.out)?;
-    for frame in &source.frames {
-        check_surface(&frame.mesh, &frame.name)?;
+    for (t, frame) in source.frames.iter().enumerate() {
+        let file = source.file_of(t);
+        check_surface(&frame.mesh, &file)?;
         // Each frame's mask and attribute field are read when the run reaches it: a frame
         // without them must fail now, not after the frames before it are written.
-        frame_mask(options, frame)?;
+        frame_mask(options, &frame.mesh, &file)?;
         if let Some(OrientationSpec::Attribute(name)) = &options.orientation {
             attribute_vectors(&frame.mesh, name)
-                .with_context(|| format!("{}: --orientation", frame.name))?;
+                .with_context(|| format!("{file}: --orientation"))?;
         }
     }
     let missing_numbers = match source.timeline {
@@ -150,11 +167,7 @@ fn check_outputs(source: &Source, format: Format, out: &Path) -> Result<()> {
         .map(|t| (output_path(out, &frames[t].name, format), t))
         .collect();
     outputs.sort();
-    let inputs = &source.files;
-    let name = |t: usize| match inputs.get(t).filter(|_| inputs.len() == frames.len()) {
-        Some(file) => file.display().to_string(),
-        None => frames[t].name.clone(),
-    };
+    let name = |t: usize| source.file_of(t);
     if let Some(pair) = outputs.windows(2).find(|pair| pair[0].0 == pair[1].0) {
         bail!(
             "frames {} and {} ({} and {}) would both be written to {}: give frames distinct \
@@ -166,8 +179,7 @@ fn check_outputs(source: &Source, format: Format, out: &Path) -> Result<()> {
             pair[0].0.display()
         );
     }
-    let inputs: Vec<PathBuf> = inputs
-        .iter()
+    let inputs: Vec<PathBuf> = (source.files.iter())
         .filter_map(|p| p.canonicalize().ok())
         .collect();
     let animation = source
@@ -196,12 +208,10 @@ fn file_name(path: &Path) -> String {
 /// A frame's user mask: a vertex property (or colour channel) read from that frame, as its
 /// vertices may change from frame to frame; a mask file, one weight per vertex of one mesh,
 /// does not apply to a sequence.
-pub(super) fn frame_mask(options: &Options, frame: &Frame) -> Result<Option<Vec<f32>>> {
+pub(super) fn frame_mask(options: &Options, mesh: &Mesh, file: &str) -> Result<Option<Vec<f32>>> {
     match &options.mask {
         None => Ok(None),
-        Some(source @ MaskSource::Field(_)) => {
-            Ok(Some(load_mask(source, &frame.mesh, &frame.name)?))
-        }
+        Some(source @ MaskSource::Field(_)) => Ok(Some(load_mask(source, mesh, file)?)),
         Some(MaskSource::File(path)) => bail!(
             "{}: a mask file holds one weight per vertex of one mesh; on a sequence give the \
              mask as a vertex property of each frame (--mask-field NAME)",
