@@ -290,8 +290,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(views) => Framing::Sheet { views, seed },
                 None => Framing::Single(ViewDirection::new(azimuth, elevation)),
             };
-            let device = render_to_png(&file, &out, size, framing, backend)?;
-            errln!("wrote {} (rendered on {device})", out.display());
+            let rendered = render_to_png(&file, &out, size, framing, backend)?;
+            for warning in &rendered.warnings {
+                errln!("warning: {warning}");
+            }
+            errln!("wrote {} (rendered on {})", out.display(), rendered.device);
             Ok(())
         }
         Command::Farm(FarmCommand::Slurm(args)) => write_slurm_script(args),

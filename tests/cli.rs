@@ -1603,6 +1603,34 @@ fn a_mesh_far_from_the_origin_is_warned_about() {
         "farther.obj: its coordinates are so large beside its size that as 32-bit floats its \
          vertices lie on a grid of 57.7% of its size",
     );
+    // `render` draws what its 32-bit positions hold (here the cube itself, as 10⁷ + 1 is a
+    // float), with the warning: the same picture as the cube at the origin. Its cameras'
+    // transforms used to squash it.
+    let render = |mesh: &std::path::Path, png: &std::path::Path| {
+        let args = [
+            "render",
+            mesh.to_str().unwrap(),
+            "--out",
+            png.to_str().unwrap(),
+        ];
+        meshstyle(&[&args[..], &["--size", "32", "--backend", "cpu"]].concat())
+    };
+    let (far_png, near_png) = (dir.path().join("far.png"), dir.path().join("near.png"));
+    let output = render(&input, &far_png);
+    let said = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{said}");
+    assert!(
+        said.contains("warning: ") && said.contains("grid of 57.7"),
+        "{said}"
+    );
+    let near = dir.path().join("cube.obj");
+    write_mesh(&near, &meshstyle_geom::shapes::unit_cube(), Format::Obj).unwrap();
+    assert!(render(&near, &near_png).status.success());
+    let pixels = |png: &std::path::Path| image::open(png).unwrap().to_rgb8().into_raw();
+    assert!(
+        pixels(&far_png) == pixels(&near_png),
+        "the far cube renders as the near one"
+    );
 }
 
 /// An output format that has no place for the input's attributes says so before the run

@@ -55,28 +55,40 @@ fn view_directions(framing: Framing, size: u32) -> anyhow::Result<Vec<ViewDirect
     })
 }
 
-/// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically;
-/// returns the device that rendered it.
+/// What `render` did: the device that rendered, and what the user should know about the mesh.
+pub struct Rendered {
+    pub device: String,
+    pub warnings: Vec<String>,
+}
+
+/// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically. The
+/// mesh is moved to its bounding box's centre first: far from the origin, the cameras'
+/// 32-bit transforms lost it (a cube moved by 10⁷ rendered blank).
 pub fn render_to_png(
     spec: &str,
     out: &Path,
     size: u32,
     framing: Framing,
     backend: Backend,
-) -> anyhow::Result<String> {
+) -> anyhow::Result<Rendered> {
     if !(8..=8192).contains(&size) {
         bail!("--size must be between 8 and 8192 pixels, got {size}");
     }
     check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
-    let mesh = read_first_frame(spec, Sampling::Keyframes)?;
+    let mut mesh = read_first_frame(spec, Sampling::Keyframes)?;
+    let warnings = crate::stylize::far_from_origin(&mesh)
+        .map(|w| format!("{spec}: {w}"))
+        .into_iter()
+        .collect();
+    centre_on_box(&mut mesh.positions);
+    let (_, radius) = bounding_sphere(&mesh.positions);
     let opposite = opposite_across_edges(&mesh.triangles);
     let scene = Scene::of_mesh(&mesh, &opposite);
-    let (centre, radius) = bounding_sphere(&mesh.positions);
     let directions = view_directions(framing, size)?;
     let views: Vec<View> = directions
         .iter()
         .map(|&d| View {
-            camera: OrthoCamera::framing(d, centre, radius, MARGIN),
+            camera: OrthoCamera::framing(d, Vec3::ZERO, radius, MARGIN),
             size,
         })
         .collect();
@@ -93,7 +105,19 @@ pub fn render_to_png(
     };
     let sheet = contact_sheet(&images, material.background);
     write_png(out, &sheet)?;
-    Ok(device)
+    Ok(Rendered { device, warnings })
+}
+
+/// Moves `points` so that their bounding box's centre is the origin, computed in 64 bits: the
+/// centre of a box far from the origin need not be a 32-bit float.
+fn centre_on_box(points: &mut [Vec3]) {
+    let Some((lo, hi)) = meshstyle_geom::measure::bounding_box(points) else {
+        return;
+    };
+    let centre = (lo.as_dvec3() + hi.as_dvec3()) / 2.0;
+    points
+        .iter_mut()
+        .for_each(|p| *p = (p.as_dvec3() - centre).as_vec3());
 }
 
 /// A renderer of either backend.

@@ -623,7 +623,7 @@ const COORDINATE_SPACING_REFUSAL: f64 = 1e-2;
 
 /// The warning for `mesh` when it lies so far from the origin beside its size that its
 /// 32-bit positions cannot hold fine relief.
-fn far_from_origin(mesh: &Mesh) -> Option<String> {
+pub(crate) fn far_from_origin(mesh: &Mesh) -> Option<String> {
     let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
     Some(format!(
         "its coordinates are large beside its size: as 32-bit floats its vertices lie on a \
