@@ -1291,6 +1291,22 @@ fn skinned_gltf_with(times: [f32; 2], joint: u16, translations: usize) -> Vec<u8
     serde_json::to_vec(&json).unwrap()
 }
 
+/// `--fps` samples from the first keyframe t₀ to the last: keyframes at 0.5 s and 1.5 s at
+/// 2 fps give t = 0.5, 1, 1.5 (no frames held before the animation starts).
+#[test]
+fn frame_rate_sampling_starts_at_the_first_keyframe() {
+    let bytes = skinned_gltf_with([0.5, 1.5], 0, 2);
+    let sampled = io::gltf::parse(&bytes, Path::new("late.gltf"), Sampling::FrameRate(2.0));
+    let Ok(io::gltf::GltfContent::Animated(sequence)) = sampled else {
+        panic!("animated");
+    };
+    assert_eq!(sequence.times, Some(vec![0.5, 1.0, 1.5]));
+    let shift = Vec3::new(1.0, 2.0, 3.0);
+    for (frame, along) in sequence.frames.iter().zip([0.0, 0.5, 1.0]) {
+        assert!((frame.positions[1] - (Vec3::X + shift * along)).length() < 1e-6);
+    }
+}
+
 #[test]
 fn skinned_gltf_follows_its_joints() {
     let path = Path::new("skinned.gltf");

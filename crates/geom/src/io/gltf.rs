@@ -31,7 +31,8 @@ pub enum Sampling {
     /// At every keyframe time of any channel.
     #[default]
     Keyframes,
-    /// At t = 0, 1/fps, 2/fps, … up to the animation's end.
+    /// At t₀, t₀ + 1/fps, t₀ + 2/fps, … from the first keyframe t₀ (0 in most files; before
+    /// it every channel holds its first value) up to the animation's end.
     FrameRate(f32),
 }
 
