@@ -24,7 +24,7 @@ pub enum GeomError {
         index: i64,
         count: usize,
     },
-    #[error("{}: vertex {vertex} has a non-finite {what} ({value})", path.display())]
+    #[error("{}: the {} vertex has a non-finite {what} ({value})", path.display(), ordinal(*vertex + 1))]
     NonFinite {
         path: PathBuf,
         vertex: usize,
@@ -62,5 +62,33 @@ impl GeomError {
             path: path.into(),
             source,
         }
+    }
+}
+
+/// `n` as an English ordinal ("1st", "22nd", "113th"): how messages name the n-th vertex, the
+/// same whether the file counts from 1 (OBJ) or from 0 (PLY, glTF).
+pub fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (_, 11..=13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ordinal;
+
+    #[test]
+    fn ordinals_take_english_suffixes() {
+        let named = [1, 2, 3, 4, 11, 12, 13, 21, 22, 23, 101, 111, 112].map(ordinal);
+        let expected = [
+            "1st", "2nd", "3rd", "4th", "11th", "12th", "13th", "21st", "22nd", "23rd", "101st",
+            "111th", "112th",
+        ];
+        assert_eq!(named, expected);
     }
 }

@@ -14,7 +14,7 @@ use rand::SeedableRng;
 use rand::seq::index::sample;
 use rand_pcg::Pcg64Mcg;
 
-use crate::error::{GeomError, Result};
+use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::Mesh;
 
 /// Exactly round(ratio · n) distinct vertices chosen uniformly with `seed`, as weights 0 or 1.
@@ -52,8 +52,9 @@ pub fn from_mesh(mesh: &Mesh, field: &str) -> Result<Vec<f32>> {
     })?;
     match values.iter().position(|v| !(0.0..=1.0).contains(v)) {
         Some(vertex) => Err(GeomError::InvalidArgument(format!(
-            "the mask field {field:?} has {} at vertex {vertex}, outside [0, 1] ({WEIGHTS})",
-            values[vertex]
+            "the mask field {field:?} has {} at the {} vertex, outside [0, 1] ({WEIGHTS})",
+            values[vertex],
+            ordinal(vertex + 1)
         ))),
         None => Ok(values),
     }

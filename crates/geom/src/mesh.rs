@@ -5,7 +5,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use crate::error::{GeomError, Result};
+use crate::error::{GeomError, Result, ordinal};
 
 /// A triangle mesh with welded vertices and optional per-vertex data.
 ///
@@ -86,8 +86,9 @@ impl Mesh {
             return Err(GeomError::parse(
                 source,
                 format!(
-                    "vertex {vertex} has a coordinate of {:e}, beyond ±{MAX_COORDINATE:e}, where \
+                    "the {} vertex has a coordinate of {:e}, beyond ±{MAX_COORDINATE:e}, where \
                      products of coordinates overflow 32-bit floats: scale the mesh down",
+                    ordinal(vertex + 1),
                     self.positions[vertex].abs().max_element()
                 ),
             ));
@@ -202,8 +203,9 @@ fn check_unit_colours(source: &Path, colors: &[Vec3]) -> Result<()> {
         Some(vertex) => Err(GeomError::parse(
             source,
             format!(
-                "vertex {vertex} has the colour {:?}, outside [0, 1] (and not a whole number in \
+                "the {} vertex has the colour {:?}, outside [0, 1] (and not a whole number in \
                  0–255 with the others)",
+                ordinal(vertex + 1),
                 colors[vertex].to_array()
             ),
         )),

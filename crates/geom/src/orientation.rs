@@ -8,7 +8,7 @@ use std::str::FromStr;
 
 use glam::Vec3;
 
-use crate::error::{GeomError, Result};
+use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::Mesh;
 use crate::normals::vertex_normals;
 
@@ -223,7 +223,8 @@ pub fn attribute_vectors(mesh: &Mesh, name: &str) -> Result<Vec<Vec3>> {
         .collect();
     match vectors.iter().position(|v| !v.is_finite()) {
         Some(vertex) => Err(GeomError::InvalidArgument(format!(
-            "the orientation vector {name:?} is not finite at vertex {vertex} ({})",
+            "the orientation vector {name:?} is not finite at the {} vertex ({})",
+            ordinal(vertex + 1),
             vectors[vertex]
         ))),
         None => Ok(vectors),

@@ -483,17 +483,17 @@ fn colours_on_a_byte_scale_read_as_unit_values() {
     for (text, vertex) in [
         (
             &b"v 0 0 0 300 0 0\nv 1 0 0 0 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
-            "vertex 0",
+            "the 1st vertex",
         ),
         (
             &b"v 0 0 0 1 1 1\nv 1 0 0 -0.5 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
-            "vertex 1",
+            "the 2nd vertex",
         ),
         // A fractional channel just over 1 is on neither scale (every colour was divided by
         // 255, turning the mesh black).
         (
             &b"v 0 0 0 0.2 0.9 0.5\nv 1 0 0 1.01 0.3 0\nv 0 1 0 0 0 0\nf 1 2 3\n"[..],
-            "vertex 1",
+            "the 2nd vertex",
         ),
     ] {
         let error = io::obj::parse(text, Path::new("bad.obj"))
@@ -811,7 +811,10 @@ fn bad_ply_gives_clear_errors() {
     let mesh = io::ply::parse(heat, Path::new("heat.ply")).unwrap();
     assert!(mesh.attributes["heat"][1].is_nan());
     let error = meshstyle_geom::mask::from_mesh(&mesh, "heat").unwrap_err();
-    assert!(error.to_string().contains("NaN at vertex 1"), "{error}");
+    assert!(
+        error.to_string().contains("NaN at the 2nd vertex"),
+        "{error}"
+    );
 }
 
 #[test]
@@ -1340,7 +1343,7 @@ fn bad_gltf_keyframes_and_joints_are_errors_naming_the_file() {
         ),
         (
             skinned_gltf_with([0.0, 1.0], 1, 2),
-            "vertex 0 uses joint 1 outside its skin",
+            "the 1st vertex uses joint 1 outside its skin",
         ),
     ];
     for (bytes, problem) in cases {

@@ -126,7 +126,7 @@ fn a_non_finite_attribute_vector_is_refused_where_it_is_used() {
     sphere.attributes.get_mut("flow_y").unwrap()[5] = f32::NAN;
     let error = orientation_field(&sphere, &spec("attribute:flow")).unwrap_err();
     assert!(
-        error.to_string().contains("not finite at vertex 5"),
+        error.to_string().contains("not finite at the 6th vertex"),
         "{error}"
     );
 }

@@ -153,7 +153,10 @@ fn user_masks_from_attributes_colours_and_text_files() {
         vec![0.0, 0.5, 1.0, 0.25]
     );
     let error = mask::from_mesh(&mesh, "bytes").unwrap_err().to_string();
-    assert!(error.contains("255 at vertex 1, outside [0, 1]"), "{error}");
+    assert!(
+        error.contains("255 at the 2nd vertex, outside [0, 1]"),
+        "{error}"
+    );
     assert_eq!(mask::from_mesh(&mesh, "green").unwrap(), vec![0.2; 4]);
     let error = mask::from_mesh(&mesh, "face").unwrap_err().to_string();
     assert!(

@@ -15,7 +15,7 @@ use glam::{Mat4, Quat, Vec3, Vec4};
 use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
-use crate::error::{GeomError, Result};
+use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::{Mesh, Sequence};
 use crate::weld::Welding;
 
@@ -840,7 +840,10 @@ fn skinned(
                     let joint = joints[i][k];
                     GeomError::parse(
                         path,
-                        format!("vertex {i} uses joint {joint} outside its skin"),
+                        format!(
+                            "the {} vertex uses joint {joint} outside its skin",
+                            ordinal(i + 1)
+                        ),
                     )
                 })?;
                 sum += weights[i][k] * (*m * p.extend(1.0));
