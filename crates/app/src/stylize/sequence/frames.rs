@@ -162,7 +162,7 @@ impl FrameRun<'_> {
     /// Whether frame t's `output` is what this run would make, by its stamp (a frame outside
     /// this run's range may be an earlier run's): the same settings, shot and framing, and
     /// coupled to frame t − 1's output as it is now. (Its own refined input is covered by the
-    /// shot's digest, except a mask file changed in place.)
+    /// shot's digest and the settings: a sequence's masks are its frames' vertex fields.)
     pub(super) fn made_here(&self, t: usize, output: &Path) -> bool {
         FrameStamp::read(output).is_some_and(|s| {
             s.made_from.settings == self.frame_settings(t)
