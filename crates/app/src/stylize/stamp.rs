@@ -76,7 +76,7 @@ impl FrameStamp {
             .ok()
             .and_then(|bytes| serde_json::from_slice(&bytes).ok())
             .ok_or(Remade::NoStamp)?;
-        match file_digest(output) == Some(stamp.output.clone()) {
+        match file_digest(output).is_some_and(|d| d == stamp.output) {
             true => Ok(stamp),
             false => Err(Remade::OutputChanged),
         }
@@ -86,17 +86,23 @@ impl FrameStamp {
     /// keeps it; otherwise why it makes the frame again.
     pub fn keeping(output: &Path, made_from: &MadeFrom) -> Result<Self, Remade> {
         let stamp = Self::stamped(output)?;
-        let earlier = &stamp.made_from;
-        if earlier.input != made_from.input {
+        // Field by field, every one of them: a field added to MadeFrom must be compared here.
+        let MadeFrom {
+            input,
+            settings,
+            coupled_to,
+        } = &stamp.made_from;
+        if *input != made_from.input {
             Err(Remade::InputChanged)
-        } else if earlier.settings != made_from.settings {
+        } else if *settings != made_from.settings {
             Err(Remade::SettingsChanged)
-        } else if earlier.coupled_to.is_none() && made_from.coupled_to.is_some() {
-            Err(Remade::MadeUncoupled)
-        } else if earlier.coupled_to != made_from.coupled_to {
-            Err(Remade::CoupledToAnother)
         } else {
-            Ok(stamp)
+            match (coupled_to, &made_from.coupled_to) {
+                (None, Some(_)) => Err(Remade::MadeUncoupled),
+                (Some(_), None) => Err(Remade::PreviousGone),
+                (earlier, now) if earlier != now => Err(Remade::CoupledToAnother),
+                _ => Ok(stamp),
+            }
         }
     }
 
@@ -138,10 +144,14 @@ pub enum Remade {
     NoStamp,
     /// The output is not the file its stamp names.
     OutputChanged,
+    /// The refined input frame or its user mask differs.
     InputChanged,
+    /// The settings, the shot's input frames or the frame's framing differ.
     SettingsChanged,
     /// Made without frame t − 1's output, which is there now.
     MadeUncoupled,
+    /// Coupled to frame t − 1's output, which is gone.
+    PreviousGone,
     /// Coupled to another output of frame t − 1 than the one there now.
     CoupledToAnother,
     /// The output does not hold the refined frame's triangles.
@@ -162,6 +172,9 @@ impl Remade {
             Self::MadeUncoupled => {
                 "it was made without the previous frame's output (temporal coherency), which is \
                  there now"
+            }
+            Self::PreviousGone => {
+                "the previous frame's output, which it was coupled to, is not there any more"
             }
             Self::CoupledToAnother => {
                 "the previous frame's output is not the one it was coupled to"
@@ -262,7 +275,50 @@ pub fn file_digest(path: &Path) -> Option<String> {
 
 #[cfg(test)]
 mod tests {
-    use super::Digest;
+    use super::{Digest, FrameStamp, MadeFrom, Remade};
+
+    fn made_from(input: &str, settings: &str, coupled_to: Option<&str>) -> MadeFrom {
+        MadeFrom {
+            input: input.into(),
+            settings: settings.into(),
+            coupled_to: coupled_to.map(String::from),
+        }
+    }
+
+    /// A stamp keeps its frame only where the output is the file it names and everything it
+    /// was made from is the same; otherwise it says why, the output's own state first.
+    #[test]
+    fn a_stamp_keeps_its_frame_or_says_why_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let output = dir.path().join("f_1.obj");
+        std::fs::write(&output, "v 0 0 0\n").unwrap();
+        let keeping = |now: &MadeFrom| FrameStamp::keeping(&output, now).map(|_| ());
+        let coupled = made_from("a", "s", Some("p"));
+        assert_eq!(keeping(&coupled), Err(Remade::NoStamp));
+        let stamp = FrameStamp::of(&output, coupled.clone(), None, "CPU").unwrap();
+        stamp.write(&output).unwrap();
+        assert_eq!(keeping(&coupled), Ok(()));
+        let cases = [
+            (made_from("b", "t", None), Remade::InputChanged),
+            (made_from("a", "t", None), Remade::SettingsChanged),
+            (made_from("a", "s", None), Remade::PreviousGone),
+            (made_from("a", "s", Some("q")), Remade::CoupledToAnother),
+        ];
+        for (now, why) in cases {
+            assert_eq!(keeping(&now), Err(why), "{now:?}");
+        }
+        let uncoupled = made_from("a", "s", None);
+        FrameStamp::of(&output, uncoupled.clone(), None, "CPU")
+            .unwrap()
+            .write(&output)
+            .unwrap();
+        assert_eq!(keeping(&uncoupled), Ok(()));
+        assert_eq!(keeping(&coupled), Err(Remade::MadeUncoupled));
+        std::fs::write(&output, "v 0 0 1\n").unwrap();
+        assert_eq!(keeping(&uncoupled), Err(Remade::OutputChanged));
+        std::fs::write(FrameStamp::path(&output), "{").unwrap();
+        assert_eq!(keeping(&uncoupled), Err(Remade::NoStamp));
+    }
 
     /// The digest is FNV-1a's: its published value for "a", and a change of one bit or of where
     /// a run of values ends changes it.

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use meshstyle_geom::Mesh;
-use meshstyle_geom::measure::{closed_volume, enclosed_volume};
+use meshstyle_geom::measure::enclosed_volume;
 use meshstyle_geom::transport::{VelocitySource, velocities};
 
 use crate::refine::Refined;
@@ -17,7 +17,7 @@ use crate::stylize::{Options, Session, orientation_of};
 
 use super::pictures::Pictures;
 use super::report::{FrameRecord, SequenceSummary, write_report};
-use super::resume::{StyleName, resumed};
+use super::resume::StyleName;
 use super::shot::Loaded;
 
 /// What running a sequence's frames needs.
@@ -28,7 +28,7 @@ pub(super) struct FrameRun<'a> {
     pub(super) resume: bool,
     pub(super) progress: &'a dyn Progress,
     pub(super) style_name: &'a StyleName,
-    /// The settings frames depend on ([`resume_settings`]), for their stamps.
+    /// The settings frames depend on ([`super::resume::resume_settings`]), for their stamps.
     pub(super) settings: &'a [u8],
     pub(super) warnings: &'a [String],
     pub(super) started: Instant,
@@ -55,43 +55,14 @@ impl FrameRun<'_> {
                 Some(refined) => refined,
                 None => loaded.refine(options, t)?,
             };
-            let input = &loaded.frames[t].mesh;
-            let (output, made_from) = (loaded.output(&options.out, t), self.made_from(t, &current));
-            let (record, stylized) = match self.kept(t, &output, &made_from, &current) {
-                Ok((kept, stamp)) => {
-                    if backend.is_empty() {
-                        backend = stamp.backend;
-                    }
-                    kept
-                }
-                Err(_) if crate::interrupt::stop_here() => return Ok((records, backend, Some(t))),
-                Err(why) => {
-                    let frame = FrameInput {
-                        t,
-                        refined: &current,
-                        previous: previous.as_ref(),
-                    };
-                    if let Some(why) = why {
-                        self.progress
-                            .note(&format!("frame {t} is made again: {}", why.reason()));
-                    }
-                    match stylize_frame(options, self.session, loaded, &frame, self.progress)? {
-                        Some((record, stylized, described)) => {
-                            FrameStamp::of(&output, made_from, record.held_out, &described)?
-                                .write(&output)?;
-                            backend = described;
-                            (
-                                FrameRecord {
-                                    made_again: why,
-                                    ..record
-                                },
-                                stylized,
-                            )
-                        }
-                        None => return Ok((records, backend, Some(t))),
-                    }
-                }
+            let Some((record, stylized, made_on)) = self.frame(t, &current, previous.as_ref())?
+            else {
+                return Ok((records, backend, Some(t)));
             };
+            if !record.resumed || backend.is_empty() {
+                backend = made_on;
+            }
+            let input = &loaded.frames[t].mesh;
             let sphere = loaded.sphere(&self.session.config, t);
             pictures.add(self.session, (t, sphere), input, &stylized)?;
             records.push(record);
@@ -100,6 +71,51 @@ impl FrameRun<'_> {
             previous = Some(current);
         }
         Ok((records, backend, None))
+    }
+
+    /// Frame t (`current`, refined), kept from an earlier run or stylized coupled to frame
+    /// t − 1 (`previous`): its record, output and the backend that made it; `None` where a
+    /// stop request came before it was written.
+    fn frame(
+        &self,
+        t: usize,
+        current: &Refined,
+        previous: Option<&Refined>,
+    ) -> Result<Option<(FrameRecord, Mesh, String)>> {
+        let output = self.loaded.output(&self.options.out, t);
+        let made_from = self.made_from(t, current);
+        let why = match self.kept(t, &output, &made_from, current) {
+            Ok((record, stylized, stamp)) => return Ok(Some((record, stylized, stamp.backend))),
+            Err(why) => why,
+        };
+        if crate::interrupt::stop_here() {
+            return Ok(None);
+        }
+        if let Some(why) = why {
+            self.progress
+                .note(&format!("frame {t} is made again: {}", why.reason()));
+        }
+        let frame = FrameInput {
+            t,
+            refined: current,
+            previous,
+        };
+        let made = stylize_frame(
+            self.options,
+            self.session,
+            self.loaded,
+            &frame,
+            self.progress,
+        )?;
+        let Some((record, stylized, backend)) = made else {
+            return Ok(None);
+        };
+        FrameStamp::of(&output, made_from, record.held_out, &backend)?.write(&output)?;
+        let record = FrameRecord {
+            made_again: why,
+            ..record
+        };
+        Ok(Some((record, stylized, backend)))
     }
 
     /// Frame t's record and output kept from an earlier run (`--resume`), with its stamp,
@@ -111,7 +127,7 @@ impl FrameRun<'_> {
         output: &Path,
         made_from: &MadeFrom,
         refined: &Refined,
-    ) -> Result<((FrameRecord, Mesh), FrameStamp), Option<Remade>> {
+    ) -> Result<(FrameRecord, Mesh, FrameStamp), Option<Remade>> {
         if !self.resume || !output.is_file() {
             return Err(None);
         }
@@ -119,24 +135,40 @@ impl FrameRun<'_> {
         let written =
             (self.loaded.read_back(&self.options.out, t, refined)).ok_or(Remade::NotThisFrame)?;
         let input = &self.loaded.frames[t].mesh;
-        let kept = resumed(output, (t, refined, input), written, stamp.held_out);
-        Ok((kept, stamp))
+        let record = FrameRecord {
+            resumed: true,
+            held_out: stamp.held_out,
+            ..FrameRecord::of(t, output, refined, input, &written)
+        };
+        Ok((record, written, stamp))
     }
 
     /// report.json for the frames done so far, written after each one, so that a run ended
     /// outright (SIGKILL, a lost machine) leaves a report that `--resume` checks its frames by.
     fn report_so_far(&self, records: &[FrameRecord], backend: &str) -> Result<()> {
-        let summary = SequenceSummary {
-            frames: records.to_vec(),
-            animation: None,
+        let summary = self.summary(records.to_vec(), backend.to_string(), None, None);
+        write_report(self.options, self.session, self.style_name, &summary)
+    }
+
+    /// The run so far: the frames' `records`, the `backend` that made them, the frame a stop
+    /// request `interrupted` and the animated GLB written.
+    pub(super) fn summary(
+        &self,
+        records: Vec<FrameRecord>,
+        backend: String,
+        interrupted: Option<usize>,
+        animation: Option<String>,
+    ) -> SequenceSummary {
+        SequenceSummary {
+            frames: records,
+            animation,
             warnings: self.warnings.to_vec(),
             total_frames: self.loaded.frames.len(),
             frame_range: self.loaded.range.clone(),
-            interrupted: None,
-            backend: backend.to_string(),
+            interrupted,
+            backend,
             wall_seconds: self.started.elapsed().as_secs_f64(),
-        };
-        write_report(self.options, self.session, self.style_name, &summary)
+        }
     }
 
     /// What frame t's output is made from when this run makes it from `refined`: its input,
@@ -237,7 +269,7 @@ fn stylize_frame(
     let (velocity, source) = velocities(refined, previous.as_ref().map(|(r, _)| &r.mesh));
     // The field is evaluated on each frame: its own attribute, or generated on its surface.
     let orientation = orientation_of(options, refined, loaded.rest_frame(t))
-        .with_context(|| loaded.frames[t].name.clone())?;
+        .with_context(|| loaded.frames[t].file.clone())?;
     let coherency = match &previous {
         Some((before, stylized)) => {
             frame_coherency(&session.config, before, stylized, refined, &velocity)?
@@ -263,22 +295,15 @@ fn stylize_frame(
     let origins = &frame.refined.origins;
     let path = loaded.write_output(&options.out, t, &outcome.stylized, origins)?;
     let record = FrameRecord {
-        frame: t,
-        output: path.display().to_string(),
-        resumed: false,
         seconds: started.elapsed().as_secs_f64(),
-        refinement: frame.refined.record,
-        vertices: refined.positions.len(),
         level_losses: outcome
             .records
             .iter()
             .map(|r| r.evaluation_change())
             .collect(),
         held_out: outcome.held_out,
-        volume_before: closed_volume(input),
-        volume_after: closed_volume(&outcome.stylized),
         velocities: previous.map(|_| describe(source)),
-        made_again: None,
+        ..FrameRecord::of(t, &path, frame.refined, input, &outcome.stylized)
     };
     Ok(Some((record, outcome.stylized, backend)))
 }

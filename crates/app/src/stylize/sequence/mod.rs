@@ -14,19 +14,20 @@ mod resume;
 mod shot;
 mod source;
 
+pub use source::{frame_count, is_sequence};
+
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use meshstyle_geom::Mesh;
-use meshstyle_geom::io::{Format, Input, Sampling, read_input, sequence};
+use meshstyle_geom::io::Format;
 
 use super::config::Config;
 use super::optimize::Progress;
 use super::stamp::file_digest;
 use super::{Options, Session, load_style_for_run, resolve_config, settle_subdivision};
-use crate::refine::Refinement;
 
 use frames::FrameRun;
 use pictures::{DEFAULT_FPS, Pictures};
@@ -36,34 +37,13 @@ use resume::{StyleName, check_resumable, resume_settings, uncoupled_start};
 use shot::Loaded;
 use source::Timeline;
 
-/// One input frame: where its output goes and its mesh.
+/// One input frame: where its output goes, where it was read from and its mesh.
 struct Frame {
+    /// Its output's file name.
     name: String,
+    /// Its file as messages name it: the path, or an animated glTF's path and frame number.
+    file: String,
     mesh: Mesh,
-}
-
-/// Whether `spec` names a sequence: a pattern or glob, or an animated glTF.
-pub fn is_sequence(spec: &Path) -> bool {
-    let text = spec.to_string_lossy();
-    // Only glTF files can hold an animation: an OBJ or PLY is not read twice to find out.
-    sequence::is_pattern(&text)
-        || (matches!(Format::from_path(spec), Ok(Format::Gltf | Format::Glb))
-            && matches!(
-                read_input(&text, Sampling::Keyframes),
-                Ok(Input::Sequence(_))
-            ))
-}
-
-/// How many frames the sequence `spec` has, an animated glTF's sampled as `sampling` says.
-pub fn frame_count(spec: &Path, sampling: Sampling) -> Result<usize> {
-    let text = spec.to_string_lossy();
-    if sequence::is_pattern(&text) {
-        return Ok(sequence::resolve(&text)?.len());
-    }
-    match read_input(&text, sampling)? {
-        Input::Sequence(sequence) => Ok(sequence.frames.len()),
-        Input::Mesh(_) => bail!("{text}: one static mesh, not a sequence"),
-    }
 }
 
 /// Runs `meshstyle stylize` on the sequence `options.mesh`, frames `range` (inclusive indices
@@ -111,11 +91,7 @@ fn stylize_sequence(
     }
     let first = loaded.refine(options, *loaded.range.start())?;
     let session = Session::open(options, config, style)?;
-    session.check_fits(most_triangles_refined(
-        &loaded.frames,
-        &loaded.refinements,
-        loaded.range.clone(),
-    ))?;
+    session.check_fits(loaded.most_triangles_refined())?;
     warnings.extend(session.adapter_warning(progress));
     let mut pictures = Pictures::new(loaded.framing, loaded.range.clone());
     let run = FrameRun {
@@ -136,33 +112,12 @@ fn stylize_sequence(
     }
     let fps = loaded.timeline.as_ref().and_then(Timeline::fps);
     pictures.write(&options.out, fps.unwrap_or(DEFAULT_FPS))?;
-    let summary = SequenceSummary {
-        frames: records,
-        animation: loaded
-            .write_animation(&options.out, |t, output| run.made_here(t, output))?
-            .map(|p| p.display().to_string()),
-        warnings,
-        total_frames: loaded.frames.len(),
-        frame_range: loaded.range.clone(),
-        interrupted,
-        backend,
-        wall_seconds: started.elapsed().as_secs_f64(),
-    };
+    let animation = loaded
+        .write_animation(&options.out, |t, output| run.made_here(t, output))?
+        .map(|p| p.display().to_string());
+    let summary = run.summary(records, backend, interrupted, animation);
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
-}
-
-/// The most triangles one of `frames` in `range` has after its Loop steps, each of which
-/// quarters every triangle (under `auto`, the bisection of long edges adds more).
-fn most_triangles_refined(
-    frames: &[Frame],
-    refinements: &[Refinement],
-    range: RangeInclusive<usize>,
-) -> usize {
-    range
-        .map(|t| frames[t].mesh.triangles.len() << (2 * refinements[t].times))
-        .max()
-        .unwrap_or(0)
 }
 
 /// What the run warns about before its first frame: the frames' welding and sizes, the style's
@@ -181,34 +136,4 @@ fn warnings_before_the_run(
 
 fn output_path(out: &Path, name: &str, format: Format) -> PathBuf {
     out.join(Path::new(name).with_extension(format.extension()))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use meshstyle_geom::shapes;
-
-    fn frame(name: &str, mesh: Mesh) -> Frame {
-        Frame {
-            name: name.to_string(),
-            mesh,
-        }
-    }
-
-    /// A shot is sized for the GPU by its largest refined frame in the range, not its first.
-    #[test]
-    fn the_largest_refined_frame_in_the_range_sizes_the_shot() {
-        let frames = [
-            frame("small", shapes::icosphere(1)),
-            frame("large", shapes::icosphere(3)),
-            frame("outside", shapes::icosphere(4)),
-        ];
-        let refinements = [1, 1, 0].map(|times| Refinement {
-            times,
-            longest_edge: None,
-        });
-        let most = most_triangles_refined(&frames, &refinements, 0..=1);
-        assert_eq!(most, frames[1].mesh.triangles.len() * 4);
-        assert_eq!(most_triangles_refined(&frames, &refinements, 0..=0), 80 * 4);
-    }
 }

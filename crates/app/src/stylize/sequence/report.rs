@@ -6,7 +6,12 @@ use anyhow::{Context, Result};
 use meshstyle_geom::io::write_atomically;
 use serde::Serialize;
 
-use crate::refine::RefinementRecord;
+use std::path::Path;
+
+use meshstyle_geom::Mesh;
+use meshstyle_geom::measure::closed_volume;
+
+use crate::refine::{Refined, RefinementRecord};
 use crate::stylize::{HeldOut, Options, Session};
 
 use super::resume::StyleName;
@@ -35,6 +40,33 @@ pub struct FrameRecord {
     pub made_again: Option<Remade>,
 }
 
+impl FrameRecord {
+    /// Frame t's record for its `output` at `path`, made from `refined` (the input frame
+    /// `input` refined); what making it took is filled in by the caller.
+    pub(super) fn of(
+        t: usize,
+        path: &Path,
+        refined: &Refined,
+        input: &Mesh,
+        output: &Mesh,
+    ) -> Self {
+        Self {
+            frame: t,
+            output: path.display().to_string(),
+            resumed: false,
+            seconds: 0.0,
+            refinement: refined.record,
+            vertices: output.positions.len(),
+            level_losses: Vec::new(),
+            held_out: None,
+            volume_before: closed_volume(input),
+            volume_after: closed_volume(output),
+            velocities: None,
+            made_again: None,
+        }
+    }
+}
+
 /// What a sequence run produced.
 pub struct SequenceSummary {
     pub frames: Vec<FrameRecord>,
@@ -56,7 +88,8 @@ pub struct SequenceSummary {
 struct SequenceReport<'a> {
     mesh: String,
     style: String,
-    /// [`pixels_digest`] of the style image.
+    /// The digest of the style image's size and pixels (`--resume` tells a file rewritten in
+    /// place by it).
     style_pixels: String,
     preset: &'a str,
     seed: u64,

@@ -1,18 +1,12 @@
 //! What `--resume` checks: report.json's settings against this run's, and the record of a
 //! frame kept from an earlier run.
 
-use std::path::Path;
-
 use anyhow::{Context, Result, bail};
-use meshstyle_geom::Mesh;
-use meshstyle_geom::measure::closed_volume;
 
-use crate::refine::Refined;
+use crate::stylize::Options;
 use crate::stylize::config::Config;
 use crate::stylize::stamp::{Digest, FrameStamp};
-use crate::stylize::{HeldOut, Options};
 
-use super::report::FrameRecord;
 use super::shot::Loaded;
 
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
@@ -150,28 +144,4 @@ pub(super) fn uncoupled_start(
             before.display()
         )
     })
-}
-
-/// Frame t's record, kept from an earlier run, for its `written` output read back at `path`.
-pub(super) fn resumed(
-    path: &Path,
-    (t, refined, input): (usize, &Refined, &Mesh),
-    written: Mesh,
-    held_out: Option<HeldOut>,
-) -> (FrameRecord, Mesh) {
-    let record = FrameRecord {
-        frame: t,
-        output: path.display().to_string(),
-        resumed: true,
-        seconds: 0.0,
-        refinement: refined.record,
-        vertices: written.positions.len(),
-        level_losses: Vec::new(),
-        held_out,
-        volume_before: closed_volume(input),
-        volume_after: closed_volume(&written),
-        velocities: None,
-        made_again: None,
-    };
-    (record, written)
 }

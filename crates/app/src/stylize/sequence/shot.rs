@@ -70,8 +70,9 @@ impl Loaded {
             timeline,
             files,
         } = source;
-        let (frames, welds) = welded_frames(frames);
-        let (frames, winding) = wound_frames(frames);
+        let same_input_topology = one_topology(&frames);
+        let (frames, welds) = welded_frames(frames, same_input_topology);
+        let (frames, winding) = wound_frames(frames, same_input_topology);
         let range = range.unwrap_or(0..=frames.len() - 1);
         if *range.end() >= frames.len() || range.start() > range.end() {
             bail!(
@@ -82,9 +83,6 @@ impl Loaded {
             );
         }
         let framing = shot_framing(&frames);
-        let same_input_topology = frames
-            .windows(2)
-            .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
         let spheres: Vec<Framing> = (0..frames.len())
             .map(|t| camera_sphere(config, &framing, &frames[t]))
             .collect();
@@ -143,7 +141,7 @@ impl Loaded {
     /// Frame t refined as the config asks, with its user mask.
     pub(super) fn refine(&self, options: &Options, t: usize) -> Result<Refined> {
         let frame = &self.frames[t];
-        let mask = frame_mask(options, &frame.mesh, &frame.name)?;
+        let mask = frame_mask(options, &frame.mesh, &frame.file)?;
         Ok(refined_with_mask(
             &frame.mesh,
             self.refinements[t],
@@ -334,6 +332,12 @@ impl Loaded {
         warnings
     }
 
+    /// The most triangles a frame asked for has once refined ([`most_triangles`]): what sizes
+    /// the run for the GPU.
+    pub(super) fn most_triangles_refined(&self) -> usize {
+        most_triangles(&self.frames, &self.refinements, self.range.clone())
+    }
+
     /// Refuses a sequence with a frame asked for that fills a speck of its views
     /// ([`check_not_speck`]).
     pub(super) fn check_not_specks(&self, size: u32) -> Result<()> {
@@ -401,8 +405,21 @@ impl Loaded {
             1 => " (and 1 more frame)".to_string(),
             n => format!(" (and {n} more frames)"),
         };
-        Some(format!("{}: {}{others}", first.name, message(count(first))))
+        Some(format!("{}: {}{others}", first.file, message(count(first))))
     }
+}
+
+/// The most triangles one of `frames` in `range` has after its Loop steps, each of which
+/// quarters every triangle (under `auto`, the bisection of long edges adds more).
+fn most_triangles(
+    frames: &[Frame],
+    refinements: &[Refinement],
+    range: RangeInclusive<usize>,
+) -> usize {
+    range
+        .map(|t| frames[t].mesh.triangles.len() << (2 * refinements[t].times))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Frames narrower than this at the finest render size, in pixels (about relu4_1's receptive
@@ -431,24 +448,32 @@ fn small_frames(
 /// vertex (as written, or once welded).
 #[derive(Clone, Debug, PartialEq)]
 struct FrameWeld {
-    name: String,
+    file: String,
     merged: usize,
     unused: usize,
     triangles: usize,
 }
 
+/// Whether the frames share one topology (vertex count and triangles).
+fn one_topology(frames: &[Frame]) -> bool {
+    frames
+        .windows(2)
+        .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh))
+}
+
 /// The frames with their coincident vertices welded ([`Welding`]): over the whole shot when
-/// they share one topology, so that they go on sharing it, and each alone otherwise; and what
-/// welding did to each.
-fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Vec<FrameWeld>) {
-    let (names, meshes): (Vec<String>, Vec<Mesh>) =
-        frames.into_iter().map(|f| (f.name, f.mesh)).unzip();
-    let one_topology = meshes.windows(2).all(|p| p[0].same_topology(&p[1]));
-    let shot = one_topology.then(|| Welding::of_frames(&meshes));
+/// they share one topology (`shared`), so that they go on sharing it, and each alone otherwise;
+/// and what welding did to each.
+fn welded_frames(frames: Vec<Frame>, shared: bool) -> (Vec<Frame>, Vec<FrameWeld>) {
+    let (names, meshes): (Vec<(String, String)>, Vec<Mesh>) = frames
+        .into_iter()
+        .map(|f| ((f.name, f.file), f.mesh))
+        .unzip();
+    let shot = shared.then(|| Welding::of_frames(&meshes));
     names
         .into_iter()
         .zip(&meshes)
-        .map(|(name, input)| {
+        .map(|((name, file), input)| {
             let own;
             let welding = match &shot {
                 Some(welding) => welding,
@@ -459,12 +484,12 @@ fn welded_frames(frames: Vec<Frame>) -> (Vec<Frame>, Vec<FrameWeld>) {
             };
             let mesh = welding.mesh(input);
             let weld = FrameWeld {
-                name: name.clone(),
+                file: file.clone(),
                 merged: welding.merged_count(),
                 unused: welding.unused_count(),
                 triangles: input.triangles.len() - mesh.triangles.len(),
             };
-            (Frame { name, mesh }, weld)
+            (Frame { name, file, mesh }, weld)
         })
         .unzip()
 }
@@ -485,11 +510,9 @@ impl ShotWinding {
     }
 }
 
-/// The frames wound consistently, closed parts outwards, and how.
-fn wound_frames(frames: Vec<Frame>) -> (Vec<Frame>, ShotWinding) {
-    let shared = frames
-        .windows(2)
-        .all(|pair| pair[0].mesh.same_topology(&pair[1].mesh));
+/// The frames wound consistently, closed parts outwards, and how: once for all where they
+/// share one topology (`shared`).
+fn wound_frames(frames: Vec<Frame>, shared: bool) -> (Vec<Frame>, ShotWinding) {
     let winding = if shared {
         ShotWinding::Shared(Winding::of(&frames[0].mesh))
     } else {
@@ -500,7 +523,7 @@ fn wound_frames(frames: Vec<Frame>) -> (Vec<Frame>, ShotWinding) {
         .enumerate()
         .map(|(t, frame)| Frame {
             mesh: winding.of_frame(t).applied(&frame.mesh),
-            name: frame.name,
+            ..frame
         })
         .collect();
     (wound, winding)
@@ -553,7 +576,7 @@ fn shot_refinements(
         .iter()
         .zip(spheres)
         .map(|(frame, sphere)| {
-            refinement_for(&frame.mesh, sphere, config).with_context(|| frame.name.clone())
+            refinement_for(&frame.mesh, sphere, config).with_context(|| frame.file.clone())
         })
         .collect::<Result<Vec<_>>>()?;
     if same_input_topology {
@@ -618,8 +641,26 @@ mod tests {
         mesh.positions.iter_mut().for_each(|p| *p *= scale);
         Frame {
             name: name.to_string(),
+            file: format!("in/{name}"),
             mesh,
         }
+    }
+
+    /// A shot is sized for the GPU by its largest refined frame in the range, not its first.
+    #[test]
+    fn the_largest_refined_frame_in_the_range_sizes_the_shot() {
+        let frames = [
+            frame("small", shapes::icosphere(1), 1.0),
+            frame("large", shapes::icosphere(3), 1.0),
+            frame("outside", shapes::icosphere(4), 1.0),
+        ];
+        let refinements = [1, 1, 0].map(|times| Refinement {
+            times,
+            longest_edge: None,
+        });
+        let most = most_triangles(&frames, &refinements, 0..=1);
+        assert_eq!(most, frames[1].mesh.triangles.len() * 4);
+        assert_eq!(most_triangles(&frames, &refinements, 0..=0), 80 * 4);
     }
 
     /// Two triangles sharing an edge, stored with a vertex per corner (6 vertices).
@@ -641,10 +682,12 @@ mod tests {
         let still = two_triangle_soup();
         let mut parting = still.clone();
         parting.positions[3].z = 0.5;
-        let (welded, welds) = welded_frames(vec![
+        let frames = vec![
             frame("a", still.clone(), 1.0),
             frame("b", parting.clone(), 1.0),
-        ]);
+        ];
+        assert!(one_topology(&frames));
+        let (welded, welds) = welded_frames(frames, true);
         assert!(welds.iter().all(|w| w.triangles == 0));
         assert!(
             welds.iter().all(|w| w.merged == 1),
@@ -661,16 +704,17 @@ mod tests {
             frame("b", grown, 1.0),
             frame("c", sliver, 1.0),
         ];
-        let (welded, welds) = welded_frames(frames);
+        assert!(!one_topology(&frames));
+        let (welded, welds) = welded_frames(frames, false);
         assert_eq!(welded[0].mesh.positions.len(), 4);
         assert_eq!(welded[1].mesh.positions.len(), 5);
         let counts: Vec<(&str, usize, usize)> = welds
             .iter()
-            .map(|w| (w.name.as_str(), w.merged, w.triangles))
+            .map(|w| (w.file.as_str(), w.merged, w.triangles))
             .collect();
         // Each frame welds alone: a and c merge their two twins, b (one parted) one; c's
         // third triangle has two corners at one place once welded.
-        assert_eq!(counts, vec![("a", 2, 0), ("b", 1, 0), ("c", 2, 1)]);
+        assert_eq!(counts, vec![("in/a", 2, 0), ("in/b", 1, 0), ("in/c", 2, 1)]);
     }
 
     /// Frames of one topology are rewound by the first frame's winding, so they keep one
@@ -680,17 +724,23 @@ mod tests {
         let sphere = shapes::icosphere(2);
         let mut inward = sphere.clone();
         inward.triangles.iter_mut().for_each(|t| t.swap(1, 2));
-        let (wound, winding) = wound_frames(vec![
-            frame("a", inward.clone(), 1.0),
-            frame("b", inward.clone(), 2.0),
-        ]);
+        let (wound, winding) = wound_frames(
+            vec![
+                frame("a", inward.clone(), 1.0),
+                frame("b", inward.clone(), 2.0),
+            ],
+            true,
+        );
         assert!(matches!(winding, ShotWinding::Shared(_)));
         assert_eq!(wound[0].mesh.triangles, sphere.triangles);
         assert_eq!(wound[1].mesh.triangles, sphere.triangles);
-        let (wound, winding) = wound_frames(vec![
-            frame("a", inward, 1.0),
-            frame("b", shapes::icosphere(1), 1.0),
-        ]);
+        let (wound, winding) = wound_frames(
+            vec![
+                frame("a", inward, 1.0),
+                frame("b", shapes::icosphere(1), 1.0),
+            ],
+            false,
+        );
         assert!(matches!(winding, ShotWinding::PerFrame(_)));
         assert_eq!(wound[0].mesh.triangles, sphere.triangles);
         assert_eq!(winding.of_frame(1).flipped_count(), 0);

@@ -12,6 +12,35 @@ use crate::stylize::{MaskSource, Options, check_surface, load_mask, unkept_warni
 
 use super::{Frame, output_path};
 
+/// Whether `spec` names a sequence: a pattern or glob, or an animated glTF.
+pub fn is_sequence(spec: &Path) -> bool {
+    let text = spec.to_string_lossy();
+    // Only glTF files can hold an animation: an OBJ or PLY is not read twice to find out.
+    sequence::is_pattern(&text)
+        || (matches!(Format::from_path(spec), Ok(Format::Gltf | Format::Glb))
+            && matches!(
+                read_input(&text, Sampling::Keyframes),
+                Ok(Input::Sequence(_))
+            ))
+}
+
+/// How many frames the sequence `spec` has, an animated glTF's sampled as `sampling` says.
+pub fn frame_count(spec: &Path, sampling: Sampling) -> Result<usize> {
+    let text = spec.to_string_lossy();
+    if sequence::is_pattern(&text) {
+        return Ok(sequence::resolve(&text)?.len());
+    }
+    Ok(animation(&text, sampling)?.frames.len())
+}
+
+/// The animated glTF `spec`, sampled as `sampling` says; a still mesh is an error.
+fn animation(spec: &str, sampling: Sampling) -> Result<meshstyle_geom::Sequence> {
+    match read_input(spec, sampling)? {
+        Input::Sequence(sequence) => Ok(sequence),
+        Input::Mesh(_) => bail!("{spec}: one static mesh, not a sequence"),
+    }
+}
+
 /// An animated glTF's timeline: the stylized frames go out as one animated GLB too.
 pub(super) struct Timeline {
     /// `DIR/stem.glb` for an input `stem.gltf` or `stem.glb`.
@@ -37,21 +66,6 @@ pub(super) struct Source {
     pub(super) format: Format,
     pub(super) timeline: Option<Timeline>,
     pub(super) files: Vec<PathBuf>,
-}
-
-impl Source {
-    /// Frame t's file as messages name it: its path, or an animated glTF's frame by its
-    /// output's name.
-    fn file_of(&self, t: usize) -> String {
-        match self
-            .files
-            .get(t)
-            .filter(|_| self.files.len() == self.frames.len())
-        {
-            Some(file) => file.display().to_string(),
-            None => self.frames[t].name.clone(),
-        }
-    }
 }
 
 /// What the outputs of a sequence read from `files` will not keep: what the first file holds
@@ -94,6 +108,7 @@ fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
             .map(|path| {
                 Ok(Frame {
                     name: file_name(path),
+                    file: path.display().to_string(),
                     mesh: read_mesh(path)?,
                 })
             })
@@ -105,9 +120,7 @@ fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
             files: paths,
         });
     }
-    let Input::Sequence(sequence) = read_input(&text, sampling)? else {
-        bail!("{text}: one static mesh, not a sequence");
-    };
+    let sequence = animation(&text, sampling)?;
     let format = Format::from_path(spec)?;
     let stem = spec
         .file_stem()
@@ -122,6 +135,7 @@ fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
         .enumerate()
         .map(|(t, mesh)| Frame {
             name: format!("{stem}_{t:04}.{}", format.extension()),
+            file: format!("{} (frame {t})", spec.display()),
             mesh,
         })
         .collect();
@@ -140,12 +154,12 @@ pub(super) fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64
     let source = frames_of(spec, options.sampling)?;
     let format = options.format.unwrap_or(source.format);
     check_outputs(&source, format, &options.out)?;
-    for (t, frame) in source.frames.iter().enumerate() {
-        let file = source.file_of(t);
-        check_surface(&frame.mesh, &file)?;
+    for frame in &source.frames {
+        let file = &frame.file;
+        check_surface(&frame.mesh, file)?;
         // Each frame's mask and attribute field are read when the run reaches it: a frame
         // without them must fail now, not after the frames before it are written.
-        frame_mask(options, &frame.mesh, &file)?;
+        frame_mask(options, &frame.mesh, file)?;
         if let Some(OrientationSpec::Attribute(name)) = &options.orientation {
             attribute_vectors(&frame.mesh, name)
                 .with_context(|| format!("{file}: --orientation"))?;
@@ -167,7 +181,7 @@ fn check_outputs(source: &Source, format: Format, out: &Path) -> Result<()> {
         .map(|t| (output_path(out, &frames[t].name, format), t))
         .collect();
     outputs.sort();
-    let name = |t: usize| source.file_of(t);
+    let name = |t: usize| frames[t].file.clone();
     if let Some(pair) = outputs.windows(2).find(|pair| pair[0].0 == pair[1].0) {
         bail!(
             "frames {} and {} ({} and {}) would both be written to {}: give frames distinct \
