@@ -228,8 +228,8 @@ struct StylizeArgs {
     /// For a sequence: keep frames whose output already exists and reads back whole.
     #[arg(long)]
     resume: bool,
-    /// For an animated glTF: its frames at this frame rate (t = 0, 1/FPS, …) instead of at
-    /// its keyframes.
+    /// For an animated glTF: its frames at this frame rate (from its first keyframe t0: t0,
+    /// t0 + 1/FPS, …) instead of at its keyframes.
     #[arg(long, value_name = "FPS", allow_negative_numbers = true, value_parser = parse_fps)]
     fps: Option<f32>,
     /// Follow the run in the viewer: the mesh as it changes, the loss curve, pause, resume,

@@ -63,7 +63,7 @@ pub struct Rendered {
 
 /// Renders `spec` (its first frame for a sequence) and writes the PNG `out` atomically. The
 /// mesh is moved to its bounding box's centre first: far from the origin, the cameras'
-/// 32-bit transforms lost it (a cube moved by 10⁷ rendered blank).
+/// 32-bit transforms squashed it (a cube moved by 10⁷).
 pub fn render_to_png(
     spec: &str,
     out: &Path,
@@ -76,8 +76,15 @@ pub fn render_to_png(
     }
     check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
     let mut mesh = read_first_frame(spec, Sampling::Keyframes)?;
-    let warnings = crate::stylize::far_from_origin(&mesh)
-        .map(|w| format!("{spec}: {w}"))
+    let warnings = crate::stylize::coarse_coordinate_grid(&mesh)
+        .map(|share| {
+            format!(
+                "{spec}: its coordinates are large beside its size: as 32-bit floats its \
+                 vertices lie on a grid of {:.2}% of its size, which the picture shows; moved near \
+                 the origin it keeps its full precision",
+                100.0 * share
+            )
+        })
         .into_iter()
         .collect();
     centre_on_box(&mut mesh.positions);

@@ -1063,20 +1063,31 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
     let padded = read_input(&format!("{d}/f_%02d.obj"), Sampling::Keyframes).unwrap_err();
     let said = padded.to_string();
     assert!(
-        said.contains("has its number padded otherwise than the pattern's %02d")
-            && !said.contains("f_10.obj"),
+        said.contains(
+            "f_1.obj (and 2 more) has its number padded otherwise than the pattern's %02d"
+        ) && !said.contains("f_10.obj"),
         "{said}"
     );
-    for spec in ["f_%s.obj", "f_%3i.obj"] {
+    for (spec, said) in [
+        ("f_%s.obj", "%s is not a frame number's conversion"),
+        ("f_%3i.obj", "%3i is not a frame number's conversion"),
+        ("f_%ld.obj", "%ld is not a frame number's conversion"),
+        ("f_%d_%d.obj", "it has 2 frame-number conversions"),
+        ("50%done/f_%s.obj", "%s is not"),
+    ] {
         let unknown = read_input(&format!("{d}/{spec}"), Sampling::Keyframes).unwrap_err();
-        let conversion = &spec[2..spec.len() - 4];
+        let unknown = unknown.to_string();
         assert!(
-            unknown
-                .to_string()
-                .contains(&format!("{conversion} is not a frame number's conversion")),
-            "{unknown}"
+            unknown.contains("no such file; read as a pattern") && unknown.contains(said),
+            "{spec}: {unknown}"
         );
     }
+    // A folder's % is not the file name's conversion.
+    let folder = read_input(&format!("{d}/50%2Fdone/f_1.obj"), Sampling::Keyframes).unwrap_err();
+    assert!(
+        !folder.to_string().contains("read as a pattern"),
+        "{folder}"
+    );
     let names = |names: &[&str]| {
         names
             .iter()

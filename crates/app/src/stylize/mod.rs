@@ -621,10 +621,16 @@ pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
 /// hundredth is over a pixel at 128 px, coarser than draft's relief bound.
 const COORDINATE_SPACING_REFUSAL: f64 = 1e-2;
 
-/// The warning for `mesh` when it lies so far from the origin beside its size that its
-/// 32-bit positions cannot hold fine relief.
-pub(crate) fn far_from_origin(mesh: &Mesh) -> Option<String> {
-    let share = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)?;
+/// The spacing of `mesh`'s 32-bit coordinate grid as a share of its size, where it is over
+/// [`COORDINATE_SPACING_WARNING`]: the mesh lies so far from the origin that its positions
+/// cannot hold fine relief.
+pub(crate) fn coarse_coordinate_grid(mesh: &Mesh) -> Option<f64> {
+    coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)
+}
+
+/// The warning for `mesh` when its coordinate grid is coarse ([`coarse_coordinate_grid`]).
+fn far_from_origin(mesh: &Mesh) -> Option<String> {
+    let share = coarse_coordinate_grid(mesh)?;
     Some(format!(
         "its coordinates are large beside its size: as 32-bit floats its vertices lie on a \
          grid of {:.2}% of its size, too coarse for fine relief or for its volume to be kept; move it \

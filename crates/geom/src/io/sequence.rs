@@ -18,6 +18,8 @@ pub fn is_pattern(spec: &str) -> bool {
 /// `%0Nd` pads the number to (0 for `%d` and `%Nd`, which take any number of digits).
 struct Printf<'a> {
     prefix: &'a str,
+    /// The conversion as written (`%04d`).
+    conversion: &'a str,
     suffix: &'a str,
     padding: usize,
 }
@@ -47,29 +49,53 @@ fn printf_parts(spec: &str) -> Option<Printf<'_>> {
     };
     (!suffix.contains('%')).then_some(Printf {
         prefix: &spec[..start],
+        conversion: &spec[start..start + digits + 2],
         suffix,
         padding,
     })
 }
 
-/// A printf conversion in `spec` that is not a frame number's (`%s`, `%i`, `%x`), where no file
-/// has that very name: what to tell a user who meant a pattern.
+/// What to tell a user whose `spec` names no file but reads as a printf pattern that is not
+/// one ([`printf_parts`]): a conversion other than a frame number's in its file name (`%s`,
+/// `%ld`, `%2F`), or more than one `%d`. `None` where it is a file or a pattern.
 pub fn unknown_conversion(spec: &str) -> Option<String> {
     if Path::new(spec).exists() || printf_parts(spec).is_some() {
         return None;
     }
-    let start = spec.find('%')?;
-    let rest = &spec[start + 1..];
+    let name = spec.rsplit('/').next().unwrap_or(spec);
+    let conversions: Vec<&str> = name
+        .match_indices('%')
+        .filter_map(|(i, _)| conversion(&name[i..]))
+        .collect();
+    let advice = "a pattern takes one %d or %0Nd (cloth_%04d.obj), or is a glob (cloth_*.obj)";
+    match conversions
+        .iter()
+        .find(|c| !c.ends_with('d') || c[1..c.len() - 1].contains(|ch: char| !ch.is_ascii_digit()))
+    {
+        Some(other) => Some(format!(
+            "no such file; read as a pattern, {other} is not a frame number's conversion: {advice}"
+        )),
+        None if conversions.len() > 1 => Some(format!(
+            "no such file; read as a pattern, it has {} frame-number conversions: {advice}",
+            conversions.len()
+        )),
+        None => None,
+    }
+}
+
+/// The printf conversion `text` starts with (`%`, digits, length modifiers, a letter), if any.
+fn conversion(text: &str) -> Option<&str> {
+    let rest = text.strip_prefix('%')?;
     let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
-    let letter = rest[digits..]
+    let modifiers = rest[digits..]
+        .bytes()
+        .take_while(|b| b"hlLqjzt".contains(b))
+        .count();
+    let letter = rest[digits + modifiers..]
         .chars()
         .next()
         .filter(char::is_ascii_alphabetic)?;
-    Some(format!(
-        "%{}{letter} is not a frame number's conversion: a pattern takes one %d or %0Nd \
-         (cloth_%04d.obj), or a glob (cloth_*.obj)",
-        &rest[..digits]
-    ))
+    Some(&text[..1 + digits + modifiers + letter.len_utf8()])
 }
 
 /// Where a file name's frame number lies: its last run of ASCII digits.
@@ -113,15 +139,19 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
             ));
         }
         Some(printf) => printf_matches(&printf).map_err(|e| match e {
-            PaddingMismatch::Other(path) => error(format!(
-                "{} has its number padded otherwise than the pattern's %0{}d writes it ({} \
+            PrintfListing::PaddedOtherwise(paths) => error(format!(
+                "{}{} has its number padded otherwise than the pattern's {} writes it ({} \
                  digits, more only without leading zeros): rename the files to one padding, or \
                  give the pattern theirs",
-                path.display(),
-                printf.padding,
+                paths[0].display(),
+                match paths.len() {
+                    1 => String::new(),
+                    n => format!(" (and {} more)", n - 1),
+                },
+                printf.conversion,
                 printf.padding
             )),
-            PaddingMismatch::Io(e) => e,
+            PrintfListing::Io(e) => e,
         })?,
         None => glob_matches(spec).map_err(|e| error(format!("invalid glob: {e}")))?,
     };
@@ -207,17 +237,17 @@ pub fn missing_numbers(paths: &[PathBuf]) -> (u64, Vec<u64>) {
 pub const LISTED_GAPS: usize = 10;
 
 /// Why a printf pattern's files cannot be listed.
-enum PaddingMismatch {
-    /// This file has the pattern's prefix and suffix around a number padded otherwise than
-    /// the pattern writes it (`f_1.obj` for `f_%02d.obj`): frames of either padding are the
-    /// user's, and taking some of them would drop the others silently.
-    Other(PathBuf),
+enum PrintfListing {
+    /// These files (sorted) have the pattern's prefix and suffix around a number padded
+    /// otherwise than the pattern writes it (`f_1.obj` for `f_%02d.obj`): frames of either
+    /// padding are the user's, and taking some of them would drop the others silently.
+    PaddedOtherwise(Vec<PathBuf>),
     Io(GeomError),
 }
 
 /// The files `PREFIX<digits>SUFFIX` in the prefix's directory, with their numbers; each must
 /// have its digits as printf writes them ([`Printf::writes`]).
-fn printf_matches(printf: &Printf) -> std::result::Result<Vec<(u64, PathBuf)>, PaddingMismatch> {
+fn printf_matches(printf: &Printf) -> std::result::Result<Vec<(u64, PathBuf)>, PrintfListing> {
     let prefix_path = Path::new(printf.prefix);
     let (directory, name_prefix) = if printf.prefix.ends_with('/') {
         (prefix_path.to_path_buf(), String::new())
@@ -238,8 +268,8 @@ fn printf_matches(printf: &Printf) -> std::result::Result<Vec<(u64, PathBuf)>, P
     } else {
         &directory
     };
-    let io = |e| PaddingMismatch::Io(GeomError::io(listing_dir, e));
-    let (mut found, mut padded_otherwise) = (Vec::new(), None);
+    let io = |e| PrintfListing::Io(GeomError::io(listing_dir, e));
+    let (mut found, mut padded_otherwise) = (Vec::new(), Vec::new());
     for entry in std::fs::read_dir(listing_dir).map_err(io)? {
         let name = entry
             .map_err(io)?
@@ -255,12 +285,13 @@ fn printf_matches(printf: &Printf) -> std::result::Result<Vec<(u64, PathBuf)>, P
         };
         match printf.writes(middle) {
             true => found.push((middle.parse().unwrap_or(u64::MAX), directory.join(&name))),
-            false => padded_otherwise = Some(directory.join(&name)),
+            false => padded_otherwise.push(directory.join(&name)),
         }
     }
-    match padded_otherwise {
-        Some(path) => Err(PaddingMismatch::Other(path)),
-        None => Ok(found),
+    padded_otherwise.sort();
+    match padded_otherwise.is_empty() {
+        true => Ok(found),
+        false => Err(PrintfListing::PaddedOtherwise(padded_otherwise)),
     }
 }
 
