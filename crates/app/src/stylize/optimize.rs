@@ -663,12 +663,8 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         parameter.rate = rate * config.rate_factor(m, iterations);
         parameter.step(&gradient, m, m + 1 == iterations);
         losses.push(loss);
-        flow = plan
-            .progress
-            .iteration(loss, &|| stage.with_parameter(state, &parameter.x));
-        if m + 1 < iterations && crate::interrupt::stop_here() {
-            flow = Flow::Stop;
-        }
+        let current = || stage.with_parameter(state, &parameter.x);
+        flow = flow_after(plan.progress, loss, &current, m + 1 == iterations);
         if (m + 1) % every == 0 || m + 1 == iterations || flow == Flow::Stop {
             evaluations.push((m + 1, evaluate(&parameter.x)?));
         }
@@ -686,6 +682,21 @@ fn run_level<R: DifferentiableRenderer, S: StyleBackend>(
         setup_seconds,
     );
     Ok((next, record, flow))
+}
+
+/// Whether the level goes on after an iteration of `loss` (`current` gives the state after
+/// it): what `progress` answers, and a stop request (Ctrl-C) unless it was the `last`.
+fn flow_after(
+    progress: &dyn Progress,
+    loss: f64,
+    current: &dyn Fn() -> MeshState,
+    last: bool,
+) -> Flow {
+    let flow = progress.iteration(loss, current);
+    match !last && crate::interrupt::stop_here() {
+        true => Flow::Stop,
+        false => flow,
+    }
 }
 
 impl LevelRecord {

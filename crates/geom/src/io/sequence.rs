@@ -139,18 +139,7 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
             ));
         }
         Some(printf) => printf_matches(&printf).map_err(|e| match e {
-            PrintfListing::PaddedOtherwise(paths) => error(format!(
-                "{}{} has its number padded otherwise than the pattern's {} writes it ({} \
-                 digits, more only without leading zeros): rename the files to one padding, or \
-                 give the pattern theirs",
-                paths[0].display(),
-                match paths.len() {
-                    1 => String::new(),
-                    n => format!(" (and {} more)", n - 1),
-                },
-                printf.conversion,
-                printf.padding
-            )),
+            PrintfListing::PaddedOtherwise(paths) => error(padded_otherwise(&paths, &printf)),
             PrintfListing::Io(e) => e,
         })?,
         None => glob_matches(spec).map_err(|e| error(format!("invalid glob: {e}")))?,
@@ -189,6 +178,23 @@ pub fn resolve(spec: &str) -> Result<Vec<PathBuf>> {
         )));
     }
     Ok(numbered.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The refusal of `paths` (sorted, at least one), whose numbers are padded otherwise than
+/// `printf` writes them.
+fn padded_otherwise(paths: &[PathBuf], printf: &Printf) -> String {
+    let more = match paths.len() {
+        1 => String::new(),
+        n => format!(" (and {} more)", n - 1),
+    };
+    format!(
+        "{}{more} has its number padded otherwise than the pattern's {} writes it ({} digits, \
+         more only without leading zeros): rename the files to one padding, or give the pattern \
+         theirs",
+        paths[0].display(),
+        printf.conversion,
+        printf.padding
+    )
 }
 
 /// [`missing_numbers`]' result in words: "2, 4, 5" or, where more are missing than listed,
