@@ -454,6 +454,36 @@ fn a_mesh_too_small_for_float32_is_an_error() {
 
 /// Colours written on a 0–255 scale, whole numbers (as some OBJ and float PLY exporters do),
 /// read into [0, 1]; colours outside both scales are an error naming the vertex.
+/// PLY colours in integer types wider than a byte: 0–255 in any of them is a byte colour
+/// (`int red` from exporters came out all but black), a 32-bit type's 0–65535 a 16-bit
+/// colour, and a 16-bit type over 255 a true 16-bit colour; alpha likewise.
+#[test]
+fn wide_integer_ply_colours_read_by_the_range_they_use() {
+    let ply = |ty: &str, first: &str| {
+        format!(
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+             property float z\nproperty {ty} red\nproperty {ty} green\nproperty {ty} blue\n\
+             property {ty} alpha\nelement face 1\nproperty list uchar int vertex_indices\n\
+             end_header\n0 0 0 {first}\n1 0 0 0 0 0 0\n0 1 0 0 0 0 0\n3 0 1 2\n"
+        )
+    };
+    for (ty, first, expected) in [
+        ("int", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
+        ("uint", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
+        ("short", "255 0 0 255", [1.0, 0.0, 0.0, 1.0]),
+        ("ushort", "255 0 0 255", [1.0, 0.0, 0.0, 1.0]),
+        ("ushort", "65535 13107 0 65535", [1.0, 0.2, 0.0, 1.0]),
+        ("uint", "65535 13107 0 65535", [1.0, 0.2, 0.0, 1.0]),
+    ] {
+        let mesh = io::ply::parse(ply(ty, first).as_bytes(), Path::new("wide.ply")).unwrap();
+        let colour = mesh.colors.unwrap()[0];
+        let alpha = mesh.attributes["alpha"][0];
+        let read = [colour.x, colour.y, colour.z, alpha];
+        let close = read.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-6);
+        assert!(close, "{ty} {first}: {read:?}");
+    }
+}
+
 #[test]
 fn colours_on_a_byte_scale_read_as_unit_values() {
     let obj = b"v 0 0 0 255 51 0\nv 1 0 0 0 0 0\nv 0 1 0 102 102 102\nf 1 2 3\n";

@@ -73,11 +73,16 @@ impl Scalar {
         })
     }
 
-    /// The value that maps to 1.0 when this type stores a colour channel.
-    fn colour_scale(self) -> f64 {
+    /// The value that maps to 1.0 when this type stores colour channels whose largest value
+    /// is `largest`. A type wider than a byte holding only 0–255 holds a byte colour
+    /// (exporters write `int red` for them; as 16-bit channels they would be all but black),
+    /// and a 32-bit one holding only 0–65535 a 16-bit colour.
+    fn colour_scale(self, largest: f32) -> f32 {
         match self {
             Self::U8 | Self::I8 => 255.0,
+            Self::U16 | Self::I16 | Self::I32 | Self::U32 if largest <= 255.0 => 255.0,
             Self::U16 | Self::I16 => 65535.0,
+            Self::I32 | Self::U32 if largest <= 65535.0 => 65535.0,
             Self::I32 | Self::U32 => 4294967295.0,
             Self::F32 | Self::F64 => 1.0,
         }
@@ -375,7 +380,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         crate::mesh::unit_colours(colors);
     }
     if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
-        let scale = 1.0 / ty.colour_scale() as f32;
+        let scale = 1.0 / ty.colour_scale(largest(alpha));
         alpha.iter_mut().for_each(|a| *a *= scale);
     }
     let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
@@ -613,16 +618,26 @@ fn checked_index(reader: &BodyReader, v: f64, list: ListRead, what: &str) -> Res
     Ok(v as u32)
 }
 
-/// The three columns `names` as vectors (removed from `columns`), scaled to [0, 1] by their
-/// integer type's range for a `colour`; `None` unless all three are there.
+/// The largest of `values` (0 for none).
+fn largest(values: &[f32]) -> f32 {
+    values.iter().copied().fold(0.0, f32::max)
+}
+
+/// The three columns `names` as vectors (removed from `columns`), scaled to [0, 1] for a
+/// `colour` by their integer type and the largest of their values ([`Scalar::colour_scale`]);
+/// `None` unless all three are there.
 fn take_vec3(columns: &mut Columns, names: [&str; 3], colour: bool) -> Option<Vec<Vec3>> {
     if !names.iter().all(|n| columns.contains_key(*n)) {
         return None;
     }
     let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
+    let most = [&x, &y, &z]
+        .map(|c| largest(&c.1))
+        .into_iter()
+        .fold(0.0, f32::max);
     let scale = |ty: Scalar| {
         if colour {
-            1.0 / ty.colour_scale() as f32
+            1.0 / ty.colour_scale(most)
         } else {
             1.0
         }
