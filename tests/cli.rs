@@ -165,7 +165,10 @@ fn info_on_a_sequence_names_later_frames_defects_and_gaps() {
         second["file"].as_str().unwrap().ends_with("f_1.obj"),
         "{second}"
     );
-    assert_eq!(json["missing_numbers"], serde_json::json!([1, [2]]));
+    assert_eq!(
+        json["missing_numbers"],
+        serde_json::json!({"count": 1, "first": [2]})
+    );
 }
 
 #[test]

@@ -22,7 +22,7 @@ pub struct InfoReport {
     /// For a pattern's or glob's files: the frame numbers they skip where their numbers step
     /// evenly elsewhere (the first few, [`sequence::missing_numbers`]), and how many in all.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub missing_numbers: Option<(u64, Vec<u64>)>,
+    pub missing_numbers: Option<sequence::MissingNumbers>,
 }
 
 /// One frame of a sequence in brief: its file (for a pattern's or glob's), size, area, volume
@@ -186,11 +186,8 @@ impl InfoReport {
                 line("frames with defects", said);
             }
         }
-        if let Some((missing, listed)) = self.missing_numbers.as_ref().filter(|m| m.0 > 0) {
-            line(
-                "missing frame numbers",
-                sequence::listed_numbers(*missing, listed),
-            );
+        if let Some(missing) = self.missing_numbers.as_ref().filter(|m| m.count > 0) {
+            line("missing frame numbers", missing.listed());
         }
         out
     }

@@ -1124,20 +1124,25 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
             .map(std::path::PathBuf::from)
             .collect::<Vec<_>>()
     };
+    let missing = |files: &[&str]| {
+        let found = sequence::missing_numbers(&names(files));
+        (found.count, found.first)
+    };
+    assert_eq!(missing(&["f_1.obj", "f_2.obj", "f_4.obj"]), (1, vec![3]));
     assert_eq!(
-        sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "f_4.obj"])),
-        (1, vec![3])
-    );
-    assert_eq!(
-        sequence::missing_numbers(&names(&["a/f_10.obj", "a/f_20.obj", "a/f_50.obj"])),
+        missing(&["a/f_10.obj", "a/f_20.obj", "a/f_50.obj"]),
         (2, vec![30, 40])
     );
-    let (none, listed) = sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "still.obj"]));
-    assert_eq!((none, listed.len()), (0, 0));
+    // Every other frame: the smallest step is the sequence's.
+    assert_eq!(missing(&["f_3.obj", "f_5.obj", "f_9.obj"]), (1, vec![7]));
+    assert_eq!(missing(&["f_1.obj", "f_2.obj", "still.obj"]), (0, vec![]));
     // A vast gap is counted, not walked.
-    let far = names(&["f_1.obj", "f_2.obj", "f_999999999999.obj"]);
-    let (count, listed) = sequence::missing_numbers(&far);
-    assert_eq!((count, listed.len(), listed[0]), (999_999_999_996, 10, 3));
+    let far = sequence::missing_numbers(&names(&["f_1.obj", "f_2.obj", "f_999999999999.obj"]));
+    assert_eq!(
+        (far.count, far.first.len(), far.first[0]),
+        (999_999_999_996, 10, 3)
+    );
+    assert_eq!(&far.listed()[..10], "3, 4, 5, 6");
     // A glob's names may all end in one number: they keep the paths' order.
     for stem in ["a_scan2", "b_scan2"] {
         std::fs::copy(

@@ -197,27 +197,36 @@ fn padded_otherwise(paths: &[PathBuf], printf: &Printf) -> String {
     )
 }
 
-/// [`missing_numbers`]' result in words: "2, 4, 5" or, where more are missing than listed,
-/// "3, 4, … (12 in all)".
-pub fn listed_numbers(missing: u64, listed: &[u64]) -> String {
-    let mut said: Vec<String> = listed.iter().map(u64::to_string).collect();
-    if missing > listed.len() as u64 {
-        said.push(format!("… ({missing} in all)"));
+/// The frame numbers a sequence's files skip ([`missing_numbers`]): how many, and the first
+/// [`LISTED_GAPS`] of them.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MissingNumbers {
+    pub count: u64,
+    pub first: Vec<u64>,
+}
+
+impl MissingNumbers {
+    /// In words: "2, 4, 5" or, where more are missing than listed, "3, 4, … (12 in all)".
+    pub fn listed(&self) -> String {
+        let mut said: Vec<String> = self.first.iter().map(u64::to_string).collect();
+        if self.count > self.first.len() as u64 {
+            said.push(format!("… ({} in all)", self.count));
+        }
+        said.join(", ")
     }
-    said.join(", ")
 }
 
 /// The frame numbers that `paths` (as [`resolve`] orders them) skip where their numbers step
-/// evenly elsewhere, the gaps a missing file leaves (`f_1, f_2, f_4` skip 3; `f_10, f_20,
-/// f_40` skip 30): how many, and the first [`LISTED_GAPS`] of them. None when a name has no
-/// number.
-pub fn missing_numbers(paths: &[PathBuf]) -> (u64, Vec<u64>) {
+/// evenly elsewhere, by the smallest step between two of them, the gaps a missing file leaves
+/// (`f_1, f_2, f_4` skip 3; `f_10, f_20, f_40` skip 30; `f_3, f_5` step by 2 and skip none).
+/// None when a name has no number.
+pub fn missing_numbers(paths: &[PathBuf]) -> MissingNumbers {
     let numbers: Option<Vec<u64>> = paths
         .iter()
         .map(|p| frame_number(&p.file_name()?.to_string_lossy()))
         .collect();
     let Some(numbers) = numbers else {
-        return (0, Vec::new());
+        return MissingNumbers::default();
     };
     let Some(step) = numbers
         .windows(2)
@@ -225,18 +234,18 @@ pub fn missing_numbers(paths: &[PathBuf]) -> (u64, Vec<u64>) {
         .filter(|&d| d > 0)
         .min()
     else {
-        return (0, Vec::new());
+        return MissingNumbers::default();
     };
     let count = numbers
         .windows(2)
         .map(|w| (w[1] - w[0]).div_ceil(step).saturating_sub(1))
         .sum();
-    let listed = numbers
+    let first = numbers
         .windows(2)
         .flat_map(|w| (w[0] + step..w[1]).step_by(step as usize))
         .take(LISTED_GAPS)
         .collect();
-    (count, listed)
+    MissingNumbers { count, first }
 }
 
 /// How many of the missing frame numbers [`missing_numbers`] lists.

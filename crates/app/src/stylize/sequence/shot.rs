@@ -45,7 +45,7 @@ pub(super) struct Loaded {
     shared_refinement: Option<SharedRefinement>,
     /// How many frame numbers the files skip, and the first of them
     /// ([`sequence::missing_numbers`]).
-    missing_numbers: (u64, Vec<u64>),
+    missing_numbers: sequence::MissingNumbers,
     /// What welding did to each frame ([`welded_frames`]).
     welds: Vec<FrameWeld>,
     /// How the frames were rewound for the optimisation, undone on their outputs.
@@ -301,12 +301,11 @@ impl Loaded {
         warnings.extend(self.file_warnings.iter().cloned());
         warnings.extend(self.frames_warned(far_from_origin));
         warnings.extend(self.frames_warned(|mesh| small_in_frame(mesh, size)));
-        let (missing, listed) = &self.missing_numbers;
-        if *missing > 0 {
+        if self.missing_numbers.count > 0 {
             warnings.push(format!(
                 "the frame files skip the number(s) {}: the frames on either side of a gap are \
                  stylized as consecutive (their motion and coherency as one frame apart)",
-                sequence::listed_numbers(*missing, listed)
+                self.missing_numbers.listed()
             ));
         }
         warnings.extend(self.welding_warnings());

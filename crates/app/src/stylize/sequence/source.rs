@@ -149,7 +149,7 @@ fn frames_of(spec: &Path, sampling: Sampling) -> Result<Source> {
 
 /// The sequence `options.mesh`, checked before any work (every frame's surface and user mask,
 /// the outputs against the inputs), and the frame numbers its files skip.
-pub(super) fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64>))> {
+pub(super) fn checked_source(options: &Options) -> Result<(Source, sequence::MissingNumbers)> {
     let spec = options.mesh.as_deref().context("a sequence needs --mesh")?;
     let source = frames_of(spec, options.sampling)?;
     let format = options.format.unwrap_or(source.format);
@@ -167,7 +167,7 @@ pub(super) fn checked_source(options: &Options) -> Result<(Source, (u64, Vec<u64
     }
     let missing_numbers = match source.timeline {
         None => sequence::missing_numbers(&source.files),
-        Some(_) => (0, Vec::new()),
+        Some(_) => sequence::MissingNumbers::default(),
     };
     Ok((source, missing_numbers))
 }
