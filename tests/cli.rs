@@ -387,6 +387,23 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
     assert!(!jpeg.exists());
     let missing = meshstyle(&["render", "/no/such/mesh.ply", "--out", "x.png"]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/mesh.ply"));
+    // A surface of no area is refused, not drawn as a white picture.
+    for (name, corners) in [
+        ("point.obj", "0 0 0\nv 0 0 0\nv 0 0 0"),
+        ("line.obj", "0 0 0\nv 1 0 0\nv 2 0 0"),
+    ] {
+        let mesh = dir.path().join(name);
+        std::fs::write(&mesh, format!("v {corners}\nf 1 2 3\n")).unwrap();
+        let target = dir.path().join("flat.png");
+        let out = meshstyle(&[
+            "render",
+            mesh.to_str().unwrap(),
+            "--out",
+            target.to_str().unwrap(),
+        ]);
+        assert_fails_with(&out, &format!("{name}: the surface has no area"));
+        assert!(!target.exists(), "{name}");
+    }
 }
 
 /// An open sheet encloses no volume: the closing line says so instead of a change of
