@@ -83,19 +83,26 @@ pub fn unknown_conversion(spec: &str) -> Option<String> {
     }
 }
 
-/// The printf conversion `text` starts with (`%`, digits, length modifiers, a letter), if any.
+/// The printf conversion `text` starts with (`%`, flags, digits, length modifiers, a letter;
+/// or `%%`), if any.
 fn conversion(text: &str) -> Option<&str> {
     let rest = text.strip_prefix('%')?;
-    let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
-    let modifiers = rest[digits..]
-        .bytes()
-        .take_while(|b| b"hlLqjzt".contains(b))
-        .count();
-    let letter = rest[digits + modifiers..]
+    if rest.starts_with('%') {
+        return Some(&text[..2]);
+    }
+    let count = |from: usize, allowed: &[u8]| {
+        rest[from..]
+            .bytes()
+            .take_while(|b| allowed.contains(b))
+            .count()
+    };
+    let flags = count(0, b"-+ #0123456789");
+    let modifiers = count(flags, b"hlLqjzt");
+    let letter = rest[flags + modifiers..]
         .chars()
         .next()
         .filter(char::is_ascii_alphabetic)?;
-    Some(&text[..1 + digits + modifiers + letter.len_utf8()])
+    Some(&text[..1 + flags + modifiers + letter.len_utf8()])
 }
 
 /// Where a file name's frame number lies: its last run of ASCII digits.
