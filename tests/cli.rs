@@ -2150,11 +2150,14 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
         ]),
         "made with another style image (the file at that path holds other pixels)",
     );
-    std::fs::write(out.join("report.json"), "{not json").unwrap();
-    assert_fails_with(
-        &run(&["--frames", "0..1", "--resume", "--seed", "9"]),
-        "report.json is not a report of meshstyle's",
-    );
+    // Neither text that is not JSON nor a JSON object that is not a report is a report.
+    for text in ["{not json", r#"{"x": 1}"#] {
+        std::fs::write(out.join("report.json"), text).unwrap();
+        assert_fails_with(
+            &run(&["--frames", "0..1", "--resume", "--seed", "9"]),
+            "report.json is not a report of meshstyle's",
+        );
+    }
 }
 
 /// With a field and no orientation_rotations, tiny's small renders take quarter turns (the

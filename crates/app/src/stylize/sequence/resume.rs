@@ -22,7 +22,12 @@ pub(super) fn check_resumable(options: &Options, config: &Config, style: &StyleN
     };
     let earlier = serde_json::from_slice::<serde_json::Value>(&bytes)
         .ok()
-        .filter(serde_json::Value::is_object)
+        // A report names its config; another JSON object (`{"x": 1}`) is no report.
+        .filter(|report| {
+            report
+                .get("config")
+                .is_some_and(serde_json::Value::is_object)
+        })
         .with_context(|| {
             format!(
                 "--resume: {} is not a report of meshstyle's; remove it or give another --out",
