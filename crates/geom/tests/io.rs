@@ -855,6 +855,12 @@ fn bad_off_gives_clear_errors() {
         |e| matches!(e, GeomError::IndexOutOfRange { index: 3, .. }),
     );
     expect_message(b"OFF\n3 1 0\n0 0 0\n1 0 0\n", "short.off", "ends before");
+    // A byte colour past 255 is named as written, on its line (it was named divided by 255).
+    expect_message(
+        b"COFF\n3 1 0\n0 0 0 300 0 0\n1 0 0 0 0 0\n0 1 0 0 0 0\n3 0 1 2\n",
+        "bright.off",
+        "line 3: the colour 300 0 0 is outside 0–255",
+    );
     expect_error(
         b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
         "more.off",

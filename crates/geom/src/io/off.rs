@@ -216,7 +216,19 @@ impl<'a> OffReader<'a> {
                 let integer = tokens[colour_at..colour_at + 3]
                     .iter()
                     .all(|t| t.parse::<u32>().is_ok());
-                Some((triple(colour_at)?, integer))
+                let rgb = triple(colour_at)?;
+                if integer && rgb.max_element() > 255.0 {
+                    return Err(self.error(
+                        line,
+                        format!(
+                            "the colour {} {} {} is outside 0–255",
+                            tokens[colour_at],
+                            tokens[colour_at + 1],
+                            tokens[colour_at + 2]
+                        ),
+                    ));
+                }
+                Some((rgb, integer))
             }
             false => None,
         };
