@@ -820,7 +820,7 @@ fn bad_ply_gives_clear_errors() {
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
           property uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
           0 0 0 10\n1 0 0 300\n0 1 0 10\n3 0 1 2\n",
-        "uchar.ply", "\"300\" is not a whole number within uchar's 0..=255");
+        "uchar.ply", "the 2nd vertex, property red: \"300\" is not a whole number within uchar's 0..=255");
     // Where nothing keeps the value (a face's flag), it is read past.
     let flagged = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
                     property float z\nelement face 1\nproperty list uchar int vertex_indices\n\

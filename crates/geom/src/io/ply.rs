@@ -14,7 +14,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use crate::error::{GeomError, Result};
+use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::Mesh;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -462,6 +462,24 @@ fn strip_triangles(strip: &[u32], out: &mut Vec<[u32; 3]>) {
 /// Every element's entries in order: the vertex element's scalar properties as columns, the
 /// face element's vertex index lists and the tristrips element's strips; everything else is
 /// read past. The elements may come in any order.
+/// `error`, where it is a parse error, placed at `property` of the `element`'s entry `entry`
+/// (the value errors of the readers know the value, not where it lies).
+fn at_entry(error: GeomError, element: &str, entry: usize, property: &Property) -> GeomError {
+    let name = match property {
+        Property::Scalar { name, .. } | Property::List { name, .. } => name,
+    };
+    match error {
+        GeomError::Parse { path, message } => GeomError::Parse {
+            path,
+            message: format!(
+                "the {} {element}, property {name}: {message}",
+                ordinal(entry + 1)
+            ),
+        },
+        other => other,
+    }
+}
+
 fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces)> {
     // No element can have more entries than the body has bytes: cap allocations by that.
     let body_bytes = reader.bytes.len();
@@ -484,15 +502,18 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
         }
         for entry in 0..element.count {
             for property in &element.properties {
+                let here = |e| at_entry(e, &element.name, entry, property);
                 match property {
                     Property::Scalar { name, ty } => {
                         match columns.get_mut(name).filter(|_| is_vertex) {
-                            Some((_, column)) => column.push(reader.read(*ty)? as f32),
-                            None => reader.skip(*ty)?,
+                            Some((_, column)) => {
+                                column.push(reader.read(*ty).map_err(here)? as f32)
+                            }
+                            None => reader.skip(*ty).map_err(here)?,
                         }
                     }
                     Property::List { name, count, item } => {
-                        let n = reader.read_count(*count)?;
+                        let n = reader.read_count(*count).map_err(here)?;
                         let indices = is_index_list(name);
                         let list = ListRead {
                             n,
