@@ -2309,8 +2309,8 @@ fn a_sequence_warns_only_about_the_frames_asked_for() {
             &["--frames", range],
         )
     };
-    let dropped = "cube_1.ply: 1 of its triangles";
-    let unused = "cube_0.ply: 1 of its vertices are used by no triangle";
+    let dropped = "cube_1.ply: 1 of its triangles has two corners at one vertex";
+    let unused = "cube_0.ply: 1 of its vertices is used by no triangle";
     let first = run("0..0");
     assert!(
         !first.contains(dropped) && first.contains(unused),

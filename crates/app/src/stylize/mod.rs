@@ -936,11 +936,25 @@ fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result
 
 /// The warning for `lost` triangles dropped from a mesh.
 fn dropped_triangles_warning(lost: usize) -> String {
+    let [have, they, enclose, are, them] = agreeing(
+        lost,
+        ["has", "it", "encloses", "is", "it"],
+        ["have", "they", "enclose", "are", "them"],
+    );
     format!(
-        "{lost} of its triangles have two corners at one vertex (as written, or once \
-         coincident vertices are welded): they enclose nothing and are dropped, and the \
-         output does not have them"
+        "{lost} of its triangles {have} two corners at one vertex (as written, or once \
+         coincident vertices are welded): {they} {enclose} nothing and {are} dropped, and the \
+         output does not have {them}"
     )
+}
+
+/// The words that agree with `count` of something: `one`'s for 1, `many`'s otherwise.
+fn agreeing<const N: usize>(
+    count: usize,
+    one: [&'static str; N],
+    many: [&'static str; N],
+) -> [&'static str; N] {
+    if count == 1 { one } else { many }
 }
 
 /// The warning for what of `mesh` the output `format` cannot hold ([`Format::unwritten`]).

@@ -145,7 +145,8 @@ pub(super) fn uncoupled_start(
     (config.temporal_alpha > 0.0 && !before.is_file() && !kept).then(|| {
         format!(
             "frame {start} is stylized without temporal coherency: frame {previous}'s output, \
-             {}, is not there to couple it to; stylize from frame {previous} for a coherent shot",
+             {}, is not there to couple it to; stylize the frames before it first (from frame 0) \
+             for a coherent shot",
             before.display()
         )
     })

@@ -18,7 +18,9 @@ use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::stylize::config::{Config, SequenceFraming};
 use crate::stylize::stamp::Digest;
 use crate::stylize::views::Framing;
-use crate::stylize::{Options, check_not_speck, far_from_origin, refinement_for, small_in_frame};
+use crate::stylize::{
+    Options, agreeing, check_not_speck, far_from_origin, refinement_for, small_in_frame,
+};
 
 use super::source::{Source, Timeline, checked_source, file_warnings, frame_mask};
 use super::{Frame, output_path};
@@ -364,16 +366,20 @@ impl Loaded {
     /// the others.
     fn welding_warnings(&self) -> Vec<String> {
         let merged = |lost: usize| {
+            let [lie, they, are] = agreeing(lost, ["lies", "it", "is"], ["lie", "they", "are"]);
             format!(
-                "{lost} of its vertices lie where another does, to a millionth of the mesh's \
-                 size (a vertex per face corner, as triangle soups store them): they are welded \
-                 so that the surface holds together, and the output has the welded vertices"
+                "{lost} of its vertices {lie} where another does, to a millionth of the mesh's \
+                 size (a vertex per face corner, as triangle soups store them): {they} {are} \
+                 welded so that the surface holds together, and the output has the welded \
+                 vertices"
             )
         };
         let unused = |lost: usize| {
+            let [are, they, them] =
+                agreeing(lost, ["is", "it is", "it"], ["are", "they are", "them"]);
             format!(
-                "{lost} of its vertices are used by no triangle: they are dropped, and the \
-                 output does not have them"
+                "{lost} of its vertices {are} used by no triangle: {they} dropped, and the \
+                 output does not have {them}"
             )
         };
         [
