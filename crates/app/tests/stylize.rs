@@ -538,6 +538,10 @@ fn out_of_range_config_values_are_errors_naming_the_key() {
             "level 1: scale must be a finite number > 0",
         ),
         (
+            level("scale = 1e30"),
+            "level 1: the render size resolution × scale = 1.2800e32 px must be between 16 and",
+        ),
+        (
             level("lambda = 1e12"),
             "level 1: lambda must be between 0 and 10000",
         ),

@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 use meshstyle_geom::laplacian::LaplacianKind;
 use serde::{Deserialize, Serialize};
 
+use crate::info::significant;
 use crate::style_image::MAX_ROTATIONS;
 
 /// One level of the coarse-to-fine optimisation (Algorithm 1).
@@ -665,11 +666,14 @@ impl Config {
                     level.scale
                 );
             }
-            let size = self.render_size(l);
-            if !(16..=8192).contains(&size) {
+            // In 64 bits: a vast scale's size saturates u32 (4294967295 px was named).
+            let size = (f64::from(self.resolution) * f64::from(level.scale)).round();
+            if !(16.0..=8192.0).contains(&size) {
                 bail!(
-                    "level {}: the render size resolution × scale = {size} px must be between 16 and 8192",
-                    l + 1
+                    "level {}: the render size resolution × scale = {} px must be between 16 and \
+                     8192",
+                    l + 1,
+                    significant(size)
                 );
             }
             if !(0.0..=MAX_LAMBDA).contains(&level.lambda) {
