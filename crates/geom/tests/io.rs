@@ -1833,3 +1833,40 @@ fn text_quirks_are_read_right() {
         "{error}"
     );
 }
+
+/// The formats whose readers weld coincident corners (STL, glTF) read back as written when
+/// asked: two vertices a millionth of the mesh's size apart stay two, and the sliver between
+/// them stays, where the weld merges them and drops it.
+#[test]
+fn stl_and_gltf_read_back_as_written_keep_vertices_the_weld_merges() {
+    let dir = tempfile::tempdir().unwrap();
+    let sliver = Mesh::new(
+        vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 0.0, 1e-8)],
+        vec![[0, 1, 2], [1, 3, 2]],
+    );
+    for format in [Format::Stl, Format::Glb, Format::Gltf] {
+        let path = dir.path().join(format!("sliver.{}", format.extension()));
+        write_mesh(&path, &sliver, format).unwrap();
+        let welded = read_mesh(&path).unwrap();
+        assert_eq!(
+            welded.triangles.len(),
+            1,
+            "{format:?}: the weld drops the sliver"
+        );
+        let written = io::read_mesh_as_written(&path).unwrap();
+        assert_eq!(written.triangles.len(), 2, "{format:?}");
+        let corners: Vec<Vec3> = written
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| written.positions[v as usize])
+            .collect();
+        let expected: Vec<Vec3> = sliver
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| sliver.positions[v as usize])
+            .collect();
+        assert_eq!(corners, expected, "{format:?}");
+    }
+}

@@ -198,12 +198,21 @@ fn node_parents(document: &gltf::Document) -> std::result::Result<Vec<Option<usi
     Ok(parent)
 }
 
-/// Reads a `.gltf` or `.glb` file's bytes; `path` names it in errors and locates external
-/// buffers.
+/// Reads a `.gltf` or `.glb` file's bytes, the primitives' vertices welded by position over
+/// every frame; `path` names it in errors and locates external buffers.
 pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
-    // The gltf crate validates the document, but a reader deep inside it may still assert on
-    // inconsistent accessors; turn any such panic into an error naming the file.
-    std::panic::catch_unwind(|| parse_unguarded(bytes, path, sampling)).unwrap_or_else(|_| {
+    guarded(bytes, path, sampling, true)
+}
+
+/// [`parse`] at the keyframes, each vertex as the file holds it (none welded to another).
+pub fn parse_as_written(bytes: &[u8], path: &Path) -> Result<GltfContent> {
+    guarded(bytes, path, Sampling::Keyframes, false)
+}
+
+/// [`parse_unguarded`], with a panic inside the gltf crate as an error: it validates the
+/// document, but a reader deep inside it may still assert on inconsistent accessors.
+fn guarded(bytes: &[u8], path: &Path, sampling: Sampling, weld: bool) -> Result<GltfContent> {
+    std::panic::catch_unwind(|| parse_unguarded(bytes, path, sampling, weld)).unwrap_or_else(|_| {
         Err(GeomError::parse(
             path,
             "malformed glTF (inconsistent accessors or buffers)",
@@ -270,7 +279,12 @@ fn percent_decoded(uri: &str) -> String {
     String::from_utf8_lossy(&out).into_owned()
 }
 
-fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
+fn parse_unguarded(
+    bytes: &[u8],
+    path: &Path,
+    sampling: Sampling,
+    weld: bool,
+) -> Result<GltfContent> {
     let error = |m: String| GeomError::parse(path, m);
     let gltf = gltf::Gltf::from_slice(super::without_bom(bytes)).map_err(|e| error(invalid(&e)))?;
     let buffers = load_buffers(&gltf, path)?;
@@ -306,11 +320,13 @@ fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Gltf
             )
         })
         .collect::<Result<Vec<_>>>()?;
-    let welding = Welding::of_frames(&frames);
+    let welding = weld.then(|| Welding::of_frames(&frames));
     let mut frames = frames;
     for frame in &mut frames {
         // In place: a long animation of a large mesh is held once, not twice.
-        *frame = welding.mesh(frame);
+        if let Some(welding) = &welding {
+            *frame = welding.mesh(frame);
+        }
         frame.validate(path)?;
     }
     if channels.is_empty() {

@@ -105,6 +105,25 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     }
 }
 
+/// The mesh at `path` with every vertex as the file holds it: an STL's three corners of each
+/// facet, a glTF's primitives' vertices, none welded to another (the readers weld coincident
+/// ones, which would merge two vertices a stylization brought within a millionth of the
+/// mesh's size and drop the triangle between them); other formats as [`read_mesh`] reads
+/// them. An animated glTF gives its first keyframe.
+pub fn read_mesh_as_written(path: &Path) -> Result<Mesh> {
+    let content = match Format::from_path(path)? {
+        Format::Stl => return stl::parse_soup(&read_bytes(path)?, path),
+        Format::Gltf | Format::Glb => gltf::parse_as_written(&read_bytes(path)?, path)?,
+        Format::Obj | Format::Ply | Format::Off => return read_mesh(path),
+    };
+    Ok(match content {
+        gltf::GltfContent::Still(mesh) => mesh,
+        gltf::GltfContent::Animated(sequence) => {
+            sequence.frames.into_iter().next().expect("non-empty")
+        }
+    })
+}
+
 /// What the file at `path` holds that no reader keeps: an OBJ's texture coordinates (`vt`) and
 /// materials (`usemtl`), a glTF's texture coordinates (`TEXCOORD_n`) and its primitives'
 /// materials, a PLY's per-face properties and other elements ([`ply::unkept`]).

@@ -31,8 +31,19 @@ const BINARY_HEADER: usize = 84;
 /// Bytes of one binary facet: normal and three corners as f32 triples, then a u16 attribute.
 const BINARY_FACET: usize = 50;
 
-/// Parses an STL file, ASCII or binary; `path` names the file in errors.
+/// Parses an STL file, ASCII or binary, its corners welded; `path` names the file in errors.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let soup = parse_soup(bytes, path)?;
+    let welding = Welding::of(&soup);
+    let mut mesh = welding.mesh(&soup);
+    mesh.colors = soup.colors.map(|colors| welding.mean(&colors));
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// Parses an STL file as the soup it is: three vertices of its own per facet, in order, each
+/// with its facet's colour.
+pub fn parse_soup(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let (corners, facet_colors) = match binary_facet_count(bytes) {
         Some(count) => (binary_corners(bytes, count), binary_colors(bytes, count)),
         None if begins_with_solid(bytes) => {
@@ -47,16 +58,10 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         None => return Err(not_stl(bytes, path)),
     };
     let facets = (0..corners.len() as u32 / 3).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]);
-    let soup = Mesh::new(corners, facets.collect());
+    let mut soup = Mesh::new(corners, facets.collect());
+    soup.colors = facet_colors.map(|colors| colors.iter().flat_map(|&c| [c; 3]).collect());
     soup.validate(path)?;
-    let welding = Welding::of(&soup);
-    let mut mesh = welding.mesh(&soup);
-    mesh.colors = facet_colors.map(|colors| {
-        let corner_colors: Vec<Vec3> = colors.iter().flat_map(|&c| [c; 3]).collect();
-        welding.mean(&corner_colors)
-    });
-    mesh.validate(path)?;
-    Ok(mesh)
+    Ok(soup)
 }
 
 /// Whether the file (after a byte-order mark and blanks) begins with ASCII STL's `solid`, in

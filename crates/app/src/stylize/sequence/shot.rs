@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use meshstyle_geom::Mesh;
-use meshstyle_geom::io::{Format, read_mesh, sequence, write_animation, write_mesh};
+use meshstyle_geom::io::{
+    Format, read_mesh, read_mesh_as_written, sequence, write_animation, write_mesh,
+};
 use meshstyle_geom::measure::median;
 use meshstyle_geom::orientation::{OrientationSpec, RestFrame};
 use meshstyle_geom::shepard::ShepardInterpolator;
@@ -192,16 +194,19 @@ impl Loaded {
     }
 
     /// Frame t's output read back in the numbering of its `refined` frame, or `None` when it
-    /// does not hold that frame's triangles (another mesh, or a file cut short). The readers
-    /// may renumber the vertices (STL welds its facets' corners in the order it meets them), so
-    /// each vertex is found through the triangles, whose order and corners every format keeps.
+    /// does not hold that frame's triangles (another mesh, or a file cut short). It is read as
+    /// written ([`read_mesh_as_written`]: an STL as its soup of corners), unwelded, so that
+    /// vertices the relief brought within the weld's tolerance stay two, and each vertex is
+    /// found through the triangles, whose order and corners every format keeps.
     pub(super) fn read_back(&self, out: &Path, t: usize, refined: &Refined) -> Option<Mesh> {
-        let read = read_mesh(&self.output(out, t)).ok()?;
+        let read = read_mesh_as_written(&self.output(out, t)).ok()?;
         let written = self.written_triangles(t, &refined.mesh.triangles, &refined.origins);
         if read.triangles.len() != written.len() {
             return None;
         }
-        let mut source = vec![u32::MAX; refined.mesh.positions.len()];
+        let count = refined.mesh.positions.len();
+        let (mut source, mut colours) =
+            (vec![u32::MAX; count], vec![(glam::Vec3::ZERO, 0.0); count]);
         let corners = written
             .iter()
             .flatten()
@@ -212,15 +217,22 @@ impl Loaded {
             {
                 return None;
             }
+            // An STL's vertex is a corner of each facet around it, each with its facet's colour.
+            if let Some(read_colours) = read.colors.as_ref().filter(|_| *slot != found) {
+                let (sum, corners) = &mut colours[vertex as usize];
+                (*sum, *corners) = (*sum + read_colours[found as usize], *corners + 1.0);
+            }
             *slot = found;
         }
         if source.contains(&u32::MAX) {
             return None;
         }
-        let pick = |values: &[glam::Vec3]| source.iter().map(|&s| values[s as usize]).collect();
         Some(Mesh {
-            positions: pick(&read.positions),
-            colors: read.colors.as_deref().map(pick),
+            positions: source.iter().map(|&s| read.positions[s as usize]).collect(),
+            colors: read
+                .colors
+                .is_some()
+                .then(|| colours.iter().map(|(sum, n)| *sum / *n).collect()),
             triangles: refined.mesh.triangles.clone(),
             ..Mesh::default()
         })
