@@ -413,6 +413,17 @@ fn obj_welds_by_position_index_and_triangulates_polygons() {
     assert!(mesh.colors.is_none());
 }
 
+/// A line ending in `\` goes on in the next, and an error names the line it starts on.
+#[test]
+fn obj_lines_continue_after_a_backslash() {
+    let text = b"v 0 0 \\\n 0\nv 1 0 0\nv 0 1 0\nf 1 \\\r\n2 \\\n3\n";
+    let mesh = io::obj::parse(text, Path::new("cont.obj")).unwrap();
+    assert_eq!(mesh.positions.len(), 3);
+    assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
+    let bad = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n2 4\n";
+    expect_message(bad, "cont.obj", "line 4: the face refers to vertex 4");
+}
+
 #[test]
 fn obj_reads_vertex_colours() {
     let text = b"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n";

@@ -24,14 +24,26 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         colors: Vec::new(),
         triangles: Vec::new(),
     };
-    for (line_index, raw) in super::text_lines(&text).enumerate() {
-        let line = raw.split('#').next().unwrap_or("");
-        let mut tokens = line.split_ascii_whitespace();
-        match tokens.next() {
-            Some("v") => reader.vertex(tokens, line_index + 1)?,
-            Some("f") => reader.face(tokens, line_index + 1)?,
-            _ => {}
+    // A line ending in `\` goes on in the next (the format's continuation); a logical line is
+    // named by the number of the line it starts on.
+    let (mut pending, mut start) = (String::new(), 0);
+    for (index, raw) in super::text_lines(&text).enumerate() {
+        if let Some(continued) = raw.trim_end().strip_suffix('\\') {
+            if pending.is_empty() {
+                start = index;
+            }
+            pending.push_str(continued);
+            pending.push(' ');
+        } else if pending.is_empty() {
+            reader.line(raw, index + 1)?;
+        } else {
+            pending.push_str(raw);
+            reader.line(&pending, start + 1)?;
+            pending.clear();
         }
+    }
+    if !pending.is_empty() {
+        reader.line(&pending, start + 1)?;
     }
     reader.finish()
 }
@@ -45,6 +57,17 @@ struct ObjReader<'a> {
 }
 
 impl ObjReader<'_> {
+    /// One logical line, `number` in the file: a vertex, a face, or something not kept.
+    fn line(&mut self, text: &str, number: usize) -> Result<()> {
+        let line = text.split('#').next().unwrap_or("");
+        let mut tokens = line.split_ascii_whitespace();
+        match tokens.next() {
+            Some("v") => self.vertex(tokens, number),
+            Some("f") => self.face(tokens, number),
+            _ => Ok(()),
+        }
+    }
+
     fn error(&self, line: usize, message: String) -> GeomError {
         GeomError::parse(self.path, format!("line {line}: {message}"))
     }
