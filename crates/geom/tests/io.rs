@@ -198,6 +198,13 @@ fn stl_binary_and_ascii_are_welded_into_the_surface() {
     };
     assert_eq!(corners(&back), corners(&sphere));
     assert_eq!(MeshStats::of(&back).boundary_edges, 0);
+    // Zero bytes after the last facet are padding; anything else there is not.
+    let mut padded = bytes.clone();
+    padded.extend([0; 512]);
+    let back = io::stl::parse(&padded, Path::new("padded.stl")).unwrap();
+    assert_eq!(back.triangles.len(), sphere.triangles.len());
+    padded.push(1);
+    assert!(io::stl::parse(&padded, Path::new("garbage.stl")).is_err());
 
     // A binary file whose header begins with "solid", as some exporters write it.
     let mut solid_header = bytes.clone();

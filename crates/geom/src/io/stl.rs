@@ -2,8 +2,8 @@
 //!
 //! The corners are welded by position ([`Welding`], to a millionth of the mesh's size), so the surface reads back as
 //! one piece: STL has no other way to say that two facets meet. Facet normals are ignored (the
-//! winding is the corners' order). A file is binary when its length is exactly 84 + 50 × its
-//! facet count, whatever its header says (binary exporters often begin the header with
+//! winding is the corners' order). A file is binary when its length is 84 + 50 × its facet
+//! count (followed by zero bytes at most), whatever its header says (binary exporters often begin the header with
 //! `solid`), and ASCII otherwise when it begins with `solid`. Written as binary, with each
 //! facet's unit normal.
 //!
@@ -71,10 +71,14 @@ fn begins_with_solid(bytes: &[u8]) -> bool {
     start.len() >= 5 && start[..5].eq_ignore_ascii_case(b"solid")
 }
 
-/// The facet count of a binary STL whose length matches it exactly.
+/// The facet count of a binary STL whose length matches it: exactly, or with zero bytes after
+/// the last facet.
 fn binary_facet_count(bytes: &[u8]) -> Option<usize> {
     let count = u32::from_le_bytes(bytes.get(80..BINARY_HEADER)?.try_into().ok()?) as usize;
-    (bytes.len() == BINARY_HEADER + BINARY_FACET * count).then_some(count)
+    let size = BINARY_HEADER.checked_add(BINARY_FACET.checked_mul(count)?)?;
+    // Zero bytes after the last facet are padding (some tools write whole blocks).
+    let padded = bytes.get(size..).is_some_and(|rest| rest.iter().all(|&b| b == 0));
+    padded.then_some(count)
 }
 
 /// The corners of a binary STL's `count` facets, three per facet.
