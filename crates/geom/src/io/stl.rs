@@ -77,7 +77,9 @@ fn binary_facet_count(bytes: &[u8]) -> Option<usize> {
     let count = u32::from_le_bytes(bytes.get(80..BINARY_HEADER)?.try_into().ok()?) as usize;
     let size = BINARY_HEADER.checked_add(BINARY_FACET.checked_mul(count)?)?;
     // Zero bytes after the last facet are padding (some tools write whole blocks).
-    let padded = bytes.get(size..).is_some_and(|rest| rest.iter().all(|&b| b == 0));
+    let padded = bytes
+        .get(size..)
+        .is_some_and(|rest| rest.iter().all(|&b| b == 0));
     padded.then_some(count)
 }
 

@@ -16,8 +16,7 @@ use crate::stylize::stamp::{Digest, FrameStamp, MadeFrom, Remade, file_digest, i
 use crate::stylize::{Options, Session, orientation_of};
 
 use super::pictures::Pictures;
-use super::report::{FrameRecord, SequenceSummary, write_report};
-use super::resume::StyleName;
+use super::report::{FrameRecord, SequenceSummary, StyleName, write_report};
 use super::shot::Loaded;
 
 /// What running a sequence's frames needs.

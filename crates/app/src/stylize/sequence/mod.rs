@@ -31,9 +31,10 @@ use super::{Options, Session, load_style_for_run, resolve_config, settle_subdivi
 
 use frames::FrameRun;
 use pictures::{DEFAULT_FPS, Pictures};
+use report::StyleName;
 use report::write_report;
 pub use report::{FrameRecord, SequenceSummary};
-use resume::{StyleName, check_resumable, resume_settings, uncoupled_start};
+use resume::{check_resumable, resume_settings, uncoupled_start};
 use shot::Loaded;
 use source::Timeline;
 

@@ -1,21 +1,17 @@
 //! report.json of a sequence run.
 
 use std::ops::RangeInclusive;
-
-use anyhow::{Context, Result};
-use meshstyle_geom::io::write_atomically;
-use serde::Serialize;
-
 use std::path::Path;
 
+use anyhow::{Context, Result};
 use meshstyle_geom::Mesh;
+use meshstyle_geom::io::write_atomically;
 use meshstyle_geom::measure::closed_volume;
+use serde::Serialize;
 
 use crate::refine::{Refined, RefinementRecord};
+use crate::stylize::stamp::{Digest, Remade};
 use crate::stylize::{HeldOut, Options, Session};
-
-use super::resume::StyleName;
-use crate::stylize::stamp::Remade;
 
 /// What one frame did, in report.json.
 #[derive(Clone, Debug, Serialize)]
@@ -136,4 +132,29 @@ pub(super) fn write_report(
     let json = serde_json::to_vec_pretty(&report).context("serialising report.json")?;
     write_atomically(&options.out.join("report.json"), &json)?;
     Ok(())
+}
+
+/// How report.json names a run's style: its path (or "embedded …") and [`pixels_digest`].
+pub(super) struct StyleName {
+    pub(super) name: String,
+    pub(super) pixels: String,
+}
+
+impl StyleName {
+    pub(super) fn of(name: String, image: &image::RgbImage) -> Self {
+        Self {
+            pixels: pixels_digest(image),
+            name,
+        }
+    }
+}
+
+/// A digest of `image`'s size and pixels (64-bit FNV-1a, in hex), by which `--resume` tells a
+/// style file rewritten in place from the one the frames were made with.
+fn pixels_digest(image: &image::RgbImage) -> String {
+    Digest::default()
+        .bytes(&image.width().to_le_bytes())
+        .bytes(&image.height().to_le_bytes())
+        .bytes(image.as_raw())
+        .hex()
 }

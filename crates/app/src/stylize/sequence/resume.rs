@@ -5,8 +5,9 @@ use anyhow::{Context, Result, bail};
 
 use crate::stylize::Options;
 use crate::stylize::config::Config;
-use crate::stylize::stamp::{Digest, FrameStamp};
+use crate::stylize::stamp::FrameStamp;
 
+use super::report::StyleName;
 use super::shot::Loaded;
 
 /// Refuses to resume into an output directory whose report.json (of the run that wrote its
@@ -98,31 +99,6 @@ fn differing_setting(
         }
         _ => key.to_string(),
     }
-}
-
-/// How report.json names a run's style: its path (or "embedded …") and [`pixels_digest`].
-pub(super) struct StyleName {
-    pub(super) name: String,
-    pub(super) pixels: String,
-}
-
-impl StyleName {
-    pub(super) fn of(name: String, image: &image::RgbImage) -> Self {
-        Self {
-            pixels: pixels_digest(image),
-            name,
-        }
-    }
-}
-
-/// A digest of `image`'s size and pixels (64-bit FNV-1a, in hex), by which `--resume` tells a
-/// style file rewritten in place from the one the frames were made with.
-fn pixels_digest(image: &image::RgbImage) -> String {
-    Digest::default()
-        .bytes(&image.width().to_le_bytes())
-        .bytes(&image.height().to_le_bytes())
-        .bytes(image.as_raw())
-        .hex()
 }
 
 /// The warning for a run whose first frame t > 0 is stylized without temporal coherency,
