@@ -429,6 +429,10 @@ fn obj_lines_continue_after_a_backslash() {
     assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
     let bad = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n2 4\n";
     expect_message(bad, "cont.obj", "line 4: the face refers to vertex 4");
+    // A backslash inside a comment belongs to the comment: the next line is a vertex.
+    let commented = b"# from C:\\models\\\nv 0 0 0 # first \\\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    let mesh = io::obj::parse(commented, Path::new("comment.obj")).unwrap();
+    assert_eq!((mesh.positions.len(), mesh.triangles.len()), (3, 1));
 }
 
 #[test]
@@ -470,22 +474,26 @@ fn a_mesh_too_small_for_float32_is_an_error() {
     assert!(io::obj::parse(small, Path::new("small.obj")).is_ok());
 }
 
-/// Colours written on a 0–255 scale, whole numbers (as some OBJ and float PLY exporters do),
-/// read into [0, 1]; colours outside both scales are an error naming the vertex.
 /// PLY colours in integer types wider than a byte: 0–255 in any of them is a byte colour
 /// (`int red` from exporters came out all but black), a 32-bit type's 0–65535 a 16-bit
 /// colour, and a 16-bit type over 255 a true 16-bit colour; alpha likewise.
 #[test]
 fn wide_integer_ply_colours_read_by_the_range_they_use() {
     let ply = |ty: &str, first: &str| {
+        let alpha = ty.split('/').nth(1).unwrap_or(ty);
+        let ty = ty.split('/').next().unwrap();
         format!(
             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
              property float z\nproperty {ty} red\nproperty {ty} green\nproperty {ty} blue\n\
-             property {ty} alpha\nelement face 1\nproperty list uchar int vertex_indices\n\
+             property {alpha} alpha\nelement face 1\nproperty list uchar int vertex_indices\n\
              end_header\n0 0 0 {first}\n1 0 0 0 0 0 0\n0 1 0 0 0 0 0\n3 0 1 2\n"
         )
     };
+    // "colour type/alpha type" where they differ: one range over the colour and its alpha.
     for (ty, first, expected) in [
+        ("ushort", "255 0 0 65535", [255.0 / 65535.0, 0.0, 0.0, 1.0]),
+        ("uchar/ushort", "255 51 0 65535", [1.0, 0.2, 0.0, 1.0]),
+        ("float/uchar", "1 0.2 0 255", [1.0, 0.2, 0.0, 1.0]),
         ("int", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
         ("uint", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
         ("short", "255 0 0 255", [1.0, 0.0, 0.0, 1.0]),
@@ -502,6 +510,8 @@ fn wide_integer_ply_colours_read_by_the_range_they_use() {
     }
 }
 
+/// Colours written on a 0–255 scale, whole numbers (as some OBJ and float PLY exporters do),
+/// read into [0, 1]; colours outside both scales are an error naming the vertex.
 #[test]
 fn colours_on_a_byte_scale_read_as_unit_values() {
     let obj = b"v 0 0 0 255 51 0\nv 1 0 0 0 0 0\nv 0 1 0 102 102 102\nf 1 2 3\n";
@@ -800,13 +810,13 @@ fn bad_ply_gives_clear_errors() {
         "range.ply",
         |e| {
             e.to_string()
-                .contains("face 0 refers to vertex 7, but there are only 3 vertices")
+                .contains("the 1st face, property vertex_indices: it refers to vertex 7, but there are only 3 vertices")
         },
     );
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement tristrips 1\n\
           property list int int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2 3\n",
-        "strip_range.ply", "tristrips entry 0 refers to vertex 3, but there are only 3 vertices");
+        "strip_range.ply", "the 1st tristrips, property vertex_indices: it refers to vertex 3, but there are only 3 vertices");
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
           property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n",

@@ -24,10 +24,12 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         colors: Vec::new(),
         triangles: Vec::new(),
     };
-    // A line ending in `\` goes on in the next (the format's continuation); a logical line is
+    // A line whose text before any `#` comment ends in `\` goes on in the next (the format's
+    // continuation; a `\` inside a comment, `# C:\models\`, is the comment's); a logical line is
     // named by the number of the line it starts on.
     let (mut pending, mut start) = (String::new(), 0);
     for (index, raw) in super::text_lines(&text).enumerate() {
+        let raw = raw.split('#').next().unwrap_or("");
         if let Some(continued) = raw.trim_end().strip_suffix('\\') {
             if pending.is_empty() {
                 start = index;
@@ -57,9 +59,9 @@ struct ObjReader<'a> {
 }
 
 impl ObjReader<'_> {
-    /// One logical line, `number` in the file: a vertex, a face, or something not kept.
-    fn line(&mut self, text: &str, number: usize) -> Result<()> {
-        let line = text.split('#').next().unwrap_or("");
+    /// One logical line, `number` in the file, without its comments: a vertex, a face, or
+    /// something not kept.
+    fn line(&mut self, line: &str, number: usize) -> Result<()> {
         let mut tokens = line.split_ascii_whitespace();
         match tokens.next() {
             Some("v") => self.vertex(tokens, number),

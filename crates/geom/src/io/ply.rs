@@ -74,7 +74,8 @@ impl Scalar {
     }
 
     /// The value that maps to 1.0 when this type stores colour channels whose largest value
-    /// is `largest`. A type wider than a byte holding only 0–255 holds a byte colour
+    /// (over the colour and its alpha) is `largest`. A guess from the values, as the header
+    /// does not say: a type wider than a byte holding only 0–255 holds a byte colour
     /// (exporters write `int red` for them; as 16-bit channels they would be all but black),
     /// and a 32-bit one holding only 0–65535 a 16-bit colour.
     fn colour_scale(self, largest: f32) -> f32 {
@@ -372,22 +373,29 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     };
     let (mut columns, faces) = read_body(&header, &mut reader)?;
     reader.check_end()?;
-    let positions = take_vec3(&mut columns, ["x", "y", "z"], false)
+    let positions = take_vec3(&mut columns, ["x", "y", "z"], None)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
     let triangles = faces.triangles(&positions);
-    let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], true);
+    // One range for the colour and its alpha: 16-bit channels of a dark colour (all ≤ 255) beside
+    // an alpha of 65535 are 16-bit, not bytes.
+    let colour_largest = ["red", "green", "blue", ALPHA]
+        .iter()
+        .filter_map(|name| columns.get(*name))
+        .map(|(_, values)| largest(values))
+        .fold(0.0, f32::max);
+    let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], Some(colour_largest));
     if let Some(colors) = &mut colors {
         crate::mesh::unit_colours(colors);
     }
     if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
-        let scale = 1.0 / ty.colour_scale(largest(alpha));
+        let scale = 1.0 / ty.colour_scale(colour_largest);
         alpha.iter_mut().for_each(|a| *a *= scale);
     }
-    let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], false);
+    let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], None);
     // The input's normals would be written back beside moved positions (viewers that shade by
     // them showed the input's shading); `serialize` writes the surface's own.
     for names in [["nx", "ny", "nz"], ["normal_x", "normal_y", "normal_z"]] {
-        take_vec3(&mut columns, names, false);
+        take_vec3(&mut columns, names, None);
     }
     let mesh = Mesh {
         positions,
@@ -459,27 +467,25 @@ fn strip_triangles(strip: &[u32], out: &mut Vec<[u32; 3]>) {
     }
 }
 
-/// Every element's entries in order: the vertex element's scalar properties as columns, the
-/// face element's vertex index lists and the tristrips element's strips; everything else is
-/// read past. The elements may come in any order.
 /// `error`, where it is a parse error, placed at `property` of the `element`'s entry `entry`
 /// (the value errors of the readers know the value, not where it lies).
 fn at_entry(error: GeomError, element: &str, entry: usize, property: &Property) -> GeomError {
-    let name = match property {
-        Property::Scalar { name, .. } | Property::List { name, .. } => name,
-    };
     match error {
         GeomError::Parse { path, message } => GeomError::Parse {
             path,
             message: format!(
-                "the {} {element}, property {name}: {message}",
-                ordinal(entry + 1)
+                "the {} {element}, property {}: {message}",
+                ordinal(entry + 1),
+                property.name()
             ),
         },
         other => other,
     }
 }
 
+/// Every element's entries in order: the vertex element's scalar properties as columns, the
+/// face element's vertex index lists and the tristrips element's strips; everything else is
+/// read past. The elements may come in any order.
 fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces)> {
     // No element can have more entries than the body has bytes: cap allocations by that.
     let body_bytes = reader.bytes.len();
@@ -519,13 +525,13 @@ fn read_body(header: &Header, reader: &mut BodyReader) -> Result<(Columns, Faces
                             n,
                             item: *item,
                             vertex_count,
-                            entry,
                         };
                         match element.name.as_str() {
-                            "face" if indices => read_face(reader, list, &mut faces)?,
-                            "tristrips" if indices => read_strip(reader, list, &mut faces)?,
-                            _ => (0..n).try_for_each(|_| reader.skip(*item))?,
+                            "face" if indices => read_face(reader, list, &mut faces),
+                            "tristrips" if indices => read_strip(reader, list, &mut faces),
+                            _ => (0..n).try_for_each(|_| reader.skip(*item)),
                         }
+                        .map_err(here)?
                     }
                 }
             }
@@ -572,29 +578,25 @@ pub(crate) fn unkept(bytes: &[u8], path: &Path) -> Vec<&'static str> {
     found
 }
 
-/// One vertex index list to read: its length and item type, the vertex count its indices must
-/// stay below, and its entry's index in its element (for errors).
+/// One vertex index list to read: its length and item type, and the vertex count its indices
+/// must stay below.
 #[derive(Clone, Copy)]
 struct ListRead {
     n: usize,
     item: Scalar,
     vertex_count: usize,
-    entry: usize,
 }
 
 /// A face's vertex indices (at least 3) appended to `faces` as one polygon.
 fn read_face(reader: &mut BodyReader, list: ListRead, faces: &mut Faces) -> Result<()> {
     for _ in 0..list.n {
         let v = reader.read(list.item)?;
-        faces.corners.push(checked_index(reader, v, list, "face")?);
+        faces.corners.push(checked_index(reader, v, list)?);
     }
     if list.n < 3 {
         return Err(GeomError::parse(
             reader.path,
-            format!(
-                "face {} has {} corners; a face needs at least 3",
-                list.entry, list.n
-            ),
+            format!("it has {} corners; a face needs at least 3", list.n),
         ));
     }
     faces.ends.push(faces.corners.len());
@@ -610,28 +612,27 @@ fn read_strip(reader: &mut BodyReader, list: ListRead, faces: &mut Faces) -> Res
             strip_triangles(&strip, &mut faces.strip_triangles);
             strip.clear();
         } else {
-            strip.push(checked_index(reader, v, list, "tristrips entry")?);
+            strip.push(checked_index(reader, v, list)?);
         }
     }
     strip_triangles(&strip, &mut faces.strip_triangles);
     Ok(())
 }
 
-/// `v`, read from an entry of `what` ("face"), as a vertex index: a whole number below the
-/// vertex count.
-fn checked_index(reader: &BodyReader, v: f64, list: ListRead, what: &str) -> Result<u32> {
-    let entry = list.entry;
+/// `v`, read from a list of vertex indices, as a vertex index: a whole number below the
+/// vertex count ([`at_entry`] says whose list).
+fn checked_index(reader: &BodyReader, v: f64, list: ListRead) -> Result<u32> {
     if v.fract() != 0.0 {
         return Err(GeomError::parse(
             reader.path,
-            format!("{what} {entry} has the vertex index {v}, not a whole number"),
+            format!("it has the vertex index {v}, not a whole number"),
         ));
     }
     if v < 0.0 || v >= list.vertex_count as f64 {
         return Err(GeomError::parse(
             reader.path,
             format!(
-                "{what} {entry} refers to vertex {v}, but there are only {} vertices",
+                "it refers to vertex {v}, but there are only {} vertices",
                 list.vertex_count
             ),
         ));
@@ -644,25 +645,19 @@ fn largest(values: &[f32]) -> f32 {
     values.iter().copied().fold(0.0, f32::max)
 }
 
-/// The three columns `names` as vectors (removed from `columns`), scaled to [0, 1] for a
-/// `colour` by their integer type and the largest of their values ([`Scalar::colour_scale`]);
-/// `None` unless all three are there.
-fn take_vec3(columns: &mut Columns, names: [&str; 3], colour: bool) -> Option<Vec<Vec3>> {
+/// The three columns `names` as vectors (removed from `columns`); for a colour, scaled to
+/// [0, 1] by their integer type and the largest value of the colour's channels
+/// (`colour_largest`, [`Scalar::colour_scale`]); `None` unless all three are there.
+fn take_vec3(
+    columns: &mut Columns,
+    names: [&str; 3],
+    colour_largest: Option<f32>,
+) -> Option<Vec<Vec3>> {
     if !names.iter().all(|n| columns.contains_key(*n)) {
         return None;
     }
     let [x, y, z] = names.map(|n| columns.remove(n).expect("checked above"));
-    let most = [&x, &y, &z]
-        .map(|c| largest(&c.1))
-        .into_iter()
-        .fold(0.0, f32::max);
-    let scale = |ty: Scalar| {
-        if colour {
-            1.0 / ty.colour_scale(most)
-        } else {
-            1.0
-        }
-    };
+    let scale = |ty: Scalar| colour_largest.map_or(1.0, |most| 1.0 / ty.colour_scale(most));
     let (sx, sy, sz) = (scale(x.0), scale(y.0), scale(z.0));
     Some(
         (0..x.1.len())

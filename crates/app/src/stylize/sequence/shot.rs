@@ -6,9 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use meshstyle_geom::Mesh;
-use meshstyle_geom::io::{
-    Format, read_mesh, read_mesh_as_written, sequence, write_animation, write_mesh,
-};
+use meshstyle_geom::io::{Format, read_mesh_as_written, sequence, write_animation, write_mesh};
 use meshstyle_geom::measure::median;
 use meshstyle_geom::orientation::{OrientationSpec, RestFrame};
 use meshstyle_geom::shepard::ShepardInterpolator;
@@ -270,9 +268,10 @@ impl Loaded {
         {
             return Ok(None);
         }
+        // As written, as the coherency reads them: a weld could drop a sliver from one frame.
         let frames = paths
             .iter()
-            .map(|p| read_mesh(p))
+            .map(|p| read_mesh_as_written(p))
             .collect::<Result<Vec<_>, _>>()?;
         let path = out.join(&timeline.name);
         write_animation(&path, &frames, &timeline.times)?;
