@@ -76,13 +76,7 @@ pub fn render_to_png(
     }
     check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
     let mut mesh = read_first_frame(spec, Sampling::Keyframes)?;
-    let area = meshstyle_geom::measure::surface_area(&mesh);
-    if area.is_nan() || area <= 0.0 {
-        bail!(
-            "{spec}: the surface has no area (in every triangle the corners coincide or lie on a \
-             line): there is nothing to draw"
-        );
-    }
+    crate::stylize::check_has_area(&mesh, spec, "draw")?;
     let warnings = crate::stylize::coarse_coordinate_grid(&mesh)
         .map(|share| {
             format!(

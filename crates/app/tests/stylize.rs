@@ -539,7 +539,7 @@ fn out_of_range_config_values_are_errors_naming_the_key() {
         ),
         (
             level("scale = 1e30"),
-            "level 1: the render size resolution × scale = 1.2800e32 px must be between 16 and",
+            "level 1: the render size resolution × scale = 1.280e32 px must be between 16 and",
         ),
         (
             level("lambda = 1e12"),

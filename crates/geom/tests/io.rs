@@ -1139,7 +1139,8 @@ fn sequences_sort_numerically_for_patterns_and_globs() {
         ("f_%d_%d.obj", "it has 2 frame-number conversions"),
         ("f_%-4d.obj", "%-4d is not a frame number's conversion"),
         ("f_%+d.obj", "%+d is not"),
-        ("f_%%%04d.obj", "%% is not"),
+        ("f_%%%04d.obj", "%% is a literal %"),
+        ("f_%.4d.obj", "%.4d is not"),
         ("50%done/f_%s.obj", "%s is not"),
     ] {
         let unknown = read_input(&format!("{d}/{spec}"), Sampling::Keyframes).unwrap_err();

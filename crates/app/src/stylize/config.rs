@@ -8,7 +8,6 @@ use anyhow::{Context, Result, bail};
 use meshstyle_geom::laplacian::LaplacianKind;
 use serde::{Deserialize, Serialize};
 
-use crate::info::significant;
 use crate::style_image::MAX_ROTATIONS;
 
 /// One level of the coarse-to-fine optimisation (Algorithm 1).
@@ -666,14 +665,16 @@ impl Config {
                     level.scale
                 );
             }
-            // In 64 bits: a vast scale's size saturates u32 (4294967295 px was named).
-            let size = (f64::from(self.resolution) * f64::from(level.scale)).round();
+            let size = self.exact_render_size(l);
             if !(16.0..=8192.0).contains(&size) {
+                let size = match size < 1e9 {
+                    true => format!("{size}"),
+                    false => format!("{size:.3e}"),
+                };
                 bail!(
-                    "level {}: the render size resolution × scale = {} px must be between 16 and \
-                     8192",
-                    l + 1,
-                    significant(size)
+                    "level {}: the render size resolution × scale = {size} px must be between 16 \
+                     and 8192",
+                    l + 1
                 );
             }
             if !(0.0..=MAX_LAMBDA).contains(&level.lambda) {
@@ -804,7 +805,13 @@ impl Config {
 
     /// The render size of level `l`, in pixels.
     pub fn render_size(&self, l: usize) -> u32 {
-        (self.resolution as f32 * self.levels[l].scale).round() as u32
+        self.exact_render_size(l) as u32
+    }
+
+    /// [`Config::render_size`] before it is a pixel count, in 64 bits: validation compares it
+    /// with the limits (a vast scale's size saturated u32 to 4294967295 px).
+    fn exact_render_size(&self, l: usize) -> f64 {
+        (f64::from(self.resolution) * f64::from(self.levels[l].scale)).round()
     }
 
     /// The size the style image is resized for, with renders of `render_size` px: `style_scale`

@@ -262,11 +262,7 @@ pub fn load_mesh(path: Option<&Path>) -> Result<(Mesh, String, Format)> {
 pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     let count = mesh.positions.len();
     if count < 4 {
-        let (noun, verb) = if count == 1 {
-            ("vertex", "is")
-        } else {
-            ("vertices", "are")
-        };
+        let [noun, verb] = agreeing(count, ["vertex", "is"], ["vertices", "are"]);
         bail!("{name}: {count} {noun} {verb} too few to stylize");
     }
     if let Some(share) = coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_REFUSAL)
@@ -278,11 +274,16 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
             100.0 * share
         );
     }
+    check_has_area(mesh, name, "stylize")
+}
+
+/// Refuses `mesh` (read from `name`) where its surface has no area: there is nothing to `what`.
+pub(crate) fn check_has_area(mesh: &Mesh, name: &str, what: &str) -> Result<()> {
     let area = surface_area(mesh);
     if area.is_nan() || area <= 0.0 {
         bail!(
             "{name}: the surface has no area (in every triangle the corners coincide or lie on \
-             a line), so there is nothing to stylize"
+             a line), so there is nothing to {what}"
         );
     }
     Ok(())

@@ -220,6 +220,20 @@ fn guarded(bytes: &[u8], path: &Path, sampling: Sampling, weld: bool) -> Result<
     })
 }
 
+/// The posed `frames`, their vertices welded by position over all of them where `weld`, each
+/// checked (`path` names the file).
+fn welded(mut frames: Vec<Mesh>, weld: bool, path: &Path) -> Result<Vec<Mesh>> {
+    let welding = weld.then(|| Welding::of_frames(&frames));
+    for frame in &mut frames {
+        // In place: a long animation of a large mesh is held once, not twice.
+        if let Some(welding) = &welding {
+            *frame = welding.mesh(frame);
+        }
+        frame.validate(path)?;
+    }
+    Ok(frames)
+}
+
 /// The gltf crate's error as a sentence: its validation errors start with "invalid glTF"
 /// themselves and end with a stray ';'.
 fn invalid(e: &gltf::Error) -> String {
@@ -320,15 +334,7 @@ fn parse_unguarded(
             )
         })
         .collect::<Result<Vec<_>>>()?;
-    let welding = weld.then(|| Welding::of_frames(&frames));
-    let mut frames = frames;
-    for frame in &mut frames {
-        // In place: a long animation of a large mesh is held once, not twice.
-        if let Some(welding) = &welding {
-            *frame = welding.mesh(frame);
-        }
-        frame.validate(path)?;
-    }
+    let frames = welded(frames, weld, path)?;
     if channels.is_empty() {
         return Ok(GltfContent::Still(
             frames.into_iter().next().expect("one frame"),

@@ -72,6 +72,10 @@ pub fn unknown_conversion(spec: &str) -> Option<String> {
         .iter()
         .find(|c| !c.ends_with('d') || c[1..c.len() - 1].contains(|ch: char| !ch.is_ascii_digit()))
     {
+        Some(&"%%") => Some(format!(
+            "no such file; read as a pattern, %% is a literal %, which a pattern does not take: \
+             {advice}"
+        )),
         Some(other) => Some(format!(
             "no such file; read as a pattern, {other} is not a frame number's conversion: {advice}"
         )),
@@ -83,8 +87,8 @@ pub fn unknown_conversion(spec: &str) -> Option<String> {
     }
 }
 
-/// The printf conversion `text` starts with (`%`, flags, digits, length modifiers, a letter;
-/// or `%%`), if any.
+/// The printf conversion `text` starts with (`%`, flags, width and precision, length
+/// modifiers, a letter; or `%%`), if any.
 fn conversion(text: &str) -> Option<&str> {
     let rest = text.strip_prefix('%')?;
     if rest.starts_with('%') {
@@ -96,7 +100,7 @@ fn conversion(text: &str) -> Option<&str> {
             .take_while(|b| allowed.contains(b))
             .count()
     };
-    let flags = count(0, b"-+ #0123456789");
+    let flags = count(0, b"-+ #'0123456789.*");
     let modifiers = count(flags, b"hlLqjzt");
     let letter = rest[flags + modifiers..]
         .chars()
@@ -226,7 +230,7 @@ impl MissingNumbers {
 /// The frame numbers that `paths` (as [`resolve`] orders them) skip where their numbers step
 /// evenly elsewhere, by the smallest step between two of them, the gaps a missing file leaves
 /// (`f_1, f_2, f_4` skip 3; `f_10, f_20, f_40` skip 30; `f_3, f_5` step by 2 and skip none).
-/// None when a name has no number.
+/// Empty when a name has no number.
 pub fn missing_numbers(paths: &[PathBuf]) -> MissingNumbers {
     let numbers: Option<Vec<u64>> = paths
         .iter()

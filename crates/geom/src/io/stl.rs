@@ -1,7 +1,8 @@
 //! STL, ASCII and binary: a triangle soup, three corners per facet and no shared vertices.
 //!
-//! The corners are welded by position ([`Welding`], to a millionth of the mesh's size), so the surface reads back as
-//! one piece: STL has no other way to say that two facets meet. Facet normals are ignored (the
+//! The corners are welded by position ([`Welding`], to a millionth of the mesh's size), so the
+//! surface reads back as one piece: STL has no other way to say that two facets meet
+//! ([`parse_soup`] keeps them apart). Facet normals are ignored (the
 //! winding is the corners' order). A file is binary when its length is 84 + 50 × its facet
 //! count (followed by zero bytes at most), whatever its header says (binary exporters often begin the header with
 //! `solid`), and ASCII otherwise when it begins with `solid`. Written as binary, with each
