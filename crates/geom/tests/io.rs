@@ -1884,18 +1884,10 @@ fn stl_and_gltf_read_back_as_written_keep_vertices_the_weld_merges() {
         );
         let written = io::read_mesh_as_written(&path).unwrap();
         assert_eq!(written.triangles.len(), 2, "{format:?}");
-        let corners: Vec<Vec3> = written
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&v| written.positions[v as usize])
-            .collect();
-        let expected: Vec<Vec3> = sliver
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&v| sliver.positions[v as usize])
-            .collect();
-        assert_eq!(corners, expected, "{format:?}");
+        let corners = |m: &Mesh| -> Vec<Vec3> {
+            let corner = |&v: &u32| m.positions[v as usize];
+            m.triangles.iter().flatten().map(corner).collect()
+        };
+        assert_eq!(corners(&written), corners(&sliver), "{format:?}");
     }
 }
