@@ -404,6 +404,24 @@ fn render_refuses_bad_arguments_and_writes_nothing() {
         assert_fails_with(&out, &format!("{name}: the surface has no area"));
         assert!(!target.exists(), "{name}");
     }
+    // A cube 10⁸ out has collapsed as 32-bit floats: the refusal says so.
+    let far = dir.path().join("far.obj");
+    let cube: String = (0..8)
+        .map(|i| {
+            format!(
+                "v {} {} {}\n",
+                1e8 + f64::from(i & 1),
+                (i >> 1) & 1,
+                (i >> 2) & 1
+            )
+        })
+        .collect();
+    std::fs::write(&far, format!("{cube}f 1 2 4 3\nf 5 6 8 7\n")).unwrap();
+    let out = meshstyle(&["render", far.to_str().unwrap(), "--out", "never.png"]);
+    assert_fails_with(
+        &out,
+        "its coordinates reach 1e8, where 32-bit floats lie 8 apart",
+    );
 }
 
 /// An open sheet encloses no volume: the closing line says so instead of a change of

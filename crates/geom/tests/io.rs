@@ -204,7 +204,12 @@ fn stl_binary_and_ascii_are_welded_into_the_surface() {
     let back = io::stl::parse(&padded, Path::new("padded.stl")).unwrap();
     assert_eq!(back.triangles.len(), sphere.triangles.len());
     padded.push(1);
-    assert!(io::stl::parse(&padded, Path::new("garbage.stl")).is_err());
+    let garbage = io::stl::parse(&padded, Path::new("garbage.stl")).unwrap_err();
+    let said = garbage.to_string();
+    assert!(
+        said.contains("513 bytes follow them that are not padding"),
+        "{said}"
+    );
 
     // A binary file whose header begins with "solid", as some exporters write it.
     let mut solid_header = bytes.clone();
@@ -428,7 +433,7 @@ fn obj_lines_continue_after_a_backslash() {
     assert_eq!(mesh.positions.len(), 3);
     assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
     let bad = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n2 4\n";
-    expect_message(bad, "cont.obj", "line 4: the face refers to vertex 4");
+    expect_message(bad, "cont.obj", "lines 4–5: the face refers to vertex 4");
     // A backslash inside a comment belongs to the comment: the next line is a vertex.
     let commented = b"# from C:\\models\\\nv 0 0 0 # first \\\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
     let mesh = io::obj::parse(commented, Path::new("comment.obj")).unwrap();
@@ -831,6 +836,10 @@ fn bad_ply_gives_clear_errors() {
     expect_message(
         b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nelement vertex 1\nproperty float y\nend_header\n0\n0\n",
         "elements.ply", "element vertex is declared twice");
+    expect_message(
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n\
+          property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n",
+        "negative.ply", "the 1st face, property vertex_indices: it has the negative vertex index -1");
     // A version after 1.0 may lay its body out otherwise: refused, not guessed at.
     expect_message(
         b"ply\nformat ascii 2.0\nelement vertex 1\nproperty float x\nend_header\n0\n",

@@ -281,13 +281,27 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
 pub(crate) fn check_has_area(mesh: &Mesh, name: &str, what: &str) -> Result<()> {
     let area = surface_area(mesh);
     if area.is_nan() || area <= 0.0 {
+        // Far out, 32-bit floats lie far apart: a mesh smaller than their spacing collapses.
+        let reach = (mesh.positions.iter()).fold(0.0f32, |m, p| m.max(p.abs().max_element()));
+        let far = match reach >= FAR_COORDINATE {
+            true => format!(
+                "; its coordinates reach {reach:e}, where 32-bit floats lie {} apart, so a \
+                 mesh smaller than that collapses there: move it near the origin",
+                reach.next_up() - reach
+            ),
+            false => String::new(),
+        };
         bail!(
             "{name}: the surface has no area (in every triangle the corners coincide or lie on \
-             a line), so there is nothing to {what}"
+             a line), so there is nothing to {what}{far}"
         );
     }
     Ok(())
 }
+
+/// Coordinates from which a surface without area is said to have perhaps collapsed in 32-bit
+/// floats (spaced 0.0078 apart at 10⁵).
+const FAR_COORDINATE: f32 = 1e5;
 
 /// The user mask `source` gives for `mesh` (`mesh_name` in errors).
 fn load_mask(source: &MaskSource, mesh: &Mesh, mesh_name: &str) -> Result<Vec<f32>> {

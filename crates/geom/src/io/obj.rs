@@ -23,12 +23,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         positions: Vec::new(),
         colors: Vec::new(),
         triangles: Vec::new(),
+        last_line: 0,
     };
     // A line whose text before any `#` comment ends in `\` goes on in the next (the format's
     // continuation; a `\` inside a comment, `# C:\models\`, is the comment's); a logical line is
-    // named by the number of the line it starts on.
+    // named by the numbers of the lines it spans.
     let (mut pending, mut start) = (String::new(), 0);
     for (index, raw) in super::text_lines(&text).enumerate() {
+        reader.last_line = index + 1;
         let raw = raw.split('#').next().unwrap_or("");
         if let Some(continued) = raw.trim_end().strip_suffix('\\') {
             if pending.is_empty() {
@@ -56,6 +58,8 @@ struct ObjReader<'a> {
     positions: Vec<Vec3>,
     colors: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
+    /// The last line of the logical line being read (past its first where it is continued).
+    last_line: usize,
 }
 
 impl ObjReader<'_> {
@@ -70,8 +74,13 @@ impl ObjReader<'_> {
         }
     }
 
+    /// An error in the logical line from `line` (to [`ObjReader::last_line`]).
     fn error(&self, line: usize, message: String) -> GeomError {
-        GeomError::parse(self.path, format!("line {line}: {message}"))
+        let lines = match self.last_line > line {
+            true => format!("lines {line}–{}", self.last_line),
+            false => format!("line {line}"),
+        };
+        GeomError::parse(self.path, format!("{lines}: {message}"))
     }
 
     /// `v x y z [w]`, or with a colour `v x y z r g b` (`v x y z w r g b`).

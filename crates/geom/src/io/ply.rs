@@ -628,7 +628,13 @@ fn checked_index(reader: &BodyReader, v: f64, list: ListRead) -> Result<u32> {
             format!("it has the vertex index {v}, not a whole number"),
         ));
     }
-    if v < 0.0 || v >= list.vertex_count as f64 {
+    if v < 0.0 {
+        return Err(GeomError::parse(
+            reader.path,
+            format!("it has the negative vertex index {v}"),
+        ));
+    }
+    if v >= list.vertex_count as f64 {
         return Err(GeomError::parse(
             reader.path,
             format!(

@@ -236,12 +236,24 @@ fn not_stl(bytes: &[u8], path: &Path) -> GeomError {
     let message = match bytes.get(80..BINARY_HEADER) {
         Some(count) => {
             let count = u32::from_le_bytes(count.try_into().expect("4 bytes")) as usize;
-            format!(
-                "not ASCII STL (no \"solid\" with facets), and as binary STL its {count} \
-                 facets need {} bytes, but the file has {}",
-                BINARY_HEADER + BINARY_FACET * count,
-                bytes.len()
-            )
+            let size = BINARY_HEADER.saturating_add(BINARY_FACET.saturating_mul(count));
+            match bytes
+                .get(size..)
+                .and_then(|rest| rest.iter().position(|&b| b != 0))
+            {
+                Some(at) => format!(
+                    "not ASCII STL (no \"solid\" with facets), and as binary STL its {count} \
+                     facets end at byte {size}, but {} bytes follow them that are not padding \
+                     (byte {} is not zero)",
+                    bytes.len() - size,
+                    size + at
+                ),
+                None => format!(
+                    "not ASCII STL (no \"solid\" with facets), and as binary STL its {count} \
+                     facets need {size} bytes, but the file has {}",
+                    bytes.len()
+                ),
+            }
         }
         None => format!("{} bytes are too few for an STL file", bytes.len()),
     };
