@@ -513,6 +513,16 @@ fn wide_integer_ply_colours_read_by_the_range_they_use() {
         let close = read.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-6);
         assert!(close, "{ty} {first}: {read:?}");
     }
+    // Past 65535 a 32-bit colour is on no scale the reader knows.
+    let bright = io::ply::parse(
+        ply("int", "70000 0 0 255").as_bytes(),
+        Path::new("bright.ply"),
+    );
+    let said = bright.unwrap_err().to_string();
+    assert!(
+        said.contains("bright.ply") && said.contains("these reach 70000"),
+        "{said}"
+    );
 }
 
 /// Colours written on a 0–255 scale, whole numbers (as some OBJ and float PLY exporters do),

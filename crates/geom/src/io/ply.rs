@@ -77,14 +77,14 @@ impl Scalar {
     /// (over the colour and its alpha) is `largest`. A guess from the values, as the header
     /// does not say: a type wider than a byte holding only 0–255 holds a byte colour
     /// (exporters write `int red` for them; as 16-bit channels they would be all but black),
-    /// and a 32-bit one holding only 0–65535 a 16-bit colour.
+    /// and a 32-bit one holding up to 65535 a 16-bit colour (more is refused: as a
+    /// fraction of 2³² − 1 such a colour came out black).
     fn colour_scale(self, largest: f32) -> f32 {
         match self {
             Self::U8 | Self::I8 => 255.0,
             Self::U16 | Self::I16 | Self::I32 | Self::U32 if largest <= 255.0 => 255.0,
-            Self::U16 | Self::I16 => 65535.0,
-            Self::I32 | Self::U32 if largest <= 65535.0 => 65535.0,
-            Self::I32 | Self::U32 => 4294967295.0,
+            // 32-bit colours past 65535 are refused before they are scaled.
+            Self::U16 | Self::I16 | Self::I32 | Self::U32 => 65535.0,
             Self::F32 | Self::F64 => 1.0,
         }
     }
@@ -383,6 +383,19 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
         .filter_map(|name| columns.get(*name))
         .map(|(_, values)| largest(values))
         .fold(0.0, f32::max);
+    let wide = ["red", "green", "blue", ALPHA]
+        .iter()
+        .filter_map(|name| columns.get(*name))
+        .any(|(ty, _)| matches!(ty, Scalar::I32 | Scalar::U32));
+    if wide && colour_largest > 65535.0 {
+        return Err(GeomError::parse(
+            path,
+            format!(
+                "colour channels in 32-bit integers are read as 0–255 or 0–65535 values, and \
+                 these reach {colour_largest}"
+            ),
+        ));
+    }
     let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], Some(colour_largest));
     if let Some(colors) = &mut colors {
         crate::mesh::unit_colours(colors);
