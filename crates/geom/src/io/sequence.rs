@@ -37,22 +37,27 @@ impl Printf<'_> {
 /// `spec`'s `%d` / `%0Nd` conversion, if it has exactly one.
 fn printf_parts(spec: &str) -> Option<Printf<'_>> {
     let start = spec.find('%')?;
-    let rest = &spec[start + 1..];
-    let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
-    if rest.as_bytes().get(digits) != Some(&b'd') {
-        return None;
-    }
-    let suffix = &rest[digits + 1..];
-    let padding = match rest.starts_with('0') {
-        true => rest[..digits].parse().unwrap_or(0),
+    let conversion = conversion(&spec[start..]).filter(|c| is_frame_number(c))?;
+    let suffix = &spec[start + conversion.len()..];
+    let width = &conversion[1..conversion.len() - 1];
+    let padding = match width.starts_with('0') {
+        true => width.parse().unwrap_or(0),
         false => 0,
     };
     (!suffix.contains('%')).then_some(Printf {
         prefix: &spec[..start],
-        conversion: &spec[start..start + digits + 2],
+        conversion,
         suffix,
         padding,
     })
+}
+
+/// Whether a printf `conversion` is a frame number's: `%d` or `%Nd` / `%0Nd`.
+fn is_frame_number(conversion: &str) -> bool {
+    conversion
+        .strip_prefix('%')
+        .and_then(|c| c.strip_suffix('d'))
+        .is_some_and(|width| width.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// What to tell a user whose `spec` names no file but reads as a printf pattern that is not
@@ -68,10 +73,7 @@ pub fn unknown_conversion(spec: &str) -> Option<String> {
         .filter_map(|(i, _)| conversion(&name[i..]))
         .collect();
     let advice = "a pattern takes one %d or %0Nd (cloth_%04d.obj), or is a glob (cloth_*.obj)";
-    match conversions
-        .iter()
-        .find(|c| !c.ends_with('d') || c[1..c.len() - 1].contains(|ch: char| !ch.is_ascii_digit()))
-    {
+    match conversions.iter().find(|c| !is_frame_number(c)) {
         Some(&"%%") => Some(format!(
             "no such file; read as a pattern, %% is a literal %, which a pattern does not take: \
              {advice}"
