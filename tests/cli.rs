@@ -171,6 +171,51 @@ fn info_on_a_sequence_names_later_frames_defects_and_gaps() {
     );
 }
 
+/// `info` on a mesh far from the origin says what 32-bit floats do to it there: a cube 10⁷ out
+/// lies on a grid of 57.7% of its size, a face of it 10⁸ out collapsed (it was reported as
+/// degenerate triangles alone); in a pattern, the first such frame is named and the others counted. The
+/// cube at the origin has no warnings.
+#[test]
+fn info_warns_about_a_mesh_far_from_the_origin() {
+    use meshstyle_geom::io::{Format, write_mesh};
+    let dir = tempfile::tempdir().unwrap();
+    let cube_at = |name: &str, offset: f32| {
+        let mut cube = meshstyle_geom::shapes::unit_cube();
+        cube.positions.iter_mut().for_each(|p| p.x += offset);
+        let path = dir.path().join(name);
+        write_mesh(&path, &cube, Format::Obj).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let near = info_json(&cube_at("f_0.obj", 0.0));
+    assert!(near.get("warnings").is_none(), "{near}");
+    let coarse = info_json(&cube_at("f_1.obj", 1e7));
+    let warned = coarse["warnings"][0].as_str().unwrap_or_default();
+    assert!(warned.contains("a grid of 57.74% of its size"), "{coarse}");
+    // 10⁸ out, where floats lie 8 apart, the cube's face across x has no area left.
+    let mut face = meshstyle_geom::shapes::unit_cube();
+    face.positions.iter_mut().for_each(|p| p.x += 1e8);
+    let corners = face.positions.clone();
+    face.triangles
+        .retain(|t| t.iter().all(|&v| corners[v as usize].z == 0.0));
+    let collapsed = dir.path().join("face.obj");
+    write_mesh(&collapsed, &face, Format::Obj).unwrap();
+    let text = String::from_utf8(meshstyle(&["info", collapsed.to_str().unwrap()]).stdout).unwrap();
+    assert!(
+        text.contains(
+            "warning                its coordinates reach 1e8, where 32-bit floats lie 8 apart"
+        ),
+        "{text}"
+    );
+    cube_at("f_2.obj", 1e8);
+    let pattern = dir.path().join("f_%d.obj");
+    let frames = info_json(pattern.to_str().unwrap());
+    let warned = frames["warnings"][0].as_str().unwrap_or_default();
+    assert!(
+        warned.starts_with("f_1.obj (and 1 other frame): its coordinates are large"),
+        "{frames}"
+    );
+}
+
 #[test]
 fn info_text_output_is_readable() {
     let out = meshstyle(&["info", &asset("meshes/spot.obj")]);

@@ -2,8 +2,12 @@
 
 use std::fmt::Write as _;
 
+use meshstyle_geom::Mesh;
 use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
 use meshstyle_geom::stats::MeshStats;
+
+use crate::precision::{coarse_coordinate_grid, coarse_grid_said, collapsed_far_away};
+use crate::stylize::agreeing;
 
 /// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
 /// frame count, whether topology is constant and a line per frame.
@@ -23,6 +27,10 @@ pub struct InfoReport {
     /// evenly elsewhere (the first few, [`sequence::missing_numbers`]), and how many in all.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub missing_numbers: Option<sequence::MissingNumbers>,
+    /// What the numbers above do not say: a mesh so far from the origin that 32-bit floats
+    /// hold it coarsely, or collapsed it ([`precision_warning`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// One frame of a sequence in brief: its file (for a pattern's or glob's), size, area, volume
@@ -89,9 +97,11 @@ impl InfoReport {
                 constant_topology: None,
                 per_frame: None,
                 missing_numbers: None,
+                warnings: precision_warning(&mesh).into_iter().collect(),
             },
             Input::Sequence(sequence) => {
                 let stats: Vec<MeshStats> = sequence.frames.iter().map(MeshStats::of).collect();
+                let warned = sequence.frames.iter().map(precision_warning);
                 Self {
                     source: spec.to_string(),
                     stats: stats[0].clone(),
@@ -99,6 +109,7 @@ impl InfoReport {
                     constant_topology: Some(sequence.has_constant_topology()),
                     per_frame: Some(stats.iter().map(|s| FrameSummary::of(s, None)).collect()),
                     missing_numbers: None,
+                    warnings: first_of_frames(warned, |t| format!("frame {t}")),
                 }
             }
         })
@@ -113,10 +124,12 @@ impl InfoReport {
         let stats = MeshStats::of(&previous);
         let mut per_frame = vec![FrameSummary::of(&stats, file(0))];
         let mut constant_topology = true;
+        let mut warned = vec![precision_warning(&previous)];
         for (t, path) in paths.iter().enumerate().skip(1) {
             let mesh = read_mesh(path)?;
             constant_topology &= mesh.same_topology(&previous);
             per_frame.push(FrameSummary::of(&MeshStats::of(&mesh), file(t)));
+            warned.push(precision_warning(&mesh));
             previous = mesh;
         }
         Ok(Self {
@@ -126,6 +139,9 @@ impl InfoReport {
             constant_topology: Some(constant_topology),
             per_frame: Some(per_frame),
             missing_numbers: Some(sequence::missing_numbers(&paths)),
+            warnings: first_of_frames(warned.into_iter(), |t| {
+                file_name(&paths[t].to_string_lossy())
+            }),
         })
     }
 
@@ -189,6 +205,9 @@ impl InfoReport {
         if let Some(missing) = self.missing_numbers.as_ref().filter(|m| m.count > 0) {
             line("missing frame numbers", missing.listed());
         }
+        for warning in &self.warnings {
+            line("warning", warning.clone());
+        }
         out
     }
 }
@@ -210,6 +229,37 @@ fn defective_frames(frames: &[FrameSummary]) -> Option<String> {
         let _ = write!(said, "; … ({} frames in all)", defective.len());
     }
     Some(said)
+}
+
+/// What 32-bit floats do to `mesh` far from the origin: it collapsed there
+/// ([`collapsed_far_away`]) or its vertices lie on a coarse grid ([`coarse_coordinate_grid`]).
+fn precision_warning(mesh: &Mesh) -> Option<String> {
+    collapsed_far_away(mesh).or_else(|| {
+        let said = coarse_grid_said(coarse_coordinate_grid(mesh)?);
+        Some(format!(
+            "{said}: moved near the origin it keeps its full precision"
+        ))
+    })
+}
+
+/// The first frame's warning among `warned` (one per frame), named by `name(t)`, with how many
+/// other frames have one.
+fn first_of_frames(
+    warned: impl Iterator<Item = Option<String>>,
+    name: impl Fn(usize) -> String,
+) -> Vec<String> {
+    let warned: Vec<(usize, String)> = warned
+        .enumerate()
+        .filter_map(|(t, w)| Some((t, w?)))
+        .collect();
+    let Some((first, said)) = warned.first() else {
+        return Vec::new();
+    };
+    let others = match warned.len() - 1 {
+        0 => String::new(),
+        n => format!(" (and {n} other {})", agreeing(n, ["frame"], ["frames"])[0]),
+    };
+    vec![format!("{}{others}: {said}", name(*first))]
 }
 
 /// The last component of `path`.

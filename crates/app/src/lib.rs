@@ -8,6 +8,7 @@
 pub mod farm;
 pub mod info;
 pub mod interrupt;
+mod precision;
 pub mod refine;
 pub mod render;
 pub mod style_image;

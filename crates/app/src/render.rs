@@ -11,6 +11,8 @@ use meshstyle_gpu::{
     CpuRenderer, DifferentiableRenderer, Image, Material, Scene, View, WgpuRenderer,
 };
 
+use crate::precision::{check_has_area, coarse_coordinate_grid, coarse_grid_said};
+
 /// Which implementation of the differentiable operations to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -76,14 +78,13 @@ pub fn render_to_png(
     }
     check_png_name(out).map_err(|e| anyhow::anyhow!("{e}; give --out a .png name"))?;
     let mut mesh = read_first_frame(spec, Sampling::Keyframes)?;
-    crate::stylize::check_has_area(&mesh, spec, "draw")?;
-    let warnings = crate::stylize::coarse_coordinate_grid(&mesh)
+    check_has_area(&mesh, spec, "draw")?;
+    let warnings = coarse_coordinate_grid(&mesh)
         .map(|share| {
             format!(
-                "{spec}: its coordinates are large beside its size: as 32-bit floats its \
-                 vertices lie on a grid of {:.2}% of its size, which the picture shows; moved near \
-                 the origin it keeps its full precision",
-                100.0 * share
+                "{spec}: {}, which the picture shows; moved near the origin it keeps its full \
+                 precision",
+                coarse_grid_said(share)
             )
         })
         .into_iter()

@@ -50,6 +50,9 @@ use meshstyle_gpu::{
 };
 use serde::Serialize;
 
+use crate::precision::{
+    COORDINATE_SPACING_REFUSAL, check_has_area, coarse_coordinate_grid, coarse_grid_said,
+};
 use crate::refine::{self, Refined, Refinement, RefinementRecord};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
@@ -276,32 +279,6 @@ pub(crate) fn check_surface(mesh: &Mesh, name: &str) -> Result<()> {
     }
     check_has_area(mesh, name, "stylize")
 }
-
-/// Refuses `mesh` (read from `name`) where its surface has no area: there is nothing to `what`.
-pub(crate) fn check_has_area(mesh: &Mesh, name: &str, what: &str) -> Result<()> {
-    let area = surface_area(mesh);
-    if area.is_nan() || area <= 0.0 {
-        // Far out, 32-bit floats lie far apart: a mesh smaller than their spacing collapses.
-        let reach = (mesh.positions.iter()).fold(0.0f32, |m, p| m.max(p.abs().max_element()));
-        let far = match reach >= FAR_COORDINATE {
-            true => format!(
-                "; its coordinates reach {reach:e}, where 32-bit floats lie {} apart, so a \
-                 mesh smaller than that collapses there: move it near the origin",
-                reach.next_up() - reach
-            ),
-            false => String::new(),
-        };
-        bail!(
-            "{name}: the surface has no area (in every triangle the corners coincide or lie on \
-             a line), so there is nothing to {what}{far}"
-        );
-    }
-    Ok(())
-}
-
-/// Coordinates from which a surface without area is said to have perhaps collapsed in 32-bit
-/// floats (spaced 0.0078 apart at 10⁵).
-const FAR_COORDINATE: f32 = 1e5;
 
 /// The user mask `source` gives for `mesh` (`mesh_name` in errors).
 fn load_mask(source: &MaskSource, mesh: &Mesh, mesh_name: &str) -> Result<Vec<f32>> {
@@ -614,11 +591,6 @@ fn prepare_input(
     })
 }
 
-/// The share of a mesh's size (the spacing of its 32-bit coordinates,
-/// [`coordinate_spacing_share`]) over which a run warns: a ten-thousandth is about a
-/// hundredth of a pixel at 128 px, a tenth at 1,500 px.
-const COORDINATE_SPACING_WARNING: f64 = 1e-4;
-
 /// The warning for what the file at `source` holds that the output will not
 /// ([`unkept_data`]): a textured model's UVs and materials.
 pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
@@ -632,25 +604,12 @@ pub(crate) fn unkept_warning(source: &Path) -> Option<String> {
     })
 }
 
-/// The share of a mesh's size over which its 32-bit coordinate grid refuses a run: a
-/// hundredth is over a pixel at 128 px, coarser than draft's relief bound.
-const COORDINATE_SPACING_REFUSAL: f64 = 1e-2;
-
-/// The spacing of `mesh`'s 32-bit coordinate grid as a share of its size, where it is over
-/// [`COORDINATE_SPACING_WARNING`]: the mesh lies so far from the origin that its positions
-/// cannot hold fine relief.
-pub(crate) fn coarse_coordinate_grid(mesh: &Mesh) -> Option<f64> {
-    coordinate_spacing_share(mesh).filter(|&s| s > COORDINATE_SPACING_WARNING)
-}
-
 /// The warning for `mesh` when its coordinate grid is coarse ([`coarse_coordinate_grid`]).
 fn far_from_origin(mesh: &Mesh) -> Option<String> {
-    let share = coarse_coordinate_grid(mesh)?;
+    let said = coarse_grid_said(coarse_coordinate_grid(mesh)?);
     Some(format!(
-        "its coordinates are large beside its size: as 32-bit floats its vertices lie on a \
-         grid of {:.2}% of its size, too coarse for fine relief or for its volume to be kept; move it \
-         near the origin first",
-        100.0 * share
+        "{said}, too coarse for fine relief or for its volume to be kept; move it near the \
+         origin first"
     ))
 }
 
@@ -964,7 +923,7 @@ fn dropped_triangles_warning(lost: usize) -> String {
 }
 
 /// The words that agree with `count` of something: `one`'s for 1, `many`'s otherwise.
-fn agreeing<const N: usize>(
+pub(crate) fn agreeing<const N: usize>(
     count: usize,
     one: [&'static str; N],
     many: [&'static str; N],
