@@ -2187,7 +2187,7 @@ fn a_killed_sequence_leaves_a_report_that_resume_checks() {
     assert!(restamped.status.success());
     let said = String::from_utf8_lossy(&restamped.stderr);
     assert!(
-        said.contains("frame 0 is made again: the settings, the shot's input frames"),
+        said.contains("making frame 0 again: the settings, the shot's input frames"),
         "{said}"
     );
     let report = read_report(&out);

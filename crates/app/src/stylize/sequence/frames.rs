@@ -92,7 +92,7 @@ impl FrameRun<'_> {
         }
         if let Some(why) = why {
             self.progress
-                .note(&format!("frame {t} is made again: {}", why.reason()));
+                .note(&format!("making frame {t} again: {}", why.reason()));
         }
         let frame = FrameInput {
             t,
