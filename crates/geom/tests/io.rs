@@ -502,6 +502,12 @@ fn wide_integer_ply_colours_read_by_the_range_they_use() {
         ("int", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
         ("uint", "255 51 0 255", [1.0, 0.2, 0.0, 1.0]),
         ("short", "255 0 0 255", [1.0, 0.0, 0.0, 1.0]),
+        (
+            "short",
+            "32767 6553 0 32767",
+            [1.0, 6553.0 / 32767.0, 0.0, 1.0],
+        ),
+        ("char", "127 0 0 127", [1.0, 0.0, 0.0, 1.0]),
         ("ushort", "255 0 0 255", [1.0, 0.0, 0.0, 1.0]),
         ("ushort", "65535 13107 0 65535", [1.0, 0.2, 0.0, 1.0]),
         ("uint", "65535 13107 0 65535", [1.0, 0.2, 0.0, 1.0]),
@@ -513,6 +519,14 @@ fn wide_integer_ply_colours_read_by_the_range_they_use() {
         let close = read.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-6);
         assert!(close, "{ty} {first}: {read:?}");
     }
+    // A negative channel (a byte colour labelled `char`) is no colour.
+    let negative = io::ply::parse(ply("char", "-56 0 0 127").as_bytes(), Path::new("neg.ply"));
+    let said = negative.unwrap_err().to_string();
+    assert!(
+        said.contains("neg.ply")
+            && said.contains("the 1st vertex, property red: its colour channel is -56 (a char)"),
+        "{said}"
+    );
     // Past 65535 a 32-bit colour is on no scale the reader knows.
     let bright = io::ply::parse(
         ply("int", "70000 0 0 255").as_bytes(),

@@ -78,13 +78,18 @@ impl Scalar {
     /// does not say: a type wider than a byte holding only 0–255 holds a byte colour
     /// (exporters write `int red` for them; as 16-bit channels they would be all but black),
     /// and a 32-bit one holding up to 65535 a 16-bit colour (more is refused: as a
-    /// fraction of 2³² − 1 such a colour came out black).
+    /// fraction of 2³² − 1 such a colour came out black). The signed 8- and 16-bit types
+    /// span their positive half: `char` 127, `short` over 255 32767 (as a fraction of 65535
+    /// a `short` white was mid grey); negative channels are refused with the other colours
+    /// outside [0, 1].
     fn colour_scale(self, largest: f32) -> f32 {
         match self {
-            Self::U8 | Self::I8 => 255.0,
+            Self::U8 => 255.0,
+            Self::I8 => 127.0,
             Self::U16 | Self::I16 | Self::I32 | Self::U32 if largest <= 255.0 => 255.0,
+            Self::I16 => 32767.0,
             // 32-bit colours past 65535 are refused before they are scaled.
-            Self::U16 | Self::I16 | Self::I32 | Self::U32 => 65535.0,
+            Self::U16 | Self::I32 | Self::U32 => 65535.0,
             Self::F32 | Self::F64 => 1.0,
         }
     }
@@ -376,34 +381,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let positions = take_vec3(&mut columns, ["x", "y", "z"], None)
         .ok_or_else(|| GeomError::parse(path, "the vertex element has no x, y and z properties"))?;
     let triangles = faces.triangles(&positions);
-    // One range for the colour and its alpha: 16-bit channels of a dark colour (all ≤ 255) beside
-    // an alpha of 65535 are 16-bit, not bytes.
-    let colour_largest = ["red", "green", "blue", ALPHA]
-        .iter()
-        .filter_map(|name| columns.get(*name))
-        .map(|(_, values)| largest(values))
-        .fold(0.0, f32::max);
-    let wide = ["red", "green", "blue", ALPHA]
-        .iter()
-        .filter_map(|name| columns.get(*name))
-        .any(|(ty, _)| matches!(ty, Scalar::I32 | Scalar::U32));
-    if wide && colour_largest > 65535.0 {
-        return Err(GeomError::parse(
-            path,
-            format!(
-                "colour channels in 32-bit integers are read as 0–255 or 0–65535 values, and \
-                 these reach {colour_largest}"
-            ),
-        ));
-    }
-    let mut colors = take_vec3(&mut columns, ["red", "green", "blue"], Some(colour_largest));
-    if let Some(colors) = &mut colors {
-        crate::mesh::unit_colours(colors);
-    }
-    if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
-        let scale = 1.0 / ty.colour_scale(colour_largest);
-        alpha.iter_mut().for_each(|a| *a *= scale);
-    }
+    let colors = take_colours(&mut columns, path)?;
     let velocities = take_vec3(&mut columns, ["vx", "vy", "vz"], None);
     // The input's normals would be written back beside moved positions (viewers that shade by
     // them showed the input's shading); `serialize` writes the surface's own.
@@ -422,6 +400,58 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Mesh> {
     };
     mesh.validate(path)?;
     Ok(mesh)
+}
+
+/// The colour channels' names, alpha last.
+const COLOUR_CHANNELS: [&str; 4] = ["red", "green", "blue", ALPHA];
+
+/// The vertex colours (removed from `columns`) and their alpha (left there), both scaled to
+/// [0, 1] by one range ([`Scalar::colour_scale`]): 16-bit channels of a dark colour (all ≤
+/// 255) beside an alpha of 65535 are 16-bit, not bytes. An integer channel below 0, or a
+/// 32-bit one past 65535, is on no scale the reader knows: refused, as written.
+fn take_colours(columns: &mut Columns, path: &Path) -> Result<Option<Vec<Vec3>>> {
+    let channels = || {
+        COLOUR_CHANNELS
+            .iter()
+            .filter_map(|name| Some((*name, columns.get(*name)?)))
+    };
+    let colour_largest = channels()
+        .map(|(_, (_, values))| largest(values))
+        .fold(0.0, f32::max);
+    let wide = channels().any(|(_, (ty, _))| matches!(ty, Scalar::I32 | Scalar::U32));
+    if wide && colour_largest > 65535.0 {
+        return Err(GeomError::parse(
+            path,
+            format!(
+                "colour channels in 32-bit integers are read as 0–255 or 0–65535 values, and \
+                 these reach {colour_largest}"
+            ),
+        ));
+    }
+    let integers = channels().filter(|(_, (ty, _))| ty.integer_range().is_some());
+    for (name, (ty, values)) in integers {
+        if let Some(vertex) = values.iter().position(|&v| v < 0.0) {
+            let type_name = ty.integer_range().map_or("", |(named, _, _)| named);
+            return Err(GeomError::parse(
+                path,
+                format!(
+                    "the {} vertex, property {name}: its colour channel is {} (a {type_name}), \
+                     and colours are not negative (a byte colour is a uchar)",
+                    ordinal(vertex + 1),
+                    values[vertex]
+                ),
+            ));
+        }
+    }
+    let mut colors = take_vec3(columns, ["red", "green", "blue"], Some(colour_largest));
+    if let Some(colors) = &mut colors {
+        crate::mesh::unit_colours(colors);
+    }
+    if let Some((ty, alpha)) = columns.get_mut(ALPHA) {
+        let scale = 1.0 / ty.colour_scale(colour_largest);
+        alpha.iter_mut().for_each(|a| *a *= scale);
+    }
+    Ok(colors)
 }
 
 /// The colours' fourth channel, with or without colours: an attribute in [0, 1] (integers
