@@ -81,8 +81,8 @@ fn writers_output_is_accepted_by_readers() {
             0 => io::obj::parse(bytes, path).unwrap(),
             1 => io::ply::parse(bytes, path).unwrap(),
             _ => match io::gltf::parse(bytes, path, Sampling::Keyframes).unwrap() {
-                io::gltf::GltfContent::Still(m) => m,
-                io::gltf::GltfContent::Animated(_) => panic!("still"),
+                io::Input::Mesh(m) => m,
+                io::Input::Sequence(_) => panic!("still"),
             },
         };
         assert_eq!(mesh.vertex_count(), 12, "{name}");

@@ -1417,7 +1417,7 @@ fn skinned_gltf_with(times: [f32; 2], joint: u16, translations: usize) -> Vec<u8
 fn frame_rate_sampling_starts_at_the_first_keyframe() {
     let bytes = skinned_gltf_with([0.5, 1.5], 0, 2);
     let sampled = io::gltf::parse(&bytes, Path::new("late.gltf"), Sampling::FrameRate(2.0));
-    let Ok(io::gltf::GltfContent::Animated(sequence)) = sampled else {
+    let Ok(io::Input::Sequence(sequence)) = sampled else {
         panic!("animated");
     };
     assert_eq!(sequence.times, Some(vec![0.5, 1.0, 1.5]));
@@ -1431,8 +1431,8 @@ fn frame_rate_sampling_starts_at_the_first_keyframe() {
 fn skinned_gltf_follows_its_joints() {
     let path = Path::new("skinned.gltf");
     let sequence = match io::gltf::parse(&skinned_gltf(), path, Sampling::FrameRate(4.0)).unwrap() {
-        io::gltf::GltfContent::Animated(s) => s,
-        io::gltf::GltfContent::Still(_) => panic!("animated"),
+        io::Input::Sequence(s) => s,
+        io::Input::Mesh(_) => panic!("animated"),
     };
     assert_eq!(sequence.frames.len(), 5, "t = 0, 0.25, …, 1");
     let shift = Vec3::new(1.0, 2.0, 3.0);
@@ -1619,8 +1619,8 @@ fn gltf_custom_attributes_are_read_and_turned_with_their_node() {
     });
     let bytes = serde_json::to_vec(&json).unwrap();
     let mesh = match io::gltf::parse(&bytes, Path::new("flow.gltf"), Sampling::Keyframes).unwrap() {
-        io::gltf::GltfContent::Still(mesh) => mesh,
-        io::gltf::GltfContent::Animated(_) => panic!("still"),
+        io::Input::Mesh(mesh) => mesh,
+        io::Input::Sequence(_) => panic!("still"),
     };
     assert_eq!(mesh.attributes["heat"], vec![0.25, 0.5, 0.75]);
     // A quarter turn about Z takes +X to +Y.
@@ -1703,7 +1703,7 @@ fn inconsistent_gltf_accessors_are_errors_naming_the_problem() {
     let path = Path::new("tetra.gltf");
     let read = |bytes: &[u8]| io::gltf::parse(bytes, path, Sampling::Keyframes);
     let still = |bytes: &[u8]| match read(bytes).unwrap() {
-        io::gltf::GltfContent::Still(mesh) => mesh,
+        io::Input::Mesh(mesh) => mesh,
         _ => panic!("a still mesh"),
     };
     assert_eq!(still(&tetrahedron_gltf(|_| {})).triangles.len(), 4);
@@ -1778,7 +1778,7 @@ fn float_buffer_uri(floats: &[f32]) -> String {
 fn gltf_transforms_that_cannot_pose_a_mesh_are_errors_naming_the_node() {
     let path = Path::new("tetra.gltf");
     let still = |bytes: &[u8]| match io::gltf::parse(bytes, path, Sampling::Keyframes).unwrap() {
-        io::gltf::GltfContent::Still(mesh) => mesh,
+        io::Input::Mesh(mesh) => mesh,
         _ => panic!("a still mesh"),
     };
     // A half turn about z, its quaternion twice unit length.

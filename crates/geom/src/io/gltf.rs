@@ -15,15 +15,10 @@ use glam::{Mat4, Quat, Vec3, Vec4};
 use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
+use super::Input;
 use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::{Mesh, Sequence};
 use crate::weld::Welding;
-
-/// What a glTF file holds: a still mesh, or an animation sampled into frames.
-pub enum GltfContent {
-    Still(Mesh),
-    Animated(Sequence),
-}
 
 /// When to sample a glTF animation.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -200,18 +195,18 @@ fn node_parents(document: &gltf::Document) -> std::result::Result<Vec<Option<usi
 
 /// Reads a `.gltf` or `.glb` file's bytes, the primitives' vertices welded by position over
 /// every frame; `path` names it in errors and locates external buffers.
-pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<GltfContent> {
+pub fn parse(bytes: &[u8], path: &Path, sampling: Sampling) -> Result<Input> {
     guarded(bytes, path, sampling, true)
 }
 
 /// [`parse`] at the keyframes, each vertex as the file holds it (none welded to another).
-pub fn parse_as_written(bytes: &[u8], path: &Path) -> Result<GltfContent> {
+pub fn parse_as_written(bytes: &[u8], path: &Path) -> Result<Input> {
     guarded(bytes, path, Sampling::Keyframes, false)
 }
 
 /// [`parse_unguarded`], with a panic inside the gltf crate as an error: it validates the
 /// document, but a reader deep inside it may still assert on inconsistent accessors.
-fn guarded(bytes: &[u8], path: &Path, sampling: Sampling, weld: bool) -> Result<GltfContent> {
+fn guarded(bytes: &[u8], path: &Path, sampling: Sampling, weld: bool) -> Result<Input> {
     std::panic::catch_unwind(|| parse_unguarded(bytes, path, sampling, weld)).unwrap_or_else(|_| {
         Err(GeomError::parse(
             path,
@@ -293,12 +288,7 @@ fn percent_decoded(uri: &str) -> String {
     String::from_utf8_lossy(&out).into_owned()
 }
 
-fn parse_unguarded(
-    bytes: &[u8],
-    path: &Path,
-    sampling: Sampling,
-    weld: bool,
-) -> Result<GltfContent> {
+fn parse_unguarded(bytes: &[u8], path: &Path, sampling: Sampling, weld: bool) -> Result<Input> {
     let error = |m: String| GeomError::parse(path, m);
     let gltf = gltf::Gltf::from_slice(super::without_bom(bytes)).map_err(|e| error(invalid(&e)))?;
     let buffers = load_buffers(&gltf, path)?;
@@ -336,15 +326,13 @@ fn parse_unguarded(
         .collect::<Result<Vec<_>>>()?;
     let frames = welded(frames, weld, path)?;
     if channels.is_empty() {
-        return Ok(GltfContent::Still(
-            frames.into_iter().next().expect("one frame"),
-        ));
+        return Ok(Input::Mesh(frames.into_iter().next().expect("one frame")));
     }
     let fps = match sampling {
         Sampling::FrameRate(fps) => Some(fps),
         Sampling::Keyframes => None,
     };
-    Ok(GltfContent::Animated(Sequence {
+    Ok(Input::Sequence(Sequence {
         frames,
         fps,
         times: Some(times),

@@ -84,7 +84,7 @@ impl Format {
     }
 }
 
-/// What a mesh argument resolved to.
+/// What a mesh argument, or a glTF file, resolved to.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Input {
     /// One static mesh.
@@ -93,16 +93,23 @@ pub enum Input {
     Sequence(Sequence),
 }
 
+impl Input {
+    /// The mesh, or the sequence's first frame (`None` for a sequence without frames).
+    pub fn into_first_frame(self) -> Option<Mesh> {
+        match self {
+            Input::Mesh(mesh) => Some(mesh),
+            Input::Sequence(sequence) => sequence.frames.into_iter().next(),
+        }
+    }
+}
+
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| GeomError::io(path, e))
 }
 
 /// Reads one mesh file; an animated glTF gives its first frame.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
-    match read_file(path, Sampling::Keyframes)? {
-        Input::Mesh(mesh) => Ok(mesh),
-        Input::Sequence(sequence) => Ok(sequence.frames.into_iter().next().expect("non-empty")),
-    }
+    first_frame(read_file(path, Sampling::Keyframes)?, path)
 }
 
 /// The mesh at `path` with every vertex as the file holds it: an STL's three corners of each
@@ -111,17 +118,21 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 /// mesh's size and drop the triangle between them); other formats as [`read_mesh`] reads
 /// them. An animated glTF gives its first keyframe.
 pub fn read_mesh_as_written(path: &Path) -> Result<Mesh> {
-    let content = match Format::from_path(path)? {
-        Format::Stl => return stl::parse_soup(&read_bytes(path)?, path),
-        Format::Gltf | Format::Glb => gltf::parse_as_written(&read_bytes(path)?, path)?,
-        Format::Obj | Format::Ply | Format::Off => return read_mesh(path),
-    };
-    Ok(match content {
-        gltf::GltfContent::Still(mesh) => mesh,
-        gltf::GltfContent::Animated(sequence) => {
-            sequence.frames.into_iter().next().expect("non-empty")
+    match Format::from_path(path)? {
+        Format::Stl => stl::parse_soup(&read_bytes(path)?, path),
+        Format::Gltf | Format::Glb => {
+            first_frame(gltf::parse_as_written(&read_bytes(path)?, path)?, path)
         }
-    })
+        Format::Obj | Format::Ply | Format::Off => read_mesh(path),
+    }
+}
+
+/// `input`'s first frame ([`Input::into_first_frame`]); read from `path`, named in the error
+/// where there is none.
+fn first_frame(input: Input, path: impl AsRef<Path>) -> Result<Mesh> {
+    input
+        .into_first_frame()
+        .ok_or_else(|| GeomError::parse(path.as_ref(), "the animation has no frames"))
 }
 
 /// What the file at `path` holds that no reader keeps: an OBJ's texture coordinates (`vt`) and
@@ -219,10 +230,7 @@ pub fn read_file(path: &Path, sampling: Sampling) -> Result<Input> {
         Format::Ply => Input::Mesh(ply::parse(&bytes, path)?),
         Format::Off => Input::Mesh(off::parse(&bytes, path)?),
         Format::Stl => Input::Mesh(stl::parse(&bytes, path)?),
-        Format::Gltf | Format::Glb => match gltf::parse(&bytes, path, sampling)? {
-            gltf::GltfContent::Still(mesh) => Input::Mesh(mesh),
-            gltf::GltfContent::Animated(sequence) => Input::Sequence(sequence),
-        },
+        Format::Gltf | Format::Glb => gltf::parse(&bytes, path, sampling)?,
     })
 }
 
@@ -250,14 +258,7 @@ pub fn read_first_frame(spec: &str, sampling: Sampling) -> Result<Mesh> {
         let paths = sequence::resolve(spec)?;
         return read_mesh(&paths[0]);
     }
-    match read_file(Path::new(spec), sampling)? {
-        Input::Mesh(mesh) => Ok(mesh),
-        Input::Sequence(sequence) => sequence
-            .frames
-            .into_iter()
-            .next()
-            .ok_or_else(|| GeomError::parse(spec, "the animation has no frames")),
-    }
+    first_frame(read_file(Path::new(spec), sampling)?, spec)
 }
 
 /// Writes `mesh` to `path` in `format`, atomically.
