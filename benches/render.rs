@@ -1,7 +1,8 @@
-//! Renderer benchmarks: forward, and forward + backward, of one 512² view of a 200K-triangle
-//! torus (500 × 200 grid) on the CPU backend and on the wgpu adapter present (its name is
-//! printed), reported as triangles/s and pixels/s. The GPU figures include uploads and
-//! readbacks, as the optimiser pays them today.
+//! Renderer benchmarks: forward, and forward + backward, of a 200K-triangle torus (500 × 200
+//! grid) on the CPU backend and on the wgpu adapter present (its name is printed), one 512²
+//! view reported as triangles/s and pixels/s, and a batch of four 256² views as pixels/s (the
+//! scene is uploaded once per batch). The GPU figures include uploads and readbacks, as the
+//! optimiser pays them.
 //!
 //! `cargo bench --bench render`.
 
@@ -38,13 +39,20 @@ fn bench_render(c: &mut Criterion) {
     let opposite = opposite_across_edges(&mesh.triangles);
     let scene = Scene::of_mesh(&mesh, &opposite);
     let (centre, radius) = bounding_sphere(&mesh.positions);
-    let size = 512;
-    let views = [View {
-        camera: OrthoCamera::framing(ViewDirection::new(30.0, 40.0), centre, radius, 0.05),
-        size,
-    }];
+    let views_of = |size: u32, count: usize| -> Vec<View> {
+        (0..count)
+            .map(|k| View {
+                camera: OrthoCamera::framing(
+                    ViewDirection::new(30.0 + 90.0 * k as f32, 40.0),
+                    centre,
+                    radius,
+                    0.05,
+                ),
+                size,
+            })
+            .collect()
+    };
     let material = Material::default();
-    let grad = [Image::filled(size, size, glam::Vec3::splat(1e-3))];
     let gpu = match WgpuRenderer::new() {
         Ok(gpu) => {
             eprintln!("GPU backend: {}", gpu.describe());
@@ -55,14 +63,23 @@ fn bench_render(c: &mut Criterion) {
             None
         }
     };
-    let inputs = (&scene, &views[..], &material, &grad[..]);
-    for (unit, count) in [
-        ("triangles", mesh.triangles.len() as u64),
-        ("pixels", (size * size) as u64),
-    ] {
-        let mut group = c.benchmark_group(format!("render_200k_512/{unit}"));
+    let batches = [
+        (
+            "render_200k_512/triangles",
+            512,
+            1,
+            mesh.triangles.len() as u64,
+        ),
+        ("render_200k_512/pixels", 512, 1, 512 * 512),
+        ("render_200k_256x4/pixels", 256, 4, 4 * 256 * 256),
+    ];
+    for (name, size, count, elements) in batches {
+        let views = views_of(size, count);
+        let grad = vec![Image::filled(size, size, glam::Vec3::splat(1e-3)); count];
+        let inputs = (&scene, &views[..], &material, &grad[..]);
+        let mut group = c.benchmark_group(name);
         group.sample_size(10);
-        group.throughput(Throughput::Elements(count));
+        group.throughput(Throughput::Elements(elements));
         bench_backend(&mut group, "cpu", &CpuRenderer, inputs);
         if let Some(gpu) = &gpu {
             bench_backend(&mut group, "gpu", gpu, inputs);

@@ -134,13 +134,8 @@ impl DifferentiableRenderer for WgpuRenderer {
         views: &[View],
         material: &Material,
     ) -> Result<Vec<Self::Rendered>, GpuError> {
-        views
-            .iter()
-            .map(|view| {
-                self.kernels
-                    .render_view(&self.context, scene, view, material)
-            })
-            .collect()
+        self.kernels
+            .render_views(&self.context, scene, views, material)
     }
 
     fn coverage(&self, rendered: &Self::Rendered) -> Vec<bool> {
@@ -169,23 +164,7 @@ impl DifferentiableRenderer for WgpuRenderer {
         rendered: &[Self::Rendered],
         grad_images: &[Image],
     ) -> Result<SceneGradient, GpuError> {
-        let n = scene.positions.len();
-        let mut total = SceneGradient {
-            positions: vec![glam::Vec3::ZERO; n],
-            colors: vec![glam::Vec3::ZERO; n],
-        };
-        for ((view, rendered), grad) in views.iter().zip(rendered).zip(grad_images) {
-            let one =
-                self.kernels
-                    .backward_view(&self.context, scene, view, material, rendered, grad)?;
-            for (sum, g) in total.positions.iter_mut().zip(&one.positions) {
-                *sum += *g;
-            }
-            for (sum, g) in total.colors.iter_mut().zip(&one.colors) {
-                *sum += *g;
-            }
-        }
-        Ok(total)
+        (self.kernels).backward_views(&self.context, scene, views, material, rendered, grad_images)
     }
 
     fn vector_field(

@@ -11,7 +11,7 @@ use meshstyle_geom::{Mesh, io, shapes};
 use meshstyle_gpu::GpuContext;
 use meshstyle_gpu::View;
 use meshstyle_gpu::cpu::rasterize::{self, BACKGROUND};
-use meshstyle_gpu::wgpu_backend::rasterize::GpuRasterizer;
+use meshstyle_gpu::wgpu_backend::rasterize::{Geometry, GpuRasterizer};
 
 fn context() -> GpuContext {
     common::gpu_context()
@@ -35,7 +35,11 @@ fn view(mesh: &Mesh, azimuth: f32, elevation: f32, size: u32) -> View {
 /// Compares GPU and CPU rasters; returns the number of pixels whose ids differ.
 fn compare(context: &GpuContext, rasterizer: &GpuRasterizer, mesh: &Mesh, view: &View) -> usize {
     let gpu = rasterizer
-        .rasterize(context, &mesh.positions, &mesh.triangles, view)
+        .rasterize(
+            context,
+            &Geometry::upload(context, &mesh.positions, &mesh.triangles).unwrap(),
+            view,
+        )
         .unwrap();
     let screen = rasterize::screen_vertices(&mesh.positions, &view.camera, view.size);
     let cpu = rasterize::rasterize(&screen, &mesh.triangles, view.size);
@@ -120,7 +124,11 @@ fn gpu_occlusion_and_empty_views() {
     let (mesh, first_front) = sphere_with_one_in_front(1.5);
     let v = view(&mesh, 0.0, 0.0, 32);
     let raster = rasterizer
-        .rasterize(&context, &mesh.positions, &mesh.triangles, &v)
+        .rasterize(
+            &context,
+            &Geometry::upload(&context, &mesh.positions, &mesh.triangles).unwrap(),
+            &v,
+        )
         .unwrap();
     let centre = v.camera.project(Vec3::new(0.0, 0.0, 1.5), 32);
     assert!(
@@ -133,11 +141,19 @@ fn gpu_occlusion_and_empty_views() {
         size: 16,
     };
     let empty = rasterizer
-        .rasterize(&context, &mesh.positions, &mesh.triangles, &away)
+        .rasterize(
+            &context,
+            &Geometry::upload(&context, &mesh.positions, &mesh.triangles).unwrap(),
+            &away,
+        )
         .unwrap();
     assert!(empty.triangle.iter().all(|&t| t == BACKGROUND));
     let no_triangles = rasterizer
-        .rasterize(&context, &mesh.positions, &[], &v)
+        .rasterize(
+            &context,
+            &Geometry::upload(&context, &mesh.positions, &[]).unwrap(),
+            &v,
+        )
         .unwrap();
     assert!(no_triangles.triangle.iter().all(|&t| t == BACKGROUND));
 }
@@ -159,7 +175,11 @@ fn relief_past_the_framed_sphere_is_drawn_by_both_backends() {
     let centre = v.camera.project(Vec3::new(0.0, 0.0, 1.9), 32);
     let p = centre.y as usize * 32 + centre.x as usize;
     let gpu = rasterizer
-        .rasterize(&context, &mesh.positions, &mesh.triangles, &v)
+        .rasterize(
+            &context,
+            &Geometry::upload(&context, &mesh.positions, &mesh.triangles).unwrap(),
+            &v,
+        )
         .unwrap();
     let screen = rasterize::screen_vertices(&mesh.positions, &v.camera, v.size);
     let cpu = rasterize::rasterize(&screen, &mesh.triangles, v.size);
@@ -183,8 +203,7 @@ fn gpu_rejects_views_larger_than_the_adapter_allows() {
     let error = rasterizer
         .rasterize(
             &context,
-            &mesh.positions,
-            &mesh.triangles,
+            &Geometry::upload(&context, &mesh.positions, &mesh.triangles).unwrap(),
             &view(&mesh, 0.0, 0.0, too_big),
         )
         .unwrap_err();
@@ -268,8 +287,9 @@ fn gpu_shading_and_antialiasing_match_the_cpu() {
         for (az, el) in [(30.0, 10.0), (-150.0, 45.0)] {
             let v = view(&mesh, az, el, 64);
             let gpu = renderer
-                .render_view(&context, &scene, &v, &material)
-                .unwrap();
+                .render_views(&context, &scene, &[v], &material)
+                .unwrap()
+                .remove(0);
             let cpu_view = &cpu::render(&scene, &[v], &material)[0];
             let (compared, compared_final) = compare_pixels(&gpu, cpu_view, 64);
             assert!(
@@ -336,26 +356,26 @@ fn gradients_match_the_cpu(
         let opposite = opposite_across_edges(&mesh.triangles);
         let scene = Scene::of_mesh(&mesh, &opposite);
         let material = Material::default();
-        let v = view(&mesh, az, el, 64);
-        let grad = random_image(64, 17);
+        // Two views, so that the sums over views (one normals VJP of their sum) are checked.
+        let views = [
+            view(&mesh, az, el, 64),
+            view(&mesh, az + 100.0, el - 40.0, 64),
+        ];
+        let grads = [random_image(64, 17), random_image(64, 29)];
         // The same inputs for both backward passes: the CPU's forward pass (a tie pixel of the
         // GPU raster would feed other vertices).
-        let cpu_forward = cpu::render(&scene, &[v], &material);
-        let forward = GpuRendered {
-            raster: cpu_forward[0].raster().clone(),
-            shaded: cpu_forward[0].shaded().to_vec(),
-            image: cpu_forward[0].image.pixels.clone(),
-        };
+        let cpu_forward = cpu::render(&scene, &views, &material);
+        let forward: Vec<GpuRendered> = (cpu_forward.iter())
+            .map(|f| GpuRendered {
+                raster: f.raster().clone(),
+                shaded: f.shaded().to_vec(),
+                image: f.image.pixels.clone(),
+            })
+            .collect();
         let gpu = renderer
-            .backward_view(context, &scene, &v, &material, &forward, &grad)
+            .backward_views(context, &scene, &views, &material, &forward, &grads)
             .unwrap();
-        let cpu = cpu::backward(
-            &scene,
-            &[v],
-            &material,
-            &cpu_forward,
-            std::slice::from_ref(&grad),
-        );
+        let cpu = cpu::backward(&scene, &views, &material, &cpu_forward, &grads);
         assert_vertex_gradients_agree("positions", &gpu.positions, &cpu.positions, true);
         assert_vertex_gradients_agree("colours", &gpu.colors, &cpu.colors, false);
     }

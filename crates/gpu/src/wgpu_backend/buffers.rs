@@ -101,12 +101,28 @@ pub fn fetch(
     source: &wgpu::Buffer,
     words: usize,
 ) -> Result<Vec<u32>, GpuError> {
-    let mut encoder = encoder;
-    let bytes = (words * 4) as u64;
-    let target = readback(context, "readback", bytes);
-    encoder.copy_buffer_to_buffer(source, 0, &target, 0, bytes);
+    let [fetched] = fetch_each(context, encoder, [(source, words)])?;
+    Ok(fetched)
+}
+
+/// [`fetch`] of several buffers (each with its word count) after one submission of `encoder`:
+/// one wait for the queue, not one per buffer.
+pub fn fetch_each<const N: usize>(
+    context: &GpuContext,
+    mut encoder: wgpu::CommandEncoder,
+    sources: [(&wgpu::Buffer, usize); N],
+) -> Result<[Vec<u32>; N], GpuError> {
+    let targets = sources.map(|(source, words)| {
+        let bytes = (words * 4) as u64;
+        let target = readback(context, "readback", bytes);
+        encoder.copy_buffer_to_buffer(source, 0, &target, 0, bytes);
+        (target, words)
+    });
     context.queue.submit([encoder.finish()]);
-    read_words(context, &target, 1, words, words * 4)
+    let fetched = (targets.iter())
+        .map(|(target, words)| read_words(context, target, 1, *words, words * 4))
+        .collect::<Result<Vec<_>, GpuError>>()?;
+    Ok(fetched.try_into().expect("one per source"))
 }
 
 /// [`fetch`] as floats.

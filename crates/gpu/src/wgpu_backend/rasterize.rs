@@ -11,6 +11,32 @@ use crate::context::{GpuContext, GpuError};
 use crate::cpu::rasterize::{BACKGROUND, Raster};
 use crate::scene::View;
 
+/// A mesh's positions (packed `vec3<f32>` words) and triangle corner indices on the device,
+/// uploaded once and read by every view's rasterization and kernels.
+pub struct Geometry {
+    pub positions: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    /// How many corners the triangles have (three each).
+    pub corners: u32,
+}
+
+impl Geometry {
+    /// Uploads `positions` and `triangles`.
+    pub fn upload(
+        context: &GpuContext,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+    ) -> Result<Self, GpuError> {
+        let flat_positions: Vec<f32> = positions.iter().flat_map(|p| p.to_array()).collect();
+        let flat_indices: Vec<u32> = triangles.iter().flatten().copied().collect();
+        Ok(Self {
+            positions: storage(context, "vertex positions", &float_words(&flat_positions))?,
+            indices: storage(context, "triangle indices", &flat_indices)?,
+            corners: flat_indices.len() as u32,
+        })
+    }
+}
+
 /// The compiled rasterization pipeline.
 pub struct GpuRasterizer {
     pipeline: wgpu::RenderPipeline,
@@ -107,8 +133,7 @@ impl GpuRasterizer {
     pub fn rasterize(
         &self,
         context: &GpuContext,
-        positions: &[Vec3],
-        triangles: &[[u32; 3]],
+        geometry: &Geometry,
         view: &View,
     ) -> Result<Raster, GpuError> {
         let size = view.size;
@@ -133,10 +158,10 @@ impl GpuRasterizer {
                 unit: "bytes",
             });
         }
-        let (bind_group, corners) = self.bind_group(context, positions, triangles, view)?;
+        let bind_group = self.bind_group(context, geometry, view);
         let targets = RasterTargets::new(&context.device, size);
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        self.draw(&mut encoder, &targets, &bind_group, corners);
+        self.draw(&mut encoder, &targets, &bind_group, geometry.corners);
         let readbacks = targets.copy_out(context, &mut encoder);
         context.queue.submit([encoder.finish()]);
         let [triangle, depth_bits] = readbacks.map(|buffer| {
@@ -151,16 +176,13 @@ impl GpuRasterizer {
     }
 
     /// The pass's inputs: the view-projection matrix, the positions and the triangles' corner
-    /// indices; and how many corners to draw.
+    /// indices.
     fn bind_group(
         &self,
         context: &GpuContext,
-        positions: &[Vec3],
-        triangles: &[[u32; 3]],
+        geometry: &Geometry,
         view: &View,
-    ) -> Result<(wgpu::BindGroup, u32), GpuError> {
-        let flat_positions: Vec<f32> = positions.iter().flat_map(|p| p.to_array()).collect();
-        let flat_indices: Vec<u32> = triangles.iter().flatten().copied().collect();
+    ) -> wgpu::BindGroup {
         let uniforms = uniform(
             context,
             "view_projection",
@@ -168,12 +190,10 @@ impl GpuRasterizer {
                 view_projection: view.camera.view_projection().to_cols_array(),
             },
         );
-        let positions_buffer = storage(context, "vertex positions", &float_words(&flat_positions))?;
-        let indices_buffer = storage(context, "triangle indices", &flat_indices)?;
         let resources = [
             (rasterize::UNIFORMS, &uniforms),
-            (rasterize::POSITIONS, &positions_buffer),
-            (rasterize::INDICES, &indices_buffer),
+            (rasterize::POSITIONS, &geometry.positions),
+            (rasterize::INDICES, &geometry.indices),
         ];
         let entries: Vec<wgpu::BindGroupEntry> = resources
             .iter()
@@ -182,14 +202,13 @@ impl GpuRasterizer {
                 resource: buffer.as_entire_binding(),
             })
             .collect();
-        let bind_group = context
+        context
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("rasterize"),
                 layout: &self.layout,
                 entries: &entries,
-            });
-        Ok((bind_group, flat_indices.len() as u32))
+            })
     }
 
     /// The render pass: every corner drawn by vertex pulling into the id and depth targets,

@@ -6,8 +6,8 @@ use glam::{Vec2, Vec3};
 use meshstyle_geom::normals::{vertex_normals, vertex_normals_vjp};
 
 use super::bindings::{antialias, backward, common, interpolate, shade};
-use super::buffers::{Kernel, fetch, float_words, output, storage, uniform};
-use super::rasterize::GpuRasterizer;
+use super::buffers::{Kernel, fetch, fetch_each, float_words, output, storage, uniform};
+use super::rasterize::{Geometry, GpuRasterizer};
 use super::shaders::{
     ANTIALIAS, ANTIALIAS_PAIRS, ATOMICS_EXCHANGE, ATOMICS_NATIVE, COMMON, INTERPOLATE,
     RENDER_BACKWARD, SHADE,
@@ -68,77 +68,96 @@ fn words_to_vec3(words: &[u32]) -> Vec<Vec3> {
         .collect()
 }
 
-/// The per-view inputs every kernel reads, uploaded once.
-struct ViewBuffers {
-    camera: wgpu::Buffer,
-    positions: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    ids: wgpu::Buffer,
-    depths: wgpu::Buffer,
+/// What every view of one scene reads, uploaded once for a batch of views: the geometry,
+/// each triangle's opposite vertices, the vertex normals and the albedo.
+pub struct SceneBuffers {
+    /// How many vertices the scene has, and whether it has its own colours.
+    vertices: usize,
+    has_colors: bool,
+    geometry: Geometry,
     opposite: wgpu::Buffer,
     normals: wgpu::Buffer,
     albedo: wgpu::Buffer,
 }
 
-impl ViewBuffers {
-    /// Bindings 0–3 of common.wgsl: camera, positions, indices, triangle ids.
-    fn geometry(&self) -> Vec<(u32, &wgpu::Buffer)> {
-        vec![
-            (common::CAMERA, &self.camera),
-            (common::POSITIONS, &self.positions),
-            (common::INDICES, &self.indices),
-            (common::TRIANGLE_IDS, &self.ids),
-        ]
-    }
-
-    /// Bindings 0–5 that antialias_pairs.wgsl reads besides the colours: geometry, depths and
-    /// opposite vertices.
-    fn edges(&self) -> Vec<(u32, &wgpu::Buffer)> {
-        let mut bindings = self.geometry();
-        bindings.extend([
-            (antialias::DEPTHS, &self.depths),
-            (antialias::OPPOSITE, &self.opposite),
-        ]);
-        bindings
-    }
-
-    fn upload(
+impl SceneBuffers {
+    /// Uploads `scene` shaded with `material` (its base colour where the scene has no colours).
+    pub fn upload(
         context: &GpuContext,
         scene: &Scene,
-        view: &View,
         material: &Material,
-        raster: &Raster,
     ) -> Result<Self, GpuError> {
         let albedo: Vec<Vec3> = match scene.colors {
             Some(colors) => colors.to_vec(),
             None => vec![material.base_color; scene.positions.len()],
         };
-        let opposite: Vec<u32> = scene
-            .opposite
-            .iter()
-            .flatten()
+        let opposite: Vec<u32> = (scene.opposite.iter().flatten())
             .map(|o| o.unwrap_or(BACKGROUND))
             .collect();
-        let indices: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+        let normals = vertex_normals(scene.positions, scene.triangles);
         Ok(Self {
-            camera: uniform(
-                context,
-                "camera",
-                &CameraUniform::new(view.camera.view_projection(), view.size),
-            ),
-            positions: storage(context, "vertex positions", &vec3_words(scene.positions))?,
-            indices: storage(context, "triangle indices", &indices)?,
-            ids: storage(context, "triangle ids", &raster.triangle)?,
-            depths: storage(context, "pixel depths", &float_words(&raster.depth))?,
+            vertices: scene.positions.len(),
+            has_colors: scene.colors.is_some(),
+            geometry: Geometry::upload(context, scene.positions, scene.triangles)?,
             opposite: storage(context, "opposite vertices", &opposite)?,
-            normals: storage(
-                context,
-                "vertex normals",
-                &vec3_words(&vertex_normals(scene.positions, scene.triangles)),
-            )?,
+            normals: storage(context, "vertex normals", &vec3_words(&normals))?,
             albedo: storage(context, "vertex albedo", &vec3_words(&albedo))?,
         })
     }
+}
+
+/// What one view adds to the scene's buffers: its camera and its raster's ids and depths.
+struct ViewBuffers<'a> {
+    geometry: &'a Geometry,
+    camera: wgpu::Buffer,
+    ids: wgpu::Buffer,
+    depths: wgpu::Buffer,
+}
+
+impl<'a> ViewBuffers<'a> {
+    fn upload(
+        context: &GpuContext,
+        geometry: &'a Geometry,
+        view: &View,
+        raster: &Raster,
+    ) -> Result<Self, GpuError> {
+        let camera = CameraUniform::new(view.camera.view_projection(), view.size);
+        Ok(Self {
+            geometry,
+            camera: uniform(context, "camera", &camera),
+            ids: storage(context, "triangle ids", &raster.triangle)?,
+            depths: storage(context, "pixel depths", &float_words(&raster.depth))?,
+        })
+    }
+
+    /// Bindings 0–3 of common.wgsl: camera, positions, indices, triangle ids.
+    fn geometry(&self) -> Vec<(u32, &wgpu::Buffer)> {
+        vec![
+            (common::CAMERA, &self.camera),
+            (common::POSITIONS, &self.geometry.positions),
+            (common::INDICES, &self.geometry.indices),
+            (common::TRIANGLE_IDS, &self.ids),
+        ]
+    }
+
+    /// Bindings 0–5 that antialias_pairs.wgsl reads besides the colours: geometry, depths and
+    /// the scene's `opposite` vertices.
+    fn edges<'b>(&'b self, opposite: &'b wgpu::Buffer) -> Vec<(u32, &'b wgpu::Buffer)> {
+        let mut bindings = self.geometry();
+        bindings.extend([
+            (antialias::DEPTHS, &self.depths),
+            (antialias::OPPOSITE, opposite),
+        ]);
+        bindings
+    }
+}
+
+/// One view's part of the backward pass: ∂f/∂positions through the screen positions (in world
+/// space), ∂f/∂vertex normals and ∂f/∂colours.
+struct ViewGradient {
+    through_screen: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    colors: Vec<Vec3>,
 }
 
 impl GpuRenderer {
@@ -190,19 +209,32 @@ impl GpuRenderer {
         }
     }
 
-    /// Renders one view: its raster, the shaded colours and the antialiased image.
-    pub fn render_view(
+    /// Renders every view of `scene` (uploaded once): each view's raster, shaded colours and
+    /// antialiased image.
+    pub fn render_views(
         &self,
         context: &GpuContext,
         scene: &Scene,
+        views: &[View],
+        material: &Material,
+    ) -> Result<Vec<GpuRendered>, GpuError> {
+        let buffers = SceneBuffers::upload(context, scene, material)?;
+        (views.iter())
+            .map(|view| self.render_view(context, &buffers, view, material))
+            .collect()
+    }
+
+    /// Renders one view of the uploaded `scene`.
+    fn render_view(
+        &self,
+        context: &GpuContext,
+        scene: &SceneBuffers,
         view: &View,
         material: &Material,
     ) -> Result<GpuRendered, GpuError> {
-        let raster = self
-            .rasterizer
-            .rasterize(context, scene.positions, scene.triangles, view)?;
+        let raster = self.rasterizer.rasterize(context, &scene.geometry, view)?;
         let pixels = view.size as usize * view.size as usize;
-        let b = ViewBuffers::upload(context, scene, view, material, &raster)?;
+        let b = ViewBuffers::upload(context, &scene.geometry, view, &raster)?;
         let pixel_normals = output(context, "pixel normals", 3 * pixels)?;
         let pixel_albedo = output(context, "pixel albedo", 3 * pixels)?;
         let shaded = output(context, "shaded colours", 3 * pixels)?;
@@ -210,7 +242,10 @@ impl GpuRenderer {
         let shading = ShadingUniform::new(view.camera.direction, material);
         let shading = uniform(context, "shading", &shading);
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        for (values, target) in [(&b.normals, &pixel_normals), (&b.albedo, &pixel_albedo)] {
+        for (values, target) in [
+            (&scene.normals, &pixel_normals),
+            (&scene.albedo, &pixel_albedo),
+        ] {
             let mut bindings = b.geometry();
             bindings.extend([
                 (interpolate::VERTEX_VALUES, values),
@@ -229,19 +264,17 @@ impl GpuRenderer {
         ];
         self.shade
             .dispatch_image(context, &mut encoder, &bindings, view.size)?;
-        let mut bindings = b.edges();
+        let mut bindings = b.edges(&scene.opposite);
         bindings.extend([
             (antialias::SHADED, &shaded),
             (antialias::ANTIALIASED, &image),
         ]);
         self.antialias
             .dispatch_image(context, &mut encoder, &bindings, view.size)?;
-        let shaded_words = fetch(context, encoder, &shaded, 3 * pixels)?;
-        let image_words = fetch(
+        let [shaded_words, image_words] = fetch_each(
             context,
-            context.device.create_command_encoder(&Default::default()),
-            &image,
-            3 * pixels,
+            encoder,
+            [(&shaded, 3 * pixels), (&image, 3 * pixels)],
         )?;
         Ok(GpuRendered {
             shaded: words_to_vec3(&shaded_words),
@@ -259,9 +292,8 @@ impl GpuRenderer {
         field: &[Vec3],
         view: &View,
     ) -> Result<Vec<Vec2>, GpuError> {
-        let raster = self
-            .rasterizer
-            .rasterize(context, scene.positions, scene.triangles, view)?;
+        let geometry = Geometry::upload(context, scene.positions, scene.triangles)?;
+        let raster = self.rasterizer.rasterize(context, &geometry, view)?;
         self.vector_field_on(context, scene, field, view, &raster)
     }
 
@@ -276,8 +308,8 @@ impl GpuRenderer {
         raster: &Raster,
     ) -> Result<Vec<Vec2>, GpuError> {
         let pixels = view.size as usize * view.size as usize;
-        // The shading inputs of the upload go unused here; they cost one pass over the vertices.
-        let b = ViewBuffers::upload(context, scene, view, &Material::default(), raster)?;
+        let geometry = Geometry::upload(context, scene.positions, scene.triangles)?;
+        let b = ViewBuffers::upload(context, &geometry, view, raster)?;
         let values = storage(context, "vector field", &vec3_words(field))?;
         let interpolated = output(context, "pixel vectors", 3 * pixels)?;
         let mut encoder = context.device.create_command_encoder(&Default::default());
@@ -295,29 +327,71 @@ impl GpuRenderer {
             .collect())
     }
 
-    /// The backward pass of one view: the gradient of f w.r.t. vertex positions and colours,
-    /// given ∂f/∂image and the view's forward pass.
-    pub fn backward_view(
+    /// The backward pass over every view of `scene` (uploaded once): the gradient of f w.r.t.
+    /// vertex positions and colours, summed over views, given each view's ∂f/∂image and
+    /// forward pass. The normals' part goes through one VJP of the summed ∂f/∂normals.
+    pub fn backward_views(
         &self,
         context: &GpuContext,
         scene: &Scene,
+        views: &[View],
+        material: &Material,
+        rendered: &[GpuRendered],
+        grads: &[Image],
+    ) -> Result<SceneGradient, GpuError> {
+        let n = scene.positions.len();
+        let buffers = SceneBuffers::upload(context, scene, material)?;
+        let mut total = ViewGradient {
+            through_screen: vec![Vec3::ZERO; n],
+            normals: vec![Vec3::ZERO; n],
+            colors: vec![Vec3::ZERO; n],
+        };
+        for ((view, rendered), grad) in views.iter().zip(rendered).zip(grads) {
+            let one = self.backward_view(context, &buffers, view, material, rendered, grad)?;
+            let sums = [
+                &mut total.through_screen,
+                &mut total.normals,
+                &mut total.colors,
+            ];
+            for (sum, part) in sums
+                .into_iter()
+                .zip([one.through_screen, one.normals, one.colors])
+            {
+                sum.iter_mut().zip(part).for_each(|(s, g)| *s += g);
+            }
+        }
+        let through_normals = vertex_normals_vjp(scene.positions, scene.triangles, &total.normals);
+        let positions = (total.through_screen.iter().zip(&through_normals))
+            .map(|(screen, normals)| *screen + *normals)
+            .collect();
+        Ok(SceneGradient {
+            positions,
+            colors: total.colors,
+        })
+    }
+
+    /// The backward pass of one view of the uploaded scene.
+    fn backward_view(
+        &self,
+        context: &GpuContext,
+        buffers: &SceneBuffers,
         view: &View,
         material: &Material,
         rendered: &GpuRendered,
         grad: &Image,
-    ) -> Result<SceneGradient, GpuError> {
-        let n = scene.positions.len();
+    ) -> Result<ViewGradient, GpuError> {
+        let n = buffers.vertices;
         let pixels = view.size as usize * view.size as usize;
-        let b = ViewBuffers::upload(context, scene, view, material, &rendered.raster)?;
+        let b = ViewBuffers::upload(context, &buffers.geometry, view, &rendered.raster)?;
         let shaded = storage(context, "shaded colours", &vec3_words(&rendered.shaded))?;
         let grad_image = storage(context, "image gradient", &vec3_words(&grad.pixels))?;
         let grad_shaded = output(context, "shaded gradient", 3 * pixels)?;
         let gradients = output(context, "vertex gradients", 8 * n)?;
         let parameters =
-            BackwardUniform::new(n, scene.colors.is_some(), view.camera.direction, material);
+            BackwardUniform::new(n, buffers.has_colors, view.camera.direction, material);
         let parameters = uniform(context, "backward parameters", &parameters);
         let mut encoder = context.device.create_command_encoder(&Default::default());
-        let mut bindings = b.edges();
+        let mut bindings = b.edges(&buffers.opposite);
         bindings.extend([
             (antialias::SHADED, &shaded),
             (backward::GRAD_IMAGE, &grad_image),
@@ -330,28 +404,25 @@ impl GpuRenderer {
         bindings.extend([
             (backward::GRAD_SHADED, &grad_shaded),
             (backward::GRADIENTS, &gradients),
-            (backward::VERTEX_NORMALS, &b.normals),
-            (backward::VERTEX_ALBEDO, &b.albedo),
+            (backward::VERTEX_NORMALS, &buffers.normals),
+            (backward::VERTEX_ALBEDO, &buffers.albedo),
             (backward::BACKWARD, &parameters),
         ]);
         self.shade_backward
             .dispatch_image(context, &mut encoder, &bindings, view.size)?;
         let words = fetch(context, encoder, &gradients, 8 * n)?;
         let value = |i: usize| f32::from_bits(words[i]);
-        let grad_screen: Vec<Vec2> = (0..n)
-            .map(|v| Vec2::new(value(2 * v), value(2 * v + 1)))
+        let through_screen = (0..n)
+            .map(|v| view.world_gradient(Vec2::new(value(2 * v), value(2 * v + 1))))
             .collect();
-        let grad_normals = words_to_vec3(&words[2 * n..5 * n]);
-        let colors = match scene.colors {
-            Some(_) => words_to_vec3(&words[5 * n..8 * n]),
-            None => vec![Vec3::ZERO; n],
+        let colors = match buffers.has_colors {
+            true => words_to_vec3(&words[5 * n..8 * n]),
+            false => vec![Vec3::ZERO; n],
         };
-        let through_normals = vertex_normals_vjp(scene.positions, scene.triangles, &grad_normals);
-        let positions = grad_screen
-            .iter()
-            .zip(&through_normals)
-            .map(|(g, through)| view.world_gradient(*g) + *through)
-            .collect();
-        Ok(SceneGradient { positions, colors })
+        Ok(ViewGradient {
+            through_screen,
+            normals: words_to_vec3(&words[2 * n..5 * n]),
+            colors,
+        })
     }
 }
