@@ -391,7 +391,9 @@ impl<T> LevelCache<T> {
         let config = plan.job.config;
         if self.operators[l].is_none() {
             let lambda = plan.lambda(l);
-            let factored = self.operators.iter().flatten().next();
+            // Every operator here and the shape bound's share L, so one symbolic analysis.
+            let factored = (self.operators.iter().flatten().next())
+                .or(plan.shape_smoothing.as_ref());
             self.operators[l] = Some(match factored {
                 Some(op) => op.with_lambda(lambda)?,
                 None => SmoothingOperator::new(plan.laplacian.clone(), lambda)?,
