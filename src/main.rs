@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use meshstyle_app::info::{InfoReport, significant};
-use meshstyle_app::interrupt;
+use meshstyle_app::interrupt::{self, StopRequest};
 use meshstyle_app::render::{Backend, Framing, render_to_png};
 use meshstyle_app::stylize::config::{LossChoice, Stage, Subdivide};
 use meshstyle_app::stylize::progress::Mode;
@@ -721,20 +721,29 @@ const INTERRUPTED: u8 = 130;
 
 /// Ctrl-C, SIGTERM (Slurm's at a job's time limit) and SIGHUP. During `stylize` the first asks
 /// the run to stop after its current iteration and write what it has; otherwise, and at the
-/// second, the process exits at once with status 130, removing the temporary file of any write
-/// in progress (finished files are complete either way).
+/// second (not the first delivered twice, [`StopRequest::Echo`]), the process exits at once
+/// with status 130, removing the temporary file of any write in progress (finished files are
+/// complete either way).
 fn handle_interrupts(stop_gracefully: bool) {
     let installed = ctrlc::set_handler(move || {
-        if stop_gracefully && !interrupt::request_stop() {
-            errln!(
-                "\ninterrupted: stopping after the current step (an iteration, or a step of \
-                 the preparation) and writing what is done (interrupt again to quit at once)"
-            );
-            return;
+        let request = stop_gracefully.then(interrupt::request_stop);
+        match request {
+            Some(StopRequest::First) => {
+                errln!(
+                    "\ninterrupted: stopping after the current step (an iteration, or a step \
+                     of the preparation) and writing what is done (interrupt again to quit at \
+                     once)"
+                );
+                return;
+            }
+            Some(StopRequest::Echo) => return,
+            Some(StopRequest::Again) => {
+                errln!("\ninterrupted again: quitting at once; what was not yet written is lost")
+            }
+            None => errln!("\ninterrupted"),
         }
         meshstyle_geom::io::remove_pending_temporaries();
         stylize::remove_new_empty_folders();
-        errln!("\ninterrupted");
         std::process::exit(INTERRUPTED.into());
     });
     if let Err(error) = installed {

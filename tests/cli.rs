@@ -1911,10 +1911,14 @@ enum SignalWhen {
     Line(&'static str),
 }
 
-/// Runs `meshstyle ARGS`, sends it SIGINT `signals` times `when` it should, and waits (at most
-/// two minutes) for it to exit: its exit code and stderr.
+/// Runs `meshstyle ARGS`, sends it SIGINT `signals` times `when` it should, `gap` apart, and
+/// waits (at most two minutes) for it to exit: its exit code and stderr.
 #[cfg(unix)]
-fn interrupted(args: &[&str], when: SignalWhen, signals: usize) -> (Option<i32>, String) {
+fn interrupted(
+    args: &[&str],
+    when: SignalWhen,
+    (signals, gap): (usize, std::time::Duration),
+) -> (Option<i32>, String) {
     use std::io::BufRead;
     use std::time::{Duration, Instant};
     let mut child = Command::new(env!("CARGO_BIN_EXE_meshstyle"))
@@ -1945,11 +1949,21 @@ fn interrupted(args: &[&str], when: SignalWhen, signals: usize) -> (Option<i32>,
             }
         },
     }
-    for _ in 0..signals {
-        let pid = child.id().to_string();
-        let sent = Command::new("kill").args(["-INT", &pid]).status().unwrap();
-        assert!(sent.success(), "kill -INT {pid}");
-        std::thread::sleep(Duration::from_millis(50));
+    // Without a gap, one `kill` sends them all, microseconds apart.
+    let pid = child.id().to_string();
+    let (commands, per_command) = match gap.is_zero() {
+        true => (1, signals),
+        false => (signals, 1),
+    };
+    for _ in 0..commands {
+        let pids = vec![pid.as_str(); per_command];
+        let sent = Command::new("kill")
+            .arg("-INT")
+            .args(&pids)
+            .status()
+            .unwrap();
+        assert!(sent.success(), "kill -INT {pids:?}");
+        std::thread::sleep(gap);
     }
     let deadline = Instant::now() + Duration::from_secs(120);
     let status = loop {
@@ -1988,16 +2002,18 @@ fn assert_no_temporaries(dir: &Path) {
 /// Ctrl-C stops `stylize` after the current iteration: one mesh's outputs are written for the
 /// state so far; a sequence keeps its finished frames, not the one stopped at (`--resume`
 /// redoes it), and writes nothing when none was finished; the exit status is 130 either way.
-/// A second Ctrl-C ends the process at once, leaving no empty output folder.
+/// A second Ctrl-C ends the process at once, leaving no empty output folder; the first
+/// delivered twice does not.
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_the_run_and_writes_what_it_has() {
+    use std::time::Duration;
     let dir = tempfile::tempdir().unwrap();
     let config = endless_config(dir.path());
     let config = config.to_str().unwrap();
     let out = dir.path().join("mesh");
     let spot = asset("meshes/spot.obj");
-    let run = |mesh: &str, out: &Path, signals: usize| {
+    let run = |mesh: &str, out: &Path, signals: (usize, Duration)| {
         let owned = out.to_str().unwrap().to_string();
         let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu"];
         args.extend(["--config", config, "--mesh", mesh, "--out", &owned]);
@@ -2005,7 +2021,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         args.extend(["--stages", "displacement,color"]);
         interrupted(&args, SignalWhen::Line("displacement level 1/1"), signals)
     };
-    let (code, stderr) = run(&spot, &out, 1);
+    let (code, stderr) = run(&spot, &out, ONE);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(
         stderr.contains("stopping after the current step"),
@@ -2025,7 +2041,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     // A sequence stopped in its first frame has finished nothing, and writes nothing.
     let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
     let sequence_out = dir.path().join("sequence");
-    let (code, stderr) = run(&frames, &sequence_out, 1);
+    let (code, stderr) = run(&frames, &sequence_out, ONE);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("nothing was written"), "{stderr}");
     assert!(
@@ -2046,7 +2062,7 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
         &frames,
     ];
     args.extend(["--frames", "0..1", "--out", two.to_str().unwrap()]);
-    let (code, stderr) = interrupted(&args, SignalWhen::Line("frame 1 (2/2)"), 1);
+    let (code, stderr) = interrupted(&args, SignalWhen::Line("frame 1 (2/2)"), ONE);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(
         stderr.contains("stopped at frame 1") && stderr.contains("--resume to go on from it"),
@@ -2059,20 +2075,34 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     assert_no_temporaries(&two);
 
     let twice = dir.path().join("twice");
-    let (code, stderr) = run(&spot, &twice, 2);
+    let (code, stderr) = run(&spot, &twice, (2, Duration::from_millis(50)));
     assert_eq!(code, Some(130), "{stderr}");
     assert!(
-        stderr.trim_end().ends_with("interrupted") && !stderr.contains("stopped before"),
+        stderr.contains("interrupted again: quitting at once")
+            && !stderr.contains("stopped before"),
         "quit at once: {stderr}"
     );
     // Quit at once before anything was written, it leaves no temporary file, nor the empty
     // output folder it made.
     assert_no_temporaries(&twice);
     assert!(!twice.exists(), "{stderr}");
+
+    // One request delivered twice at once (as `timeout -s INT` does, to the command and its
+    // group) is one request: the outputs so far are written. It quit at once, writing nothing.
+    let echoed = dir.path().join("echoed");
+    let (code, stderr) = run(&spot, &echoed, (2, Duration::ZERO));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(!stderr.contains("interrupted again"), "{stderr}");
+    assert_eq!(read_report(&echoed)["stopped_early"], true);
 }
 
+/// One SIGINT, for [`interrupted`].
+#[cfg(unix)]
+const ONE: (usize, std::time::Duration) = (1, std::time::Duration::ZERO);
+
 /// A stop asked for after the last iteration skips the held-out measure (slowed here: the style
-/// at 4× with every column) and writes the finished result at once, exiting 0.
+/// at 4× with every column) and writes the finished result at once, exiting 0; so does one
+/// while the measure runs.
 #[cfg(unix)]
 #[test]
 fn a_stop_after_the_last_iteration_writes_without_measuring() {
@@ -2084,17 +2114,25 @@ fn a_stop_after_the_last_iteration_writes_without_measuring() {
         "style_scale = 4.0\nmax_style_columns = 0\nmax_render_columns = 0\n\
          evaluation_points = 1\nlevels = [{level}]\n"
     );
-    std::fs::write(&config, text).unwrap();
+    std::fs::write(&config, &text).unwrap();
     let out = dir.path().join("out");
     let mut args = vec!["stylize", "--preset", "tiny", "--backend", "cpu"];
     args.extend(["--config", config.to_str().unwrap()]);
     args.extend(["--out", out.to_str().unwrap()]);
-    let (code, stderr) = interrupted(&args, SignalWhen::Line("1/1 loss"), 1);
+    let (code, stderr) = interrupted(&args, SignalWhen::Line("1/1 loss"), ONE);
     assert_eq!(code, Some(0), "the work was whole: {stderr}");
     assert!(stderr.contains("held-out measure is left out"), "{stderr}");
     let report = read_report(&out);
     assert!(report["held_out"].is_null() && report["stopped_early"] == false);
     assert!(out.join("spot_stylized.obj").is_file());
+
+    // Asked for while the measure runs (64 views), it leaves the measure out as well.
+    std::fs::write(&config, format!("held_out_views = 64\n{text}")).unwrap();
+    let measuring = SignalWhen::Line("measuring the result from 64 held-out views");
+    let (code, stderr) = interrupted(&args, measuring, ONE);
+    assert_eq!(code, Some(0), "the work was whole: {stderr}");
+    assert!(stderr.contains("held-out measure is left out"), "{stderr}");
+    assert!(read_report(&out)["held_out"].is_null(), "{stderr}");
 }
 
 /// A stop asked for while the run is still preparing (here refining Spot to 187K vertices, which
@@ -2109,7 +2147,7 @@ fn a_stop_while_preparing_ends_at_once_with_nothing_written() {
     args.extend(["--subdivide", "3", "--mesh", &spot]);
     args.extend(["--out", out.to_str().unwrap()]);
     let delay = std::time::Duration::from_millis(500);
-    let (code, stderr) = interrupted(&args, SignalWhen::After(delay), 1);
+    let (code, stderr) = interrupted(&args, SignalWhen::After(delay), ONE);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("nothing was written"), "{stderr}");
     // Nor is an empty output folder left, wherever the stop came.

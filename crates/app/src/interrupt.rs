@@ -3,13 +3,42 @@
 //! "Stop and save": a mesh's outputs are written for the state so far, and a sequence keeps its
 //! finished frames and leaves the interrupted one to `--resume`.
 
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 static STOP_REQUESTED: AtomicBool = AtomicBool::new(false);
 
-/// Asks the run to stop; returns whether it had been asked already.
-pub fn request_stop() -> bool {
-    STOP_REQUESTED.swap(true, Ordering::SeqCst)
+/// When the first stop request came.
+static FIRST_REQUEST: OnceLock<Instant> = OnceLock::new();
+
+/// A request within this time of the first is the same one delivered twice: `timeout -s INT`
+/// signals the command and then its process group, microseconds apart, where a person
+/// pressing Ctrl-C again takes a tenth of a second or more.
+const ECHO_WINDOW: Duration = Duration::from_millis(20);
+
+/// A stop request beside the ones before it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopRequest {
+    /// The first: stop after the current step.
+    First,
+    /// The first again, delivered twice ([`ECHO_WINDOW`]).
+    Echo,
+    /// A second request: quit at once.
+    Again,
+}
+
+/// Asks the run to stop; says whether it had been asked already.
+pub fn request_stop() -> StopRequest {
+    let now = Instant::now();
+    let first = *FIRST_REQUEST.get_or_init(|| now);
+    if !STOP_REQUESTED.swap(true, Ordering::SeqCst) {
+        StopRequest::First
+    } else if now.duration_since(first) < ECHO_WINDOW {
+        StopRequest::Echo
+    } else {
+        StopRequest::Again
+    }
 }
 
 static WORK_CUT_SHORT: AtomicBool = AtomicBool::new(false);

@@ -133,7 +133,8 @@ pub fn mean_loss<R: DifferentiableRenderer, S: StyleBackend>(
 /// The neural-neighbour distance over the mesh's own pixels, averaged over `views` and the
 /// target's layers: per layer, the mean of 1 − cos(F̃_i, S̃_{j*(i)}) over the columns the mesh
 /// covers (coverage pooled to the layer's grid as the loss pools its weights). `target` must
-/// not subsample render columns.
+/// not subsample render columns. `None` where a stop is asked for before the last view is
+/// measured: the measure is left out, so that the outputs are written at once.
 pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
     renderer: &R,
     style: &S,
@@ -141,17 +142,20 @@ pub fn held_out_distance<R: DifferentiableRenderer, S: StyleBackend>(
     layers: &[usize],
     scene: &Scene,
     views: &[View],
-) -> Result<f64> {
+) -> Result<Option<f64>> {
     let (_, inputs) = render_for_loss(renderer, scene, views, Weighting::default())?;
     let mut total = 0.0;
     for input in &inputs {
+        if crate::interrupt::stop_requested() {
+            return Ok(None);
+        }
         let weights = input
             .weights
             .as_ref()
             .expect("coverage weights without the background");
         total += covered_distance(style, target, layers, &input.image, weights)?;
     }
-    Ok(total / views.len().max(1) as f64)
+    Ok(Some(total / views.len().max(1) as f64))
 }
 
 /// One image's neural-neighbour distance over the pixels `coverage` weighs, averaged over the

@@ -452,13 +452,15 @@ pub struct HeldOut {
     pub ratio: f64,
 }
 
+/// The held-out measure of `after` against `before`; `None` where a stop is asked for before
+/// it is done (a stop after the last iteration writes the outputs at once).
 fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
     renderer: &R,
     style_backend: &S,
     job: &Job,
     before: &Mesh,
     after: &Mesh,
-) -> Result<HeldOut> {
+) -> Result<Option<HeldOut>> {
     let config = job.config;
     let size = config.finest_render_size().min(HELD_OUT_MAX_SIZE);
     let layers = config.layer_indices()?;
@@ -482,14 +484,16 @@ fn held_out<R: DifferentiableRenderer, S: StyleBackend>(
         let scene = Scene::of_mesh(mesh, &opposite);
         evaluate::held_out_distance(renderer, style_backend, &target, &layers, &scene, &views)
     };
-    let (input, output) = (distance(before)?, distance(after)?);
-    Ok(HeldOut {
+    let Some(input) = distance(before)? else {
+        return Ok(None);
+    };
+    Ok(distance(after)?.map(|output| HeldOut {
         views: config.held_out_views,
         size,
         input,
         output,
         ratio: output / input,
-    })
+    }))
 }
 
 /// What [`run_with`] gives: the stylized mesh, its preview and its held-out measure.
@@ -530,10 +534,13 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     }
     let sheet = preview(renderer, input, &stylized)?;
     // A stop asked for at any time, even after the last iteration, goes straight to writing.
-    let held_out = if crate::interrupt::stop_requested() {
-        None
-    } else {
-        Some(held_out(renderer, style_backend, job, input, &stylized)?)
+    let held_out = match crate::interrupt::stop_requested() {
+        true => None,
+        false => {
+            let views = job.config.held_out_views;
+            progress.note(&format!("measuring the result from {views} held-out views"));
+            held_out(renderer, style_backend, job, input, &stylized)?
+        }
     };
     Ok(Outcome {
         stylized,

@@ -392,8 +392,8 @@ impl<T> LevelCache<T> {
         if self.operators[l].is_none() {
             let lambda = plan.lambda(l);
             // Every operator here and the shape bound's share L, so one symbolic analysis.
-            let factored = (self.operators.iter().flatten().next())
-                .or(plan.shape_smoothing.as_ref());
+            let factored =
+                (self.operators.iter().flatten().next()).or(plan.shape_smoothing.as_ref());
             self.operators[l] = Some(match factored {
                 Some(op) => op.with_lambda(lambda)?,
                 None => SmoothingOperator::new(plan.laplacian.clone(), lambda)?,
