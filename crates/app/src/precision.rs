@@ -40,8 +40,7 @@ pub(crate) fn coarse_grid_said(share: f64) -> String {
 /// floats there, which a smaller mesh collapses to.
 pub(crate) fn collapsed_far_away(mesh: &Mesh) -> Option<String> {
     let reach = (mesh.positions.iter()).fold(0.0f32, |m, p| m.max(p.abs().max_element()));
-    let area = surface_area(mesh);
-    (reach >= FAR_COORDINATE && !(area > 0.0)).then(|| {
+    (reach >= FAR_COORDINATE && !has_area(mesh)).then(|| {
         format!(
             "its coordinates reach {reach:e}, where 32-bit floats lie {} apart, so a mesh \
              smaller than that collapses there: move it near the origin",
@@ -50,10 +49,14 @@ pub(crate) fn collapsed_far_away(mesh: &Mesh) -> Option<String> {
     })
 }
 
+/// Whether `mesh`'s surface has an area (a NaN has none).
+fn has_area(mesh: &Mesh) -> bool {
+    surface_area(mesh) > 0.0
+}
+
 /// Refuses `mesh` (read from `name`) where its surface has no area: there is nothing to `what`.
 pub(crate) fn check_has_area(mesh: &Mesh, name: &str, what: &str) -> Result<()> {
-    let area = surface_area(mesh);
-    if area.is_nan() || area <= 0.0 {
+    if !has_area(mesh) {
         let far = collapsed_far_away(mesh).map_or(String::new(), |said| format!("; {said}"));
         bail!(
             "{name}: the surface has no area (in every triangle the corners coincide or lie on \
