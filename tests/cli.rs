@@ -806,6 +806,42 @@ fn stylize_refuses_a_file_as_the_output_directory() {
     assert_fails_before_work(&file, &[], "a_file is a file, not a directory");
 }
 
+/// A folder with the name of an output (report.json, the stylized mesh, a sequence's frame) is
+/// refused before any work: it was found when the file was written, after the whole run.
+#[test]
+fn stylize_refuses_a_folder_in_the_place_of_an_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = asset("sequences/cloth_drape/cloth_%04d.obj");
+    let spot = asset("meshes/spot.obj");
+    for (mesh, name) in [
+        (&spot, "report.json"),
+        (&spot, "spot_stylized.obj"),
+        (&frames, "cloth_0001.obj"),
+    ] {
+        let out = dir.path().join(name.replace('.', "_"));
+        std::fs::create_dir_all(out.join(name)).unwrap();
+        let mut args = vec![
+            "stylize",
+            "--backend",
+            "cpu",
+            "--preset",
+            "tiny",
+            "--mesh",
+            mesh,
+        ];
+        args.extend(["--frames", "0..0", "--out", out.to_str().unwrap()]);
+        if mesh == &spot {
+            args.truncate(args.len() - 4);
+            args.extend(["--out", out.to_str().unwrap()]);
+        }
+        assert_fails_with(
+            &meshstyle(&args),
+            &format!("{name}: a folder has the name of a file the run writes"),
+        );
+        assert!(!out.join("preview.png").exists(), "{name}: work was done");
+    }
+}
+
 /// A sequence stylized as frames 0..9 in one go equals the same run as 0..4 followed by 5..9
 /// resumed (frame 5's coherency is recomputed from frame 4's output): byte for byte.
 #[test]

@@ -895,17 +895,21 @@ pub fn run(options: &Options) -> Result<Summary> {
     run_observed(options, &progress::Reporter::new(options.progress))
 }
 
-/// Writes a one-mesh run's pictures and its stylized mesh (`STEM_stylized.EXT`, STEM the
-/// input's, `spot` for the embedded default) into `options.out`; the mesh's path.
-fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result<PathBuf> {
-    let stem = options
-        .mesh
-        .as_ref()
+/// Where a one-mesh run writes its stylized mesh in `format`: `STEM_stylized.EXT` in
+/// `options.out`, STEM the input's, `spot` for the embedded default.
+fn mesh_output(options: &Options, format: Format) -> PathBuf {
+    let stem = (options.mesh.as_ref())
         .and_then(|p| p.file_stem())
         .map_or("spot".into(), |s| s.to_string_lossy().into_owned());
-    let mesh_path = options
+    options
         .out
-        .join(format!("{stem}_stylized.{}", format.extension()));
+        .join(format!("{stem}_stylized.{}", format.extension()))
+}
+
+/// Writes a one-mesh run's pictures and its stylized mesh ([`mesh_output`]) into
+/// `options.out`; the mesh's path.
+fn write_outputs(options: &Options, outcome: &Outcome, format: Format) -> Result<PathBuf> {
+    let mesh_path = mesh_output(options, format);
     write_mesh(&mesh_path, &outcome.stylized, format)?;
     write_png(&options.out.join("preview.png"), &outcome.sheet)?;
     write_png(
@@ -1023,6 +1027,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let format = options.format.unwrap_or(input_format);
+    output_dir::check_not_folders(&options.out, [mesh_output(options, format)])?;
     let (style, style_name) = load_style_for_run(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, &input, &mesh_name, &config)?;

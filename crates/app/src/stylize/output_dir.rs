@@ -28,6 +28,22 @@ pub(super) fn create(out: &Path) -> Result<()> {
 /// The files a run writes into the output directory whatever its mesh.
 const FIXED_OUTPUTS: [&str; 4] = ["report.json", "preview.png", "loss.png", "preview.gif"];
 
+/// Refuses, before any work, an output whose place a folder takes: the run's fixed outputs in
+/// `out` and its mesh `outputs` (found when the file was written, it cost the whole run).
+pub(super) fn check_not_folders(
+    out: &Path,
+    outputs: impl IntoIterator<Item = PathBuf>,
+) -> Result<()> {
+    let fixed = FIXED_OUTPUTS.iter().map(|name| out.join(name));
+    match fixed.chain(outputs).find(|path| path.is_dir()) {
+        Some(path) => bail!(
+            "{}: a folder has the name of a file the run writes; move it or choose another --out",
+            path.display()
+        ),
+        None => Ok(()),
+    }
+}
+
 /// Refuses `inputs` (what each is, and its path) that the run would overwrite in `out`.
 pub(super) fn check_inputs_kept<'a>(
     out: &Path,

@@ -79,6 +79,8 @@ fn stylize_sequence(
         check_resumable(options, &config, &style_name)?;
     }
     let loaded = Loaded::open(options, &config, range)?;
+    let outputs = (loaded.range.clone()).map(|t| loaded.output(&options.out, t));
+    super::output_dir::check_not_folders(&options.out, outputs)?;
     let mut settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
     settings.extend(loaded.shot_digest().as_bytes());
     // The weights by their bytes too: a file replaced at the same path is other weights.
