@@ -829,10 +829,9 @@ fn stylize_refuses_a_folder_in_the_place_of_an_output() {
             "--mesh",
             mesh,
         ];
-        args.extend(["--frames", "0..0", "--out", out.to_str().unwrap()]);
-        if mesh == &spot {
-            args.truncate(args.len() - 4);
-            args.extend(["--out", out.to_str().unwrap()]);
+        args.extend(["--out", out.to_str().unwrap()]);
+        if mesh == &frames {
+            args.extend(["--frames", "0..0"]);
         }
         assert_fails_with(
             &meshstyle(&args),
