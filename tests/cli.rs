@@ -679,8 +679,9 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
         (
             vec!["--subdivide", "6"],
-            "subdivide: 6 times would make about 12M vertices of the mesh's 2930, more than the \
-             8M that fit in memory; at most 5 times for this mesh",
+            // The limit is 8M vertices, or fewer where the machine's memory holds fewer.
+            "subdivide: 6 times would make about 12.0M vertices of the mesh's 2930, more than \
+             the ",
         ),
         (
             vec!["--style", tiny_style.to_str().unwrap()],

@@ -24,6 +24,39 @@ pub const MAX_TIMES: u32 = 10;
 /// subdivision and the factorisation of I + λL outgrow a workstation's memory.
 pub const MAX_REFINED_VERTICES: usize = 4 * AUTO_VERTEX_LIMIT;
 
+/// The memory a run takes per vertex of its refined mesh (the mesh, L, the factor of
+/// I + λL, the optimiser's state): bob refined 6 times, 1.02M vertices, peaked at 3.2 GB
+/// (`/usr/bin/time -f %M meshstyle stylize --mesh bob.obj --subdivide 6`).
+pub const BYTES_PER_REFINED_VERTEX: u64 = 3_100;
+
+/// The most vertices a refinement may make: `limit`, or fewer where the `available` memory
+/// holds fewer ([`BYTES_PER_REFINED_VERTEX`]); and whether the memory set it.
+fn vertex_budget(limit: usize, available: Option<u64>) -> (usize, bool) {
+    let fitting = available.map(|bytes| (bytes / BYTES_PER_REFINED_VERTEX) as usize);
+    match fitting {
+        Some(fitting) if fitting < limit => (fitting, true),
+        _ => (limit, false),
+    }
+}
+
+/// The memory limit on the vertices in words, where the `available` memory sets it.
+fn memory_limit(available: Option<u64>) -> String {
+    let bytes = available.unwrap_or(0);
+    format!(
+        "the {} that the {:.1} GB of memory available hold",
+        vertex_count((bytes / BYTES_PER_REFINED_VERTEX) as u128),
+        bytes as f64 / 1e9
+    )
+}
+
+/// `count` vertices in words: whole below 100,000, else in millions ("2.8M").
+fn vertex_count(count: u128) -> String {
+    match count < 100_000 {
+        true => count.to_string(),
+        false => format!("{:.1}M", count as f64 / 1e6),
+    }
+}
+
 /// Under `auto`, the longest edge the refinement leaves, as a multiple of the mean edge it
 /// aims at: Loop subdivision halves every edge, so on an evenly tessellated mesh hardly any
 /// edge is over twice the mean, while the long triangles of an uneven one are bisected to it.
@@ -36,6 +69,8 @@ pub struct Refinement {
     pub times: u32,
     /// After them, the edges longer than this are bisected (`auto` only).
     pub longest_edge: Option<f32>,
+    /// Where `auto` stops short of the mean edge it aims at.
+    pub short_of_target: Option<ShortOfTarget>,
 }
 
 /// Refuses more Loop steps than [`MAX_TIMES`].
@@ -49,19 +84,27 @@ pub fn check_times(n: u32) -> Result<()> {
 }
 
 /// Refuses `times` Loop steps of a mesh of `vertices` vertices where they would make more than
-/// [`MAX_REFINED_VERTICES`] (each step multiplies the vertices by about four).
-fn check_refined_size(vertices: usize, times: u32) -> Result<()> {
+/// [`MAX_REFINED_VERTICES`], or than the `available` memory holds (each step multiplies the
+/// vertices by about four).
+fn check_refined_size(vertices: usize, times: u32, available: Option<u64>) -> Result<()> {
+    let (budget, by_memory) = vertex_budget(MAX_REFINED_VERTICES, available);
     let refined = (vertices as u128) << (2 * times);
-    if refined > MAX_REFINED_VERTICES as u128 {
+    if refined > budget as u128 {
         let fitting = (0..times)
             .rev()
-            .find(|&t| ((vertices as u128) << (2 * t)) <= MAX_REFINED_VERTICES as u128)
+            .find(|&t| ((vertices as u128) << (2 * t)) <= budget as u128)
             .unwrap_or(0);
+        let limit = match by_memory {
+            true => memory_limit(available),
+            false => format!(
+                "the {}M that fit in memory",
+                MAX_REFINED_VERTICES / 1_000_000
+            ),
+        };
         bail!(
-            "subdivide: {times} times would make about {:.0}M vertices of the mesh's {vertices}, \
-             more than the {}M that fit in memory; at most {fitting} times for this mesh",
-            refined as f64 / 1e6,
-            MAX_REFINED_VERTICES / 1_000_000
+            "subdivide: {times} times would make about {} vertices of the mesh's {vertices}, \
+             more than {limit}; at most {fitting} times for this mesh",
+            vertex_count(refined),
         );
     }
     Ok(())
@@ -69,35 +112,78 @@ fn check_refined_size(vertices: usize, times: u32) -> Result<()> {
 
 /// How to refine `mesh` by `rule`: N Loop steps, or (auto) the fewest steps that bring the mean
 /// edge to at most `edge_pixels` times `pixel` (halving it each time) within
-/// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that.
-pub fn refinement(mesh: &Mesh, rule: Subdivide, pixel: f32) -> Result<Refinement> {
+/// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that. Neither
+/// makes more vertices than the `available` memory holds ([`BYTES_PER_REFINED_VERTEX`]).
+pub fn refinement(
+    mesh: &Mesh,
+    rule: Subdivide,
+    pixel: f32,
+    available: Option<u64>,
+) -> Result<Refinement> {
     match rule {
         Subdivide::Times(n) => {
             check_times(n)?;
-            check_refined_size(mesh.positions.len(), n)?;
+            check_refined_size(mesh.positions.len(), n, available)?;
             Ok(Refinement {
                 times: n,
                 longest_edge: None,
+                short_of_target: None,
             })
         }
         Subdivide::AutoForStyle => {
             bail!("subdivide: auto:style is settled for the style image before refining")
         }
         Subdivide::Auto { edge_pixels } => {
+            let (budget, by_memory) = vertex_budget(AUTO_VERTEX_LIMIT, available);
             let target = edge_pixels * pixel;
             let mut edge = mean_edge_length(mesh);
             let mut vertices = mesh.positions.len();
             let mut times = 0;
-            while edge > target && vertices * 4 <= AUTO_VERTEX_LIMIT {
+            while edge > target && vertices * 4 <= budget {
                 edge *= 0.5;
                 vertices *= 4;
                 times += 1;
             }
+            let short_of_target = (edge > target).then_some(ShortOfTarget {
+                edge_pixels: edge / pixel,
+                target_pixels: edge_pixels,
+                vertices,
+                memory: available.filter(|_| by_memory),
+            });
             Ok(Refinement {
                 times,
                 longest_edge: Some(LONGEST_EDGE_SHARE * target),
+                short_of_target,
             })
         }
+    }
+}
+
+/// Where `auto` stops before its mean edge reaches the target: the mean edge it leaves and the
+/// one it aims at (in pixels), and the vertices it makes, as the next step would pass auto's
+/// limit, or what the `memory` available holds where that is less.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShortOfTarget {
+    pub edge_pixels: f32,
+    pub target_pixels: f32,
+    pub vertices: usize,
+    pub memory: Option<u64>,
+}
+
+impl ShortOfTarget {
+    /// The warning, in words.
+    pub fn warning(&self) -> String {
+        let limit = match self.memory {
+            Some(_) => memory_limit(self.memory),
+            None => format!("auto's {}M", AUTO_VERTEX_LIMIT / 1_000_000),
+        };
+        format!(
+            "--subdivide auto aims at a mean edge of {} px, but stops at about {} vertices and \
+             a mean edge of {:.2} px, as one more step would pass {limit} vertices",
+            self.target_pixels,
+            vertex_count(self.vertices as u128),
+            self.edge_pixels,
+        )
     }
 }
 
@@ -239,4 +325,5 @@ fn bisected(smooth: Mesh, bisection: Option<&Bisection>, times: u32) -> (Mesh, V
 pub const UNREFINED: Refinement = Refinement {
     times: 0,
     longest_edge: None,
+    short_of_target: None,
 };

@@ -2,7 +2,8 @@
 
 use glam::Vec3;
 use meshstyle_app::refine::{
-    LONGEST_EDGE_SHARE, MAX_TIMES, Refinement, refined_with_mask, refinement,
+    AUTO_VERTEX_LIMIT, BYTES_PER_REFINED_VERTEX, LONGEST_EDGE_SHARE, MAX_TIMES, Refinement,
+    UNREFINED, refined_with_mask, refinement,
 };
 use meshstyle_app::stylize::config::{Subdivide, apply_toml, preset};
 use meshstyle_app::stylize::constraints::{ShapeBound, ShapeConstraints, VolumeConstraint};
@@ -16,7 +17,55 @@ use meshstyle_geom::winding::Winding;
 
 /// The Loop steps `rule` asks of `mesh` at this pixel size.
 fn subdivisions(mesh: &meshstyle_geom::Mesh, rule: Subdivide, pixel: f32) -> anyhow::Result<u32> {
-    refinement(mesh, rule, pixel).map(|r| r.times)
+    refinement(mesh, rule, pixel, None).map(|r| r.times)
+}
+
+/// The refinement makes no more vertices than the memory available holds: `--subdivide N`
+/// is refused with the memory named (a fixed cap of 8M accepted 21 GB of work on a 23 GB
+/// machine), `auto` stops short of its target and says so, as it does at its own limit.
+#[test]
+fn refinement_fits_the_memory_available() {
+    let mesh = shapes::icosphere(1);
+    let edge = mean_edge_length(&mesh);
+    // 42 vertices × 4⁴ ≈ 10.8K; memory for 3,000 vertices holds 3 steps (2,688).
+    let memory = Some(3_000 * BYTES_PER_REFINED_VERTEX);
+    let error = refinement(&mesh, Subdivide::Times(4), 1.0, memory).unwrap_err();
+    let said = error.to_string();
+    assert!(
+        said.contains("about 10752 vertices of the mesh's 42, more than the 3000 that the 0.0 GB of memory available hold")
+            && said.contains("at most 3 times for this mesh"),
+        "{said}"
+    );
+    assert_eq!(
+        refinement(&mesh, Subdivide::Times(2), 1.0, memory)
+            .unwrap()
+            .times,
+        2
+    );
+    let auto = refinement(&mesh, Subdivide::TO_PIXELS, edge / 64.0, memory).unwrap();
+    assert_eq!(auto.times, 3);
+    let short = auto.short_of_target.expect("short of a 1/64 edge");
+    assert_eq!(short.vertices, 42 * 64);
+    assert!((short.edge_pixels - 8.0).abs() < 1e-3, "{short:?}");
+    assert!(
+        short.warning().contains("of memory available hold"),
+        "{}",
+        short.warning()
+    );
+    // Without the memory's limit, auto's own stops it: 42 × 4⁸ ≈ 2.75M is over 2M.
+    let auto = refinement(&mesh, Subdivide::TO_PIXELS, edge / 1e4, None).unwrap();
+    assert_eq!(auto.times, 7);
+    let said = auto
+        .short_of_target
+        .expect("short of a 1e-4 edge")
+        .warning();
+    assert!(
+        said.contains(&format!("auto's {}M", AUTO_VERTEX_LIMIT / 1_000_000)),
+        "{said}"
+    );
+    // A target it reaches leaves no warning.
+    let reached = refinement(&mesh, Subdivide::TO_PIXELS, edge * 0.6, memory).unwrap();
+    assert_eq!((reached.times, reached.short_of_target), (1, None));
 }
 
 #[test]
@@ -79,7 +128,7 @@ fn the_user_mask_follows_the_subdivision() {
         .collect();
     let twice = Refinement {
         times: 2,
-        longest_edge: None,
+        ..UNREFINED
     };
     let refinement = refined_with_mask(&mesh, twice, None, &Winding::of(&mesh), Some(mask.clone()));
     assert_eq!(refinement.record.subdivisions, 2);
@@ -110,11 +159,11 @@ fn auto_bisects_the_edges_loop_leaves_long() {
     let cube = shapes::uneven_cube(16);
     let pixel = 1.0 / 32.0;
     let rule = Subdivide::Auto { edge_pixels: 2.0 };
-    let plan = refinement(&cube, rule, pixel).unwrap();
+    let plan = refinement(&cube, rule, pixel, None).unwrap();
     let target = 2.0 * pixel;
     assert_eq!(plan.longest_edge, Some(LONGEST_EDGE_SHARE * target));
     assert_eq!(
-        refinement(&cube, Subdivide::Times(1), pixel)
+        refinement(&cube, Subdivide::Times(1), pixel, None)
             .unwrap()
             .longest_edge,
         None
@@ -153,7 +202,13 @@ fn bisected_triangles_are_wound_back_as_their_input_triangles() {
         .for_each(|tri| tri.swap(1, 2));
     let winding = Winding::of(&cube);
     let wound = winding.applied(&cube);
-    let plan = refinement(&wound, Subdivide::Auto { edge_pixels: 2.0 }, 1.0 / 16.0).unwrap();
+    let plan = refinement(
+        &wound,
+        Subdivide::Auto { edge_pixels: 2.0 },
+        1.0 / 16.0,
+        None,
+    )
+    .unwrap();
     let refined = refined_with_mask(&wound, plan, None, &winding, None);
     assert!(refined.record.vertices_bisected > 0);
     let back = Mesh {

@@ -53,7 +53,7 @@ use serde::Serialize;
 use crate::precision::{
     COORDINATE_SPACING_REFUSAL, check_has_area, coarse_coordinate_grid, coarse_grid_said,
 };
-use crate::refine::{self, Refined, Refinement, RefinementRecord};
+use crate::refine::{self, Refined, Refinement, RefinementRecord, ShortOfTarget};
 use crate::render::{Backend, Chosen, choose_backend, grid, write_png};
 use crate::style_image::{
     MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style,
@@ -558,6 +558,8 @@ struct Prepared {
     /// The input welded and wound (the volume's reference).
     wound: Mesh,
     refined: Refined,
+    /// Where `--subdivide auto` stopped short of its target.
+    short_of_target: Option<ShortOfTarget>,
     welding: Welding,
     winding: Winding,
 }
@@ -592,6 +594,7 @@ fn prepare_input(
     crate::interrupt::check_before_work()?;
     Ok(Prepared {
         refined,
+        short_of_target: refinement.short_of_target,
         wound,
         welding,
         winding,
@@ -684,7 +687,7 @@ fn small_in_frame(mesh: &Mesh, size: u32) -> Option<String> {
 /// over all its frames).
 fn refinement_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<Refinement> {
     let pixel = framing.pixel(config.finest_render_size().max(1));
-    refine::refinement(input, config.subdivide, pixel)
+    refine::refinement(input, config.subdivide, pixel, available_memory())
 }
 
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were
@@ -1003,6 +1006,7 @@ fn input_warnings(
         .chain(far_from_origin(input))
         .chain(small)
         .chain(dropped)
+        .chain(prepared.short_of_target.map(|short| short.warning()))
         .chain(unwritten_warning(input, format))
         .map(|warning| format!("{mesh_name}: {warning}"))
         .chain(style_size_warning(config, style))

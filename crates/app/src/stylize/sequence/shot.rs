@@ -321,6 +321,8 @@ impl Loaded {
                 self.missing_numbers.listed()
             ));
         }
+        let short = self.refinements.iter().find_map(|r| r.short_of_target);
+        warnings.extend(short.map(|short| short.warning()));
         warnings.extend(self.welding_warnings());
         warnings.extend(self.velocity_scale_warning());
         warnings.extend(
@@ -672,7 +674,7 @@ mod tests {
         ];
         let refinements = [1, 1, 0].map(|times| Refinement {
             times,
-            longest_edge: None,
+            ..crate::refine::UNREFINED
         });
         let most = most_triangles(&frames, &refinements, 0..=1);
         assert_eq!(most, frames[1].mesh.triangles.len() * 4);
@@ -821,6 +823,7 @@ mod tests {
         let once = Refinement {
             times: 1,
             longest_edge: Some(0.1),
+            short_of_target: None,
         };
         let winding = Winding::of(&rest);
         assert_eq!(
