@@ -15,10 +15,12 @@
 //!   (Eq. 6), orientation fields ([`orientation`], Sec. 3.3) and the local [`thickness`] that
 //!   bounds the relief of thin parts;
 //! - the [`weld`]ing of coincident vertices, for files that store a vertex per face corner,
-//!   and a consistent, outward winding ([`winding`]) for files wound some one way, some the other.
+//!   and a consistent, outward winding ([`winding`]) for files wound some one way, some the other;
+//! - the sRGB transfer function between display and linear [`colour`] values.
 
 pub mod bisection;
 pub mod camera;
+pub mod colour;
 pub mod corner_sum;
 pub mod error;
 pub mod flips;

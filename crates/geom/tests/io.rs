@@ -337,6 +337,40 @@ fn stl_garbage_attribute_words_are_not_colours() {
     );
 }
 
+/// glTF's COLOR_0 is linear: a mesh's display colours are written through the sRGB transfer
+/// function and read back through its inverse (they were written as they were, so that other
+/// viewers showed mid grey as 0.73).
+#[test]
+fn gltf_colours_are_written_linear() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = shapes::icosphere(1);
+    mesh.colors = Some(vec![Vec3::new(0.5, 1.0, 0.0); mesh.vertex_count()]);
+    let path = dir.path().join("grey.glb");
+    write_mesh(&path, &mesh, Format::Glb).unwrap();
+    let (document, buffers, _) = gltf::import(&path).unwrap();
+    let primitive = document
+        .meshes()
+        .next()
+        .unwrap()
+        .primitives()
+        .next()
+        .unwrap();
+    let reader = primitive.reader(|b| Some(&buffers[b.index()]));
+    let written: Vec<[f32; 3]> = reader.read_colors(0).unwrap().into_rgb_f32().collect();
+    let [r, g, b] = written[0];
+    assert!(
+        (r - 0.2140).abs() < 1e-4 && g == 1.0 && b == 0.0,
+        "{:?}",
+        written[0]
+    );
+    let back = read_mesh(&path).unwrap().colors.unwrap();
+    assert!(
+        (back[0] - Vec3::new(0.5, 1.0, 0.0)).abs().max_element() < 1e-6,
+        "{:?}",
+        back[0]
+    );
+}
+
 /// glTF keeps positions, triangles, colours and every attribute (as custom `_NAME` ones: a
 /// scalar, a triple `dir_x dir_y dir_z` as one vector, and a triple beside a scalar of its
 /// stem's name as three scalars); only the velocities are left out,
@@ -362,7 +396,10 @@ fn gltf_and_glb_round_trip() {
         let back = read_mesh(&path).unwrap();
         assert_eq!(back.positions, mesh.positions, "{format:?}");
         assert_eq!(back.triangles, mesh.triangles, "{format:?}");
-        assert_eq!(back.colors, mesh.colors, "{format:?}");
+        // Written linear, as COLOR_0 is, and read back as display values (to f32 rounding).
+        let (back_colors, colors) = (back.colors.unwrap(), mesh.colors.as_ref().unwrap());
+        let apart = (back_colors.iter().zip(colors)).map(|(a, b)| (*a - *b).abs().max_element());
+        assert!(apart.fold(0.0, f32::max) < 1e-6, "{format:?}");
         assert_eq!(back.attributes, mesh.attributes, "{format:?}");
         assert_eq!(back.velocities, None, "{format:?}");
     }

@@ -4,22 +4,7 @@
 //! gives the colours the style's mean and covariance, x' = μ_s + C_s^{1/2} C_c^{-1/2} (x − μ_c).
 
 use glam::{Mat3, Vec3};
-
-fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-fn linear_to_srgb(c: f32) -> f32 {
-    if c <= 0.0031308 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
+use meshstyle_geom::colour::{linear_to_srgb, srgb_to_linear};
 
 /// Column-major matrices of Ottosson's Oklab transform, with his published digits.
 #[allow(clippy::excessive_precision)]

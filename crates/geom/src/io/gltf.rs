@@ -16,6 +16,7 @@ use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
 use super::Input;
+use crate::colour::linear_to_srgb;
 use crate::error::{GeomError, Result, ordinal};
 use crate::mesh::{Mesh, Sequence};
 use crate::weld::Welding;
@@ -481,9 +482,12 @@ where
             None => vec![Vec3::ZERO; positions.len()],
         })
         .collect::<Vec<Vec<Vec3>>>();
-    let colors = reader
-        .read_colors(0)
-        .map(|c| c.into_rgb_f32().map(Vec3::from).collect::<Vec<_>>());
+    // COLOR_0 is linear; a mesh's colours are display values.
+    let colors = reader.read_colors(0).map(|c| {
+        c.into_rgb_f32()
+            .map(|rgb| Vec3::from(rgb.map(linear_to_srgb)))
+            .collect::<Vec<_>>()
+    });
     let skin: Option<SkinWeights> = match (reader.read_joints(0), reader.read_weights(0)) {
         (Some(j), Some(w)) if node.skin().is_some() => {
             Some((j.into_u16().collect(), w.into_f32().collect()))

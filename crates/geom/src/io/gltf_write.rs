@@ -12,6 +12,7 @@ use base64::Engine as _;
 use glam::Vec3;
 use serde_json::{Value, json};
 
+use crate::colour::srgb_to_linear;
 use crate::error::{GeomError, Result};
 use crate::mesh::Mesh;
 use crate::normals::vertex_normals;
@@ -97,7 +98,9 @@ impl Buffers {
             "NORMAL": self.vec3s(&normals, false),
         });
         if let Some(colors) = &mesh.colors {
-            attributes["COLOR_0"] = self.vec3s(colors, false).into();
+            // COLOR_0 is linear; a mesh's colours are display values.
+            let linear: Vec<Vec3> = colors.iter().map(|c| c.map(srgb_to_linear)).collect();
+            attributes["COLOR_0"] = self.vec3s(&linear, false).into();
         }
         for (name, accessor) in self.custom_attributes(mesh) {
             attributes[format!("_{name}")] = accessor.into();
