@@ -199,6 +199,24 @@ fn fully_masked_vertices_do_not_move() {
     );
 }
 
+/// A mask of weight 1 everywhere changes nothing, and says so (it ran without a word).
+#[test]
+fn a_mask_that_keeps_every_vertex_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let mask = dir.path().join("ones.txt");
+    std::fs::write(&mask, "1\n".repeat(embedded_spot().positions.len())).unwrap();
+    let mut options = options(&dir.path().join("out"));
+    options.mask = Some(MaskSource::File(mask));
+    let summary = run(&options).unwrap();
+    let report = report(&options.out);
+    let warned = report["warnings"].as_array().unwrap().iter();
+    let warned = warned
+        .filter_map(|w| w.as_str())
+        .any(|w| w.contains("weight 1 at every vertex"));
+    assert!(warned, "{report}");
+    assert_eq!(output_mesh(&summary).positions, embedded_spot().positions);
+}
+
 /// A partial weight keeps a share of the change: a uniform 0.5 used to leave 0.6% of it, as
 /// the parameters were pulled halfway back at every step.
 #[test]

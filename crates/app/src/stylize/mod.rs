@@ -945,6 +945,16 @@ pub(crate) fn agreeing<const N: usize>(
     if count == 1 { one } else { many }
 }
 
+/// The warning for a user `mask` of weight 1 at every vertex: it keeps every position and
+/// colour as they are.
+fn protected_everywhere(mask: Option<&[f32]>) -> Option<String> {
+    mask.is_some_and(|m| m.iter().all(|&w| w >= 1.0)).then(|| {
+        "the user mask has weight 1 at every vertex, so the run changes none of them (a \
+         refinement still smooths them as it subdivides)"
+            .to_string()
+    })
+}
+
 /// The warning for what of `mesh` the output `format` cannot hold ([`Format::unwritten`]).
 fn unwritten_warning(mesh: &Mesh, format: Format) -> Option<String> {
     let unwritten = format.unwritten(mesh);
@@ -1007,6 +1017,7 @@ fn input_warnings(
         .chain(small)
         .chain(dropped)
         .chain(prepared.short_of_target.map(|short| short.warning()))
+        .chain(protected_everywhere(prepared.refined.mask.as_deref()))
         .chain(unwritten_warning(input, format))
         .map(|warning| format!("{mesh_name}: {warning}"))
         .chain(style_size_warning(config, style))

@@ -93,6 +93,11 @@ fn stylize_sequence(
         progress.warning(warning);
     }
     let first = loaded.refine(options, *loaded.range.start())?;
+    if let Some(warning) = super::protected_everywhere(first.mask.as_deref()) {
+        let warning = format!("{}: {warning}", loaded.frames[*loaded.range.start()].file);
+        progress.warning(&warning);
+        warnings.push(warning);
+    }
     let session = Session::open(options, config, style)?;
     session.check_fits(loaded.most_triangles_refined())?;
     warnings.extend(session.adapter_warning(progress));
