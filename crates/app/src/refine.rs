@@ -9,9 +9,12 @@
 use anyhow::{Result, bail};
 use meshstyle_geom::Mesh;
 use meshstyle_geom::bisection::Bisection;
-use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_times, mean_edge_length};
+use meshstyle_geom::subdivision::{
+    SharpFeatures, loop_subdivide_times, loop_subdivide_times_while, mean_edge_length,
+};
 use meshstyle_geom::winding::Winding;
 
+use crate::interrupt::NothingDone;
 use crate::stylize::config::Subdivide;
 
 /// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
@@ -249,21 +252,22 @@ fn bisection_of(smooth: &Mesh, longest: f32, times: u32, winding: &Winding) -> B
 /// `mesh` refined by `refinement` — Loop steps keeping the sharp features, then the bisection
 /// of the long edges — with `shared`'s features and bisection where given (frames of one
 /// topology), else its own under the input's `winding` ([`bisection_of`]); and the per-vertex
-/// `mask` interpolated onto the new vertices as the mesh's own attributes are.
+/// `mask` interpolated onto the new vertices as the mesh's own attributes are; [`NothingDone`]
+/// where a stop is asked for between two Loop steps.
 pub fn refined_with_mask(
     mesh: &Mesh,
     refinement: Refinement,
     shared: Option<&SharedRefinement>,
     winding: &Winding,
     mask: Option<Vec<f32>>,
-) -> Refined {
+) -> Result<Refined, NothingDone> {
     if refinement == UNREFINED {
-        return Refined {
+        return Ok(Refined {
             origins: (0..mesh.triangles.len() as u32).collect(),
             mesh: mesh.clone(),
             mask,
             record: RefinementRecord::default(),
-        };
+        });
     }
     let mut carrying = mesh.clone();
     if let Some(mask) = mask {
@@ -277,7 +281,9 @@ pub fn refined_with_mask(
             &own_features
         }
     };
-    let smooth = loop_subdivide_times(&carrying, refinement.times, features);
+    let go_on = || !crate::interrupt::stop_here();
+    let smooth = loop_subdivide_times_while(&carrying, refinement.times, features, go_on)
+        .ok_or(NothingDone)?;
     let own_bisection;
     let bisection = match shared {
         Some(shared) => shared.bisection.as_ref(),
@@ -289,7 +295,7 @@ pub fn refined_with_mask(
         }
     };
     let (mut refined, origins) = bisected(smooth, bisection, refinement.times);
-    Refined {
+    Ok(Refined {
         mask: refined.attributes.remove(MASK_ATTRIBUTE),
         record: RefinementRecord {
             subdivisions: refinement.times,
@@ -302,7 +308,7 @@ pub fn refined_with_mask(
         },
         origins,
         mesh: refined,
-    }
+    })
 }
 
 /// `smooth` (the input Loop-subdivided `times` times, four children per triangle each time)

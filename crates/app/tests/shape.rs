@@ -130,7 +130,8 @@ fn the_user_mask_follows_the_subdivision() {
         times: 2,
         ..UNREFINED
     };
-    let refinement = refined_with_mask(&mesh, twice, None, &Winding::of(&mesh), Some(mask.clone()));
+    let refinement =
+        refined_with_mask(&mesh, twice, None, &Winding::of(&mesh), Some(mask.clone())).unwrap();
     assert_eq!(refinement.record.subdivisions, 2);
     assert_eq!(refinement.record.sharp_edges, 0, "a sphere has no creases");
     let (refined, carried) = (refinement.mesh, refinement.mask);
@@ -168,7 +169,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
             .longest_edge,
         None
     );
-    let refined = refined_with_mask(&cube, plan, None, &Winding::of(&cube), None);
+    let refined = refined_with_mask(&cube, plan, None, &Winding::of(&cube), None).unwrap();
     assert!(mean_edge_length(&refined.mesh) <= target);
     let longest = longest_edge_length(&refined.mesh);
     assert!(longest <= LONGEST_EDGE_SHARE * target, "{longest}");
@@ -177,7 +178,7 @@ fn auto_bisects_the_edges_loop_leaves_long() {
         longest_edge: None,
         ..plan
     };
-    let unbisected = refined_with_mask(&cube, loop_only, None, &Winding::of(&cube), None);
+    let unbisected = refined_with_mask(&cube, loop_only, None, &Winding::of(&cube), None).unwrap();
     assert_eq!(
         refined.mesh.positions.len(),
         unbisected.mesh.positions.len() + refined.record.vertices_bisected
@@ -209,7 +210,7 @@ fn bisected_triangles_are_wound_back_as_their_input_triangles() {
         None,
     )
     .unwrap();
-    let refined = refined_with_mask(&wound, plan, None, &winding, None);
+    let refined = refined_with_mask(&wound, plan, None, &winding, None).unwrap();
     assert!(refined.record.vertices_bisected > 0);
     let back = Mesh {
         triangles: winding.rewound(&refined.mesh.triangles, &refined.origins),

@@ -92,11 +92,25 @@ pub fn loop_subdivide(mesh: &Mesh) -> Mesh {
 /// `mesh` Loop-subdivided `times` times, keeping `features` (tagged on `mesh` or on another
 /// mesh of its topology, such as a sequence's first frame) and carrying them to each level.
 pub fn loop_subdivide_times(mesh: &Mesh, times: u32, features: &SharpFeatures) -> Mesh {
+    loop_subdivide_times_while(mesh, times, features, || true).expect("never stopped")
+}
+
+/// [`loop_subdivide_times`], asking `go_on` before each step; `None` where it says no (a
+/// request to stop the run: a step of a large mesh takes seconds).
+pub fn loop_subdivide_times_while(
+    mesh: &Mesh,
+    times: u32,
+    features: &SharpFeatures,
+    go_on: impl Fn() -> bool,
+) -> Option<Mesh> {
     let mut level = (mesh.clone(), features.clone());
     for _ in 0..times {
+        if !go_on() {
+            return None;
+        }
         level = loop_subdivide_with(&level.0, &level.1);
     }
-    level.0
+    Some(level.0)
 }
 
 /// One Loop step with the sharp features given, and the features of the refined mesh. A new

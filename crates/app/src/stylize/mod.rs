@@ -568,9 +568,9 @@ struct Prepared {
 /// when a stop was asked for meanwhile.
 fn prepare_input(
     options: &Options,
-    input: &Mesh,
-    mesh_name: &str,
+    (input, mesh_name): (&Mesh, &str),
     config: &Config,
+    progress: &dyn Progress,
 ) -> Result<Prepared> {
     let user_mask = options
         .mask
@@ -590,7 +590,15 @@ fn prepare_input(
     let wound = winding.applied(&welded);
     let user_mask = user_mask.map(|m| welding.largest(&m));
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
-    let refined = refine::refined_with_mask(&wound, refinement, None, &winding, user_mask);
+    if refinement.times > 0 {
+        let steps = agreeing(refinement.times as usize, ["step"], ["steps"])[0];
+        let vertices = (wound.positions.len() as u64) << (2 * refinement.times);
+        progress.note(&format!(
+            "refining {mesh_name}: {} Loop {steps}, to about {vertices} vertices",
+            refinement.times
+        ));
+    }
+    let refined = refine::refined_with_mask(&wound, refinement, None, &winding, user_mask)?;
     crate::interrupt::check_before_work()?;
     Ok(Prepared {
         refined,
@@ -1045,7 +1053,7 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     output_dir::check_not_folders(&options.out, [mesh_output(options, format)])?;
     let (style, style_name) = load_style_for_run(options, &mut config)?;
     let config = settle_subdivision(config, &style);
-    let prepared = prepare_input(options, &input, &mesh_name, &config)?;
+    let prepared = prepare_input(options, (&input, &mesh_name), &config, progress)?;
     let named = (mesh_name.as_str(), format);
     let source = (&input, options.mesh.as_deref());
     let mut warnings = input_warnings(source, &prepared, named, (&config, &style), progress);

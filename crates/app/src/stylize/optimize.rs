@@ -229,6 +229,9 @@ pub struct Optimised {
     pub stopped: bool,
 }
 
+/// From this many vertices the preparation of a run takes seconds, and says what it is doing.
+const LARGE_MESH: usize = 100_000;
+
 /// What a run holds fixed: the backends, the job, the loss settings, the framing and the
 /// mesh's topology.
 struct Plan<'a, R, S> {
@@ -279,13 +282,23 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         };
         let subsample = config.subsample(job.seed);
         let mesh = job.mesh;
+        if mesh.positions.len() >= LARGE_MESH {
+            progress.note(&format!(
+                "preparing {} vertices: the Laplacian, its factorisation and the local thickness",
+                mesh.positions.len()
+            ));
+        }
+        // A stop is looked for between the steps, each seconds long on a large mesh.
         let laplacian = laplacian::build(config.laplacian, &mesh.positions, &mesh.triangles)?;
+        crate::interrupt::check_before_work()?;
         let framing = job.framing.unwrap_or_else(|| Framing::of(&mesh.positions));
         let edge = mean_edge_length(mesh);
         let shape_smoothing = shape_smoothing(config, &laplacian, edge, &framing)?;
         crate::interrupt::check_before_work()?;
+        let thickness = thickness(config, mesh, &framing)?;
+        crate::interrupt::check_before_work()?;
         Ok(Self {
-            thickness: thickness(config, mesh, &framing)?,
+            thickness,
             renderer,
             style,
             job,
@@ -391,6 +404,14 @@ impl<T> LevelCache<T> {
         let config = plan.job.config;
         if self.operators[l].is_none() {
             let lambda = plan.lambda(l);
+            let vertices = plan.job.mesh.positions.len();
+            if vertices >= LARGE_MESH {
+                let note = format!(
+                    "level {}: factorising I + λL for {vertices} vertices",
+                    l + 1
+                );
+                plan.progress.note(&note);
+            }
             // Every operator here and the shape bound's share L, so one symbolic analysis.
             let factored =
                 (self.operators.iter().flatten().next()).or(plan.shape_smoothing.as_ref());

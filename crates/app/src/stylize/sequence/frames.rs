@@ -50,9 +50,13 @@ impl FrameRun<'_> {
         let (mut records, mut backend) = (Vec::new(), String::new());
         for t in range {
             self.progress.frame(t, t - start, count);
-            let current = match next.take() {
-                Some(refined) => refined,
-                None => loaded.refine(options, t)?,
+            // A stop asked for while this frame is refined leaves it to --resume.
+            let refined = match next.take() {
+                Some(refined) => Ok(refined),
+                None => loaded.refine(options, t),
+            };
+            let Some(current) = crate::interrupt::none_if_nothing_done(refined)? else {
+                return Ok((records, backend, Some(t)));
             };
             let Some((record, stylized, made_on)) = self.frame(t, &current, previous.as_ref())?
             else {

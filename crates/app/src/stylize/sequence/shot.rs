@@ -150,7 +150,7 @@ impl Loaded {
             self.shared_refinement.as_ref(),
             self.winding.of_frame(t),
             mask,
-        ))
+        )?)
     }
 
     /// What frame t's cameras frame.
