@@ -515,9 +515,13 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     );
     match &args.script {
         Some(path) => {
+            let replaced = match path.exists() {
+                true => " (replacing the file there)",
+                false => "",
+            };
             meshstyle_geom::io::write_atomically(path, script.as_bytes())?;
             errln!(
-                "wrote {}: submit it with `sbatch {}`",
+                "wrote {}{replaced}: submit it with `sbatch {}`",
                 path.display(),
                 path.display()
             );

@@ -660,6 +660,11 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
             vec!["--style-scale", "-1"],
             "style_scale must be > 0 and at most 16, got -1",
         ),
+        // A huge number is shown as one (it was 31 digits).
+        (
+            vec!["--style-scale", "1e30"],
+            "style_scale must be > 0 and at most 16, got 1e30",
+        ),
         (
             vec!["--mesh", point_mesh.to_str().unwrap()],
             "s_0001.obj: the surface has no area",

@@ -22,6 +22,8 @@ pub fn slurm_script(
     let chunk = chunk.max(1);
     let (first, last) = (*frames.start(), *frames.end());
     let tasks = (last - first) / chunk + 1;
+    let chunks = crate::stylize::agreeing(tasks, ["chunk"], ["chunks"])[0];
+    let frames_each = crate::stylize::agreeing(chunk, ["frame"], ["frames"])[0];
     let command: Vec<String> = std::iter::once(binary.display().to_string())
         .chain(std::iter::once("stylize".to_string()))
         .chain(stylize_args.iter().cloned())
@@ -29,7 +31,7 @@ pub fn slurm_script(
         .collect();
     format!(
         "#!/usr/bin/env bash\n\
-         # meshstyle: frames {first}..{last} in {tasks} chunks of {chunk}, one at a time.\n\
+         # meshstyle: frames {first}..{last} in {tasks} {chunks} of {chunk} {frames_each}, one at a time.\n\
          #SBATCH --job-name={name}\n\
          #SBATCH --array=0-{max}%1\n\
          #SBATCH --output={logs}/{pattern_name}-%A_%a.log\n\
@@ -60,4 +62,22 @@ fn shell_quote(text: &str) -> String {
         return text.to_string();
     }
     format!("'{}'", text.replace('\'', r"'\''"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slurm_script;
+    use std::path::Path;
+
+    /// The script's first comment counts its chunks in words that agree ("1 chunks" was said).
+    #[test]
+    fn the_script_counts_its_chunks() {
+        let script = |frames, chunk| {
+            let (binary, dir) = (Path::new("/bin/meshstyle"), Path::new("/work"));
+            slurm_script(binary, &[], frames, chunk, "shot", dir, dir)
+        };
+        assert!(script(0..=39, 1000).contains("frames 0..39 in 1 chunk of 1000 frames,"));
+        assert!(script(0..=5, 2).contains("frames 0..5 in 3 chunks of 2 frames,"));
+        assert!(script(0..=5, 1).contains("in 6 chunks of 1 frame,"));
+    }
 }

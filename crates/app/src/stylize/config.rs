@@ -310,6 +310,19 @@ const MAX_ITERATIONS: usize = 1_000_000;
 /// before it starts: 64 views × a million iterations would be 64M directions.
 const MAX_SCHEDULED_VIEWS: usize = 2_000_000;
 
+/// A setting's value as an error shows it: as written for everyday numbers, in scientific
+/// notation for huge and tiny ones (`1e30` was shown as 31 digits).
+fn shown<T>(x: T) -> String
+where
+    T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp,
+{
+    let magnitude = x.into().abs();
+    match magnitude >= 1e6 || (magnitude < 1e-4 && magnitude > 0.0) {
+        true => format!("{x:e}"),
+        false => format!("{x}"),
+    }
+}
+
 /// The largest style scale: the style's features 16 times as large as at 1, at about 256
 /// times the cost of the style side.
 const MAX_STYLE_SCALE: f32 = 16.0;
@@ -662,7 +675,7 @@ impl Config {
                 bail!(
                     "level {}: scale must be a finite number > 0, got {}",
                     l + 1,
-                    level.scale
+                    shown(level.scale)
                 );
             }
             let size = self.exact_render_size(l);
@@ -681,7 +694,7 @@ impl Config {
                 bail!(
                     "level {}: lambda must be between 0 and {MAX_LAMBDA}, got {}",
                     l + 1,
-                    level.lambda
+                    shown(level.lambda)
                 );
             }
             if !(level.learning_rate > 0.0 && level.learning_rate <= 1.0) {
@@ -689,7 +702,7 @@ impl Config {
                     "level {}: learning_rate must be > 0 and at most 1 (bounding-sphere radii \
                      per step), got {}",
                     l + 1,
-                    level.learning_rate
+                    shown(level.learning_rate)
                 );
             }
             for (key, count) in [
@@ -708,7 +721,7 @@ impl Config {
                     "level {}: mask_ratio must be in [0, 1) (at 1 every vertex is pinned and the \
                      level moves nothing), got {}",
                     l + 1,
-                    level.mask_ratio
+                    shown(level.mask_ratio)
                 );
             }
         }
@@ -718,34 +731,40 @@ impl Config {
     /// The shape constraints and the step size's decay.
     fn validate_constraints(&self) -> Result<()> {
         if !(self.relief_depth >= 0.0 && self.relief_depth.is_finite()) {
-            bail!("relief_depth must be ≥ 0 pixels, got {}", self.relief_depth);
+            bail!(
+                "relief_depth must be ≥ 0 pixels, got {}",
+                shown(self.relief_depth)
+            );
         }
         if !(0.0..=1.0).contains(&self.relief_thickness_share) {
             bail!(
                 "relief_thickness_share must be in [0, 1], got {}",
-                self.relief_thickness_share
+                shown(self.relief_thickness_share)
             );
         }
         if !(self.style_scale > 0.0 && self.style_scale <= MAX_STYLE_SCALE) {
             bail!(
                 "style_scale must be > 0 and at most {MAX_STYLE_SCALE}, got {}",
-                self.style_scale
+                shown(self.style_scale)
             );
         }
         if !(self.color_learning_rate > 0.0 && self.color_learning_rate <= 1.0) {
             bail!(
                 "color_learning_rate must be > 0 and at most 1 (colours lie in [0, 1]), got {}",
-                self.color_learning_rate
+                shown(self.color_learning_rate)
             );
         }
         if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
             bail!(
                 "weight_decay must be a finite number ≥ 0, got {}",
-                self.weight_decay
+                shown(self.weight_decay)
             );
         }
         if !(self.final_rate > 0.0 && self.final_rate <= 1.0) {
-            bail!("final_rate must be in (0, 1], got {}", self.final_rate);
+            bail!(
+                "final_rate must be in (0, 1], got {}",
+                shown(self.final_rate)
+            );
         }
         for (name, value) in [
             ("lambda_edge_pixels", self.lambda_edge_pixels),
@@ -753,7 +772,10 @@ impl Config {
             ("shape_bound", self.shape_bound),
         ] {
             if !(0.0..=MAX_PIXEL_LENGTH).contains(&value) {
-                bail!("{name} must be between 0 and {MAX_PIXEL_LENGTH} pixels, got {value}");
+                bail!(
+                    "{name} must be between 0 and {MAX_PIXEL_LENGTH} pixels, got {}",
+                    shown(value)
+                );
             }
         }
         Ok(())
