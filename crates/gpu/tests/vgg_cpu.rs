@@ -163,3 +163,56 @@ fn untrained_or_cut_weights_are_refused_naming_the_problem() {
         message(cut)
     );
 }
+
+/// The embedded weights with their header's JSON changed by `edit`, the data left as it is.
+fn with_header(edit: impl Fn(&mut serde_json::Map<String, serde_json::Value>)) -> Vec<u8> {
+    use meshstyle_gpu::vgg::DEFAULT_WEIGHTS;
+    let length = u64::from_le_bytes(DEFAULT_WEIGHTS[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(&DEFAULT_WEIGHTS[8..8 + length]).unwrap();
+    edit(&mut header);
+    let json = serde_json::to_vec(&header).unwrap();
+    let mut bytes = (json.len() as u64).to_le_bytes().to_vec();
+    bytes.extend(json);
+    bytes.extend(&DEFAULT_WEIGHTS[8 + length..]);
+    bytes
+}
+
+/// A header that the safetensors crate refuses as a whole names the tensor at fault and how:
+/// a shape that disagrees with its offsets, a tensor overlapping another, and one left out of
+/// the header with its bytes still there (they said "invalid shape, data type, or offset for
+/// tensor" with none named, named the wrong one, and said the file was cut short).
+#[test]
+fn a_broken_weights_header_names_the_tensor_at_fault() {
+    let message = |bytes: &[u8]| {
+        VggWeights::from_safetensors(bytes, "w.safetensors")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let reshaped = with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([64]));
+    let said = message(&reshaped);
+    assert!(
+        said.contains(
+            "tensor conv2_1.bias: its shape [64] of F32 takes 256 bytes, and its data_offsets"
+        ),
+        "{said}"
+    );
+    let overlapping = with_header(|h| {
+        let mut extra = h["conv1_1.bias"].clone();
+        extra["shape"] = serde_json::json!([64]);
+        h.insert("extra".into(), extra);
+    });
+    let said = message(&overlapping);
+    assert!(
+        said.contains("starts at byte")
+            && said.contains("without gaps or overlaps")
+            && said.contains("extra"),
+        "{said}"
+    );
+    let left_out = with_header(|h| {
+        h.remove("conv4_3.weight");
+    });
+    let said = message(&left_out);
+    assert!(said.contains("missing tensor conv4_3.weight"), "{said}");
+}

@@ -4,6 +4,8 @@
 //!
 //! This module holds the architecture and the weights; the operations are in [`crate::cpu::vgg`].
 
+mod header;
+
 use std::mem::MaybeUninit;
 use std::path::Path;
 
@@ -95,16 +97,17 @@ impl VggWeights {
             source_name: source_name.to_string(),
             message,
         };
-        let tensors = safetensors::SafeTensors::deserialize(bytes).map_err(|e| {
-            invalid(match e {
+        let tensors =
+            safetensors::SafeTensors::deserialize(bytes).map_err(|e| {
+                invalid(header::diagnose(bytes, &tensor_names()).unwrap_or_else(|| match e {
                 safetensors::SafeTensorError::MetadataIncompleteBuffer => format!(
                     "its tensors do not end where the file ends ({} bytes): the file is cut \
                      short, or has bytes after its last tensor",
                     bytes.len()
                 ),
                 other => format!("not a safetensors file: {other}"),
-            })
-        })?;
+            }))
+            })?;
         let read = |name: &str, shape: &[usize]| -> Result<Vec<f32>, WeightsError> {
             let view = tensors
                 .tensor(name)
@@ -148,6 +151,13 @@ impl VggWeights {
             .collect::<Result<Vec<_>, WeightsError>>()?;
         Ok(Self { convolutions })
     }
+}
+
+/// The tensors a weights file must hold: each convolution's weight and bias.
+fn tensor_names() -> Vec<String> {
+    (CONVOLUTIONS.iter())
+        .flat_map(|(name, _, _)| [format!("{name}.weight"), format!("{name}.bias")])
+        .collect()
 }
 
 /// The largest |value| a weight or bias may have: VGG16's largest is 2.06 (conv1_1's bias),
