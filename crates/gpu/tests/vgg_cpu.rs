@@ -123,17 +123,19 @@ fn rewritten_weights(change: impl Fn(&str, &mut [f32])) -> Vec<u8> {
     safetensors::serialize(views, None).unwrap()
 }
 
+/// Why `bytes` are refused as weights (empty where they are not).
+fn message(bytes: &[u8]) -> String {
+    VggWeights::from_safetensors(bytes, "w.safetensors")
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default()
+}
+
 /// Weights no trained VGG16 has, and a file cut short, are refused naming the problem (a
 /// kernel of zeros or one scaled by 1e30 ran with a loss no render changed; a cut file was
 /// "incomplete metadata, file not fully covered").
 #[test]
 fn untrained_or_cut_weights_are_refused_naming_the_problem() {
-    let message = |bytes: &[u8]| {
-        VggWeights::from_safetensors(bytes, "w.safetensors")
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default()
-    };
     let unchanged = rewritten_weights(|_, _| {});
     assert!(VggWeights::from_safetensors(&unchanged, "w").is_ok());
     let zeros = rewritten_weights(|name, v| {
@@ -184,12 +186,6 @@ fn with_header(edit: impl Fn(&mut serde_json::Map<String, serde_json::Value>)) -
 /// tensor" with none named, named the wrong one, and said the file was cut short).
 #[test]
 fn a_broken_weights_header_names_the_tensor_at_fault() {
-    let message = |bytes: &[u8]| {
-        VggWeights::from_safetensors(bytes, "w.safetensors")
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default()
-    };
     let reshaped = with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([64]));
     let said = message(&reshaped);
     assert!(
