@@ -452,6 +452,13 @@ where
     Ok(Some((joints, inverse_bind)))
 }
 
+/// A primitive's `COLOR_0` as display values: glTF's colours are linear.
+fn display_colours(colours: gltf::mesh::util::ReadColors) -> Vec<Vec3> {
+    (colours.into_rgb_f32())
+        .map(|rgb| Vec3::from(rgb.map(linear_to_srgb)))
+        .collect()
+}
+
 /// One primitive of `node`'s mesh with all its attributes, checked; `None` for points and
 /// lines.
 fn read_primitive<'s, F>(
@@ -482,12 +489,7 @@ where
             None => vec![Vec3::ZERO; positions.len()],
         })
         .collect::<Vec<Vec<Vec3>>>();
-    // COLOR_0 is linear; a mesh's colours are display values.
-    let colors = reader.read_colors(0).map(|c| {
-        c.into_rgb_f32()
-            .map(|rgb| Vec3::from(rgb.map(linear_to_srgb)))
-            .collect::<Vec<_>>()
-    });
+    let colors = reader.read_colors(0).map(display_colours);
     let skin: Option<SkinWeights> = match (reader.read_joints(0), reader.read_weights(0)) {
         (Some(j), Some(w)) if node.skin().is_some() => {
             Some((j.into_u16().collect(), w.into_f32().collect()))

@@ -81,12 +81,7 @@ fn stylize_sequence(
     let loaded = Loaded::open(options, &config, range)?;
     let outputs = (loaded.range.clone()).map(|t| loaded.output(&options.out, t));
     super::output_dir::check_not_folders(&options.out, outputs)?;
-    let mut settings = serde_json::to_vec(&resume_settings(options, &config, &style_name)?)?;
-    settings.extend(loaded.shot_digest().as_bytes());
-    // The weights by their bytes too: a file replaced at the same path is other weights.
-    if let Some(weights) = &options.weights {
-        settings.extend(file_digest(weights).unwrap_or_default().as_bytes());
-    }
+    let settings = frame_settings(options, &config, &style_name, &loaded)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);
     for warning in &warnings {
@@ -126,6 +121,23 @@ fn stylize_sequence(
     let summary = run.summary(records, backend, interrupted, animation);
     write_report(options, &session, &style_name, &summary)?;
     Ok(summary)
+}
+
+/// What every frame's stamp records the run's settings by: those `--resume` compares, the
+/// shot's digest, and the weights file's bytes (a file replaced at the same path is other
+/// weights).
+fn frame_settings(
+    options: &Options,
+    config: &Config,
+    style_name: &StyleName,
+    loaded: &Loaded,
+) -> Result<Vec<u8>> {
+    let mut settings = serde_json::to_vec(&resume_settings(options, config, style_name)?)?;
+    settings.extend(loaded.shot_digest().as_bytes());
+    if let Some(weights) = &options.weights {
+        settings.extend(file_digest(weights).unwrap_or_default().as_bytes());
+    }
+    Ok(settings)
 }
 
 /// What the run warns about before its first frame: the frames' welding and sizes, the style's
