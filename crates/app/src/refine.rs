@@ -32,24 +32,27 @@ pub const MAX_REFINED_VERTICES: usize = 4 * AUTO_VERTEX_LIMIT;
 /// (`/usr/bin/time -f %M meshstyle stylize --mesh bob.obj --subdivide 6`).
 pub const BYTES_PER_REFINED_VERTEX: u64 = 3_100;
 
-/// The most vertices a refinement may make: `limit`, or fewer where the `available` memory
-/// holds fewer ([`BYTES_PER_REFINED_VERTEX`]); and whether the memory set it.
-fn vertex_budget(limit: usize, available: Option<u64>) -> (usize, bool) {
+/// The most vertices a refinement may make, [`MAX_REFINED_VERTICES`] or fewer where the
+/// `available` memory holds fewer ([`BYTES_PER_REFINED_VERTEX`]), and that limit in words.
+fn vertex_budget(available: Option<u64>) -> (usize, String) {
     let fitting = available.map(|bytes| (bytes / BYTES_PER_REFINED_VERTEX) as usize);
     match fitting {
-        Some(fitting) if fitting < limit => (fitting, true),
-        _ => (limit, false),
+        Some(fitting) if fitting < MAX_REFINED_VERTICES => (
+            fitting,
+            format!(
+                "the {} vertices that the {:.1} GB of memory available hold",
+                vertex_count(fitting as u128),
+                available.unwrap_or(0) as f64 / 1e9
+            ),
+        ),
+        _ => (
+            MAX_REFINED_VERTICES,
+            format!(
+                "the {}M vertices that fit in a workstation's memory",
+                MAX_REFINED_VERTICES / 1_000_000
+            ),
+        ),
     }
-}
-
-/// The memory limit on the vertices in words, where the `available` memory sets it.
-fn memory_limit(available: Option<u64>) -> String {
-    let bytes = available.unwrap_or(0);
-    format!(
-        "the {} that the {:.1} GB of memory available hold",
-        vertex_count((bytes / BYTES_PER_REFINED_VERTEX) as u128),
-        bytes as f64 / 1e9
-    )
 }
 
 /// `count` vertices in words: whole below 100,000, else in millions ("2.8M").
@@ -86,106 +89,114 @@ pub fn check_times(n: u32) -> Result<()> {
     Ok(())
 }
 
-/// Refuses `times` Loop steps of a mesh of `vertices` vertices where they would make more than
-/// [`MAX_REFINED_VERTICES`], or than the `available` memory holds (each step multiplies the
-/// vertices by about four).
-fn check_refined_size(vertices: usize, times: u32, available: Option<u64>) -> Result<()> {
-    let (budget, by_memory) = vertex_budget(MAX_REFINED_VERTICES, available);
+/// Refuses `times` Loop steps of a mesh of `vertices` vertices, asked for by `rule`, where
+/// they would make more than [`vertex_budget`] allows (each step multiplies the vertices by
+/// about four); none is always allowed.
+fn check_refined_size(
+    vertices: usize,
+    times: u32,
+    rule: Subdivide,
+    available: Option<u64>,
+) -> Result<()> {
+    let (budget, limit) = vertex_budget(available);
     let refined = (vertices as u128) << (2 * times);
-    if refined > budget as u128 {
-        let fitting = (0..times)
-            .rev()
-            .find(|&t| ((vertices as u128) << (2 * t)) <= budget as u128)
-            .unwrap_or(0);
-        let limit = match by_memory {
-            true => memory_limit(available),
-            false => format!(
-                "the {}M that fit in memory",
-                MAX_REFINED_VERTICES / 1_000_000
-            ),
-        };
-        bail!(
-            "subdivide: {times} times would make about {} vertices of the mesh's {vertices}, \
-             more than {limit}; at most {fitting} times for this mesh",
-            vertex_count(refined),
-        );
+    if times == 0 || refined <= budget as u128 {
+        return Ok(());
     }
-    Ok(())
+    let fitting = (0..times)
+        .rev()
+        .find(|&t| ((vertices as u128) << (2 * t)) <= budget as u128)
+        .unwrap_or(0);
+    let (asked, fits) = match rule {
+        Subdivide::Times(_) => (
+            format!("{times} times"),
+            format!("at most {fitting} times for this mesh"),
+        ),
+        _ => (
+            format!("auto's {times} Loop steps"),
+            format!(
+                "at most {fitting} fit this mesh: give auto a coarser edge (auto:PIXELS) or --subdivide {fitting}"
+            ),
+        ),
+    };
+    bail!(
+        "subdivide: {asked} would make about {} vertices of the mesh's {vertices}, more than \
+         {limit}; {fits}",
+        vertex_count(refined),
+    );
 }
 
 /// How to refine `mesh` by `rule`: N Loop steps, or (auto) the fewest steps that bring the mean
 /// edge to at most `edge_pixels` times `pixel` (halving it each time) within
-/// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that. Neither
-/// makes more vertices than the `available` memory holds ([`BYTES_PER_REFINED_VERTEX`]).
+/// [`AUTO_VERTEX_LIMIT`] vertices, then no edge over [`LONGEST_EDGE_SHARE`] times that. The
+/// plan does not depend on the machine (frames and farm chunks refine alike); Loop steps
+/// that the `available` memory cannot hold are refused ([`check_refined_size`]).
 pub fn refinement(
     mesh: &Mesh,
     rule: Subdivide,
     pixel: f32,
     available: Option<u64>,
 ) -> Result<Refinement> {
-    match rule {
+    let planned = match rule {
         Subdivide::Times(n) => {
             check_times(n)?;
-            check_refined_size(mesh.positions.len(), n, available)?;
-            Ok(Refinement {
+            Refinement {
                 times: n,
-                longest_edge: None,
-                short_of_target: None,
-            })
+                ..UNREFINED
+            }
         }
         Subdivide::AutoForStyle => {
             bail!("subdivide: auto:style is settled for the style image before refining")
         }
-        Subdivide::Auto { edge_pixels } => {
-            let (budget, by_memory) = vertex_budget(AUTO_VERTEX_LIMIT, available);
-            let target = edge_pixels * pixel;
-            let mut edge = mean_edge_length(mesh);
-            let mut vertices = mesh.positions.len();
-            let mut times = 0;
-            while edge > target && vertices * 4 <= budget {
-                edge *= 0.5;
-                vertices *= 4;
-                times += 1;
-            }
-            let short_of_target = (edge > target).then_some(ShortOfTarget {
-                edge_pixels: edge / pixel,
-                target_pixels: edge_pixels,
-                vertices,
-                memory: available.filter(|_| by_memory),
-            });
-            Ok(Refinement {
-                times,
-                longest_edge: Some(LONGEST_EDGE_SHARE * target),
-                short_of_target,
-            })
-        }
+        Subdivide::Auto { edge_pixels } => auto_refinement(mesh, edge_pixels, pixel),
+    };
+    check_refined_size(mesh.positions.len(), planned.times, rule, available)?;
+    Ok(planned)
+}
+
+/// `auto:edge_pixels`'s plan for `mesh` at this `pixel` size ([`refinement`]).
+fn auto_refinement(mesh: &Mesh, edge_pixels: f32, pixel: f32) -> Refinement {
+    let target = edge_pixels * pixel;
+    let mut edge = mean_edge_length(mesh);
+    let mut vertices = mesh.positions.len();
+    let mut times = 0;
+    while edge > target && vertices * 4 <= AUTO_VERTEX_LIMIT {
+        edge *= 0.5;
+        vertices *= 4;
+        times += 1;
+    }
+    let short_of_target = (edge > target).then_some(ShortOfTarget {
+        edge_pixels: edge / pixel,
+        target_pixels: edge_pixels,
+        vertices,
+    });
+    Refinement {
+        times,
+        longest_edge: Some(LONGEST_EDGE_SHARE * target),
+        short_of_target,
     }
 }
 
 /// Where `auto` stops before its mean edge reaches the target: the mean edge it leaves and the
-/// one it aims at (in pixels), and the vertices it makes, as the next step would pass auto's
-/// limit, or what the `memory` available holds where that is less.
+/// one it aims at (in pixels), and the vertices it makes, as the next step would pass
+/// [`AUTO_VERTEX_LIMIT`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShortOfTarget {
     pub edge_pixels: f32,
     pub target_pixels: f32,
     pub vertices: usize,
-    pub memory: Option<u64>,
 }
 
 impl ShortOfTarget {
     /// The warning, in words.
     pub fn warning(&self) -> String {
-        let limit = match self.memory {
-            Some(_) => memory_limit(self.memory),
-            None => format!("auto's {}M", AUTO_VERTEX_LIMIT / 1_000_000),
-        };
         format!(
             "--subdivide auto aims at a mean edge of {} px, but stops at about {} vertices and \
-             a mean edge of {:.2} px, as one more step would pass {limit} vertices",
+             a mean edge of {:.2} px, as one more step would pass auto's {}M vertices",
             self.target_pixels,
             vertex_count(self.vertices as u128),
             self.edge_pixels,
+            AUTO_VERTEX_LIMIT / 1_000_000
         )
     }
 }

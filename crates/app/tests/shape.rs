@@ -21,47 +21,56 @@ fn subdivisions(mesh: &meshstyle_geom::Mesh, rule: Subdivide, pixel: f32) -> any
 }
 
 /// The refinement makes no more vertices than the memory available holds: `--subdivide N`
-/// is refused with the memory named (a fixed cap of 8M accepted 21 GB of work on a 23 GB
-/// machine), `auto` stops short of its target and says so, as it does at its own limit.
+/// and `auto` alike are refused with the memory named (a fixed cap of 8M accepted 21 GB of
+/// work on a 23 GB machine); none is always allowed; `auto` stopped by its own limit says so.
+/// The plan itself does not depend on the memory.
 #[test]
 fn refinement_fits_the_memory_available() {
     let mesh = shapes::icosphere(1);
     let edge = mean_edge_length(&mesh);
     // 42 vertices × 4⁴ ≈ 10.8K; memory for 3,000 vertices holds 3 steps (2,688).
     let memory = Some(3_000 * BYTES_PER_REFINED_VERTEX);
-    let error = refinement(&mesh, Subdivide::Times(4), 1.0, memory).unwrap_err();
-    let said = error.to_string();
-    assert!(
-        said.contains("about 10752 vertices of the mesh's 42, more than the 3000 that the 0.0 GB of memory available hold")
-            && said.contains("at most 3 times for this mesh"),
-        "{said}"
+    let said = refinement(&mesh, Subdivide::Times(4), 1.0, memory)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        said,
+        "subdivide: 4 times would make about 10752 vertices of the mesh's 42, more than the \
+         3000 vertices that the 0.0 GB of memory available hold; at most 3 times for this mesh"
     );
     assert_eq!(
-        refinement(&mesh, Subdivide::Times(2), 1.0, memory)
+        refinement(&mesh, Subdivide::Times(3), 1.0, memory)
             .unwrap()
             .times,
-        2
+        3
     );
-    let auto = refinement(&mesh, Subdivide::TO_PIXELS, edge / 64.0, memory).unwrap();
-    assert_eq!(auto.times, 3);
-    let short = auto.short_of_target.expect("short of a 1/64 edge");
-    assert_eq!(short.vertices, 42 * 64);
-    assert!((short.edge_pixels - 8.0).abs() < 1e-3, "{short:?}");
+    let said = refinement(&mesh, Subdivide::TO_PIXELS, edge / 64.0, memory).unwrap_err();
     assert!(
-        short.warning().contains("of memory available hold"),
-        "{}",
-        short.warning()
+        said.to_string()
+            .contains("auto's 6 Loop steps would make about 0.2M vertices")
+            && said.to_string().contains("at most 3 fit this mesh"),
+        "{said}"
     );
-    // Without the memory's limit, auto's own stops it: 42 × 4⁸ ≈ 2.75M is over 2M.
+    // A mesh larger than the memory holds, unrefined, is not refused here.
+    let tiny = Some(10 * BYTES_PER_REFINED_VERTEX);
+    assert_eq!(
+        refinement(&mesh, Subdivide::Times(0), 1.0, tiny)
+            .unwrap()
+            .times,
+        0
+    );
+    // auto's own limit: 42 × 4⁸ ≈ 2.75M is over 2M, so it stops at 7 steps and says so.
     let auto = refinement(&mesh, Subdivide::TO_PIXELS, edge / 1e4, None).unwrap();
     assert_eq!(auto.times, 7);
-    let said = auto
-        .short_of_target
-        .expect("short of a 1e-4 edge")
-        .warning();
-    assert!(
-        said.contains(&format!("auto's {}M", AUTO_VERTEX_LIMIT / 1_000_000)),
-        "{said}"
+    assert_eq!(
+        auto.short_of_target
+            .expect("short of a 1e-4 edge")
+            .warning(),
+        format!(
+            "--subdivide auto aims at a mean edge of 1 px, but stops at about 0.7M vertices and \
+             a mean edge of 78.12 px, as one more step would pass auto's {}M vertices",
+            AUTO_VERTEX_LIMIT / 1_000_000
+        )
     );
     // A target it reaches leaves no warning.
     let reached = refinement(&mesh, Subdivide::TO_PIXELS, edge * 0.6, memory).unwrap();

@@ -194,6 +194,14 @@ fn a_broken_weights_header_names_the_tensor_at_fault() {
         ),
         "{said}"
     );
+    // A shape whose size overflows 64 bits is named too (it overflowed the reckoning).
+    let huge =
+        with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([1u64 << 40, 1u64 << 40]));
+    assert!(
+        message(&huge).contains("tensor conv2_1.bias: its shape"),
+        "{}",
+        message(&huge)
+    );
     let overlapping = with_header(|h| {
         let mut extra = h["conv1_1.bias"].clone();
         extra["shape"] = serde_json::json!([64]);

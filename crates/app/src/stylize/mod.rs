@@ -359,6 +359,13 @@ fn check_cpu_memory(config: &Config, style: &RgbImage, available: Option<u64>) -
     }
 }
 
+/// [`available_memory`] as it was when first asked for: every frame of a run is refused or
+/// refined against one figure, whatever the frames loaded meanwhile took.
+fn memory_at_start() -> Option<u64> {
+    static AT_START: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
+    *AT_START.get_or_init(available_memory)
+}
+
 /// The memory available to a new process (MemAvailable in /proc/meminfo), where known.
 fn available_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -695,7 +702,7 @@ fn small_in_frame(mesh: &Mesh, size: u32) -> Option<String> {
 /// over all its frames).
 fn refinement_for(input: &Mesh, framing: &Framing, config: &Config) -> Result<Refinement> {
     let pixel = framing.pixel(config.finest_render_size().max(1));
-    refine::refinement(input, config.subdivide, pixel, available_memory())
+    refine::refinement(input, config.subdivide, pixel, memory_at_start())
 }
 
 /// The orientation field `options.orientation` asks for on `mesh` (refined: attributes were

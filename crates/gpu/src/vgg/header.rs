@@ -17,8 +17,10 @@ pub fn diagnose(bytes: &[u8], required: &[String]) -> Option<String> {
     }
     for (name, info) in &tensors {
         let (start, end) = info.data_offsets;
-        let taken = info.shape.iter().product::<usize>() * info.dtype.bitsize() / 8;
-        if end < start || end - start != taken {
+        // In 128 bits: a header's shape may multiply past any file's size.
+        let elements = (info.shape.iter()).fold(1u128, |n, &d| n.saturating_mul(d as u128));
+        let taken = elements.saturating_mul(info.dtype.bitsize() as u128) / 8;
+        if end < start || (end - start) as u128 != taken {
             return Some(format!(
                 "tensor {name}: its shape {:?} of {:?} takes {taken} bytes, and its data_offsets \
                  [{start}, {end}] give it {}",
