@@ -812,8 +812,9 @@ fn stylize_refuses_a_file_as_the_output_directory() {
     assert_fails_before_work(&file, &[], "a_file is a file, not a directory");
 }
 
-/// A folder with the name of an output (report.json, the stylized mesh, a sequence's frame) is
-/// refused before any work: it was found when the file was written, after the whole run.
+/// A folder with the name of an output (report.json, the stylized mesh, a sequence's frame or
+/// preview.gif) is refused before any work: it was found when the file was written, after the
+/// whole run. One named as what the run does not write is no obstacle.
 #[test]
 fn stylize_refuses_a_folder_in_the_place_of_an_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -823,6 +824,7 @@ fn stylize_refuses_a_folder_in_the_place_of_an_output() {
         (&spot, "report.json"),
         (&spot, "spot_stylized.obj"),
         (&frames, "cloth_0001.obj"),
+        (&frames, "preview.gif"),
     ] {
         let out = dir.path().join(name.replace('.', "_"));
         std::fs::create_dir_all(out.join(name)).unwrap();
@@ -845,6 +847,24 @@ fn stylize_refuses_a_folder_in_the_place_of_an_output() {
         );
         assert!(!out.join("preview.png").exists(), "{name}: work was done");
     }
+    // A folder named as what only the other kind of run writes is left alone.
+    let out = dir.path().join("mesh_run");
+    std::fs::create_dir_all(out.join("preview.gif")).unwrap();
+    let args = [
+        "stylize",
+        "--backend",
+        "cpu",
+        "--preset",
+        "tiny",
+        "--quiet",
+        "--out",
+    ];
+    let run = meshstyle(&[&args[..], &[out.to_str().unwrap()]].concat());
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
 }
 
 /// A sequence stylized as frames 0..9 in one go equals the same run as 0..4 followed by 5..9

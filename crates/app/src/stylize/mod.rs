@@ -1057,7 +1057,8 @@ fn stylize_mesh(options: &Options, progress: &dyn Progress) -> Result<Summary> {
     let mut config = resolve_config(options)?;
     let (input, mesh_name, input_format) = load_mesh(options.mesh.as_deref())?;
     let format = options.format.unwrap_or(input_format);
-    output_dir::check_not_folders(&options.out, [mesh_output(options, format)])?;
+    let mesh_path = mesh_output(options, format);
+    output_dir::check_not_folders(&options.out, &output_dir::MESH_RUN_OUTPUTS, [mesh_path])?;
     let (style, style_name) = load_style_for_run(options, &mut config)?;
     let config = settle_subdivision(config, &style);
     let prepared = prepare_input(options, (&input, &mesh_name), &config, progress)?;

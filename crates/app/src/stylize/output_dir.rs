@@ -25,16 +25,24 @@ pub(super) fn create(out: &Path) -> Result<()> {
         .with_context(|| format!("cannot write in the output directory {}", out.display()))
 }
 
-/// The files a run writes into the output directory whatever its mesh.
+/// The report and pictures a one-mesh run writes beside its mesh.
+pub(super) const MESH_RUN_OUTPUTS: [&str; 3] = ["report.json", "preview.png", "loss.png"];
+
+/// The report and pictures a sequence run writes beside its frames.
+pub(super) const SEQUENCE_RUN_OUTPUTS: [&str; 3] = ["report.json", "preview.png", "preview.gif"];
+
+/// The files a run writes into the output directory whatever its mesh, of either kind.
 const FIXED_OUTPUTS: [&str; 4] = ["report.json", "preview.png", "loss.png", "preview.gif"];
 
-/// Refuses, before any work, an output whose place a folder takes: the run's fixed outputs in
-/// `out` and its mesh `outputs` (found when the file was written, it cost the whole run).
+/// Refuses, before any work, an output whose place a folder takes: the run's `fixed` outputs
+/// in `out` ([`MESH_RUN_OUTPUTS`] or [`SEQUENCE_RUN_OUTPUTS`]) and its mesh `outputs` (found
+/// when the file was written, it cost the whole run).
 pub(super) fn check_not_folders(
     out: &Path,
+    fixed: &[&str],
     outputs: impl IntoIterator<Item = PathBuf>,
 ) -> Result<()> {
-    let fixed = FIXED_OUTPUTS.iter().map(|name| out.join(name));
+    let fixed = fixed.iter().map(|name| out.join(name));
     match fixed.chain(outputs).find(|path| path.is_dir()) {
         Some(path) => bail!(
             "{}: a folder has the name of a file the run writes; move it or choose another --out",

@@ -80,7 +80,9 @@ fn stylize_sequence(
     }
     let loaded = Loaded::open(options, &config, range)?;
     let outputs = (loaded.range.clone()).map(|t| loaded.output(&options.out, t));
-    super::output_dir::check_not_folders(&options.out, outputs)?;
+    let outputs = outputs.chain(loaded.animation_output(&options.out));
+    let pictures = &super::output_dir::SEQUENCE_RUN_OUTPUTS;
+    super::output_dir::check_not_folders(&options.out, pictures, outputs)?;
     let settings = frame_settings(options, &config, &style_name, &loaded)?;
     loaded.check_not_specks(config.finest_render_size())?;
     let mut warnings = warnings_before_the_run(options, &loaded, (&config, &style), resume);

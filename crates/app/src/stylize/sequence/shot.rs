@@ -273,9 +273,14 @@ impl Loaded {
             .iter()
             .map(|p| read_mesh_as_written(p))
             .collect::<Result<Vec<_>, _>>()?;
-        let path = out.join(&timeline.name);
+        let path = self.animation_output(out).expect("a timeline");
         write_animation(&path, &frames, &timeline.times)?;
         Ok(Some(path))
+    }
+
+    /// Where the animated GLB of an animated glTF's frames goes in `out`; `None` for files.
+    pub(super) fn animation_output(&self, out: &Path) -> Option<PathBuf> {
+        (self.timeline.as_ref()).map(|timeline| out.join(&timeline.name))
     }
 
     /// The warning for velocity attributes that do not move the frames as far as they move
