@@ -738,6 +738,7 @@ fn handle_interrupts(stop_gracefully: bool) {
                      of the preparation) and writing what is done (interrupt again to quit at \
                      once)"
                 );
+                interrupt::first_request_handled();
                 return;
             }
             Some(StopRequest::Echo) => return,

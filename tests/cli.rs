@@ -2149,7 +2149,9 @@ fn ctrl_c_stops_the_run_and_writes_what_it_has() {
     assert!(!twice.exists(), "{stderr}");
 
     // One request delivered twice at once (as `timeout -s INT` does, to the command and its
-    // group) is one request: the outputs so far are written. It quit at once, writing nothing.
+    // group) is one request: the outputs so far are written (the second used to quit at once,
+    // writing nothing). The kernel may merge the two signals, so the echo rule itself is
+    // tested in `interrupt`'s unit test.
     let echoed = dir.path().join("echoed");
     let (code, stderr) = run(&spot, &echoed, (2, Duration::ZERO));
     assert_eq!(code, Some(130), "{stderr}");

@@ -9,12 +9,14 @@ use std::time::{Duration, Instant};
 
 static STOP_REQUESTED: AtomicBool = AtomicBool::new(false);
 
-/// When the first stop request came.
-static FIRST_REQUEST: OnceLock<Instant> = OnceLock::new();
+/// When the handling of the first stop request ended ([`first_request_handled`]).
+static FIRST_HANDLED: OnceLock<Instant> = OnceLock::new();
 
-/// A request within this time of the first is the same one delivered twice: `timeout -s INT`
-/// signals the command and then its process group, microseconds apart, where a person
-/// pressing Ctrl-C again takes a tenth of a second or more.
+/// A request within this time of the end of the first one's handling is the same one
+/// delivered twice: `timeout -s INT` signals the command and then its process group,
+/// microseconds apart, where a person pressing Ctrl-C again takes a tenth of a second or more.
+/// It is measured from the end, as the handler prints before it takes the next signal, and a
+/// print can block for a while (a full pipe, a log on a network disk).
 const ECHO_WINDOW: Duration = Duration::from_millis(20);
 
 /// A stop request beside the ones before it.
@@ -30,14 +32,25 @@ pub enum StopRequest {
 
 /// Asks the run to stop; says whether it had been asked already.
 pub fn request_stop() -> StopRequest {
-    let now = Instant::now();
-    let first = *FIRST_REQUEST.get_or_init(|| now);
-    if !STOP_REQUESTED.swap(true, Ordering::SeqCst) {
-        StopRequest::First
-    } else if now.duration_since(first) < ECHO_WINDOW {
-        StopRequest::Echo
-    } else {
-        StopRequest::Again
+    match STOP_REQUESTED.swap(true, Ordering::SeqCst) {
+        false => StopRequest::First,
+        true => repeated_request(FIRST_HANDLED.get().copied(), Instant::now()),
+    }
+}
+
+/// Marks the end of the first request's handling, which [`ECHO_WINDOW`] counts from.
+pub fn first_request_handled() {
+    let _ = FIRST_HANDLED.set(Instant::now());
+}
+
+/// A request after the first, at `now`, where the first's handling ended at `handled` (`None`:
+/// not yet, so this is the same request).
+fn repeated_request(handled: Option<Instant>, now: Instant) -> StopRequest {
+    match handled {
+        Some(handled) if now.saturating_duration_since(handled) >= ECHO_WINDOW => {
+            StopRequest::Again
+        }
+        _ => StopRequest::Echo,
     }
 }
 
@@ -93,4 +106,21 @@ pub fn none_if_nothing_done<T>(result: anyhow::Result<T>) -> anyhow::Result<Opti
 /// after it leaves the work whole).
 pub fn work_cut_short() -> bool {
     WORK_CUT_SHORT.load(Ordering::SeqCst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A request just after the first one was handled is its echo; one later is a second
+    /// request; one while the first is still being handled is the same request.
+    #[test]
+    fn a_request_soon_after_the_first_is_its_echo() {
+        let handled = Instant::now();
+        let soon = handled + ECHO_WINDOW / 4;
+        let later = handled + ECHO_WINDOW * 10;
+        assert_eq!(repeated_request(Some(handled), soon), StopRequest::Echo);
+        assert_eq!(repeated_request(Some(handled), later), StopRequest::Again);
+        assert_eq!(repeated_request(None, later), StopRequest::Echo);
+    }
 }
