@@ -7,7 +7,7 @@ use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
 use meshstyle_geom::stats::MeshStats;
 
 use crate::precision::{coarse_coordinate_grid, coarse_grid_said, collapsed_far_away};
-use crate::stylize::agreeing;
+use crate::words::agreeing;
 
 /// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
 /// frame count, whether topology is constant and a line per frame.

@@ -13,6 +13,7 @@ pub mod refine;
 pub mod render;
 pub mod style_image;
 pub mod stylize;
+mod words;
 
 /// `print!` to stdout, ignoring a write error: a reader that has gone (`meshstyle info … |
 /// head`) must not turn into a panic, nor stop a run whose files are still to be written.

@@ -16,6 +16,7 @@ use meshstyle_geom::winding::Winding;
 
 use crate::interrupt::NothingDone;
 use crate::stylize::config::Subdivide;
+use crate::words::rounded_count;
 
 /// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
 pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
@@ -41,7 +42,7 @@ fn vertex_budget(available: Option<u64>) -> (usize, String) {
             fitting,
             format!(
                 "the {} vertices that the {:.1} GB of memory available hold",
-                vertex_count(fitting as u128),
+                rounded_count(fitting as u128),
                 available.unwrap_or(0) as f64 / 1e9
             ),
         ),
@@ -52,14 +53,6 @@ fn vertex_budget(available: Option<u64>) -> (usize, String) {
                 MAX_REFINED_VERTICES / 1_000_000
             ),
         ),
-    }
-}
-
-/// `count` vertices in words: whole below 100,000, else in millions ("2.8M").
-fn vertex_count(count: u128) -> String {
-    match count < 100_000 {
-        true => count.to_string(),
-        false => format!("{:.1}M", count as f64 / 1e6),
     }
 }
 
@@ -122,7 +115,7 @@ fn check_refined_size(
     bail!(
         "subdivide: {asked} would make about {} vertices of the mesh's {vertices}, more than \
          {limit}; {fits}",
-        vertex_count(refined),
+        rounded_count(refined),
     );
 }
 
@@ -194,7 +187,7 @@ impl ShortOfTarget {
             "--subdivide auto aims at a mean edge of {} px, but stops at about {} vertices and \
              a mean edge of {:.2} px, as one more step would pass auto's {}M vertices",
             self.target_pixels,
-            vertex_count(self.vertices as u128),
+            rounded_count(self.vertices as u128),
             self.edge_pixels,
             AUTO_VERTEX_LIMIT / 1_000_000
         )

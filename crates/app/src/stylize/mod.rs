@@ -59,6 +59,7 @@ use crate::style_image::{
     MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style,
     reduced_for_levels, resized, style_long_side, style_set,
 };
+use crate::words::{agreeing, rounded_count};
 use config::{Config, LossChoice, Stage, Subdivide, apply_file, preset};
 use optimize::{Job, LevelRecord, Progress, optimise};
 use views::{Framing, fixed_directions};
@@ -544,8 +545,11 @@ fn run_with<R: DifferentiableRenderer, S: StyleBackend>(
     let held_out = match crate::interrupt::stop_requested() {
         true => None,
         false => {
-            let views = job.config.held_out_views;
-            progress.note(&format!("measuring the result from {views} held-out views"));
+            let count = job.config.held_out_views;
+            let views = agreeing(count, ["view"], ["views"])[0];
+            progress.note(&format!(
+                "measuring the result from {count} held-out {views}"
+            ));
             held_out(renderer, style_backend, job, input, &stylized)?
         }
     };
@@ -599,10 +603,11 @@ fn prepare_input(
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
     if refinement.times > 0 {
         let steps = agreeing(refinement.times as usize, ["step"], ["steps"])[0];
-        let vertices = (wound.positions.len() as u64) << (2 * refinement.times);
+        let vertices = (wound.positions.len() as u128) << (2 * refinement.times);
         progress.note(&format!(
-            "refining {mesh_name}: {} Loop {steps}, to about {vertices} vertices",
-            refinement.times
+            "refining {mesh_name}: {} Loop {steps}, to about {} vertices",
+            refinement.times,
+            rounded_count(vertices)
         ));
     }
     let refined = refine::refined_with_mask(&wound, refinement, None, &winding, user_mask)?;
@@ -949,15 +954,6 @@ fn dropped_triangles_warning(lost: usize) -> String {
          coincident vertices are welded): {they} {enclose} nothing and {are} dropped, and the \
          output does not have {them}"
     )
-}
-
-/// The words that agree with `count` of something: `one`'s for 1, `many`'s otherwise.
-pub(crate) fn agreeing<const N: usize>(
-    count: usize,
-    one: [&'static str; N],
-    many: [&'static str; N],
-) -> [&'static str; N] {
-    if count == 1 { one } else { many }
 }
 
 /// The warning for a user `mask` of weight 1 at every vertex: it keeps every position and

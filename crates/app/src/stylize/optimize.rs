@@ -283,10 +283,7 @@ impl<'a, R: DifferentiableRenderer, S: StyleBackend> Plan<'a, R, S> {
         let subsample = config.subsample(job.seed);
         let mesh = job.mesh;
         if mesh.positions.len() >= LARGE_MESH {
-            progress.note(&format!(
-                "preparing {} vertices: the Laplacian, its factorisation and the local thickness",
-                mesh.positions.len()
-            ));
+            progress.note(&preparation_said(config, mesh.positions.len()));
         }
         // A stop is looked for between the steps, each seconds long on a large mesh.
         let laplacian = laplacian::build(config.laplacian, &mesh.positions, &mesh.triangles)?;
@@ -435,13 +432,38 @@ impl<T> LevelCache<T> {
     }
 }
 
+/// What [`Plan::new`] prepares for a mesh of `vertices`, in words: the Laplacian, and the shape
+/// bound's factorisation and the local thickness where `config` uses them.
+fn preparation_said(config: &Config, vertices: usize) -> String {
+    let parts = [
+        (true, "the Laplacian"),
+        (config.shape_scale > 0.0, "the shape bound's factorisation"),
+        (uses_thickness(config), "the local thickness"),
+    ];
+    let said: Vec<&str> = parts
+        .iter()
+        .filter(|(used, _)| *used)
+        .map(|(_, p)| *p)
+        .collect();
+    let said = match said.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} and {last}", rest.join(", ")),
+        _ => said.join(""),
+    };
+    format!("preparing {vertices} vertices: {said}")
+}
+
+/// Whether the relief bound takes a share of the local thickness ([`thickness`]).
+fn uses_thickness(config: &Config) -> bool {
+    config.relief_depth > 0.0 && config.relief_thickness_share > 0.0
+}
+
 /// The input's local thickness, looked for as far as it can tighten the relief bound of the
 /// coarsest level (its pixels are the largest), where the bound uses it, and found to about a
 /// pixel of the finest level: the bound takes a share of it, so an error of a pixel moves the
 /// bound by that share of a pixel, while a dense mesh (600K vertices at 128 px) searched vertex
 /// by vertex took longer than its optimisation.
 fn thickness(config: &Config, mesh: &Mesh, framing: &Framing) -> Result<Option<Vec<f32>>> {
-    if config.relief_depth <= 0.0 || config.relief_thickness_share <= 0.0 {
+    if !uses_thickness(config) {
         return Ok(None);
     }
     let coarsest = (0..config.levels.len())
@@ -484,7 +506,6 @@ pub fn optimise<R: DifferentiableRenderer, S: StyleBackend>(
 ) -> Result<Optimised> {
     let config = job.config;
     let plan = Plan::new(renderer, style, job, progress)?;
-    crate::interrupt::check_before_work()?;
     let mut schedule = ViewSchedule::new(config.views_needed(), config.elevation, job.seed)?;
     let mut cache = LevelCache::new(config.levels.len());
     let mut state = MeshState {

@@ -294,7 +294,7 @@ impl GpuRenderer {
     ) -> Result<Vec<Vec2>, GpuError> {
         let geometry = Geometry::upload(context, scene.positions, scene.triangles)?;
         let raster = self.rasterizer.rasterize(context, &geometry, view)?;
-        self.vector_field_on(context, scene, field, view, &raster)
+        self.vector_field_with(context, &geometry, field, view, &raster)
     }
 
     /// [`Self::render_vector_field`] over an existing `raster` of the same scene and view (a
@@ -307,9 +307,21 @@ impl GpuRenderer {
         view: &View,
         raster: &Raster,
     ) -> Result<Vec<Vec2>, GpuError> {
-        let pixels = view.size as usize * view.size as usize;
         let geometry = Geometry::upload(context, scene.positions, scene.triangles)?;
-        let b = ViewBuffers::upload(context, &geometry, view, raster)?;
+        self.vector_field_with(context, &geometry, field, view, raster)
+    }
+
+    /// [`Self::vector_field_on`] of the uploaded `geometry`.
+    fn vector_field_with(
+        &self,
+        context: &GpuContext,
+        geometry: &Geometry,
+        field: &[Vec3],
+        view: &View,
+        raster: &Raster,
+    ) -> Result<Vec<Vec2>, GpuError> {
+        let pixels = view.size as usize * view.size as usize;
+        let b = ViewBuffers::upload(context, geometry, view, raster)?;
         let values = storage(context, "vector field", &vec3_words(field))?;
         let interpolated = output(context, "pixel vectors", 3 * pixels)?;
         let mut encoder = context.device.create_command_encoder(&Default::default());

@@ -18,9 +18,8 @@ use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::stylize::config::{Config, SequenceFraming};
 use crate::stylize::stamp::Digest;
 use crate::stylize::views::Framing;
-use crate::stylize::{
-    Options, agreeing, check_not_speck, far_from_origin, refinement_for, small_in_frame,
-};
+use crate::stylize::{Options, check_not_speck, far_from_origin, refinement_for, small_in_frame};
+use crate::words::agreeing;
 
 use super::source::{Source, Timeline, checked_source, file_warnings, frame_mask};
 use super::{Frame, output_path};
