@@ -126,8 +126,8 @@ fn stylize_sequence(
 }
 
 /// What every frame's stamp records the run's settings by: those `--resume` compares, the
-/// shot's digest, and the weights file's bytes (a file replaced at the same path is other
-/// weights).
+/// shot's digest, the weights file's bytes (a file replaced at the same path is other
+/// weights), and for glTF outputs the colour space of COLOR_0.
 fn frame_settings(
     options: &Options,
     config: &Config,
@@ -138,6 +138,11 @@ fn frame_settings(
     settings.extend(loaded.shot_digest().as_bytes());
     if let Some(weights) = &options.weights {
         settings.extend(file_digest(weights).unwrap_or_default().as_bytes());
+    }
+    // glTF frames made before COLOR_0 was written linear would read back lighter: they are
+    // made again.
+    if matches!(loaded.format, Format::Gltf | Format::Glb) {
+        settings.extend(b"COLOR_0 linear");
     }
     Ok(settings)
 }

@@ -32,7 +32,8 @@ pub(super) struct Loaded {
     /// How each frame is refined (`config.subdivide`).
     pub(super) refinements: Vec<Refinement>,
     pub(super) range: RangeInclusive<usize>,
-    format: Format,
+    /// The outputs' format.
+    pub(super) format: Format,
     pub(super) timeline: Option<Timeline>,
     /// The bounding sphere of every input frame: the pictures' camera, and with
     /// [`SequenceFraming::Shot`] the optimisation's.
