@@ -515,6 +515,9 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     );
     match &args.script {
         Some(path) => {
+            if path.is_dir() {
+                anyhow::bail!("--script {}: a folder, not a file to write", path.display());
+            }
             let replaced = match path.exists() {
                 true => " (replacing the file there)",
                 false => "",

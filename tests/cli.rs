@@ -685,8 +685,8 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         (
             vec!["--subdivide", "6"],
             // The limit is 8M vertices, or fewer where the machine's memory holds fewer.
-            "subdivide: 6 times would make about 12.0M vertices of the mesh's 2930, more than \
-             the ",
+            "subdivide: 6 times would make about 12001280 vertices of the mesh's 2930, more \
+             than the ",
         ),
         (
             vec!["--style", tiny_style.to_str().unwrap()],

@@ -22,10 +22,15 @@ pub fn slurm_script(
     let chunk = chunk.max(1);
     let (first, last) = (*frames.start(), *frames.end());
     let tasks = (last - first) / chunk + 1;
-    // A chunk longer than the frames holds them all.
-    let chunk_frames = chunk.min(last - first + 1);
+    // A chunk longer than the frames holds them all; the last may hold fewer.
+    let count = last - first + 1;
+    let chunk_frames = chunk.min(count);
     let chunks = crate::words::agreeing(tasks, ["chunk"], ["chunks"])[0];
     let frames_each = crate::words::agreeing(chunk_frames, ["frame"], ["frames"])[0];
+    let last_chunk = match count % chunk_frames {
+        0 => String::new(),
+        rest => format!(" (the last of {rest})"),
+    };
     let command: Vec<String> = std::iter::once(binary.display().to_string())
         .chain(std::iter::once("stylize".to_string()))
         .chain(stylize_args.iter().cloned())
@@ -33,7 +38,7 @@ pub fn slurm_script(
         .collect();
     format!(
         "#!/usr/bin/env bash\n\
-         # meshstyle: frames {first}..{last} in {tasks} {chunks} of {chunk_frames} {frames_each}, one at a time.\n\
+         # meshstyle: frames {first}..{last} in {tasks} {chunks} of {chunk_frames} {frames_each}{last_chunk}, one at a time.\n\
          #SBATCH --job-name={name}\n\
          #SBATCH --array=0-{max}%1\n\
          #SBATCH --output={logs}/{pattern_name}-%A_%a.log\n\
@@ -81,5 +86,6 @@ mod tests {
         assert!(script(0..=39, 1000).contains("frames 0..39 in 1 chunk of 40 frames,"));
         assert!(script(0..=5, 2).contains("frames 0..5 in 3 chunks of 2 frames,"));
         assert!(script(0..=5, 1).contains("in 6 chunks of 1 frame,"));
+        assert!(script(0..=59, 7).contains("in 9 chunks of 7 frames (the last of 4),"));
     }
 }

@@ -16,7 +16,7 @@ use meshstyle_geom::winding::Winding;
 
 use crate::interrupt::NothingDone;
 use crate::stylize::config::Subdivide;
-use crate::words::rounded_count;
+use crate::words::{bytes_said, rounded_count};
 
 /// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
 pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
@@ -41,9 +41,8 @@ fn vertex_budget(available: Option<u64>) -> (usize, String) {
         Some(fitting) if fitting < MAX_REFINED_VERTICES => (
             fitting,
             format!(
-                "the {} vertices that the {:.1} GB of memory available hold",
-                rounded_count(fitting as u128),
-                available.unwrap_or(0) as f64 / 1e9
+                "the {fitting} vertices that the {} of memory available hold",
+                bytes_said(available.unwrap_or(0))
             ),
         ),
         _ => (
@@ -100,22 +99,25 @@ fn check_refined_size(
         .rev()
         .find(|&t| ((vertices as u128) << (2 * t)) <= budget as u128)
         .unwrap_or(0);
-    let (asked, fits) = match rule {
-        Subdivide::Times(_) => (
-            format!("{times} times"),
-            format!("at most {fitting} times for this mesh"),
-        ),
-        _ => (
-            format!("auto's {times} Loop steps"),
-            format!(
-                "at most {fitting} fit this mesh: give auto a coarser edge (auto:PIXELS) or --subdivide {fitting}"
-            ),
+    let steps = |n: u32| match n {
+        1 => "once".to_string(),
+        n => format!("{n} times"),
+    };
+    let fits = match (rule, fitting) {
+        (_, 0) => "the mesh cannot be refined within it".to_string(),
+        (Subdivide::Times(_), _) => format!("at most {} for this mesh", steps(fitting)),
+        _ => format!(
+            "at most {fitting} Loop steps fit this mesh: give auto a coarser edge \
+             (auto:PIXELS) or --subdivide {fitting}"
         ),
     };
+    let asked = match rule {
+        Subdivide::Times(_) => steps(times),
+        _ => format!("auto's {times} Loop steps"),
+    };
     bail!(
-        "subdivide: {asked} would make about {} vertices of the mesh's {vertices}, more than \
-         {limit}; {fits}",
-        rounded_count(refined),
+        "subdivide: {asked} would make about {refined} vertices of the mesh's {vertices}, more \
+         than {limit}; {fits}",
     );
 }
 
@@ -184,8 +186,9 @@ impl ShortOfTarget {
     /// The warning, in words.
     pub fn warning(&self) -> String {
         format!(
-            "--subdivide auto aims at a mean edge of {} px, but stops at about {} vertices and \
-             a mean edge of {:.2} px, as one more step would pass auto's {}M vertices",
+            "--subdivide auto aims at a mean edge of {} px, but its Loop steps stop at about {} \
+             vertices and a mean edge of {:.2} px (before the long edges are bisected), as one \
+             more would pass auto's {}M vertices",
             self.target_pixels,
             rounded_count(self.vertices as u128),
             self.edge_pixels,
@@ -288,6 +291,8 @@ pub fn refined_with_mask(
     let go_on = || !crate::interrupt::stop_here();
     let smooth = loop_subdivide_times_while(&carrying, refinement.times, features, go_on)
         .ok_or(NothingDone)?;
+    // The bisection of a large mesh takes seconds too.
+    crate::interrupt::check_before_work()?;
     let own_bisection;
     let bisection = match shared {
         Some(shared) => shared.bisection.as_ref(),
@@ -298,6 +303,7 @@ pub fn refined_with_mask(
             own_bisection.as_ref()
         }
     };
+    crate::interrupt::check_before_work()?;
     let (mut refined, origins) = bisected(smooth, bisection, refinement.times);
     Ok(Refined {
         mask: refined.attributes.remove(MASK_ATTRIBUTE),

@@ -1,4 +1,5 @@
-//! Counts in words, for messages: words that agree with a count, and large counts rounded.
+//! Counts and numbers in messages: words that agree with a count, large counts rounded, and
+//! settings' values as written or, when huge or tiny, in scientific notation.
 
 /// The words that agree with `count` of something: `one`'s for 1, `many`'s otherwise.
 pub fn agreeing<const N: usize>(
@@ -17,6 +18,27 @@ pub fn rounded_count(count: u128) -> String {
     }
 }
 
+/// A setting's value as an error shows it: as written for everyday numbers, in scientific
+/// notation for huge and tiny ones (`1e30` was shown as 31 digits).
+pub fn shown<T>(x: T) -> String
+where
+    T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp,
+{
+    let magnitude = x.into().abs();
+    match magnitude >= 1e6 || (magnitude < 1e-4 && magnitude > 0.0) {
+        true => format!("{x:e}"),
+        false => format!("{x}"),
+    }
+}
+
+/// `bytes` of memory as a message gives them: in GB to a tenth from 1 GB, else in MB.
+pub fn bytes_said(bytes: u64) -> String {
+    match bytes >= 1_000_000_000 {
+        true => format!("{:.1} GB", bytes as f64 / 1e9),
+        false => format!("{:.1} MB", bytes as f64 / 1e6),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -30,5 +52,13 @@ mod tests {
         assert_eq!(agreeing(0, ["frame"], ["frames"]), ["frames"]);
         assert_eq!(rounded_count(99_999), "99999");
         assert_eq!(rounded_count(2_750_000), "2.8M");
+        assert_eq!(
+            (bytes_said(3_200_000_000), bytes_said(9_300_000)),
+            ("3.2 GB".into(), "9.3 MB".into())
+        );
+        assert_eq!(
+            (shown(20f32), shown(1e30f32), shown(1e-30f32)),
+            ("20".into(), "1e30".into(), "1e-30".into())
+        );
     }
 }

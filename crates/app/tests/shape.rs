@@ -36,7 +36,7 @@ fn refinement_fits_the_memory_available() {
     assert_eq!(
         said,
         "subdivide: 4 times would make about 10752 vertices of the mesh's 42, more than the \
-         3000 vertices that the 0.0 GB of memory available hold; at most 3 times for this mesh"
+         3000 vertices that the 9.3 MB of memory available hold; at most 3 times for this mesh"
     );
     assert_eq!(
         refinement(&mesh, Subdivide::Times(3), 1.0, memory)
@@ -47,8 +47,23 @@ fn refinement_fits_the_memory_available() {
     let said = refinement(&mesh, Subdivide::TO_PIXELS, edge / 64.0, memory).unwrap_err();
     assert!(
         said.to_string()
-            .contains("auto's 6 Loop steps would make about 0.2M vertices")
-            && said.to_string().contains("at most 3 fit this mesh"),
+            .contains("auto's 6 Loop steps would make about 172032 vertices")
+            && said
+                .to_string()
+                .contains("at most 3 Loop steps fit this mesh"),
+        "{said}"
+    );
+    // Once is said so, and a memory that holds no step says that.
+    let said = refinement(
+        &mesh,
+        Subdivide::Times(1),
+        1.0,
+        Some(100 * BYTES_PER_REFINED_VERTEX),
+    );
+    let said = said.unwrap_err().to_string();
+    assert!(
+        said.starts_with("subdivide: once would make about 168 vertices")
+            && said.ends_with("; the mesh cannot be refined within it"),
         "{said}"
     );
     // A mesh larger than the memory holds, unrefined, is not refused here.
@@ -67,8 +82,9 @@ fn refinement_fits_the_memory_available() {
             .expect("short of a 1e-4 edge")
             .warning(),
         format!(
-            "--subdivide auto aims at a mean edge of 1 px, but stops at about 0.7M vertices and \
-             a mean edge of 78.12 px, as one more step would pass auto's {}M vertices",
+            "--subdivide auto aims at a mean edge of 1 px, but its Loop steps stop at about 0.7M \
+             vertices and a mean edge of 78.12 px (before the long edges are bisected), as one \
+             more would pass auto's {}M vertices",
             AUTO_VERTEX_LIMIT / 1_000_000
         )
     );

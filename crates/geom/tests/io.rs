@@ -561,7 +561,7 @@ fn wide_integer_ply_colours_read_by_the_range_they_use() {
     let said = negative.unwrap_err().to_string();
     assert!(
         said.contains("neg.ply")
-            && said.contains("the 1st vertex, property red: its colour channel is -56 (a char)"),
+            && said.contains("the 1st vertex, property red (char): the colour channel is -56"),
         "{said}"
     );
     // Past 65535 a 32-bit colour is on no scale the reader knows.

@@ -197,10 +197,21 @@ fn a_broken_weights_header_names_the_tensor_at_fault() {
     // A shape whose size overflows 64 bits is named too (it overflowed the reckoning).
     let huge =
         with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([1u64 << 40, 1u64 << 40]));
+    let said = message(&huge);
+    assert!(said.contains("tensor conv2_1.bias: its shape"), "{said}");
+    let beyond = with_header(|h| {
+        h["conv2_1.bias"]["shape"] = serde_json::json!([1u64 << 63, 1u64 << 63, 4])
+    });
+    let said = message(&beyond);
     assert!(
-        message(&huge).contains("tensor conv2_1.bias: its shape"),
-        "{}",
-        message(&huge)
+        said.contains("takes more bytes than any file holds"),
+        "{said}"
+    );
+    let negative = with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([-64]));
+    let said = message(&negative);
+    assert!(
+        said.contains("tensor conv2_1.bias: its header entry is not a tensor's"),
+        "{said}"
     );
     let overlapping = with_header(|h| {
         let mut extra = h["conv1_1.bias"].clone();

@@ -9,6 +9,7 @@ use meshstyle_geom::laplacian::LaplacianKind;
 use serde::{Deserialize, Serialize};
 
 use crate::style_image::MAX_ROTATIONS;
+use crate::words::shown;
 
 /// One level of the coarse-to-fine optimisation (Algorithm 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -309,19 +310,6 @@ const MAX_ITERATIONS: usize = 1_000_000;
 /// The most views a run may take in all ([`Config::views_needed`]): they are Poisson-sampled
 /// before it starts: 64 views × a million iterations would be 64M directions.
 const MAX_SCHEDULED_VIEWS: usize = 2_000_000;
-
-/// A setting's value as an error shows it: as written for everyday numbers, in scientific
-/// notation for huge and tiny ones (`1e30` was shown as 31 digits).
-fn shown<T>(x: T) -> String
-where
-    T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp,
-{
-    let magnitude = x.into().abs();
-    match magnitude >= 1e6 || (magnitude < 1e-4 && magnitude > 0.0) {
-        true => format!("{x:e}"),
-        false => format!("{x}"),
-    }
-}
 
 /// The largest style scale: the style's features 16 times as large as at 1, at about 256
 /// times the cost of the style side.

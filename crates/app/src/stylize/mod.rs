@@ -59,7 +59,7 @@ use crate::style_image::{
     MAX_UPSCALE, MIN_STYLE_SIDE, check_style_size, default_style, flat_share, load_style,
     reduced_for_levels, resized, style_long_side, style_set,
 };
-use crate::words::{agreeing, rounded_count};
+use crate::words::{agreeing, bytes_said, rounded_count, shown};
 use config::{Config, LossChoice, Stage, Subdivide, apply_file, preset};
 use optimize::{Job, LevelRecord, Progress, optimise};
 use views::{Framing, fixed_directions};
@@ -346,14 +346,14 @@ fn check_cpu_memory(config: &Config, style: &RgbImage, available: Option<u64>) -
             let level = config.finest_level().expect("a level renders");
             bail!(
                 "level {}'s renders of {largest}² px (resolution {} × scale {}) need about \
-                 {:.1} GB of memory on the CPU (VGG16's activations and gradients for the \
-                 render and the style image), more than the {:.1} GB available; lower \
-                 resolution or the level scales",
+                 {} of memory on the CPU (VGG16's activations and gradients for the render and \
+                 the style image), more than the {} available; lower resolution or the level \
+                 scales",
                 level + 1,
                 config.resolution,
                 config.levels[level].scale,
-                needed as f64 / 1e9,
-                available as f64 / 1e9
+                bytes_said(needed),
+                bytes_said(available)
             )
         }
         _ => Ok(()),
@@ -604,8 +604,12 @@ fn prepare_input(
     if refinement.times > 0 {
         let steps = agreeing(refinement.times as usize, ["step"], ["steps"])[0];
         let vertices = (wound.positions.len() as u128) << (2 * refinement.times);
+        let bisected = match refinement.longest_edge {
+            Some(_) => ", then the edges left long are bisected",
+            None => "",
+        };
         progress.note(&format!(
-            "refining {mesh_name}: {} Loop {steps}, to about {} vertices",
+            "refining {mesh_name}: {} Loop {steps}, to about {} vertices{bisected}",
             refinement.times,
             rounded_count(vertices)
         ));
@@ -1005,7 +1009,7 @@ pub(crate) fn style_size_warning(config: &Config, style: &RgbImage) -> Option<St
     Some(format!(
         "style_scale {} × the finest level's {render} px asks for the style image at a long \
          side of {asked} px; it is used at {used} px, {why}",
-        config.style_scale
+        shown(config.style_scale)
     ))
 }
 

@@ -435,8 +435,8 @@ fn take_colours(columns: &mut Columns, path: &Path) -> Result<Option<Vec<Vec3>>>
             return Err(GeomError::parse(
                 path,
                 format!(
-                    "the {} vertex, property {name}: its colour channel is {} (a {type_name}), \
-                     and colours are not negative (a byte colour is a uchar)",
+                    "the {} vertex, property {name} ({type_name}): the colour channel is {}, \
+                     and colour channels are not negative",
                     ordinal(vertex + 1),
                     values[vertex]
                 ),

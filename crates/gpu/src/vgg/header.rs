@@ -8,7 +8,10 @@ use safetensors::tensor::TensorInfo;
 /// other bytes than its offsets hold, a tensor that does not start where the one before it
 /// ends. `None` where the header cannot be read or none of these is the problem.
 pub fn diagnose(bytes: &[u8], required: &[String]) -> Option<String> {
-    let mut tensors = tensor_infos(bytes)?;
+    let mut tensors = match tensor_infos(bytes)? {
+        Ok(tensors) => tensors,
+        Err(said) => return Some(said),
+    };
     if let Some(name) = required
         .iter()
         .find(|n| !tensors.iter().any(|(t, _)| t == *n))
@@ -17,12 +20,17 @@ pub fn diagnose(bytes: &[u8], required: &[String]) -> Option<String> {
     }
     for (name, info) in &tensors {
         let (start, end) = info.data_offsets;
-        // In 128 bits: a header's shape may multiply past any file's size.
-        let elements = (info.shape.iter()).fold(1u128, |n, &d| n.saturating_mul(d as u128));
-        let taken = elements.saturating_mul(info.dtype.bitsize() as u128) / 8;
-        if end < start || (end - start) as u128 != taken {
+        // In 128 bits, checked: a header's shape may multiply past any file's size.
+        let bits = (info.shape.iter()).try_fold(info.dtype.bitsize() as u128, |n, &d| {
+            n.checked_mul(d as u128)
+        });
+        let taken = bits.map(|bits| bits / 8);
+        if end < start || taken != Some((end - start) as u128) {
+            let taken = taken.map_or("more bytes than any file holds".into(), |n| {
+                format!("{n} bytes")
+            });
             return Some(format!(
-                "tensor {name}: its shape {:?} of {:?} takes {taken} bytes, and its data_offsets \
+                "tensor {name}: its shape {:?} of {:?} takes {taken}, and its data_offsets \
                  [{start}, {end}] give it {}",
                 info.shape,
                 info.dtype,
@@ -49,15 +57,29 @@ pub fn diagnose(bytes: &[u8], required: &[String]) -> Option<String> {
     None
 }
 
-/// The header's tensors, by name, where it parses as JSON (`__metadata__` left out).
-fn tensor_infos(bytes: &[u8]) -> Option<Vec<(String, TensorInfo)>> {
+/// The header's tensors, by name (`__metadata__` left out), where it is JSON: an error naming
+/// what is not a tensor's entry, or a header that is not an object of them.
+fn tensor_infos(bytes: &[u8]) -> Option<Result<Vec<(String, TensorInfo)>, String>> {
     let length = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
     let end = 8usize.checked_add(usize::try_from(length).ok()?)?;
-    let header: serde_json::Map<String, serde_json::Value> =
-        serde_json::from_slice(bytes.get(8..end)?).ok()?;
-    header
+    let header: serde_json::Value = serde_json::from_slice(bytes.get(8..end)?).ok()?;
+    let serde_json::Value::Object(header) = header else {
+        return Some(Err(
+            "its header is JSON but not an object of tensors by name".into(),
+        ));
+    };
+    let entries = header
         .into_iter()
-        .filter(|(name, _)| name != "__metadata__")
-        .map(|(name, value)| Some((name, serde_json::from_value(value).ok()?)))
-        .collect()
+        .filter(|(name, _)| name != "__metadata__");
+    Some(
+        entries
+            .map(|(name, value)| match serde_json::from_value(value) {
+                Ok(info) => Ok((name, info)),
+                Err(error) => Err(format!(
+                    "tensor {name}: its header entry is not a tensor's dtype, shape and \
+                     data_offsets ({error})"
+                )),
+            })
+            .collect(),
+    )
 }
