@@ -93,6 +93,7 @@ fn info_json_has_every_key_and_the_right_counts() {
         "bbox_max",
         "area",
         "volume",
+        "warnings",
     ] {
         assert!(spot.get(key).is_some(), "missing key {key}");
     }
@@ -187,7 +188,7 @@ fn info_warns_about_a_mesh_far_from_the_origin() {
         path.to_str().unwrap().to_string()
     };
     let near = info_json(&cube_at("f_0.obj", 0.0));
-    assert!(near.get("warnings").is_none(), "{near}");
+    assert_eq!(near["warnings"], serde_json::json!([]), "{near}");
     let coarse = info_json(&cube_at("f_1.obj", 1e7));
     let warned = coarse["warnings"][0].as_str().unwrap_or_default();
     assert!(warned.contains("a grid of 57.74% of its size"), "{coarse}");

@@ -28,8 +28,7 @@ pub struct InfoReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub missing_numbers: Option<sequence::MissingNumbers>,
     /// What the numbers above do not say: a mesh so far from the origin that 32-bit floats
-    /// hold it coarsely, or collapsed it ([`precision_warning`]).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// hold it coarsely, or collapsed it ([`precision_warning`]); empty for most meshes.
     pub warnings: Vec<String>,
 }
 
