@@ -487,6 +487,9 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
         })?;
     let mesh = mesh.as_path();
     let out = stylize.out.clone();
+    if let Some(path) = args.script.as_ref().filter(|p| p.is_dir()) {
+        anyhow::bail!("--script {}: a folder, not a file to write", path.display());
+    }
     let options = stylize.into_options();
     stylize::check_settings(&options).context("the stylize options after --")?;
     let count = sequence::frame_count(mesh, options.sampling)?;
@@ -515,9 +518,6 @@ fn write_slurm_script(args: SlurmArgs) -> anyhow::Result<()> {
     );
     match &args.script {
         Some(path) => {
-            if path.is_dir() {
-                anyhow::bail!("--script {}: a folder, not a file to write", path.display());
-            }
             let replaced = match path.exists() {
                 true => " (replacing the file there)",
                 false => "",

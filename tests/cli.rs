@@ -718,7 +718,7 @@ fn stylize_bad_input_fails_before_any_work_naming_the_problem() {
         ),
         (
             vec!["--config", huge.to_str().unwrap()],
-            "level 2's renders of 8192² px (resolution 8192 × scale 1) need about 109.3 GB",
+            "level 2's renders of 8192² px (resolution 8192 × scale 1) need about 109 GB",
         ),
         (vec!["--mask-field", "roughness"], "roughness"),
         (
@@ -1578,6 +1578,13 @@ fn farm_slurm_checks_its_arguments() {
         "a job name is one non-empty line",
     );
     assert_fails_with(&farm(&[], &["--view"]), "a farm task has no display");
+    // A folder as the script is refused before the output folder is made.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let script = dir.path().to_str().unwrap();
+    let refused = farm(&["--script", script], &["--out", out.to_str().unwrap()]);
+    assert_fails_with(&refused, "a folder, not a file to write");
+    assert!(!out.exists(), "the output folder was made");
     // Settings every task would fail on are refused before the script is written.
     for (stylize, expected) in [
         (

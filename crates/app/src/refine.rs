@@ -16,7 +16,7 @@ use meshstyle_geom::winding::Winding;
 
 use crate::interrupt::NothingDone;
 use crate::stylize::config::Subdivide;
-use crate::words::{bytes_said, rounded_count};
+use crate::words::{agreeing, bytes_said, rounded_count};
 
 /// The most vertices `--subdivide auto` makes: each Loop step multiplies them by about four.
 pub const AUTO_VERTEX_LIMIT: usize = 2_000_000;
@@ -99,21 +99,31 @@ fn check_refined_size(
         .rev()
         .find(|&t| ((vertices as u128) << (2 * t)) <= budget as u128)
         .unwrap_or(0);
-    let steps = |n: u32| match n {
+    let times_said = |n: u32| match n {
         1 => "once".to_string(),
         n => format!("{n} times"),
     };
-    let fits = match (rule, fitting) {
-        (_, 0) => "the mesh cannot be refined within it".to_string(),
-        (Subdivide::Times(_), _) => format!("at most {} for this mesh", steps(fitting)),
-        _ => format!(
-            "at most {fitting} Loop steps fit this mesh: give auto a coarser edge \
-             (auto:PIXELS) or --subdivide {fitting}"
+    let steps_said = |n: u32| format!("{n} Loop {}", agreeing(n as usize, ["step"], ["steps"])[0]);
+    let (asked, fits) = match rule {
+        Subdivide::Times(_) if fitting == 0 => (
+            times_said(times),
+            "the mesh cannot be refined within it".into(),
         ),
-    };
-    let asked = match rule {
-        Subdivide::Times(_) => steps(times),
-        _ => format!("auto's {times} Loop steps"),
+        Subdivide::Times(_) => (
+            times_said(times),
+            format!("at most {} for this mesh", times_said(fitting)),
+        ),
+        _ => (
+            format!("auto's {}", steps_said(times)),
+            format!(
+                "{} fit this mesh: give auto a coarser edge (auto:PIXELS) or --subdivide \
+                 {fitting}",
+                match fitting {
+                    0 => "no Loop step".to_string(),
+                    n => format!("at most {}", steps_said(n)),
+                }
+            ),
+        ),
     };
     bail!(
         "subdivide: {asked} would make about {refined} vertices of the mesh's {vertices}, more \
@@ -260,7 +270,7 @@ fn bisection_of(smooth: &Mesh, longest: f32, times: u32, winding: &Winding) -> B
 /// of the long edges — with `shared`'s features and bisection where given (frames of one
 /// topology), else its own under the input's `winding` ([`bisection_of`]); and the per-vertex
 /// `mask` interpolated onto the new vertices as the mesh's own attributes are; [`NothingDone`]
-/// where a stop is asked for between two Loop steps.
+/// where a stop is asked for between two Loop steps or before or after the bisection.
 pub fn refined_with_mask(
     mesh: &Mesh,
     refinement: Refinement,

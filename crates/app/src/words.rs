@@ -31,12 +31,20 @@ where
     }
 }
 
-/// `bytes` of memory as a message gives them: in GB to a tenth from 1 GB, else in MB.
+/// `bytes` of memory as a message gives them: to three significant digits, in GB from 1 GB,
+/// in MB from 1 MB, else in kB (so that two sizes a message compares rarely read the same).
 pub fn bytes_said(bytes: u64) -> String {
-    match bytes >= 1_000_000_000 {
-        true => format!("{:.1} GB", bytes as f64 / 1e9),
-        false => format!("{:.1} MB", bytes as f64 / 1e6),
-    }
+    let (value, unit) = match bytes {
+        b if b >= 999_500_000 => (b as f64 / 1e9, "GB"),
+        b if b >= 999_500 => (b as f64 / 1e6, "MB"),
+        b => (b as f64 / 1e3, "kB"),
+    };
+    let decimals = match value {
+        v if v >= 99.95 => 0,
+        v if v >= 9.995 => 1,
+        _ => 2,
+    };
+    format!("{value:.decimals$} {unit}")
 }
 
 #[cfg(test)]
@@ -52,9 +60,20 @@ mod tests {
         assert_eq!(agreeing(0, ["frame"], ["frames"]), ["frames"]);
         assert_eq!(rounded_count(99_999), "99999");
         assert_eq!(rounded_count(2_750_000), "2.8M");
+        let said = [
+            3_200_000_000,
+            1_040_000_000,
+            999_950_000,
+            9_300_000,
+            40_000,
+            109_300_000_000,
+        ];
         assert_eq!(
-            (bytes_said(3_200_000_000), bytes_said(9_300_000)),
-            ("3.2 GB".into(), "9.3 MB".into())
+            said.map(bytes_said),
+            [
+                "3.20 GB", "1.04 GB", "1.00 GB", "9.30 MB", "40.0 kB", "109 GB"
+            ]
+            .map(String::from)
         );
         assert_eq!(
             (shown(20f32), shown(1e30f32), shown(1e-30f32)),

@@ -36,7 +36,7 @@ fn refinement_fits_the_memory_available() {
     assert_eq!(
         said,
         "subdivide: 4 times would make about 10752 vertices of the mesh's 42, more than the \
-         3000 vertices that the 9.3 MB of memory available hold; at most 3 times for this mesh"
+         3000 vertices that the 9.30 MB of memory available hold; at most 3 times for this mesh"
     );
     assert_eq!(
         refinement(&mesh, Subdivide::Times(3), 1.0, memory)

@@ -194,7 +194,8 @@ fn a_broken_weights_header_names_the_tensor_at_fault() {
         ),
         "{said}"
     );
-    // A shape whose size overflows 64 bits is named too (it overflowed the reckoning).
+    // A shape whose size passes 64 bits is named too, and one past 128 bits as such (it
+    // overflowed the reckoning).
     let huge =
         with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([1u64 << 40, 1u64 << 40]));
     let said = message(&huge);
@@ -205,6 +206,13 @@ fn a_broken_weights_header_names_the_tensor_at_fault() {
     let said = message(&beyond);
     assert!(
         said.contains("takes more bytes than any file holds"),
+        "{said}"
+    );
+    let mut listed = 2u64.to_le_bytes().to_vec();
+    listed.extend(b"[]");
+    let said = message(&listed);
+    assert!(
+        said.contains("its header is JSON but not an object"),
         "{said}"
     );
     let negative = with_header(|h| h["conv2_1.bias"]["shape"] = serde_json::json!([-64]));

@@ -601,11 +601,11 @@ fn prepare_input(
     let wound = winding.applied(&welded);
     let user_mask = user_mask.map(|m| welding.largest(&m));
     let refinement = refinement_for(&wound, &Framing::of(&wound.positions), config)?;
-    if refinement.times > 0 {
+    if refinement != refine::UNREFINED {
         let steps = agreeing(refinement.times as usize, ["step"], ["steps"])[0];
         let vertices = (wound.positions.len() as u128) << (2 * refinement.times);
         let bisected = match refinement.longest_edge {
-            Some(_) => ", then the edges left long are bisected",
+            Some(_) => ", then any edges left long are bisected",
             None => "",
         };
         progress.note(&format!(

@@ -4,9 +4,10 @@
 use safetensors::tensor::TensorInfo;
 
 /// The first problem of the header of `bytes` that names a tensor, looked for in the order a
-/// reader meets them: a tensor of `required` missing, a tensor whose shape and type take
-/// other bytes than its offsets hold, a tensor that does not start where the one before it
-/// ends. `None` where the header cannot be read or none of these is the problem.
+/// reader meets them: a header that is JSON but no object of tensors, an entry that is no
+/// tensor's, a tensor of `required` missing, a tensor whose shape and type take other bytes
+/// than its offsets hold, a tensor that does not start where the one before it ends. `None`
+/// where the header is not JSON or none of these is the problem.
 pub fn diagnose(bytes: &[u8], required: &[String]) -> Option<String> {
     let mut tensors = match tensor_infos(bytes)? {
         Ok(tensors) => tensors,
