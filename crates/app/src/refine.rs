@@ -9,9 +9,7 @@
 use anyhow::{Result, bail};
 use meshstyle_geom::Mesh;
 use meshstyle_geom::bisection::Bisection;
-use meshstyle_geom::subdivision::{
-    SharpFeatures, loop_subdivide_times, loop_subdivide_times_while, mean_edge_length,
-};
+use meshstyle_geom::subdivision::{SharpFeatures, loop_subdivide_times_while, mean_edge_length};
 use meshstyle_geom::winding::Winding;
 
 use crate::interrupt::NothingDone;
@@ -242,17 +240,24 @@ pub struct SharedRefinement {
 
 impl SharedRefinement {
     /// `mesh`'s features, and its bisection after `refinement`'s Loop steps
-    /// ([`bisection_of`]).
-    pub fn of(mesh: &Mesh, refinement: Refinement, winding: &Winding) -> Self {
+    /// ([`bisection_of`]); [`NothingDone`] where a stop is asked for between the steps or
+    /// before the bisection.
+    pub fn of(mesh: &Mesh, refinement: Refinement, winding: &Winding) -> Result<Self, NothingDone> {
         let features = SharpFeatures::of(mesh);
-        let bisection = refinement.longest_edge.map(|longest| {
-            let smooth = loop_subdivide_times(mesh, refinement.times, &features);
-            bisection_of(&smooth, longest, refinement.times, winding)
-        });
-        Self {
+        let bisection = match refinement.longest_edge {
+            None => None,
+            Some(longest) => {
+                let go_on = || !crate::interrupt::stop_here();
+                let smooth = loop_subdivide_times_while(mesh, refinement.times, &features, go_on)
+                    .ok_or(NothingDone)?;
+                crate::interrupt::check_before_work()?;
+                Some(bisection_of(&smooth, longest, refinement.times, winding))
+            }
+        };
+        Ok(Self {
             features,
             bisection,
-        }
+        })
     }
 }
 

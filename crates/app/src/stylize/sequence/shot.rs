@@ -14,6 +14,7 @@ use meshstyle_geom::transport::{semi_lagrangian, velocities, velocity_scale};
 use meshstyle_geom::weld::Welding;
 use meshstyle_geom::winding::Winding;
 
+use crate::interrupt::NothingDone;
 use crate::refine::{Refined, Refinement, SharedRefinement, refined_with_mask};
 use crate::stylize::config::{Config, SequenceFraming};
 use crate::stylize::stamp::Digest;
@@ -100,7 +101,7 @@ impl Loaded {
                 &refinements,
                 winding.of_frame(0),
                 same_input_topology,
-            ),
+            )?,
             rest: Vec::new(),
             missing_numbers,
             welds,
@@ -572,14 +573,16 @@ fn shot_framing(frames: &[Frame]) -> Framing {
 
 /// The sharp features and bisection every frame keeps when the frames share their topology:
 /// the first frame's (the rest pose, for most shots), under its `refinements` and its input's
-/// `winding`; `None` otherwise, and each frame refines by its own.
+/// `winding`; `None` otherwise, and each frame refines by its own; [`NothingDone`] where a stop
+/// is asked for meanwhile.
 fn shot_refinement(
     frames: &[Frame],
     refinements: &[Refinement],
     winding: &Winding,
     same_input_topology: bool,
-) -> Option<SharedRefinement> {
-    same_input_topology.then(|| SharedRefinement::of(&frames[0].mesh, refinements[0], winding))
+) -> Result<Option<SharedRefinement>, NothingDone> {
+    let shared = || SharedRefinement::of(&frames[0].mesh, refinements[0], winding);
+    same_input_topology.then(shared).transpose()
 }
 
 /// How each frame is refined, measured against a pixel of its cameras' sphere (`spheres`, one
@@ -832,10 +835,11 @@ mod tests {
         };
         let winding = Winding::of(&rest);
         assert_eq!(
-            shot_refinement(&frames, &[once; 2], &winding, true),
-            Some(SharedRefinement::of(&rest, once, &winding))
+            shot_refinement(&frames, &[once; 2], &winding, true).unwrap(),
+            Some(SharedRefinement::of(&rest, once, &winding).unwrap())
         );
-        assert_eq!(shot_refinement(&frames, &[once; 2], &winding, false), None);
+        let unshared = shot_refinement(&frames, &[once; 2], &winding, false).unwrap();
+        assert_eq!(unshared, None);
     }
 
     #[test]
