@@ -7,7 +7,7 @@ use meshstyle_geom::io::{Input, Sampling, read_input, read_mesh, sequence};
 use meshstyle_geom::stats::MeshStats;
 
 use crate::precision::{coarse_coordinate_grid, coarse_grid_said, collapsed_far_away};
-use crate::words::agreeing;
+use crate::words::other_frames;
 
 /// What `meshstyle info` reports: the statistics of the (first) frame, and for sequences the
 /// frame count, whether topology is constant and a line per frame.
@@ -254,10 +254,7 @@ fn first_of_frames(
     let Some((first, said)) = warned.first() else {
         return Vec::new();
     };
-    let others = match warned.len() - 1 {
-        0 => String::new(),
-        n => format!(" (and {n} other {})", agreeing(n, ["frame"], ["frames"])[0]),
-    };
+    let others = other_frames(warned.len() - 1);
     vec![format!("{}{others}: {said}", name(*first))]
 }
 

@@ -10,6 +10,15 @@ pub fn agreeing<const N: usize>(
     if count == 1 { one } else { many }
 }
 
+/// How a warning said of its first frame counts the `others` it holds for: " (and 2 other
+/// frames)", nothing for none.
+pub fn other_frames(others: usize) -> String {
+    match others {
+        0 => String::new(),
+        n => format!(" (and {n} other {})", agreeing(n, ["frame"], ["frames"])[0]),
+    }
+}
+
 /// `count` as a message gives it: whole below 100,000, else in millions ("2.8M").
 pub fn rounded_count(count: u128) -> String {
     match count < 100_000 {
@@ -59,6 +68,10 @@ mod tests {
         );
         assert_eq!(agreeing(0, ["frame"], ["frames"]), ["frames"]);
         assert_eq!(rounded_count(99_999), "99999");
+        assert_eq!(
+            [0, 1, 2].map(other_frames),
+            ["", " (and 1 other frame)", " (and 2 other frames)"].map(String::from)
+        );
         assert_eq!(rounded_count(2_750_000), "2.8M");
         let said = [
             3_200_000_000,

@@ -31,9 +31,6 @@ pub(super) const MESH_RUN_OUTPUTS: [&str; 3] = ["report.json", "preview.png", "l
 /// The report and pictures a sequence run writes beside its frames.
 pub(super) const SEQUENCE_RUN_OUTPUTS: [&str; 3] = ["report.json", "preview.png", "preview.gif"];
 
-/// The files a run writes into the output directory whatever its mesh, of either kind.
-const FIXED_OUTPUTS: [&str; 4] = ["report.json", "preview.png", "loss.png", "preview.gif"];
-
 /// Refuses, before any work, an output whose place a folder takes: the run's `fixed` outputs
 /// in `out` ([`MESH_RUN_OUTPUTS`] or [`SEQUENCE_RUN_OUTPUTS`]) and its mesh `outputs` (found
 /// when the file was written, it cost the whole run).
@@ -61,8 +58,9 @@ pub(super) fn check_inputs_kept<'a>(
         let Ok(input) = path.canonicalize() else {
             continue;
         };
-        let written_over = FIXED_OUTPUTS
-            .into_iter()
+        // Either kind of run's: an input is kept whichever runs next in the folder.
+        let written_over = (MESH_RUN_OUTPUTS.into_iter())
+            .chain(SEQUENCE_RUN_OUTPUTS)
             .find(|name| out.join(name).canonicalize().is_ok_and(|o| o == input));
         if let Some(name) = written_over {
             bail!(

@@ -20,7 +20,7 @@ use crate::stylize::config::{Config, SequenceFraming};
 use crate::stylize::stamp::Digest;
 use crate::stylize::views::Framing;
 use crate::stylize::{Options, check_not_speck, far_from_origin, refinement_for, small_in_frame};
-use crate::words::agreeing;
+use crate::words::{agreeing, other_frames};
 
 use super::source::{Source, Timeline, checked_source, file_warnings, frame_mask};
 use super::{Frame, output_path};
@@ -274,7 +274,7 @@ impl Loaded {
             .iter()
             .map(|p| read_mesh_as_written(p))
             .collect::<Result<Vec<_>, _>>()?;
-        let path = self.animation_output(out).expect("a timeline");
+        let path = out.join(&timeline.name);
         write_animation(&path, &frames, &timeline.times)?;
         Ok(Some(path))
     }
@@ -374,10 +374,10 @@ impl Loaded {
             .clone()
             .filter_map(|t| warning(&self.frames[t].mesh).map(|w| (t, w)));
         let (first, message) = warned.next()?;
-        Some(match warned.count() {
-            0 => format!("frame {first}: {message}"),
-            more => format!("frame {first} and {more} more: {message}"),
-        })
+        Some(format!(
+            "frame {first}{}: {message}",
+            other_frames(warned.count())
+        ))
     }
 
     /// What welding did to the frames asked for: vertices merged, vertices no triangle uses
@@ -424,11 +424,7 @@ impl Loaded {
             .map(|t| &self.welds[t])
             .filter(|w| count(w) > 0);
         let first = welded.next()?;
-        let others = match welded.count() {
-            0 => String::new(),
-            1 => " (and 1 more frame)".to_string(),
-            n => format!(" (and {n} more frames)"),
-        };
+        let others = other_frames(welded.count());
         Some(format!("{}: {}{others}", first.file, message(count(first))))
     }
 }
